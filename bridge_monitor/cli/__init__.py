@@ -1,0 +1,46 @@
+"""The ``bridge-monitor`` command. Each subcommand is a module with ``register(subparsers)``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from bridge_monitor.errors import BridgeMonitorError
+
+#: Subcommand modules, in the order ``--help`` lists them.
+SUBCOMMANDS = ("modes", "simulate", "assess", "study", "watch")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bridge-monitor",
+        description="Drive-by bridge screening: simulate convoys, estimate mode shapes, assess by MAC.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"bridge_monitor.cli.{name}")
+        except ModuleNotFoundError as exc:  # a subcommand not built yet
+            if exc.name != f"bridge_monitor.cli.{name}":
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except BridgeMonitorError as exc:
+        print(f"bridge-monitor: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("bridge-monitor: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
