@@ -1,0 +1,97 @@
+"""Vehicle-bridge interaction simulation (paper Sec. 3.1): the physics behind the simulator node."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData, ns_to_seconds
+from bridge_monitor.scenario import Scenario
+from bridge_monitor.simulation.beam import BridgeModes, bridge_modes, modes_for
+from bridge_monitor.simulation.interaction import Response, convoy_motion, integrate
+from bridge_monitor.simulation.road import make_profile
+from bridge_monitor.simulation.sensors import add_noise, vehicle_record
+from bridge_monitor.simulation.vehicles import Convoy, convoy_for
+
+__all__ = ["GroundTruth", "SimulationResult", "bridge_modes", "modes_for", "simulate"]
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What the sensors cannot see, at the sensor sample times, for tests and studies.
+
+    modal: q (nt, n_modes); position, deflection (w = b q under the wheel, z up),
+    roughness (r under the wheel) and body (z) are (n_ve, nt), front to back.
+    """
+
+    times: np.ndarray
+    modal: np.ndarray
+    position: np.ndarray
+    deflection: np.ndarray
+    roughness: np.ndarray
+    body: np.ndarray
+
+    @property
+    def forced_displacement(self) -> np.ndarray:
+        """u = w + r under each monitoring wheel (Eq. 4, z up)."""
+        return self.deflection + self.roughness
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    scenario: Scenario
+    pass_data: PassData
+    truth: GroundTruth
+    modes: BridgeModes
+    convoy: Convoy
+    response: Response  # every integration step, all DOFs
+
+
+def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
+    """Steps until the last axle is ``road.exit_length`` past the bridge end (speed variation included)."""
+    dt, v = scenario["simulation.dt"], scenario["convoy.speed"]
+    a = scenario["convoy.speed_variation.amplitude"]
+    travel = scenario.bridge_start + scenario["bridge.length"] + scenario["road.exit_length"] - convoy.rear_offset
+    guess = int(np.ceil(travel / (v * (1 - a)) / dt)) + 2
+    motion = convoy_motion(guess, dt, v, a, scenario["convoy.speed_variation.period"])
+    return int(np.searchsorted(motion.position, travel)) + 1
+
+
+def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> SimulationResult:
+    """One convoy pass over the scenario's bridge: sensor outputs, ground truth and the full response."""
+    modes = modes_for(scenario)
+    convoy = convoy_for(scenario, gravity)
+    dt = scenario["simulation.dt"]
+    nt = pass_steps(scenario, convoy)
+    motion = convoy_motion(nt, dt, scenario["convoy.speed"], scenario["convoy.speed_variation.amplitude"],
+                           scenario["convoy.speed_variation.period"])
+    road = make_profile(scenario["road.profile"], convoy.rear_offset - 1.0, motion.position[-1] + convoy.front_offset + 1)
+    resp = integrate(modes, convoy, road, motion, scenario.bridge_start, dt)
+
+    stride = scenario.sample_stride
+    idx = np.arange(0, nt, stride)
+    dt_ns = round(dt * 1e9)
+    stamps = ns_to_seconds(idx.astype(np.int64) * dt_ns)
+    nm = modes.count
+    ax, dof = convoy.monitoring_axles, nm + convoy.monitoring_dofs
+    q = resp.displacement[idx, :nm]
+    deflection = np.einsum("tjm,tm->jt", resp.axle_shapes[idx][:, ax], q)
+    roughness = resp.axle_roughness[idx][:, ax].T
+    position = resp.axle_position[idx][:, ax].T
+    body = resp.displacement[idx][:, dof].T
+    accel = resp.acceleration[idx][:, dof].T
+    records = tuple(
+        vehicle_record(
+            stamps, accel[i], body[i], deflection[i] + roughness[i], position[i], motion.speed[idx],
+            laser_height=scenario["sensors.laser_height"], resolution=scenario["sensors.odometry_resolution"],
+            float32_range=scenario["sensors.float32_range"], gravity=gravity,
+        )
+        for i in range(len(ax))
+    )
+    pass_data = PassData(records, scenario.bridge_start, scenario["bridge.length"])
+    if scenario["sensors.noise"] > 0:
+        pass_data = add_noise(pass_data, scenario["sensors.noise"], scenario["sensors.noise_seed"],
+                              scenario["sensors.float32_range"])
+    truth = GroundTruth(stamps, q, position, deflection, roughness, body)
+    return SimulationResult(scenario, pass_data, truth, modes, convoy, resp)

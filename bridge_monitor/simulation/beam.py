@@ -1,0 +1,186 @@
+"""2D Euler-Bernoulli beam: Hermite cubic elements, consistent mass, damage, eigen-analysis.
+
+The modes give the mode shape matrix X of Eq. 33 (mass-normalised, so M_X = I and
+K_X = diag(omega^2) in Eq. 34). Coordinates: x from the left support, w positive up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+@dataclass(frozen=True)
+class BeamModel:
+    """Assembled FE matrices with the support conditions applied (free DOFs only)."""
+
+    length: float
+    elements: int
+    mass_per_length: float
+    ei: np.ndarray  # (elements,) flexural rigidity per element
+    stiffness: sp.csc_matrix  # (nf, nf)
+    mass: sp.csc_matrix  # (nf, nf)
+    free: np.ndarray  # (nf,) indices of free DOFs among 2 * (elements + 1)
+
+    @property
+    def element_length(self) -> float:
+        return self.length / self.elements
+
+    def expand(self, free_vectors: np.ndarray) -> np.ndarray:
+        """Free-DOF vectors (nf, k) -> full nodal vectors (2 (ne + 1), k), zero at constrained DOFs."""
+        full = np.zeros((2 * (self.elements + 1), free_vectors.shape[1]))
+        full[self.free] = free_vectors
+        return full
+
+    def static_deflection(self, positions, forces) -> np.ndarray:
+        """Nodal deflections (elements + 1,) under downward point loads [N] at positions [m] (full FE)."""
+        w = spla.spsolve(self.stiffness, -_load_vector(self, positions, forces)[self.free])
+        return self.expand(w[:, None])[0::2, 0]
+
+
+def element_matrices(h: float, ei: np.ndarray, rho_a: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hermite beam element stiffness (ne, 4, 4) and consistent mass (4, 4); DOFs (w1, th1, w2, th2)."""
+    k = np.array(
+        [[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+         [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]]
+    ) / h**3
+    m = rho_a * h / 420 * np.array(
+        [[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+         [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]]
+    )
+    return ei[:, None, None] * k, m
+
+
+def element_ei(length: float, elements: int, ei: float, damage: tuple) -> np.ndarray:
+    """EI per element. A stiffness loss scales EI by (1 - reduction * covered fraction of the element)."""
+    h = length / elements
+    left = np.arange(elements) * h
+    out = np.full(elements, float(ei))
+    for d in damage:
+        if d["type"] != "stiffness_loss":
+            continue
+        a, b = d["position"] - d["length"] / 2, d["position"] + d["length"] / 2
+        covered = np.clip(np.minimum(left + h, b) - np.maximum(left, a), 0, h) / h
+        out *= 1 - d["reduction"] * covered
+    return out
+
+
+def assemble(length: float, elements: int, mass_per_length: float, ei: float, damage: tuple = ()) -> BeamModel:
+    """Global matrices of the pinned-roller beam, with support damage applied as extra constraints."""
+    h = length / elements
+    eis = element_ei(length, elements, ei, damage)
+    ke, me = element_matrices(h, eis, mass_per_length)
+    n = 2 * (elements + 1)
+    dofs = 2 * np.arange(elements)[:, None] + np.arange(4)[None, :]  # (ne, 4)
+    rows = np.repeat(dofs, 4, axis=1).ravel()
+    cols = np.tile(dofs, (1, 4)).ravel()
+    k = sp.coo_matrix((ke.reshape(elements, 16).ravel(), (rows, cols)), shape=(n, n)).tocsc()
+    m = sp.coo_matrix((np.broadcast_to(me.ravel(), (elements, 16)).ravel(), (rows, cols)), shape=(n, n)).tocsc()
+    fixed = {0, 2 * elements}  # pinned-roller: w = 0 at both supports
+    for d in damage:
+        if d["type"] == "support_rotation_fixed":
+            fixed.add(1 if d["support"] == "left" else 2 * elements + 1)
+    free = np.array(sorted(set(range(n)) - fixed))
+    return BeamModel(length, elements, mass_per_length, eis, k[free][:, free], m[free][:, free], free)
+
+
+def hermite(x: np.ndarray, length: float, elements: int, derivative: int = 0):
+    """Element index (..,) and Hermite shape values (.., 4) at x; zero outside [0, L]."""
+    x = np.asarray(x, dtype=float)
+    h = length / elements
+    e = np.clip(np.floor(x / h).astype(np.int64), 0, elements - 1)
+    s = x / h - e
+    if derivative == 0:
+        n = np.stack([1 - 3 * s**2 + 2 * s**3, h * (s - 2 * s**2 + s**3), 3 * s**2 - 2 * s**3, h * (s**3 - s**2)], -1)
+    elif derivative == 1:
+        n = np.stack([(-6 * s + 6 * s**2) / h, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / h, 3 * s**2 - 2 * s], -1)
+    else:
+        raise ValueError("derivative must be 0 or 1")
+    inside = (x >= 0) & (x <= length)
+    return e, n * inside[..., None]
+
+
+def _load_vector(beam: BeamModel, positions, forces) -> np.ndarray:
+    e, n = hermite(np.atleast_1d(positions), beam.length, beam.elements)
+    f = np.zeros(2 * (beam.elements + 1))
+    np.add.at(f, 2 * e[:, None] + np.arange(4), n * np.atleast_1d(forces)[:, None])
+    return f
+
+
+@dataclass(frozen=True)
+class BridgeModes:
+    """The first modes of the beam, mass-normalised (phi^T M phi = 1)."""
+
+    length: float
+    elements: int
+    omega: np.ndarray  # (n_modes,) rad/s
+    nodal: np.ndarray  # (2 (ne + 1), n_modes) nodal (w, theta) of each mode
+    damping_ratio: float
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.omega / (2 * np.pi)
+
+    @property
+    def count(self) -> int:
+        return len(self.omega)
+
+    def _eval(self, x, derivative: int) -> np.ndarray:
+        e, n = hermite(x, self.length, self.elements, derivative)
+        idx = 2 * e[..., None] + np.arange(4)  # (.., 4)
+        return np.einsum("...a,...am->...m", n, self.nodal[idx])
+
+    def shapes(self, x) -> np.ndarray:
+        """Mode shapes at x [m from the left support]: (.., n_modes); 0 outside the span."""
+        return self._eval(x, 0)
+
+    def slopes(self, x) -> np.ndarray:
+        """d(phi)/dx at x: (.., n_modes); 0 outside the span."""
+        return self._eval(x, 1)
+
+
+def bridge_modes(
+    length: float, elements: int, mass_per_length: float, ei: float, n_modes: int, damping_ratio: float,
+    damage: tuple = (),
+) -> BridgeModes:
+    """Eigen-analysis of the undamped beam (the paper's X, Eq. 33). Cached per bridge."""
+    key = tuple(tuple(sorted(d.items())) for d in damage)
+    return _bridge_modes(float(length), int(elements), float(mass_per_length), float(ei), int(n_modes),
+                         float(damping_ratio), key)
+
+
+@lru_cache(maxsize=32)
+def _bridge_modes(length, elements, mass_per_length, ei, n_modes, damping_ratio, damage_key) -> BridgeModes:
+    damage = tuple(dict(d) for d in damage_key)
+    beam = assemble(length, elements, mass_per_length, ei, damage)
+    # Shift-invert Lanczos about 0: the lowest modes of the sparse pencil, accurately and fast.
+    w2, vec = spla.eigsh(beam.stiffness, k=n_modes, M=beam.mass, sigma=0, which="LM")
+    order = np.argsort(w2)
+    w2, vec = w2[order], vec[:, order]
+    nodal = beam.expand(vec)
+    # Sign convention: each mode correlates positively with sin(l pi x / L).
+    xs = np.linspace(0, length, elements + 1)
+    ref = np.sin(np.outer(xs, np.arange(1, n_modes + 1)) * np.pi / length)
+    nodal *= np.where(np.sum(nodal[0::2] * ref, axis=0) < 0, -1.0, 1.0)
+    nodal.setflags(write=False)
+    return BridgeModes(length, elements, np.sqrt(w2), nodal, damping_ratio)
+
+
+def modes_for(scenario) -> BridgeModes:
+    """The modes of a scenario's bridge."""
+    return bridge_modes(
+        scenario["bridge.length"], scenario["bridge.elements"], scenario["bridge.mass_per_length"],
+        scenario["bridge.flexural_rigidity"], scenario["bridge.modes"], scenario["bridge.damping_ratio"],
+        tuple(scenario["bridge.damage"]),
+    )
+
+
+def beam_for(scenario) -> BeamModel:
+    return assemble(
+        scenario["bridge.length"], scenario["bridge.elements"], scenario["bridge.mass_per_length"],
+        scenario["bridge.flexural_rigidity"], tuple(scenario["bridge.damage"]),
+    )

@@ -1,0 +1,134 @@
+"""Coupled vehicle-bridge equations of motion (Eqs. 34-38), Newmark-beta (beta = 1/6, gamma = 1/2).
+
+Unknowns y = [q (bridge modal coordinates, Eq. 32), z (vehicle DOFs)], all positive up.
+With axle j at route position x_j(t), b_j = phi(x_j - bridge_start) (zero off the span)
+and u_j = b_j q + r(x_j) its forced displacement (Eq. 36):
+
+    q'' + 2 xi w q' + w^2 q = -sum_j b_j P_j,           P_j = W_j - F_j    (Eqs. 34, 37)
+    M_v z''                 = -sum_j E_j^T F_j                             (Eq. 35)
+    F_j = k_j (E_j z - u_j) + c_j (E_j z' - u_j'),  u_j' = b_j q' + v b'_j q + v r'(x_j)
+
+so M y'' + C(t) y' + K(t) y = F(t), as Eq. 38 (gravity loads included; the convective
+term v b'_j q of u_j' is kept). M is constant and diagonal; C, K and F change every
+step as axles move, enter and leave the span.
+
+Newmark's update is linear in the state s = [y, y', y''], so every step is an affine map
+s_k = T_k s_{k-1} + g_k. The T_k and g_k are built for blocks of steps at once with
+batched linear algebra; only the cheap recursion itself runs step by step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.simulation.beam import BridgeModes
+from bridge_monitor.simulation.road import RoadProfile
+from bridge_monitor.simulation.vehicles import Convoy
+
+BETA = 1.0 / 6.0
+GAMMA = 0.5
+BLOCK = 1024  # steps per batch: bounds memory at (BLOCK, 3n, 3n)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Convoy kinematics: reference position X(t) (the last monitoring vehicle) and speed v(t)."""
+
+    times: np.ndarray  # (nt,) s
+    position: np.ndarray  # (nt,) m, route frame
+    speed: np.ndarray  # (nt,) m/s
+
+
+def convoy_motion(n_steps: int, dt: float, speed: float, amplitude: float = 0.0, period: float = 1.0) -> Motion:
+    """v(t) = v (1 + a sin(2 pi t / T)), X(0) = 0, integrated exactly."""
+    t = np.arange(n_steps) * dt
+    w = 2 * np.pi / period
+    v = speed * (1 + amplitude * np.sin(w * t))
+    x = speed * t + speed * amplitude / w * (1 - np.cos(w * t))
+    return Motion(t, x, v)
+
+
+@dataclass(frozen=True)
+class Response:
+    """Every integration step: y, y', y'' (nt, n) plus what the axles saw."""
+
+    displacement: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    axle_position: np.ndarray  # (nt, n_ax) route frame
+    axle_shapes: np.ndarray  # (nt, n_ax, n_modes) b_j, zero off the span
+    axle_roughness: np.ndarray  # (nt, n_ax)
+
+
+def _system(modes: BridgeModes, convoy: Convoy, b, bp, r, rp, v):
+    """K, C (nb, n, n) and F (nb, n) for a block of steps."""
+    nb, _, nm = b.shape
+    n = nm + convoy.dof_count
+    k, c, e = convoy.axle_stiffness, convoy.axle_damping, convoy.axle_dofs
+    kk = np.zeros((nb, n, n))
+    cc = np.zeros((nb, n, n))
+    q, z = slice(0, nm), slice(nm, n)
+    kk[:, q, q] = np.diag(modes.omega**2) + np.einsum("j,tjm,tjn->tmn", k, b, b)
+    kk[:, q, q] += v[:, None, None] * np.einsum("j,tjm,tjn->tmn", c, b, bp)
+    kk[:, q, z] = -np.einsum("j,tjm,jn->tmn", k, b, e)
+    kk[:, z, q] = -np.einsum("j,jm,tjn->tmn", k, e, b) - v[:, None, None] * np.einsum("j,jm,tjn->tmn", c, e, bp)
+    kk[:, z, z] = np.einsum("j,jm,jn->mn", k, e, e)
+    cc[:, q, q] = np.diag(2 * modes.damping_ratio * modes.omega) + np.einsum("j,tjm,tjn->tmn", c, b, b)
+    cc[:, q, z] = -np.einsum("j,tjm,jn->tmn", c, b, e)
+    cc[:, z, q] = -np.einsum("j,jm,tjn->tmn", c, e, b)
+    cc[:, z, z] = np.einsum("j,jm,jn->mn", c, e, e)
+    road_force = k * r + c * v[:, None] * rp  # (nb, n_ax)
+    f = np.empty((nb, n))
+    f[:, q] = -np.einsum("tjm,tj->tm", b, convoy.axle_static_load + road_force)
+    f[:, z] = road_force @ e
+    return kk, cc, f
+
+
+def integrate(
+    modes: BridgeModes, convoy: Convoy, road: RoadProfile, motion: Motion, bridge_start: float, dt: float
+) -> Response:
+    """Integrate Eq. 38 from rest in static equilibrium, with the bridge unloaded at t = 0."""
+    nt, nm = len(motion.times), modes.count
+    n = nm + convoy.dof_count
+    x_axle = motion.position[:, None] + convoy.axle_offset[None, :]
+    b = modes.shapes(x_axle - bridge_start)
+    bp = modes.slopes(x_axle - bridge_start)
+    r = road.elevation(x_axle)
+    rp = road.slope(x_axle)
+    mass = np.concatenate([np.ones(nm), convoy.dof_mass])
+
+    # Initial state: bridge at rest, each vehicle at rest in equilibrium on its road (E z = r).
+    if np.any(b[0] != 0):
+        raise ValueError("an axle is on the bridge at t = 0")
+    d0 = np.zeros(n)
+    for veh in np.unique(convoy.vehicle_of_dof):
+        dofs = np.flatnonzero(convoy.vehicle_of_dof == veh)
+        axles = np.flatnonzero(np.any(convoy.axle_dofs[:, dofs] != 0, axis=1))
+        d0[nm + dofs] = np.linalg.lstsq(convoy.axle_dofs[np.ix_(axles, dofs)], r[0, axles], rcond=None)[0]
+    k0, c0, f0 = _system(modes, convoy, b[:1], bp[:1], r[:1], rp[:1], motion.speed[:1])
+    a0 = (f0[0] - k0[0] @ d0) / mass
+
+    states = np.empty((nt, 3 * n))
+    states[0] = np.concatenate([d0, np.zeros(n), a0])
+    eye = np.eye(n)
+    for start in range(1, nt, BLOCK):
+        sl = slice(start, min(start + BLOCK, nt))
+        kk, cc, ff = _system(modes, convoy, b[sl], bp[sl], r[sl], rp[sl], motion.speed[sl])
+        s_inv = np.linalg.inv(np.diag(mass) + GAMMA * dt * cc + BETA * dt**2 * kk)
+        # a_k = S (F - C (v + (1-g) dt a) - K (d + dt v + (1/2-b) dt^2 a))
+        pa = -s_inv @ kk
+        qa = -s_inv @ (cc + dt * kk)
+        ra = -s_inv @ ((1 - GAMMA) * dt * cc + (0.5 - BETA) * dt**2 * kk)
+        ga = np.einsum("tmn,tn->tm", s_inv, ff)
+        a_row = np.concatenate([pa, qa, ra], axis=2)  # (nb, n, 3n)
+        d_row = np.concatenate([eye, dt * eye, (0.5 - BETA) * dt**2 * eye], axis=1) + BETA * dt**2 * a_row
+        v_row = np.concatenate([0 * eye, eye, (1 - GAMMA) * dt * eye], axis=1) + GAMMA * dt * a_row
+        trans = np.concatenate([d_row, v_row, a_row], axis=1)  # (nb, 3n, 3n)
+        g = np.concatenate([BETA * dt**2 * ga, GAMMA * dt * ga, ga], axis=1)
+        s = states[start - 1]
+        for i, k in enumerate(range(sl.start, sl.stop)):
+            s = trans[i] @ s + g[i]
+            states[k] = s
+    return Response(states[:, :n], states[:, n : 2 * n], states[:, 2 * n :], x_axle, b, r)

@@ -1,0 +1,113 @@
+"""The convoy: single-axle monitoring vehicles and two-axle heavy trucks (Tables 1 and 2).
+
+Every vehicle is written as rigid-body DOFs (displacement from static equilibrium on a
+flat rigid road, positive up) and massless axles on a spring and a damper. Axle j's
+displacement is ``E[j] @ z``; its suspension force (tension positive) is
+F_j = k_j (E_j z - u_j) + c_j (E_j zdot - udot_j), and it loads the bridge with
+P_j = W_j - F_j, which for a sprung mass is the paper's Eq. 37, P = m (g + zddot).
+For a truck, (z_c, theta) with the front axle at +L1 and the rear at -L2 gives the
+bounce and pitch equations of Table 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.pass_data import STANDARD_GRAVITY
+
+
+@dataclass(frozen=True)
+class Convoy:
+    """Vehicles as DOFs and axles. Positions are offsets from the last monitoring vehicle."""
+
+    dof_mass: np.ndarray  # (n_v,) mass or pitch inertia of each DOF
+    axle_offset: np.ndarray  # (n_ax,) m, ahead of the last monitoring vehicle
+    axle_stiffness: np.ndarray  # (n_ax,)
+    axle_damping: np.ndarray  # (n_ax,)
+    axle_static_load: np.ndarray  # (n_ax,) N, W_j
+    axle_dofs: np.ndarray  # (n_ax, n_v) E: axle displacement = E @ z
+    monitoring_dofs: np.ndarray  # (n_ve,) DOF index of monitoring vehicle i (front to back)
+    monitoring_axles: np.ndarray  # (n_ve,) axle index of monitoring vehicle i
+    vehicle_of_dof: np.ndarray  # (n_v,) which vehicle each DOF belongs to (for initial equilibrium)
+
+    @property
+    def dof_count(self) -> int:
+        return len(self.dof_mass)
+
+    @property
+    def front_offset(self) -> float:
+        return float(self.axle_offset.max())
+
+    @property
+    def rear_offset(self) -> float:
+        return float(self.axle_offset.min())
+
+
+class _Builder:
+    def __init__(self):
+        self.mass, self.vehicle, self.axles = [], [], []  # axles: (offset, k, c, W, {dof: coeff})
+        self.vehicles = 0
+
+    def sprung_mass(self, offset, m, k, c, g) -> tuple[int, int]:
+        dof = len(self.mass)
+        self.mass.append(m)
+        self.vehicle.append(self.vehicles)
+        self.vehicles += 1
+        self.axles.append((offset, k, c, m * g, {dof: 1.0}))
+        return dof, len(self.axles) - 1
+
+    def truck(self, centroid, m, inertia, k, c, l1, l2, g) -> None:
+        bounce = len(self.mass)
+        self.mass += [m, inertia]
+        self.vehicle += [self.vehicles, self.vehicles]
+        self.vehicles += 1
+        span = l1 + l2
+        self.axles.append((centroid + l1, k, c, m * g * l2 / span, {bounce: 1.0, bounce + 1: l1}))
+        self.axles.append((centroid - l2, k, c, m * g * l1 / span, {bounce: 1.0, bounce + 1: -l2}))
+
+    def build(self, mon_dofs, mon_axles) -> Convoy:
+        e = np.zeros((len(self.axles), len(self.mass)))
+        for j, (*_, coeffs) in enumerate(self.axles):
+            for dof, value in coeffs.items():
+                e[j, dof] = value
+        col = np.array([a[:4] for a in self.axles], dtype=float)
+        return Convoy(
+            np.array(self.mass, dtype=float), col[:, 0], col[:, 1], col[:, 2], col[:, 3], e,
+            np.array(mon_dofs), np.array(mon_axles), np.array(self.vehicle),
+        )
+
+
+def convoy_for(scenario, gravity: float = STANDARD_GRAVITY) -> Convoy:
+    """Front truck, gap D, n monitoring vehicles at spacing d, gap D, rear truck (Fig. 1)."""
+    n = scenario["convoy.monitoring.count"]
+    d = scenario["convoy.monitoring.spacing"]
+    b = _Builder()
+    trucks = scenario["convoy.trucks.enabled"]
+    truck = dict(
+        m=scenario["convoy.trucks.mass"], inertia=scenario["convoy.trucks.inertia"],
+        k=scenario["convoy.trucks.stiffness"], c=scenario["convoy.trucks.damping"],
+        l1=scenario["convoy.trucks.axle_offset"], l2=scenario["convoy.trucks.axle_offset"], g=gravity,
+    )
+    gap = scenario["convoy.trucks.gap"]
+    if trucks:
+        b.truck((n - 1) * d + gap + truck["l2"], **truck)
+    mon_dofs, mon_axles = [], []
+    for i in range(n):  # vehicle 1 (front) .. n (back); the back one is at offset 0
+        dof, axle = b.sprung_mass(
+            (n - 1 - i) * d, scenario["convoy.monitoring.mass"], scenario["convoy.monitoring.stiffness"],
+            scenario["convoy.monitoring.damping"], gravity,
+        )
+        mon_dofs.append(dof)
+        mon_axles.append(axle)
+    if trucks:
+        b.truck(-gap - truck["l1"], **truck)
+    return b.build(mon_dofs, mon_axles)
+
+
+def single_vehicles(offsets, mass, stiffness, damping, gravity: float = STANDARD_GRAVITY) -> Convoy:
+    """Sprung masses only, at the given offsets (front first): for tests and custom studies."""
+    b = _Builder()
+    dofs, axles = zip(*(b.sprung_mass(o, mass, stiffness, damping, gravity) for o in offsets), strict=True)
+    return b.build(list(dofs), list(axles))
