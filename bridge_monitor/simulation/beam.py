@@ -130,9 +130,13 @@ class BridgeModes:
         return len(self.omega)
 
     def _eval(self, x, derivative: int) -> np.ndarray:
-        e, n = hermite(x, self.length, self.elements, derivative)
-        idx = 2 * e[..., None] + np.arange(4)  # (.., 4)
-        return np.einsum("...a,...am->...m", n, self.nodal[idx])
+        x = np.asarray(x, dtype=float)
+        out = np.zeros((*x.shape, self.count))
+        inside = (x >= 0) & (x <= self.length)
+        e, n = hermite(x[inside], self.length, self.elements, derivative)
+        idx = 2 * e[:, None] + np.arange(4)  # (k, 4)
+        out[inside] = np.einsum("ka,kam->km", n, self.nodal[idx])
+        return out
 
     def shapes(self, x) -> np.ndarray:
         """Mode shapes at x [m from the left support]: (.., n_modes); 0 outside the span."""

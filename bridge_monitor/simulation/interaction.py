@@ -67,23 +67,41 @@ def _system(modes: BridgeModes, convoy: Convoy, b, bp, r, rp, v):
     nb, _, nm = b.shape
     n = nm + convoy.dof_count
     k, c, e = convoy.axle_stiffness, convoy.axle_damping, convoy.axle_dofs
+    bt = b.transpose(0, 2, 1)  # (nb, nm, n_ax)
     kk = np.zeros((nb, n, n))
     cc = np.zeros((nb, n, n))
     q, z = slice(0, nm), slice(nm, n)
-    kk[:, q, q] = np.diag(modes.omega**2) + np.einsum("j,tjm,tjn->tmn", k, b, b)
-    kk[:, q, q] += v[:, None, None] * np.einsum("j,tjm,tjn->tmn", c, b, bp)
-    kk[:, q, z] = -np.einsum("j,tjm,jn->tmn", k, b, e)
-    kk[:, z, q] = -np.einsum("j,jm,tjn->tmn", k, e, b) - v[:, None, None] * np.einsum("j,jm,tjn->tmn", c, e, bp)
-    kk[:, z, z] = np.einsum("j,jm,jn->mn", k, e, e)
-    cc[:, q, q] = np.diag(2 * modes.damping_ratio * modes.omega) + np.einsum("j,tjm,tjn->tmn", c, b, b)
-    cc[:, q, z] = -np.einsum("j,tjm,jn->tmn", c, b, e)
-    cc[:, z, q] = -np.einsum("j,jm,tjn->tmn", c, e, b)
-    cc[:, z, z] = np.einsum("j,jm,jn->mn", c, e, e)
+    kk[:, q, q] = np.diag(modes.omega**2) + (bt * k) @ b + v[:, None, None] * ((bt * c) @ bp)
+    kk[:, q, z] = -(bt * k) @ e
+    kk[:, z, q] = -((e.T * k) @ b) - v[:, None, None] * ((e.T * c) @ bp)
+    kk[:, z, z] = (e.T * k) @ e
+    cc[:, q, q] = np.diag(2 * modes.damping_ratio * modes.omega) + (bt * c) @ b
+    cc[:, q, z] = -(bt * c) @ e
+    cc[:, z, q] = -((e.T * c) @ b)
+    cc[:, z, z] = (e.T * c) @ e
     road_force = k * r + c * v[:, None] * rp  # (nb, n_ax)
     f = np.empty((nb, n))
     f[:, q] = -np.einsum("tjm,tj->tm", b, convoy.axle_static_load + road_force)
     f[:, z] = road_force @ e
     return kk, cc, f
+
+
+def _inverse(a: np.ndarray, nm: int) -> np.ndarray:
+    """Batched inverse of the Newmark matrix by its Schur complement on the modal block.
+
+    The vehicle block a_zz does not change with the axle positions, so it is inverted once.
+    """
+    q, z = slice(0, nm), slice(nm, None)
+    azz_inv = np.linalg.inv(a[0, z, z])
+    x = a[:, q, z] @ azz_inv  # (nb, nm, nv)
+    y = azz_inv @ a[:, z, q]  # (nb, nv, nm)
+    sq_inv = np.linalg.inv(a[:, q, q] - x @ a[:, z, q])
+    out = np.empty_like(a)
+    out[:, q, q] = sq_inv
+    out[:, q, z] = -sq_inv @ x
+    out[:, z, q] = -y @ sq_inv
+    out[:, z, z] = azz_inv - y @ out[:, q, z]
+    return out
 
 
 def integrate(
@@ -113,22 +131,22 @@ def integrate(
     states = np.empty((nt, 3 * n))
     states[0] = np.concatenate([d0, np.zeros(n), a0])
     eye = np.eye(n)
+    # Newmark: a_k = A_k s_{k-1} + g_k, then s_k = L s_{k-1} + H a_k (predictors plus beta/gamma terms).
+    lin = np.zeros((3 * n, 3 * n))
+    lin[:n] = np.concatenate([eye, dt * eye, (0.5 - BETA) * dt**2 * eye], axis=1)
+    lin[n : 2 * n] = np.concatenate([0 * eye, eye, (1 - GAMMA) * dt * eye], axis=1)
+    gain = np.concatenate([BETA * dt**2 * eye, GAMMA * dt * eye, eye])
     for start in range(1, nt, BLOCK):
         sl = slice(start, min(start + BLOCK, nt))
         kk, cc, ff = _system(modes, convoy, b[sl], bp[sl], r[sl], rp[sl], motion.speed[sl])
-        s_inv = np.linalg.inv(np.diag(mass) + GAMMA * dt * cc + BETA * dt**2 * kk)
-        # a_k = S (F - C (v + (1-g) dt a) - K (d + dt v + (1/2-b) dt^2 a))
-        pa = -s_inv @ kk
-        qa = -s_inv @ (cc + dt * kk)
-        ra = -s_inv @ ((1 - GAMMA) * dt * cc + (0.5 - BETA) * dt**2 * kk)
-        ga = np.einsum("tmn,tn->tm", s_inv, ff)
-        a_row = np.concatenate([pa, qa, ra], axis=2)  # (nb, n, 3n)
-        d_row = np.concatenate([eye, dt * eye, (0.5 - BETA) * dt**2 * eye], axis=1) + BETA * dt**2 * a_row
-        v_row = np.concatenate([0 * eye, eye, (1 - GAMMA) * dt * eye], axis=1) + GAMMA * dt * a_row
-        trans = np.concatenate([d_row, v_row, a_row], axis=1)  # (nb, 3n, 3n)
-        g = np.concatenate([BETA * dt**2 * ga, GAMMA * dt * ga, ga], axis=1)
+        s_inv = _inverse(mass[:, None] * eye + GAMMA * dt * cc + BETA * dt**2 * kk, nm)
+        # a_k = S (F - C (v + (1-g) dt a) - K (d + dt v + (1/2-b) dt^2 a)), S = (M + g dt C + b dt^2 K)^-1
+        sk = s_inv @ kk
+        sc = s_inv @ cc
+        acc = np.concatenate([-sk, -(sc + dt * sk), -((1 - GAMMA) * dt * sc + (0.5 - BETA) * dt**2 * sk)], axis=2)
+        g = np.einsum("tmn,tn->tm", s_inv, ff)
         s = states[start - 1]
         for i, k in enumerate(range(sl.start, sl.stop)):
-            s = trans[i] @ s + g[i]
+            s = lin @ s + gain @ (acc[i] @ s + g[i])
             states[k] = s
     return Response(states[:, :n], states[:, n : 2 * n], states[:, 2 * n :], x_axle, b, r)

@@ -1,0 +1,27 @@
+"""Arguments shared by subcommands: scenario selection and overrides, JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from bridge_monitor.scenario import NAMED_SCENARIOS, Scenario, load_scenario
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--scenario", "-s", default="intact", metavar="S",
+        help=f"a named scenario ({', '.join(NAMED_SCENARIOS)}) or a YAML file (default: intact)",
+    )
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set convoy.speed=12 (repeatable; values are YAML)",
+    )
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    return load_scenario(args.scenario, args.overrides)
+
+
+def print_json(obj) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
