@@ -49,7 +49,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("bridge.flexural_rigidity", float, 1.56e10, "N*m^2", "EI (Table 3)", 0, 1e14),
     _k("bridge.elements", int, 300, "-", "Hermite beam elements (paper: 300 of 0.1 m)", 4, 5000, True),
     _k("bridge.modes", int, 5, "-", "modes kept in the modal superposition (Eq. 32; paper: 5)", 1, 20, True),
-    _k("bridge.damping_ratio", float, 0.02, "-", "modal damping ratio of every mode (the paper gives none)", 0, 0.5, True),
+    _k("bridge.damping_ratio", float, 0.02, "-", "modal damping ratio of every mode (the paper gives none)",
+       0, 0.5, True),
     _k("convoy.speed", float, 10.0, "m/s", "convoy speed v (Table 2)", 1, 30, True),
     _k("convoy.speed_variation.amplitude", float, 0.0, "-",
        "relative amplitude a of v(t) = v (1 + a sin(2 pi t / T))", 0, 0.2, True),
@@ -207,7 +208,8 @@ def _check_damage(damage, length: float) -> list[dict]:
             red = _number(f"{where}.reduction", item["reduction"], low=0, high=1, high_open=True)
             if pos - seg / 2 < 0 or pos + seg / 2 > length:
                 raise ScenarioError(
-                    f"{where}: stiffness loss [{pos - seg / 2:g}, {pos + seg / 2:g}] m lies outside the span [0, {length:g}] m"
+                    f"{where}: stiffness loss [{pos - seg / 2:g}, {pos + seg / 2:g}] m lies outside "
+                    f"the span [0, {length:g}] m"
                 )
             out.append({"type": kind, "position": pos, "length": seg, "reduction": red})
     return out
@@ -216,7 +218,9 @@ def _check_damage(damage, length: float) -> list[dict]:
 def _check_profile(profile):
     if isinstance(profile, str):
         if profile not in NAMED_PROFILES:
-            raise ScenarioError(f"road.profile: unknown profile {profile!r} (use {', '.join(NAMED_PROFILES)} or a mapping)")
+            raise ScenarioError(
+                f"road.profile: unknown profile {profile!r} (use {', '.join(NAMED_PROFILES)} or a mapping)"
+            )
         return profile
     if isinstance(profile, Mapping):
         keys = set(profile)
@@ -352,7 +356,9 @@ def scenario_path(name: str) -> Path | None:
     return None
 
 
-def load_scenario(source: str | Path | Mapping | None = None, overrides: Iterable[str] | Mapping | None = None) -> Scenario:
+def load_scenario(
+    source: str | Path | Mapping | None = None, overrides: Iterable[str] | Mapping | None = None
+) -> Scenario:
     """A named scenario (``intact``, ``support_fixed``, ``stiffness_loss``), a YAML path or a mapping."""
     if source is None:
         source = "intact"
@@ -361,7 +367,9 @@ def load_scenario(source: str | Path | Mapping | None = None, overrides: Iterabl
     else:
         path = scenario_path(str(source)) or Path(source)
         if not path.exists():
-            raise ScenarioError(f"scenario {str(source)!r}: no such named scenario ({', '.join(NAMED_SCENARIOS)}) or file")
+            raise ScenarioError(
+                f"scenario {str(source)!r}: no such named scenario ({', '.join(NAMED_SCENARIOS)}) or file"
+            )
         try:
             tree = yaml.safe_load(path.read_text()) or {}
         except (OSError, yaml.YAMLError) as exc:

@@ -66,7 +66,9 @@ def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> Simulatio
     nt = pass_steps(scenario, convoy)
     motion = convoy_motion(nt, dt, scenario["convoy.speed"], scenario["convoy.speed_variation.amplitude"],
                            scenario["convoy.speed_variation.period"])
-    road = make_profile(scenario["road.profile"], convoy.rear_offset - 1.0, motion.position[-1] + convoy.front_offset + 1)
+    road = make_profile(
+        scenario["road.profile"], convoy.rear_offset - 1.0, motion.position[-1] + convoy.front_offset + 1.0
+    )
     resp = integrate(modes, convoy, road, motion, scenario.bridge_start, dt)
 
     stride = scenario.sample_stride

@@ -125,7 +125,7 @@ def integrate(
         dofs = np.flatnonzero(convoy.vehicle_of_dof == veh)
         axles = np.flatnonzero(np.any(convoy.axle_dofs[:, dofs] != 0, axis=1))
         d0[nm + dofs] = np.linalg.lstsq(convoy.axle_dofs[np.ix_(axles, dofs)], r[0, axles], rcond=None)[0]
-    k0, c0, f0 = _system(modes, convoy, b[:1], bp[:1], r[:1], rp[:1], motion.speed[:1])
+    k0, _, f0 = _system(modes, convoy, b[:1], bp[:1], r[:1], rp[:1], motion.speed[:1])
     a0 = (f0[0] - k0[0] @ d0) / mass
 
     states = np.empty((nt, 3 * n))

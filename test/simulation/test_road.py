@@ -1,5 +1,7 @@
 """Road profiles against the target PSD of Eq. 39 (Table 4)."""
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.signal import welch
@@ -15,7 +17,7 @@ def test_profile_psd_matches_eq39_within_25_percent(name):
     f, s = welch(r, fs=1 / step, nperseg=2**14)
     target = psd(f, *GRADES[name[:2]])
     edges = np.geomspace(0.05, 5.0, 13)
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    for lo, hi in itertools.pairwise(edges):
         band = (f >= lo) & (f < hi)
         ratio = np.mean(s[band]) / np.mean(target[band])
         assert 0.75 <= ratio <= 1.25, f"{name}: PSD ratio {ratio:.3f} in {lo:.3f}-{hi:.3f} cycle/m"

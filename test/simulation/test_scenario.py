@@ -26,7 +26,8 @@ def test_named_scenarios_load(name):
 def test_overrides_and_files(tmp_path):
     f = tmp_path / "mine.yaml"
     f.write_text("convoy:\n  speed: 12\nbridge:\n  damage:\n    - {type: support_rotation_fixed, support: right}\n")
-    sc = load_scenario(str(f), ["convoy.monitoring.count=5", "road.profile={alpha: 0.003, eta: 0.02, xi: 2.5, seed: 9}"])
+    profile = "road.profile={alpha: 0.003, eta: 0.02, xi: 2.5, seed: 9}"
+    sc = load_scenario(str(f), ["convoy.monitoring.count=5", profile])
     assert sc.name == "mine" and sc["convoy.speed"] == 12.0 and sc["convoy.monitoring.count"] == 5
     assert sc["bridge.damage"] == [{"type": "support_rotation_fixed", "support": "right"}]
     assert sc["road.profile"]["seed"] == 9
@@ -46,7 +47,8 @@ def test_overrides_and_files(tmp_path):
         ("convoy.speed=31", "convoy.speed"),
         ("convoy.monitoring.count=9", "convoy.monitoring.count"),
         ("bridge.damage=[{type: stiffness_loss, position: 29.9, length: 1, reduction: 0.4}]", "bridge.damage[0]"),
-        ("bridge.damage=[{type: stiffness_loss, position: 15, length: 1, reduction: 1.2}]", "bridge.damage[0].reduction"),
+        ("bridge.damage=[{type: stiffness_loss, position: 15, length: 1, reduction: 1.2}]",
+         "bridge.damage[0].reduction"),
         ("bridge.damage=[{type: stiffness_loss, position: 15, length: 1, reduction: 0}]", "bridge.damage[0].reduction"),
         ("bridge.damage=[{type: support_rotation_fixed, support: middle}]", "bridge.damage[0].support"),
         ("bridge.damage=[{type: crack}]", "bridge.damage[0].type"),
