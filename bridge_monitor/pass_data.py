@@ -50,7 +50,7 @@ class VehicleRecord:
     def __len__(self) -> int:
         return len(self.stamps)
 
-    def slice(self, sl: slice) -> "VehicleRecord":
+    def slice(self, sl: slice) -> VehicleRecord:
         return VehicleRecord(
             self.stamps[sl], self.specific_force[sl], self.laser_range[sl], self.distance[sl], self.speed[sl]
         )

@@ -1,0 +1,72 @@
+# Set-up and checks for bridge_monitor. Needs only Python 3.10-3.13 with venv (no ROS install).
+#   make test   create/update .venv from requirements/lock.txt, then ruff and pytest
+#   make demo   same set-up, then the main job (python -m bridge_monitor.demo)
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip --require-virtualenv --disable-pip-version-check
+PIP_VERSION := 26.3
+LOCK := requirements/lock.txt
+# .venv is rebuilt from scratch when the lock changes, and the project reinstalled when its set-up changes.
+LOCK_STAMP := $(VENV)/.lock-installed
+PROJECT_STAMP := $(VENV)/.project-installed
+
+.PHONY: all venv test lint demo bench lock clean
+all: test
+
+venv: $(PROJECT_STAMP)
+
+$(LOCK_STAMP): $(LOCK)
+	@$(PYTHON) -c 'import sys, venv, ensurepip; sys.exit(not (3, 10) <= sys.version_info[:2] <= (3, 13))' 2>/dev/null \
+	  || { echo "make: PYTHON=$(PYTHON) must be CPython 3.10-3.13 with venv (Debian/Ubuntu: apt-get install python3-venv)" >&2; exit 2; }
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet pip==$(PIP_VERSION)
+	$(PIP) install -r $(LOCK)
+	touch $@
+
+# Editable install: console scripts land in .venv/bin; source edits need no reinstall.
+$(PROJECT_STAMP): $(LOCK_STAMP) setup.py setup.cfg
+	$(PIP) install --no-deps --no-build-isolation -e .
+	$(PIP) check
+	touch $@
+
+lint: venv
+	$(VENV)/bin/ruff check .
+
+# Runs pytest even when ruff fails, so one run reports both; fails if either fails (pytest's code first,
+# so 5, no tests collected, fails too).
+test: venv
+	$(VENV)/bin/ruff check .; lint=$$?; $(PY) -m pytest; tests=$$?; \
+	  [ $$tests -eq 0 ] || exit $$tests; exit $$lint
+
+demo: venv
+	$(PY) -m bridge_monitor.demo
+
+bench: venv
+	@set -e; found=0; for f in bench/*.py; do \
+	  [ -e "$$f" ] || continue; found=1; echo "== $$f"; $(PY) "$$f"; done; \
+	[ $$found = 1 ] || { echo "no bench/*.py yet" >&2; exit 1; }
+
+# Re-resolve the pins from requirements/dev.txt in a throw-away venv. Run it with the oldest supported
+# Python (e.g. make lock PYTHON=python3.10) so the lock installs on every supported version.
+LOCK_HEADER1 := \# Exact versions of every dependency (runtime + dev, transitive included), minus pip and the project.
+LOCK_HEADER2 := \# Resolved on CPython 3.10 (the oldest supported) so one lock serves 3.10-3.13. Regenerate: make lock.
+# pip freeze minus pip and the egg-info records nested inside the ROS wheels (not installable by those names).
+FREEZE := import importlib.metadata as m; \
+  d = {x.metadata['Name'].lower(): x.metadata['Name'] + '==' + x.version for x in m.distributions() \
+       if x.read_text('INSTALLER') and x.metadata['Name'].lower() != 'pip'}; \
+  print(chr(10).join(d[k] for k in sorted(d)))
+
+lock:
+	rm -rf build/lockvenv
+	$(PYTHON) -m venv build/lockvenv
+	build/lockvenv/bin/python -m pip install --quiet --disable-pip-version-check pip==$(PIP_VERSION)
+	build/lockvenv/bin/python -m pip install --disable-pip-version-check -r requirements/dev.txt
+	{ echo "$(LOCK_HEADER1)"; echo "$(LOCK_HEADER2)"; build/lockvenv/bin/python -c "$(FREEZE)"; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK)
+	rm -rf build/lockvenv
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info .pytest_cache .ruff_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +
