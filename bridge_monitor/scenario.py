@@ -336,7 +336,10 @@ def parse_override(text: str) -> tuple[str, Any]:
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: cannot parse value {raw!r}: {str(exc).splitlines()[0]}") from None
     if path in SCHEMA_BY_PATH and SCHEMA_BY_PATH[path].kind is float and isinstance(value, str):
-        raise ScenarioError(f"{path}: expected a number, got {raw!r}")
+        try:  # YAML 1.1 reads 1e-6 (no dot) as a string
+            value = float(raw)
+        except ValueError:
+            raise ScenarioError(f"{path}: expected a number, got {raw!r}") from None
     return path, value
 
 

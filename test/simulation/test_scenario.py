@@ -32,6 +32,7 @@ def test_overrides_and_files(tmp_path):
     assert sc["bridge.damage"] == [{"type": "support_rotation_fixed", "support": "right"}]
     assert sc["road.profile"]["seed"] == 9
     assert load_scenario(sc.to_dict()) == sc
+    assert load_scenario("intact", ["sensors.odometry_resolution=1e-6"])["sensors.odometry_resolution"] == 1e-6
 
 
 @pytest.mark.parametrize(

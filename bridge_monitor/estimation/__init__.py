@@ -1,0 +1,26 @@
+"""The paper's Section 2, Steps 1-4 (Eqs. 1-30, 40, 41): mode shapes from passing vehicles and MAC."""
+
+from .assessment import DEFAULT_THRESHOLD, Assessment
+from .baseline import Baseline, load_baseline, save_baseline, sine_baseline
+from .pipeline import Estimator, EstimatorConfig, Intermediates, assess_d, estimate
+from .statistics import Summary, summarise
+from .step4_mode_shapes import correlation_degree, mac, mac_matrix
+
+__all__ = [
+    "DEFAULT_THRESHOLD",
+    "Assessment",
+    "Baseline",
+    "Estimator",
+    "EstimatorConfig",
+    "Intermediates",
+    "Summary",
+    "assess_d",
+    "correlation_degree",
+    "estimate",
+    "load_baseline",
+    "mac",
+    "mac_matrix",
+    "save_baseline",
+    "sine_baseline",
+    "summarise",
+]

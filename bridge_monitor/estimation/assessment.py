@@ -1,0 +1,79 @@
+"""The Assessment result of one pass, and its JSON form."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+#: Default state threshold on the averaged MAC; see docs/estimation.md for the choice.
+DEFAULT_THRESHOLD = 0.985
+
+
+def _clean(value):
+    """JSON-safe: numpy scalars and arrays to Python, non-finite floats to None."""
+    if hasattr(value, "tolist"):
+        value = value.tolist()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+@dataclass
+class Assessment:
+    """Steps 1-4 for one pass. When ``valid`` is False, ``reason`` says why and no MAC is given."""
+
+    valid: bool
+    reason: str | None = None
+    mac_mean: float | None = None
+    mac: list[float] = field(default_factory=list)
+    positions_m: list[float] = field(default_factory=list)
+    mode_shapes: list[list[float]] = field(default_factory=list)  # one list per mode
+    singular_values: list[float] = field(default_factory=list)
+    condition_number: dict = field(default_factory=dict)  # {"max": .., "median": ..}
+    baseline: str = "sine"
+    threshold: float = DEFAULT_THRESHOLD
+    correlation_degree: float | None = None
+    pairing: list[int] = field(default_factory=list)  # estimated column paired with baseline mode l
+    window: dict = field(default_factory=dict)
+    sequence: int = 0
+    vehicles: int = 0
+
+    @property
+    def state(self) -> str:
+        if not self.valid:
+            return "invalid"
+        return "consistent" if self.mac_mean >= self.threshold else "deviates"
+
+    @classmethod
+    def invalid(cls, reason: str, **kwargs) -> Assessment:
+        return cls(valid=False, reason=reason, **kwargs)
+
+    def to_dict(self) -> dict:
+        return _clean(
+            {
+                "valid": self.valid,
+                "reason": self.reason,
+                "state": self.state,
+                "mac_mean": self.mac_mean,
+                "mac": self.mac,
+                "positions_m": self.positions_m,
+                "mode_shapes": self.mode_shapes,
+                "singular_values": self.singular_values,
+                "condition_number": self.condition_number,
+                "baseline": self.baseline,
+                "threshold": self.threshold,
+                "correlation_degree": self.correlation_degree,
+                "pairing": self.pairing,
+                "window": self.window,
+                "sequence": self.sequence,
+                "vehicles": self.vehicles,
+            }
+        )
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent)

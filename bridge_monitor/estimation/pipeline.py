@@ -1,0 +1,403 @@
+"""Steps 1-4 for one pass: ``estimate(pass_data, config, baseline) -> Assessment``.
+
+``Estimator(config, baseline).prepare(pass)`` does the noise-independent work once (validation
+of stamps and counts, positions, crossings, the window, N(t_k)^-1); ``.run(pass)`` then costs
+only Steps 1, 2 and 4 on the accelerometer and laser signals. For a pass with the same
+stamps and distances as the prepared one the result equals ``estimate()``; for any other
+pass ``run`` prepares afresh.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.errors import InputError
+from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData
+
+from .assessment import DEFAULT_THRESHOLD, Assessment
+from .baseline import Baseline, sine_baseline
+from .step1_forced_displacement import forced_displacement
+from .step2_roughness_cancellation import DRIFT_MODELS, drift_operator
+from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
+from .step4_mode_shapes import correlation_degree, generalised_coordinates, mac_matrix, mode_shapes, pair_modes
+from .synchronisation import POSITION_METHODS, crop_slice, crossing_time, fit_positions, position_spline
+
+SIGNALS = ("stamps", "specific_force", "laser_range", "distance")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Estimator settings (SI). fixed_point_count None means n_ve - 1 (the paper's n_fix = n_mov)."""
+
+    gravity: float = STANDARD_GRAVITY
+    integration_margin_m: float = 1.0
+    fixed_point_count: int | None = None
+    dummy_ends: bool = True
+    pairing: str = "index"
+    drift_model: str = "vehicle_clocks"
+    threshold: float = DEFAULT_THRESHOLD
+    knot_spacing_s: float = 0.1
+    position_method: str = "auto"
+    min_window_samples: int = 20
+
+    def __post_init__(self):
+        def bad(key, why):
+            raise InputError(f"estimation config: {key} {why}")
+
+        for key in ("gravity", "threshold", "integration_margin_m", "knot_spacing_s"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                bad(key, f"must be a finite number, got {v!r}")
+        if self.integration_margin_m < 0:
+            bad("integration_margin_m", "must be >= 0")
+        if self.knot_spacing_s <= 0:
+            bad("knot_spacing_s", "must be > 0")
+        if not 0.0 <= self.threshold <= 1.0:
+            bad("threshold", f"must lie in [0, 1], got {self.threshold}")
+        if self.fixed_point_count is not None and (
+            isinstance(self.fixed_point_count, bool)
+            or not isinstance(self.fixed_point_count, int)
+            or self.fixed_point_count < 1
+        ):
+            bad("fixed_point_count", f"must be a positive integer or null, got {self.fixed_point_count!r}")
+        if not isinstance(self.dummy_ends, bool):
+            bad("dummy_ends", f"must be true or false, got {self.dummy_ends!r}")
+        if self.pairing not in ("index", "best"):
+            bad("pairing", f"must be 'index' or 'best', got {self.pairing!r}")
+        if self.position_method not in POSITION_METHODS:
+            bad("position_method", f"must be one of {', '.join(POSITION_METHODS)}, got {self.position_method!r}")
+        if self.drift_model not in DRIFT_MODELS:
+            bad("drift_model", f"must be one of {', '.join(DRIFT_MODELS)}, got {self.drift_model!r}")
+        if isinstance(self.min_window_samples, bool) or not isinstance(self.min_window_samples, int):
+            bad("min_window_samples", "must be an integer")
+        if self.min_window_samples < 3:
+            bad("min_window_samples", "must be >= 3")
+
+    @classmethod
+    def from_mapping(cls, values: dict | None) -> EstimatorConfig:
+        """From a plain dict (e.g. a scenario's ``estimation`` section); unknown keys are an error."""
+        values = dict(values or {})
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise InputError(f"estimation config: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+        return cls(**values)
+
+
+class _Invalid(Exception):
+    """Internal: the pass cannot be assessed; the message is the Assessment's reason."""
+
+
+def _first(mask: np.ndarray) -> int:
+    return int(np.argmax(mask))
+
+
+def validate_signals(pass_data: PassData, names=SIGNALS) -> None:
+    """NaN/inf, stamps that do not increase, counts that decrease. Raises _Invalid naming vehicle and sample."""
+    for v, rec in enumerate(pass_data.vehicles, start=1):
+        for name in names:
+            arr = np.asarray(getattr(rec, name), dtype=float)
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                k = _first(bad)
+                raise _Invalid(f"vehicle {v}, sample {k}: {name} is {arr[k]}")
+        if "stamps" in names:
+            t = np.asarray(rec.stamps, dtype=float)
+            back = np.diff(t) <= 0
+            if back.any():
+                k = _first(back) + 1
+                what = "repeats" if t[k] == t[k - 1] else "goes backwards"
+                raise _Invalid(f"vehicle {v}, sample {k}: stamp {what} ({t[k - 1]:.9f} s -> {t[k]:.9f} s)")
+        if "distance" in names:
+            d = np.asarray(rec.distance, dtype=float)
+            back = np.diff(d) < 0
+            if back.any():
+                k = _first(back) + 1
+                raise _Invalid(f"vehicle {v}, sample {k}: distance goes backwards ({d[k - 1]:.4f} m -> {d[k]:.4f} m)")
+
+
+@dataclass
+class _Vehicle:
+    sl: slice  # cropped samples of the original record
+    t: np.ndarray  # stamps [s]
+    x: np.ndarray  # reconstructed position, bridge frame [m]
+    t_in: float  # crossing of x = 0
+    t_out: float  # crossing of x = L
+    eval_x: np.ndarray = None  # positions at which U_v is needed: [as leader..., as follower...]
+
+
+@dataclass
+class PreparedPass:
+    """The noise-independent part of a pass (positions, window, N(t_k)^-1)."""
+
+    stamps: tuple  # original stamps and distances, to recognise the same pass
+    distances: tuple
+    vehicles: list
+    grid: np.ndarray  # common leader-clock times t_a..t_b (vehicle 1's stamps) [s]
+    moving: np.ndarray  # (m, n_mov) moving observation points x_i(t_k) [m]
+    pair_x: list  # per pair: leader positions [grid (m), drift-fit points]
+    drift: list  # per pair: DriftOperator
+    ops: np.ndarray  # (m, n_fix, n_mov) N(t_k)^-1 blocks
+    kappa: np.ndarray  # (m,) Eq. 40
+    fixed: np.ndarray  # fixed points [m]
+    bridge_start: float
+    length: float
+    baseline: Baseline
+    window: dict
+    sequence: int
+
+
+@dataclass
+class Intermediates:
+    """What Steps 1-4 computed, for tests and diagnostics."""
+
+    grid: np.ndarray  # (m,)
+    moving: np.ndarray  # (m, n_mov)
+    dy: np.ndarray  # (n_mov, m) Step 2 after Eq. 7
+    d: np.ndarray  # (n_fix, m) Eq. 22
+    kappa: np.ndarray  # (m,)
+    fixed: np.ndarray
+
+
+class Estimator:
+    """Steps 1-4 with a fixed config and baseline (None: sines at the pass's fixed points)."""
+
+    def __init__(self, config: EstimatorConfig | None = None, baseline: Baseline | None = None):
+        self.config = config or EstimatorConfig()
+        self.baseline = baseline
+        self._prepared: PreparedPass | None = None
+
+    # -- noise-independent work -------------------------------------------------------------
+    def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
+        """Prepare a pass; returns an invalid Assessment instead when it cannot be assessed."""
+        try:
+            self._prepared = self._prepare(pass_data)
+        except _Invalid as exc:
+            self._prepared = None
+            return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
+                                      threshold=self.config.threshold, baseline=self._baseline_name())
+        return self._prepared
+
+    def _baseline_name(self) -> str:
+        return self.baseline.source if self.baseline is not None else "sine"
+
+    def _prepare(self, p: PassData) -> PreparedPass:
+        cfg = self.config
+        n_ve = p.vehicle_count
+        if n_ve < 3:
+            raise _Invalid(f"need at least 3 vehicles, got {n_ve}")
+        length = float(p.bridge_length)
+        start = float(p.bridge_start)
+        if not (math.isfinite(length) and length > 0 and math.isfinite(start)):
+            raise _Invalid(f"bridge_start {p.bridge_start} and bridge_length {p.bridge_length} must be finite, L > 0")
+        validate_signals(p)
+        end = start + length
+        entry_idx = []
+        for v, rec in enumerate(p.vehicles, start=1):
+            d = np.asarray(rec.distance, dtype=float)
+            if len(d) < 4:
+                raise _Invalid(f"vehicle {v}: only {len(d)} samples")
+            if d[-1] < start or d[0] > end:
+                raise _Invalid(
+                    f"vehicle {v} never crosses the bridge: its distance spans {d[0]:.3f}..{d[-1]:.3f} m, "
+                    f"the bridge {start:.3f}..{end:.3f} m"
+                )
+            if d[0] > start:
+                raise _Invalid(f"vehicle {v}, sample 0: pass too short: record starts at {d[0]:.3f} m, "
+                               f"after the bridge entry at {start:.3f} m")
+            if d[-1] < end:
+                raise _Invalid(f"vehicle {v}, sample {len(d) - 1}: pass too short: record ends at {d[-1]:.3f} m, "
+                               f"before the bridge exit at {end:.3f} m")
+            entry_idx.append(int(np.searchsorted(d, start, side="left")))
+        for v in range(1, n_ve):
+            t_lead = float(p.vehicles[v - 1].stamps[entry_idx[v - 1]])
+            k = entry_idx[v]
+            t_foll = float(p.vehicles[v].stamps[k])
+            if t_foll <= t_lead:
+                raise _Invalid(
+                    f"vehicle {v + 1}, sample {k}: vehicles in the wrong order: vehicle {v + 1} reaches the bridge at "
+                    f"t = {t_foll:.3f} s, not after vehicle {v} (t = {t_lead:.3f} s); vehicle 1 must lead"
+                )
+        n_mov = n_ve - 1
+        n_fix = cfg.fixed_point_count or n_mov
+        if n_fix > n_mov:
+            raise _Invalid(f"{n_fix} fixed points need at least {n_fix + 1} vehicles, got {n_ve}")
+        fixed = fixed_points(length, n_fix)
+        baseline = self.baseline if self.baseline is not None else sine_baseline(fixed, length, n_fix)
+        why = baseline.mismatch(fixed, n_fix)
+        if why:
+            raise _Invalid(why)
+
+        # positions and crossings
+        lo, hi = start - cfg.integration_margin_m, end + cfg.integration_margin_m
+        vehicles, methods = [], []
+        for v, rec in enumerate(p.vehicles, start=1):
+            sl = crop_slice(rec.distance, lo, hi)
+            t = np.asarray(rec.stamps[sl], dtype=float)
+            try:
+                x, how = fit_positions(t, rec.distance[sl], cfg.knot_spacing_s, cfg.position_method)
+                x = x - start
+            except ValueError as exc:
+                raise _Invalid(f"vehicle {v}: cannot fit a position to the tire counts ({exc})") from exc
+            back = np.diff(x) <= 0
+            if back.any():
+                k = sl.start + _first(back) + 1
+                raise _Invalid(f"vehicle {v}, sample {k}: reconstructed position does not increase (vehicle stopped?)")
+            vehicles.append(_Vehicle(sl, t, x, crossing_time(t, x, 0.0), crossing_time(t, x, length)))
+            methods.append(how)
+
+        # window (leader clock): last moving point (vehicle n_mov) reaches x_hat_1 .. vehicle 1 reaches x_hat_n
+        t_a = crossing_time(vehicles[n_mov - 1].t, vehicles[n_mov - 1].x, fixed[0])
+        t_b = crossing_time(vehicles[0].t, vehicles[0].x, fixed[-1])
+        t1 = vehicles[0].t
+        sel = (t1 >= t_a) & (t1 <= t_b)
+        m = int(sel.sum())
+        if t_b <= t_a or m < cfg.min_window_samples:
+            raise _Invalid(
+                f"pass too short for the window: vehicle {n_mov} reaches {fixed[0]:.3f} m at t = {t_a:.3f} s and "
+                f"vehicle 1 reaches {fixed[-1]:.3f} m at t = {t_b:.3f} s, {m} samples (need {cfg.min_window_samples})"
+            )
+        grid = t1[sel]
+        moving = np.empty((m, n_mov))
+        for i in range(n_mov):
+            veh = vehicles[i]
+            moving[:, i] = veh.x[sel] if i == 0 else np.interp(grid, veh.t, veh.x)
+        # Step 2 evaluation points and drift removal (Eq. 7), per pair
+        margin = cfg.integration_margin_m
+        pair_x, drift = [], []
+        for i in range(n_mov):
+            lead, foll = vehicles[i], vehicles[i + 1]
+            fit_x, fit_t = np.array([0.0, length]), np.array([lead.t_in, lead.t_out])
+            if cfg.drift_model == "vehicle_clocks":
+                off = ((lead.x >= -margin) & (lead.x < 0.0)) | ((lead.x > length) & (lead.x <= length + margin))
+                off &= (lead.x >= foll.x[0]) & (lead.x <= foll.x[-1])  # where the follower has data
+                fit_x, fit_t = np.concatenate([fit_x, lead.x[off]]), np.concatenate([fit_t, lead.t[off]])
+            pair_x.append(np.concatenate([moving[:, i], fit_x]))
+            drift.append(drift_operator(grid, np.interp(moving[:, i], foll.x, foll.t), fit_t,
+                                        np.interp(fit_x, foll.x, foll.t), lead.t_in, lead.t_out, cfg.drift_model))
+        for v, veh in enumerate(vehicles):
+            parts = []
+            if v < n_mov:
+                parts.append(pair_x[v])
+            if v > 0:
+                parts.append(pair_x[v - 1])
+            veh.eval_x = np.concatenate(parts)
+        ops, kappa = conversion_operators(moving, fixed, length, cfg.dummy_ends)
+        taus = [
+            crossing_time(vehicles[i + 1].t, vehicles[i + 1].x, 0.5 * length)
+            - crossing_time(vehicles[i].t, vehicles[i].x, 0.5 * length)
+            for i in range(n_mov)
+        ]
+        window = {
+            "t_a": float(grid[0]),
+            "t_b": float(grid[-1]),
+            "samples": m,
+            "clock": "vehicle 1 (leader clock, Eq. 6)",
+            "tau_s": float(np.mean(taus)),
+            "tau_per_pair_s": [float(x) for x in taus],
+            "position_fit": methods,
+        }
+        return PreparedPass(
+            stamps=tuple(rec.stamps for rec in p.vehicles),
+            distances=tuple(rec.distance for rec in p.vehicles),
+            vehicles=vehicles,
+            grid=grid,
+            moving=moving,
+            pair_x=pair_x,
+            drift=drift,
+            ops=ops,
+            kappa=kappa,
+            fixed=fixed,
+            bridge_start=p.bridge_start,
+            length=length,
+            baseline=baseline,
+            window=window,
+            sequence=p.sequence,
+        )
+
+    def _same_pass(self, p: PassData) -> bool:
+        pp = self._prepared
+        if pp is None or p.vehicle_count != len(pp.vehicles):
+            return False
+        if p.bridge_start != pp.bridge_start or p.bridge_length != pp.length:
+            return False
+        return all(
+            (a.stamps is s or np.array_equal(a.stamps, s)) and (a.distance is d or np.array_equal(a.distance, d))
+            for a, s, d in zip(p.vehicles, pp.stamps, pp.distances, strict=True)
+        )
+
+    # -- per-realisation work ---------------------------------------------------------------
+    def intermediates(self, pass_data: PassData) -> Intermediates | Assessment:
+        """Steps 1-3 results (or an invalid Assessment)."""
+        if not self._same_pass(pass_data):
+            prepared = self.prepare(pass_data)
+            if isinstance(prepared, Assessment):
+                return prepared
+        pp = self._prepared
+        try:
+            validate_signals(pass_data, ("specific_force", "laser_range"))
+        except _Invalid as exc:
+            return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
+                                      threshold=self.config.threshold, baseline=pp.baseline.source)
+        n_mov = len(pp.vehicles) - 1
+        m = len(pp.grid)
+        values = []
+        for rec, veh in zip(pass_data.vehicles, pp.vehicles, strict=True):
+            u = forced_displacement(veh.t, rec.specific_force[veh.sl], rec.laser_range[veh.sl], self.config.gravity)
+            values.append(position_spline(veh.x, u)(veh.eval_x))  # U_v at [leader points, follower points]
+        dy = np.empty((n_mov, m))
+        for i in range(n_mov):
+            n_i = len(pp.pair_x[i])
+            lead = values[i][:n_i]
+            foll = values[i + 1][-n_i:]
+            e = lead - foll  # Eq. 6
+            dy[i] = pp.drift[i].remove(e[:m], e[m:])  # Eq. 7
+        d = apply_operators(pp.ops, dy)
+        return Intermediates(pp.grid, pp.moving, dy, d, pp.kappa, pp.fixed)
+
+    def run(self, pass_data: PassData) -> Assessment:
+        """Steps 1-4 on a pass (reusing the prepared work when the stamps and counts are the same)."""
+        inter = self.intermediates(pass_data)
+        if isinstance(inter, Assessment):
+            return inter
+        pp = self._prepared
+        return assess_d(inter.d, pp.baseline, self.config, inter.kappa, pp.window, pass_data.sequence,
+                        pass_data.vehicle_count)
+
+
+def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=None, sequence=0, vehicles=0):
+    """Step 4 (Eqs. 22-30, 41) on a D matrix (n_fix x m) against a baseline."""
+    n_modes = baseline.mode_count
+    shapes, sv = mode_shapes(d, n_modes)
+    macs = mac_matrix(shapes, baseline.shapes)  # (estimated, baseline)
+    order = pair_modes(macs, config.pairing)
+    per_mode = macs[order, np.arange(n_modes)]
+    q = generalised_coordinates(d, baseline.shapes)
+    kappa = np.asarray(kappa if kappa is not None else [np.nan])
+    return Assessment(
+        valid=True,
+        mac_mean=float(np.mean(per_mode)),  # Eq. 29
+        mac=[float(v) for v in per_mode],
+        positions_m=[float(v) for v in baseline.positions_m],
+        mode_shapes=[[float(v) for v in shapes[:, j]] for j in order],
+        singular_values=[float(v) for v in sv],
+        condition_number={"max": float(np.max(kappa)), "median": float(np.median(kappa))},
+        baseline=baseline.source,
+        threshold=config.threshold,
+        correlation_degree=correlation_degree(q) if d.shape[1] > 1 else None,
+        pairing=[int(j) + 1 for j in order],
+        window=dict(window or {}),
+        sequence=int(sequence),
+        vehicles=int(vehicles),
+    )
+
+
+def estimate(
+    pass_data: PassData, config: EstimatorConfig | None = None, baseline: Baseline | None = None
+) -> Assessment:
+    """Steps 1-4 on one pass. Invalid input gives ``Assessment(valid=False, reason=...)``, never a MAC."""
+    return Estimator(config, baseline).run(pass_data)

@@ -1,0 +1,187 @@
+"""Synchronisation by position: smooth positions from quantised tire counts, crossings, resampling.
+
+Each vehicle's position comes from its own tire-count distance, never from time x speed.
+Counts are floored to the counter resolution q, so count = x_true - e with e in [0, q).
+The position is a least-squares cubic spline of the counts against time (knots every
+``knot_spacing`` seconds: it averages the quantisation and follows +-2 % speed changes),
+which estimates x_true - mean(e). The floor bias mean(e) is then estimated as the largest
+count-minus-fit residual (residual = mean(e) - e_k, largest where e_k ~ 0), clipped to
+[0, q]; q is inferred from the lattice the counts lie on (0 for continuous counts). This
+is right both when the speed dithers the counts through the lattice (bias ~ q/2) and when
+the vehicle advances an exact number of counts per sample (constant e, e.g. 0 when the
+counts start on the lattice): a fixed q/2 would be up to q/2 wrong there, and Step 3
+amplifies millimetre position errors (kappa ~ 100-400).
+
+Coarse, dithering counts (a count step above a quarter of the travel per sample and
+per-sample steps that vary, e.g. 1 cm at 10 m/s +-2 % and 1 kHz) leave long stretches
+where the floor error barely changes (whenever v dt is close to a whole number of counts),
+and the least-squares fit follows their local mean: errors of several mm. For those,
+``method='auto'`` uses the set-membership fit instead: the cubic spline with the smallest
+total |4th difference| of its coefficients (least change of jerk) that keeps every sample
+inside its count interval [count, count + q], a linear programme (HiGHS), then centred where
+the count intervals pin it (see _feasible_positions). It falls back to least squares, and
+says so, when the intervals are infeasible. It is still ~0.3 mm rms off at 1 cm counts: not
+enough for roughness cancellation (docs/estimation.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import sparse
+from scipy.interpolate import CubicSpline
+from scipy.linalg import cho_factor, cho_solve
+from scipy.ndimage import minimum_filter1d
+from scipy.optimize import linprog
+
+#: Below this a lattice step is treated as "continuous counts" [m].
+_MIN_STEP = 1e-6
+
+#: method='auto' uses the set-membership fit when the count step exceeds this fraction of the travel per sample.
+COARSE_COUNT_RATIO = 0.25
+
+POSITION_METHODS = ("auto", "lsq", "feasible")
+
+#: The set-membership fit minimises the total |difference of this order| of the spline coefficients.
+SMOOTHNESS_ORDER = 4
+
+#: Largest centring shift of the set-membership fit, in count steps (see _feasible_positions).
+CENTRING_LIMIT = 0.1
+
+#: Window of the centring room, in knot spacings.
+CENTRING_WINDOW = 10
+
+
+def lattice_step(distance: np.ndarray, tol: float = 1e-7) -> float:
+    """Counter resolution q such that every count is a multiple of q (0.0 if none is found)."""
+    values = np.unique(np.asarray(distance, dtype=float))
+    if len(values) < 2:
+        return 0.0
+    diffs = np.unique(np.round(np.diff(values) / tol).astype(np.int64))
+    diffs = diffs[diffs > 0]
+    if len(diffs) > 1000:  # far too many distinct steps: continuous counts
+        return 0.0
+    step = int(np.gcd.reduce(diffs))
+    q = step * tol
+    if q < _MIN_STEP:
+        return 0.0
+    # the rounding above is to tol: accept q only if every diff is a multiple of q to within tol
+    ratio = np.diff(values) / q
+    if np.max(np.abs(ratio - np.round(ratio))) * q > 10 * tol:
+        return 0.0
+    return q
+
+
+def _uniform_cubic_basis(t: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Uniform cubic B-spline basis with knot spacing h from t[0]: (first coefficient index, 4 weights, n_coef)."""
+    s = (t - t[0]) / h
+    n_int = max(int(np.ceil(s[-1] - 1e-9)), 1)
+    j = np.minimum(np.floor(s).astype(np.int64), n_int - 1)
+    u = s - j
+    u2, u3 = u * u, u * u * u
+    w = np.stack([(1 - u) ** 3, 3 * u3 - 6 * u2 + 4, -3 * u3 + 3 * u2 + 3 * u + 1, u3], axis=1) / 6.0
+    return j, w, n_int + 3
+
+
+def _lsq_positions(t, d, q, j, w, n_coef):
+    # normal equations of the banded B-spline least squares: entry (j+a, j+b) collects w_a w_b
+    normal = np.zeros((n_coef, n_coef))
+    rhs = np.zeros(n_coef)
+    n_j = n_coef - 3  # first-coefficient indices j take values 0 .. n_coef - 4
+    idx = np.arange(n_j)
+    for a in range(4):
+        rhs[a:a + n_j] += np.bincount(j, weights=w[:, a] * d, minlength=n_j)
+        for b in range(a, 4):
+            acc = np.bincount(j, weights=w[:, a] * w[:, b], minlength=n_j)
+            normal[idx + a, idx + b] += acc
+            if b != a:
+                normal[idx + b, idx + a] += acc
+    d0 = d[0]  # solve for the offset from the first count: better conditioned right-hand side
+    rhs -= d0 * normal.sum(axis=1)
+    try:
+        coef = cho_solve(cho_factor(normal), rhs) + d0
+    except np.linalg.LinAlgError as exc:
+        raise ValueError("too few samples between spline knots") from exc
+    x = np.sum(w * coef[j[:, None] + np.arange(4)], axis=1)
+    if q == 0.0:
+        return x
+    return x + float(np.clip(np.max(d - x), 0.0, q))
+
+
+def _feasible_positions(t, d, q, j, w, n_coef):
+    """Least-|change of jerk| cubic spline inside the count intervals (LP), or None if infeasible."""
+    n = len(t)
+    basis = sparse.csr_array((w.ravel(), (np.repeat(np.arange(n), 4), (j[:, None] + np.arange(4)).ravel())),
+                             shape=(n, n_coef))
+    order = SMOOTHNESS_ORDER
+    rows = n_coef - order
+    if rows < 1:
+        return None
+    stencil = [(-1.0) ** (order - k) * math.comb(order, k) for k in range(order + 1)]
+    diff = sparse.diags_array(stencil, offsets=list(range(order + 1)), shape=(rows, n_coef))
+    eye = sparse.eye_array(rows)
+    zero = sparse.csr_array((n, rows))
+    # variables [c, s]: minimise sum s with |diff c| <= s and d <= basis c <= d + q (offset by d0)
+    a_ub = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
+                          sparse.hstack([basis, zero]), sparse.hstack([-basis, zero])]).tocsr()
+    d0 = d[0]
+    b_ub = np.concatenate([np.zeros(2 * rows), d - d0 + q, -(d - d0)])
+    cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * n_coef + [(0, None)] * rows, method="highs")
+    if res.status != 0:
+        return None
+    x = basis @ res.x[:n_coef] + d0
+    # An LP optimum sits on an edge of the feasible band. Where the band is narrow (the counts pin the position),
+    # centre it within the room a uniform shift has (running minima, over CENTRING_WINDOW knot spacings, of the
+    # slack to the lower and upper count bounds); where it is wide (counts barely changing their phase) keep the
+    # least-jerk bridge, hence the clip at CENTRING_LIMIT * q.
+    win = max(round(CENTRING_WINDOW * n / max(n_coef - 3, 1)), 3)
+    room_lo = minimum_filter1d(x - d, win, mode="nearest")
+    room_hi = minimum_filter1d(d + q - x, win, mode="nearest")
+    shift = np.clip(0.5 * (room_hi - room_lo), -CENTRING_LIMIT * q, CENTRING_LIMIT * q)
+    return x + _lsq_positions(t, shift, 0.0, j, w, n_coef)
+
+
+def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, method: str = "auto"):
+    """Smooth position at the sample times from quantised counts (see the module docstring).
+
+    Returns (positions, method used: 'lsq', 'feasible' or 'lsq (feasible fit failed)').
+    Raises ValueError when the samples cannot support the spline (e.g. a long gap).
+    """
+    t = np.asarray(t, dtype=float)
+    d = np.asarray(distance, dtype=float)
+    if method not in POSITION_METHODS:
+        raise ValueError(f"unknown position method {method!r}")
+    q = lattice_step(d)
+    j, w, n_coef = _uniform_cubic_basis(t, knot_spacing)
+    steps = np.diff(d)
+    travel = float(np.median(steps)) if len(d) > 1 else 0.0
+    # coarse: the step is comparable to the travel per sample AND the counts dither (not an exact progression,
+    # which least squares already follows exactly and which cannot tell a fine counter from a coarse one)
+    coarse = q > COARSE_COUNT_RATIO * max(travel, 1e-12) and np.ptp(steps) > 0.5 * q if q > 0.0 else False
+    if method == "feasible" or (method == "auto" and coarse):
+        if q > 0.0:
+            x = _feasible_positions(t, d, q, j, w, n_coef)
+            if x is not None:
+                return x, "feasible"
+        return _lsq_positions(t, d, q, j, w, n_coef), "lsq (feasible fit failed)"
+    return _lsq_positions(t, d, q, j, w, n_coef), "lsq"
+
+
+def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
+    """Samples with distance in [lo, hi] plus one sample on each side (clipped to the record)."""
+    d = np.asarray(distance)
+    i0 = int(np.searchsorted(d, lo, side="left")) - 1
+    i1 = int(np.searchsorted(d, hi, side="right")) + 1
+    return slice(max(i0, 0), min(i1, len(d)))
+
+
+def crossing_time(t: np.ndarray, x: np.ndarray, x0: float) -> float:
+    """Instant at which the increasing position x(t) passes x0 (linear between samples)."""
+    return float(np.interp(x0, x, t))
+
+
+def position_spline(x: np.ndarray, values: np.ndarray) -> CubicSpline:
+    """Cubic spline of a vehicle's signal against its own position (NOTES: linear leaves roughness)."""
+    return CubicSpline(x, values, axis=-1)
