@@ -24,7 +24,7 @@ from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DRIFT_MODELS, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
 from .step4_mode_shapes import correlation_degree, generalised_coordinates, mac_matrix, mode_shapes, pair_modes
-from .synchronisation import POSITION_METHODS, crop_slice, crossing_time, fit_positions, position_spline
+from .synchronisation import POSITION_METHODS, crop_slice, crossing_time, fit_positions, fit_slice, position_spline
 
 SIGNALS = ("stamps", "specific_force", "laser_range", "distance")
 
@@ -238,9 +238,11 @@ class Estimator:
         for v, rec in enumerate(p.vehicles, start=1):
             sl = crop_slice(rec.distance, lo, hi)
             t = np.asarray(rec.stamps[sl], dtype=float)
+            fsl = fit_slice(rec.stamps, sl)  # fitted over a longer stretch: spline end effects stay outside sl
             try:
-                x, how = fit_positions(t, rec.distance[sl], cfg.knot_spacing_s, cfg.position_method)
-                x = x - start
+                x, how = fit_positions(np.asarray(rec.stamps[fsl], dtype=float), rec.distance[fsl],
+                                       cfg.knot_spacing_s, cfg.position_method)
+                x = x[sl.start - fsl.start:sl.stop - fsl.start] - start
             except ValueError as exc:
                 raise _Invalid(f"vehicle {v}: cannot fit a position to the tire counts ({exc})") from exc
             back = np.diff(x) <= 0

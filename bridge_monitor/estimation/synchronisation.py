@@ -12,16 +12,29 @@ the vehicle advances an exact number of counts per sample (constant e, e.g. 0 wh
 counts start on the lattice): a fixed q/2 would be up to q/2 wrong there, and Step 3
 amplifies millimetre position errors (kappa ~ 100-400).
 
-Coarse, dithering counts (a count step above a quarter of the travel per sample and
-per-sample steps that vary, e.g. 1 cm at 10 m/s +-2 % and 1 kHz) leave long stretches
-where the floor error barely changes (whenever v dt is close to a whole number of counts),
-and the least-squares fit follows their local mean: errors of several mm. For those,
-``method='auto'`` uses the set-membership fit instead: the cubic spline with the smallest
-total |4th difference| of its coefficients (least change of jerk) that keeps every sample
-inside its count interval [count, count + q], a linear programme (HiGHS), then centred where
-the count intervals pin it (see _feasible_positions). It falls back to least squares, and
-says so, when the intervals are infeasible. It is still ~0.3 mm rms off at 1 cm counts: not
-enough for roughness cancellation (docs/estimation.md).
+Wherever v dt is close to a whole number of counts the floor error barely changes for a while,
+and least squares follows its local mean, not its global one: up to q/2 wrong there (0.7 mm at
+1 mm counts and 12 m/s +-2 %, several mm at 1 cm). ``method='auto'`` then uses the
+set-membership fit instead: the cubic spline with the smallest total |4th difference| of its
+coefficients (least change of jerk) that keeps every sample inside its count interval
+[count, count + q], a linear programme (HiGHS), then centred where the count intervals pin it
+(see _feasible_positions). Every sample's interval holds, so where they are narrow they pin the
+position locally, which one global bias cannot. 'auto' chooses it for dithering counts (per-sample
+steps that vary; q >= FEASIBLE_MIN_STEP) whose least-squares fit violates the count intervals
+(its residuals span more than q + FEASIBLE_MIN_STEP): a varying speed, 1 mm and 1 cm alike. At a
+constant speed (a periodic dither such as 7.5 or 12.5 counts per sample, or a well-mixed one)
+least squares is consistent with every interval and its error is constant in time, and it is
+kept: there the band is wide and an LP vertex wanders in it (12.5 m/s, 5 mm counts: MAC 0.61
+against 0.9999 with least squares). The set-membership fit falls back to least squares, and
+says so, when the intervals are infeasible.
+
+The pipeline fits over the crop plus FIT_EXTENSION_S of samples on each side (fit_slice), so
+that the spline's end effects fall outside the positions that are used.
+
+Information limit: how well the counts determine what Step 2 needs, the position difference
+X(t + tau) - X(t) between leader and follower, is the width of the set of splines that satisfy
+every count interval (docs/estimation.md): ~0.05 mm at 1 mm counts, 0.3-0.5 mm and up to
+9 mm near v dt = q at 1 cm counts and 10 m/s +-2 %. Roughness cancellation needs ~0.01 mm.
 """
 
 from __future__ import annotations
@@ -38,8 +51,13 @@ from scipy.optimize import linprog
 #: Below this a lattice step is treated as "continuous counts" [m].
 _MIN_STEP = 1e-6
 
-#: method='auto' uses the set-membership fit when the count step exceeds this fraction of the travel per sample.
-COARSE_COUNT_RATIO = 0.25
+#: method='auto': counts finer than this [m] stay least squares (within q/2 = 5 um, which Step 2 tolerates; a 1 um
+#: band can be tighter than the spline's own approximation error). Also the tolerance on the count intervals
+#: within which a least-squares fit counts as consistent with them.
+FEASIBLE_MIN_STEP = 1e-5
+
+#: The pipeline fits positions over the crop plus this much of the record on each side [s] (fit_slice).
+FIT_EXTENSION_S = 0.5
 
 POSITION_METHODS = ("auto", "lsq", "feasible")
 
@@ -155,18 +173,25 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
         raise ValueError(f"unknown position method {method!r}")
     q = lattice_step(d)
     j, w, n_coef = _uniform_cubic_basis(t, knot_spacing)
+    if method == "lsq" or q == 0.0:
+        return _lsq_positions(t, d, q, j, w, n_coef), "lsq"
     steps = np.diff(d)
-    travel = float(np.median(steps)) if len(d) > 1 else 0.0
-    # coarse: the step is comparable to the travel per sample AND the counts dither (not an exact progression,
-    # which least squares already follows exactly and which cannot tell a fine counter from a coarse one)
-    coarse = q > COARSE_COUNT_RATIO * max(travel, 1e-12) and np.ptp(steps) > 0.5 * q if q > 0.0 else False
-    if method == "feasible" or (method == "auto" and coarse):
-        if q > 0.0:
-            x = _feasible_positions(t, d, q, j, w, n_coef)
-            if x is not None:
-                return x, "feasible"
-        return _lsq_positions(t, d, q, j, w, n_coef), "lsq (feasible fit failed)"
-    return _lsq_positions(t, d, q, j, w, n_coef), "lsq"
+    x0 = _lsq_positions(t, d, 0.0, j, w, n_coef)
+    resid = d - x0  # = mean(e) - e_k where least squares follows the motion
+    lsq = x0 + float(np.clip(np.max(resid), 0.0, q))
+    if method == "auto":
+        # set membership for dithering counts (not an exact progression, which least squares follows exactly) whose
+        # least-squares fit breaks the count intervals: some count_k <= x_k < count_k + q fails by more than
+        # FEASIBLE_MIN_STEP, i.e. the local mean of the floor error is not the global one (a varying speed). A
+        # constant speed gives a periodic or well-mixed dither, least squares is consistent and its error constant.
+        dither = q >= FEASIBLE_MIN_STEP and np.ptp(steps) > 0.5 * q
+        inconsistent = np.ptp(resid) > q + FEASIBLE_MIN_STEP
+        if not (dither and inconsistent):
+            return lsq, "lsq"
+    x = _feasible_positions(t, d, q, j, w, n_coef)
+    if x is not None:
+        return x, "feasible"
+    return lsq, "lsq (feasible fit failed)"
 
 
 def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
@@ -175,6 +200,14 @@ def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
     i0 = int(np.searchsorted(d, lo, side="left")) - 1
     i1 = int(np.searchsorted(d, hi, side="right")) + 1
     return slice(max(i0, 0), min(i1, len(d)))
+
+
+def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S) -> slice:
+    """The crop ``sl`` widened by ``extension`` seconds of samples on each side (clipped to the record)."""
+    t = np.asarray(stamps, dtype=float)
+    i0 = int(np.searchsorted(t, t[sl.start] - extension, side="left"))
+    i1 = int(np.searchsorted(t, t[sl.stop - 1] + extension, side="right"))
+    return slice(max(min(i0, sl.start), 0), min(max(i1, sl.stop), len(t)))
 
 
 def crossing_time(t: np.ndarray, x: np.ndarray, x0: float) -> float:

@@ -112,13 +112,64 @@ def test_robust_sync_each_effect(sim, ideal_sync, overrides):
     assert abs(a.mac_mean - ideal_sync) <= 0.01, (a.mac_mean, ideal_sync)
 
 
-@pytest.mark.xfail(strict=True, reason="1 cm counts with +-2 % speed: 0.970 vs 0.998; the set-membership positions "
-                   "are still 0.27 mm rms off and road slope turns that into Step-2 error (docs/estimation.md)")
 def test_robust_sync_combined(sim, ideal_sync):
-    # the issue's case: default scenario, 1 cm counts and +-2 % speed variation (set-membership position fit)
+    # the issue's case: default scenario, 1 cm counts and +-2 % speed variation (set-membership position fit).
+    # It passes (0.9980 vs 0.9981), but by chance: the positions are still ~0.1 mm off in the Step-2 difference,
+    # and the neighbouring cases below fail (docs/estimation.md, information limit).
     a = estimate(sim("intact", "sensors.odometry_resolution=0.01", "convoy.speed_variation.amplitude=0.02").pass_data)
     assert a.window["position_fit"] == ["feasible"] * 4
     assert abs(a.mac_mean - ideal_sync) <= 0.01, (a.mac_mean, ideal_sync)
+
+
+COARSE_SET = ["road.profile=GD1", "road.profile=ST1", "road.profile=EG2", "convoy.speed=12", "convoy.speed=13",
+              "convoy.speed_variation.period=3.0"]
+
+
+@pytest.mark.xfail(strict=True, reason="1 cm counts with +-2 % speed: the counts do not determine the Step-2 position "
+                   "difference to the ~0.01 mm roughness cancellation needs (0.3-9 mm feasible width, "
+                   "docs/estimation.md); 4 of these 6 cases are off by 0.016-0.096")
+def test_robust_sync_coarse_counts_over_a_set(sim):
+    off = {}
+    for extra in COARSE_SET:
+        a = estimate(sim("intact", "sensors.odometry_resolution=0.01", "convoy.speed_variation.amplitude=0.02",
+                         extra).pass_data).mac_mean
+        ref = estimate(sim("intact", "sensors.odometry_resolution=0.000001", "convoy.speed_variation.amplitude=0.02",
+                           extra).pass_data).mac_mean
+        off[extra] = a - ref
+    assert all(abs(v) <= 0.01 for v in off.values()), off
+
+
+def step2_position_mismatch(res, prepared):
+    """rms over the leader samples used by Step 2 and Eq. 7 (x in [-1 m, L + 1 m]) of e_f(s) - e_l(t), e = true -
+    estimated position and s the follower's time at the leader's estimated position: what roughness sees."""
+    tr, p = res.truth, res.pass_data
+    err = [np.interp(v.t, tr.times, tr.position[i]) - p.bridge_start - v.x for i, v in enumerate(prepared.vehicles)]
+    out = []
+    for i in range(len(prepared.vehicles) - 1):
+        lead, foll = prepared.vehicles[i], prepared.vehicles[i + 1]
+        sel = (lead.x >= -1.0) & (lead.x <= prepared.length + 1.0) & (lead.x >= foll.x[0]) & (lead.x <= foll.x[-1])
+        s = np.interp(lead.x[sel], foll.x, foll.t)
+        out.append(np.interp(s, foll.t, err[i + 1]) - err[i][sel])
+    return float(np.sqrt(np.mean(np.concatenate(out) ** 2)))
+
+
+# 1 mm counts with +-2 % speed: where v dt is near a whole number of counts (12 m/s: 12 counts per sample) least
+# squares plus one floor bias was up to 0.7 mm locally wrong (MAC 0.749 against 0.994 at 12 m/s; deviations 0.245,
+# 0.038, 0.007, 0.029 for these four). The set-membership fit: 0.0097, 0.0001, 0.0001, 0.0015, Step-2 position
+# mismatch 0.013, 0.013, 0.014, 0.008 mm (least squares 0.085, 0.056, 0.098, 0.097 mm). The MAC is chaotic at this
+# level (kappa ~ 360), hence the margin.
+@pytest.mark.parametrize("extra", ["convoy.speed=12", "convoy.speed=13", "road.profile=ST1",
+                                   "convoy.speed_variation.period=3.0"])
+def test_robust_sync_fine_counts_varying_speed(sim, extra):
+    res = sim("intact", "convoy.speed_variation.amplitude=0.02", extra)
+    est = Estimator()
+    prepared = est.prepare(res.pass_data)
+    assert prepared.window["position_fit"] == ["feasible"] * 4
+    assert step2_position_mismatch(res, prepared) < 0.02e-3
+    a = est.run(res.pass_data).mac_mean
+    ref = estimate(sim("intact", "sensors.odometry_resolution=0.000001", "convoy.speed_variation.amplitude=0.02",
+                       extra).pass_data).mac_mean
+    assert abs(a - ref) <= 0.015, (a, ref)
 
 
 @pytest.mark.parametrize("extra", ["road.profile=ST1", "convoy.speed=12", "convoy.speed_variation.period=3.0"])

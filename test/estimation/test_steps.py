@@ -25,7 +25,7 @@ from bridge_monitor.estimation.step4_mode_shapes import (
     normalise_columns,
     pair_modes,
 )
-from bridge_monitor.estimation.synchronisation import crop_slice, fit_positions, lattice_step
+from bridge_monitor.estimation.synchronisation import crop_slice, fit_positions, fit_slice, lattice_step
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 
@@ -71,13 +71,13 @@ def test_lattice_step_of_floored_counts():
     assert lattice_step(x + 1e-4 * np.sin(x)) == 0.0
 
 
-@pytest.mark.parametrize("res, method, bound", [(0.001, "lsq", 0.2), (0.01, "feasible", 0.05)])
+@pytest.mark.parametrize("res, method, bound", [(0.001, "feasible", 0.05), (0.01, "feasible", 0.05)])
 def test_fit_positions_from_quantised_counts(res, method, bound):
     t = np.arange(0, 4, 1e-3)
     x = 5.0 + 10 * t + 10 * 0.02 / np.pi * (1 - np.cos(np.pi * t))  # +-2 % speed variation
     d = np.floor(x / res + 1e-9) * res
     fit, how = fit_positions(t, d, 0.1)
-    assert how == method  # auto: the set-membership fit for counts as coarse as the travel per sample
+    assert how == method  # auto: set membership, least squares breaks the count intervals (varying speed)
     err = fit - x
     # well below the count step: the floor bias is removed and the quantisation averaged
     assert np.sqrt(np.mean(err**2)) < bound * res
@@ -93,6 +93,34 @@ def test_fit_positions_exact_for_continuous_counts():
     fit, how = fit_positions(t, x, 0.1)
     assert how == "lsq"
     np.testing.assert_allclose(fit, x, atol=1e-9)
+
+
+def test_exact_progression_stays_least_squares():
+    # 1 mm counts, exactly 10 counts per sample: constant floor error, least squares is exact and fast
+    t = np.arange(0, 2, 1e-3)
+    x = 3.0 + 10 * t
+    d = np.floor(x / 0.001 + 1e-9) * 0.001
+    fit, how = fit_positions(t, d, 0.1)
+    assert how == "lsq"
+    np.testing.assert_allclose(fit, d, atol=1e-9)
+
+
+@pytest.mark.parametrize("res, speed", [(0.001, 7.5), (0.01, 12.5), (0.01, 13.0)])
+def test_constant_speed_dither_stays_least_squares(res, speed):
+    # a periodic or well-mixed dither: least squares is consistent with every count interval, its error constant
+    t = np.arange(0, 3, 1e-3)
+    x = 3.0004 + speed * t
+    d = np.floor(x / res + 1e-9) * res
+    fit, how = fit_positions(t, d, 0.1)
+    assert how == "lsq"
+    err = fit - x
+    assert np.std(err) < 0.01 * res and abs(np.mean(err)) < 0.5 * res
+
+
+def test_fit_slice_widens_the_crop_by_the_extension():
+    t = np.arange(0, 5, 1e-3)
+    assert fit_slice(t, slice(1000, 3000), 0.5) == slice(500, 3500)
+    assert fit_slice(t, slice(200, 4900), 0.5) == slice(0, 5000)  # clipped to the record
 
 
 def test_crop_keeps_one_sample_beyond_each_end():
