@@ -162,7 +162,9 @@ def _bridge_modes(length, elements, mass_per_length, ei, n_modes, damping_ratio,
     damage = tuple(dict(d) for d in damage_key)
     beam = assemble(length, elements, mass_per_length, ei, damage)
     # Shift-invert Lanczos about 0: the lowest modes of the sparse pencil, accurately and fast.
-    w2, vec = spla.eigsh(beam.stiffness, k=n_modes, M=beam.mass, sigma=0, which="LM")
+    # A fixed start vector: ARPACK's default is random, which would make results depend on call history.
+    v0 = np.ones(beam.stiffness.shape[0])
+    w2, vec = spla.eigsh(beam.stiffness, k=n_modes, M=beam.mass, sigma=0, which="LM", v0=v0)
     order = np.argsort(w2)
     w2, vec = w2[order], vec[:, order]
     nodal = beam.expand(vec)

@@ -73,3 +73,15 @@ def test_stiffness_loss_first_frequency_matches_flexibility_perturbation():
     weight = np.trapezoid(np.sin(np.pi * x / L) ** 2, x) / (L / 2)
     expected = (1 + (1 / 0.6 - 1) * weight) ** -0.5
     assert f1 / f0 == pytest.approx(expected, rel=2e-3)
+
+
+def test_eigen_analysis_is_deterministic_whatever_ran_before():
+    from bridge_monitor.simulation.beam import _bridge_modes
+
+    sc = load_scenario("intact")
+    first = modes_for(sc).nodal.copy()
+    _bridge_modes.cache_clear()
+    modes_for(load_scenario("support_fixed"))
+    modes_for(load_scenario("stiffness_loss"))
+    _bridge_modes.cache_clear()
+    np.testing.assert_array_equal(modes_for(sc).nodal, first)

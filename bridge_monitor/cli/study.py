@@ -1,0 +1,41 @@
+"""``bridge-monitor study NAME [--quick] [--jobs N] [--out DIR]``: the paper's Section 3.2 studies."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+NAMES = ("vehicles", "roughness", "speed", "mass", "noise", "all")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "study",
+        help="run a parametric study of the paper's Sec. 3.2 (CSV, PNGs, report.md)",
+        description="Run a parametric study of the paper's Section 3.2 in parallel, with an on-disk cache "
+        "(an interrupted run resumes). Writes <study>.csv, PNG plots and report.md into --out.",
+    )
+    # NAME and --jobs are validated by run_study, so bad values give one-line errors (exit 2).
+    p.add_argument("name", metavar="NAME", help=f"one of: {', '.join(NAMES)}")
+    p.add_argument(
+        "--quick", action="store_true", help="reduced version of every study (well under a minute on 2 cores)"
+    )
+    p.add_argument("--jobs", default=None, metavar="N", help="worker processes (default: all cores)")
+    p.add_argument(
+        "--out",
+        default="study-results",
+        metavar="DIR",
+        help="output directory, also holds the cache (default: study-results)",
+    )
+    p.set_defaults(func=_run)
+
+
+def _run(args) -> int:
+    from bridge_monitor.studies import StudyError, run_study
+
+    jobs = None
+    if args.jobs is not None:
+        try:
+            jobs = int(args.jobs)
+        except ValueError:
+            raise StudyError(f"--jobs must be a positive integer, got {args.jobs!r}") from None
+    return run_study(args.name, quick=args.quick, jobs=jobs, out=Path(args.out))

@@ -1,0 +1,117 @@
+"""The physics behind every study case: simulate a pass, estimate, and compare with the ground truth.
+
+Case functions take JSON-able keyword arguments and return a list of row dicts; they are
+run by bridge_monitor.studies.runner in worker processes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bridge_monitor.errors import InputError
+
+
+def sine_shapes(x: np.ndarray, length: float, n_modes: int) -> np.ndarray:
+    """The intact simply supported baseline: sin(l*pi*x/L), (len(x), n_modes)."""
+    return np.sin(np.outer(x, np.arange(1, n_modes + 1)) * np.pi / length)
+
+
+def _window(assessment: dict) -> tuple[float, float]:
+    """The estimator's time window [t_a, t_b] (s, on the pass's clock)."""
+    w = assessment.get("window") or {}
+    if "t_a" not in w or "t_b" not in w:
+        raise InputError("the assessment reports no time window (window.t_a, window.t_b)")
+    return float(w["t_a"]), float(w["t_b"])
+
+
+def modal_difference(truth, t_a: float, t_b: float, n_modes: int) -> np.ndarray:
+    """Eq. 11 from the ground truth: q_l(t_k) - q_l(t_k + tau), k over [t_a, t_b], (n_modes, m).
+
+    tau is taken from the positions (vehicle 2 reaching vehicle 1's position), not from the
+    nominal speed, so it is exact for any spacing and speed.
+    """
+    t, q, pos = truth.times, truth.modal[:, :n_modes], truth.position
+    k = (t >= t_a) & (t <= t_b)
+    t_follow = np.interp(pos[0, k], pos[1], t)  # time vehicle 2 is where vehicle 1 is at t_k
+    q_later = np.stack([np.interp(t_follow, t, q[:, i]) for i in range(n_modes)], axis=1)
+    return (q[k] - q_later).T
+
+
+def _exact(res, positions: np.ndarray, length: float, n_modes: int) -> list[float]:
+    """Per-mode MAC of the FE mode shapes at the fixed points against sines (the paper's 'exact' MAC)."""
+    from bridge_monitor.estimation import mac
+
+    phi = np.asarray(res.modes.shapes(positions))[:, :n_modes]
+    base = sine_shapes(positions, length, n_modes)
+    return [mac(phi[:, i], base[:, i]) for i in range(n_modes)]
+
+
+def _assessment_fields(d: dict) -> dict:
+    cond = d.get("condition_number") or {}
+    row = {
+        "valid": bool(d.get("valid", False)),
+        "reason": d.get("reason") or "",
+        "mac_mean": d.get("mac_mean"),
+        "condition_max": cond.get("max"),
+        "condition_median": cond.get("median"),
+        "mac": list(d.get("mac") or []),
+        "singular_values": list(d.get("singular_values") or []),
+    }
+    return row
+
+
+def pass_case(scenario: str, overrides: list[str]) -> list[dict]:
+    """One noise-free pass: the estimate, the exact MAC at the fixed points and F of the true coordinates.
+
+    Also the averaged MAC with modes paired by best MAC (``mac_mean_best``), since with 5-6 vehicles
+    the singular-value order can differ from the mode order (NOTES.md); ``mac_mean`` is the paper's l-with-l.
+    """
+    from bridge_monitor.estimation import EstimatorConfig, correlation_degree, estimate
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    res = simulate(load_scenario(scenario, overrides=list(overrides)))
+    d = estimate(res.pass_data, EstimatorConfig()).to_dict()
+    row = _assessment_fields(d)
+    if not row["valid"]:
+        return [row]
+    best = estimate(res.pass_data, EstimatorConfig(pairing="best")).to_dict()
+    positions = np.asarray(d["positions_m"], dtype=float)
+    n_modes = len(row["mac"])
+    length = float(res.pass_data.bridge_length)
+    exact = _exact(res, positions, length, n_modes)
+    t_a, t_b = _window(d)
+    row.update(
+        mac_mean_best=best.get("mac_mean"),
+        exact_mac_mean=float(np.mean(exact)),
+        exact_mac=exact,
+        F=correlation_degree(modal_difference(res.truth, t_a, t_b, n_modes)),
+        window_s=[t_a, t_b],
+        bridge_length=length,
+        positions_m=positions.tolist(),
+        mode_shapes=d["mode_shapes"],
+    )
+    return [row]
+
+
+def noise_case(scenario: str, overrides: list[str], level: float, seed0: int, count: int) -> list[dict]:
+    """``count`` noisy realisations of one fixed noise-free pass: seeds seed0 .. seed0+count-1.
+
+    The noise is added to the simulated sensor outputs (Step 1's input), as in the paper's Sec. 3.2.3.
+    The estimator's noise-independent work (positions, window, N(t_k)^-1) is done once per pass.
+    """
+    from bridge_monitor.estimation import Estimator
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+    from bridge_monitor.simulation.sensors import add_noise
+
+    if count < 1:
+        raise InputError(f"noise_case needs count >= 1, got {count}")
+    base = simulate(load_scenario(scenario, overrides=list(overrides))).pass_data
+    estimator = Estimator()
+    rows = []
+    for seed in range(seed0, seed0 + count):
+        r = _assessment_fields(estimator.run(add_noise(base, level=level, seed=seed)).to_dict())
+        del r["singular_values"]
+        rows.append({"seed": seed, **r})
+    return rows
