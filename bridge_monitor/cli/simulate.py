@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
+from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.simulation import simulate
 
 
@@ -14,6 +15,10 @@ def register(sub) -> None:
     p = sub.add_parser("simulate", help="simulate one convoy pass and summarise the sensor outputs")
     add_scenario_arguments(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--out", metavar="BAG", help="write the pass(es) as a rosbag2 bag (MCAP, zstd) in this new folder")
+    p.add_argument("--passes", type=int, default=1, metavar="N",
+                   help="with --out: N passes, pass k with sensors.noise_seed + k - 1 (default 1)")
+    p.add_argument("--overwrite", action="store_true", help="with --out: replace an existing bag")
     p.set_defaults(func=run)
 
 
@@ -39,9 +44,20 @@ def summary(result, seconds: float) -> dict:
 
 def run(args) -> int:
     sc = scenario_from_args(args)
+    if args.passes < 1 or (args.passes > 1 and not args.out):
+        raise BridgeMonitorError("--passes must be >= 1 and needs --out")
     t0 = time.perf_counter()
     result = simulate(sc)
     info = summary(result, time.perf_counter() - t0)
+    if args.out:
+        from bridge_monitor.rosbag_io import write_bag  # rosbags only when writing a bag
+
+        seed = sc["sensors.noise_seed"]
+        passes = [result.pass_data] + [
+            simulate(sc.with_overrides({"sensors.noise_seed": seed + k})).pass_data for k in range(1, args.passes)
+        ]
+        info["bag"] = str(write_bag(args.out, sc, passes, overwrite=args.overwrite))
+        info["passes"] = args.passes
     if args.json:
         print_json(info)
         return 0
@@ -53,4 +69,6 @@ def run(args) -> int:
                                            ", ".join(f"{f:.2f}" for f in info["frequencies_hz"])))
     print(f"  max deflection under a monitoring wheel {info['max_deflection_under_wheels_mm']:.3f} mm, "
           f"roughness rms {info['roughness_rms_mm']:.2f} mm")
+    if args.out:
+        print(f"  wrote {args.passes} pass(es) to {info['bag']}")
     return 0

@@ -1,0 +1,137 @@
+"""Benchmark of the node graph over DDS on localhost: sync throughput, losses and MAC latency.
+
+    .venv/bin/python bench/bench_ros.py [--qos reliable|sensor_data] [--executors events,single]
+
+For each case (4 vehicles at 1x, 2x, 4x real time; 6 vehicles at 1x) and each sync-node
+executor (``events`` = rclpy.experimental.EventsExecutor, ``single`` = rclpy's default
+SingleThreadedExecutor; both with raw subscriptions), one pass of the default scenario runs
+through simulator -> sync -> estimator as three processes. Printed per run: offered msg/s
+(simulator, sensors + /clock), samples lost/late per the sync node's /diagnostics, whether the
+pass was estimated, and the MAC latency: wall time from the simulator publishing the first sample
+of the last vehicle beyond the bridge end to the MAC arriving at a subscriber in this process.
+The window the estimator needs extends 1.5 m (``margin``) beyond the bridge, i.e. 150 ms of
+stream time at 10 m/s, which is part of that latency.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bridge_monitor import demo
+
+CASES = [(4, 1.0), (4, 2.0), (4, 4.0), (6, 1.0)]
+
+
+def run_case(node, vehicles: int, rate: float, executor: str, qos: str, logs: Path) -> dict:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64
+
+    from bridge_monitor.ros.diagnostics import values_of
+    from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+
+    ns = f"bench_{executor}_{vehicles}_{int(rate)}"
+    state = {"mac_t": None, "off": None, "msg_per_s": None, "vehicles": {}, "dropped": None}
+
+    def on_mac(_):
+        if state["mac_t"] is None:
+            state["mac_t"] = time.time()
+
+    def on_diag(msg):
+        for st in msg.status:
+            if not st.name.startswith(ns + "/"):
+                continue
+            v = values_of(st)
+            if st.name.endswith("simulator: pass") and "msg_per_s" in v:
+                state["off"], state["msg_per_s"] = float(v["off_bridge_wall_time"]), float(v["msg_per_s"])
+            elif ": vehicle_" in st.name:
+                state["vehicles"][st.name.rsplit("_", 1)[1]] = v
+            elif st.name.endswith("sync: pass") and "reason" in v:
+                state["dropped"] = v["reason"]
+
+    subs = [
+        node.create_subscription(Float64, f"/{ns}/bridge_monitor/mac", on_mac, result_qos()),
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
+    ]
+    env = dict(os.environ, BRIDGE_MONITOR_EXECUTOR=executor)
+    over = [f"convoy.monitoring.count={vehicles}"]
+    procs = [
+        demo.start(
+            demo.node_command("sync", {"vehicle_count": vehicles, "qos": qos}, ns), logs / f"{ns}_sync.log", env=env
+        ),
+        demo.start(demo.node_command("estimator", {"pairing": "best"}, ns), logs / f"{ns}_est.log"),
+    ]
+    procs.append(
+        demo.start(
+            demo.node_command("simulator", {"set": over, "rate_factor": rate, "min_subscribers": 1, "qos": qos}, ns),
+            logs / f"{ns}_sim.log",
+        )
+    )
+    ex = node.executor_
+    end = time.monotonic() + 40 + 8 / rate
+    while time.monotonic() < end and procs[2].poll() is None:
+        ex.spin_once(timeout_sec=0.05)
+    t_stop = time.monotonic() + 3.0  # the sync node reports its final counters within a second or two
+    while time.monotonic() < t_stop:
+        ex.spin_once(timeout_sec=0.05)
+    demo.stop(procs)
+    for s in subs:
+        node.destroy_subscription(s)
+    vs = state["vehicles"].values()
+    return {
+        "vehicles": vehicles,
+        "rate": rate,
+        "executor": executor,
+        "offered": state["msg_per_s"],
+        "received": sum(int(v["received"]) for v in vs),
+        "lost": sum(int(v["lost"]) for v in vs),
+        "late": sum(int(v["late"]) for v in vs),
+        "estimated": state["mac_t"] is not None,
+        "latency_ms": (state["mac_t"] - state["off"]) * 1e3 if state["mac_t"] and state["off"] else None,
+        "dropped": state["dropped"],
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--qos", default="reliable", choices=("reliable", "sensor_data"))
+    ap.add_argument("--executors", default="events,single")
+    args = ap.parse_args()
+    demo.claim_domain()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    rclpy.init()
+    node = rclpy.create_node("bench_probe")
+    node.executor_ = SingleThreadedExecutor()
+    node.executor_.add_node(node)
+    logs = Path(tempfile.mkdtemp(prefix="bench_ros_"))
+    print(f"qos {args.qos}; logs in {logs}")
+    print(
+        f"{'exec':7s} {'veh':>3s} {'rate':>4s} {'offered msg/s':>13s} {'received':>9s} {'lost':>6s} {'late':>5s} "
+        f"{'MAC':>4s} {'latency ms':>10s}"
+    )
+    for executor in args.executors.split(","):
+        for vehicles, rate in CASES:
+            r = run_case(node, vehicles, rate, executor, args.qos, logs)
+            lat = f"{r['latency_ms']:.0f}" if r["latency_ms"] is not None else "-"
+            offered = f"{r['offered']:.0f}" if r["offered"] else "-"
+            print(
+                f"{executor:7s} {vehicles:3d} {rate:4.0f} {offered:>13s} {r['received']:9d} {r['lost']:6d} "
+                f"{r['late']:5d} {'yes' if r['estimated'] else 'no':>4s} {lat:>10s}"
+                + (f"  dropped: {r['dropped']}" if r["dropped"] else ""),
+                flush=True,
+            )
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

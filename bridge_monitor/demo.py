@@ -1,0 +1,208 @@
+"""``make demo``: the node graph over real DDS on localhost, checked against the offline core.
+
+Four processes: ``sync``, ``estimator``, a dashboard (``bridge-monitor watch --json``) and the
+``simulator``, which publishes the default convoy over the intact bridge, then ``support_fixed``,
+then ``stiffness_loss`` (its ``scenario`` parameter takes the comma-separated list). The
+dashboard prints one line per pass; the demo then checks that every MAC equals the offline core
+(``simulate`` + ``estimate``) to 1e-9 and exits 0 (1 on a mismatch, 2 on a setup error).
+
+It runs in a private ROS domain (ROS_DOMAIN_ID claimed with a lock file unless already set) with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. The helpers here (no rclpy) also start the graph for the
+tests and the benchmark.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SCENARIOS = ("intact", "support_fixed", "stiffness_loss")
+MODULES = {
+    "simulator": "bridge_monitor.ros.simulator_node",
+    "sync": "bridge_monitor.ros.sync_node",
+    "estimator": "bridge_monitor.ros.estimator_node",
+}
+_LOCK_DIR = Path(tempfile.gettempdir()) / "bridge_monitor_ros_domains"
+_locks = []
+
+
+def claim_domain() -> int:
+    """Set ROS_DOMAIN_ID (a free one in 1..100, locked for this process) and LOCALHOST discovery."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    preset = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if preset:
+        return int(preset)
+    _LOCK_DIR.mkdir(exist_ok=True)
+    for k in range(100):
+        domain = 1 + (os.getpid() + k) % 100
+        handle = open(_LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _locks.append(handle)
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        return domain
+    raise SystemExit("demo: error: no free ROS domain ID in 1..100")
+
+
+def ros_value(v) -> str:
+    """A Python value as a ``-p name:=value`` string (parsed as YAML by rcl)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(ros_value(x) if not isinstance(x, str) else json.dumps(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def node_command(
+    exe: str, params: dict | None = None, namespace: str | None = None, params_file: str | None = None
+) -> list[str]:
+    cmd = [sys.executable, "-m", MODULES[exe], "--ros-args"]
+    if namespace:
+        cmd += ["-r", f"__ns:=/{namespace.strip('/')}"]
+    if params_file:
+        cmd += ["--params-file", str(params_file)]
+    for k, v in (params or {}).items():
+        cmd += ["-p", f"{k}:={ros_value(v)}"]
+    return cmd
+
+
+def start(cmd: list[str], log=None, **kw) -> subprocess.Popen:
+    """Start a process that inherits the environment (domain, discovery range)."""
+    out = open(log, "w") if log else subprocess.DEVNULL
+    return subprocess.Popen(cmd, stdout=kw.pop("stdout", out), stderr=subprocess.STDOUT if log else None, **kw)
+
+
+def stop(procs, timeout: float = 10.0) -> list[int]:
+    """SIGINT every process, wait, SIGKILL what is left; returns the exit codes."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    codes = []
+    for p in procs:
+        try:
+            codes.append(p.wait(timeout))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            codes.append(p.wait())
+    return codes
+
+
+def offline_macs(scenarios=SCENARIOS) -> list[dict]:
+    """The offline core on the same scenarios: simulate + estimate (no DDS)."""
+    from bridge_monitor.estimation import estimate
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    out = []
+    for name in scenarios:
+        a = estimate(simulate(load_scenario(name)).pass_data)
+        out.append(
+            {"scenario": name, "mac": [float(m) for m in a.mac], "mac_mean": float(a.mac_mean), "state": a.state}
+        )
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bridge_monitor.demo", description=__doc__.splitlines()[0])
+    ap.add_argument("--rate", type=float, default=2.0, help="simulator rate_factor (default 2 x real time)")
+    ap.add_argument("--logs", default=None, help="directory for the nodes' logs (default: a temporary one)")
+    ap.add_argument("--timeout", type=float, default=100.0, help="give up after this many seconds")
+    args = ap.parse_args(argv)
+    if not 0 <= args.rate <= 100:
+        print(f"demo: error: --rate must lie in [0, 100], got {args.rate}", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    domain = claim_domain()
+    logs = Path(args.logs or tempfile.mkdtemp(prefix="bridge_monitor_demo_"))
+    logs.mkdir(parents=True, exist_ok=True)
+    print(f"demo: ROS_DOMAIN_ID={domain}, LOCALHOST discovery, logs in {logs}", flush=True)
+    nodes = [start(node_command("sync"), logs / "sync.log"), start(node_command("estimator"), logs / "estimator.log")]
+    dash = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bridge_monitor.cli",
+            "watch",
+            "--json",
+            "--count",
+            str(len(SCENARIOS)),
+            "--timeout",
+            str(args.timeout),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    sim = start(
+        node_command(
+            "simulator",
+            {
+                "scenario": ",".join(SCENARIOS),
+                "passes": len(SCENARIOS),
+                "rate_factor": float(args.rate),
+                "min_subscribers": 1,
+            },
+        ),
+        logs / "simulator.log",
+    )
+    print("demo: offline core (simulate + estimate) for comparison ...", flush=True)
+    offline = offline_macs()
+    live = []
+    try:
+        for line in dash.stdout:
+            rec = json.loads(line)
+            live.append(rec)
+            if rec["mac_mean"] is None:
+                print(f"pass {rec['sequence']}  {rec['scenario']:15s}  {rec['state']}: {rec['reason']}", flush=True)
+            else:
+                per = " ".join(f"{m:.6f}" for m in rec["mac"])
+                print(
+                    f"pass {rec['sequence']}  {rec['scenario']:15s}  MAC per mode [{per}]  mean "
+                    f"{rec['mac_mean']:.6f}  {rec['state']}",
+                    flush=True,
+                )
+        dash.wait(10)
+    finally:
+        codes = stop([sim, *nodes, dash])
+    ok = len(live) == len(SCENARIOS)
+    worst = 0.0
+    for off, rec in zip(offline, live, strict=False):
+        same = rec["scenario"] == off["scenario"] and rec["mac_mean"] is not None and len(rec["mac"]) == len(off["mac"])
+        if same:
+            diff = max(
+                abs(a - b) for a, b in zip([rec["mac_mean"], *rec["mac"]], [off["mac_mean"], *off["mac"]], strict=True)
+            )
+            worst = max(worst, diff)
+            same = diff <= 1e-9 and rec["state"] == off["state"]
+        ok &= same
+        if not same:
+            print(f"demo: MISMATCH {off['scenario']}: live {rec}, offline {off}", file=sys.stderr)
+    if any(c != 0 for c in codes[:3]):
+        ok = False
+        print(f"demo: a node exited with status {codes[:3]} (simulator, sync, estimator); see {logs}", file=sys.stderr)
+    took = time.monotonic() - t0
+    if ok:
+        print(
+            f"demo: OK: {len(live)} passes, live MACs equal the offline core (largest difference {worst:.1e}) "
+            f"in {took:.1f} s",
+            flush=True,
+        )
+        return 0
+    print(f"demo: FAILED after {took:.1f} s ({len(live)} of {len(SCENARIOS)} passes seen)", file=sys.stderr)
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""``bridge_monitor/pass``: one convoy crossing as a std_msgs/Float64MultiArray (core, no rclpy).
+
+Layout (``n`` vehicles, ``C = 5`` channels, ``M`` = the largest sample count of any vehicle)::
+
+    layout.data_offset = 4 + n                      (the header block comes first)
+    data[0]            sequence number of the pass
+    data[1]            bridge_start [m] (route frame)
+    data[2]            bridge_length [m]
+    data[3]            n (vehicle count)
+    data[4 + i]        sample count of vehicle i+1 (front to back), <= M
+    layout.dim = [("vehicle", n, n*C*M), ("channel", C, C*M), ("sample", M, M)]
+    data[data_offset + i*C*M + c*M + k]  sample k of channel c of vehicle i+1
+
+Channels, in order: ``stamp_ns`` (integer nanoseconds stored in float64), ``specific_force``
+[m/s^2, +g at rest], ``laser_range`` [m], ``distance`` [m, tire-count, route frame],
+``speed`` [m/s]. Samples beyond a vehicle's count are NaN padding.
+
+Integer nanoseconds are exact in float64 below 2**53 ns (about 104 days of stamps): ``encode``
+refuses larger stamps, and refuses stamps that are not whole nanoseconds (every path forms them
+with ``pass_data.ns_to_seconds``), so ``decode(encode(p))`` returns ``p`` bit for bit.
+``to_cdr``/``from_cdr`` give the message's CDR bytes via the rosbags typestore: the sync node
+publishes those bytes and the estimator decodes them without rclpy message conversion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bridge_monitor.errors import InputError
+from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
+
+MSG_TYPE = "std_msgs/msg/Float64MultiArray"
+TOPIC = "bridge_monitor/pass"
+CHANNELS = ("stamp_ns", "specific_force", "laser_range", "distance", "speed")
+HEADER = ("sequence", "bridge_start", "bridge_length", "n_vehicles")  # then count_1..count_n
+_MAX_NS = 2**53
+
+
+def encode(pass_data: PassData) -> tuple[list[tuple[str, int, int]], int, np.ndarray]:
+    """PassData -> (dims as (label, size, stride), data_offset, data float64 array)."""
+    n, c = pass_data.vehicle_count, len(CHANNELS)
+    if n == 0:
+        raise InputError("pass message: the pass has no vehicles")
+    counts = [len(r) for r in pass_data.vehicles]
+    m = max(counts)
+    head = [float(pass_data.sequence), float(pass_data.bridge_start), float(pass_data.bridge_length), float(n)]
+    off = len(head) + n
+    data = np.full(off + n * c * m, np.nan)
+    data[: len(head)] = head
+    data[len(head) : off] = counts
+    body = data[off:].reshape(n, c, m)
+    for i, r in enumerate(pass_data.vehicles):
+        k = counts[i]
+        stamps = np.asarray(r.stamps, dtype=np.float64)
+        ns = np.rint(stamps * 1e9)
+        if k and (np.abs(ns).max() >= _MAX_NS or not np.array_equal(ns_to_seconds(ns.astype(np.int64)), stamps)):
+            raise InputError(f"pass message: vehicle {i + 1} has stamps that are not whole nanoseconds below 2**53")
+        body[i, 0, :k] = ns
+        body[i, 1, :k] = r.specific_force
+        body[i, 2, :k] = r.laser_range
+        body[i, 3, :k] = r.distance
+        body[i, 4, :k] = r.speed
+    dims = [("vehicle", n, n * c * m), ("channel", c, c * m), ("sample", m, m)]
+    return dims, off, data
+
+
+def decode(dims, data_offset: int, data) -> PassData:
+    """The inverse of ``encode``; ``dims`` as (label, size, stride). Raises InputError on a bad layout."""
+    data = np.asarray(data, dtype=np.float64)
+    labels = tuple(d[0] for d in dims)
+    if labels != ("vehicle", "channel", "sample"):
+        raise InputError(f"pass message: dimensions {labels} are not ('vehicle', 'channel', 'sample')")
+    n, c, m = (int(d[1]) for d in dims)
+    if c != len(CHANNELS) or n < 1:
+        raise InputError(f"pass message: {n} vehicles x {c} channels, expected >= 1 x {len(CHANNELS)}")
+    off = len(HEADER) + n
+    if data_offset != off or len(data) != off + n * c * m or int(dims[0][2]) != n * c * m:
+        raise InputError(f"pass message: {len(data)} values with data_offset {data_offset} do not fit {n}x{c}x{m}")
+    if data[3] != n:
+        raise InputError(f"pass message: header says {data[3]:g} vehicles, layout has {n}")
+    counts = data[len(HEADER) : off]
+    if np.any(counts < 0) or np.any(counts > m) or np.any(counts != np.round(counts)):
+        raise InputError(f"pass message: bad sample counts {counts.tolist()}")
+    body = data[off:].reshape(n, c, m)
+    recs = []
+    for i in range(n):
+        k = int(counts[i])
+        b = body[i, :, :k]
+        stamps = ns_to_seconds(b[0].astype(np.int64))
+        recs.append(VehicleRecord(stamps, b[1].copy(), b[2].copy(), b[3].copy(), b[4].copy()))
+    return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]))
+
+
+def warm_up() -> None:
+    """Encode and decode a one-sample pass: rosbags builds its CDR (de)serialisers on first use
+    (about 0.1 s), which would otherwise add to the first pass's latency."""
+    rec = VehicleRecord(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    from_cdr(to_cdr(PassData((rec,), 0.0, 1.0)))
+
+
+def _typestore():
+    from bridge_monitor.messages import TYPESTORE
+
+    return TYPESTORE
+
+
+def to_cdr(pass_data: PassData) -> bytes:
+    """The pass as the CDR bytes of a std_msgs/Float64MultiArray."""
+    dims, off, data = encode(pass_data)
+    t = _typestore().types
+    layout = t["std_msgs/msg/MultiArrayLayout"](
+        dim=[t["std_msgs/msg/MultiArrayDimension"](label=a, size=b, stride=s) for a, b, s in dims], data_offset=off
+    )
+    return bytes(_typestore().serialize_cdr(t[MSG_TYPE](layout=layout, data=data), MSG_TYPE))
+
+
+def from_cdr(raw) -> PassData:
+    """Decode the CDR bytes of a std_msgs/Float64MultiArray pass message."""
+    try:
+        msg = _typestore().deserialize_cdr(bytes(raw), MSG_TYPE)
+    except Exception as exc:  # rosbags raises several types on malformed CDR
+        raise InputError(f"pass message: malformed CDR ({len(raw)} bytes): {exc}") from None
+    dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    return decode(dims, msg.layout.data_offset, msg.data)

@@ -1,0 +1,1 @@
+"""ROS 2 shells (the only rclpy code): simulator, sync and estimator nodes and their helpers."""

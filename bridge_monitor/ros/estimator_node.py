@@ -1,0 +1,157 @@
+"""estimator node: ``bridge_monitor/pass`` -> MAC, mode shapes and /diagnostics (paper Steps 1-4).
+
+Thin shell around ``bridge_monitor.estimation.estimate``. The pass arrives as raw CDR and is
+decoded by ``bridge_monitor.pass_message`` (no rclpy message conversion of the big array).
+An invalid pass publishes no MAC: an ERROR diagnostic carries the reason.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from bridge_monitor import pass_message
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import DEFAULT_THRESHOLD, EstimatorConfig, estimate, load_baseline
+from bridge_monitor.ros import params as P
+from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
+from bridge_monitor.ros.qos import pass_qos, result_qos
+
+SPECS = [
+    P.Spec(
+        "fixed_points", 0, "number of fixed points (0 = vehicle count - 1, the quarter points for 4 vehicles)", 0, 63
+    ),
+    P.Spec("dummy_ends", True, "add the supports as dummy fixed points with zero mode shape (Step 3)"),
+    P.Spec("pairing", "index", "pair estimated and baseline modes by index or by best MAC", choices=("index", "best")),
+    P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file"),
+    P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN)", 0.0, 1.0),
+    P.qos_spec(),
+]
+
+TOPICS = """  sub bridge_monitor/pass (std_msgs/Float64MultiArray)
+  pub bridge_monitor/mac (std_msgs/Float64): averaged MAC, one per valid pass
+  pub bridge_monitor/mac_per_mode (std_msgs/Float64MultiArray, dim mode)
+  pub bridge_monitor/mode_shapes (std_msgs/Float64MultiArray, dims mode x point, row-major)
+  pub bridge_monitor/positions (std_msgs/Float64MultiArray, dim point) [m from the bridge start]
+  pub /diagnostics (diagnostic_msgs/DiagnosticArray)"""
+
+
+def _config(v: dict) -> EstimatorConfig:
+    return EstimatorConfig(
+        fixed_point_count=v["fixed_points"] or None,
+        dummy_ends=v["dummy_ends"],
+        pairing=v["pairing"],
+        threshold=v["threshold"],
+    )
+
+
+def _baseline(path: str):
+    return None if path == "sine" else load_baseline(path)
+
+
+def _array(values, dims) -> Float64MultiArray:
+    msg = Float64MultiArray(data=[float(x) for x in values])
+    stride = len(msg.data)
+    for label, size in dims:
+        msg.layout.dim.append(MultiArrayDimension(label=label, size=size, stride=stride))
+        stride = stride // size if size else 0
+    return msg
+
+
+class EstimatorNode(Node):
+    def __init__(self):
+        super().__init__("estimator")
+        self.values = P.declare(self, SPECS)
+        try:
+            self.config = _config(self.values)
+            self.baseline = _baseline(self.values["baseline"])
+        except BridgeMonitorError as exc:
+            raise P.StartupError(str(exc)) from None
+        P.guard(self, SPECS, self._apply)
+        self.diag = Diagnostics(self)
+        pass_message.warm_up()
+        q = result_qos()
+        self.mac_pub = self.create_publisher(Float64, "bridge_monitor/mac", q)
+        self.per_mode_pub = self.create_publisher(Float64MultiArray, "bridge_monitor/mac_per_mode", q)
+        self.shapes_pub = self.create_publisher(Float64MultiArray, "bridge_monitor/mode_shapes", q)
+        self.pos_pub = self.create_publisher(Float64MultiArray, "bridge_monitor/positions", q)
+        self.create_subscription(Float64MultiArray, pass_message.TOPIC, self._on_pass, pass_qos(), raw=True)
+        self.passes = 0
+        self.invalid = 0
+        self.last_status = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
+        self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"estimating with {self.config} against baseline {self.values['baseline']!r}")
+
+    def _report(self) -> None:
+        self.diag.publish([self.last_status])  # repeated: late subscribers see the last pass too
+
+    def _publish_status(self, st) -> None:
+        self.last_status = st
+        self.diag.publish([st])
+
+    def _apply(self, changes: dict) -> str | None:
+        v = dict(self.values) | changes
+        try:
+            config = _config(v)
+            baseline = _baseline(v["baseline"]) if "baseline" in changes else self.baseline
+        except BridgeMonitorError as exc:
+            return str(exc)
+        self.values, self.config, self.baseline = v, config, baseline
+        return None
+
+    def _on_pass(self, raw: bytes) -> None:
+        try:
+            pd = pass_message.from_cdr(raw)
+        except BridgeMonitorError as exc:
+            self.invalid += 1
+            self.get_logger().error(f"bad pass message: {exc}")
+            self.diag.publish(
+                [
+                    self.diag.status(
+                        "estimate", ERROR, f"bad pass message: {exc}", {"reason": str(exc), "passes": self.passes}
+                    )
+                ]
+            )
+            return
+        a = estimate(pd, self.config, self.baseline)
+        self.passes += 1
+        vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}
+        if not a.valid:
+            self.invalid += 1
+            vals |= {"state": a.state, "reason": a.reason, "invalid_passes": self.invalid}
+            self.get_logger().error(f"pass {pd.sequence}: invalid: {a.reason}")
+            self._publish_status(self.diag.status("estimate", ERROR, f"pass {pd.sequence} invalid: {a.reason}", vals))
+            return
+        shapes = [list(s) for s in a.mode_shapes]
+        n_modes, n_pts = len(shapes), len(a.positions_m)
+        self.per_mode_pub.publish(_array(a.mac, [("mode", len(a.mac))]))
+        self.shapes_pub.publish(_array([x for s in shapes for x in s], [("mode", n_modes), ("point", n_pts)]))
+        self.pos_pub.publish(_array(a.positions_m, [("point", n_pts)]))
+        self.mac_pub.publish(Float64(data=float(a.mac_mean)))
+        vals |= {"state": a.state, "mac_mean": float(a.mac_mean)}
+        vals |= {f"mac_mode_{k}": float(m) for k, m in enumerate(a.mac, start=1)}
+        cond = a.condition_number or {}
+        vals |= {
+            "condition_number_max": cond.get("max"),
+            "condition_number_median": cond.get("median"),
+            "threshold": a.threshold,
+            "baseline": a.baseline,
+            "reason": "",
+        }
+        level = OK if a.state == "consistent" else WARN
+        self.get_logger().info(f"pass {pd.sequence}: MAC {a.mac_mean:.6f} ({a.state})")
+        self._publish_status(self.diag.status("estimate", level, f"pass {pd.sequence}: {a.state}", vals))
+
+
+HELP = P.usage("estimator", "Estimate mode shapes and MAC from each assembled convoy crossing.", SPECS, TOPICS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return P.run_main("estimator", EstimatorNode, HELP, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

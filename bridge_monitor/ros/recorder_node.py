@@ -1,0 +1,247 @@
+"""``recorder``: record a convoy's sensor topics to a rosbag2 bag (MCAP, zstd, metadata v9).
+
+For vehicles with the pip install and no ``ros2 bag``. Raw subscriptions (no deserialisation)
+to ``vehicle_<i>/{imu,laser,odom}`` (relative: resolved in the node's namespace) and ``/clock``.
+Topics are stored under their convoy-relative names, as ``simulate --out`` writes them, so a
+recording replays into any namespace. The bag directory holds ``<name>_<k>.mcap`` files and one
+``metadata.yaml`` that is rewritten each time a file is closed: splitting by size or duration
+closes files as it goes, and SIGINT/SIGTERM close the open one. The open file is written into
+the subdirectory ``<name>_<k>/`` until it is closed; if the recorder itself is killed, every
+closed file stays readable and ``rosbag_io`` recovers the open one's complete chunks.
+A crash of the publishers does nothing to the bag: the recorder keeps recording.
+"""
+
+from __future__ import annotations
+
+import shutil
+import struct
+import sys
+import time
+from pathlib import Path
+
+import yaml
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.errors import WriterError
+
+from bridge_monitor import messages
+from bridge_monitor.ros import qos as graph_qos
+from bridge_monitor.ros.bag_replay_node import message_class
+from bridge_monitor.ros.params import Spec, StartupError, declare, qos_spec, run_main, usage
+from bridge_monitor.rosbag_io import writer as bagw
+
+EXE = "recorder"
+
+
+def _nonempty(v):
+    return None if str(v).strip() else "bag must name the output directory"
+
+
+SPECS = [
+    Spec("bag", "", "output bag directory (must not exist)", read_only=True, check=_nonempty),
+    Spec("vehicle_count", 4, "monitoring vehicles to record (vehicle_1 .. vehicle_<n>)", 1, 1000, read_only=True),
+    Spec("clock", True, "record /clock too", read_only=True),
+    qos_spec(),
+    Spec("scenario", "", "scenario name or YAML path stored in the bag's metadata (bridge geometry for assess)",
+         read_only=True),
+    Spec("bridge_start", -1.0, "bridge start [m] stored in the metadata; -1 = from scenario", -1.0, 1e6,
+         read_only=True),
+    Spec("bridge_length", -1.0, "bridge length [m] stored in the metadata; -1 = from scenario", -1.0, 1e6,
+         read_only=True),
+    Spec("max_bag_size", 0, "split when the open file reaches this many bytes; 0 = never", 0, 2**62, read_only=True),
+    Spec("max_bag_duration", 0.0, "split after this much message time [s]; 0 = never", 0.0, 1e9, read_only=True),
+    Spec("timestamp", "header", "message log time: header (the message's stamp) or receive (node clock)",
+         choices=("header", "receive"), read_only=True),
+    Spec("progress_period", 5.0, "wall time [s] between progress log lines", 0.1, 3600.0, read_only=True),
+]  # fmt: skip
+
+HELP = usage(
+    EXE,
+    "Record a convoy's sensor topics (raw, no deserialisation) to a rosbag2 MCAP bag; Ctrl-C closes it.",
+    SPECS,
+    "  vehicle_<i>/imu, vehicle_<i>/laser, vehicle_<i>/odom for i = 1..vehicle_count; /clock",
+)
+
+_STAMP = struct.Struct("<iI")
+
+
+class BagFiles:
+    """A bag directory written file by file; ``metadata.yaml`` always lists the closed files."""
+
+    def __init__(self, path: Path, custom: dict[str, str], topics: list[tuple[str, str, object]]):
+        self.path, self.custom, self.topics = path, custom, topics
+        self.name = path.name
+        self.index = -1
+        self.closed: list[dict] = []  # metadata of the closed files
+        self.writer = None
+        self.conns = {}
+        self.first_ns = None
+        self.count = 0
+        path.mkdir(parents=True)
+
+    def open_next(self) -> None:
+        self.index += 1
+        w = Writer(self.path / f"{self.name}_{self.index}", version=9, storage_plugin=StoragePlugin.MCAP)
+        w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        for k, v in self.custom.items():
+            w.set_custom_data(k, v)
+        w.open()
+        self.conns = {
+            topic: w.add_connection(topic, typ, typestore=messages.TYPESTORE, offered_qos_profiles=[q])
+            for topic, typ, q in self.topics
+        }
+        self.writer, self.first_ns, self.count = w, None, 0
+
+    def write(self, topic: str, t: int, data: bytes) -> None:
+        if self.first_ns is None:
+            self.first_ns = t
+        self.writer.write(self.conns[topic], t, data)
+        self.count += 1
+
+    def size(self) -> int:
+        return self.writer.storage.bio.tell() if self.writer and self.writer.storage else 0
+
+    def close_current(self) -> None:
+        w, self.writer = self.writer, None
+        if w is None:
+            return
+        w.close()
+        sub = self.path / f"{self.name}_{self.index}"
+        meta = yaml.safe_load((sub / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        (sub / f"{sub.name}.mcap").replace(self.path / f"{sub.name}.mcap")
+        shutil.rmtree(sub)
+        self.closed.append(meta)
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        """One metadata.yaml for every closed file (rosbag2's multi-file layout)."""
+        if not self.closed:
+            return
+        info = dict(self.closed[0])
+        starts = [m["starting_time"]["nanoseconds_since_epoch"] for m in self.closed]
+        ends = [s + m["duration"]["nanoseconds"] for s, m in zip(starts, self.closed, strict=True)]
+        info["relative_file_paths"] = [m["relative_file_paths"][0] for m in self.closed]
+        info["files"] = [m["files"][0] for m in self.closed]
+        info["starting_time"] = {"nanoseconds_since_epoch": min(starts)}
+        info["duration"] = {"nanoseconds": max(ends) - min(starts)}
+        info["message_count"] = sum(m["message_count"] for m in self.closed)
+        counts: dict[str, int] = {}
+        for m in self.closed:
+            for t in m["topics_with_message_count"]:
+                counts[t["topic_metadata"]["name"]] = counts.get(t["topic_metadata"]["name"], 0) + t["message_count"]
+        topics = []
+        for t in self.closed[0]["topics_with_message_count"]:
+            topics.append({**t, "message_count": counts[t["topic_metadata"]["name"]]})
+        info["topics_with_message_count"] = topics
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=True))
+        tmp.replace(self.path / "metadata.yaml")
+
+
+class Recorder:
+    def __init__(self):
+        from rclpy.node import Node
+
+        self.node = node = Node("recorder")
+        p = self.p = declare(node, SPECS)
+        out = Path(p["bag"])
+        if out.exists():
+            raise StartupError(f"bag {out} exists already; not overwriting it")
+        custom = {bagw.KEY_FORMAT: bagw.FORMAT_VERSION, bagw.KEY_VEHICLES: str(p["vehicle_count"])}
+        bs, bl = p["bridge_start"], p["bridge_length"]
+        if p["scenario"]:
+            from bridge_monitor.scenario import load_scenario
+
+            sc = load_scenario(p["scenario"], overrides=[])
+            custom[bagw.KEY_SCENARIO] = sc.to_yaml()
+            bs = sc.bridge_start if bs < 0 else bs
+            bl = sc["bridge.length"] if bl < 0 else bl
+        if bs >= 0 and bl > 0:
+            custom[bagw.KEY_BRIDGE_START] = repr(float(bs))
+            custom[bagw.KEY_BRIDGE_LENGTH] = repr(float(bl))
+        sensor = bagw.offered_qos("reliable" if p["qos"] == "reliable" else "sensor_data")
+        topics = []
+        if p["clock"]:
+            topics.append((messages.CLOCK_TOPIC, messages.CLOCK_TYPE, bagw.clock_qos()))
+        for i in range(1, p["vehicle_count"] + 1):
+            for kind, topic in messages.vehicle_topics(i).items():
+                topics.append((topic, messages.MSG_TYPES[kind], sensor))
+        try:
+            self.files = BagFiles(out, custom, topics)
+            self.files.open_next()
+        except (WriterError, OSError) as exc:
+            raise StartupError(f"cannot create bag {out}: {exc}") from None
+        self.max_size = p["max_bag_size"]
+        self.max_ns = round(p["max_bag_duration"] * 1e9)
+        self.header_time = p["timestamp"] == "header"
+        self.received = 0
+        self.clock = node.get_clock()
+        self.subs = []
+        for topic, typ, _ in topics:
+            # /clock too gets the sensors' deep reader queue: nothing is lost while a file is closed
+            qos = graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else p["qos"])
+            self.subs.append(node.create_subscription(message_class(typ), topic, self._callback(topic), qos, raw=True))
+        self.started = time.monotonic()
+        node.create_timer(p["progress_period"], self._progress)
+        node.get_logger().info(f"recording {len(topics)} topics to {out}")
+
+    def _callback(self, topic: str):
+        files = self.files
+
+        def cb(data: bytes) -> None:
+            if self.header_time:
+                sec, nsec = _STAMP.unpack_from(data, 4)  # every recorded type starts with a stamp
+                t = sec * 1_000_000_000 + nsec
+            else:
+                t = self.clock.now().nanoseconds
+            if (self.max_ns and files.first_ns is not None and t - files.first_ns >= self.max_ns) or (
+                self.max_size and files.count & 255 == 0 and files.size() >= self.max_size
+            ):
+                self._split()
+            files.write(topic, t, data)
+            self.received += 1
+
+        return cb
+
+    def _split(self) -> None:
+        self.files.close_current()
+        self.files.open_next()
+        self.node.get_logger().info(f"split: file {self.files.index} opened")
+
+    def _progress(self) -> None:
+        rate = self.received / max(1e-9, time.monotonic() - self.started)
+        self.node.get_logger().info(f"{self.received} messages recorded ({rate:.0f} msg/s average)")
+
+    def close(self) -> None:
+        self.files.close_current()
+        self.node.get_logger().info(
+            f"closed {self.files.path}: {self.received} messages in {len(self.files.closed)} file(s)"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    holder = {}
+
+    def make():
+        holder["r"] = Recorder()
+        return holder["r"].node
+
+    def spin(node, runner):
+        rec = holder["r"]
+        try:
+            runner.spin()  # until SIGINT / SIGTERM
+            drain_until = time.monotonic() + 2.0  # take what DDS has delivered already, then close
+            while time.monotonic() < drain_until:
+                before = rec.received
+                runner.spin_for(0.1)
+                if rec.received == before:
+                    break
+        finally:
+            rec.close()
+        return 0
+
+    return run_main(EXE, make, HELP, argv, spin=spin)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,239 @@
+"""simulator node: simulated convoy crossings published as sensor topics and /clock.
+
+Each scenario in ``scenario`` (a name or path; a comma-separated list for several) is simulated
+once at start-up. Passes are then published in sequence, cycling through the list (``passes``,
+0 = forever): the exact CDR bytes of ``messages.sensor_stream`` (the bytes ``simulate --out``
+writes to bags), stamps shifted so that every pass follows the previous one by one sample period
+plus ``pause_between_passes`` of sim time. ``rate_factor`` paces stamps against the wall clock
+(1 = real time, 0 = as fast as possible).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, Range
+
+from bridge_monitor import messages
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.passes import crossing_bounds_ns, shift_stamps
+from bridge_monitor.ros import params as P
+from bridge_monitor.ros.diagnostics import OK, Diagnostics
+from bridge_monitor.ros.qos import clock_qos, sensor_qos
+
+SPECS = [
+    P.Spec(
+        "scenario", "intact", "scenario name or YAML path; a comma-separated list is published in turn", read_only=True
+    ),
+    P.Spec(
+        "set", Parameter.Type.STRING_ARRAY, "scenario overrides KEY=VALUE applied to every scenario", read_only=True
+    ),
+    P.Spec("rate_factor", 1.0, "stamps per wall time: 1 = real time, 0 = as fast as possible", 0.0, 100.0),
+    P.Spec("passes", 1, "passes to publish, cycling through the scenarios (0 = forever)", 0, 1_000_000),
+    P.Spec("pause_between_passes", 0.0, "sim time between passes [s] (wall time / rate_factor)", 0.0, 3600.0),
+    P.Spec(
+        "min_subscribers",
+        0,
+        "wait until every sensor topic has this many subscribers before publishing",
+        0,
+        1000,
+        read_only=True,
+    ),
+    P.qos_spec(),
+]
+
+TOPICS = """  pub vehicle_<i>/imu (sensor_msgs/Imu), vehicle_<i>/laser (sensor_msgs/Range),
+      vehicle_<i>/odom (nav_msgs/Odometry) for every monitoring vehicle, /clock (rosgraph_msgs/Clock),
+      /diagnostics (one status per published pass)"""
+
+_TYPES = {messages.IMU_TYPE: Imu, messages.RANGE_TYPE: Range, messages.ODOM_TYPE: Odometry}
+
+
+def _load(names: str, overrides):
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    items = [s.strip() for s in names.split(",")]
+    if not all(items):
+        raise P.StartupError(f"parameter scenario: empty name in {names!r}")
+    runs = []
+    for name in items:
+        sc = load_scenario(name, overrides=list(overrides or []))
+        runs.append((sc.name, simulate(sc).pass_data))
+    first = runs[0][1]
+    for name, pd in runs[1:]:
+        if (pd.vehicle_count, pd.bridge_start, pd.bridge_length) != (
+            first.vehicle_count,
+            first.bridge_start,
+            first.bridge_length,
+        ):
+            raise P.StartupError(
+                f"scenario {name}: convoy or bridge differs from {runs[0][0]} (one sync node "
+                "assembles one convoy over one bridge)"
+            )
+    return runs
+
+
+class SimulatorNode(Node):
+    def __init__(self):
+        super().__init__("simulator")
+        self.values = P.declare(self, SPECS)
+        try:
+            self.runs = _load(self.values["scenario"], self.values["set"])
+        except BridgeMonitorError as exc:
+            raise P.StartupError(str(exc)) from None
+        P.guard(self, SPECS, self._apply)
+        self.rate = float(self.values["rate_factor"])
+        self._rebase = True
+        qos = sensor_qos(self.values["qos"])
+        pd = self.runs[0][1]
+        self.pubs = {}
+        for i in range(1, pd.vehicle_count + 1):
+            for kind, topic in messages.vehicle_topics(i).items():
+                self.pubs[topic] = self.create_publisher(_TYPES[messages.MSG_TYPES[kind]], topic, qos)
+        self.pubs[messages.CLOCK_TOPIC] = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, clock_qos())
+        self.diag = Diagnostics(self)
+        self.current = None  # status of the pass being published, repeated every second
+        self.create_timer(1.0, self._report, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self.period_ns = int(
+            messages.seconds_to_ns(pd.vehicles[0].stamps[1:2])[0] - messages.seconds_to_ns(pd.vehicles[0].stamps[:1])[0]
+        )
+        names = ", ".join(n for n, _ in self.runs)
+        self.get_logger().info(
+            f"simulated {names}: {pd.vehicle_count} vehicles, bridge [{pd.bridge_start}, "
+            f"{pd.bridge_end}] m; rate_factor {self.rate}, passes {self.values['passes']}"
+        )
+
+    def _report(self) -> None:
+        if self.current is not None:
+            self.diag.publish([self.current])
+
+    def _apply(self, changes: dict) -> None:
+        if "rate_factor" in changes:
+            self.rate = float(changes["rate_factor"])
+            self._rebase = True
+        if "passes" in changes:
+            self.values["passes"] = changes["passes"]
+        if "pause_between_passes" in changes:
+            self.values["pause_between_passes"] = changes["pause_between_passes"]
+
+    # --- publishing (main thread; the executor spins in another thread for parameter services) ---
+    def _wait_for_subscribers(self, ok) -> bool:
+        need = self.values["min_subscribers"]
+        if need <= 0:
+            return True
+        sensors = [p for t, p in self.pubs.items() if t != messages.CLOCK_TOPIC]
+        self.get_logger().info(f"waiting for {need} subscriber(s) on every sensor topic")
+        while ok():
+            if all(p.get_subscription_count() >= need for p in sensors):
+                return True
+            self.runner.spin_for(0.05)
+        return False
+
+    def _pace(self, t: int) -> None:
+        if self._rebase:
+            self._rebase = False
+            self._w0, self._t0 = time.monotonic(), t
+        if self.rate > 0:
+            ahead = self._w0 + (t - self._t0) / 1e9 / self.rate - time.monotonic()
+            if ahead > 0.001:
+                self.runner.spin_for(ahead)  # serve parameter services while waiting
+
+    def run(self, ok) -> int:
+        if not self._wait_for_subscribers(ok):
+            return 0
+        cursor = 0
+        k = 0
+        clock_pub = self.pubs[messages.CLOCK_TOPIC]
+        while ok() and (self.values["passes"] == 0 or k < self.values["passes"]):
+            name, base = self.runs[k % len(self.runs)]
+            pd = shift_stamps(base, cursor, sequence=k + 1)
+            last_rec = pd.vehicles[-1]
+            off = int(np.searchsorted(last_rec.distance, pd.bridge_end, side="left"))
+            off_ns = int(messages.seconds_to_ns(last_rec.stamps[min(off, len(last_rec) - 1) :][:1])[0])
+            off_wall = None
+            first, last = crossing_bounds_ns(pd)
+            self.current = self.diag.status(
+                "pass",
+                OK,
+                f"pass {k + 1} ({name}) publishing",
+                {"sequence": k + 1, "scenario": name, "first_stamp_ns": first, "last_stamp_ns": last},
+            )
+            self.diag.publish([self.current])
+            n = 0
+            w_start = time.monotonic()
+            pubs = self.pubs
+            for t, topic, _, data in messages.sensor_stream(pd, clock=True):
+                self._pace(t)
+                pubs[topic].publish(data)
+                n += 1
+                if off_wall is None and t >= off_ns:
+                    off_wall = time.time()
+                if not n & 1023:
+                    if not ok():
+                        return 0
+                    if self.rate == 0:
+                        self.runner.spin_for(0)
+            dt = time.monotonic() - w_start
+            rate = n / dt if dt > 0 else float("inf")
+            self.get_logger().info(f"pass {k + 1} ({name}) published: {n} messages in {dt:.3f} s ({rate:.0f} msg/s)")
+            self.current = self.diag.status(
+                "pass",
+                OK,
+                f"pass {k + 1} ({name}) published",
+                {
+                    "sequence": k + 1,
+                    "scenario": name,
+                    "messages": n,
+                    "wall_s": dt,
+                    "msg_per_s": rate,
+                    "first_stamp_ns": first,
+                    "last_stamp_ns": last,
+                    "off_bridge_wall_time": off_wall or 0.0,
+                },
+            )
+            self.diag.publish([self.current])
+            k += 1
+            pause_ns = round(self.values["pause_between_passes"] * 1e9)
+            cursor = last + self.period_ns + pause_ns
+            t = last + 10_000_000
+            while t < cursor and ok():  # sim time goes on during the pause
+                self._pace(t)
+                clock_pub.publish(messages.encode_clock(t))
+                t += 10_000_000
+        deadline = time.monotonic() + 5.0  # let reliable subscribers fetch the last samples
+        for p in self.pubs.values():
+            left = deadline - time.monotonic()
+            if ok() and left > 0:
+                p.wait_for_all_acked(_duration(left))
+        return 0
+
+
+def _duration(s: float):
+    from rclpy.duration import Duration
+
+    return Duration(seconds=s)
+
+
+def _spin(node: SimulatorNode, runner) -> int:
+    node.runner = runner
+    return node.run(lambda: not runner.stopped)
+
+
+HELP = P.usage("simulator", "Publish simulated convoy crossings as the vehicles' sensor topics.", SPECS, TOPICS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return P.run_main("simulator", SimulatorNode, HELP, argv, spin=_spin)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

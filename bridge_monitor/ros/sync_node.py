@@ -1,0 +1,192 @@
+"""sync node: the convoy's sensor topics -> one ``bridge_monitor/pass`` message per crossing.
+
+Thin shell around ``bridge_monitor.passes.PassAssembler``: raw (undeserialised) subscriptions
+decoded with ``bridge_monitor.messages``, an EventsExecutor, a steady-clock watchdog for a stream
+that stops, and /diagnostics (per-vehicle counters; an ERROR status naming the vehicle and the
+fault for every dropped crossing).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, Range
+from std_msgs.msg import Float64MultiArray
+
+from bridge_monitor import messages, pass_message
+from bridge_monitor.errors import InputError
+from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
+from bridge_monitor.passes import PassAssembler
+from bridge_monitor.ros import params as P
+from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
+from bridge_monitor.ros.qos import pass_qos, sensor_qos
+
+SPECS = [
+    P.Spec(
+        "vehicle_count", 4, "monitoring vehicles in the convoy (topics vehicle_1 .. vehicle_N)", 1, 64, read_only=True
+    ),
+    P.Spec("bridge_start", 20.0, "route position of the bridge start [m]", -1e6, 1e6, read_only=True),
+    P.Spec("bridge_length", 30.0, "bridge span [m]", 0.001, 1e4, read_only=True),
+    P.Spec(
+        "margin",
+        1.1,
+        "window beyond each bridge end [m]; >= 1 m, the estimator's own crop (sets the MAC latency)",
+        1.0,
+        100.0,
+        read_only=True,
+    ),
+    P.Spec(
+        "extension",
+        FIT_EXTENSION_S,
+        "window widened by this many seconds on each side [s]; >= the estimator's position-fit extension",
+        0.0,
+        60.0,
+        read_only=True,
+    ),
+    P.Spec(
+        "timeout",
+        1.0,
+        "a vehicle silent this long (stream time) drops the pass [s]; the whole stream: max(5 s, this) of wall time",
+        0.001,
+        3600.0,
+    ),
+    P.Spec("max_odom_step", 0.5, "largest odometry step between samples before it counts as a jump [m]", 0.0001, 100.0),
+    P.Spec("diagnostics_period", 1.0, "period of the per-vehicle /diagnostics report [s]", 0.05, 60.0, read_only=True),
+    P.qos_spec(),
+]
+
+WATCHDOG_PERIOD = 0.1  # s of wall time
+STREAM_TIMEOUT = 5.0  # s of wall time without any message before an open pass is dropped
+
+TOPICS = """  sub vehicle_<i>/imu (sensor_msgs/Imu), vehicle_<i>/laser (sensor_msgs/Range),
+      vehicle_<i>/odom (nav_msgs/Odometry) for i = 1..vehicle_count
+  pub bridge_monitor/pass (std_msgs/Float64MultiArray, layout in bridge_monitor.pass_message)
+  pub /diagnostics (diagnostic_msgs/DiagnosticArray)"""
+
+
+class SyncNode(Node):
+    def __init__(self):
+        super().__init__("sync")
+        v = P.declare(self, SPECS)
+        self.asm = PassAssembler(
+            v["vehicle_count"],
+            v["bridge_start"],
+            v["bridge_length"],
+            v["margin"],
+            v["timeout"],
+            v["max_odom_step"],
+            v["extension"],
+        )
+        P.guard(self, SPECS, self._apply)
+        self.diag = Diagnostics(self)
+        pass_message.warm_up()
+        self.pass_pub = self.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
+        qos = sensor_qos(v["qos"])
+        self.decode_errors = 0
+        self.rx_count = self.rx_at_tick = self.idle_ticks = 0
+        self.last_outcome = None
+        for i in range(1, self.asm.vehicle_count + 1):
+            t = messages.vehicle_topics(i)
+            self.create_subscription(Imu, t["imu"], self._cb(i, "imu"), qos, raw=True)
+            self.create_subscription(Range, t["laser"], self._cb(i, "laser"), qos, raw=True)
+            self.create_subscription(Odometry, t["odom"], self._cb(i, "odom"), qos, raw=True)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=steady)
+        self.create_timer(v["diagnostics_period"], self._report, clock=steady)
+        self.get_logger().info(
+            f"assembling crossings of {self.asm.vehicle_count} vehicles over [{self.asm.bridge_start}, "
+            f"{self.asm.bridge_start + self.asm.bridge_length}] m (margin {self.asm.margin} m, qos {v['qos']})"
+        )
+
+    def _apply(self, changes: dict) -> None:
+        if "timeout" in changes:
+            self.asm.timeout_ns = round(changes["timeout"] * 1e9)
+        if "max_odom_step" in changes:
+            self.asm.max_odom_step = float(changes["max_odom_step"])
+
+    def _cb(self, i: int, kind: str):
+        asm = self.asm
+        add = {"imu": asm.add_imu, "laser": asm.add_range, "odom": asm.add_odom}[kind]
+        dec = {"imu": messages.decode_imu, "laser": messages.decode_range, "odom": messages.decode_odom}[kind]
+
+        def callback(data: bytes) -> None:
+            self.rx_count += 1
+            try:
+                add(i, *dec(data))
+            except InputError as exc:
+                self.decode_errors += 1
+                self.get_logger().warning(f"vehicle_{i}/{kind}: {exc}", throttle_duration_sec=5.0)
+                return
+            if asm.outcomes:
+                self._emit(asm.pop_outcomes())
+
+        return callback
+
+    def _emit(self, outcomes) -> None:
+        for o in outcomes:
+            self.last_outcome = o
+            if o.ok:
+                self.pass_pub.publish(pass_message.to_cdr(o.pass_data))
+                self.get_logger().info(f"pass {o.sequence}: complete, published")
+                st = self.diag.status("pass", OK, f"pass {o.sequence} complete", self._pass_values(o))
+            else:
+                self.get_logger().error(f"pass {o.sequence} dropped: {o.reason}")
+                st = self.diag.status("pass", ERROR, f"pass {o.sequence} dropped: {o.reason}", self._pass_values(o))
+            self.diag.publish([st])
+
+    def _pass_values(self, o) -> dict:
+        vals = {"sequence": o.sequence, "passes_ok": self.asm.passes_ok, "passes_dropped": self.asm.passes_dropped}
+        if not o.ok:
+            vals["vehicle"] = f"vehicle_{o.vehicle}"
+            vals["reason"] = o.reason
+        return vals
+
+    def _watchdog(self) -> None:
+        # Counted in ticks with no message in between, so that a process stall (ticks and a
+        # backlog of messages queued together) does not look like a stopped stream.
+        if self.rx_count != self.rx_at_tick or not self.asm.pass_open:
+            self.rx_at_tick = self.rx_count
+            self.idle_ticks = 0
+            return
+        self.idle_ticks += 1
+        if self.idle_ticks * WATCHDOG_PERIOD >= max(STREAM_TIMEOUT, self.asm.timeout_ns / 1e9):
+            self.asm.expire()
+            self._emit(self.asm.pop_outcomes())
+
+    def _report(self) -> None:
+        statuses = []
+        for i, s in enumerate(self.asm.stats(), start=1):
+            vals = s.as_dict()
+            bad = s.lost + s.late + s.duplicate + s.backwards + s.nan + s.odom_jumps + s.bad_frame
+            level = OK if bad == 0 else WARN
+            msg = "ok" if bad == 0 else f"{s.lost} lost, {s.late} late, {bad} faulty samples so far"
+            statuses.append(self.diag.status(f"vehicle_{i}", level, msg, vals))
+        o = self.last_outcome
+        if o is None:
+            statuses.append(
+                self.diag.status(
+                    "pass",
+                    OK,
+                    "waiting for a crossing",
+                    {"passes_ok": 0, "passes_dropped": 0, "pass_open": self.asm.pass_open},
+                )
+            )
+        else:
+            level = OK if o.ok else ERROR
+            text = f"pass {o.sequence} complete" if o.ok else f"pass {o.sequence} dropped: {o.reason}"
+            statuses.append(self.diag.status("pass", level, text, self._pass_values(o)))
+        self.diag.publish(statuses)
+
+
+HELP = P.usage("sync", "Assemble complete convoy crossings from the vehicles' sensor topics.", SPECS, TOPICS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return P.run_main("sync", SyncNode, HELP, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

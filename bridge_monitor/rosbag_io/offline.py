@@ -1,0 +1,99 @@
+"""Bag -> complete passes, in-process: the sync node's PassAssembler fed with the bag's messages.
+
+Offline and live see the same samples because both decode the same CDR bytes with
+``bridge_monitor.messages`` and assemble them with ``bridge_monitor.passes.PassAssembler``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from bridge_monitor.pass_data import PassData
+from bridge_monitor.passes import PassAssembler, PassOutcome
+from bridge_monitor.rosbag_io import writer as w
+from bridge_monitor.rosbag_io.errors import BagError
+from bridge_monitor.rosbag_io.reader import Bag, open_bag
+
+
+@dataclass
+class BagPasses:
+    """What one bag gave: complete passes, refused crossings (with reasons), and damage."""
+
+    bag: Bag
+    passes: list[PassData] = field(default_factory=list)
+    refused: list[PassOutcome] = field(default_factory=list)
+    stopped: str | None = None  # where reading stopped when the storage is damaged
+
+
+def bag_geometry(bag: Bag, bridge_start: float | None = None, bridge_length: float | None = None):
+    """(bridge_start, bridge_length) from the arguments or else the bag's custom metadata."""
+    try:
+        bs = float(bag.custom[w.KEY_BRIDGE_START]) if bridge_start is None else float(bridge_start)
+        bl = float(bag.custom[w.KEY_BRIDGE_LENGTH]) if bridge_length is None else float(bridge_length)
+    except KeyError:
+        raise BagError(
+            f"{bag.path}: no bridge geometry in the bag's metadata; give bridge_start and bridge_length"
+        ) from None
+    except ValueError as exc:
+        raise BagError(f"{bag.path}: bad bridge geometry in the bag's metadata ({exc})") from None
+    return bs, bl
+
+
+def read_bag_passes(
+    path,
+    vehicle_count: int | None = None,
+    *,
+    bridge_start: float | None = None,
+    bridge_length: float | None = None,
+    margin: float | None = None,
+    timeout: float | None = None,
+) -> BagPasses:
+    """Every crossing in the bag at ``path``; refused ones carry the PassAssembler's reason.
+
+    ``margin`` and ``timeout`` default to the PassAssembler's (= the sync node's) defaults."""
+    bag = open_bag(path)
+    convoy = bag.convoy(vehicle_count)
+    meta_n = bag.custom.get(w.KEY_VEHICLES)
+    if meta_n is not None and meta_n.isdigit() and int(meta_n) != convoy.vehicle_count:
+        raise BagError(f"{bag.path}: metadata says {meta_n} vehicles, the topics have {convoy.vehicle_count}")
+    bs, bl = bag_geometry(bag, bridge_start, bridge_length)
+    opts = {k: v for k, v in (("margin", margin), ("timeout", timeout)) if v is not None}
+    asm = PassAssembler(convoy.vehicle_count, bs, bl, **opts)
+    route = {}
+    for i, topics in enumerate(convoy.topics, start=1):
+        for kind, topic in topics.items():
+            route[topic] = (i, kind)
+    add = asm.add_message
+    for _t, topic, _typ, data in bag.messages(topics=route):
+        i, kind = route[topic]
+        add(i, kind, data)
+    out = BagPasses(bag, stopped=bag.stopped)
+    outcomes = asm.pop_outcomes()
+    if asm.pass_open:
+        asm.expire()
+        for o in asm.pop_outcomes():
+            end = f"stopped ({bag.stopped})" if bag.stopped else "ends"
+            o.reason = f"pass {o.sequence} incomplete: the bag {end} before every vehicle left the bridge; {o.reason}"
+            outcomes.append(o)
+    for o in outcomes:
+        (out.passes if o.ok else out.refused).append(o.pass_data if o.ok else o)
+    return out
+
+
+def read_passes(path, vehicle_count: int | None = None, warn: Callable[[str], None] | None = None) -> list[PassData]:
+    """Complete passes of a bag, front-to-back vehicles, as the sync node would publish them.
+
+    Refused crossings and storage damage are reported through ``warn`` (one line each);
+    a bag without any complete pass raises BagError with the first reason.
+    """
+    res = read_bag_passes(path, vehicle_count)
+    if warn is not None:
+        if res.stopped:
+            warn(f"{path}: bag damaged, read what was readable: {res.stopped}")
+        for o in res.refused:
+            warn(f"{path}: pass {o.sequence} refused: {o.reason}")
+    if not res.passes:
+        why = res.refused[0].reason if res.refused else "no vehicle crossed the bridge"
+        raise BagError(f"{path}: no complete pass ({why})")
+    return res.passes

@@ -1,0 +1,351 @@
+"""Read rosbag2 bags (MCAP or sqlite3) with rosbags, and recover truncated MCAP files.
+
+``open_bag(path)`` accepts a bag directory, a directory of storage files without
+``metadata.yaml`` (a recorder that was killed), or a single ``.mcap`` / ``.db3`` file.
+When rosbags cannot read an MCAP file (no footer: the file was cut short), a sequential
+scan of its complete records recovers every message before the damage, and
+``Bag.stopped`` says where reading stopped. Every failure is a one-line BagError.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from itertools import pairwise
+from pathlib import Path
+
+import yaml
+from backports import zstd
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.errors import ReaderError
+
+from bridge_monitor import messages as msgs
+from bridge_monitor.rosbag_io.errors import (
+    BagNotFoundError,
+    CorruptBagError,
+    MissingTopicsError,
+    NotABagError,
+    UnknownMessageTypeError,
+    VehicleCountError,
+)
+
+_STORAGE_SUFFIXES = (".mcap", ".db3")
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_VEHICLE_TOPIC = re.compile(r"^/?(?P<ns>(?:.*/)?)vehicle_(?P<i>[1-9][0-9]*)/(?P<kind>imu|laser|odom)$")
+
+
+@dataclass
+class Convoy:
+    """The convoy found in a bag: its namespace and front-to-back vehicle topics."""
+
+    namespace: str  # '' or 'ns/' (the prefix in front of vehicle_<i>/)
+    vehicle_count: int
+    topics: list[dict[str, str]]  # per vehicle: kind -> topic as recorded
+
+
+@dataclass
+class Bag:
+    """An opened bag: topics, counts, custom metadata; iterate with ``messages()``."""
+
+    path: Path
+    files: list[Path]
+    storage: str
+    topics: dict[str, str]  # topic -> message type
+    counts: dict[str, int]  # topic -> message count from the index (0 when unknown)
+    custom: dict[str, str] = field(default_factory=dict)
+    qos: dict[str, list] = field(default_factory=dict)  # topic -> offered rosbags Qos profiles
+    #: None while every message could be read, else where and why reading stopped.
+    stopped: str | None = None
+    #: Set at opening when a storage file has no readable index (cut short); messages() then scans it.
+    damaged: str | None = None
+    #: MCAP files whose chunks do not overlap in time: read with the faster sequential scan
+    #: (same order as rosbags: by time, file order for equal stamps).
+    sequential: set = field(default_factory=set)
+    start_ns: int = 0
+    end_ns: int = 0
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None):
+        """Yield (log_time_ns, topic, msgtype, data) in time order; ``data`` is bytes or memoryview.
+
+        A damaged storage file yields what is readable, then records the reason in
+        ``self.stopped`` (no exception: the caller decides).
+        """
+        wanted = None if topics is None else set(topics)
+        for f in self.files:
+            yield from self._file_messages(f, wanted, start_ns)
+            if self.stopped:
+                return
+
+    def _file_messages(self, f: Path, wanted, start_ns) -> Iterator[tuple[int, str, str, bytes]]:
+        if f in self.sequential:
+            scan = McapScan(f.read_bytes(), f.name)
+            for t, topic, msgtype, data in scan.messages():
+                if (wanted is None or topic in wanted) and (start_ns is None or t >= start_ns):
+                    yield t, topic, msgtype, data
+            self.stopped = scan.stopped
+            return
+        last = None
+        try:
+            reader = Reader(f)
+            reader.open()
+        except (ReaderError, OSError, ValueError, KeyError, struct.error) as exc:
+            if f.suffix != ".mcap":
+                self.stopped = f"{f.name}: cannot read sqlite3 storage ({_one_line(exc)})"
+                return
+            yield from self._recover(f, wanted, start_ns)
+            return
+        try:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            if not conns:
+                return
+            for conn, t, data in reader.messages(connections=conns, start=start_ns):
+                last = t
+                yield t, conn.topic, conn.msgtype, data
+        except Exception as exc:  # rosbags raises several types on damaged data
+            where = f"after t={last / 1e9:.9f} s" if last is not None else "before the first message"
+            self.stopped = f"{f.name}: damaged storage, stopped {where} ({_one_line(exc)})"
+        finally:
+            reader.close()
+
+    def _recover(self, f: Path, wanted, start_ns) -> Iterator[tuple[int, str, str, bytes]]:
+        scan = McapScan(f.read_bytes(), f.name)
+        for t, topic, msgtype, data in scan.messages():
+            if (wanted is None or topic in wanted) and (start_ns is None or t >= start_ns):
+                yield t, topic, msgtype, data
+        self.stopped = scan.stopped or f"{f.name}: no MCAP summary (writer did not close), read to the end"
+
+    def convoy(self, vehicle_count: int | None = None) -> Convoy:
+        """The bag's convoy; MissingTopicsError / UnknownMessageTypeError / VehicleCountError."""
+        found: dict[str, dict[int, dict[str, str]]] = {}
+        for topic, typ in self.topics.items():
+            m = _VEHICLE_TOPIC.match(topic)
+            if not m:
+                continue
+            kind = m["kind"]
+            if typ != msgs.MSG_TYPES[kind]:
+                raise UnknownMessageTypeError(
+                    f"{self.path}: topic {topic} has type {typ}, expected {msgs.MSG_TYPES[kind]}"
+                )
+            found.setdefault(m["ns"], {}).setdefault(int(m["i"]), {})[kind] = topic
+        if not found:
+            raise MissingTopicsError(f"{self.path}: no vehicle_<i>/imu, laser or odom topics in the bag")
+        if len(found) > 1:
+            names = ", ".join(sorted(ns.rstrip("/") or "(root)" for ns in found))
+            raise MissingTopicsError(f"{self.path}: topics of several convoys ({names}); expected one")
+        ns, vehicles = next(iter(found.items()))
+        n = max(vehicles)
+        if vehicle_count is not None and n != vehicle_count:
+            raise VehicleCountError(f"{self.path}: the bag has {n} vehicles, the parameters say {vehicle_count}")
+        missing = [f"{ns}vehicle_{i}/{k}" for i in range(1, n + 1) for k in msgs.SENSOR_KINDS
+                   if k not in vehicles.get(i, {})]  # fmt: skip
+        if missing:
+            raise MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)}")
+        return Convoy(ns, n, [vehicles[i] for i in range(1, n + 1)])
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def _storage_files(path: Path) -> tuple[list[Path], str, dict[str, str]]:
+    """-> storage files in order, storage id, custom metadata."""
+    if not path.exists():
+        raise BagNotFoundError(f"{path} does not exist")
+    if path.is_file():
+        if path.suffix not in _STORAGE_SUFFIXES:
+            raise NotABagError(f"{path} is not a bag (expected a bag directory, a .mcap or a .db3 file)")
+        return [path], "mcap" if path.suffix == ".mcap" else "sqlite3", {}
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
+        # a recorder killed while writing leaves its open file in <bag>/<name>_<k>/
+        files += sorted(p for p in path.glob("*/*") if p.suffix in _STORAGE_SUFFIXES and p.stem == p.parent.name)
+        if not files:
+            raise NotABagError(f"{path} is not a bag (no metadata.yaml, .mcap or .db3 file)")
+        if len({p.suffix for p in files}) > 1:
+            raise NotABagError(f"{path} mixes .mcap and .db3 files and has no metadata.yaml")
+        return files, "mcap" if files[0].suffix == ".mcap" else "sqlite3", {}
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        names = [Path(p).name for p in info["relative_file_paths"]]
+        storage = info["storage_identifier"]
+        custom = info.get("custom_data") or {}
+        compression = (info.get("compression_mode") or "").lower()
+    except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        raise CorruptBagError(f"{meta}: unreadable bag metadata ({_one_line(exc)})") from None
+    if storage not in ("mcap", "sqlite3"):
+        raise NotABagError(f"{path}: storage {storage!r} is not supported (mcap or sqlite3)")
+    if compression == "file":
+        raise NotABagError(f"{path}: file-compressed bags are not supported; decompress it first")
+    files = [path / n for n in names]
+    missing = [f.name for f in files if not f.exists()]
+    if missing:
+        raise CorruptBagError(f"{path}: storage files missing: {', '.join(missing)}")
+    return files, storage, {str(k): str(v) for k, v in custom.items()}
+
+
+def open_bag(path) -> Bag:
+    """Open a bag for reading (see module doc). Raises BagError subclasses."""
+    path = Path(path)
+    files, storage, custom = _storage_files(path)
+    topics: dict[str, str] = {}
+    counts: dict[str, int] = {}
+    qos: dict[str, list] = {}
+    sequential: set[Path] = set()
+    start, end = None, None
+    stopped = None
+    for f in files:
+        try:
+            if f.suffix == ".mcap":
+                with f.open("rb") as fh:
+                    if fh.read(8) != _MCAP_MAGIC:
+                        raise CorruptBagError(f"{f}: not an MCAP file (bad magic)")
+            reader = Reader(f)
+            reader.open()
+        except CorruptBagError:
+            raise
+        except (ReaderError, OSError, ValueError, KeyError, struct.error) as exc:
+            if f.suffix != ".mcap":
+                raise CorruptBagError(f"{f}: unreadable sqlite3 storage ({_one_line(exc)})") from None
+            scan = McapScan(f.read_bytes(), f.name, index_only=True)
+            if not scan.channels:
+                raise CorruptBagError(f"{f}: truncated or corrupt MCAP with no readable channel") from None
+            for topic, typ in scan.channels.values():
+                topics.setdefault(topic, typ)
+                counts.setdefault(topic, 0)
+            stopped = stopped or f"{f.name}: {_one_line(exc)}"
+            continue
+        try:
+            for c in reader.connections:
+                topics.setdefault(c.topic, c.msgtype)
+                qos.setdefault(c.topic, list(getattr(c.ext, "offered_qos_profiles", None) or []))
+                counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+            chunks = getattr(reader.storage, "chunks", None)
+            if (
+                f.suffix == ".mcap"
+                and chunks
+                and all(a.message_end_time <= b.message_start_time for a, b in pairwise(chunks))
+            ):
+                sequential.add(f)
+            if reader.message_count:
+                start = reader.start_time if start is None else min(start, reader.start_time)
+                end = reader.end_time if end is None else max(end, reader.end_time)
+        finally:
+            reader.close()
+    bag = Bag(path, files, storage, topics, counts, custom, qos, damaged=stopped, sequential=sequential)
+    bag.start_ns, bag.end_ns = start or 0, end or 0
+    return bag
+
+
+class McapScan:
+    """Sequential scan of an MCAP file's complete records (for files without summary/footer)."""
+
+    def __init__(self, buf: bytes, name: str, index_only: bool = False):
+        self.buf, self.name = buf, name
+        self.schemas: dict[int, str] = {}
+        self.channels: dict[int, tuple[str, str]] = {}
+        self.stopped: str | None = None
+        self.last_ns: int | None = None
+        if index_only:
+            for _ in self.messages(index_only=True):
+                pass
+
+    def messages(self, index_only: bool = False) -> Iterator[tuple[int, str, str, bytes]]:
+        buf = self.buf
+        if buf[:8] != _MCAP_MAGIC:
+            self.stopped = f"{self.name}: not an MCAP file (bad magic)"
+            return
+        yield from self._records(memoryview(buf), 8, top=True, index_only=index_only)
+
+    def _records(self, buf: memoryview, pos: int, top: bool, index_only: bool):
+        size = len(buf)
+        while pos < size:
+            if pos + 9 > size:
+                return self._stop(pos, top, "record header cut short")
+            op = buf[pos]
+            (length,) = struct.unpack_from("<Q", buf, pos + 1)
+            body = pos + 9
+            if body + length > size:
+                if op == 0x06 and top and not index_only:
+                    yield from self._partial_chunk(buf[body:], pos)
+                return self._stop(pos, top, f"record 0x{op:02x} cut short")
+            rec = buf[body : body + length]
+            if op == 0x03:
+                sid, name = struct.unpack_from("<H", rec, 0)[0], _string(rec, 2)[0]
+                self.schemas[sid] = name
+            elif op == 0x04:
+                cid, sid = struct.unpack_from("<HH", rec, 0)
+                topic, _ = _string(rec, 4)
+                self.channels[cid] = (topic, self.schemas.get(sid, ""))
+            elif op == 0x05 and not index_only:
+                cid, _seq, log_time = struct.unpack_from("<HIQ", rec, 0)
+                if cid in self.channels:
+                    topic, typ = self.channels[cid]
+                    self.last_ns = log_time
+                    yield log_time, topic, typ, bytes(rec[22:])
+            elif op == 0x06:
+                inner = self._chunk_records(rec, pos, index_only)
+                if inner is None:
+                    return None
+                chunk = list(inner)
+                if any(a[0] > b[0] for a, b in pairwise(chunk)):
+                    chunk.sort(key=lambda m: m[0])  # stable: file order for equal stamps
+                yield from chunk
+            elif op in (0x02, 0x0F) and top:  # footer or data end: the data section is complete
+                return None
+            pos = body + length
+        if top:
+            self._stop(pos, top, "file ends without footer")
+        return None
+
+    def _chunk_records(self, rec: memoryview, pos: int, index_only: bool):
+        (usize,) = struct.unpack_from("<Q", rec, 16)
+        comp, off = _string(rec, 28)
+        (clen,) = struct.unpack_from("<Q", rec, off)
+        data = rec[off + 8 : off + 8 + clen]
+        try:
+            raw = _decompress(comp, bytes(data), usize)
+        except Exception as exc:
+            self._stop(pos, True, f"chunk does not decompress ({_one_line(exc)})")
+            return None
+        return self._records(memoryview(raw), 0, top=False, index_only=index_only)
+
+    def _partial_chunk(self, rec: memoryview, pos: int):
+        """Messages of a chunk cut short: decompress what is there and keep the complete records."""
+        try:
+            comp, off = _string(rec, 28)
+            if comp != "zstd":
+                return
+            raw = zstd.ZstdDecompressor().decompress(bytes(rec[off + 8 :]))
+        except Exception:
+            return
+        yield from self._records(memoryview(raw), 0, top=False, index_only=False)
+
+    def _stop(self, pos: int, top: bool, why: str):
+        if top and self.stopped is None:
+            at = f"; last message at t={self.last_ns / 1e9:.9f} s" if self.last_ns is not None else ""
+            self.stopped = f"{self.name}: {why} at byte {pos} of {len(self.buf)}{at}"
+
+
+def _string(buf: memoryview, off: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from("<I", buf, off)
+    return bytes(buf[off + 4 : off + 4 + n]).decode(), off + 4 + n
+
+
+def _decompress(comp: str, data: bytes, usize: int) -> bytes:
+    if comp == "":
+        return data
+    if comp == "zstd":
+        return zstd.decompress(data)
+    if comp == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unknown chunk compression {comp!r}")

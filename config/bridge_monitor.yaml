@@ -1,0 +1,38 @@
+# Parameters of the bridge_monitor node graph (ROS 2 Jazzy), one section per node.
+# Use: ros2 run bridge_monitor <node> --ros-args --params-file config/bridge_monitor.yaml
+# The launch file passes this file to every node. Units are SI (REP-103).
+# "/**" would match every node; the sections below name each node so that a namespaced graph
+# (-r __ns:=/bridge_a) still matches them through the "/**/" wildcard prefix.
+/**/simulator:
+  ros__parameters:
+    scenario: intact              # scenario name or YAML path; "a,b,c" publishes a, b, c in turn
+    # set: ["convoy.speed=12"]    # scenario overrides (KEY=VALUE), unset by default
+    rate_factor: 1.0              # 1 = real time, 2 = twice as fast, 0 = as fast as possible
+    passes: 1                     # passes to publish, cycling through the scenarios; 0 = forever
+    pause_between_passes: 0.0     # sim time between passes [s]
+    min_subscribers: 0            # wait for this many subscribers on every sensor topic first
+    qos: reliable                 # sensor topics: reliable | sensor_data (best effort)
+    use_sim_time: false           # the simulator is the /clock source
+
+/**/sync:
+  ros__parameters:
+    vehicle_count: 4              # monitoring vehicles: topics vehicle_1 .. vehicle_4
+    bridge_start: 20.0            # route position of the bridge start [m] (road.approach_length)
+    bridge_length: 30.0           # span [m]
+    margin: 1.1                   # window beyond each bridge end [m]; >= the estimator's 1 m crop
+    extension: 0.5                # window widened by this much on each side [s]; >= the estimator's fit extension
+    timeout: 1.0                  # a vehicle silent this long (stream time) drops the pass [s]
+    max_odom_step: 0.5            # an odometry step larger than this between samples is a jump [m]
+    diagnostics_period: 1.0       # per-vehicle /diagnostics report period [s]
+    qos: reliable                 # must match the publishers': reliable | sensor_data
+    use_sim_time: true            # follow /clock from the simulator or bag_replay
+
+/**/estimator:
+  ros__parameters:
+    fixed_points: 0               # 0 = vehicle count - 1 (quarter points for 4 vehicles)
+    dummy_ends: true              # supports as dummy fixed points with zero mode shape
+    pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
+    baseline: sine                # sine, or the path of a baseline JSON file
+    threshold: 0.985              # mean MAC below this: state "deviates" (WARN diagnostic)
+    qos: reliable                 # declared for uniformity; the pass topic is always reliable
+    use_sim_time: true

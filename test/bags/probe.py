@@ -1,0 +1,98 @@
+"""Test helper process: raw subscriber + std_srvs/Trigger client driven through stdin/stdout.
+
+    python probe.py TOPIC=pkg/msg/Type ...
+
+Prints one JSON line per 0.1 s: {"topics": {topic: [count, first_stamp_ns, last_stamp_ns,
+first_wall, last_wall]}, "values": {topic: last float64 at byte 4}}. Commands on stdin:
+``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``quit``.
+Stamps are read at CDR offset 4 (every stamped message here starts with one).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import struct
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+
+def main() -> int:
+    rclpy.init()
+    node = rclpy.create_node("probe")
+    stats: dict[str, list] = {}
+    values: dict[str, float] = {}
+    lock = threading.Lock()
+
+    def make_cb(topic, stamped):
+        def cb(data: bytes):
+            now = time.monotonic()
+            t = struct.unpack_from("<iI", data, 4) if stamped else (0, 0)
+            ns = t[0] * 1_000_000_000 + t[1]
+            with lock:
+                s = stats.setdefault(topic, [0, ns, ns, now, now])
+                s[0] += 1
+                s[2], s[4] = ns, now
+                if not stamped and len(data) >= 12:
+                    values[topic] = struct.unpack_from("<d", data, 4)[0]
+
+        return cb
+
+    for arg in sys.argv[1:]:
+        topic, typ = arg.split("=")
+        pkg, sub, name = typ.split("/")
+        cls = getattr(importlib.import_module(f"{pkg}.{sub}"), name)
+        stamped = typ != "std_msgs/msg/Float64"
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        if not stamped:  # results are latched (TRANSIENT_LOCAL): get the last one even if it came first
+            qos = QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+            )
+        node.create_subscription(cls, topic, make_cb(topic, stamped), qos, raw=True)
+    executor = EventsExecutor()  # keeps up with > 10k msg/s (raw); spin_once loop below
+    executor.add_node(node)
+    commands: list[str] = []
+
+    def read_stdin():
+        for line in sys.stdin:
+            with lock:
+                commands.append(line.strip())
+
+    threading.Thread(target=read_stdin, daemon=True).start()
+    clients = {}
+    next_print = 0.0
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.01)
+        with lock:
+            cmd = commands.pop(0) if commands else None
+        if cmd == "quit":
+            break
+        if cmd and cmd.startswith("call "):
+            name = cmd.split(" ", 1)[1]
+            cli = clients.setdefault(name, node.create_client(Trigger, name))
+            ok = cli.wait_for_service(timeout_sec=10.0)
+            res = None
+            if ok:
+                fut = cli.call_async(Trigger.Request())
+                executor.spin_until_future_complete(fut, timeout_sec=10.0)
+                res = fut.result()
+            out = {"call": name, "success": bool(res and res.success), "message": res.message if res else "timeout"}
+            print(json.dumps(out), flush=True)
+        now = time.monotonic()
+        if now >= next_print:
+            next_print = now + 0.1
+            with lock:
+                print(json.dumps({"topics": stats, "values": values, "wall": now}), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,288 @@
+"""bag_replay and recorder nodes as real processes over DDS (localhost, this session's domain)."""
+
+import shutil
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+from rosproc import PY, Probe, kill, last_line, run_node, start_node, stop
+
+from bridge_monitor import messages as m
+from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
+from bridge_monitor.rosbag_io import open_bag, write_bag
+
+pytestmark = pytest.mark.ros
+
+N = 2000  # samples: 2 s at 1 kHz, one vehicle -> 8000 messages
+TOPICS = {
+    "/clock": m.CLOCK_TYPE,
+    "vehicle_1/imu": m.IMU_TYPE,
+    "vehicle_1/laser": m.RANGE_TYPE,
+    "vehicle_1/odom": m.ODOM_TYPE,
+}
+
+
+@pytest.fixture(scope="module")
+def small_bag(tmp_path_factory):
+    ns = np.arange(N, dtype=np.int64) * 1_000_000 + 5_000_000_000
+    k = np.arange(N)
+    rec = VehicleRecord(
+        ns_to_seconds(ns), 9.8 + 0.1 * np.sin(k / 50), 0.5 + 0.001 * np.cos(k / 30), k * 0.01, np.full(N, 10.0)
+    )
+    return write_bag(tmp_path_factory.mktemp("small") / "small", "name: synthetic\n", [PassData((rec,), 20.0, 30.0)])
+
+
+def _replay(bag, probe_topics=TOPICS, **params):
+    """Start a probe and the replay (which waits for the probe); returns (probe, process)."""
+    probe = Probe(probe_topics)
+    params.setdefault("wait_for_subscribers", 1)
+    params.setdefault("linger", 0.5)
+    return probe, start_node("bag_replay_node", bag=str(bag), **params)
+
+
+def _finish(probe, proc, timeout=60):
+    try:
+        _out, err = proc.communicate(timeout=timeout)
+    finally:
+        kill(proc)
+        probe.wait(lambda p: False, timeout=0.3)  # let the last reports arrive
+        probe.close()
+    return proc.returncode, err
+
+
+def _duration(probe, topic):
+    s = probe.status()["topics"][topic]
+    return s[4] - s[3]
+
+
+def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
+    walls = {}
+    for rate in (1.0, 2.0):
+        probe, proc = _replay(small_bag, rate=rate)
+        try:
+            assert probe.wait(lambda p: p.count("vehicle_1/odom") == N, timeout=40)
+            walls[rate] = _duration(probe, "/clock")
+            for topic in TOPICS:
+                assert probe.count(topic) == N  # nothing lost
+            st = probe.status()["topics"]["vehicle_1/imu"]
+            assert (st[1], st[2]) == (5_000_000_000, 5_000_000_000 + (N - 1) * 1_000_000)
+        finally:
+            rc, err = _finish(probe, proc)
+        assert rc == 0, err
+    ratio = walls[1.0] / walls[2.0]
+    assert 2.0 * 0.9 < ratio < 2.0 * 1.1, walls
+
+
+def test_replays_sqlite3_bags(tmp_path):
+    ns = np.arange(500, dtype=np.int64) * 1_000_000
+    k = np.arange(500)
+    rec = VehicleRecord(ns_to_seconds(ns), 9.8 + 0 * k, 0.5 + 0 * k, k * 0.01, 10.0 + 0 * k)
+    bag = write_bag(tmp_path / "sq", None, [PassData((rec,), 20.0, 30.0)], storage="sqlite3")
+    assert (bag / "sq.db3").is_file()
+    probe, proc = _replay(bag, rate=2.0)
+    rc, err = _finish(probe, proc)
+    assert rc == 0, err
+    assert all(probe.count(t) == 500 for t in TOPICS)
+
+
+def test_start_offset_and_topics_filter(small_bag):
+    probe, proc = _replay(small_bag, rate=2.0, start_offset=1.0, topics="vehicle_1/imu,/clock")
+    rc, err = _finish(probe, proc)
+    assert rc == 0, err
+    st = probe.status()["topics"]
+    assert st["vehicle_1/imu"][0] == N // 2 and st["vehicle_1/imu"][1] == 6_000_000_000
+    assert st["/clock"][0] == N // 2
+    assert "vehicle_1/laser" not in st and "vehicle_1/odom" not in st
+
+
+def test_remap_prefix_and_generated_clock(small_bag):
+    topics = {"/clock": m.CLOCK_TYPE, "vehicle_1/imu": m.IMU_TYPE}
+    topics.update({f"/convoy_a/vehicle_1/{k}": m.MSG_TYPES[k] for k in m.SENSOR_KINDS})
+    probe, proc = _replay(small_bag, topics, rate=2.0, remap_prefix="/convoy_a", clock=True)
+    rc, err = _finish(probe, proc)
+    assert rc == 0, err
+    st = probe.status()["topics"]
+    assert st["/convoy_a/vehicle_1/imu"][0] == N and "vehicle_1/imu" not in st
+    assert st["/clock"][0] == N and st["/clock"][2] == 5_000_000_000 + (N - 1) * 1_000_000
+
+
+def test_loop_repeats_until_stopped(small_bag):
+    probe, proc = _replay(small_bag, rate=4.0, loop=True, topics="vehicle_1/imu")
+    try:
+        assert probe.wait(lambda p: p.count("vehicle_1/imu") > 2 * N, timeout=40)
+        assert proc.poll() is None  # still looping
+        rc, _out, err = stop(proc, signal.SIGINT)
+        assert rc == 0, err
+        assert "round 2 done" in err
+    finally:
+        kill(proc)
+        probe.close()
+
+
+def test_pause_resume_toggle_services(small_bag):
+    probe, proc = _replay(small_bag, rate=1.0, start_paused=True, topics="vehicle_1/imu")
+    try:
+        assert probe.call("/bag_replay/pause")["success"]  # services are up while paused
+        probe.wait(lambda p: False, timeout=1.0)
+        assert probe.count("vehicle_1/imu") == 0
+        assert probe.call("/bag_replay/resume")["message"] == "playing"
+        assert probe.wait(lambda p: p.count("vehicle_1/imu") > 100, timeout=10)
+        assert probe.call("/bag_replay/toggle_paused")["message"] == "paused"
+        probe.wait(lambda p: False, timeout=0.5)
+        held = probe.count("vehicle_1/imu")
+        probe.wait(lambda p: False, timeout=1.0)
+        assert probe.count("vehicle_1/imu") == held < N
+        assert probe.call("/bag_replay/toggle_paused")["message"] == "playing"
+        assert probe.wait(lambda p: p.count("vehicle_1/imu") == N, timeout=20)
+    finally:
+        rc, err = _finish(probe, proc)
+    assert rc == 0, err
+
+
+def _unknown_type_bag(path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/foo", "foo_msgs/msg/Bar", msgdef="int32 x", rihs01="RIHS01_" + "0" * 64)
+        w.write(c, 1, b"\x00\x01\x00\x00\x05\x00\x00\x00")
+    return path
+
+
+@pytest.mark.parametrize("case", ["missing", "empty_dir", "corrupt", "vehicle_count", "topic", "msg_type", "rate"])
+def test_bad_input_exits_2_with_one_line(small_bag, tmp_path, case):
+    params = {"bag": str(small_bag)}
+    expect = ""
+    if case == "missing":
+        params["bag"], expect = str(tmp_path / "nope"), "does not exist"
+    elif case == "empty_dir":
+        (tmp_path / "e").mkdir()
+        params["bag"], expect = str(tmp_path / "e"), "is not a bag"
+    elif case == "corrupt":
+        shutil.copytree(small_bag, tmp_path / "c")
+        (tmp_path / "c" / "small.mcap").write_bytes(b"garbage" * 100)
+        params["bag"], expect = str(tmp_path / "c"), "not an MCAP file"
+    elif case == "vehicle_count":
+        params["vehicle_count"], expect = 4, "the bag has 1 vehicles, the parameters say 4"
+    elif case == "topic":
+        params["topics"], expect = "vehicle_9/imu", "no topic vehicle_9/imu"
+    elif case == "msg_type":
+        params["bag"], expect = str(_unknown_type_bag(tmp_path / "u")), "foo_msgs/msg/Bar is not installed"
+    elif case == "rate":
+        params["rate"], expect = 0.0, "rate"
+    res = run_node("bag_replay_node", timeout=30, **params)
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    line = last_line(res.stderr)
+    assert line.startswith("bag_replay: error: ") and expect in line, res.stderr
+
+
+def test_truncated_bag_replays_what_is_readable_then_exits_2(small_bag, tmp_path):
+    cut = tmp_path / "cut"
+    shutil.copytree(small_bag, cut)
+    data = (cut / "small.mcap").read_bytes()
+    (cut / "small.mcap").write_bytes(data[: len(data) * 2 // 3])
+    readable = sum(1 for _ in open_bag(cut).messages())
+    probe, proc = _replay(cut, rate=4.0)
+    rc, err = _finish(probe, proc)
+    assert rc == 2
+    assert "Traceback" not in err
+    line = last_line(err)
+    assert line.startswith("bag_replay: error: bag damaged") and "byte" in line, err
+    got = sum(probe.count(t) for t in TOPICS)
+    assert 0 < got == readable < 4 * N
+
+
+# --- recorder -------------------------------------------------------------------------------------
+
+
+def _record_replay(small_bag, out, replay_params=None, stop_signal=signal.SIGINT, **rec_params):
+    rec = start_node("recorder_node", bag=str(out), vehicle_count=1, **rec_params)
+    try:
+        res = run_node("bag_replay_node", timeout=60, bag=str(small_bag), wait_for_subscribers=1, linger=1.0,
+                       **(replay_params or {}))  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        rc, _out, err = stop(rec, stop_signal)
+    finally:
+        kill(rec)
+    return rc, err
+
+
+def _same_messages(a, b):
+    key = lambda x: (x[0], x[1], bytes(x[3]))  # noqa: E731
+    return sorted(map(key, open_bag(a).messages())) == sorted(map(key, open_bag(b).messages()))
+
+
+def test_recorder_records_every_message_and_closes_on_sigint(small_bag, tmp_path):
+    out = tmp_path / "rec"
+    rc, err = _record_replay(small_bag, out, {"rate": 1.0})
+    assert rc == 0, err
+    assert (out / "metadata.yaml").is_file() and (out / "rec_0.mcap").is_file()
+    bag = open_bag(out)
+    assert bag.message_count == 4 * N and bag.damaged is None
+    assert _same_messages(small_bag, out)
+    q = bag.qos["vehicle_1/imu"][0]
+    assert q.reliability.name == "RELIABLE"
+
+
+def test_recorder_splits_by_duration_and_closes_on_sigterm(small_bag, tmp_path):
+    out = tmp_path / "split"
+    rc, err = _record_replay(small_bag, out, {"rate": 2.0}, stop_signal=signal.SIGTERM, max_bag_duration=0.5)
+    assert rc == 0, err
+    files = sorted(p.name for p in out.glob("*.mcap"))
+    assert len(files) >= 4, files
+    bag = open_bag(out)
+    assert [f.name for f in bag.files] == [f"split_{k}.mcap" for k in range(len(files))]
+    assert bag.message_count == 4 * N and _same_messages(small_bag, out)
+
+
+def test_recorder_split_by_size(small_bag, tmp_path):
+    out = tmp_path / "size"
+    rc, err = _record_replay(small_bag, out, {"rate": 2.0}, max_bag_size=30000)
+    assert rc == 0, err
+    assert len(list(out.glob("*.mcap"))) >= 2
+    assert _same_messages(small_bag, out)
+
+
+def test_publisher_crash_leaves_a_readable_bag(small_bag, tmp_path):
+    out = tmp_path / "crash"
+    rec = start_node("recorder_node", bag=str(out), vehicle_count=1)
+    probe = Probe(TOPICS)
+    try:
+        pub = start_node("bag_replay_node", bag=str(small_bag), wait_for_subscribers=2, rate=1.0)
+        assert probe.wait(lambda p: p.count("vehicle_1/imu") > N // 4, timeout=30)
+        kill(pub)  # SIGKILL the publisher mid-stream
+        rc, _out, err = stop(rec, signal.SIGINT)
+        assert rc == 0, err
+    finally:
+        kill(rec)
+        probe.close()
+    bag = open_bag(out)
+    assert bag.damaged is None
+    got = list(bag.messages())
+    assert 0 < len(got) < 4 * N and bag.stopped is None
+
+
+def test_recorder_killed_itself_leaves_recoverable_file(small_bag, tmp_path):
+    out = tmp_path / "killed"
+    rec = start_node("recorder_node", bag=str(out), vehicle_count=1)
+    try:
+        res = run_node("bag_replay_node", timeout=60, bag=str(small_bag), wait_for_subscribers=1, rate=4.0)
+        assert res.returncode == 0
+    finally:
+        kill(rec)  # SIGKILL: no chance to close
+    bag = open_bag(out)
+    got = list(bag.messages())
+    assert bag.stopped  # says where the open file ended
+    assert len(got) <= 4 * N
+
+
+def test_recorder_refuses_existing_output(small_bag):
+    res = run_node("recorder_node", timeout=30, bag=str(small_bag))
+    assert res.returncode == 2 and last_line(res.stderr).startswith("recorder: error: ") and "exists" in res.stderr
+
+
+def test_recorder_help():
+    res = subprocess.run([PY, "-m", "bridge_monitor.ros.recorder_node", "--help"], capture_output=True, text=True,
+                         timeout=30)  # fmt: skip
+    assert res.returncode == 0 and "max_bag_size" in res.stdout

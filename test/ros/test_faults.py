@@ -1,0 +1,146 @@
+"""Bad input through a real publisher: each fault drops its pass with an ERROR diagnostic naming the
+vehicle and the reason; the nodes keep running and the next good pass is estimated normally."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, Range
+from std_msgs.msg import Float64
+
+from bridge_monitor import messages as m
+from bridge_monitor.estimation import estimate
+from bridge_monitor.passes import PassAssembler, shift_stamps
+from bridge_monitor.ros.diagnostics import ERROR, level_of, values_of
+from bridge_monitor.ros.qos import diagnostics_qos, result_qos, sensor_qos
+
+pytestmark = pytest.mark.ros
+_TYPES = {m.IMU_TYPE: Imu, m.RANGE_TYPE: Range, m.ODOM_TYPE: Odometry}
+PASS_GAP_NS = 10_000_000_000
+
+
+def _trimmed(pd, k):
+    """Pass k (stamps shifted by k x 10 s), only the part around the bridge: vehicle 1 at 12 m to
+    vehicle 4 at 57 m (windows 18.9 .. 51.1 m plus 0.5 s on each side)."""
+    q = shift_stamps(pd, k * PASS_GAP_NS)
+    v1, v4 = q.vehicles[0], q.vehicles[-1]
+    t0 = m.seconds_to_ns(v1.stamps[np.searchsorted(v1.distance, 12.0)])
+    t1 = m.seconds_to_ns(v4.stamps[np.searchsorted(v4.distance, 57.0)])
+    return [x for x in m.sensor_stream(q, clock=False) if t0 <= x[0] <= t1]
+
+
+def _mid(s, topic, frac=0.5):
+    idx = [k for k, x in enumerate(s) if x[1] == topic]
+    return idx[int(len(idx) * frac)]
+
+
+def _nan(s):
+    k = _mid(s, "vehicle_2/imu")
+    s[k] = (*s[k][:3], m.encode_imu(s[k][0], 2, math.nan))
+
+
+def _backwards(s):
+    k = _mid(s, "vehicle_3/imu")
+    t = s[k][0] - 7_000_000
+    s.insert(k + 1, (t, "vehicle_3/imu", m.IMU_TYPE, m.encode_imu(t, 3, 9.8)))
+
+
+def _duplicate(s):
+    k = _mid(s, "vehicle_1/laser")
+    s.insert(k + 1, s[k])
+
+
+def _silent(s):
+    t = s[_mid(s, "vehicle_2/odom", 0.4)][0]
+    s[:] = [x for x in s if not (x[1].startswith("vehicle_2/") and x[0] > t)]
+
+
+def _jump(s):
+    k = _mid(s, "vehicle_3/odom")
+    _, _, _, d, v = m.decode_odom(s[k][3])
+    s[k] = (*s[k][:3], m.encode_odom(s[k][0], 3, d + 3.0, v))
+
+
+def _missing(s):
+    s[:] = [x for x in s if not x[1].startswith("vehicle_4/")]
+
+
+def _frame(s):
+    k = _mid(s, "vehicle_1/imu")
+    s[k] = (*s[k][:3], m.encode_imu(s[k][0], 9, 9.8))  # frame vehicle_9/imu_link on vehicle_1/imu
+
+
+FAULTS = [  # (inject, vehicle, text in the reason)
+    (_nan, 2, "NaN specific_force"),
+    (_backwards, 3, "stamp went backwards"),
+    (_duplicate, 1, "duplicate stamp"),
+    (_silent, 2, "fell silent"),
+    (_jump, 3, "odometry jump"),
+    (_missing, 4, "missing from the convoy"),
+    (_frame, 1, "unexpected frame_id 'vehicle_9/imu_link'"),
+]
+
+
+def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offline):
+    pd, _ = offline("intact")
+    passes = [_trimmed(pd, 0)]
+    for k, (inject, _, _) in enumerate(FAULTS, start=1):
+        s = _trimmed(pd, k)
+        inject(s)
+        passes.append(s)
+    passes.append(_trimmed(pd, len(FAULTS) + 1))
+    # the offline core on exactly these messages: the good passes' MACs
+    asm = PassAssembler(4, pd.bridge_start, pd.bridge_length)
+    expected = [estimate(o.pass_data).mac_mean for s in passes for o in asm.feed(s) if o.ok]
+    assert len(expected) == 2
+
+    macs, errors = [], {}
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name == "sync: pass" and level_of(st) == ERROR[0]:
+                v = values_of(st)
+                errors[int(v["sequence"])] = v
+
+    subs = [
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+        probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
+    ]
+    qos = sensor_qos("reliable")
+    pubs = {}
+    for i in range(1, 5):
+        for kind, topic in m.vehicle_topics(i).items():
+            pubs[topic] = probe.create_publisher(_TYPES[m.MSG_TYPES[kind]], "/" + topic, qos)
+    try:
+        procs = [graph.start("sync"), graph.start("estimator")]
+        assert spin_until(probe, lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
+        spin_until(probe, lambda: False, 1.0)  # let the estimator connect too
+        for s in passes:
+            w0, t0 = time.monotonic(), s[0][0]
+            for n, (t, topic, _, data) in enumerate(s):
+                pubs[topic].publish(data)
+                if not n & 255:  # ~3 x real time, letting the probe spin
+                    ahead = (t - t0) / 3e9 - (time.monotonic() - w0)
+                    probe.executor_.spin_once(timeout_sec=max(ahead, 0.0))
+        reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
+        assert spin_until(probe, lambda: len(macs) >= 2 and len(errors) >= len(FAULTS), 30, procs), (
+            macs,
+            reasons(),
+            graph.log_text()[-3000:],
+        )
+        spin_until(probe, lambda: False, 1.0)
+        assert len(macs) == 2 and macs == pytest.approx(expected, abs=1e-12)
+        for seq, (_, vehicle, text) in enumerate(FAULTS, start=2):
+            v = errors[seq]
+            assert v["vehicle"] == f"vehicle_{vehicle}" and text in v["reason"], (seq, v)
+        assert sorted(errors) == list(range(2, 2 + len(FAULTS)))
+        assert all(p.poll() is None for p in procs)  # no crash
+    finally:
+        for x in subs:
+            probe.destroy_subscription(x)
+        for p in pubs.values():
+            probe.destroy_publisher(p)

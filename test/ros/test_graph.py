@@ -1,0 +1,113 @@
+"""The node graph over real DDS: simulator, sync and estimator as subprocesses, a plain rclpy subscriber."""
+
+import pytest
+from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
+from std_msgs.msg import Float64, Float64MultiArray
+
+from bridge_monitor.ros.diagnostics import level_of, values_of
+from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+
+pytestmark = pytest.mark.ros
+
+
+class Collect:
+    def __init__(self, node, ns=""):
+        p = f"/{ns}/bridge_monitor/" if ns else "/bridge_monitor/"
+        self.node = node
+        self.mac, self.per_mode, self.shapes, self.positions, self.diag = [], [], [], [], []
+        self.subs = [
+            node.create_subscription(Float64, p + "mac", lambda m: self.mac.append(m.data), result_qos()),
+            node.create_subscription(Float64MultiArray, p + "mac_per_mode", self.per_mode.append, result_qos()),
+            node.create_subscription(Float64MultiArray, p + "mode_shapes", self.shapes.append, result_qos()),
+            node.create_subscription(Float64MultiArray, p + "positions", self.positions.append, result_qos()),
+            node.create_subscription(
+                DiagnosticArray, "/diagnostics", lambda m: self.diag.extend(m.status), diagnostics_qos()
+            ),
+        ]
+
+    def statuses(self, name):
+        return [s for s in self.diag if s.name == name]
+
+    def estimates(self, name):
+        """The estimator's per-pass statuses (not its 'waiting for a pass' report)."""
+        return [s for s in self.statuses(name) if "sequence" in values_of(s)]
+
+    def close(self):
+        for s in self.subs:
+            self.node.destroy_subscription(s)
+
+
+def test_live_mac_equals_offline_core(probe, graph, offline):
+    pd, a = offline("intact")
+    c = Collect(probe)
+    try:
+        procs = [
+            graph.start("sync"),
+            graph.start("estimator"),
+            graph.start("simulator", {"scenario": "intact", "rate_factor": 0.0, "min_subscribers": 1}),
+        ]
+        assert spin_until(
+            probe,
+            lambda: c.mac and c.shapes and c.positions and c.per_mode and c.estimates("estimator: estimate"),
+            60,
+            procs[:2],
+        ), graph.log_text()
+        assert abs(c.mac[0] - a.mac_mean) <= 1e-9, (c.mac[0], a.mac_mean)
+        assert c.per_mode[0].layout.dim[0].label == "mode"
+        assert (
+            all(abs(x - y) <= 1e-9 for x, y in zip(c.per_mode[0].data, a.mac, strict=True))
+            and len(c.per_mode[0].data) == 3
+        )
+        shapes = c.shapes[0]
+        assert [(d.label, d.size, d.stride) for d in shapes.layout.dim] == [("mode", 3, 9), ("point", 3, 3)]
+        flat = [x for row in a.mode_shapes for x in row]
+        assert all(abs(x - y) <= 1e-9 for x, y in zip(shapes.data, flat, strict=True))
+        assert list(c.positions[0].data) == pytest.approx(a.positions_m, abs=1e-12)
+        st = c.estimates("estimator: estimate")[0]
+        vals = values_of(st)
+        assert level_of(st) == 0 and vals["state"] == "consistent" and vals["sequence"] == "1"
+        for key in ("mac_mean", "mac_mode_1", "mac_mode_3", "condition_number_max", "vehicles", "passes"):
+            assert key in vals
+        assert float(vals["mac_mean"]) == c.mac[0] and vals["vehicles"] == "4"
+        # the sync node's per-vehicle report: everything received, nothing lost
+        want = str(3 * len(pd.vehicles[3]))
+        rx = lambda: any(values_of(s)["received"] == want for s in c.statuses("sync: vehicle_4"))  # noqa: E731
+        assert spin_until(probe, rx, 5)
+        v4 = values_of(c.statuses("sync: vehicle_4")[-1])
+        assert v4["lost"] == "0" and v4["late"] == "0" and v4["duplicate"] == "0"
+    finally:
+        c.close()
+
+
+def test_two_namespaces_two_bridges_no_cross_talk(probe, graph, offline):
+    """Graph /a: intact bridge at 20 m; graph /b: support_fixed bridge at 25 m, same domain."""
+    over_b = ["road.approach_length=25"]
+    _, a = offline("intact")
+    _, b = offline("support_fixed", over_b)
+    ca, cb = Collect(probe, "a"), Collect(probe, "b")
+    try:
+        procs = [
+            graph.start("sync", namespace="a"),
+            graph.start("estimator", namespace="a"),
+            graph.start("sync", {"bridge_start": 25.0}, namespace="b"),
+            graph.start("estimator", namespace="b"),
+        ]
+        graph.start("simulator", {"scenario": "intact", "rate_factor": 0.0, "min_subscribers": 1}, namespace="a")
+        graph.start(
+            "simulator",
+            {"scenario": "support_fixed", "set": over_b, "rate_factor": 0.0, "min_subscribers": 1},
+            namespace="b",
+        )
+        assert spin_until(probe, lambda: ca.mac and cb.mac, 90, procs), graph.log_text()
+        spin_until(probe, lambda: False, 1.0)  # anything extra would show up now
+        assert len(ca.mac) == 1 and len(cb.mac) == 1
+        assert abs(ca.mac[0] - a.mac_mean) <= 1e-9 and abs(cb.mac[0] - b.mac_mean) <= 1e-9
+        assert abs(a.mac_mean - b.mac_mean) > 1e-3  # the two bridges are distinguishable
+        sa = ca.estimates("a/estimator: estimate")
+        sb = cb.estimates("b/estimator: estimate")
+        assert sa and sb and values_of(sa[0])["state"] == "consistent" and values_of(sb[0])["state"] == "deviates"
+        assert not ca.estimates("estimator: estimate")  # nothing from an un-namespaced graph
+    finally:
+        ca.close()
+        cb.close()

@@ -1,0 +1,141 @@
+"""Parameters: --help, bad values refused at start-up (one line, exit 2) and at runtime (with a
+reason), the YAML file and the launch file name only parameters and executables that exist."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import spin_until
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter
+
+from bridge_monitor import demo
+from bridge_monitor.ros import estimator_node, simulator_node, sync_node
+
+ROOT = Path(__file__).resolve().parents[2]
+SPECS = {"simulator": simulator_node.SPECS, "sync": sync_node.SPECS, "estimator": estimator_node.SPECS}
+
+
+@pytest.mark.parametrize("exe", sorted(SPECS))
+def test_help(exe):
+    r = subprocess.run([sys.executable, "-m", demo.MODULES[exe], "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.startswith(f"usage: {exe}")
+    for s in SPECS[exe]:
+        assert f"  {s.name} (default" in r.stdout
+
+
+BAD = [
+    ("sync", {"margin": 0.5}, "margin"),
+    ("sync", {"vehicle_count": 0}, "vehicle_count"),
+    ("sync", {"timeout": "abc"}, "timeout"),
+    ("sync", {"qos": "fast"}, "qos"),
+    ("estimator", {"pairing": "foo"}, "pairing"),
+    ("estimator", {"baseline": "/nonexistent/baseline.json"}, "baseline"),
+    ("estimator", {"threshold": 1.5}, "threshold"),
+    ("simulator", {"scenario": "nope"}, "nope"),
+    ("simulator", {"set": ["bogus.key=1"]}, "bogus.key"),
+    ("simulator", {"rate_factor": -1.0}, "rate_factor"),
+    ("simulator", {"scenario": "intact,nope"}, "nope"),
+]
+
+
+def test_bad_parameters_refused_at_startup():
+    procs = [
+        subprocess.Popen(demo.node_command(exe, params), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for exe, params, _ in BAD
+    ]
+    for (exe, params, word), p in zip(BAD, procs, strict=True):
+        _, err = p.communicate(timeout=90)
+        lines = err.strip().splitlines()
+        assert p.returncode == 2, (exe, params, err)
+        assert len(lines) == 1 and lines[0].startswith(f"{exe}: error: ") and word in lines[0], (exe, params, err)
+        assert "Traceback" not in err
+
+
+def _call(node, srv_type, name, req, procs):
+    cli = node.create_client(srv_type, name)
+    try:
+        assert spin_until(node, cli.service_is_ready, 30, procs)
+        fut = cli.call_async(req)
+        assert spin_until(node, fut.done, 10, procs)
+        return fut.result()
+    finally:
+        node.destroy_client(cli)
+
+
+def _set(node, target, procs, **values):
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    return _call(node, SetParameters, f"/{target}/set_parameters", req, procs).results
+
+
+def test_runtime_changes_validated(probe, graph):
+    procs = [graph.start("sync", namespace="rt"), graph.start("estimator", namespace="rt")]
+    r = _set(probe, "rt/sync", procs, margin=3.0)
+    assert not r[0].successful and "read-only" in r[0].reason
+    r = _set(probe, "rt/sync", procs, timeout=-1.0)
+    assert not r[0].successful and "timeout" in r[0].reason
+    r = _set(probe, "rt/sync", procs, timeout=2.5)
+    assert r[0].successful
+    got = _call(probe, GetParameters, "/rt/sync/get_parameters", GetParameters.Request(names=["timeout"]), procs)
+    assert got.values[0].double_value == 2.5
+    r = _set(probe, "rt/estimator", procs, pairing="foo")
+    assert not r[0].successful and "pairing" in r[0].reason
+    r = _set(probe, "rt/estimator", procs, baseline="/nonexistent/baseline.json")
+    assert not r[0].successful and "baseline" in r[0].reason
+    r = _set(probe, "rt/estimator", procs, pairing="best", threshold=0.9)
+    assert all(x.successful for x in r)
+
+
+def test_yaml_names_declared_parameters():
+    doc = yaml.safe_load((ROOT / "config" / "bridge_monitor.yaml").read_text())
+    assert set(doc) == {"/**/simulator", "/**/sync", "/**/estimator"}
+    for key, section in doc.items():
+        exe = key.rsplit("/", 1)[-1]
+        declared = {s.name: s for s in SPECS[exe]}
+        for name, value in section["ros__parameters"].items():
+            if name == "use_sim_time":
+                continue
+            assert name in declared, (exe, name)
+            assert declared[name].problem(value) is None, (exe, name, value)
+            assert type(value) is type(declared[name].default), (exe, name)
+
+
+def test_yaml_file_accepted_by_the_nodes(tmp_path):
+    """Each node starts with --params-file (and a namespace); SIGTERM ends it with status 0."""
+    import signal
+    import time
+
+    cfg = ROOT / "config" / "bridge_monitor.yaml"
+    procs = [
+        demo.start(demo.node_command(exe, namespace="cfg", params_file=cfg), tmp_path / f"{exe}.log")
+        for exe in ("sync", "estimator")
+    ]
+    time.sleep(6)
+    for p in procs:
+        assert p.poll() is None
+        p.send_signal(signal.SIGTERM)
+    assert [p.wait(20) for p in procs] == [0, 0]
+    assert "margin 1.1 m" in (tmp_path / "sync.log").read_text()
+
+
+def test_launch_file_names_existing_executables_and_parameters():
+    tree = ast.parse((ROOT / "launch" / "bridge_monitor.launch.py").read_text())
+    setup = (ROOT / "setup.py").read_text()
+    nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", None) == "Node"]
+    assert len(nodes) == 3
+    seen = set()
+    for call in nodes:
+        kw = {k.arg: k.value for k in call.keywords}
+        assert ast.literal_eval(kw["package"]) == "bridge_monitor"
+        exe = ast.literal_eval(kw["executable"])
+        assert exe in SPECS and f'"{exe} = bridge_monitor.ros.{exe}_node:main"' in setup
+        seen.add(exe)
+        declared = {s.name for s in SPECS[exe]}
+        for item in kw["parameters"].elts:
+            if isinstance(item, ast.Dict):
+                for k in item.keys:
+                    assert ast.literal_eval(k) in declared, (exe, ast.literal_eval(k))
+    assert seen == set(SPECS)

@@ -1,0 +1,220 @@
+"""PassAssembler (the sync node's core), without ROS: windows, joins and every fault."""
+
+import math
+
+import numpy as np
+import pytest
+from synth import synthetic_pass
+
+from bridge_monitor import messages as m
+from bridge_monitor.errors import InputError
+from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S, fit_slice
+from bridge_monitor.passes import PassAssembler, crossing_bounds_ns, shift_stamps
+
+BS, BL, MARGIN = 20.0, 30.0, 1.1
+
+
+def _two_passes():
+    p1 = synthetic_pass(seed=1)
+    _, last = crossing_bounds_ns(p1)
+    p2 = shift_stamps(synthetic_pass(seed=2), last + 1_000_000, sequence=2)
+    return p1, p2, list(m.sensor_stream(p1)) + list(m.sensor_stream(p2))
+
+
+def _window(rec):
+    """The estimator's crop_slice + fit_slice of the full record, with the sync margin."""
+    i0 = int(np.argmax(rec.distance >= BS - MARGIN)) - 1  # one sample before
+    i1 = int(np.argmax(rec.distance > BS + BL + MARGIN))  # one sample after
+    return rec.slice(fit_slice(rec.stamps, slice(i0, i1 + 1), FIT_EXTENSION_S))
+
+
+def _assert_same(a, b):
+    for name in ("stamps", "specific_force", "laser_range", "distance", "speed"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_clean_passes_are_exact_windows():
+    p1, p2, stream = _two_passes()
+    asm = PassAssembler(4, BS, BL, margin=MARGIN)
+    out = asm.feed(stream)
+    assert [o.sequence for o in out] == [1, 2] and all(o.ok for o in out)
+    for o, p in zip(out, (p1, p2), strict=True):
+        assert o.pass_data.bridge_start == BS and o.pass_data.bridge_length == BL
+        assert o.pass_data.sequence == o.sequence
+        for got, rec in zip(o.pass_data.vehicles, p.vehicles, strict=True):
+            _assert_same(got, _window(rec))
+            assert got.stamps[-1] - got.stamps[0] > 2 * FIT_EXTENSION_S
+    st = asm.stats()
+    assert all(s.lost == s.late == s.duplicate == s.backwards == s.nan == s.odom_jumps == 0 for s in st)
+    assert st[0].received == 3 * (len(p1.vehicles[0]) + len(p2.vehicles[0]))
+
+
+def test_channels_out_of_order_are_joined_by_stamp():
+    """DDS keeps order per topic only: feed all imu, then all laser, then all odom of a vehicle."""
+    p1 = synthetic_pass(vehicles=2, seed=3)
+    stream = list(m.sensor_stream(p1, clock=False))
+    key = {"imu": 0, "laser": 1, "odom": 2}
+    stream.sort(key=lambda x: (x[1].split("/")[0], key[x[1].split("/")[1]], x[0]))
+    out = PassAssembler(2, BS, BL, margin=MARGIN).feed(stream)
+    assert len(out) == 1 and out[0].ok
+    for got, rec in zip(out[0].pass_data.vehicles, p1.vehicles, strict=True):
+        _assert_same(got, _window(rec))
+
+
+def _in_window_index(stream, topic, which=0.5):
+    """Index in ``stream`` of a message on ``topic`` about mid-bridge (fraction ``which`` of it)."""
+    idx = [k for k, x in enumerate(stream) if x[1] == topic and x[0] < 6_000_000_000]
+    return idx[int(len(idx) * which)]
+
+
+def _replace(stream, k, data):
+    t, topic, typ, _ = stream[k]
+    stream[k] = (t, topic, typ, data)
+
+
+def _nan(s):
+    k = _in_window_index(s, "vehicle_2/imu")
+    _replace(s, k, m.encode_imu(s[k][0], 2, math.nan))
+
+
+def _backwards(s):
+    k = _in_window_index(s, "vehicle_3/imu")
+    t = s[k][0] - 5_000_000
+    s.insert(k + 1, (t, "vehicle_3/imu", m.IMU_TYPE, m.encode_imu(t, 3, 9.8)))
+
+
+def _duplicate(s):
+    k = _in_window_index(s, "vehicle_1/laser")
+    s.insert(k + 1, s[k])
+
+
+def _silent(s):
+    k = _in_window_index(s, "vehicle_2/odom", 0.3)
+    t = s[k][0]
+    s[:] = [x for x in s if not (x[1].startswith("vehicle_2/") and t < x[0] < 6_500_000_000)]
+
+
+def _jump(s):
+    k = _in_window_index(s, "vehicle_3/odom")
+    t = s[k][0]
+    _, _, _, d, v = m.decode_odom(s[k][3])
+    _replace(s, k, m.encode_odom(t, 3, d + 2.0, v))
+
+
+def _missing(s):
+    s[:] = [x for x in s if not (x[1].startswith("vehicle_4/") and x[0] < 6_500_000_000)]
+
+
+def _frame(s):
+    k = _in_window_index(s, "vehicle_1/imu")
+    _replace(s, k, m.encode_imu(s[k][0], 7, 9.8))  # frame vehicle_7/imu_link on vehicle_1/imu
+
+
+def _child_frame(s):
+    k = _in_window_index(s, "vehicle_2/odom")
+    _, _, _, d, v = m.decode_odom(s[k][3])
+    _replace(s, k, m.encode_odom(s[k][0], 3, d, v))  # child vehicle_3/base_link on vehicle_2/odom
+
+
+def _lost(s):
+    k = _in_window_index(s, "vehicle_4/laser")
+    del s[k]
+
+
+FAULTS = {
+    "nan": (_nan, 2, "NaN specific_force", "nan"),
+    "backwards": (_backwards, 3, "backwards", "backwards"),
+    "duplicate": (_duplicate, 1, "duplicate stamp", "duplicate"),
+    "silent": (_silent, 2, "fell silent", None),
+    "odom_jump": (_jump, 3, "odometry jump", "odom_jumps"),
+    "missing": (_missing, 4, "missing from the convoy", None),
+    "frame": (_frame, 1, "unexpected frame_id 'vehicle_7/imu_link'", "bad_frame"),
+    "child_frame": (_child_frame, 2, "unexpected child_frame_id", "bad_frame"),
+    "lost": (_lost, 4, "1 laser sample(s) lost", "lost"),
+}
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_fault_drops_pass_and_next_pass_is_clean(fault):
+    inject, vehicle, text, counter = FAULTS[fault]
+    _, p2, stream = _two_passes()
+    inject(stream)
+    asm = PassAssembler(4, BS, BL, margin=MARGIN)
+    out = asm.feed(stream)
+    assert [o.sequence for o in out] == [1, 2]
+    bad, good = out
+    assert not bad.ok and bad.vehicle == vehicle
+    assert bad.reason.startswith(f"vehicle_{vehicle}: ") and text in bad.reason, bad.reason
+    assert good.ok, good.reason
+    for got, rec in zip(good.pass_data.vehicles, p2.vehicles, strict=True):
+        _assert_same(got, _window(rec))
+    if counter:
+        assert getattr(asm.stats()[vehicle - 1], counter) >= 1
+    assert asm.passes_ok == 1 and asm.passes_dropped == 1
+
+
+def test_late_sample_is_counted():
+    _, _, stream = _two_passes()
+    k = _in_window_index(stream, "vehicle_1/imu")
+    late = stream.pop(k)
+    stream.insert(k + 40, late)
+    asm = PassAssembler(4, BS, BL, margin=MARGIN)
+    out = asm.feed(stream)
+    assert not out[0].ok and "lost" in out[0].reason and out[1].ok
+    assert asm.stats()[0].late == 1 and asm.stats()[0].lost == 1
+
+
+def test_faults_outside_a_crossing_do_not_drop_it():
+    _, _, stream = _two_passes()
+    k = next(k for k, x in enumerate(stream) if x[1] == "vehicle_1/imu" and x[0] == 100_000_000)  # x = 4 m
+    _replace(stream, k, m.encode_imu(stream[k][0], 1, math.nan))
+    asm = PassAssembler(4, BS, BL, margin=MARGIN)
+    out = asm.feed(stream)
+    assert [o.ok for o in out] == [True, True] and asm.stats()[0].nan == 1
+
+
+def test_expire_drops_an_open_pass():
+    p1 = synthetic_pass()
+    stream = [x for x in m.sensor_stream(p1) if x[0] < 3_000_000_000]
+    asm = PassAssembler(4, BS, BL, margin=MARGIN)
+    assert asm.feed(stream) == [] and asm.pass_open
+    asm.expire()
+    out = asm.pop_outcomes()
+    assert len(out) == 1 and not out[0].ok and "fell silent" in out[0].reason and not asm.pass_open
+
+
+@pytest.mark.parametrize(
+    "kwargs, text",
+    [
+        ({"vehicle_count": 0}, "vehicle_count"),
+        ({"bridge_length": 0.0}, "bridge_length"),
+        ({"margin": 0.9}, "margin"),
+        ({"timeout": 0.0}, "timeout"),
+        ({"max_odom_step": -1.0}, "max_odom_step"),
+    ],
+)
+def test_bad_configuration(kwargs, text):
+    args = {"vehicle_count": 4, "bridge_start": BS, "bridge_length": BL} | kwargs
+    with pytest.raises(InputError, match=text):
+        PassAssembler(**args)
+
+
+def test_shift_stamps_is_exact():
+    p = synthetic_pass(vehicles=2)
+    q = shift_stamps(p, 123_456_789_000, sequence=5)
+    assert q.sequence == 5
+    assert np.array_equal(
+        m.seconds_to_ns(q.vehicles[1].stamps), m.seconds_to_ns(p.vehicles[1].stamps) + 123_456_789_000
+    )
+
+
+def test_new_crossing_before_the_last_ended_drops_it():
+    """Vehicle 2 falls silent and the next crossing begins within the timeout."""
+    _, p2, stream = _two_passes()
+    k = _in_window_index(stream, "vehicle_2/odom", 0.5)
+    t = stream[k][0]
+    t2 = p2.vehicles[0].stamps[0] * 1e9
+    stream[:] = [x for x in stream if not (x[1].startswith("vehicle_2/") and t < x[0] < t2)]
+    out = PassAssembler(4, BS, BL, margin=MARGIN, timeout=5.0).feed(stream)
+    assert [o.ok for o in out] == [False, True]
+    assert out[0].reason.startswith("vehicle_2: fell silent")
