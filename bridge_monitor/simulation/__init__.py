@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bridge_monitor.errors import ScenarioError
 from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData, ns_to_seconds
 from bridge_monitor.scenario import Scenario
 from bridge_monitor.simulation.beam import BridgeModes, bridge_modes, modes_for
@@ -58,11 +59,27 @@ def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
     return int(np.searchsorted(motion.position, travel)) + 1
 
 
+#: Newmark with beta = 1/6 (linear acceleration) is stable only for omega * dt < sqrt(12); keep a margin.
+STABLE_OMEGA_DT = 0.9 * np.sqrt(12.0)
+
+
+def check_stability(modes: BridgeModes, dt: float) -> None:
+    """Refuse a time step for which the highest kept mode would make Newmark (beta = 1/6) diverge."""
+    w = float(modes.omega.max())
+    if w * dt > STABLE_OMEGA_DT:
+        raise ScenarioError(
+            f"simulation.dt: {dt:g} s is too large for mode {modes.count} at {w / (2 * np.pi):.1f} Hz "
+            f"(Newmark beta = 1/6 needs dt < {STABLE_OMEGA_DT / w:.3g} s); lower simulation.dt "
+            "(with sensors.rate) or bridge.modes"
+        )
+
+
 def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> SimulationResult:
     """One convoy pass over the scenario's bridge: sensor outputs, ground truth and the full response."""
     modes = modes_for(scenario)
     convoy = convoy_for(scenario, gravity)
     dt = scenario["simulation.dt"]
+    check_stability(modes, dt)
     nt = pass_steps(scenario, convoy)
     motion = convoy_motion(nt, dt, scenario["convoy.speed"], scenario["convoy.speed_variation.amplitude"],
                            scenario["convoy.speed_variation.period"])

@@ -79,3 +79,14 @@ def test_cli_refuses_bad_input_with_one_line_and_exit_2():
     missing = subprocess.run([sys.executable, "-m", "bridge_monitor.cli", "modes", "--scenario", "/nonexistent.yaml"],
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "nonexistent" in missing.stderr
+
+
+def test_a_time_step_that_would_make_newmark_diverge_is_refused():
+    # A 10 m span's 5th mode is at ~895 Hz: omega dt = 5.6 > sqrt(12) at 1 ms (linear-acceleration limit).
+    from bridge_monitor.simulation import simulate
+
+    short = ["bridge.length=10", "road.approach_length=4", "convoy.trucks.enabled=false", "convoy.speed=20"]
+    with pytest.raises(ScenarioError, match=r"^simulation\.dt: .*mode 5"):
+        simulate(load_scenario("intact", short))
+    res = simulate(load_scenario("intact", [*short, "bridge.modes=3"]))  # 322 Hz: omega dt = 2.0, stable
+    assert all(abs(v.specific_force).max() < 100 for v in res.pass_data.vehicles)
