@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_monitor.errors import InputError
-from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData
+from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData, ns_to_seconds
 
 from .assessment import DEFAULT_THRESHOLD, Assessment
 from .baseline import Baseline, sine_baseline
@@ -137,7 +137,7 @@ class PreparedPass:
     stamps: tuple  # original stamps and distances, to recognise the same pass
     distances: tuple
     vehicles: list
-    grid: np.ndarray  # common leader-clock times t_a..t_b (vehicle 1's stamps) [s]
+    grid: np.ndarray  # common leader-clock times t_a..t_b (vehicle 1's stamps) [s], relative to ref_s
     moving: np.ndarray  # (m, n_mov) moving observation points x_i(t_k) [m]
     pair_x: list  # per pair: leader positions [grid (m), drift-fit points]
     drift: list  # per pair: DriftOperator
@@ -149,6 +149,7 @@ class PreparedPass:
     baseline: Baseline
     window: dict
     sequence: int
+    ref_s: float = 0.0  # the pass's stamp of relative time 0 [s]
 
 
 @dataclass
@@ -185,8 +186,9 @@ class Estimator:
     def _baseline_name(self) -> str:
         return self.baseline.source if self.baseline is not None else "sine"
 
-    def _prepare(self, p: PassData) -> PreparedPass:
+    def _prepare(self, given: PassData) -> PreparedPass:
         cfg = self.config
+        p = given
         n_ve = p.vehicle_count
         if n_ve < 3:
             raise _Invalid(f"need at least 3 vehicles, got {n_ve}")
@@ -196,6 +198,9 @@ class Estimator:
             raise _Invalid(f"bridge_start {p.bridge_start} and bridge_length {p.bridge_length} must be finite, L > 0")
         validate_signals(p)
         end = start + length
+        # Times relative to vehicle 1's first cropped sample: the same sample on every path (validated first).
+        first = crop_slice(p.vehicles[0].distance, start - cfg.integration_margin_m, end + cfg.integration_margin_m)
+        ref_ns, p = relative_clock(p, round(float(p.vehicles[0].stamps[first.start]) * 1e9))
         entry_idx = []
         for v, rec in enumerate(p.vehicles, start=1):
             d = np.asarray(rec.distance, dtype=float)
@@ -294,9 +299,10 @@ class Estimator:
             - crossing_time(vehicles[i].t, vehicles[i].x, 0.5 * length)
             for i in range(n_mov)
         ]
+        ref_s = ref_ns / 1e9
         window = {
-            "t_a": float(grid[0]),
-            "t_b": float(grid[-1]),
+            "t_a": float(grid[0]) + ref_s,
+            "t_b": float(grid[-1]) + ref_s,
             "samples": m,
             "clock": "vehicle 1 (leader clock, Eq. 6)",
             "tau_s": float(np.mean(taus)),
@@ -304,10 +310,11 @@ class Estimator:
             "position_fit": methods,
         }
         return PreparedPass(
-            stamps=tuple(rec.stamps for rec in p.vehicles),
-            distances=tuple(rec.distance for rec in p.vehicles),
+            stamps=tuple(rec.stamps for rec in given.vehicles),
+            distances=tuple(rec.distance for rec in given.vehicles),
             vehicles=vehicles,
             grid=grid,
+            ref_s=ref_s,
             moving=moving,
             pair_x=pair_x,
             drift=drift,
@@ -359,7 +366,7 @@ class Estimator:
             e = lead - foll  # Eq. 6
             dy[i] = pp.drift[i].remove(e[:m], e[m:])  # Eq. 7
         d = apply_operators(pp.ops, dy)
-        return Intermediates(pp.grid, pp.moving, dy, d, pp.kappa, pp.fixed)
+        return Intermediates(pp.grid + pp.ref_s, pp.moving, dy, d, pp.kappa, pp.fixed)
 
     def run(self, pass_data: PassData) -> Assessment:
         """Steps 1-4 on a pass (reusing the prepared work when the stamps and counts are the same)."""
@@ -369,6 +376,20 @@ class Estimator:
         pp = self._prepared
         return assess_d(inter.d, pp.baseline, self.config, inter.kappa, pp.window, pass_data.sequence,
                         pass_data.vehicle_count)
+
+
+def relative_clock(p: PassData, ref: int) -> tuple[int, PassData]:
+    """The pass with stamps relative to ``ref`` [ns], exactly: seconds from integer nanoseconds.
+
+    With a reference sample chosen by position, every path (direct, DDS, bag) sees bit-identical
+    times whatever the pass's absolute start and length, so live and offline results agree
+    exactly. Returns (ref, pass).
+    """
+    ns = [np.round(np.asarray(rec.stamps, dtype=float) * 1e9).astype(np.int64) for rec in p.vehicles]
+    vehicles = tuple(
+        dataclasses.replace(rec, stamps=ns_to_seconds(n - ref)) for rec, n in zip(p.vehicles, ns, strict=True)
+    )
+    return ref, dataclasses.replace(p, vehicles=vehicles)
 
 
 def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=None, sequence=0, vehicles=0):

@@ -204,9 +204,11 @@ def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
 
 def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S) -> slice:
     """The crop ``sl`` widened by ``extension`` seconds of samples on each side (clipped to the record)."""
-    t = np.asarray(stamps, dtype=float)
-    i0 = int(np.searchsorted(t, t[sl.start] - extension, side="left"))
-    i1 = int(np.searchsorted(t, t[sl.stop - 1] + extension, side="right"))
+    # In integer nanoseconds, so that a sample exactly `extension` away is in or out on every path alike.
+    t = np.round(np.asarray(stamps, dtype=float) * 1e9).astype(np.int64)
+    ext = round(extension * 1e9)
+    i0 = int(np.searchsorted(t, t[sl.start] - ext, side="left"))
+    i1 = int(np.searchsorted(t, t[sl.stop - 1] + ext, side="right"))
     return slice(max(min(i0, sl.start), 0), min(max(i1, sl.stop), len(t)))
 
 

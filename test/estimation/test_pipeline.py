@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import make_synthetic
+from synthetic_pass import make_synthetic
 
 from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import (
@@ -243,3 +243,21 @@ def test_fewer_fixed_points_than_moving_points(synthetic):
     a = estimate(synthetic.pass_data, EstimatorConfig(fixed_point_count=2))
     assert a.valid and a.positions_m == pytest.approx([10.0, 20.0])
     assert len(a.mac) == 2 and a.mac_mean > 0.99
+
+
+def test_result_does_not_depend_on_the_pass_start_time_bit_for_bit():
+    """Live passes start seconds into the stream; the estimate must equal the one at t0 = 0 exactly."""
+    import dataclasses
+
+    from bridge_monitor.pass_data import ns_to_seconds
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    p = simulate(load_scenario("intact")).pass_data
+    later = dataclasses.replace(p, vehicles=tuple(
+        dataclasses.replace(v, stamps=ns_to_seconds(np.round(v.stamps * 1e9).astype(np.int64) + 13_351_000_000))
+        for v in p.vehicles
+    ))
+    a, b = estimate(p).to_dict(), estimate(later).to_dict()
+    assert b["mac"] == a["mac"] and b["mode_shapes"] == a["mode_shapes"]
+    assert b["window"]["t_a"] == pytest.approx(a["window"]["t_a"] + 13.351, abs=1e-9)

@@ -143,7 +143,8 @@ def step2_position_mismatch(res, prepared):
     """rms over the leader samples used by Step 2 and Eq. 7 (x in [-1 m, L + 1 m]) of e_f(s) - e_l(t), e = true -
     estimated position and s the follower's time at the leader's estimated position: what roughness sees."""
     tr, p = res.truth, res.pass_data
-    err = [np.interp(v.t, tr.times, tr.position[i]) - p.bridge_start - v.x for i, v in enumerate(prepared.vehicles)]
+    err = [np.interp(v.t + prepared.ref_s, tr.times, tr.position[i]) - p.bridge_start - v.x  # v.t is relative
+           for i, v in enumerate(prepared.vehicles)]
     out = []
     for i in range(len(prepared.vehicles) - 1):
         lead, foll = prepared.vehicles[i], prepared.vehicles[i + 1]
