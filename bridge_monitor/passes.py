@@ -91,7 +91,7 @@ class _Channel:
 
 
 class _Vehicle:
-    __slots__ = ("ch", "end_s", "frames", "index", "last_ns", "pre", "prev_dist", "rows", "state", "stats", "win")
+    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "rows", "state", "stats", "win")
 
     def __init__(self, index: int):
         self.index = index
@@ -100,7 +100,7 @@ class _Vehicle:
         self.state = _APPROACH
         self.prev_dist = None
         self.pre: deque = deque()  # (stamp, row) before the window, for the extension
-        self.end_s = 0.0  # stamp [s] of the first row beyond the window's distance
+        self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
         self.last_ns = None  # newest stamp on any channel
         self.stats = VehicleStats()
         self.win: list[list] = [[], [], [], [], []]  # stamps, sf, range, dist, speed
@@ -144,7 +144,9 @@ class PassAssembler:
         if not extension >= 0:
             raise InputError(f"extension must be >= 0 s, got {extension!r}")
         self.extension = float(extension)
-        self._keep_ns = round(self.extension * _NS) + _NS  # pre-window rows kept
+        # In integer ns, like the estimator's fit_slice: a row exactly ``extension`` away is in on every path.
+        self._ext_ns = round(self.extension * _NS)
+        self._keep_ns = self._ext_ns + _NS  # pre-window rows kept
         self._lo = self.bridge_start - self.margin
         self._hi = self.bridge_start + self.bridge_length + self.margin
         self.vehicles = [_Vehicle(i) for i in range(1, self.vehicle_count + 1)]
@@ -318,20 +320,20 @@ class PassAssembler:
                 if not self._open:
                     self._open_pass(t)
                 if v.pre:  # the sample before the window and ``extension`` s before it
-                    first = v.pre[-1][0] / _NS - self.extension
+                    first = v.pre[-1][0] - self._ext_ns
                     for tp, rp in v.pre:
-                        if tp / _NS >= first:
+                        if tp >= first:
                             self._append(v.win, tp, rp)
                 v.pre.clear()
         if jump is not None:
             self._event(v, jump)
-        if v.state == _TAIL and t / _NS > v.end_s + self.extension:
+        if v.state == _TAIL and t - v.end_ns > self._ext_ns:
             self._done(v)
         elif v.state == _ON or v.state == _TAIL:
             self._append(v.win, t, row)
             if v.state == _ON and dist > self._hi:
                 v.state = _TAIL
-                v.end_s = t / _NS
+                v.end_ns = t
                 if self.extension == 0:
                     self._done(v)
         elif v.state == _SKIP and dist > self._hi:
