@@ -8,7 +8,7 @@ import numpy as np
 from scipy import stats
 
 from bridge_monitor.studies.base import STATE_COLOURS, STATE_LABELS
-from bridge_monitor.studies.output import fmt, new_figure, save_figure
+from bridge_monitor.studies.output import fmt, md_table, new_figure, save_figure
 
 MARKERS = "os^Dv<>Ph*"
 
@@ -80,3 +80,17 @@ def state_means(rows: list[dict], states: tuple[str, ...]) -> dict[str, float]:
         for s in states
         if any(r["state"] == s for r in rows)
     }
+
+
+def mac_f_table(rows: list[dict], axis: str, values, label: str, states: tuple[str, ...]) -> str:
+    """Markdown table: one row per value of ``axis``, the averaged MAC and F (Eq. 41) of each state."""
+    by = {(r[axis], r["state"]): r for r in rows}
+    table = []
+    for value in values:
+        cells = [value]
+        for s in states:
+            r = by.get((value, s))
+            cells += [fmt(r["mac_mean"]) if r else "-", fmt(r["F"], 3) if r else "-"]
+        table.append(cells)
+    header = [label] + [f"{q} {s}" for s in states for q in ("MAC", "F")]
+    return md_table(header, table)

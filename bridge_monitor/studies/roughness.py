@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from bridge_monitor.studies.base import PROFILES, Study, pass_definition
-from bridge_monitor.studies.correlation import scatter_mac_f, state_means, trend_lines
-from bridge_monitor.studies.output import failures_note, fmt, md_table, ok_rows
+from bridge_monitor.studies.correlation import mac_f_table, scatter_mac_f, state_means, trend_lines
+from bridge_monitor.studies.output import failures_note, ok_rows
 
 STATES = ("intact", "support_fixed")
 GRADES = ("EG", "GD", "ST")  # extra good, good, standard (Table 4)
@@ -26,15 +26,7 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         "(each a fixed seed of the simulator's road generator).",
         "",
     ]
-    by = {(r["profile"], r["state"]): r for r in good}
-    table = []
-    for p in PROFILES:
-        cells = [p]
-        for s in STATES:
-            r = by.get((p, s))
-            cells += [fmt(r["mac_mean"]) if r else "-", fmt(r["F"], 3) if r else "-"]
-        table.append(cells)
-    text += [md_table(["profile", "MAC intact", "F intact", "MAC support_fixed", "F support_fixed"], table), ""]
+    text += [mac_f_table(good, "profile", PROFILES, "profile", STATES), ""]
     means = state_means(good, STATES)
     if len(means) == 2:
         verdict = "exceeds" if means["intact"] > means["support_fixed"] else "does NOT exceed"

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from bridge_monitor.studies.base import STATE_COLOURS, STATE_LABELS, Study, pass_definition
-from bridge_monitor.studies.correlation import describe, scatter_mac_f, spearman, state_means, trend_lines
-from bridge_monitor.studies.output import failures_note, fmt, md_table, new_figure, ok_rows, save_figure
+from bridge_monitor.studies.correlation import describe, mac_f_table, scatter_mac_f, spearman, state_means, trend_lines
+from bridge_monitor.studies.output import failures_note, fmt, new_figure, ok_rows, save_figure
 
 STATES = ("intact", "support_fixed")
 SPEEDS_FULL = tuple(range(5, 16))
@@ -41,15 +41,7 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         f"Scenario: GD1, 4 monitoring vehicles, 10 t trucks, no noise; speeds {', '.join(map(str, speeds))} m/s.",
         "",
     ]
-    by = {(r["speed"], r["state"]): r for r in good}
-    table = []
-    for v in speeds:
-        cells = [v]
-        for s in STATES:
-            r = by.get((v, s))
-            cells += [fmt(r["mac_mean"]) if r else "-", fmt(r["F"], 3) if r else "-"]
-        table.append(cells)
-    text += [md_table(["speed [m/s]", "MAC intact", "F intact", "MAC support_fixed", "F support_fixed"], table), ""]
+    text += [mac_f_table(good, "speed", speeds, "speed [m/s]", STATES), ""]
     means = state_means(good, STATES)
     if len(means) == 2:
         text += [f"Mean over the speeds: intact {means['intact']:.4f}, support_fixed {means['support_fixed']:.4f}.", ""]
