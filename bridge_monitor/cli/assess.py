@@ -28,6 +28,7 @@ def register(sub) -> None:
     p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
                    help=f"mac_mean at or above this is 'consistent' (default {DEFAULT_THRESHOLD})")
     p.add_argument("--json", action="store_true", help="print the assessment(s) as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the estimated mode shapes against the baseline")
     p.set_defaults(func=run)
 
 
@@ -82,6 +83,10 @@ def run(args) -> int:
         if first is None:
             raise BridgeMonitorError(f"no valid assessment to save as a baseline: {results[0].reason}")
         save_baseline(first, args.save_baseline)
+    if args.plot:
+        from bridge_monitor.estimation.plot import plot_mode_shapes
+
+        plot_mode_shapes(results, args.plot, baseline, passes[0].bridge_length if passes else None)
     summary = summarise(results, args.threshold) if len(results) > 1 else None
     if args.json:
         doc = results[0].to_dict() if len(results) == 1 else {
