@@ -59,9 +59,14 @@ def _call(node, srv_type, name, req, procs):
     cli = node.create_client(srv_type, name)
     try:
         assert spin_until(node, cli.service_is_ready, 30, procs)
-        fut = cli.call_async(req)
-        assert spin_until(node, fut.done, 10, procs)
-        return fut.result()
+        # A service can look ready before its response path is matched, and then the first request gets no
+        # answer; set_parameters is idempotent, so ask again (the answer itself is asserted by the caller).
+        for _ in range(3):
+            fut = cli.call_async(req)
+            if spin_until(node, fut.done, 10, procs):
+                return fut.result()
+            cli.remove_pending_request(fut)
+        raise AssertionError(f"no response from {name} to 3 requests")
     finally:
         node.destroy_client(cli)
 
