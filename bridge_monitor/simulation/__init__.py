@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,12 @@ class SimulationResult:
     modes: BridgeModes
     convoy: Convoy
     response: Response  # every integration step, all DOFs
+    clean_pass_data: PassData  # the sensor outputs before measurement noise
+
+    def with_noise_seed(self, seed: int) -> PassData:
+        """The same pass with the scenario's noise level drawn from another seed (no re-simulation)."""
+        sc = self.scenario
+        return add_noise(self.clean_pass_data, sc["sensors.noise"], seed, sc["sensors.float32_range"])
 
 
 def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
@@ -108,9 +115,9 @@ def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> Simulatio
         )
         for i in range(len(ax))
     )
-    pass_data = PassData(records, scenario.bridge_start, scenario["bridge.length"])
-    if scenario["sensors.noise"] > 0:
-        pass_data = add_noise(pass_data, scenario["sensors.noise"], scenario["sensors.noise_seed"],
-                              scenario["sensors.float32_range"])
+    clean = PassData(records, scenario.bridge_start, scenario["bridge.length"])
     truth = GroundTruth(stamps, q, position, deflection, roughness, body)
-    return SimulationResult(scenario, pass_data, truth, modes, convoy, resp)
+    result = SimulationResult(scenario, clean, truth, modes, convoy, resp, clean)
+    if scenario["sensors.noise"] > 0:
+        result = dataclasses.replace(result, pass_data=result.with_noise_seed(scenario["sensors.noise_seed"]))
+    return result

@@ -98,3 +98,13 @@ def test_scenario_noise_key_applies_noise():
     noisy = simulate(load_scenario("intact", ["sensors.noise=0.01", "sensors.noise_seed=3"])).pass_data.vehicles[0]
     assert np.std(noisy.specific_force - quiet.specific_force) == pytest.approx(0.01 * np.std(quiet.specific_force),
                                                                                rel=0.05)
+
+
+def test_another_noise_seed_without_resimulating_equals_a_new_simulation():
+    sc = load_scenario("intact", ["sensors.noise=0.01", "sensors.noise_seed=5"])
+    res = simulate(sc)
+    again = simulate(sc.with_overrides({"sensors.noise_seed": 6})).pass_data
+    for a, b in zip(res.with_noise_seed(6).vehicles, again.vehicles, strict=True):
+        np.testing.assert_array_equal(a.specific_force, b.specific_force)
+        np.testing.assert_array_equal(a.laser_range, b.laser_range)
+    assert res.clean_pass_data.vehicles[0].specific_force[0] != res.pass_data.vehicles[0].specific_force[0]
