@@ -2,15 +2,17 @@
 
     .venv/bin/python bench/bench_ros.py [--qos reliable|sensor_data] [--executors events,single]
 
-For each case (4 vehicles at 1x, 2x, 4x real time; 6 vehicles at 1x) and each sync-node
+For each case (4 vehicles at 1x, 2x, 4x real time; 6 vehicles at 1x; 4 vehicles at 1x with the
+speed varying +-2 %) and each sync-node
 executor (``events`` = rclpy.experimental.EventsExecutor, ``single`` = rclpy's default
 SingleThreadedExecutor; both with raw subscriptions), one pass of the default scenario runs
 through simulator -> sync -> estimator as three processes. Printed per run: offered msg/s
 (simulator, sensors + /clock), samples lost/late per the sync node's /diagnostics, whether the
 pass was estimated, and the MAC latency: wall time from the simulator publishing the first sample
 of the last vehicle beyond the bridge end to the MAC arriving at a subscriber in this process.
-The window the estimator needs extends 1.5 m (``margin``) beyond the bridge, i.e. 150 ms of
-stream time at 10 m/s, which is part of that latency.
+The window the estimator needs extends 1 m (``margin``) beyond the bridge, i.e. 100 ms of stream
+time at 10 m/s, which is part of that latency; with a varying speed 0.5 s more (``extension``: the
+set-membership position fit uses samples after the crop).
 """
 
 from __future__ import annotations
@@ -26,17 +28,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge_monitor import demo
 
-CASES = [(4, 1.0), (4, 2.0), (4, 4.0), (6, 1.0)]
+#: (monitoring vehicles, rate factor, speed variation): the last case varies the speed +-2 %, for which the
+#: estimator's set-membership position fit needs 0.5 s of samples after each vehicle's crop (latency + 0.5 s).
+CASES = [(4, 1.0, 0.0), (4, 2.0, 0.0), (4, 4.0, 0.0), (6, 1.0, 0.0), (4, 1.0, 0.02)]
 
 
-def run_case(node, vehicles: int, rate: float, executor: str, qos: str, logs: Path) -> dict:
+def run_case(node, vehicles: int, rate: float, variation: float, executor: str, qos: str, logs: Path) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64
 
     from bridge_monitor.ros.diagnostics import values_of
     from bridge_monitor.ros.qos import diagnostics_qos, result_qos
 
-    ns = f"bench_{executor}_{vehicles}_{int(rate)}"
+    ns = f"bench_{executor}_{vehicles}_{int(rate)}" + ("_var" if variation else "")
     state = {"mac_t": None, "off": None, "msg_per_s": None, "vehicles": {}, "dropped": None}
 
     def on_mac(_):
@@ -60,7 +64,7 @@ def run_case(node, vehicles: int, rate: float, executor: str, qos: str, logs: Pa
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
     ]
     env = dict(os.environ, BRIDGE_MONITOR_EXECUTOR=executor)
-    over = [f"convoy.monitoring.count={vehicles}"]
+    over = [f"convoy.monitoring.count={vehicles}", f"convoy.speed_variation.amplitude={variation}"]
     procs = [
         demo.start(
             demo.node_command("sync", {"vehicle_count": vehicles, "qos": qos}, ns), logs / f"{ns}_sync.log", env=env
@@ -77,6 +81,10 @@ def run_case(node, vehicles: int, rate: float, executor: str, qos: str, logs: Pa
     end = time.monotonic() + 40 + 8 / rate
     while time.monotonic() < end and procs[2].poll() is None:
         ex.spin_once(timeout_sec=0.05)
+        for p, exe in zip(procs[:2], ("sync", "estimator"), strict=True):
+            if p.poll() is not None and state["dropped"] is None:
+                state["dropped"] = f"{exe} exited with status {p.returncode} (log in {logs})"
+                end = 0
     t_stop = time.monotonic() + 3.0  # the sync node reports its final counters within a second or two
     while time.monotonic() < t_stop:
         ex.spin_once(timeout_sec=0.05)
@@ -115,16 +123,17 @@ def main() -> int:
     print(f"qos {args.qos}; logs in {logs}")
     print(
         f"{'exec':7s} {'veh':>3s} {'rate':>4s} {'offered msg/s':>13s} {'received':>9s} {'lost':>6s} {'late':>5s} "
-        f"{'MAC':>4s} {'latency ms':>10s}"
+        f"{'MAC':>4s} {'latency ms':>10s}  speed"
     )
     for executor in args.executors.split(","):
-        for vehicles, rate in CASES:
-            r = run_case(node, vehicles, rate, executor, args.qos, logs)
+        for vehicles, rate, variation in CASES:
+            r = run_case(node, vehicles, rate, variation, executor, args.qos, logs)
             lat = f"{r['latency_ms']:.0f}" if r["latency_ms"] is not None else "-"
             offered = f"{r['offered']:.0f}" if r["offered"] else "-"
             print(
                 f"{executor:7s} {vehicles:3d} {rate:4.0f} {offered:>13s} {r['received']:9d} {r['lost']:6d} "
-                f"{r['late']:5d} {'yes' if r['estimated'] else 'no':>4s} {lat:>10s}"
+                f"{r['late']:5d} {'yes' if r['estimated'] else 'no':>4s} {lat:>10s}  "
+                + (f"+-{variation:.0%}" if variation else "constant")
                 + (f"  dropped: {r['dropped']}" if r["dropped"] else ""),
                 flush=True,
             )

@@ -7,20 +7,24 @@ Samples arrive per vehicle and channel (``imu``, ``laser``, ``odom``) with integ
 three channels of one vehicle are joined by stamp into rows. Vehicle ``i``'s window runs from the
 last row with tire-count distance < ``bridge_start - margin`` to its first row with distance >
 ``bridge_start + bridge_length + margin`` (both included), widened by ``extension`` seconds of
-rows on each side (the estimator fits positions over its crop plus ``FIT_EXTENSION_S``). A pass
-opens when the first vehicle enters its window and completes when every vehicle has left its
-window; it is then emitted as a ``PassData`` (stamps via ``ns_to_seconds``). The estimator crops
-[bridge_start - 1 m, bridge_end + 1 m] plus one sample on each side and fits positions over that
-plus ``FIT_EXTENSION_S`` itself, so margin >= 1 m and extension >= FIT_EXTENSION_S give it exactly
-the samples it would take from the full record (live and offline MACs agree). Both set the
-latency: the pass is complete ``margin / speed + extension`` after the last vehicle leaves the
-bridge.
+rows before it, and after it only when the estimator will fit that vehicle's positions over
+samples beyond its crop (``estimation.needs_exit_extension``: counts that need the set-membership
+fit, i.e. a varying speed; decided from the samples up to the crop end, as the estimator decides).
+A pass opens when the first vehicle enters its window and completes when every vehicle has left
+its window; it is then emitted as a ``PassData`` (stamps via ``ns_to_seconds``). The estimator
+crops [bridge_start - 1 m, bridge_end + 1 m] plus one sample on each side and fits positions over
+that plus ``FIT_EXTENSION_S`` before it (and after it, when needed), so margin >= the estimator's
+``integration_margin_m`` and extension >= FIT_EXTENSION_S give it exactly the samples it would take
+from the full record (live and offline MACs agree). Both set the latency: the pass is complete
+``margin / speed`` after the last vehicle leaves the bridge (plus ``extension`` when it is needed).
 
 Faults (counted per vehicle always; they drop the open pass when they hit a vehicle that takes
 part in it): lost samples (a gap in stamps > 1.5 x the nominal period learnt from the stream),
 late samples (a stamp that falls in an earlier gap), duplicate stamps, stamps going backwards, NaN
 values, odometry jumps (a step > ``max_odom_step`` or backwards inside the window), a vehicle
-falling silent (no message for ``timeout`` s of stream time while the others go on), a vehicle
+falling silent (no message for ``timeout`` s of stream time while the others go on; with a
+``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time, so that a topic
+lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
 missing from the convoy (no message since the pass opened), messages on an unexpected frame_id. A
 dropped pass is reported at once with a reason naming the vehicle and the fault; the convoy's
 remaining samples of that crossing are skipped and the next crossing is assembled normally. A new
@@ -32,12 +36,14 @@ from __future__ import annotations
 
 import re
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from bridge_monitor import messages
 from bridge_monitor.errors import InputError
+from bridge_monitor.estimation.pipeline import EstimatorConfig, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 
@@ -91,7 +97,8 @@ class _Channel:
 
 
 class _Vehicle:
-    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "rows", "state", "stats", "win")
+    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "last_wall", "pre", "prev_dist", "rows", "state", "stats",
+                 "win")
 
     def __init__(self, index: int):
         self.index = index
@@ -102,6 +109,7 @@ class _Vehicle:
         self.pre: deque = deque()  # (stamp, row) before the window, for the extension
         self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
         self.last_ns = None  # newest stamp on any channel
+        self.last_wall = None  # wall_clock() when it arrived
         self.stats = VehicleStats()
         self.win: list[list] = [[], [], [], [], []]  # stamps, sf, range, dist, speed
         self.frames = {
@@ -120,17 +128,22 @@ class PassAssembler:
         vehicle_count: int,
         bridge_start: float,
         bridge_length: float,
-        margin: float = 1.1,
+        margin: float = EstimatorConfig.integration_margin_m,
         timeout: float = 1.0,
         max_odom_step: float = 0.5,
         extension: float = FIT_EXTENSION_S,
+        estimator_config: EstimatorConfig | None = None,
+        wall_clock: Callable[[], int] | None = None,
     ):
         if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
             raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
         if not bridge_length > 0:
             raise InputError(f"bridge_length must be > 0 m, got {bridge_length!r}")
-        if not margin >= 1.0:
-            raise InputError(f"margin must be >= 1 m (the estimator crops 1 m beyond the bridge), got {margin!r}")
+        self.estimator_config = estimator_config or EstimatorConfig()
+        crop = self.estimator_config.integration_margin_m
+        if not margin >= crop:
+            raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
+                             f"got {margin!r}")
         if not timeout > 0:
             raise InputError(f"timeout must be > 0 s, got {timeout!r}")
         if not max_odom_step > 0:
@@ -156,6 +169,8 @@ class PassAssembler:
         self.passes_dropped = 0
         self._open = False
         self._open_ns = 0
+        self._wall = wall_clock
+        self._open_wall = 0
         self._now = None  # newest stamp from any vehicle
         self._checked = None
 
@@ -270,6 +285,8 @@ class PassAssembler:
         ch.last = t
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
+            if self._wall is not None:
+                v.last_wall = self._wall()
         row = v.rows.get(t)
         if row is None:
             row = v.rows[t] = [0.0, 0.0, 0.0, 0.0, 0]
@@ -334,10 +351,20 @@ class PassAssembler:
             if v.state == _ON and dist > self._hi:
                 v.state = _TAIL
                 v.end_ns = t
-                if self.extension == 0:
+                if self.extension == 0 or not self._needs_tail(v):
                     self._done(v)
         elif v.state == _SKIP and dist > self._hi:
             v.state = _DONE
+
+    def _needs_tail(self, v: _Vehicle) -> bool:
+        lead = self.vehicles[0]
+        if not lead.win[0]:
+            return True  # vehicle 1 has no window: the pass fails anyway
+        try:
+            return needs_exit_extension(self.estimator_config, self.bridge_start, self.bridge_length,
+                                        lead.win[0], lead.win[3], v.win[0], v.win[3])
+        except ValueError:  # e.g. too few samples for the spline: the estimator refuses the pass
+            return True
 
     def _done(self, v: _Vehicle) -> None:
         v.state = _DONE
@@ -360,6 +387,8 @@ class PassAssembler:
         self.sequence += 1
         self._open = True
         self._open_ns = t
+        if self._wall is not None:
+            self._open_wall = self._wall()
         self._checked = t
 
     def _silence(self, v: _Vehicle, now: int) -> str:
@@ -371,8 +400,12 @@ class PassAssembler:
         for v in self.vehicles:
             if v.state == _DONE:
                 continue
-            last = self._open_ns if v.last_ns is None or v.last_ns < self._open_ns else v.last_ns
+            missing = v.last_ns is None or v.last_ns < self._open_ns
+            last = self._open_ns if missing else v.last_ns
             if now - last > self.timeout_ns:
+                if self._wall is not None and self._wall() - (self._open_wall if missing else v.last_wall) \
+                        <= self.timeout_ns:
+                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
                 self._fault(v, self._silence(v, now))
                 return
 

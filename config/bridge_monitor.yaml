@@ -19,8 +19,9 @@
     vehicle_count: 4              # monitoring vehicles: topics vehicle_1 .. vehicle_4
     bridge_start: 20.0            # route position of the bridge start [m] (road.approach_length)
     bridge_length: 30.0           # span [m]
-    margin: 1.1                   # window beyond each bridge end [m]; >= the estimator's 1 m crop
-    extension: 0.5                # window widened by this much on each side [s]; >= the estimator's fit extension
+    margin: 1.0                   # window beyond each bridge end [m]; >= the estimator's 1 m crop; / speed = latency
+    extension: 0.5                # window widened by this much before the entry, and after the exit when the
+                                  # counts need the set-membership fit (varying speed) [s]; >= the estimator's
     timeout: 1.0                  # a vehicle silent this long (stream time) drops the pass [s]
     max_odom_step: 0.5            # an odometry step larger than this between samples is a jump [m]
     diagnostics_period: 1.0       # per-vehicle /diagnostics report period [s]

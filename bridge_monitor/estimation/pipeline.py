@@ -24,7 +24,7 @@ from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DRIFT_MODELS, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
 from .step4_mode_shapes import correlation_degree, generalised_coordinates, mac_matrix, mode_shapes, pair_modes
-from .synchronisation import POSITION_METHODS, crop_slice, crossing_time, fit_positions, fit_slice, position_spline
+from .synchronisation import POSITION_METHODS, crop_slice, crossing_time, exit_extension_needed, fit_crop, position_spline
 
 SIGNALS = ("stamps", "specific_force", "laser_range", "distance")
 
@@ -198,8 +198,9 @@ class Estimator:
             raise _Invalid(f"bridge_start {p.bridge_start} and bridge_length {p.bridge_length} must be finite, L > 0")
         validate_signals(p)
         end = start + length
+        lo, hi = crop_bounds(cfg, start, length)
         # Times relative to vehicle 1's first cropped sample: the same sample on every path (validated first).
-        first = crop_slice(p.vehicles[0].distance, start - cfg.integration_margin_m, end + cfg.integration_margin_m)
+        first = crop_slice(p.vehicles[0].distance, lo, hi)
         ref_ns, p = relative_clock(p, round(float(p.vehicles[0].stamps[first.start]) * 1e9))
         entry_idx = []
         for v, rec in enumerate(p.vehicles, start=1):
@@ -238,16 +239,13 @@ class Estimator:
             raise _Invalid(why)
 
         # positions and crossings
-        lo, hi = start - cfg.integration_margin_m, end + cfg.integration_margin_m
         vehicles, methods = [], []
         for v, rec in enumerate(p.vehicles, start=1):
             sl = crop_slice(rec.distance, lo, hi)
             t = np.asarray(rec.stamps[sl], dtype=float)
-            fsl = fit_slice(rec.stamps, sl)  # fitted over a longer stretch: spline end effects stay outside sl
             try:
-                x, how = fit_positions(np.asarray(rec.stamps[fsl], dtype=float), rec.distance[fsl],
-                                       cfg.knot_spacing_s, cfg.position_method)
-                x = x[sl.start - fsl.start:sl.stop - fsl.start] - start
+                x, how = fit_crop(rec.stamps, rec.distance, sl, cfg.knot_spacing_s, cfg.position_method)
+                x = x - start
             except ValueError as exc:
                 raise _Invalid(f"vehicle {v}: cannot fit a position to the tire counts ({exc})") from exc
             back = np.diff(x) <= 0
@@ -376,6 +374,28 @@ class Estimator:
         pp = self._prepared
         return assess_d(inter.d, pp.baseline, self.config, inter.kappa, pp.window, pass_data.sequence,
                         pass_data.vehicle_count)
+
+
+def crop_bounds(config: EstimatorConfig, bridge_start: float, bridge_length: float) -> tuple[float, float]:
+    """Route positions [m] between which the estimator crops each record (plus one sample each side)."""
+    end = float(bridge_start) + float(bridge_length)
+    return float(bridge_start) - config.integration_margin_m, end + config.integration_margin_m
+
+
+def needs_exit_extension(config: EstimatorConfig, bridge_start: float, bridge_length: float,
+                         lead_stamps_ns, lead_distance, stamps_ns, distance) -> bool:
+    """Whether the estimator fits a vehicle's positions over samples after its crop end (fit_crop).
+
+    ``stamps_ns``/``distance`` hold the vehicle's samples up to at least its crop end, ``lead_*`` vehicle
+    1's up to at least its crop start; only those decide, on the estimator's own clock (relative_clock), so
+    the sync node gets the answer the estimator will.
+    """
+    lo, hi = crop_bounds(config, bridge_start, bridge_length)
+    lead_ns = np.asarray(lead_stamps_ns, dtype=np.int64)
+    ref = int(lead_ns[crop_slice(lead_distance, lo, hi).start])
+    t = ns_to_seconds(np.asarray(stamps_ns, dtype=np.int64) - ref)
+    d = np.asarray(distance, dtype=float)
+    return exit_extension_needed(t, d, crop_slice(d, lo, hi), config.knot_spacing_s, config.position_method)
 
 
 def relative_clock(p: PassData, ref: int) -> tuple[int, PassData]:

@@ -28,8 +28,13 @@ kept: there the band is wide and an LP vertex wanders in it (12.5 m/s, 5 mm coun
 against 0.9999 with least squares). The set-membership fit falls back to least squares, and
 says so, when the intervals are infeasible.
 
-The pipeline fits over the crop plus FIT_EXTENSION_S of samples on each side (fit_slice), so
-that the spline's end effects fall outside the positions that are used.
+The pipeline fits over the crop plus FIT_EXTENSION_S of samples before it (fit_crop), so that the
+spline's end effects fall outside the positions that are used. After the crop it extends the fit only
+for the set-membership fit, whose end effects matter (up to 0.1 mm over the last 0.05 s at 1 mm
+counts); least squares at a constant speed has none worth the wait (MACs within 0.004 with and without
+over 24 constant-speed cases, docs/estimation.md). The choice is made on the samples up to the crop's end, so the sync node
+can tell, when a vehicle reaches its crop end, whether the estimator needs more (exit_extension_needed):
+for least squares the MAC latency is then the crop margin over the speed, not that plus 0.5 s.
 
 Information limit: how well the counts determine what Step 2 needs, the position difference
 X(t + tau) - X(t) between leader and follower, is the width of the set of splines that satisfy
@@ -161,6 +166,30 @@ def _feasible_positions(t, d, q, j, w, n_coef):
     return x + _lsq_positions(t, shift, 0.0, j, w, n_coef)
 
 
+def _decide(t, d, knot_spacing, method):
+    """(method to use: 'lsq' or 'feasible', q, basis, least-squares positions) for counts d at times t."""
+    if method not in POSITION_METHODS:
+        raise ValueError(f"unknown position method {method!r}")
+    q = lattice_step(d)
+    j, w, n_coef = _uniform_cubic_basis(t, knot_spacing)
+    basis = (j, w, n_coef)
+    if method == "lsq" or q == 0.0:
+        return "lsq", q, basis, _lsq_positions(t, d, q, *basis)
+    x0 = _lsq_positions(t, d, 0.0, *basis)
+    resid = d - x0  # = mean(e) - e_k where least squares follows the motion
+    lsq = x0 + float(np.clip(np.max(resid), 0.0, q))
+    if method == "auto":
+        # set membership for dithering counts (not an exact progression, which least squares follows exactly) whose
+        # least-squares fit breaks the count intervals: some count_k <= x_k < count_k + q fails by more than
+        # FEASIBLE_MIN_STEP, i.e. the local mean of the floor error is not the global one (a varying speed). A
+        # constant speed gives a periodic or well-mixed dither, least squares is consistent and its error constant.
+        dither = q >= FEASIBLE_MIN_STEP and np.ptp(np.diff(d)) > 0.5 * q
+        inconsistent = np.ptp(resid) > q + FEASIBLE_MIN_STEP
+        if not (dither and inconsistent):
+            return "lsq", q, basis, lsq
+    return "feasible", q, basis, lsq
+
+
 def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, method: str = "auto"):
     """Smooth position at the sample times from quantised counts (see the module docstring).
 
@@ -169,29 +198,41 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
     """
     t = np.asarray(t, dtype=float)
     d = np.asarray(distance, dtype=float)
-    if method not in POSITION_METHODS:
-        raise ValueError(f"unknown position method {method!r}")
-    q = lattice_step(d)
-    j, w, n_coef = _uniform_cubic_basis(t, knot_spacing)
-    if method == "lsq" or q == 0.0:
-        return _lsq_positions(t, d, q, j, w, n_coef), "lsq"
-    steps = np.diff(d)
-    x0 = _lsq_positions(t, d, 0.0, j, w, n_coef)
-    resid = d - x0  # = mean(e) - e_k where least squares follows the motion
-    lsq = x0 + float(np.clip(np.max(resid), 0.0, q))
-    if method == "auto":
-        # set membership for dithering counts (not an exact progression, which least squares follows exactly) whose
-        # least-squares fit breaks the count intervals: some count_k <= x_k < count_k + q fails by more than
-        # FEASIBLE_MIN_STEP, i.e. the local mean of the floor error is not the global one (a varying speed). A
-        # constant speed gives a periodic or well-mixed dither, least squares is consistent and its error constant.
-        dither = q >= FEASIBLE_MIN_STEP and np.ptp(steps) > 0.5 * q
-        inconsistent = np.ptp(resid) > q + FEASIBLE_MIN_STEP
-        if not (dither and inconsistent):
-            return lsq, "lsq"
-    x = _feasible_positions(t, d, q, j, w, n_coef)
+    how, q, basis, lsq = _decide(t, d, knot_spacing, method)
+    if how == "lsq":
+        return lsq, "lsq"
+    x = _feasible_positions(t, d, q, *basis)
     if x is not None:
         return x, "feasible"
     return lsq, "lsq (feasible fit failed)"
+
+
+def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "auto",
+             extension: float = FIT_EXTENSION_S):
+    """Positions over the crop ``sl`` of a record: (positions at stamps[sl], method used).
+
+    The method is chosen on the crop plus ``extension`` s before it (exit_extension_needed). Least squares
+    is fitted over that; the set-membership fit, whose end effects are tens of um over the last ~0.05 s
+    (docs/estimation.md), over ``extension`` s after the crop as well.
+    """
+    stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
+    head = fit_slice(stamps, sl, extension, after=0.0)
+    how, q, basis, lsq = _decide(stamps[head], distance[head], knot_spacing, method)
+    if how == "lsq":
+        x, fsl = lsq, head
+    else:
+        fsl = fit_slice(stamps, sl, extension)
+        x, how = fit_positions(stamps[fsl], distance[fsl], knot_spacing, "feasible")
+    return x[sl.start - fsl.start:sl.stop - fsl.start], how
+
+
+def exit_extension_needed(stamps, distance, sl: slice, knot_spacing: float, method: str = "auto",
+                          extension: float = FIT_EXTENSION_S) -> bool:
+    """Whether fit_crop uses samples after the crop ``sl``: only the samples up to the crop's end decide,
+    so the sync node can close a vehicle's window at its crop end when this is False."""
+    stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
+    head = fit_slice(stamps, sl, extension, after=0.0)
+    return _decide(stamps[head], distance[head], knot_spacing, method)[0] == "feasible"
 
 
 def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
@@ -202,13 +243,15 @@ def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
     return slice(max(i0, 0), min(i1, len(d)))
 
 
-def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S) -> slice:
-    """The crop ``sl`` widened by ``extension`` seconds of samples on each side (clipped to the record)."""
+def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S, after: float | None = None) -> slice:
+    """The crop ``sl`` widened by ``extension`` seconds of samples before it and ``after`` (default:
+    ``extension``) seconds after it, clipped to the record."""
     # In integer nanoseconds, so that a sample exactly `extension` away is in or out on every path alike.
     t = np.round(np.asarray(stamps, dtype=float) * 1e9).astype(np.int64)
     ext = round(extension * 1e9)
+    ext_after = ext if after is None else round(after * 1e9)
     i0 = int(np.searchsorted(t, t[sl.start] - ext, side="left"))
-    i1 = int(np.searchsorted(t, t[sl.stop - 1] + ext, side="right"))
+    i1 = int(np.searchsorted(t, t[sl.stop - 1] + ext_after, side="right"))
     return slice(max(min(i0, sl.start), 0), min(max(i1, sl.stop), len(t)))
 
 

@@ -9,6 +9,7 @@ fault for every dropped crossing).
 from __future__ import annotations
 
 import sys
+import time
 
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -18,11 +19,14 @@ from std_msgs.msg import Float64MultiArray
 
 from bridge_monitor import messages, pass_message
 from bridge_monitor.errors import InputError
+from bridge_monitor.estimation import EstimatorConfig
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.passes import PassAssembler
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, sensor_qos
+
+CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
 
 SPECS = [
     P.Spec(
@@ -32,16 +36,17 @@ SPECS = [
     P.Spec("bridge_length", 30.0, "bridge span [m]", 0.001, 1e4, read_only=True),
     P.Spec(
         "margin",
-        1.1,
-        "window beyond each bridge end [m]; >= 1 m, the estimator's own crop (sets the MAC latency)",
-        1.0,
+        CROP_MARGIN,
+        "window beyond each bridge end [m]; >= 1 m, the estimator's own crop (margin / speed: the MAC latency)",
+        CROP_MARGIN,
         100.0,
         read_only=True,
     ),
     P.Spec(
         "extension",
         FIT_EXTENSION_S,
-        "window widened by this many seconds on each side [s]; >= the estimator's position-fit extension",
+        "window widened by this many seconds before the entry, and after the exit for vehicles whose counts "
+        "need the set-membership position fit (a varying speed) [s]; >= the estimator's position-fit extension",
         0.0,
         60.0,
         read_only=True,
@@ -49,7 +54,8 @@ SPECS = [
     P.Spec(
         "timeout",
         1.0,
-        "a vehicle silent this long (stream time) drops the pass [s]; the whole stream: max(5 s, this) of wall time",
+        "a vehicle silent this long (stream and wall time) drops the pass [s]; the whole stream: max(5 s, this) "
+        "of wall time",
         0.001,
         3600.0,
     ),
@@ -79,6 +85,7 @@ class SyncNode(Node):
             v["timeout"],
             v["max_odom_step"],
             v["extension"],
+            wall_clock=time.monotonic_ns,
         )
         P.guard(self, SPECS, self._apply)
         self.diag = Diagnostics(self)

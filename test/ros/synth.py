@@ -17,9 +17,12 @@ def synthetic_pass(
     tail: float = 13.5,
     t0_ns: int = 0,
     seed: int = 0,
+    speed_variation: float = 0.0,
+    variation_period: float = 2.0,
 ) -> PassData:
     """Vehicles front to back; the last starts at x = 0 and the run ends when it is ``tail`` m
-    beyond the bridge end. Ranges are float32-representable, like sensor_msgs/Range."""
+    beyond the bridge end. Ranges are float32-representable, like sensor_msgs/Range. The speed is
+    ``speed * (1 - speed_variation * cos(2 pi t / variation_period))``; counts are at 1 mm."""
     rng = np.random.default_rng(seed)
     period = round(1e9 / rate)
     dur = (bridge_start + bridge_length + tail) / speed
@@ -29,8 +32,11 @@ def synthetic_pass(
     recs = []
     for i in range(vehicles):
         x0 = (vehicles - 1 - i) * spacing
-        dist = np.round((x0 + speed * t) / 0.001) * 0.001
+        w = 2 * np.pi / variation_period
+        x = x0 + speed * t - speed_variation * speed / w * np.sin(w * t)
+        v = speed * (1 - speed_variation * np.cos(w * t))
+        dist = np.round(x / 0.001) * 0.001
         sf = STANDARD_GRAVITY + 0.01 * np.sin(2 * np.pi * 4 * t + i) + 1e-4 * rng.standard_normal(n)
         rr = np.float32(0.3 + 1e-3 * np.sin(2 * np.pi * dist / 3.0)).astype(np.float64)
-        recs.append(VehicleRecord(ns_to_seconds(ns), sf, rr, dist, np.full(n, speed)))
+        recs.append(VehicleRecord(ns_to_seconds(ns), sf, rr, dist, v))
     return PassData(tuple(recs), bridge_start, bridge_length)

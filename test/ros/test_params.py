@@ -113,7 +113,10 @@ def test_yaml_file_accepted_by_the_nodes(tmp_path):
     import signal
     import time
 
-    cfg = ROOT / "config" / "bridge_monitor.yaml"
+    shipped = (ROOT / "config" / "bridge_monitor.yaml").read_text()
+    assert "    margin: 1.0 " in shipped
+    cfg = tmp_path / "bridge_monitor.yaml"  # the shipped file with one value changed, to see that it is applied
+    cfg.write_text(shipped.replace("    margin: 1.0 ", "    margin: 1.25 "))
     procs = [
         demo.start(demo.node_command(exe, namespace="cfg", params_file=cfg), tmp_path / f"{exe}.log")
         for exe in ("sync", "estimator")
@@ -123,7 +126,7 @@ def test_yaml_file_accepted_by_the_nodes(tmp_path):
         assert p.poll() is None
         p.send_signal(signal.SIGTERM)
     assert [p.wait(20) for p in procs] == [0, 0]
-    assert "margin 1.1 m" in (tmp_path / "sync.log").read_text()
+    assert "margin 1.25 m" in (tmp_path / "sync.log").read_text()
 
 
 def test_launch_file_names_existing_executables_and_parameters():

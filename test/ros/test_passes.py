@@ -8,6 +8,7 @@ from synth import synthetic_pass
 
 from bridge_monitor import messages as m
 from bridge_monitor.errors import InputError
+from bridge_monitor.estimation import estimate
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S, fit_slice
 from bridge_monitor.passes import PassAssembler, crossing_bounds_ns, shift_stamps
 
@@ -21,11 +22,12 @@ def _two_passes():
     return p1, p2, list(m.sensor_stream(p1)) + list(m.sensor_stream(p2))
 
 
-def _window(rec):
-    """The estimator's crop_slice + fit_slice of the full record, with the sync margin."""
-    i0 = int(np.argmax(rec.distance >= BS - MARGIN)) - 1  # one sample before
-    i1 = int(np.argmax(rec.distance > BS + BL + MARGIN))  # one sample after
-    return rec.slice(fit_slice(rec.stamps, slice(i0, i1 + 1), FIT_EXTENSION_S))
+def _window(rec, margin=MARGIN, after=0.0):
+    """The estimator's crop_slice + fit_slice of the full record, with the sync margin: FIT_EXTENSION_S
+    before, ``after`` s after (0 for a constant speed: least squares, which needs nothing beyond the crop)."""
+    i0 = int(np.argmax(rec.distance >= BS - margin)) - 1  # one sample before
+    i1 = int(np.argmax(rec.distance > BS + BL + margin))  # one sample after
+    return rec.slice(fit_slice(rec.stamps, slice(i0, i1 + 1), FIT_EXTENSION_S, after))
 
 
 def _assert_same(a, b):
@@ -43,10 +45,25 @@ def test_clean_passes_are_exact_windows():
         assert o.pass_data.sequence == o.sequence
         for got, rec in zip(o.pass_data.vehicles, p.vehicles, strict=True):
             _assert_same(got, _window(rec))
-            assert got.stamps[-1] - got.stamps[0] > 2 * FIT_EXTENSION_S
+            assert got.distance[-2] <= BS + BL + MARGIN < got.distance[-1]  # closed at the crop end
     st = asm.stats()
     assert all(s.lost == s.late == s.duplicate == s.backwards == s.nan == s.odom_jumps == 0 for s in st)
     assert st[0].received == 3 * (len(p1.vehicles[0]) + len(p2.vehicles[0]))
+
+
+@pytest.mark.parametrize("variation", [0.0, 0.02])
+def test_windows_give_the_estimator_what_the_full_record_gives(variation):
+    """The default margin (the estimator's 1 m crop) and the exit extension only where the estimator fits
+    over it: a varying speed (set-membership positions). The MAC then equals the full record's, bit for bit."""
+    p = synthetic_pass(seed=5, speed_variation=variation)
+    out = PassAssembler(4, BS, BL).feed(m.sensor_stream(p))
+    assert len(out) == 1 and out[0].ok
+    live, offline = estimate(out[0].pass_data), estimate(p)
+    assert live.valid and live.mac_mean == offline.mac_mean and live.mode_shapes == offline.mode_shapes
+    fits = offline.window["position_fit"]
+    assert fits == (["feasible"] * 4 if variation else ["lsq"] * 4)
+    for got, rec in zip(out[0].pass_data.vehicles, p.vehicles, strict=True):
+        _assert_same(got, _window(rec, 1.0, FIT_EXTENSION_S if variation else 0.0))
 
 
 def test_channels_out_of_order_are_joined_by_stamp():
@@ -218,3 +235,56 @@ def test_new_crossing_before_the_last_ended_drops_it():
     out = PassAssembler(4, BS, BL, margin=MARGIN, timeout=5.0).feed(stream)
     assert [o.ok for o in out] == [False, True]
     assert out[0].reason.startswith("vehicle_2: fell silent")
+
+
+class _FakeWall:
+    """A wall clock [ns] advanced by hand, for PassAssembler(wall_clock=...)."""
+
+    def __init__(self):
+        self.ns = 0
+
+    def __call__(self):
+        return self.ns
+
+
+def _lagging(stream, topic_prefix, lag_ns):
+    """The stream with every message on ``topic_prefix`` delivered ``lag_ns`` of stream time late,
+    as one topic of a fast replay can be."""
+    return sorted(stream, key=lambda x: x[0] + (lag_ns if x[1].startswith(topic_prefix) else 0))
+
+
+def test_lagging_topic_in_a_fast_replay_is_not_silence():
+    """Vehicle 3's messages arrive 1.5 s of stream time behind the others' (> timeout), but only 0.19 s of
+    wall time (an 8x replay): with a wall clock it is not silent and the pass is complete; without one
+    the stream-time rule (offline bags, where topics are merged by stamp) takes it for missing."""
+    p1 = synthetic_pass(seed=7)
+    stream = _lagging(list(m.sensor_stream(p1)), "vehicle_3/", 1_500_000_000)
+    wall = _FakeWall()
+    asm = PassAssembler(4, BS, BL, timeout=1.0, wall_clock=wall)
+    out = []
+    for item in stream:
+        wall.ns = item[0] // 8  # 8x replay: wall time follows the stream at 1/8
+        out += asm.feed([item])
+    assert [o.ok for o in out] == [True]
+    out = PassAssembler(4, BS, BL, timeout=1.0).feed(stream)
+    assert not out[0].ok and out[0].reason.startswith("vehicle_3: missing from the convoy")
+
+
+def test_silent_vehicle_is_found_in_wall_time_too():
+    """Vehicle 2 stops mid-pass while the others go on at real time: dropped once it has been silent for
+    ``timeout`` of stream and wall time alike, naming it."""
+    p1 = synthetic_pass(seed=8)
+    stream = list(m.sensor_stream(p1))
+    t_stop = stream[_in_window_index(stream, "vehicle_2/odom", 0.4)][0]
+    stream = [x for x in stream if not (x[1].startswith("vehicle_2/") and x[0] > t_stop)]
+    wall = _FakeWall()
+    asm = PassAssembler(4, BS, BL, timeout=1.0, wall_clock=wall)
+    out, dropped_at = [], None
+    for item in stream:
+        wall.ns = item[0]  # real time
+        new = asm.feed([item])
+        if new and dropped_at is None:
+            dropped_at = item[0]
+        out += new
+    assert len(out) == 1 and out[0].reason.startswith("vehicle_2: fell silent"), out
+    assert 1.0e9 < dropped_at - t_stop < 1.05e9, (dropped_at, t_stop)
