@@ -1,13 +1,13 @@
 """Bad input through a real publisher: each fault drops its pass with an ERROR diagnostic naming the
 vehicle and the reason; the nodes keep running and the next good pass is estimated normally."""
 
-import math
 import time
 
 import numpy as np
 import pytest
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
+from faults import FAULTS, ISSUE_FAULTS
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
@@ -38,61 +38,14 @@ def _mid(s, topic, frac=0.5):
     return idx[int(len(idx) * frac)]
 
 
-def _nan(s):
-    k = _mid(s, "vehicle_2/imu")
-    s[k] = (*s[k][:3], m.encode_imu(s[k][0], 2, math.nan))
-
-
-def _backwards(s):
-    k = _mid(s, "vehicle_3/imu")
-    t = s[k][0] - 7_000_000
-    s.insert(k + 1, (t, "vehicle_3/imu", m.IMU_TYPE, m.encode_imu(t, 3, 9.8)))
-
-
-def _duplicate(s):
-    k = _mid(s, "vehicle_1/laser")
-    s.insert(k + 1, s[k])
-
-
-def _silent(s):
-    t = s[_mid(s, "vehicle_2/odom", 0.4)][0]
-    s[:] = [x for x in s if not (x[1].startswith("vehicle_2/") and x[0] > t)]
-
-
-def _jump(s):
-    k = _mid(s, "vehicle_3/odom")
-    _, _, _, d, v = m.decode_odom(s[k][3])
-    s[k] = (*s[k][:3], m.encode_odom(s[k][0], 3, d + 3.0, v))
-
-
-def _missing(s):
-    s[:] = [x for x in s if not x[1].startswith("vehicle_4/")]
-
-
-def _frame(s):
-    k = _mid(s, "vehicle_1/imu")
-    s[k] = (*s[k][:3], m.encode_imu(s[k][0], 9, 9.8))  # frame vehicle_9/imu_link on vehicle_1/imu
-
-
-FAULTS = [  # (inject, vehicle, text in the reason)
-    (_nan, 2, "NaN specific_force"),
-    (_backwards, 3, "stamp went backwards"),
-    (_duplicate, 1, "duplicate stamp"),
-    (_silent, 2, "fell silent"),
-    (_jump, 3, "odometry jump"),
-    (_missing, 4, "missing from the convoy"),
-    (_frame, 1, "unexpected frame_id 'vehicle_9/imu_link'"),
-]
-
-
 def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offline):
     pd, _ = offline("intact")
     passes = [_trimmed(pd, 0)]
-    for k, (inject, _, _) in enumerate(FAULTS, start=1):
+    for k, name in enumerate(ISSUE_FAULTS, start=1):
         s = _trimmed(pd, k)
-        inject(s)
+        FAULTS[name][0](s, _mid)
         passes.append(s)
-    passes.append(_trimmed(pd, len(FAULTS) + 1))
+    passes.append(_trimmed(pd, len(ISSUE_FAULTS) + 1))
     # the offline core on exactly these messages: the good passes' MACs
     asm = PassAssembler(4, pd.bridge_start, pd.bridge_length)
     expected = [estimate(o.pass_data).mac_mean for s in passes for o in asm.feed(s) if o.ok]
@@ -127,17 +80,18 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
                     ahead = (t - t0) / 3e9 - (time.monotonic() - w0)
                     probe.executor_.spin_once(timeout_sec=max(ahead, 0.0))
         reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
-        assert spin_until(probe, lambda: len(macs) >= 2 and len(errors) >= len(FAULTS), 30, procs), (
+        assert spin_until(probe, lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
             macs,
             reasons(),
             graph.log_text()[-3000:],
         )
         spin_until(probe, lambda: False, 1.0)
         assert len(macs) == 2 and macs == pytest.approx(expected, abs=1e-12)
-        for seq, (_, vehicle, text) in enumerate(FAULTS, start=2):
+        for seq, name in enumerate(ISSUE_FAULTS, start=2):
+            _, vehicle, text, _ = FAULTS[name]
             v = errors[seq]
             assert v["vehicle"] == f"vehicle_{vehicle}" and text in v["reason"], (seq, v)
-        assert sorted(errors) == list(range(2, 2 + len(FAULTS)))
+        assert sorted(errors) == list(range(2, 2 + len(ISSUE_FAULTS)))
         assert all(p.poll() is None for p in procs)  # no crash
     finally:
         for x in subs:

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from faults import FAULTS, replace_data
 from synth import synthetic_pass
 
 from bridge_monitor import messages as m
@@ -84,78 +85,11 @@ def _in_window_index(stream, topic, which=0.5):
     return idx[int(len(idx) * which)]
 
 
-def _replace(stream, k, data):
-    t, topic, typ, _ = stream[k]
-    stream[k] = (t, topic, typ, data)
-
-
-def _nan(s):
-    k = _in_window_index(s, "vehicle_2/imu")
-    _replace(s, k, m.encode_imu(s[k][0], 2, math.nan))
-
-
-def _backwards(s):
-    k = _in_window_index(s, "vehicle_3/imu")
-    t = s[k][0] - 5_000_000
-    s.insert(k + 1, (t, "vehicle_3/imu", m.IMU_TYPE, m.encode_imu(t, 3, 9.8)))
-
-
-def _duplicate(s):
-    k = _in_window_index(s, "vehicle_1/laser")
-    s.insert(k + 1, s[k])
-
-
-def _silent(s):
-    k = _in_window_index(s, "vehicle_2/odom", 0.3)
-    t = s[k][0]
-    s[:] = [x for x in s if not (x[1].startswith("vehicle_2/") and t < x[0] < 6_500_000_000)]
-
-
-def _jump(s):
-    k = _in_window_index(s, "vehicle_3/odom")
-    t = s[k][0]
-    _, _, _, d, v = m.decode_odom(s[k][3])
-    _replace(s, k, m.encode_odom(t, 3, d + 2.0, v))
-
-
-def _missing(s):
-    s[:] = [x for x in s if not (x[1].startswith("vehicle_4/") and x[0] < 6_500_000_000)]
-
-
-def _frame(s):
-    k = _in_window_index(s, "vehicle_1/imu")
-    _replace(s, k, m.encode_imu(s[k][0], 7, 9.8))  # frame vehicle_7/imu_link on vehicle_1/imu
-
-
-def _child_frame(s):
-    k = _in_window_index(s, "vehicle_2/odom")
-    _, _, _, d, v = m.decode_odom(s[k][3])
-    _replace(s, k, m.encode_odom(s[k][0], 3, d, v))  # child vehicle_3/base_link on vehicle_2/odom
-
-
-def _lost(s):
-    k = _in_window_index(s, "vehicle_4/laser")
-    del s[k]
-
-
-FAULTS = {
-    "nan": (_nan, 2, "NaN specific_force", "nan"),
-    "backwards": (_backwards, 3, "backwards", "backwards"),
-    "duplicate": (_duplicate, 1, "duplicate stamp", "duplicate"),
-    "silent": (_silent, 2, "fell silent", None),
-    "odom_jump": (_jump, 3, "odometry jump", "odom_jumps"),
-    "missing": (_missing, 4, "missing from the convoy", None),
-    "frame": (_frame, 1, "unexpected frame_id 'vehicle_7/imu_link'", "bad_frame"),
-    "child_frame": (_child_frame, 2, "unexpected child_frame_id", "bad_frame"),
-    "lost": (_lost, 4, "1 laser sample(s) lost", "lost"),
-}
-
-
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_fault_drops_pass_and_next_pass_is_clean(fault):
     inject, vehicle, text, counter = FAULTS[fault]
     _, p2, stream = _two_passes()
-    inject(stream)
+    inject(stream, _in_window_index, until=6_500_000_000)  # pass 2 starts at 6.7 s
     asm = PassAssembler(4, BS, BL, margin=MARGIN)
     out = asm.feed(stream)
     assert [o.sequence for o in out] == [1, 2]
@@ -184,7 +118,7 @@ def test_late_sample_is_counted():
 def test_faults_outside_a_crossing_do_not_drop_it():
     _, _, stream = _two_passes()
     k = next(k for k, x in enumerate(stream) if x[1] == "vehicle_1/imu" and x[0] == 100_000_000)  # x = 4 m
-    _replace(stream, k, m.encode_imu(stream[k][0], 1, math.nan))
+    replace_data(stream, k, m.encode_imu(stream[k][0], 1, math.nan))
     asm = PassAssembler(4, BS, BL, margin=MARGIN)
     out = asm.feed(stream)
     assert [o.ok for o in out] == [True, True] and asm.stats()[0].nan == 1
