@@ -124,10 +124,21 @@ def bench_offline(bag: Path, repeat: int) -> None:
         print(f"`bridge-monitor assess` not available here (exit {res.returncode}: {res.stderr.strip()[-120:]})")
 
 
+def _rate(text: str) -> float:
+    try:
+        r = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.01 <= r <= 1000.0:
+        raise argparse.ArgumentTypeError(f"rate {r:g} is outside bag_replay's range 0.01..1000")
+    return r
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bag", type=Path, default=ROOT / "bags" / "intact")
-    ap.add_argument("--rates", type=float, nargs="+", default=[1.0, 2.0, 4.0])
+    ap.add_argument("--rates", type=_rate, nargs="+", default=[1.0, 2.0, 4.0],
+                    help="bag_replay rate factors, 0.01..1000 (its parameter's range)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--offline-only", action="store_true")
     args = ap.parse_args()

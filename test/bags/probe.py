@@ -1,11 +1,15 @@
 """Test helper process: raw subscriber + std_srvs/Trigger client driven through stdin/stdout.
 
-    python probe.py TOPIC=pkg/msg/Type ...
+    python probe.py TOPIC=pkg/msg/Type ... [SERVICE=std_srvs/srv/Trigger ...]
 
 Prints one JSON line per 0.1 s: {"topics": {topic: [count, first_stamp_ns, last_stamp_ns,
 first_wall, last_wall]}, "values": {topic: last float64 at byte 4}}. Commands on stdin:
 ``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``quit``.
-Stamps are read at CDR offset 4 (every stamped message here starts with one).
+Stamps are read at CDR offset 4 (every stamped message here starts with one). Services named on
+the command line get their client at start-up, so that discovery of both halves of the service
+(request and response paths) is done before the first call: a client made at the call can see the
+service ready before its response path is matched and lose the first answer, and a call such as
+``toggle_paused`` cannot simply be sent again.
 """
 
 from __future__ import annotations
@@ -44,8 +48,12 @@ def main() -> int:
 
         return cb
 
+    clients = {}
     for arg in sys.argv[1:]:
         topic, typ = arg.split("=")
+        if typ == "std_srvs/srv/Trigger":
+            clients[topic] = node.create_client(Trigger, topic)
+            continue
         pkg, sub, name = typ.split("/")
         cls = getattr(importlib.import_module(f"{pkg}.{sub}"), name)
         stamped = typ != "std_msgs/msg/Float64"
@@ -65,7 +73,6 @@ def main() -> int:
                 commands.append(line.strip())
 
     threading.Thread(target=read_stdin, daemon=True).start()
-    clients = {}
     next_print = 0.0
     while rclpy.ok():
         executor.spin_once(timeout_sec=0.01)

@@ -66,8 +66,8 @@ def kill(p: subprocess.Popen) -> None:
 class Probe:
     """Raw subscriber process (probe.py); ``status()`` is its newest report."""
 
-    def __init__(self, topics: dict[str, str]):
-        args = [f"{t}={typ}" for t, typ in topics.items()]
+    def __init__(self, topics: dict[str, str], services=()):
+        args = [f"{t}={typ}" for t, typ in topics.items()] + [f"{s}=std_srvs/srv/Trigger" for s in services]
         self.p = subprocess.Popen([PY, str(PROBE), *args], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                   stderr=subprocess.DEVNULL, text=True, start_new_session=True)  # fmt: skip
         self._status = {"topics": {}, "values": {}}

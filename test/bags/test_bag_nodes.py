@@ -33,9 +33,9 @@ def small_bag(tmp_path_factory):
     return write_bag(tmp_path_factory.mktemp("small") / "small", "name: synthetic\n", [PassData((rec,), 20.0, 30.0)])
 
 
-def _replay(bag, probe_topics=TOPICS, **params):
+def _replay(bag, probe_topics=TOPICS, services=(), **params):
     """Start a probe and the replay (which waits for the probe); returns (probe, process)."""
-    probe = Probe(probe_topics)
+    probe = Probe(probe_topics, services)
     params.setdefault("wait_for_subscribers", 1)
     params.setdefault("linger", 0.5)
     return probe, start_node("bag_replay_node", bag=str(bag), **params)
@@ -121,7 +121,8 @@ def test_loop_repeats_until_stopped(small_bag):
 
 
 def test_pause_resume_toggle_services(small_bag):
-    probe, proc = _replay(small_bag, rate=1.0, start_paused=True, topics="vehicle_1/imu")
+    names = [f"/bag_replay/{s}" for s in ("pause", "resume", "toggle_paused")]
+    probe, proc = _replay(small_bag, services=names, rate=1.0, start_paused=True, topics="vehicle_1/imu")
     try:
         assert probe.call("/bag_replay/pause")["success"]  # services are up while paused
         probe.wait(lambda p: False, timeout=1.0)
