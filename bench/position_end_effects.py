@@ -16,6 +16,7 @@ when the counts do not need the set-membership fit (docs/estimation.md).
 
 from __future__ import annotations
 
+import itertools
 import sys
 from pathlib import Path
 
@@ -23,8 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge_monitor.estimation import estimate
-from bridge_monitor.estimation import pipeline
+from bridge_monitor.estimation import estimate, pipeline
 from bridge_monitor.estimation import synchronisation as sync
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
@@ -62,7 +62,7 @@ def end_errors(overrides):
         err = np.interp(t, tr.times, tr.position[i]) - x
         err -= np.mean(err[(t > t_end - 2.5) & (t < t_end - 1.0)])
         age = t_end - t
-        rows.append([np.sqrt(np.mean(err[(age >= a) & (age < b)] ** 2)) for a, b in zip(AGES[:-1], AGES[1:])])
+        rows.append([np.sqrt(np.mean(err[(age >= a) & (age < b)] ** 2)) for a, b in itertools.pairwise(AGES)])
     return np.max(rows, axis=0), how
 
 
@@ -86,7 +86,7 @@ def mac_with_exit_extension(pass_data, extension: bool) -> float:
 
 def main() -> int:
     print("Part 1: rms position error [um] by time before the end of the record [s] (max over vehicles)")
-    print(f"{'case':62s} {'fit':9s}" + "".join(f" {a:.2f}-{b:.2f}" for a, b in zip(AGES[:-1], AGES[1:])))
+    print(f"{'case':62s} {'fit':9s}" + "".join(f" {a:.2f}-{b:.2f}" for a, b in itertools.pairwise(AGES)))
     for ov in END_CASES:
         err, how = end_errors(ov)
         print(f"{' '.join(ov):62s} {how:9s}" + "".join(f" {e * 1e6:9.1f}" for e in err), flush=True)

@@ -97,8 +97,8 @@ class _Channel:
 
 
 class _Vehicle:
-    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "last_wall", "pre", "prev_dist", "rows", "state", "stats",
-                 "win")
+    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "last_wall", "pre", "prev_dist", "rows", "state",
+                 "stats", "win")
 
     def __init__(self, index: int):
         self.index = index

@@ -24,7 +24,14 @@ from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DRIFT_MODELS, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
 from .step4_mode_shapes import correlation_degree, generalised_coordinates, mac_matrix, mode_shapes, pair_modes
-from .synchronisation import POSITION_METHODS, crop_slice, crossing_time, exit_extension_needed, fit_crop, position_spline
+from .synchronisation import (
+    POSITION_METHODS,
+    crop_slice,
+    crossing_time,
+    exit_extension_needed,
+    fit_crop,
+    position_spline,
+)
 
 SIGNALS = ("stamps", "specific_force", "laser_range", "distance")
 

@@ -217,7 +217,7 @@ def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "au
     """
     stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
     head = fit_slice(stamps, sl, extension, after=0.0)
-    how, q, basis, lsq = _decide(stamps[head], distance[head], knot_spacing, method)
+    how, _, _, lsq = _decide(stamps[head], distance[head], knot_spacing, method)
     if how == "lsq":
         x, fsl = lsq, head
     else:
@@ -243,7 +243,8 @@ def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
     return slice(max(i0, 0), min(i1, len(d)))
 
 
-def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S, after: float | None = None) -> slice:
+def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S,
+              after: float | None = None) -> slice:
     """The crop ``sl`` widened by ``extension`` seconds of samples before it and ``after`` (default:
     ``extension``) seconds after it, clipped to the record."""
     # In integer nanoseconds, so that a sample exactly `extension` away is in or out on every path alike.
