@@ -29,12 +29,13 @@ against 0.9999 with least squares). The set-membership fit falls back to least s
 says so, when the intervals are infeasible.
 
 The pipeline fits over the crop plus FIT_EXTENSION_S of samples before it (fit_crop), so that the
-spline's end effects fall outside the positions that are used. After the crop it extends the fit only
-for the set-membership fit, whose end effects matter (up to 0.1 mm over the last 0.05 s at 1 mm
-counts); least squares at a constant speed has none worth the wait (MACs within 0.004 with and without
-over 24 constant-speed cases, docs/estimation.md). The choice is made on the samples up to the crop's end, so the sync node
-can tell, when a vehicle reaches its crop end, whether the estimator needs more (exit_extension_needed):
-for least squares the MAC latency is then the crop margin over the speed, not that plus 0.5 s.
+spline's end effects fall outside the positions that are used. After the crop it extends the fit
+only for the set-membership fit, whose end effects matter (up to 0.1 mm over the last 0.05 s at
+1 mm counts); least squares at a constant speed has none worth the wait (MACs within 0.004 with
+and without over 24 constant-speed cases, docs/estimation.md). The choice is made on the samples
+up to the crop's end, so the sync node can tell, when a vehicle reaches its crop end, whether the
+estimator needs more of it (exit_extension_needed): for least squares the MAC latency is then the
+crop margin over the speed, not that plus 0.5 s.
 
 Information limit: how well the counts determine what Step 2 needs, the position difference
 X(t + tau) - X(t) between leader and follower, is the width of the set of splines that satisfy
