@@ -31,8 +31,9 @@ from bridge_monitor.simulation import simulate
 
 AGES = np.array([0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5])
 VAR = "convoy.speed_variation.amplitude=0.02"
+# (the road profile does not change the counts: positions are kinematic)
 END_CASES = [[VAR, e] for e in ("convoy.speed=8", "convoy.speed=10", "convoy.speed=12", "convoy.speed=13",
-                                "road.profile=ST1", "convoy.speed_variation.period=3.0")]
+                                "convoy.speed_variation.period=3.0")]
 END_CASES += [[VAR, "sensors.odometry_resolution=0.01", e] for e in ("convoy.speed=10", "convoy.speed=12")]
 END_CASES += [[f"convoy.speed={v}"] for v in (10, 12.5, 13)]
 MAC_CASES = [[f"sensors.odometry_resolution={q}", e] for q in ("0.001", "0.005", "0.01")

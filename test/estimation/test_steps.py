@@ -25,7 +25,14 @@ from bridge_monitor.estimation.step4_mode_shapes import (
     normalise_columns,
     pair_modes,
 )
-from bridge_monitor.estimation.synchronisation import crop_slice, fit_positions, fit_slice, lattice_step
+from bridge_monitor.estimation.synchronisation import (
+    crop_slice,
+    exit_extension_needed,
+    fit_crop,
+    fit_positions,
+    fit_slice,
+    lattice_step,
+)
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 
@@ -121,6 +128,29 @@ def test_fit_slice_widens_the_crop_by_the_extension():
     t = np.arange(0, 5, 1e-3)
     assert fit_slice(t, slice(1000, 3000), 0.5) == slice(500, 3500)
     assert fit_slice(t, slice(200, 4900), 0.5) == slice(0, 5000)  # clipped to the record
+    assert fit_slice(t, slice(1000, 3000), 0.5, after=0.0) == slice(500, 3000)
+
+
+@pytest.mark.parametrize("variation", [0.0, 0.02])
+def test_fit_crop_uses_samples_after_the_crop_only_when_it_says_so(variation):
+    """What lets the sync node close a window at the crop end: exit_extension_needed, which sees only samples up to
+    the crop end, says whether fit_crop reads any later sample. Replacing every later count by nonsense must change
+    nothing when it says no, and change the positions when it says yes (set membership over the 0.5 s after)."""
+    t = np.arange(0, 6, 1e-3)
+    x = 5.0 + 10 * t + 10 * variation / np.pi * (1 - np.cos(np.pi * t))
+    d = np.floor(x / 0.001 + 1e-9) * 0.001
+    sl = crop_slice(d, 20.0, 45.0)
+    assert sl.stop < len(t) - 600  # there is a 0.5 s tail to read
+    needed = exit_extension_needed(t, d, sl, 0.1)
+    assert needed == bool(variation)
+    fit, how = fit_crop(t, d, sl, 0.1)
+    assert how == ("feasible" if variation else "lsq")
+    assert np.sqrt(np.mean((fit - x[sl]) ** 2)) < 0.05 * 0.001
+    other = d.copy()
+    other[sl.stop:] = np.maximum.accumulate(d[sl.stop:] + 0.3 * np.sin(np.arange(len(t) - sl.stop)))  # still rising
+    assert exit_extension_needed(t, other, sl, 0.1) == needed  # the decision does not see them
+    refit, _ = fit_crop(t, other, sl, 0.1)
+    assert np.array_equal(refit, fit) != needed
 
 
 def test_crop_keeps_one_sample_beyond_each_end():
