@@ -1,7 +1,8 @@
 """sync node: the convoy's sensor topics -> one ``bridge_monitor/pass`` message per crossing.
 
 Thin shell around ``bridge_monitor.passes.PassAssembler``: raw (undeserialised) subscriptions
-decoded with ``bridge_monitor.messages``, an EventsExecutor, a steady-clock watchdog for a stream
+decoded with ``bridge_monitor.messages``, an EventsExecutor, the steady clock as the assembler's
+wall clock (a vehicle is silent after ``timeout`` of stream and wall time), a watchdog for a stream
 that stops, and /diagnostics (per-vehicle counters; an ERROR status naming the vehicle and the
 fault for every dropped crossing).
 """
