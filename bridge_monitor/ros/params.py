@@ -67,8 +67,15 @@ def qos_spec() -> Spec:
     )
 
 
+#: Nodes whose parameters were declared by a constructor that has not returned yet (run_main destroys
+#: them when the constructor raises, before rclpy shuts down, rather than leaving them to the garbage
+#: collector at interpreter exit).
+_UNDER_CONSTRUCTION: list = []
+
+
 def declare(node, specs: list[Spec]) -> dict[str, Any]:
     """Declare every parameter and return the start-up values; StartupError when one is bad."""
+    _UNDER_CONSTRUCTION.append(node)
     values = {}
     for s in specs:
         try:
@@ -179,6 +186,7 @@ def run_main(exe: str, make_node: Callable[[], Any], help_text: str, argv: list[
     line on stderr, exit code 2. SIGINT and SIGTERM end the spin: exit 0.
     ``spin(node, runner)`` replaces the default ``runner.spin()`` and returns the exit code.
     """
+    import faulthandler
     import signal
 
     import rclpy
@@ -203,7 +211,16 @@ def run_main(exe: str, make_node: Callable[[], Any], help_text: str, argv: list[
     node = None
     code = 0
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        finally:
+            unfinished, _UNDER_CONSTRUCTION[:] = list(_UNDER_CONSTRUCTION), []
+            if node is None:  # the constructor raised: destroy its node now, not at exit after rclpy's shutdown
+                for n in unfinished:
+                    try:
+                        n.destroy_node()
+                    except Exception:  # the start-up error is what the user must see
+                        pass
         executor.add_node(node)
         if spin is None:
             runner.spin()
@@ -212,8 +229,11 @@ def run_main(exe: str, make_node: Callable[[], Any], help_text: str, argv: list[
     except KeyboardInterrupt:
         code = 0
     except BridgeMonitorError as exc:
-        print(f"{exe}: error: {exc}", file=sys.stderr)
+        print(f"{exe}: error: {exc}", file=sys.stderr, flush=True)
         code = 2
+        # A refused start has nothing to save: should DDS teardown ever hang (seen once in a CI run, not
+        # reproduced in 440 starts), dump the threads' stacks and exit after 20 s rather than never.
+        faulthandler.dump_traceback_later(20, exit=True)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):  # already stopping: a second signal must not kill us
             signal.signal(sig, signal.SIG_IGN)
