@@ -29,27 +29,27 @@ def sensor_qos(kind: str) -> QoSProfile:
     )
 
 
-def pass_qos() -> QoSProfile:
+def _reliable(depth: int, latched: bool = False) -> QoSProfile:
+    """RELIABLE, KEEP_LAST ``depth``; TRANSIENT_LOCAL when ``latched`` (late joiners get the last ones)."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=10,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
+
+
+def pass_qos() -> QoSProfile:
+    return _reliable(10, latched=True)
 
 
 def result_qos() -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    return _reliable(1, latched=True)
 
 
 def clock_qos() -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    return _reliable(10)
 
 
 def diagnostics_qos() -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    return _reliable(10)
