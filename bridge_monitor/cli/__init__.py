@@ -20,20 +20,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(f"bridge_monitor.cli.{name}")
-        except ModuleNotFoundError as exc:  # a subcommand not built yet
-            if exc.name != f"bridge_monitor.cli.{name}":
-                raise
-            continue
-        module.register(sub)
+        importlib.import_module(f"bridge_monitor.cli.{name}").register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)  # building it may load method plugins (InputError)
         return int(args.func(args) or 0)
     except BridgeMonitorError as exc:
         print(f"bridge-monitor: error: {exc}", file=sys.stderr)

@@ -8,9 +8,9 @@ from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenar
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import (
     DEFAULT_THRESHOLD,
-    Estimator,
     EstimatorConfig,
     load_baseline,
+    methods,
     save_baseline,
     summarise,
 )
@@ -23,6 +23,8 @@ def register(sub) -> None:
     add_scenario_arguments(p)
     p.add_argument("--baseline", metavar="FILE", help="baseline mode shapes (JSON; default: sines)")
     p.add_argument("--save-baseline", metavar="FILE", help="store the (first valid) assessment as a baseline")
+    p.add_argument("--method", choices=methods.names(), default="paper",
+                   help="estimation method: " + "; ".join(f"{k}: {v}" for k, v in methods.describe().items()))
     p.add_argument("--pairing", choices=("index", "best"), default="index",
                    help="mode pairing with the baseline: index (the paper) or best (assignment)")
     p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
@@ -73,10 +75,10 @@ def _report(a) -> str:
 
 
 def run(args) -> int:
-    config = EstimatorConfig(pairing=args.pairing, threshold=args.threshold)
+    config = EstimatorConfig(pairing=args.pairing, threshold=args.threshold, method=args.method)
     baseline = load_baseline(args.baseline) if args.baseline else None
     passes = _passes(args)
-    est = Estimator(config, baseline)
+    est = methods.create(config, baseline)
     results = [est.run(p) for p in passes]
     if args.save_baseline:
         first = next((a for a in results if a.valid), None)

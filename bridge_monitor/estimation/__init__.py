@@ -1,5 +1,6 @@
 """The paper's Section 2, Steps 1-4 (Eqs. 1-30, 40, 41): mode shapes from passing vehicles and MAC."""
 
+from . import methods
 from .assessment import DEFAULT_THRESHOLD, Assessment
 from .baseline import Baseline, load_baseline, save_baseline, sine_baseline
 from .pipeline import Estimator, EstimatorConfig, Intermediates, assess_d, estimate
@@ -20,6 +21,7 @@ __all__ = [
     "load_baseline",
     "mac",
     "mac_matrix",
+    "methods",
     "save_baseline",
     "sine_baseline",
     "summarise",

@@ -42,6 +42,7 @@ class Assessment:
     window: dict = field(default_factory=dict)
     sequence: int = 0
     vehicles: int = 0
+    method: str = "paper"  # estimation method (EstimatorConfig.method)
 
     @property
     def state(self) -> str:
@@ -72,6 +73,7 @@ class Assessment:
                 "window": self.window,
                 "sequence": self.sequence,
                 "vehicles": self.vehicles,
+                "method": self.method,
             }
         )
 

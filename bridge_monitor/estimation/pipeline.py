@@ -18,6 +18,7 @@ import numpy as np
 from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData, ns_to_seconds
 
+from . import methods
 from .assessment import DEFAULT_THRESHOLD, Assessment
 from .baseline import Baseline, sine_baseline
 from .step1_forced_displacement import forced_displacement
@@ -50,6 +51,7 @@ class EstimatorConfig:
     knot_spacing_s: float = 0.1
     position_method: str = "auto"
     min_window_samples: int = 20
+    method: str = "paper"
 
     def __post_init__(self):
         def bad(key, why):
@@ -83,6 +85,9 @@ class EstimatorConfig:
             bad("min_window_samples", "must be an integer")
         if self.min_window_samples < 3:
             bad("min_window_samples", "must be >= 3")
+        if not isinstance(self.method, str):
+            bad("method", f"must be a method name, got {self.method!r}")
+        methods.get(self.method)  # InputError naming the known methods
 
     @classmethod
     def from_mapping(cls, values: dict | None) -> EstimatorConfig:
@@ -187,7 +192,8 @@ class Estimator:
         except _Invalid as exc:
             self._prepared = None
             return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
-                                      threshold=self.config.threshold, baseline=self._baseline_name())
+                                      threshold=self.config.threshold, baseline=self._baseline_name(),
+                                      method=self.config.method)
         return self._prepared
 
     def _baseline_name(self) -> str:
@@ -356,7 +362,8 @@ class Estimator:
             validate_signals(pass_data, ("specific_force", "laser_range"))
         except _Invalid as exc:
             return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
-                                      threshold=self.config.threshold, baseline=pp.baseline.source)
+                                      threshold=self.config.threshold, baseline=pp.baseline.source,
+                                      method=self.config.method)
         n_mov = len(pp.vehicles) - 1
         m = len(pp.grid)
         values = []
@@ -443,11 +450,15 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
         window=dict(window or {}),
         sequence=int(sequence),
         vehicles=int(vehicles),
+        method=config.method,
     )
 
 
 def estimate(
     pass_data: PassData, config: EstimatorConfig | None = None, baseline: Baseline | None = None
 ) -> Assessment:
-    """Steps 1-4 on one pass. Invalid input gives ``Assessment(valid=False, reason=...)``, never a MAC."""
-    return Estimator(config, baseline).run(pass_data)
+    """Steps 1-4 of the configured method on one pass (``paper`` by default).
+
+    Invalid input gives ``Assessment(valid=False, reason=...)``, never a MAC.
+    """
+    return methods.create(config, baseline).run(pass_data)

@@ -15,12 +15,14 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from bridge_monitor import pass_message
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import DEFAULT_THRESHOLD, EstimatorConfig, estimate, load_baseline
+from bridge_monitor.estimation import DEFAULT_THRESHOLD, EstimatorConfig, estimate, load_baseline, methods
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
 
 SPECS = [
+    P.Spec("method", "paper", "estimation method (Steps 1-4): " + ", ".join(methods.names()),
+           choices=methods.names()),
     P.Spec(
         "fixed_points", 0, "number of fixed points (0 = vehicle count - 1, the quarter points for 4 vehicles)", 0, 63
     ),
@@ -45,6 +47,7 @@ def _config(v: dict) -> EstimatorConfig:
         dummy_ends=v["dummy_ends"],
         pairing=v["pairing"],
         threshold=v["threshold"],
+        method=v["method"],
     )
 
 

@@ -1,0 +1,46 @@
+"""A method registered by a plugin module (test file only) runs in the estimator node over real DDS."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import spin_until
+from std_msgs.msg import Float64, Float64MultiArray
+
+from bridge_monitor import demo, pass_message
+from bridge_monitor.ros.qos import pass_qos, result_qos
+
+pytestmark = pytest.mark.ros
+
+
+def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "estimation"))
+    from test_methods import plugin_env
+
+    pd, paper = offline("intact")
+    macs, shapes = [], []
+    subs = [
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda m: macs.append(m.data), result_qos()),
+        probe.create_subscription(Float64MultiArray, "/bridge_monitor/mode_shapes", shapes.append, result_qos()),
+    ]
+    pub = probe.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
+    log = tmp_path / "estimator.log"
+    proc = demo.start(demo.node_command("estimator", {"method": "toy_unit_norm"}), log, env=plugin_env())
+    try:
+        assert spin_until(probe, lambda: pub.get_subscription_count() > 0, 30, [proc]), log.read_text()
+        pub.publish(pass_message.to_cdr(pd))
+        assert spin_until(probe, lambda: macs and shapes, 60, [proc]), log.read_text()
+    finally:
+        codes = demo.stop([proc])
+        for s in subs:
+            probe.destroy_subscription(s)
+        probe.destroy_publisher(pub)
+    assert codes == [0], log.read_text()
+    assert abs(macs[0] - paper.mac_mean) <= 1e-9
+    n = len(paper.mode_shapes)
+    rows = np.reshape(shapes[0].data, (n, -1))
+    assert np.allclose(np.linalg.norm(rows, axis=1), 1.0)  # the toy's unit-norm shapes, not the paper's
+    assert "toy_unit_norm" in log.read_text()
