@@ -35,6 +35,9 @@ class Study:
     title: str
     cases: Callable[[bool], list[Case]]
     analyse: Callable[[list[dict], Path, bool], str]
+    #: The report's file name and heading when the study runs alone; ``all`` writes report.md.
+    report: str = "report.md"
+    heading: str = "Parametric studies of the paper's Section 3.2"
 
 
 def overrides(

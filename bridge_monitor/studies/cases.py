@@ -115,3 +115,27 @@ def noise_case(scenario: str, overrides: list[str], level: float, seed0: int, co
         del r["singular_values"]
         rows.append({"seed": seed, **r})
     return rows
+
+
+def detection_case(scenario: str, overrides: list[str], method: str, seed0: int, count: int) -> list[dict]:
+    """``count`` passes of one fixed noise-free pass with the scenario's sensor noise drawn from seeds
+    seed0 .. seed0+count-1 (``SimulationResult.with_noise_seed``), estimated by ``method``.
+
+    Rows keep the estimated mode shapes, so that the analysis can compare them with a baseline learned
+    from other (healthy) passes after the fact: Step 4's shapes do not depend on the baseline.
+    """
+    from bridge_monitor.estimation import EstimatorConfig, methods
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    if count < 1:
+        raise InputError(f"detection_case needs count >= 1, got {count}")
+    res = simulate(load_scenario(scenario, overrides=list(overrides)))
+    estimator = methods.create(EstimatorConfig(method=method))
+    rows = []
+    for seed in range(seed0, seed0 + count):
+        d = estimator.run(res.with_noise_seed(seed)).to_dict()
+        rows.append({"seed": seed, "valid": bool(d["valid"]), "reason": d.get("reason") or "",
+                     "mac_mean": d.get("mac_mean"), "mode_shapes": d.get("mode_shapes") or [],
+                     "condition_max": (d.get("condition_number") or {}).get("max")})
+    return rows

@@ -1,0 +1,293 @@
+"""Study `detection` (beyond the paper): can a damaged bridge be told from an intact one, per pass?
+
+For each estimation method, sensor grade and convoy geometry: single-pass averaged MACs of intact,
+``support_fixed`` and ``stiffness_loss`` passes against a baseline learned from *separate* intact
+passes (their mean mode shapes), the ROC curve of "MAC below a threshold" for each damage against
+intact, its area (AUC), the detection rate at the threshold learned for a 5 % false alarm, and the
+passes per state a two-sample t-test needs (alpha 0.05, power 0.8).
+
+Sensor grades are the ``realistic`` scenario's datasheet values scaled by 0.3, 1, 3 and 10 (noise
+density, bias, bias drift, laser noise, wheel-circumference error; the count step, laser dropout and
+resolution are kept), the ideal sensors of the paper's default scenario, and the paper's own
+relative noise model (Sec. 3.2.3) at 1 % and 3 % for its Fig. 13. The grid runs at a constant speed
+(a varying speed needs the set-membership position fit per pass, 0.3 s each); the ``realistic``
+scenario as shipped (speed +-2 %) is one extra geometry at the paper's convoy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bridge_monitor.estimation import methods
+from bridge_monitor.estimation.learning import learn_shapes, loo_macs, macs_against, quantile_threshold
+from bridge_monitor.studies import power
+from bridge_monitor.studies.base import Study
+from bridge_monitor.studies.cases import detection_case
+from bridge_monitor.studies.output import fmt, md_table, new_figure, save_figure
+from bridge_monitor.studies.runner import Case, StudyError
+
+DAMAGES = ("support_fixed", "stiffness_loss")
+STATES = ("intact", *DAMAGES)
+FALSE_ALARM = 0.05
+#: Methods compared: every built-in one that exists.
+BUILTIN_METHODS = ("paper", "robust")
+
+#: realistic-scenario keys scaled by a grade's factor, and keys a grade keeps at the realistic value.
+SCALED_KEYS = (
+    "sensors.accelerometer.noise_density",
+    "sensors.accelerometer.bias",
+    "sensors.accelerometer.bias_drift",
+    "sensors.laser.noise",
+    "sensors.odometry.wheel_circumference_error",
+)
+KEPT_KEYS = ("sensors.laser.dropout", "sensors.laser.resolution", "sensors.odometry_resolution",
+             "sensors.accelerometer.range")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    name: str
+    vehicles: int = 4
+    spacing: float = 1.0
+    speed: float = 10.0
+    speed_variation: float = 0.0
+
+    def overrides(self) -> list[str]:
+        return [f"convoy.monitoring.count={self.vehicles}", f"convoy.monitoring.spacing={self.spacing}",
+                f"convoy.speed={self.speed}", f"convoy.speed_variation.amplitude={self.speed_variation}",
+                "convoy.trucks.enabled=true", "road.profile=GD1"]
+
+
+PAPER = Geometry("paper (4 x 1 m, 10 m/s)")
+GEOMETRIES = (
+    PAPER,
+    Geometry("spacing 2 m", spacing=2.0),
+    Geometry("spacing 3 m", spacing=3.0),
+    Geometry("spacing 5 m", spacing=5.0),
+    Geometry("5 m/s", speed=5.0),
+    Geometry("6 vehicles", vehicles=6),
+)
+VARYING = Geometry("paper, speed +-2 %", speed_variation=0.02)
+QUICK_GEOMETRIES = (PAPER, GEOMETRIES[2])
+GRADE_FACTORS = {"ideal": 0.0, "0.3x": 0.3, "realistic": 1.0, "3x": 3.0, "10x": 10.0}
+PAPER_GRADES = {"paper 1 %": 0.01, "paper 3 %": 0.03}
+QUICK_GRADES = ("ideal", "realistic", "10x")
+#: (training intact passes, test passes per state), full and quick; VARYING uses fewer (slow fits).
+PASSES = {False: (40, 100), True: (10, 20)}
+VARYING_PASSES = (20, 40)
+CHUNK = 50
+SEED_BASE = {"train": 1_000_000, "intact": 2_000_000, "support_fixed": 3_000_000, "stiffness_loss": 4_000_000}
+#: The paper's Sec. 3.2.3 (Fig. 13): mean MAC at 1 % noise and the passes it needs at each level.
+PAPER_FIG13 = {"paper 1 %": {"intact": 0.83, "support_fixed": 0.70, "passes": 16}, "paper 3 %": {"passes": 287}}
+
+
+def available_methods() -> tuple[str, ...]:
+    return tuple(m for m in BUILTIN_METHODS if m in methods.names())
+
+
+def grade_overrides(grade: str) -> list[str]:
+    """--set overrides of a sensor grade (see the module docstring)."""
+    if grade in PAPER_GRADES:
+        return [f"sensors.noise={PAPER_GRADES[grade]}"]
+    factor = GRADE_FACTORS[grade]
+    if factor == 0.0:
+        return []
+    from bridge_monitor.scenario import load_scenario
+
+    real = load_scenario("realistic")
+    return [f"{k}={real[k] * factor!r}" for k in SCALED_KEYS] + [f"{k}={real[k]!r}" for k in KEPT_KEYS]
+
+
+def _plan(quick: bool) -> list[tuple[Geometry, str, tuple[int, int]]]:
+    geoms = QUICK_GEOMETRIES if quick else GEOMETRIES
+    grades = QUICK_GRADES if quick else tuple(GRADE_FACTORS)
+    plan = [(g, grade, PASSES[quick]) for g in geoms for grade in grades]
+    plan += [(PAPER, grade, PASSES[quick]) for grade in PAPER_GRADES]
+    if not quick:
+        plan.append((VARYING, "realistic", VARYING_PASSES))
+    return plan
+
+
+def cases(quick: bool) -> list[Case]:
+    out = []
+    for method in available_methods():
+        for geom, grade, (n_train, n_test) in _plan(quick):
+            over = geom.overrides() + grade_overrides(grade)
+            if grade == "ideal":  # deterministic: one pass per role says everything
+                n_train, n_test = 1, 1
+            roles = [("train", "intact", n_train)] + [(s, s, n_test) for s in STATES]
+            for role, scenario, n in roles:
+                for start in range(0, n, CHUNK):
+                    labels = {"method": method, "geometry": geom.name, "grade": grade, "state": scenario,
+                              "role": role}
+                    params = {"scenario": scenario, "overrides": over, "method": method,
+                              "seed0": SEED_BASE[role] + start, "count": min(CHUNK, n - start)}
+                    name = f"{method}/{geom.name}/{grade}/{role}/from={start}"
+                    out.append(Case("detection", name, detection_case, params, labels))
+    return out
+
+
+# -- analysis ------------------------------------------------------------------------------------------
+def roc_curve(negatives: np.ndarray, positives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(false-alarm rate, detection rate) of "MAC <= threshold" over every threshold, from (0,0) to (1,1)."""
+    thresholds = np.unique(np.concatenate([negatives, positives]))
+    fa = np.array([0.0] + [np.mean(negatives <= t) for t in thresholds])
+    det = np.array([0.0] + [np.mean(positives <= t) for t in thresholds])
+    return fa, det
+
+
+def auc(negatives: np.ndarray, positives: np.ndarray) -> float:
+    """P(a damaged pass has the lower MAC) + half the ties (Mann-Whitney): 0.5 is chance, 1 perfect."""
+    neg, pos = np.asarray(negatives)[:, None], np.asarray(positives)[None, :]
+    return float(np.mean(pos < neg) + 0.5 * np.mean(pos == neg))
+
+
+def passes_needed(intact: np.ndarray, damaged: np.ndarray) -> int | str:
+    """Passes per state for a two-sample t-test (alpha 0.05, power 0.8); 'inverted' when damaged >= intact."""
+    delta = float(np.mean(intact) - np.mean(damaged))
+    if delta <= 0:
+        return "inverted"
+    sigma = float(np.sqrt(0.5 * (np.var(intact, ddof=1) + np.var(damaged, ddof=1)))) if len(intact) > 1 else 0.0
+    if sigma == 0.0:
+        return 1
+    return power.samples_per_group(delta, sigma)
+
+
+def _shapes(rows: list[dict]) -> list[np.ndarray]:
+    return [np.asarray(r["mode_shapes"], dtype=float).T for r in rows]  # (points, modes) each
+
+
+def evaluate(rows: list[dict]) -> dict | None:
+    """Scores of one (method, geometry, grade) group; None when a role has no valid pass."""
+    by_role = {role: [r for r in rows if r["role"] == role and r.get("status") == "ok" and r.get("valid")]
+               for role in ("train", *STATES)}
+    if any(not v for v in by_role.values()):
+        return None
+    train = _shapes(by_role["train"])
+    base = learn_shapes(train)
+    threshold = quantile_threshold(loo_macs(train) if len(train) > 1 else macs_against(train, base), FALSE_ALARM)
+    macs = {s: macs_against(_shapes(by_role[s]), base) for s in STATES}
+    out = {"threshold": threshold, "macs": macs, "false_alarm": float(np.mean(macs["intact"] < threshold)),
+           "invalid": sum(1 for r in rows if r.get("status") != "ok" or not r.get("valid"))}
+    for dmg in DAMAGES:
+        out[dmg] = {"auc": auc(macs["intact"], macs[dmg]), "detection": float(np.mean(macs[dmg] < threshold)),
+                    "passes": passes_needed(macs["intact"], macs[dmg]), "mean": float(np.mean(macs[dmg]))}
+    out["intact_mean"] = float(np.mean(macs["intact"]))
+    return out
+
+
+def _groups(rows: list[dict]) -> dict[tuple[str, str, str], dict]:
+    keys = sorted({(r["method"], r["geometry"], r["grade"]) for r in rows})
+    out = {}
+    for k in keys:
+        ev = evaluate([r for r in rows if (r["method"], r["geometry"], r["grade"]) == k])
+        if ev is not None:
+            out[k] = ev
+    return out
+
+
+def _plot_roc(groups: dict, out: Path, methods_: tuple[str, ...], grades: tuple[str, ...]) -> str:
+    fig = new_figure(5.5 * len(methods_), 5)
+    axes = np.atleast_1d(fig.subplots(1, len(methods_)))
+    cmap = [f"C{i}" for i in range(10)]
+    for ax, method in zip(axes, methods_, strict=True):
+        for i, grade in enumerate(grades):
+            ev = groups.get((method, PAPER.name, grade))
+            if ev is None:
+                continue
+            for dmg, style in zip(DAMAGES, ("-", "--"), strict=True):
+                fa, det = roc_curve(ev["macs"]["intact"], ev["macs"][dmg])
+                ax.plot(fa, det, style, color=cmap[i % 10], drawstyle="steps-post",
+                        label=f"{grade}, {dmg}: AUC {ev[dmg]['auc']:.2f}")
+        ax.plot([0, 1], [0, 1], ":", color="grey", lw=1)
+        ax.axvline(FALSE_ALARM, color="grey", lw=0.8)
+        ax.set(xlabel="false-alarm rate (intact passes flagged)", ylabel="detection rate",
+               title=f"method {method}: {PAPER.name}", xlim=(0, 1), ylim=(0, 1.02))
+        ax.legend(fontsize=6, loc="lower right")
+    fig.suptitle("Single-pass ROC curves against a baseline learned from separate intact passes", fontsize=10)
+    return save_figure(fig, out / "detection_roc.png")
+
+
+def _plot_map(groups: dict, out: Path, methods_: tuple[str, ...], grades: tuple[str, ...],
+              geoms: tuple[Geometry, ...]) -> str:
+    fig = new_figure(1.2 + 1.6 * len(geoms) * len(methods_), 1.2 + 0.55 * len(grades))
+    axes = np.atleast_1d(fig.subplots(1, len(methods_)))
+    for ax, method in zip(axes, methods_, strict=True):
+        grid = np.full((len(grades), len(geoms)), np.nan)
+        for i, grade in enumerate(grades):
+            for j, g in enumerate(geoms):
+                ev = groups.get((method, g.name, grade))
+                if ev is not None:
+                    grid[i, j] = ev["support_fixed"]["detection"]
+        im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+        for (i, j), v in np.ndenumerate(grid):
+            ax.text(j, i, "-" if np.isnan(v) else f"{v:.2f}", ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(geoms)), [g.name for g in geoms], rotation=30, ha="right", fontsize=7)
+        ax.set_yticks(range(len(grades)), grades, fontsize=7)
+        ax.set_title(f"method {method}", fontsize=9)
+    fig.colorbar(im, ax=list(axes), label=f"support_fixed detected at {FALSE_ALARM:.0%} false alarm")
+    fig.suptitle("Detection map: sensor grade x convoy geometry (single pass)", fontsize=10)
+    return save_figure(fig, out / "detection_map.png")
+
+
+def _table(groups: dict) -> str:
+    rows = []
+    for (method, geom, grade), ev in groups.items():
+        sf, sl = ev["support_fixed"], ev["stiffness_loss"]
+        rows.append([method, geom, grade, fmt(ev["intact_mean"]), fmt(sf["mean"]), fmt(sf["auc"], 3),
+                     fmt(sf["detection"], 2), fmt(ev["false_alarm"], 2), sf["passes"], fmt(sl["auc"], 3),
+                     fmt(sl["detection"], 2), sl["passes"]])
+    header = ["method", "geometry", "sensors", "MAC intact", "MAC sf", "AUC sf", "det. sf", "FA", "passes sf",
+              "AUC sl", "det. sl", "passes sl"]
+    return md_table(header, rows)
+
+
+def _paper_comparison(groups: dict, methods_: tuple[str, ...]) -> str:
+    rows = []
+    for grade, paper in PAPER_FIG13.items():
+        for method in methods_:
+            ev = groups.get((method, PAPER.name, grade))
+            if ev is None:
+                continue
+            rows.append([grade, method, fmt(ev["intact_mean"], 3), fmt(ev["support_fixed"]["mean"], 3),
+                         ev["support_fixed"]["passes"],
+                         f"{paper.get('intact', '-')} / {paper.get('support_fixed', '-')}", paper["passes"]])
+    header = ["noise (Sec. 3.2.3)", "method", "MAC intact", "MAC sf", "passes", "paper's means", "paper's passes"]
+    return md_table(header, rows)
+
+
+def analyse(rows: list[dict], out: Path, quick: bool) -> str:
+    groups = _groups(rows)
+    if not groups:
+        raise StudyError("study detection: no group has valid passes in every role (see detection.csv)")
+    methods_ = tuple(m for m in available_methods() if any(k[0] == m for k in groups))
+    plan = _plan(quick)
+    grades = tuple(dict.fromkeys(g for _, g, _ in plan if g not in PAPER_GRADES))
+    geoms = QUICK_GEOMETRIES if quick else GEOMETRIES
+    n_train, n_test = PASSES[quick]
+    text = [
+        f"Per pass: averaged MAC (Eq. 29) against the mean shapes of {n_train} separate intact passes; the "
+        f"threshold is the {FALSE_ALARM:.0%} quantile of those passes' leave-one-out MACs. {n_test} test passes "
+        "per state. AUC: probability that a damaged pass has the lower MAC (0.5 = chance). det.: damaged passes "
+        "below the threshold; FA: intact test passes below it (the achieved false alarm). passes: per state for "
+        "a two-sample t-test at alpha 0.05, power 0.8 ('inverted': damaged MACs are not lower). sf = "
+        "support_fixed, sl = stiffness_loss. GD1 road, trucks on, constant speed unless said.",
+        "",
+        _table(groups),
+        "",
+        "The paper's Fig. 13 (relative noise on both signals, Sec. 3.2.3) beside ours, paper geometry:",
+        "",
+        _paper_comparison(groups, methods_),
+        "",
+        f"![ROC]({_plot_roc(groups, out, methods_, grades)})",
+        "",
+        f"![detection map]({_plot_map(groups, out, methods_, grades, geoms)})",
+    ]
+    return "\n".join(text)
+
+
+STUDY = Study("detection", "Detection of damage per pass: sensor grades, convoys, methods (beyond the paper)",
+              cases, analyse, report="detection_report.md", heading="Detection study (beyond the paper)")
