@@ -8,7 +8,10 @@ one-line :class:`~bridge_monitor.errors.ScenarioError` that names the key.
 from __future__ import annotations
 
 import copy
+import itertools
 import math
+import os
+import stat
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -16,10 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from ruamel.yaml import YAML
+from ruamel.yaml.error import YAMLError
+from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent
 
 from bridge_monitor.errors import ScenarioError
 
-NAMED_SCENARIOS = ("intact", "support_fixed", "stiffness_loss")
+NAMED_SCENARIOS = ("intact", "support_fixed", "stiffness_loss", "realistic", "realistic_support_fixed")
 ROAD_GRADES = ("EG", "GD", "ST")
 NAMED_PROFILES = tuple(f"{g}{i}" for g in ROAD_GRADES for i in (1, 2, 3)) + ("smooth",)
 
@@ -34,12 +40,14 @@ class Key:
     unit: str
     doc: str
     low: float | None = None  # exclusive unless low_inclusive
-    high: float | None = None  # inclusive
+    high: float | None = None  # inclusive unless high_exclusive
     low_inclusive: bool = False
+    high_exclusive: bool = False
+    allow_inf: bool = False  # +inf means "off" (e.g. an unlimited full scale)
 
 
-def _k(path, kind, default, unit, doc, low=None, high=None, low_inclusive=False):
-    return Key(path, kind, default, unit, doc, low, high, low_inclusive)
+def _k(path, kind, default, unit, doc, low=None, high=None, low_inclusive=False, **kw):
+    return Key(path, kind, default, unit, doc, low, high, low_inclusive, **kw)
 
 
 #: Scalar keys. ``bridge.damage``, ``road.profile`` and ``name`` are checked separately.
@@ -79,10 +87,34 @@ SCHEMA: tuple[Key, ...] = (
     _k("sensors.laser_height", float, 0.30, "m", "laser range at static equilibrium on a flat road", 0, 10),
     _k("sensors.float32_range", bool, True, "-",
        "round laser ranges to float32, as sensor_msgs/Range carries them"),
+    _k("sensors.accelerometer.noise_density", float, 0.0, "m/s^2/sqrt(Hz)",
+       "white noise density; sigma = density * sqrt(rate / 2)", 0, 10, True),
+    _k("sensors.accelerometer.bias", float, 0.0, "m/s^2", "constant bias", -100, 100, True),
+    _k("sensors.accelerometer.bias_drift", float, 0.0, "m/s^2/sqrt(s)",
+       "random-walk bias: bias(t) = bias + drift * W(t)", 0, 10, True),
+    _k("sensors.accelerometer.range", float, math.inf, "m/s^2",
+       "full scale: samples clip to +-range (inf: off)", 0, math.inf, allow_inf=True),
+    _k("sensors.laser.noise", float, 0.0, "m", "white noise sigma of the laser range", 0, 1, True),
+    _k("sensors.laser.dropout", float, 0.0, "-",
+       "fraction of samples with no return (Range = +inf, REP-117)", 0, 1, True, high_exclusive=True),
+    _k("sensors.laser.resolution", float, 0.0, "m", "laser quantisation step (0: off)", 0, 1, True),
+    _k("sensors.odometry.wheel_circumference_error", float, 0.0, "-",
+       "sigma of the per-vehicle distance scale error (drawn from sensors.noise_seed)", 0, 0.1, True),
     _k("simulation.dt", float, 0.001, "s", "Newmark time step (paper: 1 ms)", 0, 0.1),
 )
 SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
+#: The datasheet sensor models (all off by default), see docs/simulation.md.
+DATASHEET_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odometry.")
 SPECIAL_KEYS = ("name", "bridge.damage", "road.profile")
+
+#: Input bounds (issue 15): refused with a one-line error instead of exhausting time or memory.
+MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
+MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
+MAX_YAML_EVENTS = 100_000
+MAX_DAMAGES = 100
+MIN_REMAINING_EI = 0.01  # fraction of EI overlapping stiffness losses must leave
+#: Newmark steps of one pass; each costs ~1 kB of stored response (1e6 steps ~ 1 GB).
+MAX_STEPS = 1_000_000
 
 DAMAGE_KEYS = {
     "support_rotation_fixed": {"type", "support"},
@@ -110,6 +142,15 @@ def _set_path(tree: dict, path: str, value) -> None:
         if not isinstance(node, dict):
             raise ScenarioError(f"{path}: '{p}' is not a mapping")
     node[parts[-1]] = value
+
+
+def _drop_path(tree: dict, path: str) -> None:
+    """Remove a leaf and the mappings it leaves empty."""
+    head, _, leaf = path.rpartition(".")
+    parent = _get_path(tree, head)
+    del parent[leaf]
+    if not parent and head:
+        _drop_path(tree, head)
 
 
 def _get_path(tree: Mapping, path: str):
@@ -161,13 +202,15 @@ def _coerce(key: Key, value):
         value = int(value)
     else:
         value = float(value)
-        if not math.isfinite(value):
-            raise ScenarioError(f"{key.path}: expected a finite number, got {value!r}")
+        if not (math.isfinite(value) or (key.allow_inf and value == math.inf)):
+            expected = "a finite number or .inf" if key.allow_inf else "a finite number"
+            raise ScenarioError(f"{key.path}: expected {expected}, got {value!r}")
     if key.low is not None and (value < key.low or (value == key.low and not key.low_inclusive)):
         op = ">=" if key.low_inclusive else ">"
         raise ScenarioError(f"{key.path}: must be {op} {key.low:g} {key.unit}, got {value!r}")
-    if key.high is not None and value > key.high:
-        raise ScenarioError(f"{key.path}: must be <= {key.high:g} {key.unit}, got {value!r}")
+    if key.high is not None and (value > key.high or (value == key.high and key.high_exclusive)):
+        op = "<" if key.high_exclusive else "<="
+        raise ScenarioError(f"{key.path}: must be {op} {key.high:g} {key.unit}, got {value!r}")
     return value
 
 
@@ -184,6 +227,8 @@ def _number(path: str, value, low=None, high=None, low_open=True, high_open=Fals
 def _check_damage(damage, length: float) -> list[dict]:
     if not isinstance(damage, list):
         raise ScenarioError(f"bridge.damage: expected a list, got {type(damage).__name__}")
+    if len(damage) > MAX_DAMAGES:
+        raise ScenarioError(f"bridge.damage: {len(damage)} damages, at most {MAX_DAMAGES}")
     out = []
     for i, item in enumerate(damage):
         where = f"bridge.damage[{i}]"
@@ -212,7 +257,22 @@ def _check_damage(damage, length: float) -> list[dict]:
                     f"the span [0, {length:g}] m"
                 )
             out.append({"type": kind, "position": pos, "length": seg, "reduction": red})
+    _check_remaining_stiffness(out)
     return out
+
+
+def _check_remaining_stiffness(damage: list[dict]) -> None:
+    """Overlapping stiffness losses multiply (beam.element_ei): refuse a product that leaves almost no EI."""
+    losses = [d for d in damage if d["type"] == "stiffness_loss"]
+    edges = sorted({e for d in losses for e in (d["position"] - d["length"] / 2, d["position"] + d["length"] / 2)})
+    for a, b in itertools.pairwise(edges):
+        x = 0.5 * (a + b)
+        left = math.prod(1 - d["reduction"] for d in losses if abs(x - d["position"]) < d["length"] / 2)
+        if left < MIN_REMAINING_EI:
+            raise ScenarioError(
+                f"bridge.damage: overlapping stiffness losses leave {left:.3g} of EI at x = {x:g} m "
+                f"(at least {MIN_REMAINING_EI:g} must remain)"
+            )
 
 
 def _check_profile(profile):
@@ -260,7 +320,13 @@ class Scenario:
         return copy.deepcopy(self._tree)
 
     def to_yaml(self) -> str:
-        return yaml.safe_dump(self._tree, sort_keys=False)
+        """YAML of the scenario; datasheet sensor keys left at their "off" default are omitted, so the
+        text (and every bag's metadata) is what it was before those keys existed."""
+        tree = self.to_dict()
+        for key in SCHEMA:
+            if key.path.startswith(DATASHEET_SECTIONS) and _get_path(tree, key.path) == key.default:
+                _drop_path(tree, key.path)
+        return yaml.safe_dump(tree, sort_keys=False)
 
     def with_overrides(self, overrides: Iterable[str] | Mapping) -> Scenario:
         tree = self.to_dict()
@@ -303,6 +369,7 @@ def _validate(tree: dict) -> dict:
         raise ScenarioError(f"simulation.dt: 1/(sensors.rate * dt) = {ratio:g} must be a whole number of steps")
     if round(dt * 1e9) != dt * 1e9 and abs(round(dt * 1e9) - dt * 1e9) > 1e-3:
         raise ScenarioError(f"simulation.dt: {dt!r} s is not a whole number of nanoseconds")
+    _check_step_count(full)
     front = _convoy_front_offset(full)
     approach = full["road"]["approach_length"]
     if front > approach + 1e-12:
@@ -311,6 +378,21 @@ def _validate(tree: dict) -> dict:
             f"start marker, beyond the bridge start at {approach:g} m (shorten the convoy or lengthen the approach)"
         )
     return full
+
+
+def _check_step_count(tree: Mapping) -> None:
+    """Refuse a time step that would need more than MAX_STEPS integration steps for one pass."""
+    road, conv = tree["road"], tree["convoy"]
+    travel = road["approach_length"] + tree["bridge"]["length"] + road["exit_length"]
+    if conv["trucks"]["enabled"]:
+        travel += conv["trucks"]["gap"] + 2 * conv["trucks"]["axle_offset"]
+    slowest = conv["speed"] * (1 - conv["speed_variation"]["amplitude"])
+    steps = travel / slowest / tree["simulation"]["dt"]
+    if steps > MAX_STEPS:
+        raise ScenarioError(
+            f"simulation.dt: {tree['simulation']['dt']:g} s needs ~{steps:.3g} integration steps for one pass "
+            f"(at most {MAX_STEPS:g}); use a larger time step"
+        )
 
 
 def _convoy_front_offset(tree: Mapping) -> float:
@@ -323,24 +405,71 @@ def _convoy_front_offset(tree: Mapping) -> float:
     return front
 
 
+def _yaml_12():
+    loader = YAML(typ="safe", pure=True)
+    loader.version = (1, 2)  # 3.0e10 and 1e2 are floats, yes/no/on are strings, 0454 is decimal
+    return loader
+
+
+def _check_events(loader, text: str, where: str) -> None:
+    """Refuse aliases (no anchor bomb can expand), deep nesting and huge documents before composing."""
+    depth = 0
+    for count, event in enumerate(loader.parse(text)):
+        if isinstance(event, AliasEvent):
+            raise ScenarioError(f"{where}: YAML aliases (*{event.anchor}) are not supported in a scenario")
+        if isinstance(event, CollectionStartEvent):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise ScenarioError(f"{where}: nested deeper than {MAX_YAML_DEPTH} levels")
+        elif isinstance(event, CollectionEndEvent):
+            depth -= 1
+        if count > MAX_YAML_EVENTS:
+            raise ScenarioError(f"{where}: more than {MAX_YAML_EVENTS} YAML nodes")
+
+
+def yaml_load(text: str, where: str):
+    """YAML 1.2 (safe) of a scenario file or ``--set`` value; any problem is a one-line ScenarioError."""
+    loader = _yaml_12()
+    try:
+        _check_events(loader, text, where)
+        return loader.load(text)
+    except YAMLError as exc:
+        raise ScenarioError(f"{where}: cannot parse YAML: {' '.join(str(exc).split())}") from None
+
+
 def parse_override(text: str) -> tuple[str, Any]:
-    """``key=value`` with the value read as YAML (``bridge.damage=[{type: ...}]`` works)."""
+    """``key=value`` with the value read as YAML 1.2 (``bridge.damage=[{type: ...}]`` works)."""
     if "=" not in text:
-        raise ScenarioError(f"--set {text!r}: expected key=value")
+        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. --set convoy.speed=12")
     path, raw = text.split("=", 1)
     path = path.strip()
     if not path:
-        raise ScenarioError(f"--set {text!r}: empty key")
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: cannot parse value {raw!r}: {str(exc).splitlines()[0]}") from None
-    if path in SCHEMA_BY_PATH and SCHEMA_BY_PATH[path].kind is float and isinstance(value, str):
-        try:  # YAML 1.1 reads 1e-6 (no dot) as a string
-            value = float(raw)
-        except ValueError:
-            raise ScenarioError(f"{path}: expected a number, got {raw!r}") from None
+        raise ScenarioError(f"--set {text!r}: empty key (expected KEY=VALUE)")
+    value = yaml_load(raw, path) if raw.strip() else ""
+    if path in SCHEMA_BY_PATH and SCHEMA_BY_PATH[path].kind is float and value in ("inf", "+inf"):
+        value = math.inf  # convenience for ``--set sensors.accelerometer.range=inf``
     return path, value
+
+
+def read_text_file(path: Path, what: str, limit: int = MAX_FILE_BYTES) -> str:
+    """A regular UTF-8 text file of at most ``limit`` bytes; refused before reading otherwise."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # a FIFO must not block the open
+    except OSError as exc:
+        raise ScenarioError(f"{what} {str(path)!r}: cannot read: {exc.strerror}") from None
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f"{what} {str(path)!r}: not a regular file")
+        if info.st_size > limit:
+            raise ScenarioError(f"{what} {str(path)!r}: {info.st_size} bytes, larger than {limit} bytes")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ScenarioError(f"{what} {str(path)!r}: larger than {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{what} {str(path)!r}: not UTF-8 text (byte {exc.start})") from None
 
 
 def _apply_overrides(tree: dict, overrides: Iterable[str] | Mapping | None) -> None:
@@ -362,7 +491,7 @@ def scenario_path(name: str) -> Path | None:
 def load_scenario(
     source: str | Path | Mapping | None = None, overrides: Iterable[str] | Mapping | None = None
 ) -> Scenario:
-    """A named scenario (``intact``, ``support_fixed``, ``stiffness_loss``), a YAML path or a mapping."""
+    """A named scenario (:data:`NAMED_SCENARIOS`), a YAML 1.2 file or a mapping; ScenarioError on bad input."""
     if source is None:
         source = "intact"
     if isinstance(source, Mapping):
@@ -373,10 +502,8 @@ def load_scenario(
             raise ScenarioError(
                 f"scenario {str(source)!r}: no such named scenario ({', '.join(NAMED_SCENARIOS)}) or file"
             )
-        try:
-            tree = yaml.safe_load(path.read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ScenarioError(f"scenario {str(path)!r}: cannot read: {str(exc).splitlines()[0]}") from None
+        tree = yaml_load(read_text_file(path, "scenario"), f"scenario {str(path)!r}")
+        tree = {} if tree is None else tree
         if not isinstance(tree, dict):
             raise ScenarioError(f"scenario {str(path)!r}: expected a mapping at the top level")
         tree.setdefault("name", path.stem)

@@ -13,7 +13,7 @@ from bridge_monitor.scenario import Scenario
 from bridge_monitor.simulation.beam import BridgeModes, bridge_modes, modes_for
 from bridge_monitor.simulation.interaction import Response, convoy_motion, integrate
 from bridge_monitor.simulation.road import make_profile
-from bridge_monitor.simulation.sensors import add_noise, vehicle_record
+from bridge_monitor.simulation.sensors import SensorModel, add_noise, vehicle_record
 from bridge_monitor.simulation.vehicles import Convoy, convoy_for
 
 __all__ = ["GroundTruth", "SimulationResult", "bridge_modes", "modes_for", "simulate"]
@@ -51,9 +51,20 @@ class SimulationResult:
     clean_pass_data: PassData  # the sensor outputs before measurement noise
 
     def with_noise_seed(self, seed: int) -> PassData:
-        """The same pass with the scenario's noise level drawn from another seed (no re-simulation)."""
+        """The same pass with every noise source of the scenario drawn from ``seed`` (no re-simulation).
+
+        First the paper's noise (``sensors.noise``, Sec. 3.2.3), then the datasheet models
+        (:class:`~bridge_monitor.simulation.sensors.SensorModel`). Equals ``simulate()`` of the scenario
+        with ``sensors.noise_seed = seed``. Vectorised: ~1 ms per vehicle at 1 kHz.
+        """
         sc = self.scenario
-        return add_noise(self.clean_pass_data, sc["sensors.noise"], seed, sc["sensors.float32_range"])
+        noisy = add_noise(self.clean_pass_data, sc["sensors.noise"], seed, sc["sensors.float32_range"])
+        return SensorModel.from_scenario(sc).apply(noisy, self.truth.position, seed)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the scenario has any measurement noise source on."""
+        return self.scenario["sensors.noise"] > 0 or SensorModel.from_scenario(self.scenario).active
 
 
 def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
@@ -118,6 +129,6 @@ def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> Simulatio
     clean = PassData(records, scenario.bridge_start, scenario["bridge.length"])
     truth = GroundTruth(stamps, q, position, deflection, roughness, body)
     result = SimulationResult(scenario, clean, truth, modes, convoy, resp, clean)
-    if scenario["sensors.noise"] > 0:
+    if result.noisy:
         result = dataclasses.replace(result, pass_data=result.with_noise_seed(scenario["sensors.noise_seed"]))
     return result
