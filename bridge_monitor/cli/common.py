@@ -8,13 +8,22 @@ import json
 from bridge_monitor.scenario import NAMED_SCENARIOS, Scenario, load_scenario
 
 
+class _SetAction(argparse.Action):
+    """``--set KEY=VALUE``; ``--set KEY VALUE`` is refused here, before argparse's "unrecognized arguments"."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        if "=" not in value:
+            parser.exit(2, f"bridge-monitor: error: --set {value!r}: expected KEY=VALUE, e.g. --set convoy.speed=12\n")
+        getattr(namespace, self.dest).append(value)
+
+
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario", "-s", default="intact", metavar="S",
         help=f"a named scenario ({', '.join(NAMED_SCENARIOS)}) or a YAML file (default: intact)",
     )
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set", dest="overrides", action=_SetAction, default=[], metavar="KEY=VALUE",
         help="override a scenario key, e.g. --set convoy.speed=12 (repeatable; values are YAML)",
     )
 

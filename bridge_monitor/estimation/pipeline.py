@@ -20,6 +20,7 @@ from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData, ns_to_seconds
 
 from .assessment import DEFAULT_THRESHOLD, Assessment
 from .baseline import Baseline, sine_baseline
+from .missing_samples import MissingSampleError, fill_missing
 from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DRIFT_MODELS, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
@@ -50,6 +51,11 @@ class EstimatorConfig:
     knot_spacing_s: float = 0.1
     position_method: str = "auto"
     min_window_samples: int = 20
+    # missing samples (missing_samples.py): out-of-band laser ranges, clipped accelerometer samples
+    laser_min_range: float = 0.0
+    laser_max_range: float = 5.0
+    accel_range: float = math.inf
+    max_gap_s: float = 0.02
 
     def __post_init__(self):
         def bad(key, why):
@@ -83,6 +89,21 @@ class EstimatorConfig:
             bad("min_window_samples", "must be an integer")
         if self.min_window_samples < 3:
             bad("min_window_samples", "must be >= 3")
+        self._check_missing_sample_fields(bad)
+
+    def _check_missing_sample_fields(self, bad) -> None:
+        for key in ("laser_min_range", "laser_max_range", "max_gap_s"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                bad(key, f"must be a finite number, got {v!r}")
+        if not 0 <= self.laser_min_range < self.laser_max_range:
+            bad("laser_min_range", f"must satisfy 0 <= laser_min_range < laser_max_range, got "
+                f"{self.laser_min_range!r} and {self.laser_max_range!r}")
+        if self.max_gap_s < 0:
+            bad("max_gap_s", f"must be >= 0, got {self.max_gap_s!r}")
+        a = self.accel_range
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or math.isnan(a) or a <= 0:
+            bad("accel_range", f"must be > 0 (inf: off), got {a!r}")
 
     @classmethod
     def from_mapping(cls, values: dict | None) -> EstimatorConfig:
@@ -169,6 +190,7 @@ class Intermediates:
     d: np.ndarray  # (n_fix, m) Eq. 22
     kappa: np.ndarray  # (m,)
     fixed: np.ndarray
+    filled: int = 0  # missing samples interpolated (missing_samples.py)
 
 
 class Estimator:
@@ -183,12 +205,15 @@ class Estimator:
     def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
         """Prepare a pass; returns an invalid Assessment instead when it cannot be assessed."""
         try:
-            self._prepared = self._prepare(pass_data)
-        except _Invalid as exc:
+            self._prepared = self._prepare(fill_missing(pass_data, self.config)[0])
+        except (_Invalid, MissingSampleError) as exc:
             self._prepared = None
-            return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
-                                      threshold=self.config.threshold, baseline=self._baseline_name())
+            return self._invalid(pass_data, exc)
         return self._prepared
+
+    def _invalid(self, pass_data: PassData, exc: Exception) -> Assessment:
+        return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
+                                  threshold=self.config.threshold, baseline=self._baseline_name())
 
     def _baseline_name(self) -> str:
         return self.baseline.source if self.baseline is not None else "sine"
@@ -346,7 +371,11 @@ class Estimator:
 
     # -- per-realisation work ---------------------------------------------------------------
     def intermediates(self, pass_data: PassData) -> Intermediates | Assessment:
-        """Steps 1-3 results (or an invalid Assessment)."""
+        """Steps 1-3 results (or an invalid Assessment). Missing samples are filled first (missing_samples.py)."""
+        try:
+            pass_data, filled = fill_missing(pass_data, self.config)
+        except MissingSampleError as exc:
+            return self._invalid(pass_data, exc)
         if not self._same_pass(pass_data):
             prepared = self.prepare(pass_data)
             if isinstance(prepared, Assessment):
@@ -371,7 +400,7 @@ class Estimator:
             e = lead - foll  # Eq. 6
             dy[i] = pp.drift[i].remove(e[:m], e[m:])  # Eq. 7
         d = apply_operators(pp.ops, dy)
-        return Intermediates(pp.grid + pp.ref_s, pp.moving, dy, d, pp.kappa, pp.fixed)
+        return Intermediates(pp.grid + pp.ref_s, pp.moving, dy, d, pp.kappa, pp.fixed, filled)
 
     def run(self, pass_data: PassData) -> Assessment:
         """Steps 1-4 on a pass (reusing the prepared work when the stamps and counts are the same)."""
@@ -379,7 +408,8 @@ class Estimator:
         if isinstance(inter, Assessment):
             return inter
         pp = self._prepared
-        return assess_d(inter.d, pp.baseline, self.config, inter.kappa, pp.window, pass_data.sequence,
+        window = {**pp.window, "missing_samples_filled": inter.filled}
+        return assess_d(inter.d, pp.baseline, self.config, inter.kappa, window, pass_data.sequence,
                         pass_data.vehicle_count)
 
 
