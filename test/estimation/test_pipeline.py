@@ -152,8 +152,12 @@ def _assert_invalid(a, *fragments):
     assert "\n" not in a.reason
 
 
-@pytest.mark.parametrize("name", ["specific_force", "laser_range", "distance", "stamps"])
-@pytest.mark.parametrize("value", [np.nan, np.inf])
+@pytest.mark.parametrize(
+    ("name", "value"),
+    # A laser +inf is a missing sample (REP-117 no return), filled: test/estimation/test_missing_samples.py.
+    [(n, v) for v in (np.nan, np.inf) for n in ("specific_force", "laser_range", "distance", "stamps")
+     if not (n == "laser_range" and v == np.inf)],
+)
 def test_nan_and_inf(synthetic, name, value):
     p = _with(synthetic.pass_data, 2, **{name: _set(getattr(synthetic.pass_data.vehicles[2], name), 1204, value)})
     _assert_invalid(estimate(p), "vehicle 3, sample 1204", name)
