@@ -110,7 +110,7 @@ SPECIAL_KEYS = ("name", "bridge.damage", "road.profile")
 #: Input bounds (issue 15): refused with a one-line error instead of exhausting time or memory.
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
 MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
-MAX_YAML_EVENTS = 100_000
+MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
 MAX_DAMAGES = 100
 MIN_REMAINING_EI = 0.01  # fraction of EI overlapping stiffness losses must leave
 #: Newmark steps of one pass; each costs ~1 kB of stored response (1e6 steps ~ 1 GB).
@@ -457,13 +457,17 @@ def read_text_file(path: Path, what: str, limit: int = MAX_FILE_BYTES) -> str:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # a FIFO must not block the open
     except OSError as exc:
         raise ScenarioError(f"{what} {str(path)!r}: cannot read: {exc.strerror}") from None
-    with os.fdopen(fd, "rb") as f:
-        info = os.fstat(f.fileno())
+    try:
+        info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
             raise ScenarioError(f"{what} {str(path)!r}: not a regular file")
         if info.st_size > limit:
             raise ScenarioError(f"{what} {str(path)!r}: {info.st_size} bytes, larger than {limit} bytes")
-        data = f.read(limit + 1)
+        data = os.read(fd, limit + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{what} {str(path)!r}: cannot read: {exc.strerror}") from None
+    finally:
+        os.close(fd)
     if len(data) > limit:
         raise ScenarioError(f"{what} {str(path)!r}: larger than {limit} bytes")
     try:
