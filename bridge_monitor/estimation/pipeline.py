@@ -55,7 +55,7 @@ class EstimatorConfig:
     laser_min_range: float = 0.0
     laser_max_range: float = 5.0
     accel_range: float = math.inf
-    max_gap_s: float = 0.02
+    max_gap_s: float = 0.0025  # one missing sample at 1 kHz; docs/estimation.md, "Missing samples"
 
     def __post_init__(self):
         def bad(key, why):
