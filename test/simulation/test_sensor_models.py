@@ -210,3 +210,13 @@ def test_the_sync_core_passes_no_returns_through_and_the_estimator_fills_them(re
     assert any(np.isposinf(v.laser_range).any() for v in out[0].pass_data.vehicles)
     live = estimate(out[0].pass_data)
     assert live.valid and live.window["missing_samples_filled"] > 0
+
+
+def test_no_returns_are_written_to_a_bag_as_plus_inf_and_read_back(realistic, tmp_path):
+    from bridge_monitor.rosbag_io import read_passes, write_bag
+
+    bag = write_bag(tmp_path / "realistic", realistic.scenario, [realistic.pass_data])
+    (back,) = read_passes(bag)
+    assert sum(int(np.isposinf(v.laser_range).sum()) for v in back.vehicles) > 0
+    assert not any(np.isnan(v.laser_range).any() for v in back.vehicles)
+    assert estimate(back).mac_mean == estimate(realistic.pass_data).mac_mean  # the fills inside the window agree
