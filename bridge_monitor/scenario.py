@@ -21,7 +21,7 @@ from typing import Any
 import yaml
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
-from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent
+from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent, DocumentStartEvent
 
 from bridge_monitor.errors import ScenarioError
 
@@ -412,11 +412,15 @@ def _yaml_12():
 
 
 def _check_events(loader, text: str, where: str) -> None:
-    """Refuse aliases (no anchor bomb can expand), deep nesting and huge documents before composing."""
+    """Refuse aliases (no anchor bomb can expand), other YAML versions, deep nesting and huge documents
+    before composing."""
     depth = 0
     for count, event in enumerate(loader.parse(text)):
         if isinstance(event, AliasEvent):
             raise ScenarioError(f"{where}: YAML aliases (*{event.anchor}) are not supported in a scenario")
+        if isinstance(event, DocumentStartEvent) and event.version not in (None, (1, 2)):
+            version = ".".join(map(str, event.version))
+            raise ScenarioError(f"{where}: '%YAML {version}' is not supported, scenarios are YAML 1.2")
         if isinstance(event, CollectionStartEvent):
             depth += 1
             if depth > MAX_YAML_DEPTH:

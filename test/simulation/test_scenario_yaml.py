@@ -57,6 +57,11 @@ def test_a_leading_zero_is_decimal_not_octal(tmp_path):
     assert load_scenario("intact", ["sensors.noise_seed=0454"])["sensors.noise_seed"] == 454
 
 
+def test_a_yaml_1_1_directive_cannot_bring_octal_back(tmp_path):
+    _refused(_file(tmp_path, "%YAML 1.1\n---\nsensors:\n  noise_seed: 0454\n"), r"'%YAML 1\.1' is not supported")
+    assert load_scenario(_file(tmp_path, "%YAML 1.2\n---\nsensors:\n  noise_seed: 0454\n"))["sensors.noise_seed"] == 454
+
+
 def test_an_anchor_bomb_is_refused_at_once(tmp_path):
     lines = ['a0: &a0 ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
     lines += [f"a{i}: &a{i} [{','.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 9)]
