@@ -113,7 +113,7 @@ MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
 MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
 MAX_DAMAGES = 100
 MIN_REMAINING_EI = 0.01  # fraction of EI overlapping stiffness losses must leave
-#: Newmark steps of one pass; each costs ~1 kB of stored response (1e6 steps ~ 1 GB).
+#: Newmark steps of one pass; each stores 760 B of response for the default convoy (1e6 steps: 0.76 GB).
 MAX_STEPS = 1_000_000
 
 DAMAGE_KEYS = {

@@ -149,6 +149,15 @@ def test_with_noise_seed_applies_every_source_and_equals_a_fresh_simulation(real
     assert (time.perf_counter() - start) / 20 < 0.25  # vectorised: a few ms per pass when the machine is idle
 
 
+def test_the_papers_noise_and_the_datasheet_models_combine_the_same_way_on_both_paths():
+    sc = load_scenario("realistic", ["sensors.noise=0.001", "sensors.noise_seed=2"])
+    res = simulate(sc)
+    fresh = simulate(sc.with_overrides({"sensors.noise_seed": 3})).pass_data
+    for a, b in zip(res.with_noise_seed(3).vehicles, fresh.vehicles, strict=True):
+        np.testing.assert_array_equal(a.specific_force, b.specific_force)
+        np.testing.assert_array_equal(a.laser_range, b.laser_range)
+
+
 def test_realistic_scenarios_load_simulate_and_are_assessed(realistic):
     sc = realistic.scenario
     assert sc["sensors.accelerometer.noise_density"] == pytest.approx(100e-6 * G)
