@@ -107,7 +107,7 @@ SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 DATASHEET_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odometry.")
 SPECIAL_KEYS = ("name", "bridge.damage", "road.profile")
 
-#: Input bounds (issue 15): refused with a one-line error instead of exhausting time or memory.
+#: Input bounds: refused with a one-line error instead of exhausting time or memory.
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
 MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
 MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
