@@ -267,8 +267,9 @@ def _check_remaining_stiffness(damage: list[dict]) -> None:
     edges = sorted({e for d in losses for e in (d["position"] - d["length"] / 2, d["position"] + d["length"] / 2)})
     for a, b in itertools.pairwise(edges):
         x = 0.5 * (a + b)
-        left = math.prod(1 - d["reduction"] for d in losses if abs(x - d["position"]) < d["length"] / 2)
-        if left < MIN_REMAINING_EI:
+        here = [1 - d["reduction"] for d in losses if abs(x - d["position"]) < d["length"] / 2]
+        left = math.prod(here)
+        if len(here) > 1 and left < MIN_REMAINING_EI:  # one loss alone may take any reduction < 1
             raise ScenarioError(
                 f"bridge.damage: overlapping stiffness losses leave {left:.3g} of EI at x = {x:g} m "
                 f"(at least {MIN_REMAINING_EI:g} must remain)"

@@ -123,6 +123,7 @@ def test_damage_lists_are_bounded_and_overlapping_losses_cannot_remove_all_stiff
     seven = f"bridge.damage=[{', '.join([item] * 7)}]"
     _refused("intact", r"^bridge\.damage: overlapping .* leave 0\.0078", overrides=[seven])
     sc = load_scenario("intact", [f"bridge.damage=[{', '.join([item] * 6)}]"])  # 0.016 remains: allowed
+    load_scenario("intact", ["bridge.damage=[{type: stiffness_loss, position: 15, length: 1, reduction: 0.999}]"])
     from bridge_monitor.simulation import modes_for
 
     f = modes_for(sc).frequencies_hz
