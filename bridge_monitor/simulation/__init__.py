@@ -55,7 +55,7 @@ class SimulationResult:
 
         First the paper's noise (``sensors.noise``, Sec. 3.2.3), then the datasheet models
         (:class:`~bridge_monitor.simulation.sensors.SensorModel`). Equals ``simulate()`` of the scenario
-        with ``sensors.noise_seed = seed``. Vectorised: ~1 ms per vehicle at 1 kHz.
+        with ``sensors.noise_seed = seed``. Vectorised: a few ms per pass (docs/simulation.md).
         """
         sc = self.scenario
         noisy = add_noise(self.clean_pass_data, sc["sensors.noise"], seed, sc["sensors.float32_range"])
