@@ -1,27 +1,56 @@
-"""Baseline mode shapes: sines sin(l pi x / L) at the fixed points, or a stored first assessment (JSON)."""
+"""Baseline mode shapes: sines sin(l pi x / L), a stored first assessment, or shapes learned from healthy passes.
+
+A learned baseline (format ``bridge_monitor.baseline/2``, ``learn_baseline``) holds the mean of the
+healthy passes' normalised mode shapes (signs aligned to the sines first, the mean normalised again as
+Eq. 25 does), the leave-one-out averaged MACs of those passes (Eq. 29) and the threshold at a requested
+false-alarm rate (an order statistic of those MACs, see ``order_statistic_threshold``).
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
-from dataclasses import dataclass
+import os
+import stat
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from bridge_monitor.errors import InputError
 
+from .step4_mode_shapes import mac_matrix, normalise_columns, pair_modes
+
 #: Fixed points of a baseline and of a pass must agree to this [m].
 POSITION_TOLERANCE = 1e-6
+#: Bridge lengths of a baseline and of a pass must agree to this [m].
+LENGTH_TOLERANCE = 1e-6
+FORMAT_1 = "bridge_monitor.baseline/1"
+FORMAT_2 = "bridge_monitor.baseline/2"
+#: A baseline file larger than this is refused before it is read [bytes].
+MAX_FILE_BYTES = 16 * 1024 * 1024
 
 
 @dataclass(frozen=True)
 class Baseline:
-    """positions_m (n,), shapes (n, n_modes) with shapes[:, l] the mode l+1, and where they came from."""
+    """positions_m (n,), shapes (n, n_modes) with shapes[:, l] the mode l+1, and where they came from.
+
+    A learned baseline also carries ``healthy_macs`` (the out-of-sample averaged MACs of its healthy
+    passes), the ``threshold`` at ``false_alarm``, the ``bridge_length`` [m] and estimator ``method``
+    it was built with, an ``id`` (content hash of the file) and ``info`` (everything else stored).
+    """
 
     positions_m: np.ndarray
     shapes: np.ndarray
     source: str = "sine"
+    healthy_macs: np.ndarray | None = None
+    threshold: float | None = None
+    false_alarm: float | None = None
+    bridge_length: float | None = None
+    method: str | None = None
+    id: str | None = None
+    info: dict = field(default_factory=dict)
 
     @property
     def mode_count(self) -> int:
@@ -39,6 +68,15 @@ class Baseline:
             return f"baseline {self.source} has {self.mode_count} modes but the pass gives {mode_count}"
         return None
 
+    def incompatibility(self, bridge_length: float, method: str) -> str | None:
+        """Why a pass over a bridge of ``bridge_length`` estimated with ``method`` cannot use this baseline."""
+        if self.bridge_length is not None and abs(float(bridge_length) - self.bridge_length) > LENGTH_TOLERANCE:
+            return (f"baseline {self.source} was built for a {self.bridge_length:g} m bridge, "
+                    f"the pass is over a {float(bridge_length):g} m bridge")
+        if self.method is not None and method != self.method:
+            return f"baseline {self.source} was built with estimator method {self.method!r}, not {method!r}"
+        return None
+
 
 def _fmt(values) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
@@ -52,12 +90,101 @@ def sine_baseline(positions_m, length: float, mode_count: int | None = None) -> 
     return Baseline(pos, shapes, "sine")
 
 
+# -- learning from healthy passes ----------------------------------------------------------------
+
+
+def aligned_shapes(shape_sets, reference) -> np.ndarray:
+    """Each pass's shapes (N, n, modes) normalised (Eq. 25), each column's sign turned towards ``reference``."""
+    s = np.asarray(shape_sets, dtype=float)
+    s = np.stack([normalise_columns(x) for x in s])
+    dots = np.einsum("kpm,pm->km", s, np.asarray(reference, dtype=float))
+    return s * np.where(dots < 0, -1.0, 1.0)[:, None, :]
+
+
+def leave_one_out_macs(aligned: np.ndarray, pairing: str = "index") -> np.ndarray:
+    """Averaged MAC (Eq. 29) of every pass against the mean of the OTHER passes (out of sample).
+
+    A pass's MAC against a mean that contains it is biased high; against the mean of the other
+    N - 1 passes it is distributed as a fresh pass's MAC against an N - 1 pass mean.
+    """
+    n_pass, _, n_modes = aligned.shape
+    if n_pass < 2:
+        raise InputError(f"a learned baseline needs at least 2 valid passes, got {n_pass}")
+    total = aligned.sum(axis=0)
+    out = np.empty(n_pass)
+    for k in range(n_pass):
+        others = (total - aligned[k]) / (n_pass - 1)
+        macs = mac_matrix(aligned[k], others)
+        order = pair_modes(macs, pairing)
+        out[k] = float(np.mean(macs[order, np.arange(n_modes)]))
+    return out
+
+
+def minimum_passes(false_alarm: float) -> int:
+    """Fewest healthy passes N for which the order-statistic threshold exists: floor(a (N + 1)) >= 1."""
+    n = math.ceil(1.0 / false_alarm) - 1
+    while math.floor(false_alarm * (n + 1) + 1e-12) < 1:
+        n += 1
+    return n
+
+
+def order_statistic_threshold(macs, false_alarm: float) -> tuple[float, int]:
+    """Threshold = the k-th smallest of N healthy MACs, k = floor(false_alarm (N + 1)); returns (threshold, k).
+
+    For a fresh pass exchangeable with the N healthy ones, P(MAC < X_(k)) = k / (N + 1) <= false_alarm
+    exactly, whatever the MAC's distribution (bounded, skewed); with fewer than ``minimum_passes``
+    passes no such k exists and InputError is raised.
+    """
+    x = np.sort(np.asarray(macs, dtype=float))
+    if not 0.0 < false_alarm < 1.0:
+        raise InputError(f"false-alarm rate must lie in (0, 1), got {false_alarm}")
+    k = math.floor(false_alarm * (len(x) + 1) + 1e-12)
+    if k < 1:
+        raise InputError(f"a {false_alarm:g} false-alarm threshold needs at least {minimum_passes(false_alarm)} "
+                         f"valid healthy passes, got {len(x)}")
+    return float(x[k - 1]), k
+
+
+def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05, pairing: str = "index",
+                   method: str = "paper", info: dict | None = None) -> Baseline:
+    """A learned baseline from healthy passes' Assessments (invalid ones are skipped).
+
+    Mean shapes: every pass's shapes sign-aligned to the sines, averaged and normalised (Eq. 25).
+    Distribution: leave-one-out averaged MACs. Threshold: ``order_statistic_threshold``.
+    """
+    assessments = list(assessments)
+    valid = [a for a in assessments if a.valid]
+    if not valid:
+        raise InputError("no valid pass to learn a baseline from")
+    pos = np.asarray(valid[0].positions_m, dtype=float)
+    shapes = [np.asarray(a.mode_shapes, dtype=float).T for a in valid]  # (n, modes) each
+    for a, s in zip(valid, shapes, strict=True):
+        if len(a.positions_m) != len(pos) or np.max(np.abs(np.asarray(a.positions_m) - pos)) > POSITION_TOLERANCE \
+                or s.shape != shapes[0].shape:
+            raise InputError(f"pass {a.sequence} has other fixed points or modes than pass {valid[0].sequence}")
+    reference = sine_baseline(pos, bridge_length, shapes[0].shape[1]).shapes
+    aligned = aligned_shapes(shapes, reference)
+    loo = leave_one_out_macs(aligned, pairing)
+    threshold, k = order_statistic_threshold(loo, false_alarm)
+    meta = dict(info or {})
+    meta |= {"threshold_estimator": {"name": "order statistic", "k": k, "n": len(loo),
+                                     "expected_false_alarm": k / (len(loo) + 1)},
+             "healthy_mac_kind": "leave-one-out", "pairing": pairing,
+             "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid)}
+             | meta.get("passes", {})}
+    return Baseline(pos, normalise_columns(aligned.mean(axis=0)), "learned", loo, threshold, false_alarm,
+                    float(bridge_length), method, None, meta)
+
+
+# -- files ---------------------------------------------------------------------------------------
+
+
 def save_baseline(assessment, path) -> None:
-    """Store a valid Assessment's positions and mode shapes as a baseline JSON file."""
+    """Store a valid Assessment's positions and mode shapes as a baseline JSON file (format 1)."""
     if not assessment.valid:
         raise InputError(f"cannot save an invalid assessment as a baseline: {assessment.reason}")
     doc = {
-        "format": "bridge_monitor.baseline/1",
+        "format": FORMAT_1,
         "positions_m": [float(v) for v in assessment.positions_m],
         "mode_shapes": [[float(v) for v in shape] for shape in assessment.mode_shapes],
         "mac_mean": float(assessment.mac_mean),
@@ -66,17 +193,76 @@ def save_baseline(assessment, path) -> None:
     Path(path).write_text(json.dumps(doc, indent=2) + "\n")
 
 
-def load_baseline(path) -> Baseline:
-    """Read a baseline JSON (save_baseline's format, or any Assessment JSON). InputError when unusable."""
+def save_learned_baseline(baseline: Baseline, path) -> str:
+    """Write a learned baseline as ``bridge_monitor.baseline/2`` JSON; returns its id (content hash)."""
+    doc = dict(baseline.info) | {
+        "format": FORMAT_2,
+        "positions_m": [float(v) for v in baseline.positions_m],
+        "mode_shapes": [[float(v) for v in baseline.shapes[:, j]] for j in range(baseline.mode_count)],
+        "bridge_length_m": float(baseline.bridge_length),
+        "method": baseline.method,
+        "false_alarm": float(baseline.false_alarm),
+        "threshold": float(baseline.threshold),
+        "healthy_macs": [float(v) for v in baseline.healthy_macs],
+    }
+    data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, p)
+    except OSError as exc:
+        raise InputError(f"cannot write baseline {p}: {exc.strerror or exc}") from exc
+    return content_id(data)
+
+
+def content_id(data: bytes) -> str:
+    """The id of a baseline file: the first 16 hex digits of the SHA-256 of its bytes."""
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def read_bounded(path, what: str = "baseline", limit: int = MAX_FILE_BYTES) -> bytes:
+    """A regular file's bytes, refusing FIFOs, devices and files over ``limit`` before reading them."""
     p = Path(path)
     try:
-        doc = json.loads(p.read_text())
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # a FIFO must not block the open
     except OSError as exc:
-        raise InputError(f"cannot read baseline {p}: {exc.strerror or exc}") from exc
+        raise InputError(f"cannot read {what} {p}: {exc.strerror or exc}") from exc
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"{what} {p} is not a regular file")
+        if st.st_size > limit:
+            raise InputError(f"{what} {p} is {st.st_size} bytes, more than the {limit} allowed")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise InputError(f"{what} {p} is larger than the {limit} bytes allowed")
+    return data
+
+
+def load_baseline(path) -> Baseline:
+    """Read a baseline JSON (format 1 or 2, or any Assessment JSON). InputError when unusable."""
+    p = Path(path)
+    data = read_bounded(p)
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(f"baseline {p} is not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"baseline {p} is not valid JSON (line {exc.lineno}: {exc.msg})") from exc
     if not isinstance(doc, dict) or "positions_m" not in doc or "mode_shapes" not in doc:
         raise InputError(f"baseline {p} needs 'positions_m' and 'mode_shapes'")
+    fmt = doc.get("format")
+    if fmt is not None and fmt not in (FORMAT_1, FORMAT_2):
+        raise InputError(f"baseline {p}: unsupported format {fmt!r} (known: {FORMAT_1}, {FORMAT_2})")
+    pos, shapes = _shapes(doc, p)
+    base = Baseline(pos, shapes, str(p), id=content_id(data))
+    if fmt == FORMAT_2:
+        base = _learned_fields(doc, base, p)
+    return base
+
+
+def _shapes(doc: dict, p: Path) -> tuple[np.ndarray, np.ndarray]:
     try:
         pos = np.asarray(doc["positions_m"], dtype=float)
         shapes = np.asarray(doc["mode_shapes"], dtype=float)
@@ -92,4 +278,35 @@ def load_baseline(path) -> Baseline:
         raise InputError(f"baseline {p}: values must be finite")
     if np.any(np.all(shapes == 0, axis=1)):
         raise InputError(f"baseline {p}: a mode shape is all zeros")
-    return Baseline(pos, shapes.T.copy(), str(p))
+    return pos, shapes.T.copy()
+
+
+def _number(doc: dict, key: str, p: Path, low: float, high: float, low_open: bool = False) -> float:
+    v = doc.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise InputError(f"baseline {p}: {key} must be a finite number, got {v!r}")
+    if v < low or v > high or (low_open and v == low):
+        raise InputError(f"baseline {p}: {key} must lie in {'(' if low_open else '['}{low:g}, {high:g}], got {v!r}")
+    return float(v)
+
+
+def _learned_fields(doc: dict, base: Baseline, p: Path) -> Baseline:
+    """The format-2 keys, checked."""
+    length = _number(doc, "bridge_length_m", p, 0.0, math.inf, low_open=True)
+    threshold = _number(doc, "threshold", p, 0.0, 1.0)
+    false_alarm = _number(doc, "false_alarm", p, 0.0, 1.0, low_open=True)
+    method = doc.get("method")
+    if not isinstance(method, str) or not method:
+        raise InputError(f"baseline {p}: method must be a non-empty string, got {method!r}")
+    macs = doc.get("healthy_macs")
+    try:
+        macs = np.asarray(macs, dtype=float)
+    except (TypeError, ValueError):
+        macs = np.empty((0, 0))
+    if macs.ndim != 1 or len(macs) < 2 or not np.all(np.isfinite(macs)) or np.any((macs < 0) | (macs > 1)):
+        raise InputError(f"baseline {p}: healthy_macs must be a list of at least 2 numbers in [0, 1]")
+    known = {"format", "positions_m", "mode_shapes", "bridge_length_m", "threshold", "false_alarm", "method",
+             "healthy_macs"}
+    info = {k: v for k, v in doc.items() if k not in known}
+    return Baseline(base.positions_m, base.shapes, base.source, macs, threshold, false_alarm, length, method,
+                    base.id, info)

@@ -1,0 +1,113 @@
+"""Multi-pass decision against a learned baseline: one-sided Mann-Whitney U test of the MACs.
+
+Test. H0: the new passes' averaged MACs have the distribution of the baseline's healthy
+(leave-one-out) MACs; H1: they are stochastically smaller. The Mann-Whitney U test is used
+because MACs are bounded by 1 and skewed: a rank test needs no distribution, and it gives the
+same answer on MAC, 1 - MAC or logit(MAC). scipy's ``mannwhitneyu`` (exact for small samples
+without ties, else the normal approximation with tie and continuity corrections).
+
+Effect size: A = P(new MAC < healthy MAC) (probability of superiority, Vargha-Delaney),
+estimated as 1 - U / (n m). 0.5 means no difference.
+
+Power (Noether's approximation for the one-sided test with m healthy and n new passes):
+    power = Phi((A - 1/2) sqrt(12 m n / (m + n + 1)) - z_{1-alpha}).
+
+States (alpha = 0.05, power 0.8 by default):
+- ``deviates``      p < alpha. Under H0 this happens with probability alpha (the decision's
+                    false-alarm rate), whatever the MAC distribution.
+- ``consistent``    p >= alpha and the test had power >= 0.8 against the minimal effect
+                    A_min = 0.71 (a "large" effect: Cohen's d = 0.8 between normal groups).
+- ``undetermined``  otherwise (too few passes to rule out the minimal effect), or no valid pass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+ALPHA = 0.05
+POWER = 0.8
+#: Smallest effect A = P(new < healthy) the decision must not miss with probability >= POWER.
+MINIMAL_EFFECT = 0.71
+TEST_NAME = "Mann-Whitney U, one-sided (new MACs stochastically smaller than the healthy ones)"
+
+
+@dataclass(frozen=True)
+class Decision:
+    state: str  # consistent | deviates | undetermined
+    p_value: float | None
+    n: int  # valid new passes
+    n_invalid: int
+    reference_n: int  # healthy MACs in the baseline
+    mean: float | None  # mean MAC of the valid new passes
+    effect: float | None  # estimated A = P(new MAC < healthy MAC)
+    minimal_effect: float
+    power_at_minimal_effect: float | None
+    further_passes: int | None  # more passes for power POWER at the current effect; None: unreachable
+    alpha: float
+    power: float
+    test: str = TEST_NAME
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def mwu_power(m: int, n: int, effect: float, alpha: float = ALPHA) -> float:
+    """Noether's approximate power of the one-sided Mann-Whitney test, m healthy and n new passes."""
+    if m < 1 or n < 1:
+        return 0.0
+    z = (effect - 0.5) * math.sqrt(12.0 * m * n / (m + n + 1.0)) - stats.norm.ppf(1.0 - alpha)
+    return float(stats.norm.cdf(z))
+
+
+def passes_needed(m: int, effect: float, alpha: float = ALPHA, power: float = POWER) -> int | None:
+    """Fewest new passes n with mwu_power(m, n, effect) >= power; None if no n suffices (m too small)."""
+    if not effect > 0.5:
+        return None
+    c = stats.norm.ppf(1.0 - alpha) + stats.norm.ppf(power)
+    r = c * c / (12.0 * (effect - 0.5) ** 2)  # need m n / (m + n + 1) >= r
+    if m <= r:
+        return None
+    n = max(1, math.ceil(r * (m + 1) / (m - r)) - 1)
+    while mwu_power(m, n, effect, alpha) < power:
+        n += 1
+    return n
+
+
+def _values(assessments) -> tuple[np.ndarray, int]:
+    values, invalid = [], 0
+    for a in assessments:
+        if isinstance(a, (int, float, np.floating)):
+            values.append(float(a))
+        elif a.valid:
+            values.append(float(a.mac_mean))
+        else:
+            invalid += 1
+    return np.asarray(values, dtype=float), invalid
+
+
+def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER,
+           minimal_effect: float = MINIMAL_EFFECT) -> Decision:
+    """The multi-pass state of Assessments (or mean-MAC values) against the healthy MAC distribution."""
+    if not (0.0 < alpha < 1.0 and 0.0 < power < 1.0 and 0.5 < minimal_effect < 1.0):
+        raise ValueError(f"need 0 < alpha, power < 1 and 0.5 < minimal_effect < 1, got {alpha}, {power}, "
+                         f"{minimal_effect}")
+    x, n_invalid = _values(assessments)
+    ref = np.asarray(healthy_macs, dtype=float)
+    n, m = len(x), len(ref)
+    if n == 0 or m == 0:
+        return Decision("undetermined", None, n, n_invalid, m, None, None, minimal_effect, None, None, alpha, power)
+    res = stats.mannwhitneyu(x, ref, alternative="less")
+    p = float(res.pvalue)
+    effect = 1.0 - float(res.statistic) / (n * m)
+    pw = mwu_power(m, n, minimal_effect, alpha)
+    if p < alpha:
+        state, further = "deviates", 0
+    else:
+        state = "consistent" if pw >= power else "undetermined"
+        need = passes_needed(m, effect, alpha, power)
+        further = None if need is None else max(need - n, 0)
+    return Decision(state, p, n, n_invalid, m, float(np.mean(x)), effect, minimal_effect, pw, further, alpha, power)
