@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
+from bridge_monitor.cli.baseline import (
+    METHODS,
+    bag_passes,
+    check_pass_count,
+    config_method,
+    estimate_all,
+    estimator_config,
+    simulated_passes,
+)
 from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import (
-    DEFAULT_THRESHOLD,
-    Estimator,
-    EstimatorConfig,
-    load_baseline,
-    save_baseline,
-    summarise,
-)
+from bridge_monitor.estimation import DEFAULT_THRESHOLD, Estimator, decide, load_baseline, save_baseline, summarise
 
 
 def register(sub) -> None:
@@ -21,34 +24,85 @@ def register(sub) -> None:
     p.add_argument("bags", nargs="*", metavar="BAG", help="rosbag2 bag(s) with recorded passes")
     p.add_argument("--simulate", action="store_true", help="simulate one pass of the scenario and assess it")
     add_scenario_arguments(p)
-    p.add_argument("--baseline", metavar="FILE", help="baseline mode shapes (JSON; default: sines)")
+    p.add_argument("--passes", type=int, metavar="N",
+                   help="with --simulate: N passes with consecutive sensors.noise_seed, and the decision over them")
+    p.add_argument("--baseline", metavar="FILE",
+                   help="baseline JSON (from 'baseline build', --save-baseline or an assessment; default: sines)")
     p.add_argument("--save-baseline", metavar="FILE", help="store the (first valid) assessment as a baseline")
     p.add_argument("--pairing", choices=("index", "best"), default="index",
                    help="mode pairing with the baseline: index (the paper) or best (assignment)")
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
-                   help=f"mac_mean at or above this is 'consistent' (default {DEFAULT_THRESHOLD})")
+    p.add_argument("--method", choices=METHODS, default="paper", help="estimator method (default paper)")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="mac_mean at or above this is 'consistent' (default: the learned baseline's threshold, "
+                        f"else {DEFAULT_THRESHOLD})")
     p.add_argument("--json", action="store_true", help="print the assessment(s) as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the estimated mode shapes against the baseline")
     p.set_defaults(func=run)
 
 
-def _passes(args):
+def _threshold(args, baseline) -> tuple[float, str]:
+    """(threshold, where it came from: 'threshold option' | 'baseline' | 'default')."""
+    if args.threshold is not None:
+        return args.threshold, "threshold option"
+    if baseline is not None and baseline.threshold is not None:
+        return baseline.threshold, "baseline"
+    return DEFAULT_THRESHOLD, "default"
+
+
+def _warn(msg: str) -> None:
+    print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
+
+
+def _check_fresh(sc, n: int, baseline) -> None:
+    """Warn when simulated passes reuse the noise seeds a simulated baseline was learned from."""
+    info = getattr(baseline, "info", None) or {}
+    seeds = info.get("noise_seeds")
+    if info.get("source") != "simulated" or not isinstance(seeds, list) or len(seeds) != 2:
+        return
+    mine, theirs = sc.to_dict(), info.get("scenario")
+    if not isinstance(theirs, dict):
+        return
+    seed = mine["sensors"].pop("noise_seed")
+    theirs = {**theirs, "sensors": {k: v for k, v in dict(theirs.get("sensors", {})).items() if k != "noise_seed"}}
+    if mine == theirs and seed <= seeds[1] and seed + n - 1 >= seeds[0]:
+        _warn(f"noise seeds {seed}..{seed + n - 1} overlap the baseline's {seeds[0]}..{seeds[1]}: these are not "
+              "fresh healthy passes (set sensors.noise_seed)")
+
+
+def _passes(args, baseline):
+    """(passes iterable, count)."""
     if args.simulate and args.bags:
         raise BridgeMonitorError("give either --simulate or BAG paths, not both")
+    if args.passes is not None and not args.simulate:
+        raise BridgeMonitorError("--passes needs --simulate (bags give their recorded passes)")
     if args.simulate:
         from bridge_monitor.simulation import simulate
 
-        return [simulate(scenario_from_args(args)).pass_data]
+        n = 1 if args.passes is None else check_pass_count(args.passes)
+        sc = scenario_from_args(args)
+        _check_fresh(sc, n, baseline)
+        return _numbered(simulated_passes(simulate(sc), n)), n
     if not args.bags:
         raise BridgeMonitorError("nothing to assess: give --simulate or one or more BAG paths")
-    try:
-        from bridge_monitor.rosbag_io import read_passes
-    except ImportError:
-        raise BridgeMonitorError("bag input is not available yet") from None
-    passes = []
-    for path in args.bags:
-        passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr)))
-    return passes
+    passes = bag_passes(args.bags)
+    return passes, len(passes)
+
+
+def _numbered(passes):
+    for k, p in enumerate(passes):
+        yield dataclasses.replace(p, sequence=k)
+
+
+def _checked(passes, baseline, method, lengths: list):
+    """The passes, refusing (one line) a learned baseline for another bridge or estimator method.
+
+    Appends each pass's bridge length to ``lengths``."""
+    for p in passes:
+        lengths.append(p.bridge_length)
+        why = baseline.incompatibility(p.bridge_length, method) if baseline is not None else None
+        if why:
+            raise BridgeMonitorError(why)
+        yield p
 
 
 def _report(a) -> str:
@@ -72,12 +126,80 @@ def _report(a) -> str:
     return "\n".join(lines)
 
 
+def _brief(a) -> str:
+    if not a.valid:
+        return f"pass {a.sequence}: INVALID: {a.reason}"
+    return f"pass {a.sequence}: {a.state} (mac_mean {a.mac_mean:.4f})"
+
+
+def _baseline_line(baseline, threshold: float, source: str) -> str:
+    if baseline is None:
+        return f"baseline sine, threshold {threshold:g} ({source})"
+    text = f"baseline {baseline.source} (id {baseline.id})"
+    if baseline.threshold is None:
+        return f"{text}, threshold {threshold:g} ({source})"
+    if source == "baseline":
+        return (f"{text}, threshold {threshold:.4f} learned at false alarm {baseline.false_alarm:g} "
+                f"from {len(baseline.healthy_macs)} healthy passes")
+    return (f"{text}, threshold {threshold:g} given by --threshold "
+            f"(the baseline's learned {baseline.threshold:.4f} is not used)")
+
+
+def _summary(results, baseline, threshold: float) -> dict:
+    """The decision over passes: Mann-Whitney against a learned baseline's healthy MACs, else summarise()."""
+    if baseline is not None and baseline.healthy_macs is not None:
+        return decide(results, baseline.healthy_macs).to_dict() | {"threshold": threshold}
+    return summarise(results, threshold).to_dict()
+
+
+def _summary_line(s: dict) -> str:
+    mean = "n/a" if s["mean"] is None else f"{s['mean']:.4f}"
+    head = f"{s['n']} valid passes ({s['n_invalid']} invalid): mean MAC {mean}, state {s['state']}"
+    if "p_value" not in s:
+        conf = "n/a" if s["confidence"] is None else f"{s['confidence']:.3f}"
+        return f"{head} (confidence {conf})"
+    if s["p_value"] is None:
+        return f"{head} (no valid pass)"
+    further = str(s["further_passes"])
+    if s["further_passes"] is None:
+        further = ("none: no MAC shortfall to detect" if s["effect"] <= 0.5
+                   else "unreachable against this many healthy passes")
+    return (f"{head}\n  {s['test']}: p = {s['p_value']:.4g} against {s['reference_n']} healthy passes, "
+            f"effect P(new < healthy) = {s['effect']:.3f}; power {s['power_at_minimal_effect']:.2f} against "
+            f"{s['minimal_effect']:g}; further passes for power {s['power']:g}: {further}")
+
+
+def _pass_dict(a, baseline, source: str) -> dict:
+    return a.to_dict() | {"baseline_id": baseline.id if baseline is not None else None, "threshold_source": source}
+
+
+def _output(args, results, baseline, threshold: float, source: str) -> None:
+    multi = args.passes is not None or len(results) > 1
+    summary = _summary(results, baseline, threshold) if multi else None
+    if args.json:
+        entries = [_pass_dict(a, baseline, source) for a in results]
+        if not multi:
+            print_json(entries[0])
+        else:
+            print_json({"passes" if args.passes is not None else "assessments": entries, "summary": summary})
+        return
+    print(_baseline_line(baseline, threshold, source))
+    for a in results:
+        print(_brief(a) if args.passes is not None else _report(a))
+    if summary is not None:
+        print(_summary_line(summary))
+
+
 def run(args) -> int:
-    config = EstimatorConfig(pairing=args.pairing, threshold=args.threshold)
     baseline = load_baseline(args.baseline) if args.baseline else None
-    passes = _passes(args)
-    est = Estimator(config, baseline)
-    results = [est.run(p) for p in passes]
+    threshold, source = _threshold(args, baseline)
+    config = estimator_config(args.method, pairing=args.pairing, threshold=threshold)
+    passes, n = _passes(args, baseline)
+    lengths = []
+    results = estimate_all(Estimator(config, baseline), _checked(passes, baseline, config_method(config), lengths), n)
+    refused = next((a for a in results if not a.valid and a.reason.startswith("baseline ")), None)
+    if refused is not None:  # the baseline does not fit the pass (fixed points, mode count)
+        raise BridgeMonitorError(refused.reason)
     if args.save_baseline:
         first = next((a for a in results if a.valid), None)
         if first is None:
@@ -86,20 +208,8 @@ def run(args) -> int:
     if args.plot:
         from bridge_monitor.estimation.plot import plot_mode_shapes
 
-        plot_mode_shapes(results, args.plot, baseline, passes[0].bridge_length if passes else None)
-    summary = summarise(results, args.threshold) if len(results) > 1 else None
-    if args.json:
-        doc = results[0].to_dict() if len(results) == 1 else {
-            "assessments": [a.to_dict() for a in results], "summary": summary.to_dict()}
-        print_json(doc)
-    else:
-        for a in results:
-            print(_report(a))
-        if summary is not None:
-            conf = "n/a" if summary.confidence is None else f"{summary.confidence:.3f}"
-            mean = "n/a" if summary.mean is None else f"{summary.mean:.4f}"
-            print(f"{summary.n} valid passes ({summary.n_invalid} invalid): mean MAC {mean}, "
-                  f"state {summary.state} (confidence {conf})")
+        plot_mode_shapes(results, args.plot, baseline, lengths[0] if lengths else None)
+    _output(args, results, baseline, threshold, source)
     invalid = [a for a in results if not a.valid]
     if invalid:
         if args.json:

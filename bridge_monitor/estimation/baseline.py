@@ -195,7 +195,7 @@ def save_baseline(assessment, path) -> None:
 
 def save_learned_baseline(baseline: Baseline, path) -> str:
     """Write a learned baseline as ``bridge_monitor.baseline/2`` JSON; returns its id (content hash)."""
-    doc = dict(baseline.info) | {
+    doc = {
         "format": FORMAT_2,
         "positions_m": [float(v) for v in baseline.positions_m],
         "mode_shapes": [[float(v) for v in baseline.shapes[:, j]] for j in range(baseline.mode_count)],
@@ -205,6 +205,7 @@ def save_learned_baseline(baseline: Baseline, path) -> str:
         "threshold": float(baseline.threshold),
         "healthy_macs": [float(v) for v in baseline.healthy_macs],
     }
+    doc |= {k: v for k, v in baseline.info.items() if k not in doc}
     data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")

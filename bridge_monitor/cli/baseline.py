@@ -1,0 +1,166 @@
+"""``bridge-monitor baseline build``: learn mode shapes and a MAC threshold from healthy passes.
+
+Also the helpers ``assess`` shares: drawing N noisy passes of one simulation, reading bags,
+estimating a list of passes with a progress bar on a terminal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from datetime import datetime, timezone
+
+import numpy as np
+
+from bridge_monitor import __version__
+from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import Estimator, EstimatorConfig, learn_baseline, save_learned_baseline
+
+#: Estimator methods a baseline can be built with (the paper's Steps 1-4).
+METHODS = ("paper",)
+#: A progress bar is drawn (on a terminal) from this many passes on.
+PROGRESS_FROM = 20
+
+
+def register(sub) -> None:
+    p = sub.add_parser("baseline", help="learn a baseline (mode shapes, MAC threshold) from healthy passes")
+    bsub = p.add_subparsers(dest="baseline_command", required=True, metavar="ACTION")
+    b = bsub.add_parser("build", help="estimate healthy passes and store their mean shapes and MAC distribution")
+    b.add_argument("bags", nargs="*", metavar="BAG", help="rosbag2 bag(s) with healthy passes")
+    b.add_argument("--simulate", action="store_true", help="simulate the scenario and draw --passes noisy passes")
+    add_scenario_arguments(b)
+    b.add_argument("--passes", type=int, metavar="N", help="simulated passes (consecutive sensors.noise_seed)")
+    b.add_argument("--out", required=True, metavar="FILE.json", help="where to write the baseline")
+    b.add_argument("--false-alarm", type=float, default=0.05, metavar="RATE",
+                   help="false-alarm rate of the per-pass threshold (default 0.05)")
+    b.add_argument("--method", choices=METHODS, default="paper", help="estimator method (default paper)")
+    b.add_argument("--pairing", choices=("index", "best"), default="index", help="mode pairing (default index)")
+    b.add_argument("--json", action="store_true", help="print what was stored as JSON")
+    b.set_defaults(func=run)
+
+
+def estimator_config(method: str, **kwargs) -> EstimatorConfig:
+    """EstimatorConfig for ``method`` (passed on when the config knows methods; else only 'paper')."""
+    if "method" in {f.name for f in dataclasses.fields(EstimatorConfig)}:
+        return EstimatorConfig(method=method, **kwargs)
+    if method != "paper":
+        raise BridgeMonitorError(f"estimator method {method!r} is not available (known: paper)")
+    return EstimatorConfig(**kwargs)
+
+
+def config_method(config: EstimatorConfig) -> str:
+    return getattr(config, "method", "paper")
+
+
+def progress(iterable, total: int, desc: str):
+    """``iterable`` with a tqdm bar on stderr when stderr is a terminal and there are many passes."""
+    if total < PROGRESS_FROM or not sys.stderr.isatty():
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, unit="pass", file=sys.stderr, leave=False)
+
+
+def check_pass_count(n) -> int:
+    if n is None or n < 1:
+        raise BridgeMonitorError(f"--passes must be a positive integer, got {n}")
+    return n
+
+
+def simulated_passes(result, n: int):
+    """The simulated pass and n - 1 more with consecutive noise seeds (as ``simulate --out --passes``)."""
+    seed = result.scenario["sensors.noise_seed"]
+    for k in range(n):
+        yield result.pass_data if k == 0 else result.with_noise_seed(seed + k)
+
+
+def bag_passes(paths) -> list:
+    """Every complete pass of the bags; refused crossings are warned about on stderr."""
+    try:
+        from bridge_monitor.rosbag_io import read_passes
+    except ImportError:
+        raise BridgeMonitorError("bag input is not available yet") from None
+    passes = []
+    for path in paths:
+        passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr)))
+    return passes
+
+
+def estimate_all(estimator: Estimator, passes, total: int, desc: str = "estimating") -> list:
+    """Assessments of every pass (the noise-independent work is shared by passes with equal stamps)."""
+    return [estimator.run(p) for p in progress(passes, total, desc)]
+
+
+def _bag_sources(paths) -> list[dict]:
+    import yaml
+
+    from bridge_monitor.rosbag_io import open_bag
+    from bridge_monitor.rosbag_io.writer import KEY_SCENARIO
+
+    out = []
+    for path in paths:
+        text = open_bag(path).custom.get(KEY_SCENARIO)
+        try:
+            scenario = yaml.safe_load(text) if text else None
+        except yaml.YAMLError:
+            scenario = None
+        out.append({"bag": str(path), "scenario": scenario})
+    return out
+
+
+def _inputs(args):
+    """(passes iterable, count, description dict) for --simulate or BAGs."""
+    if args.simulate == bool(args.bags):
+        raise BridgeMonitorError("give either --simulate --passes N or BAG paths")
+    if args.simulate:
+        from bridge_monitor.simulation import simulate
+
+        n = check_pass_count(args.passes)
+        sc = scenario_from_args(args)
+        result = simulate(sc)
+        seed = sc["sensors.noise_seed"]
+        info = {"source": "simulated", "scenario": sc.to_dict(), "noise_seeds": [seed, seed + n - 1]}
+        return simulated_passes(result, n), n, info, sc["bridge.length"]
+    if args.passes is not None:
+        raise BridgeMonitorError("--passes is for --simulate; bags give their recorded passes")
+    passes = bag_passes(args.bags)
+    lengths = {p.bridge_length for p in passes}
+    if len(lengths) > 1:
+        raise BridgeMonitorError(f"the bags' passes are over bridges of different lengths: {sorted(lengths)} m")
+    return passes, len(passes), {"source": "bags", "bags": _bag_sources(args.bags)}, passes[0].bridge_length
+
+
+def run(args) -> int:
+    if not 0.0 < args.false_alarm < 1.0:
+        raise BridgeMonitorError(f"--false-alarm must lie in (0, 1), got {args.false_alarm}")
+    t0 = time.perf_counter()
+    config = estimator_config(args.method, pairing=args.pairing)
+    passes, n, info, length = _inputs(args)
+    results = estimate_all(Estimator(config), passes, n, "healthy passes")
+    bad = [a for a in results if not a.valid]
+    for a in bad[:5]:
+        print(f"bridge-monitor: warning: pass {a.sequence} skipped: {a.reason}", file=sys.stderr)
+    info |= {"package_version": __version__, "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+             "estimator_config": dataclasses.asdict(config)}
+    base = learn_baseline(results, length, args.false_alarm, args.pairing, config_method(config), info)
+    ident = save_learned_baseline(base, args.out)
+    macs = base.healthy_macs
+    est = base.info["threshold_estimator"]
+    doc = {"out": str(args.out), "id": ident, "valid_passes": len(macs), "invalid_passes": len(bad),
+           "threshold": base.threshold, "false_alarm": base.false_alarm, "order_statistic_k": est["k"],
+           "expected_false_alarm": est["expected_false_alarm"],
+           "healthy_mac": {"median": float(np.median(macs)), "p05": float(np.quantile(macs, 0.05)),
+                           "p95": float(np.quantile(macs, 0.95))},
+           "wall_time_s": time.perf_counter() - t0}
+    if args.json:
+        print_json(doc)
+        return 0
+    h = doc["healthy_mac"]
+    print(f"baseline {doc['out']} (id {ident}): {len(macs)} valid healthy passes ({len(bad)} invalid)")
+    print(f"  threshold {base.threshold:.4f} at false alarm {base.false_alarm:g} "
+          f"(order statistic {est['k']} of {len(macs)}: expected false alarm {est['expected_false_alarm']:.4f})")
+    print(f"  healthy leave-one-out MAC: median {h['median']:.4f}, 5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
+    print(f"  built in {doc['wall_time_s']:.1f} s")
+    return 0
