@@ -14,8 +14,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from bridge_monitor import pass_message
-from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import DEFAULT_THRESHOLD, EstimatorConfig, estimate, load_baseline
+from bridge_monitor.errors import BridgeMonitorError, InputError
+from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, load_baseline
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
@@ -26,8 +26,10 @@ SPECS = [
     ),
     P.Spec("dummy_ends", True, "add the supports as dummy fixed points with zero mode shape (Step 3)"),
     P.Spec("pairing", "index", "pair estimated and baseline modes by index or by best MAC", choices=("index", "best")),
-    P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file"),
-    P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN)", 0.0, 1.0),
+    P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file "
+           "(a learned baseline from 'bridge-monitor baseline build' brings its own threshold)"),
+    P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN); "
+           "unused with a learned baseline, whose threshold applies", 0.0, 1.0),
     P.qos_spec(),
 ]
 
@@ -39,17 +41,25 @@ TOPICS = """  sub bridge_monitor/pass (std_msgs/Float64MultiArray)
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)"""
 
 
-def _config(v: dict) -> EstimatorConfig:
+#: The estimator method this node runs (a learned baseline must have been built with it).
+METHOD = "paper"
+
+
+def _config(v: dict, baseline=None) -> EstimatorConfig:
+    learned = baseline is not None and baseline.threshold is not None
     return EstimatorConfig(
         fixed_point_count=v["fixed_points"] or None,
         dummy_ends=v["dummy_ends"],
         pairing=v["pairing"],
-        threshold=v["threshold"],
+        threshold=baseline.threshold if learned else v["threshold"],
     )
 
 
 def _baseline(path: str):
-    return None if path == "sine" else load_baseline(path)
+    b = None if path == "sine" else load_baseline(path)
+    if b is not None and b.method is not None and b.method != METHOD:
+        raise InputError(f"baseline {path} was built with estimator method {b.method!r}, this node runs {METHOD!r}")
+    return b
 
 
 def _array(values, dims) -> Float64MultiArray:
@@ -66,8 +76,8 @@ class EstimatorNode(Node):
         super().__init__("estimator")
         self.values = P.declare(self, SPECS)
         try:
-            self.config = _config(self.values)
             self.baseline = _baseline(self.values["baseline"])
+            self.config = _config(self.values, self.baseline)
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         P.guard(self, SPECS, self._apply)
@@ -95,8 +105,8 @@ class EstimatorNode(Node):
     def _apply(self, changes: dict) -> str | None:
         v = dict(self.values) | changes
         try:
-            config = _config(v)
             baseline = _baseline(v["baseline"]) if "baseline" in changes else self.baseline
+            config = _config(v, baseline)
         except BridgeMonitorError as exc:
             return str(exc)
         self.values, self.config, self.baseline = v, config, baseline
@@ -116,7 +126,9 @@ class EstimatorNode(Node):
                 ]
             )
             return
-        a = estimate(pd, self.config, self.baseline)
+        why = self.baseline.incompatibility(pd.bridge_length, METHOD) if self.baseline is not None else None
+        a = (Assessment.invalid(why, sequence=pd.sequence, vehicles=pd.vehicle_count, threshold=self.config.threshold)
+             if why else estimate(pd, self.config, self.baseline))
         self.passes += 1
         vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}
         if not a.valid:
