@@ -148,7 +148,8 @@ def run(args) -> int:
     ident = save_learned_baseline(base, args.out)
     macs = base.healthy_macs
     est = base.info["threshold_estimator"]
-    doc = {"out": str(args.out), "id": ident, "valid_passes": len(macs), "invalid_passes": len(bad),
+    doc = {"out": str(args.out), "id": ident, "valid_passes": len(results) - len(bad), "invalid_passes": len(bad),
+           "held_out_passes": len(macs),
            "threshold": base.threshold, "false_alarm": base.false_alarm, "order_statistic_k": est["k"],
            "expected_false_alarm": est["expected_false_alarm"],
            "healthy_mac": {"median": float(np.median(macs)), "p05": float(np.quantile(macs, 0.05)),
@@ -158,9 +159,10 @@ def run(args) -> int:
         print_json(doc)
         return 0
     h = doc["healthy_mac"]
-    print(f"baseline {doc['out']} (id {ident}): {len(macs)} valid healthy passes ({len(bad)} invalid)")
+    print(f"baseline {doc['out']} (id {ident}): {len(results) - len(bad)} valid healthy passes ({len(bad)} invalid)")
     print(f"  threshold {base.threshold:.4f} at false alarm {base.false_alarm:g} "
           f"(order statistic {est['k']} of {len(macs)}: expected false alarm {est['expected_false_alarm']:.4f})")
-    print(f"  healthy leave-one-out MAC: median {h['median']:.4f}, 5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
+    print(f"  held-out healthy MAC ({len(macs)} passes): median {h['median']:.4f}, "
+          f"5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
     print(f"  built in {doc['wall_time_s']:.1f} s")
     return 0

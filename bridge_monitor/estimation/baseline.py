@@ -1,9 +1,11 @@
 """Baseline mode shapes: sines sin(l pi x / L), a stored first assessment, or shapes learned from healthy passes.
 
-A learned baseline (format ``bridge_monitor.baseline/2``, ``learn_baseline``) holds the mean of the
-healthy passes' normalised mode shapes (signs aligned to the sines first, the mean normalised again as
-Eq. 25 does), the leave-one-out averaged MACs of those passes (Eq. 29) and the threshold at a requested
-false-alarm rate (an order statistic of those MACs, see ``order_statistic_threshold``).
+A learned baseline (format ``bridge_monitor.baseline/2``, ``learn_baseline``) splits the healthy
+passes in two: the mean of one half's normalised mode shapes (signs aligned to the sines first, the mean
+normalised again as Eq. 25 does) is the baseline; the other half's averaged MACs (Eq. 29) against it are
+the healthy distribution, and the threshold at a requested false-alarm rate is an order statistic of
+those (``order_statistic_threshold``). Held-out MACs are what fresh passes give; a pass's MAC against a
+mean that contains it is biased high.
 """
 
 from __future__ import annotations
@@ -101,20 +103,22 @@ def aligned_shapes(shape_sets, reference) -> np.ndarray:
     return s * np.where(dots < 0, -1.0, 1.0)[:, None, :]
 
 
-def leave_one_out_macs(aligned: np.ndarray, pairing: str = "index") -> np.ndarray:
-    """Averaged MAC (Eq. 29) of every pass against the mean of the OTHER passes (out of sample).
+def split_passes(count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the shape half (even: 0, 2, ...) and of the distribution half (odd) of ``count`` passes."""
+    idx = np.arange(count)
+    return idx[0::2], idx[1::2]
 
-    A pass's MAC against a mean that contains it is biased high; against the mean of the other
-    N - 1 passes it is distributed as a fresh pass's MAC against an N - 1 pass mean.
+
+def held_out_macs(aligned: np.ndarray, mean_shapes: np.ndarray, pairing: str = "index") -> np.ndarray:
+    """Averaged MAC (Eq. 29) of each held-out pass's shapes (N, n, modes) against ``mean_shapes``.
+
+    Exactly what the estimator gives those passes against the stored baseline, and, given the stored
+    shapes, distributed as a fresh healthy pass's MAC (the passes are independent of the mean).
     """
-    n_pass, _, n_modes = aligned.shape
-    if n_pass < 2:
-        raise InputError(f"a learned baseline needs at least 2 valid passes, got {n_pass}")
-    total = aligned.sum(axis=0)
-    out = np.empty(n_pass)
-    for k in range(n_pass):
-        others = (total - aligned[k]) / (n_pass - 1)
-        macs = mac_matrix(aligned[k], others)
+    n_modes = mean_shapes.shape[1]
+    out = np.empty(len(aligned))
+    for k, shapes in enumerate(aligned):
+        macs = mac_matrix(shapes, mean_shapes)
         order = pair_modes(macs, pairing)
         out[k] = float(np.mean(macs[order, np.arange(n_modes)]))
     return out
@@ -149,13 +153,14 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
                    method: str = "paper", info: dict | None = None) -> Baseline:
     """A learned baseline from healthy passes' Assessments (invalid ones are skipped).
 
-    Mean shapes: every pass's shapes sign-aligned to the sines, averaged and normalised (Eq. 25).
-    Distribution: leave-one-out averaged MACs. Threshold: ``order_statistic_threshold``.
+    The valid passes are split alternately (``split_passes``). Mean shapes: the even half's shapes
+    sign-aligned to the sines, averaged and normalised (Eq. 25). Distribution: the odd half's MACs against
+    those shapes (``held_out_macs``). Threshold: ``order_statistic_threshold`` of that distribution.
     """
     assessments = list(assessments)
     valid = [a for a in assessments if a.valid]
-    if not valid:
-        raise InputError("no valid pass to learn a baseline from")
+    if len(valid) < 2:
+        raise InputError(f"a learned baseline needs at least 2 valid passes, got {len(valid)}")
     pos = np.asarray(valid[0].positions_m, dtype=float)
     shapes = [np.asarray(a.mode_shapes, dtype=float).T for a in valid]  # (n, modes) each
     for a, s in zip(valid, shapes, strict=True):
@@ -164,16 +169,23 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
             raise InputError(f"pass {a.sequence} has other fixed points or modes than pass {valid[0].sequence}")
     reference = sine_baseline(pos, bridge_length, shapes[0].shape[1]).shapes
     aligned = aligned_shapes(shapes, reference)
-    loo = leave_one_out_macs(aligned, pairing)
-    threshold, k = order_statistic_threshold(loo, false_alarm)
+    shape_half, mac_half = split_passes(len(valid))
+    mean = normalise_columns(aligned[shape_half].mean(axis=0))
+    macs = held_out_macs(aligned[mac_half], mean, pairing)
+    try:
+        threshold, k = order_statistic_threshold(macs, false_alarm)
+    except InputError:
+        raise InputError(f"a {false_alarm:g} false-alarm baseline needs at least {2 * minimum_passes(false_alarm)} "
+                         f"valid healthy passes (half for the shapes, half for the MAC distribution), "
+                         f"got {len(valid)}") from None
     meta = dict(info or {})
-    meta |= {"threshold_estimator": {"name": "order statistic", "k": k, "n": len(loo),
-                                     "expected_false_alarm": k / (len(loo) + 1)},
-             "healthy_mac_kind": "leave-one-out", "pairing": pairing,
-             "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid)}
-             | meta.get("passes", {})}
-    return Baseline(pos, normalise_columns(aligned.mean(axis=0)), "learned", loo, threshold, false_alarm,
-                    float(bridge_length), method, None, meta)
+    meta |= {"threshold_estimator": {"name": "order statistic", "k": k, "n": len(macs),
+                                     "expected_false_alarm": k / (len(macs) + 1)},
+             "healthy_mac_kind": "held out: odd passes against the mean shapes of the even passes",
+             "pairing": pairing,
+             "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid),
+                        "shapes_from": len(shape_half), "macs_from": len(mac_half)} | meta.get("passes", {})}
+    return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta)
 
 
 # -- files ---------------------------------------------------------------------------------------

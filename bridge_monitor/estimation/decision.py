@@ -1,7 +1,7 @@
 """Multi-pass decision against a learned baseline: one-sided Mann-Whitney U test of the MACs.
 
 Test. H0: the new passes' averaged MACs have the distribution of the baseline's healthy
-(leave-one-out) MACs; H1: they are stochastically smaller. The Mann-Whitney U test is used
+(held-out) MACs; H1: they are stochastically smaller. The Mann-Whitney U test is used
 because MACs are bounded by 1 and skewed: a rank test needs no distribution, and it gives the
 same answer on MAC, 1 - MAC or logit(MAC). scipy's ``mannwhitneyu`` (exact for small samples
 without ties, else the normal approximation with tie and continuity corrections).
