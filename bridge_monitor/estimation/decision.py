@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from .statistics import mac_values
+
 ALPHA = 0.05
 POWER = 0.8
 #: Smallest effect A = P(new < healthy) the decision must not miss with probability >= POWER.
@@ -77,25 +79,13 @@ def passes_needed(m: int, effect: float, alpha: float = ALPHA, power: float = PO
     return n
 
 
-def _values(assessments) -> tuple[np.ndarray, int]:
-    values, invalid = [], 0
-    for a in assessments:
-        if isinstance(a, (int, float, np.floating)):
-            values.append(float(a))
-        elif a.valid:
-            values.append(float(a.mac_mean))
-        else:
-            invalid += 1
-    return np.asarray(values, dtype=float), invalid
-
-
 def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER,
            minimal_effect: float = MINIMAL_EFFECT) -> Decision:
     """The multi-pass state of Assessments (or mean-MAC values) against the healthy MAC distribution."""
     if not (0.0 < alpha < 1.0 and 0.0 < power < 1.0 and 0.5 < minimal_effect < 1.0):
         raise ValueError(f"need 0 < alpha, power < 1 and 0.5 < minimal_effect < 1, got {alpha}, {power}, "
                          f"{minimal_effect}")
-    x, n_invalid = _values(assessments)
+    x, n_invalid = mac_values(assessments)
     ref = np.asarray(healthy_macs, dtype=float)
     n, m = len(x), len(ref)
     if n == 0 or m == 0:

@@ -36,10 +36,8 @@ class Summary:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
-def summarise(assessments, threshold: float = DEFAULT_THRESHOLD, level: float = 0.95) -> Summary:
-    """Summarise Assessments (invalid ones are counted, not used) or plain mean-MAC values."""
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must lie in (0, 1), got {level}")
+def mac_values(assessments) -> tuple[np.ndarray, int]:
+    """The mean MACs of the valid Assessments (plain numbers are taken as they are), and the invalid count."""
     values, n_invalid = [], 0
     for a in assessments:
         if isinstance(a, (int, float, np.floating)):
@@ -48,7 +46,14 @@ def summarise(assessments, threshold: float = DEFAULT_THRESHOLD, level: float = 
             values.append(float(a.mac_mean))
         else:
             n_invalid += 1
-    x = np.asarray(values, dtype=float)
+    return np.asarray(values, dtype=float), n_invalid
+
+
+def summarise(assessments, threshold: float = DEFAULT_THRESHOLD, level: float = 0.95) -> Summary:
+    """Summarise Assessments (invalid ones are counted, not used) or plain mean-MAC values."""
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1), got {level}")
+    x, n_invalid = mac_values(assessments)
     n = len(x)
     if n == 0:
         return Summary(0, n_invalid, None, None, None, None, level, threshold, "undetermined", None)
