@@ -29,8 +29,9 @@ def register(sub) -> None:
     p.add_argument("--baseline", metavar="FILE",
                    help="baseline JSON (from 'baseline build', --save-baseline or an assessment; default: sines)")
     p.add_argument("--save-baseline", metavar="FILE", help="store the (first valid) assessment as a baseline")
-    p.add_argument("--pairing", choices=("index", "best"), default="index",
-                   help="mode pairing with the baseline: index (the paper) or best (assignment)")
+    p.add_argument("--pairing", choices=("index", "best"), default=None,
+                   help="mode pairing with the baseline: index (the paper, default) or best (assignment); "
+                        "a learned baseline's own pairing by default")
     p.add_argument("--method", choices=METHODS, default="paper", help="estimator method (default paper)")
     p.add_argument("--threshold", type=float, default=None,
                    help="mac_mean at or above this is 'consistent' (default: the learned baseline's threshold, "
@@ -47,6 +48,15 @@ def _threshold(args, baseline) -> tuple[float, str]:
     if baseline is not None and baseline.threshold is not None:
         return baseline.threshold, "baseline"
     return DEFAULT_THRESHOLD, "default"
+
+
+def _pairing(args, baseline) -> str:
+    """--pairing, else a learned baseline's (its MAC distribution holds for that pairing only), else index."""
+    learned = (baseline.info or {}).get("pairing") if baseline is not None else None
+    if args.pairing is not None and learned is not None and args.pairing != learned:
+        raise BridgeMonitorError(f"baseline {baseline.source} was learned with --pairing {learned}, "
+                                 f"not {args.pairing}: its MAC distribution does not apply")
+    return args.pairing or learned or "index"
 
 
 def _warn(msg: str) -> None:
@@ -148,7 +158,8 @@ def _baseline_line(baseline, threshold: float, source: str) -> str:
 def _summary(results, baseline, threshold: float) -> dict:
     """The decision over passes: Mann-Whitney against a learned baseline's healthy MACs, else summarise()."""
     if baseline is not None and baseline.healthy_macs is not None:
-        return decide(results, baseline.healthy_macs).to_dict() | {"threshold": threshold}
+        return decide(results, baseline.healthy_macs).to_dict() | {
+            "threshold": threshold, "baseline": baseline.source, "baseline_id": baseline.id}
     return summarise(results, threshold).to_dict()
 
 
@@ -193,7 +204,7 @@ def _output(args, results, baseline, threshold: float, source: str) -> None:
 def run(args) -> int:
     baseline = load_baseline(args.baseline) if args.baseline else None
     threshold, source = _threshold(args, baseline)
-    config = estimator_config(args.method, pairing=args.pairing, threshold=threshold)
+    config = estimator_config(args.method, pairing=_pairing(args, baseline), threshold=threshold)
     passes, n = _passes(args, baseline)
     lengths = []
     results = estimate_all(Estimator(config, baseline), _checked(passes, baseline, config_method(config), lengths), n)

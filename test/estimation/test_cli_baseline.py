@@ -128,6 +128,13 @@ def test_build_from_a_bag_equals_build_from_the_simulation(tmp_path, capsys):
     assert da["source"] == "bags" and da["bags"][0]["scenario"] == db["scenario"]
     for key in ("mode_shapes", "healthy_macs", "threshold", "positions_m", "bridge_length_m"):
         assert np.array_equal(da[key], db[key]), key
+    # the bag's passes against that baseline: the Mann-Whitney decision over them, 'assessments' as before
+    capsys.readouterr()
+    assert main(["assess", str(bag), "--baseline", str(a), "--json"]) == 0
+    doc = _json(capsys)
+    assert len(doc["assessments"]) == 6 and doc["summary"]["reference_n"] == 3
+    assert doc["summary"]["baseline_id"] == hashlib.sha256(a.read_bytes()).hexdigest()[:16]
+    _error(capsys, ["assess", str(bag), "--baseline", str(a), "--pairing", "best"], "pairing index")
 
 
 @pytest.mark.parametrize("argv, words", [
