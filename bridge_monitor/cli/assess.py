@@ -194,7 +194,8 @@ def _output(args, results, baseline, threshold: float, source: str) -> None:
         else:
             print_json({"passes" if args.passes is not None else "assessments": entries, "summary": summary})
         return
-    print(_baseline_line(baseline, threshold, source))
+    if baseline is not None or source != "default":  # plain runs print what they printed before
+        print(_baseline_line(baseline, threshold, source))
     for a in results:
         print(_brief(a) if args.passes is not None else _report(a))
     if summary is not None:
