@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 from datetime import datetime
 
 import numpy as np
@@ -172,3 +173,15 @@ def test_build_refusals(tmp_path, capsys):
     _error(capsys, ["baseline", "build", *out], "--simulate")
     _error(capsys, ["baseline", "build", "--passes", "5", str(tmp_path), *out], "--passes")
     assert not (tmp_path / "x.json").exists()
+
+
+def test_progress_bar_only_on_a_terminal(capsys, monkeypatch):
+    argv = ["assess", "--simulate", "--set", NOISE, "--passes", "25", "--json"]
+    assert main(argv) == 0
+    assert capsys.readouterr().err == ""  # not a terminal: nothing on stderr
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "/25" in err and "pass" in err
+    assert main(argv[:-3] + ["--passes", "5", "--json"]) == 0  # few passes: no bar
+    assert capsys.readouterr().err == ""
