@@ -2,7 +2,8 @@
 
 from . import methods
 from .assessment import DEFAULT_THRESHOLD, Assessment
-from .baseline import Baseline, load_baseline, save_baseline, sine_baseline
+from .baseline import Baseline, learn_baseline, load_baseline, save_baseline, save_learned_baseline, sine_baseline
+from .decision import Decision, decide
 from .pipeline import Estimator, EstimatorConfig, Intermediates, assess_d, estimate
 from .statistics import Summary, summarise
 from .step4_mode_shapes import correlation_degree, mac, mac_matrix
@@ -11,18 +12,22 @@ __all__ = [
     "DEFAULT_THRESHOLD",
     "Assessment",
     "Baseline",
+    "Decision",
     "Estimator",
     "EstimatorConfig",
     "Intermediates",
     "Summary",
     "assess_d",
     "correlation_degree",
+    "decide",
     "estimate",
+    "learn_baseline",
     "load_baseline",
     "mac",
     "mac_matrix",
     "methods",
     "save_baseline",
+    "save_learned_baseline",
     "sine_baseline",
     "summarise",
 ]
