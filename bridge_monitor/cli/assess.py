@@ -8,14 +8,20 @@ import sys
 from bridge_monitor.cli.baseline import (
     bag_passes,
     check_pass_count,
-    config_method,
     estimate_all,
-    estimator_config,
     simulated_passes,
 )
 from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import DEFAULT_THRESHOLD, decide, load_baseline, methods, save_baseline, summarise
+from bridge_monitor.estimation import (
+    DEFAULT_THRESHOLD,
+    EstimatorConfig,
+    decide,
+    load_baseline,
+    methods,
+    save_baseline,
+    summarise,
+)
 
 
 def register(sub) -> None:
@@ -205,10 +211,10 @@ def _output(args, results, baseline, threshold: float, source: str) -> None:
 def run(args) -> int:
     baseline = load_baseline(args.baseline) if args.baseline else None
     threshold, source = _threshold(args, baseline)
-    config = estimator_config(args.method, pairing=_pairing(args, baseline), threshold=threshold)
+    config = EstimatorConfig(method=args.method, pairing=_pairing(args, baseline), threshold=threshold)
     passes, n = _passes(args, baseline)
     lengths = []
-    checked = _checked(passes, baseline, config_method(config), lengths)
+    checked = _checked(passes, baseline, config.method, lengths)
     results = estimate_all(methods.create(config, baseline), checked, n)
     refused = next((a for a in results if not a.valid and a.reason.startswith("baseline ")), None)
     if refused is not None:  # the baseline does not fit the pass (fixed points, mode count)

@@ -16,10 +16,8 @@ import numpy as np
 from bridge_monitor import __version__
 from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import Estimator, EstimatorConfig, learn_baseline, save_learned_baseline
+from bridge_monitor.estimation import EstimatorConfig, learn_baseline, methods, save_learned_baseline
 
-#: Estimator methods a baseline can be built with (the paper's Steps 1-4).
-METHODS = ("paper",)
 #: A progress bar is drawn (on a terminal) from this many passes on.
 PROGRESS_FROM = 20
 
@@ -35,23 +33,11 @@ def register(sub) -> None:
     b.add_argument("--out", required=True, metavar="FILE.json", help="where to write the baseline")
     b.add_argument("--false-alarm", type=float, default=0.05, metavar="RATE",
                    help="false-alarm rate of the per-pass threshold (default 0.05)")
-    b.add_argument("--method", choices=METHODS, default="paper", help="estimator method (default paper)")
+    b.add_argument("--method", choices=methods.names(), default="paper",
+                   help="estimation method (default paper): " + ", ".join(methods.names()))
     b.add_argument("--pairing", choices=("index", "best"), default="index", help="mode pairing (default index)")
     b.add_argument("--json", action="store_true", help="print what was stored as JSON")
     b.set_defaults(func=run)
-
-
-def estimator_config(method: str, **kwargs) -> EstimatorConfig:
-    """EstimatorConfig for ``method`` (passed on when the config knows methods; else only 'paper')."""
-    if "method" in {f.name for f in dataclasses.fields(EstimatorConfig)}:
-        return EstimatorConfig(method=method, **kwargs)
-    if method != "paper":
-        raise BridgeMonitorError(f"estimator method {method!r} is not available (known: paper)")
-    return EstimatorConfig(**kwargs)
-
-
-def config_method(config: EstimatorConfig) -> str:
-    return getattr(config, "method", "paper")
 
 
 def progress(iterable, total: int, desc: str):
@@ -88,7 +74,7 @@ def bag_passes(paths) -> list:
     return passes
 
 
-def estimate_all(estimator: Estimator, passes, total: int, desc: str = "estimating") -> list:
+def estimate_all(estimator, passes, total: int, desc: str = "estimating") -> list:
     """Assessments of every pass (the noise-independent work is shared by passes with equal stamps)."""
     return [estimator.run(p) for p in progress(passes, total, desc)]
 
@@ -136,15 +122,15 @@ def run(args) -> int:
     if not 0.0 < args.false_alarm < 1.0:
         raise BridgeMonitorError(f"--false-alarm must lie in (0, 1), got {args.false_alarm}")
     t0 = time.perf_counter()
-    config = estimator_config(args.method, pairing=args.pairing)
+    config = EstimatorConfig(method=args.method, pairing=args.pairing)
     passes, n, info, length = _inputs(args)
-    results = estimate_all(Estimator(config), passes, n, "healthy passes")
+    results = estimate_all(methods.create(config), passes, n, "healthy passes")
     bad = [a for a in results if not a.valid]
     for a in bad[:5]:
         print(f"bridge-monitor: warning: pass {a.sequence} skipped: {a.reason}", file=sys.stderr)
     info |= {"package_version": __version__, "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
              "estimator_config": dataclasses.asdict(config)}
-    base = learn_baseline(results, length, args.false_alarm, args.pairing, config_method(config), info)
+    base = learn_baseline(results, length, args.false_alarm, args.pairing, config.method, info)
     ident = save_learned_baseline(base, args.out)
     macs = base.healthy_macs
     est = base.info["threshold_estimator"]

@@ -137,5 +137,6 @@ def detection_case(scenario: str, overrides: list[str], method: str, seed0: int,
         d = estimator.run(res.with_noise_seed(seed)).to_dict()
         rows.append({"seed": seed, "valid": bool(d["valid"]), "reason": d.get("reason") or "",
                      "mac_mean": d.get("mac_mean"), "mode_shapes": d.get("mode_shapes") or [],
+                     "positions_m": d.get("positions_m") or [], "bridge_length": res.pass_data.bridge_length,
                      "condition_max": (d.get("condition_number") or {}).get("max")})
     return rows

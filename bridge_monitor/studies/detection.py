@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge_monitor.estimation import methods
-from bridge_monitor.estimation.learning import learn_shapes, loo_macs, macs_against, quantile_threshold
+from bridge_monitor.errors import InputError
+from bridge_monitor.estimation import Assessment, methods
+from bridge_monitor.estimation.baseline import held_out_macs, learn_baseline
 from bridge_monitor.studies import power
 from bridge_monitor.studies.base import Study
 from bridge_monitor.studies.cases import detection_case
@@ -56,9 +57,12 @@ class Geometry:
     speed_variation: float = 0.0
 
     def overrides(self) -> list[str]:
+        """The convoy, GD1, trucks on; the approach grows with the convoy so that the leading vehicle always
+        counts the same distance from the start marker to the bridge as in the paper's convoy (20 m there)."""
+        approach = 17.0 + (self.vehicles - 1) * self.spacing
         return [f"convoy.monitoring.count={self.vehicles}", f"convoy.monitoring.spacing={self.spacing}",
                 f"convoy.speed={self.speed}", f"convoy.speed_variation.amplitude={self.speed_variation}",
-                "convoy.trucks.enabled=true", "road.profile=GD1"]
+                "convoy.trucks.enabled=true", "road.profile=GD1", f"road.approach_length={approach}"]
 
 
 PAPER = Geometry("paper (4 x 1 m, 10 m/s)")
@@ -75,9 +79,12 @@ QUICK_GEOMETRIES = (PAPER, GEOMETRIES[2])
 GRADE_FACTORS = {"ideal": 0.0, "0.3x": 0.3, "realistic": 1.0, "3x": 3.0, "10x": 10.0}
 PAPER_GRADES = {"paper 1 %": 0.01, "paper 3 %": 0.03}
 QUICK_GRADES = ("ideal", "realistic", "10x")
-#: (training intact passes, test passes per state), full and quick; VARYING uses fewer (slow fits).
-PASSES = {False: (40, 100), True: (10, 20)}
-VARYING_PASSES = (20, 40)
+#: (training intact passes, test passes per state), full and quick; VARYING uses fewer (slow fits). A learned
+#: baseline takes its shapes from half of the training passes and its MAC distribution from the other half;
+#: a 5 % threshold needs 19 in the second half (order statistic k = floor(0.05 (19 + 1)) = 1); a few more
+#: passes than 38 leave room for refused ones (laser dropout gaps).
+PASSES = {False: (44, 100), True: (42, 20)}
+VARYING_PASSES = (42, 40)
 CHUNK = 50
 SEED_BASE = {"train": 1_000_000, "intact": 2_000_000, "support_fixed": 3_000_000, "stiffness_loss": 4_000_000}
 #: The paper's Sec. 3.2.3 (Fig. 13): mean MAC at 1 % noise and the passes it needs at each level.
@@ -156,26 +163,41 @@ def passes_needed(intact: np.ndarray, damaged: np.ndarray) -> int | str:
     return power.samples_per_group(delta, sigma)
 
 
-def _shapes(rows: list[dict]) -> list[np.ndarray]:
-    return [np.asarray(r["mode_shapes"], dtype=float).T for r in rows]  # (points, modes) each
+def _as_assessments(rows: list[dict]) -> list[Assessment]:
+    return [Assessment(valid=True, mac_mean=r["mac_mean"], positions_m=r["positions_m"], mode_shapes=r["mode_shapes"],
+                       sequence=r["seed"]) for r in rows]
 
 
 def evaluate(rows: list[dict]) -> dict | None:
-    """Scores of one (method, geometry, grade) group; None when a role has no valid pass."""
+    """Scores of one (method, geometry, grade) group; None when a role has no valid pass.
+
+    The baseline is learned from the training passes exactly as ``bridge-monitor baseline build`` does
+    (``learn_baseline``: mean shapes of one half, threshold from the other half's MACs).
+    """
     by_role = {role: [r for r in rows if r["role"] == role and r.get("status") == "ok" and r.get("valid")]
                for role in ("train", *STATES)}
     if any(not v for v in by_role.values()):
         return None
-    train = _shapes(by_role["train"])
-    base = learn_shapes(train)
-    threshold = quantile_threshold(loo_macs(train) if len(train) > 1 else macs_against(train, base), FALSE_ALARM)
-    macs = {s: macs_against(_shapes(by_role[s]), base) for s in STATES}
+    train = by_role["train"]
+    length = float(train[0]["bridge_length"])
+    if len(train) > 1:
+        try:
+            base = learn_baseline(_as_assessments(train), length, FALSE_ALARM)
+        except InputError:  # too few valid training passes: reported as a gap, not a crash
+            return None
+        threshold = base.threshold
+    else:  # ideal sensors: one deterministic pass is its own baseline; any lower MAC is a change
+        base = learn_baseline(_as_assessments(train * 2), length, 0.5)
+        threshold = 1.0 - 1e-9
+    macs = {s: held_out_macs(np.array([np.asarray(r["mode_shapes"], dtype=float).T for r in by_role[s]]),
+                             base.shapes) for s in STATES}
     out = {"threshold": threshold, "macs": macs, "false_alarm": float(np.mean(macs["intact"] < threshold)),
            "invalid": sum(1 for r in rows if r.get("status") != "ok" or not r.get("valid"))}
     for dmg in DAMAGES:
         out[dmg] = {"auc": auc(macs["intact"], macs[dmg]), "detection": float(np.mean(macs[dmg] < threshold)),
                     "passes": passes_needed(macs["intact"], macs[dmg]), "mean": float(np.mean(macs[dmg]))}
     out["intact_mean"] = float(np.mean(macs["intact"]))
+    out["sine_means"] = {st: float(np.mean([r["mac_mean"] for r in by_role[st]])) for st in STATES}
     return out
 
 
@@ -213,8 +235,8 @@ def _plot_roc(groups: dict, out: Path, methods_: tuple[str, ...], grades: tuple[
 
 def _plot_map(groups: dict, out: Path, methods_: tuple[str, ...], grades: tuple[str, ...],
               geoms: tuple[Geometry, ...]) -> str:
-    fig = new_figure(1.2 + 1.6 * len(geoms) * len(methods_), 1.2 + 0.55 * len(grades))
-    axes = np.atleast_1d(fig.subplots(1, len(methods_)))
+    fig = new_figure(4.0 + 1.5 * len(geoms), 1.6 + (0.9 + 0.45 * len(grades)) * len(methods_))
+    axes = np.atleast_1d(fig.subplots(len(methods_), 1))
     for ax, method in zip(axes, methods_, strict=True):
         grid = np.full((len(grades), len(geoms)), np.nan)
         for i, grade in enumerate(grades):
@@ -228,7 +250,7 @@ def _plot_map(groups: dict, out: Path, methods_: tuple[str, ...], grades: tuple[
         ax.set_xticks(range(len(geoms)), [g.name for g in geoms], rotation=30, ha="right", fontsize=7)
         ax.set_yticks(range(len(grades)), grades, fontsize=7)
         ax.set_title(f"method {method}", fontsize=9)
-    fig.colorbar(im, ax=list(axes), label=f"support_fixed detected at {FALSE_ALARM:.0%} false alarm")
+    fig.colorbar(im, ax=list(axes), label=f"support_fixed detected\n(threshold for {FALSE_ALARM:.0%} false alarm)")
     fig.suptitle("Detection map: sensor grade x convoy geometry (single pass)", fontsize=10)
     return save_figure(fig, out / "detection_map.png")
 
@@ -252,10 +274,13 @@ def _paper_comparison(groups: dict, methods_: tuple[str, ...]) -> str:
             ev = groups.get((method, PAPER.name, grade))
             if ev is None:
                 continue
-            rows.append([grade, method, fmt(ev["intact_mean"], 3), fmt(ev["support_fixed"]["mean"], 3),
-                         ev["support_fixed"]["passes"],
-                         f"{paper.get('intact', '-')} / {paper.get('support_fixed', '-')}", paper["passes"]])
-    header = ["noise (Sec. 3.2.3)", "method", "MAC intact", "MAC sf", "passes", "paper's means", "paper's passes"]
+            sine = ev["sine_means"]
+            rows.append([grade, method, f"{sine['intact']:.3f} / {sine['support_fixed']:.3f}",
+                         f"{paper.get('intact', '-')} / {paper.get('support_fixed', '-')}",
+                         f"{ev['intact_mean']:.3f} / {ev['support_fixed']['mean']:.3f}",
+                         ev["support_fixed"]["passes"], paper["passes"]])
+    header = ["noise (Sec. 3.2.3)", "method", "MAC vs sines, intact / sf", "paper's (Fig. 13)",
+              "MAC vs learned, intact / sf", "passes sf", "paper's passes"]
     return md_table(header, rows)
 
 
@@ -269,12 +294,15 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
     geoms = QUICK_GEOMETRIES if quick else GEOMETRIES
     n_train, n_test = PASSES[quick]
     text = [
-        f"Per pass: averaged MAC (Eq. 29) against the mean shapes of {n_train} separate intact passes; the "
-        f"threshold is the {FALSE_ALARM:.0%} quantile of those passes' leave-one-out MACs. {n_test} test passes "
+        f"Per pass: averaged MAC (Eq. 29) against a baseline learned from {n_train} separate intact passes as "
+        "`bridge-monitor baseline build` learns it (mean shapes of every other pass; the threshold is an order "
+        f"statistic of the remaining passes' MACs for a {FALSE_ALARM:.0%} false alarm). {n_test} test passes "
         "per state. AUC: probability that a damaged pass has the lower MAC (0.5 = chance). det.: damaged passes "
         "below the threshold; FA: intact test passes below it (the achieved false alarm). passes: per state for "
         "a two-sample t-test at alpha 0.05, power 0.8 ('inverted': damaged MACs are not lower). sf = "
-        "support_fixed, sl = stiffness_loss. GD1 road, trucks on, constant speed unless said.",
+        "support_fixed, sl = stiffness_loss. GD1 road, trucks on, constant speed unless said. With ideal "
+        "sensors every pass of a state is the same, so any change of the shapes is detected (AUC 1) and the "
+        "table says only whether the estimate moves at all; 'MAC intact' there is against the learned shapes.",
         "",
         _table(groups),
         "",

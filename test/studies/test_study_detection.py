@@ -1,0 +1,85 @@
+"""Study `detection`: the ROC/AUC/power helpers against analytic values, and the quick study end to end."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from bridge_monitor.studies import detection, power, run_study
+
+
+def test_auc_of_two_normals_matches_the_binormal_formula():
+    # MAC_intact ~ N(0.9, s), MAC_damaged ~ N(0.9 - d, s): AUC = Phi(d / (s sqrt 2))
+    rng = np.random.default_rng(1)
+    s, d = 0.02, 0.02
+    intact, damaged = rng.normal(0.9, s, 4000), rng.normal(0.9 - d, s, 4000)
+    assert detection.auc(intact, damaged) == pytest.approx(stats.norm.cdf(d / (s * np.sqrt(2))), abs=0.01)
+    assert detection.auc(intact, intact.copy()) == pytest.approx(0.5)  # ties count half
+    assert detection.auc(np.ones(5), np.zeros(5)) == 1.0 and detection.auc(np.zeros(5), np.ones(5)) == 0.0
+
+
+def test_roc_curve_ends_and_trapezoid_area_equal_auc():
+    rng = np.random.default_rng(2)
+    neg, pos = rng.normal(0.9, 0.02, 300), rng.normal(0.88, 0.02, 300)
+    fa, det = detection.roc_curve(neg, pos)
+    assert (fa[0], det[0], fa[-1], det[-1]) == (0.0, 0.0, 1.0, 1.0)
+    assert np.all(np.diff(fa) >= 0) and np.all(np.diff(det) >= 0)
+    assert np.trapezoid(det, fa) == pytest.approx(detection.auc(neg, pos), abs=1e-9)
+
+
+def test_passes_needed_is_the_t_test_sample_size_and_says_inverted():
+    rng = np.random.default_rng(3)
+    intact, damaged = rng.normal(0.9, 0.02, 200), rng.normal(0.89, 0.02, 200)
+    delta = intact.mean() - damaged.mean()
+    sigma = np.sqrt(0.5 * (intact.var(ddof=1) + damaged.var(ddof=1)))
+    assert detection.passes_needed(intact, damaged) == power.samples_per_group(delta, sigma)
+    assert detection.passes_needed(damaged, intact) == "inverted"
+
+
+def test_grades_scale_the_datasheet_noise_and_keep_the_count_step():
+    from bridge_monitor.scenario import load_scenario
+
+    real = load_scenario("realistic")
+    three = dict(o.split("=", 1) for o in detection.grade_overrides("3x"))
+    assert float(three["sensors.laser.noise"]) == pytest.approx(3 * real["sensors.laser.noise"])
+    assert float(three["sensors.accelerometer.noise_density"]) == pytest.approx(
+        3 * real["sensors.accelerometer.noise_density"])
+    assert float(three["sensors.odometry_resolution"]) == real["sensors.odometry_resolution"]
+    assert detection.grade_overrides("ideal") == []
+    for g in detection.GEOMETRIES:  # every geometry fits its road
+        load_scenario("intact", overrides=g.overrides())
+
+
+@pytest.mark.slow
+def test_quick_detection_study_end_to_end(tmp_path):
+    assert run_study("detection", quick=True, out=tmp_path) == 0
+    rows = list(csv.DictReader(open(tmp_path / "detection.csv")))
+    methods = detection.available_methods()
+    per_method = {m: [r for r in rows if r["method"] == m] for m in methods}
+    assert all(per_method.values())
+    report = (tmp_path / "detection_report.md").read_text()
+    assert "| paper | paper (4 x 1 m, 10 m/s) | ideal |" in report
+    for png in ("detection_roc.png", "detection_map.png"):
+        assert (tmp_path / png).stat().st_size > 10_000
+    # ideal sensors: each state is deterministic, and a seized support changes the shapes (exact MAC 0.94)
+    ev = detection.evaluate([{**r, "status": "ok", "valid": r["valid"] == "True",
+                              "mode_shapes": _shapes(r), "positions_m": _positions(r),
+                              "mac_mean": float(r["mac_mean"]), "seed": int(r["seed"]),
+                              "bridge_length": float(r["bridge_length"])}
+                             for r in per_method["paper"] if r["grade"] == "ideal"
+                             and r["geometry"] == detection.PAPER.name])
+    assert ev["support_fixed"]["auc"] == 1.0 and ev["false_alarm"] == 0.0
+
+
+def _shapes(row: dict) -> list[list[float]]:
+    keys = sorted((k for k in row if k.startswith("mode_shapes_")), key=lambda k: tuple(map(int, k.split("_")[2:])))
+    n_modes = max(int(k.split("_")[2]) for k in keys)
+    return [[float(row[k]) for k in keys if int(k.split("_")[2]) == m] for m in range(1, n_modes + 1)]
+
+
+def _positions(row: dict) -> list[float]:
+    keys = sorted((k for k in row if k.startswith("positions_m_")), key=lambda k: int(k.split("_")[-1]))
+    return [float(row[k]) for k in keys]
