@@ -16,6 +16,8 @@ import numpy as np
 
 from bridge_monitor.pass_data import PassData
 
+from .synchronisation import crop_slice
+
 
 class MissingSampleError(ValueError):
     """A run of missing samples too long to bridge; the message names vehicle, sample and gap."""
@@ -42,7 +44,7 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_gap_s: float,
-              vehicle: int = 1, name: str = "signal") -> np.ndarray:
+              vehicle: int = 1, name: str = "signal", used: slice | None = None) -> np.ndarray:
     """``values`` with the ``missing`` samples linearly interpolated in time.
 
     Parameters
@@ -54,11 +56,12 @@ def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_g
         samples, from the valid sample before it to the valid sample after it (to the record's first
         or last stamp at an end of the record, where the nearest valid value is held).
     vehicle, name : the vehicle (1-based) and signal the error message names.
+    used : the samples the estimate uses (default all); runs outside it are filled without a check.
 
     Raises
     ------
     MissingSampleError
-        For the first run longer than ``max_gap_s``, or when no sample is valid.
+        For the first run in ``used`` longer than ``max_gap_s``, or when no sample is valid.
     """
     t = np.asarray(stamps, dtype=float)
     v = np.asarray(values, dtype=float)
@@ -66,9 +69,10 @@ def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_g
     if not valid.any():
         raise MissingSampleError(f"vehicle {vehicle}: {name} has no valid sample in {len(v)}")
     n = len(v)
+    lo, hi, _ = (used or slice(0, n)).indices(n)
     for a, b in zip(*_runs(missing), strict=True):
         gap = t[min(b + 1, n - 1)] - t[max(a - 1, 0)]
-        if gap > max_gap_s:
+        if b >= lo and a < hi and gap > max_gap_s:
             raise MissingSampleError(
                 f"vehicle {vehicle}, sample {a}: {name} missing for {b - a + 1} sample(s), a gap of {gap:.4f} s "
                 f"(max_gap_s = {max_gap_s:g} s can be bridged)"
@@ -78,24 +82,29 @@ def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_g
     return out
 
 
-def fill_missing(pass_data: PassData, config) -> tuple[PassData, int]:
+def fill_missing(pass_data: PassData, config, bounds: tuple[float, float] | None = None) -> tuple[PassData, int]:
     """The pass with every vehicle's missing laser and accelerometer samples filled, and their count.
 
     ``config`` is an :class:`~bridge_monitor.estimation.EstimatorConfig` (``laser_min_range``,
-    ``laser_max_range``, ``accel_range``, ``max_gap_s``). A pass without missing samples is returned
-    as the same object, so the estimate of such a pass does not change in any bit.
+    ``laser_max_range``, ``accel_range``, ``max_gap_s``). ``bounds`` [m] are the route positions of
+    the estimator's crop (``crop_bounds``): only gaps among the samples Steps 1-4 use (``crop_slice``)
+    can refuse the pass, and only those are counted, so a full record and the sync node's window of
+    it give the same answer. None: every sample. A pass without missing samples is returned as the
+    same object, so the estimate of such a pass does not change in any bit.
     """
-    vehicles, count = [], 0
+    vehicles, filled, count = [], False, 0
     for i, rec in enumerate(pass_data.vehicles, start=1):
+        used = crop_slice(rec.distance, *bounds) if bounds is not None else slice(0, len(rec))
         changes = {}
         for name, mask in (
             ("specific_force", accel_missing(rec.specific_force, config.accel_range)),
             ("laser_range", laser_missing(rec.laser_range, config.laser_min_range, config.laser_max_range)),
         ):
             if mask.any():
-                changes[name] = fill_gaps(rec.stamps, getattr(rec, name), mask, config.max_gap_s, i, name)
-                count += int(mask.sum())
+                changes[name] = fill_gaps(rec.stamps, getattr(rec, name), mask, config.max_gap_s, i, name, used)
+                count += int(mask[used].sum())
         vehicles.append(dataclasses.replace(rec, **changes) if changes else rec)
-    if not count:
+        filled = filled or bool(changes)
+    if not filled:
         return pass_data, 0
     return dataclasses.replace(pass_data, vehicles=tuple(vehicles)), count

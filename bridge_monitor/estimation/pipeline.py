@@ -205,11 +205,16 @@ class Estimator:
     def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
         """Prepare a pass; returns an invalid Assessment instead when it cannot be assessed."""
         try:
-            self._prepared = self._prepare(fill_missing(pass_data, self.config)[0])
+            self._prepared = self._prepare(self._fill(pass_data)[0])
         except (_Invalid, MissingSampleError) as exc:
             self._prepared = None
             return self._invalid(pass_data, exc)
         return self._prepared
+
+    def _fill(self, pass_data: PassData) -> tuple[PassData, int]:
+        """Missing samples filled (missing_samples.py); gaps count only among the cropped samples."""
+        return fill_missing(pass_data, self.config, crop_bounds(self.config, pass_data.bridge_start,
+                                                                pass_data.bridge_length))
 
     def _invalid(self, pass_data: PassData, exc: Exception) -> Assessment:
         return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
@@ -373,7 +378,7 @@ class Estimator:
     def intermediates(self, pass_data: PassData) -> Intermediates | Assessment:
         """Steps 1-3 results (or an invalid Assessment). Missing samples are filled first (missing_samples.py)."""
         try:
-            pass_data, filled = fill_missing(pass_data, self.config)
+            pass_data, filled = self._fill(pass_data)
         except MissingSampleError as exc:
             return self._invalid(pass_data, exc)
         if not self._same_pass(pass_data):

@@ -96,15 +96,32 @@ def test_clipped_accelerometer_samples_are_missing_when_the_full_scale_is_known(
     assert estimate(bad).mac_mean != known.mac_mean  # without a full scale the spike is a number, as before
 
 
+def _on_bridge(rec, x=30.0):
+    return int(np.searchsorted(rec.distance, x))
+
+
 def test_a_run_of_no_returns_longer_than_max_gap_refuses_the_pass(synthetic):
     p = synthetic.pass_data
-    bad = _with(p, 3, laser_range=_put(p.vehicles[3].laser_range, slice(1500, 1503), np.inf))  # off the bridge:
-    # every sample of the record is checked, not only the crop (docs/estimation.md, "Missing samples")
+    k = _on_bridge(p.vehicles[3])
+    bad = _with(p, 3, laser_range=_put(p.vehicles[3].laser_range, slice(k, k + 3), np.inf))
     a = estimate(bad)
     assert not a.valid and a.mac_mean is None
-    assert a.reason.startswith("vehicle 4, sample 1500: laser_range missing for 3 sample(s)"), a.reason
-    assert "max_gap_s" in a.reason and "\n" not in a.reason
+    assert a.reason.startswith(f"vehicle 4, sample {k}: laser_range missing for 3 sample(s), a gap of 0.0040 s")
+    assert "max_gap_s = 0.0025 s" in a.reason and "\n" not in a.reason
     assert estimate(bad, EstimatorConfig(max_gap_s=0.01)).valid
+
+
+def test_gaps_outside_the_samples_the_estimate_uses_are_filled_but_neither_refused_nor_counted(synthetic):
+    p = synthetic.pass_data
+    far = _on_bridge(p.vehicles[3], 10.0)  # sample 700, 9 m before the crop starts (bridge start - 1 m)
+    bad = _with(p, 3, laser_range=_put(p.vehicles[3].laser_range, slice(far, far + 50), np.inf))
+    a = estimate(bad)
+    assert a.valid and a.window["missing_samples_filled"] == 0
+    assert a.mac_mean == estimate(p).mac_mean  # those samples never enter Steps 1-4
+    with pytest.raises(MissingSampleError, match="sample 700"):
+        fill_missing(bad, EstimatorConfig())  # without bounds every sample is checked
+    filled, count = fill_missing(bad, EstimatorConfig(max_gap_s=0.1))  # ... and counted
+    assert count == 50 and np.all(np.isfinite(filled.vehicles[3].laser_range))
 
 
 def test_nan_stays_invalid_next_to_missing_samples(synthetic):
@@ -119,7 +136,7 @@ def test_prepared_runs_fill_too_and_reuse_the_prepared_pass(synthetic):
     est = Estimator()
     est.prepare(p)
     prepared = est._prepared
-    noisy = _with(p, 1, laser_range=_put(p.vehicles[1].laser_range, 1000, np.inf))
+    noisy = _with(p, 1, laser_range=_put(p.vehicles[1].laser_range, _on_bridge(p.vehicles[1]), np.inf))
     a = est.run(noisy)
     assert a.valid and a.window["missing_samples_filled"] == 1 and est._prepared is prepared
     assert a.to_dict() == estimate(noisy).to_dict()

@@ -17,7 +17,9 @@ from scipy import signal
 
 from bridge_monitor import messages
 from bridge_monitor.errors import ScenarioError
-from bridge_monitor.estimation import estimate
+from bridge_monitor.estimation import EstimatorConfig, estimate
+from bridge_monitor.estimation.pipeline import crop_bounds
+from bridge_monitor.estimation.synchronisation import crop_slice
 from bridge_monitor.pass_data import PassData, VehicleRecord
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
@@ -167,8 +169,11 @@ def test_realistic_scenarios_load_simulate_and_are_assessed(realistic):
         {"type": "support_rotation_fixed", "support": "left"}]
     a = estimate(realistic.pass_data)
     assert a.valid, a.reason  # dropouts are filled, not refused
-    assert a.window["missing_samples_filled"] == sum(np.isposinf(v.laser_range).sum()
-                                                     for v in realistic.pass_data.vehicles)
+    p = realistic.pass_data
+    crop = [crop_slice(v.distance, *crop_bounds(EstimatorConfig(), p.bridge_start, p.bridge_length))
+            for v in p.vehicles]
+    in_crop = sum(int(np.isposinf(v.laser_range[c]).sum()) for v, c in zip(p.vehicles, crop, strict=True))
+    assert a.window["missing_samples_filled"] == in_crop > 0  # the samples Steps 1-4 use
 
 
 @pytest.mark.parametrize(
@@ -217,8 +222,10 @@ def test_the_sync_core_passes_no_returns_through_and_the_estimator_fills_them(re
     out = PassAssembler(p.vehicle_count, p.bridge_start, p.bridge_length).feed(messages.sensor_stream(p))
     assert len(out) == 1 and out[0].ok
     assert any(np.isposinf(v.laser_range).any() for v in out[0].pass_data.vehicles)
-    live = estimate(out[0].pass_data)
+    live, offline = estimate(out[0].pass_data), estimate(p)
     assert live.valid and live.window["missing_samples_filled"] > 0
+    assert live.mac_mean == offline.mac_mean
+    assert live.window["missing_samples_filled"] == offline.window["missing_samples_filled"]
 
 
 def test_no_returns_are_written_to_a_bag_as_plus_inf_and_read_back(realistic, tmp_path):
@@ -228,4 +235,6 @@ def test_no_returns_are_written_to_a_bag_as_plus_inf_and_read_back(realistic, tm
     (back,) = read_passes(bag)
     assert sum(int(np.isposinf(v.laser_range).sum()) for v in back.vehicles) > 0
     assert not any(np.isnan(v.laser_range).any() for v in back.vehicles)
-    assert estimate(back).mac_mean == estimate(realistic.pass_data).mac_mean  # the fills inside the window agree
+    a, b = estimate(back), estimate(realistic.pass_data)
+    assert a.mac_mean == b.mac_mean  # the fills inside the window agree
+    assert a.window["missing_samples_filled"] == b.window["missing_samples_filled"]
