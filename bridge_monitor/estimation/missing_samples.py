@@ -53,10 +53,11 @@ def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_g
     values : (n,) signal; NaN samples are left as they are (invalid, not missing).
     missing : (n,) bool mask of missing samples.
     max_gap_s : longest time without a measurement that may be bridged [s]: for a run of missing
-        samples, from the valid sample before it to the valid sample after it (to the record's first
-        or last stamp at an end of the record, where the nearest valid value is held).
+        samples, from the valid sample before it to the valid sample after it (to the first stamp, or
+        the last stamp of ``used``, at an end, where the nearest valid value is held).
     vehicle, name : the vehicle (1-based) and signal the error message names.
-    used : the samples the estimate uses (default all); runs outside it are filled without a check.
+    used : the samples the estimate uses (default all); runs outside it are filled without a check,
+        and the samples after it are not used to fill those in it.
 
     Raises
     ------
@@ -71,14 +72,24 @@ def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_g
     n = len(v)
     lo, hi, _ = (used or slice(0, n)).indices(n)
     for a, b in zip(*_runs(missing), strict=True):
-        gap = t[min(b + 1, n - 1)] - t[max(a - 1, 0)]
-        if b >= lo and a < hi and gap > max_gap_s:
+        if b < lo or a >= hi:
+            continue
+        gap = t[min(b + 1, hi - 1)] - t[max(a - 1, 0)]  # the end of `used` counts as the record's end
+        if gap > max_gap_s:
             raise MissingSampleError(
                 f"vehicle {vehicle}, sample {a}: {name} missing for {b - a + 1} sample(s), a gap of {gap:.4f} s "
                 f"(max_gap_s = {max_gap_s:g} s can be bridged)"
             )
+    # Up to the end of `used`, fill from samples up to there only: a record that ends there (the sync
+    # node's window at a constant speed) then gives the same values as the full record.
     out = v.copy()
-    out[missing] = np.interp(t[missing], t[valid], v[valid])
+    upto = np.arange(n) < hi
+    head, known = missing & upto, valid & upto
+    if not known.any():
+        known = valid
+    out[head] = np.interp(t[head], t[known], v[known])
+    tail = missing & ~upto
+    out[tail] = np.interp(t[tail], t[valid], v[valid])
     return out
 
 

@@ -16,6 +16,8 @@ from bridge_monitor.estimation.missing_samples import (
     fill_missing,
     laser_missing,
 )
+from bridge_monitor.estimation.pipeline import crop_bounds
+from bridge_monitor.estimation.synchronisation import crop_slice
 
 
 def _with(pass_data, v, **changes):
@@ -159,3 +161,22 @@ def test_prepared_runs_fill_too_and_reuse_the_prepared_pass(synthetic):
 def test_bad_missing_sample_settings_name_the_key(kwargs, key):
     with pytest.raises(InputError, match=f"^estimation config: {key} "):
         EstimatorConfig(**kwargs)
+
+
+def test_a_gap_at_the_crop_end_gives_what_a_record_ending_there_gives(synthetic):
+    # The sync node's window of a constant-speed pass ends at the crop end; the full record goes on.
+    p = synthetic.pass_data
+    bounds = crop_bounds(EstimatorConfig(), p.bridge_start, p.bridge_length)
+    stops = [crop_slice(v.distance, *bounds).stop for v in p.vehicles]
+    cut = dataclasses.replace(p, vehicles=tuple(v.slice(slice(0, k)) for v, k in zip(p.vehicles, stops, strict=True)))
+    assert estimate(cut).mac_mean == estimate(p).mac_mean  # the premise: nothing after the crop is used
+    r = p.vehicles[2].laser_range
+    full = _with(p, 2, laser_range=_put(r, stops[2] - 1, np.inf))
+    window = _with(cut, 2, laser_range=_put(r[:stops[2]], stops[2] - 1, np.inf))
+    a, b = estimate(full), estimate(window)
+    assert a.valid and a.window["missing_samples_filled"] == b.window["missing_samples_filled"] == 1
+    assert a.mac_mean == b.mac_mean
+    k = stops[2] - 1
+    f_full = fill_missing(full, EstimatorConfig(), bounds)[0].vehicles[2].laser_range[k]
+    f_window = fill_missing(window, EstimatorConfig(), bounds)[0].vehicles[2].laser_range[k]
+    assert f_full == f_window == r[k - 1] != r[k]  # held, not interpolated towards a sample the window lacks
