@@ -16,6 +16,8 @@ from bridge_monitor.estimation.missing_samples import (
     fill_missing,
     laser_missing,
 )
+from bridge_monitor.estimation.pipeline import crop_bounds
+from bridge_monitor.estimation.synchronisation import crop_slice
 
 
 def _with(pass_data, v, **changes):
@@ -96,15 +98,32 @@ def test_clipped_accelerometer_samples_are_missing_when_the_full_scale_is_known(
     assert estimate(bad).mac_mean != known.mac_mean  # without a full scale the spike is a number, as before
 
 
+def _on_bridge(rec, x=30.0):
+    return int(np.searchsorted(rec.distance, x))
+
+
 def test_a_run_of_no_returns_longer_than_max_gap_refuses_the_pass(synthetic):
     p = synthetic.pass_data
-    bad = _with(p, 3, laser_range=_put(p.vehicles[3].laser_range, slice(1500, 1503), np.inf))  # off the bridge:
-    # every sample of the record is checked, not only the crop (docs/estimation.md, "Missing samples")
+    k = _on_bridge(p.vehicles[3])
+    bad = _with(p, 3, laser_range=_put(p.vehicles[3].laser_range, slice(k, k + 3), np.inf))
     a = estimate(bad)
     assert not a.valid and a.mac_mean is None
-    assert a.reason.startswith("vehicle 4, sample 1500: laser_range missing for 3 sample(s)"), a.reason
-    assert "max_gap_s" in a.reason and "\n" not in a.reason
+    assert a.reason.startswith(f"vehicle 4, sample {k}: laser_range missing for 3 sample(s), a gap of 0.0040 s")
+    assert "max_gap_s = 0.0025 s" in a.reason and "\n" not in a.reason
     assert estimate(bad, EstimatorConfig(max_gap_s=0.01)).valid
+
+
+def test_gaps_outside_the_samples_the_estimate_uses_are_filled_but_neither_refused_nor_counted(synthetic):
+    p = synthetic.pass_data
+    far = _on_bridge(p.vehicles[3], 10.0)  # sample 700, 9 m before the crop starts (bridge start - 1 m)
+    bad = _with(p, 3, laser_range=_put(p.vehicles[3].laser_range, slice(far, far + 50), np.inf))
+    a = estimate(bad)
+    assert a.valid and a.window["missing_samples_filled"] == 0
+    assert a.mac_mean == estimate(p).mac_mean  # those samples never enter Steps 1-4
+    with pytest.raises(MissingSampleError, match="sample 700"):
+        fill_missing(bad, EstimatorConfig())  # without bounds every sample is checked
+    filled, count = fill_missing(bad, EstimatorConfig(max_gap_s=0.1))  # ... and counted
+    assert count == 50 and np.all(np.isfinite(filled.vehicles[3].laser_range))
 
 
 def test_nan_stays_invalid_next_to_missing_samples(synthetic):
@@ -119,7 +138,7 @@ def test_prepared_runs_fill_too_and_reuse_the_prepared_pass(synthetic):
     est = Estimator()
     est.prepare(p)
     prepared = est._prepared
-    noisy = _with(p, 1, laser_range=_put(p.vehicles[1].laser_range, 1000, np.inf))
+    noisy = _with(p, 1, laser_range=_put(p.vehicles[1].laser_range, _on_bridge(p.vehicles[1]), np.inf))
     a = est.run(noisy)
     assert a.valid and a.window["missing_samples_filled"] == 1 and est._prepared is prepared
     assert a.to_dict() == estimate(noisy).to_dict()
@@ -142,3 +161,22 @@ def test_prepared_runs_fill_too_and_reuse_the_prepared_pass(synthetic):
 def test_bad_missing_sample_settings_name_the_key(kwargs, key):
     with pytest.raises(InputError, match=f"^estimation config: {key} "):
         EstimatorConfig(**kwargs)
+
+
+def test_a_gap_at_the_crop_end_gives_what_a_record_ending_there_gives(synthetic):
+    # The sync node's window of a constant-speed pass ends at the crop end; the full record goes on.
+    p = synthetic.pass_data
+    bounds = crop_bounds(EstimatorConfig(), p.bridge_start, p.bridge_length)
+    stops = [crop_slice(v.distance, *bounds).stop for v in p.vehicles]
+    cut = dataclasses.replace(p, vehicles=tuple(v.slice(slice(0, k)) for v, k in zip(p.vehicles, stops, strict=True)))
+    assert estimate(cut).mac_mean == estimate(p).mac_mean  # the premise: nothing after the crop is used
+    r = p.vehicles[2].laser_range
+    full = _with(p, 2, laser_range=_put(r, stops[2] - 1, np.inf))
+    window = _with(cut, 2, laser_range=_put(r[:stops[2]], stops[2] - 1, np.inf))
+    a, b = estimate(full), estimate(window)
+    assert a.valid and a.window["missing_samples_filled"] == b.window["missing_samples_filled"] == 1
+    assert a.mac_mean == b.mac_mean
+    k = stops[2] - 1
+    f_full = fill_missing(full, EstimatorConfig(), bounds)[0].vehicles[2].laser_range[k]
+    f_window = fill_missing(window, EstimatorConfig(), bounds)[0].vehicles[2].laser_range[k]
+    assert f_full == f_window == r[k - 1] != r[k]  # held, not interpolated towards a sample the window lacks
