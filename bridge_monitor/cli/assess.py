@@ -22,6 +22,7 @@ from bridge_monitor.estimation import (
     save_baseline,
     summarise,
 )
+from bridge_monitor.estimation.baseline import json_numbers
 
 
 def register(sub) -> None:
@@ -75,7 +76,7 @@ def _check_fresh(sc, n: int, baseline) -> None:
     seeds = info.get("noise_seeds")
     if info.get("source") != "simulated" or not isinstance(seeds, list) or len(seeds) != 2:
         return
-    mine, theirs = sc.to_dict(), info.get("scenario")
+    mine, theirs = json_numbers(sc.to_dict()), info.get("scenario")
     if not isinstance(theirs, dict):
         return
     seed = mine["sensors"].pop("noise_seed")

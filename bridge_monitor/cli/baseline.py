@@ -80,17 +80,17 @@ def estimate_all(estimator, passes, total: int, desc: str = "estimating") -> lis
 
 
 def _bag_sources(paths) -> list[dict]:
-    import yaml
-
+    from bridge_monitor.errors import ScenarioError
     from bridge_monitor.rosbag_io import open_bag
     from bridge_monitor.rosbag_io.writer import KEY_SCENARIO
+    from bridge_monitor.scenario import load_scenario, yaml_load
 
     out = []
     for path in paths:
         text = open_bag(path).custom.get(KEY_SCENARIO)
-        try:
-            scenario = yaml.safe_load(text) if text else None
-        except yaml.YAMLError:
+        try:  # the full scenario (a bag stores only the keys that differ from the defaults)
+            scenario = load_scenario(yaml_load(text, f"bag {path} scenario")).to_dict() if text else None
+        except ScenarioError:
             scenario = None
         out.append({"bag": str(path), "scenario": scenario})
     return out

@@ -217,7 +217,7 @@ def save_learned_baseline(baseline: Baseline, path) -> str:
         "threshold": float(baseline.threshold),
         "healthy_macs": [float(v) for v in baseline.healthy_macs],
     }
-    doc |= {k: v for k, v in baseline.info.items() if k not in doc}
+    doc |= {k: json_numbers(v) for k, v in baseline.info.items() if k not in doc}
     data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
@@ -227,6 +227,18 @@ def save_learned_baseline(baseline: Baseline, path) -> str:
     except OSError as exc:
         raise InputError(f"cannot write baseline {p}: {exc.strerror or exc}") from exc
     return content_id(data)
+
+
+def json_numbers(value):
+    """JSON has no inf or NaN: in the description (scenario, config) they are written as the strings
+    "inf", "-inf" and "nan", which YAML 1.2 and Python's float() read back."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: json_numbers(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_numbers(v) for v in value]
+    return value
 
 
 def content_id(data: bytes) -> str:

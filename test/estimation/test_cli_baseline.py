@@ -15,6 +15,7 @@ from scipy import stats
 
 from bridge_monitor import __version__
 from bridge_monitor.cli import main
+from bridge_monitor.estimation.baseline import json_numbers
 from bridge_monitor.scenario import load_scenario
 
 NOISE = "sensors.noise=0.01"
@@ -43,7 +44,8 @@ def test_build_stores_what_it_was_built_under(built):
     doc = json.loads(built.read_text())
     assert doc["format"] == "bridge_monitor.baseline/2" and doc["method"] == "paper"
     assert doc["package_version"] == __version__ and datetime.fromisoformat(doc["created_utc"]).tzinfo is not None
-    assert doc["scenario"] == load_scenario("intact", [NOISE]).to_dict() and doc["noise_seeds"] == [0, 199]
+    assert doc["scenario"] == json_numbers(load_scenario("intact", [NOISE]).to_dict())
+    assert doc["noise_seeds"] == [0, 199]
     assert doc["bridge_length_m"] == 30.0 and doc["positions_m"] == [7.5, 15.0, 22.5]
     macs = doc["healthy_macs"]
     assert len(macs) == 100 and doc["passes"] == {"valid": 200, "invalid": 0, "shapes_from": 100, "macs_from": 100}
