@@ -1,0 +1,396 @@
+"""Sub-count position alignment of the vehicles by the road profile each of them measures.
+
+Step 2 (paper Eqs. 5-7) subtracts two vehicles' forced displacements u = w + r at the same
+position, so a follower's position error dx leaves about r'(x) dx of roughness in the difference.
+Tire counts give positions to about a count (1 mm .. 2 cm) plus a per-vehicle scale error of the
+wheel circumference (1e-4 .. 1e-3 of the distance travelled). Every vehicle measures the same
+road r(x), so the follower's Step-1 output u_f(x), high-passed in space, is the leader's u_l(x)
+shifted by the follower's position error relative to the leader. This module estimates that
+shift as a smooth function c(x) and returns corrected follower positions x_f + c(x_f), in the
+leader's position frame.
+
+Procedure (docs/robust_alignment.md, "Road-profile alignment"):
+
+1. Resample both u(x) on one uniform position grid (cubic spline against each vehicle's own
+   positions, samples with NaN dropped; grid points inside a gap get zero weight).
+2. Zero-phase Butterworth band-pass in space, ``band`` cycle/m (default 1.5..12): below, the
+   bridge deflection (static and at the bridge frequencies, f/v cycle/m), the body motion left
+   in u and the integration drift; above, no road content and only noise. Grid points within
+   1/f_lo of an end or a gap get zero weight (filter transients).
+3. Normalised cross-correlation by FFT over lags |lag| <= the count bound; its peak (parabolic
+   sub-sample) starts the fit. The bound is where the counts say the position can be:
+   ``quantum`` (count step) plus twice ``scale_max`` x the distance travelled, plus 1 mm.
+4. Gauss-Newton least squares of u_l(x + c(x)) - u_f(x) over c = offset + scale (x - x_m)
+   (``knot_spacing`` None) or a cubic spline in x with knots every ``knot_spacing`` metres.
+
+Decision rule (``used``): the correction is applied only if each of these holds, otherwise
+x is returned unchanged with ``used=False`` and the reason: enough weighted overlap
+(``min_overlap`` m); a profile in the band (rms >= ``min_rms`` on both vehicles: a smooth road
+has none); a correlation peak >= ``min_correlation``; the peak inside the count bound (not at
+its edge) and unambiguous (no other lobe within the bound reaching ``ambiguity`` x the peak: a
+periodic road); Gauss-Newton converged; |c| <= the bound everywhere; and the correction's
+standard error (residual scatter over the band's independent samples) <= ``max_sigma``.
+So a used correction never moves a position by more than the count bound, and an unused
+one leaves the counts as they are.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BSpline, CubicSpline
+from scipy.signal import butter, sosfiltfilt
+
+#: Default spatial band [cycle/m]: see the module docstring and docs/robust_alignment.md.
+DEFAULT_BAND = (1.5, 12.0)
+#: Default position grid step [m] (12 cycle/m is sampled 16x; the spline interpolates between).
+DEFAULT_GRID_STEP = 0.005
+#: Count step assumed when the caller gives none [m] (real vans: 1-2 cm).
+DEFAULT_QUANTUM = 0.02
+#: Largest wheel-circumference scale error per vehicle assumed in the count bound.
+DEFAULT_SCALE_MAX = 1e-3
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """A follower's positions refined by the road profile, in the leader's position frame."""
+
+    x: np.ndarray  # corrected follower positions (same shape as x_follower) [m]
+    offset_m: float  # mean correction applied [m]
+    scale: float  # fitted scale correction (1 + s), or 1.0 if not fitted
+    residual_rms: float  # rms of the high-passed profile mismatch after alignment [m]
+    correlation: float  # normalised cross-correlation peak (0..1), a quality measure
+    used: bool  # False when the alignment was judged unreliable and x is the input
+    reason: str = ""  # why it was not used ("" when used)
+    sigma_m: float = math.nan  # standard error of the correction (largest over the fitted range) [m]
+
+
+@dataclass
+class _Grid:
+    x: np.ndarray  # uniform position grid [m]
+    h: float  # grid step [m]
+
+
+def _resample(x, u, grid: _Grid, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """u(x) on the grid by a cubic spline of the finite samples; (values, valid) with gaps invalid."""
+    x, u = np.asarray(x, dtype=float).ravel(), np.asarray(u, dtype=float).ravel()
+    ok = np.isfinite(x) & np.isfinite(u)
+    xs, us = x[ok], u[ok]
+    order = np.argsort(xs, kind="stable")
+    xs, us = xs[order], us[order]
+    keep = np.concatenate([[True], np.diff(xs) > 0])
+    xs, us = xs[keep], us[keep]
+    g = grid.x
+    if xs.size < 4:
+        return np.zeros_like(g), np.zeros(g.shape, dtype=bool)
+    j = np.clip(np.searchsorted(xs, g), 1, xs.size - 1)
+    valid = (g >= xs[0]) & (g <= xs[-1]) & (xs[j] - xs[j - 1] <= gap)
+    values = np.interp(g, xs, us)  # linear through gaps and beyond the ends (zero weight there)
+    values[valid] = CubicSpline(xs, us)(g[valid])
+    return values, valid
+
+
+def _erode(valid: np.ndarray, k: int) -> np.ndarray:
+    """valid with k grid points removed next to every invalid point and at both ends."""
+    bad = np.concatenate([np.ones(k, dtype=bool), ~valid, np.ones(k, dtype=bool)]).astype(np.int64)
+    c = np.concatenate([[0], np.cumsum(bad)])
+    n = valid.size
+    idx = np.arange(n) + k  # position of grid point i in the padded array
+    window = c[idx + k + 1] - c[idx - k]
+    return window == 0
+
+
+def _smooth(values: np.ndarray, valid: np.ndarray, h: float, spacing: float) -> np.ndarray:
+    """Least-squares cubic spline (knots ``spacing`` m apart) through the valid points, on the whole grid.
+
+    Subtracted before the band-pass, it takes the long waves (deflection, drift: millimetres) out, so
+    that the zeros put into gaps and beyond the ends make only roughness-sized steps for the filter.
+    """
+    n = values.size
+    span = (n - 1) * h
+    basis = _Basis(0.0, span, spacing)
+    idx = np.flatnonzero(valid)
+    if idx.size < 4:
+        return np.zeros(n)
+    b = BSpline.design_matrix(idx * h, basis.knots, 3)
+    a = (b.T @ b).toarray()
+    d2 = basis.penalty()
+    a += 1e-9 * max(np.trace(a), 1.0) / basis.size * (d2.T @ d2)  # spans without data: straight
+    coef = np.linalg.solve(a, b.T @ values[idx])
+    return BSpline.design_matrix(np.arange(n) * h, basis.knots, 3) @ coef
+
+
+def band_profile(values: np.ndarray, valid: np.ndarray, h: float, band=DEFAULT_BAND) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-phase band-pass in space of a profile on a uniform grid of step h [m].
+
+    Parameters
+    ----------
+    values, valid : (n,) profile [m] and the grid points that hold data.
+    h : grid step [m].
+    band : (low, high) cut-offs [cycle/m] of a 4th-order Butterworth run forwards and backwards.
+
+    Returns
+    -------
+    (filtered profile, weights): weights are 1 where the filter had data for 1/low either side.
+    """
+    lo, hi = band
+    nyq = 0.5 / h
+    sos = butter(4, [lo / nyq, min(hi / nyq, 0.99)], btype="bandpass", output="sos")
+    y = np.asarray(values, dtype=float) - _smooth(values, valid, h, 1.0 / lo)
+    y[~valid] = 0.0
+    out = sosfiltfilt(sos, y)
+    w = _erode(valid, math.ceil(1.0 / (lo * h)))
+    return out, w.astype(float)
+
+
+def _xcorr(a, b, wa, wb, max_lag: int) -> np.ndarray:
+    """Normalised cross-correlation rho(lag) = sum a(i+lag) b(i) / sqrt(overlap energies), lag in [-L, L]."""
+    n = a.size
+    nfft = 1 << math.ceil(math.log2(n + max_lag + 1))
+
+    def corr(p, q):
+        c = np.fft.irfft(np.fft.rfft(p, nfft) * np.conj(np.fft.rfft(q, nfft)), nfft)
+        return np.concatenate([c[nfft - max_lag:], c[:max_lag + 1]])
+
+    num = corr(a, b)
+    ea = corr(a * a, wb)
+    eb = corr(wa, b * b)
+    den = np.sqrt(np.clip(ea, 0, None) * np.clip(eb, 0, None))
+    return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+
+
+def _peak(rho: np.ndarray, ambiguity: float) -> tuple[float, float, str]:
+    """(sub-sample lag index from -L, peak value, problem or '') of a correlation over lags -L..L."""
+    k = int(np.argmax(rho))
+    peak = float(rho[k])
+    if k == 0 or k == rho.size - 1:
+        return float(k), peak, "correlation peak at the edge of the count bound"
+    # main lobe: down to the first zero crossings either side of the peak
+    left = np.flatnonzero(rho[:k] <= 0)
+    right = np.flatnonzero(rho[k:] <= 0)
+    lo = left[-1] if left.size else 0
+    hi = k + right[0] if right.size else rho.size - 1
+    inner = rho[1:-1]
+    local = np.flatnonzero((inner >= rho[:-2]) & (inner >= rho[2:])) + 1
+    others = local[(local < lo) | (local > hi)]
+    if others.size and rho[others].max() >= ambiguity * peak:
+        return float(k), peak, (f"ambiguous correlation: a second peak {rho[others].max():.2f} against "
+                                f"{peak:.2f} within the count bound (periodic road?)")
+    y0, y1, y2 = rho[k - 1], rho[k], rho[k + 1]
+    den = y0 - 2 * y1 + y2
+    frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    return k + float(np.clip(frac, -0.5, 0.5)), peak, ""
+
+
+class _Basis:
+    """The correction c(x) = B(x) theta: offset + scale (knot_spacing None) or a cubic spline in x."""
+
+    def __init__(self, lo: float, hi: float, knot_spacing: float | None):
+        self.lo, self.hi = lo, hi
+        self.mid, self.half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-9)
+        self.knots = None
+        if knot_spacing is not None:
+            n = max(1, round((hi - lo) / knot_spacing))
+            inner = np.linspace(lo, hi, n + 1)
+            self.knots = np.concatenate([[lo] * 3, inner, [hi] * 3])
+
+    @property
+    def size(self) -> int:
+        return 2 if self.knots is None else self.knots.size - 4
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self.knots is None:
+            return np.column_stack([np.ones_like(x), (x - self.mid) / self.half])
+        return BSpline.design_matrix(np.clip(x, self.lo, self.hi), self.knots, 3).toarray()
+
+    def start(self, offset: float) -> np.ndarray:
+        """Coefficients of the constant correction ``offset`` (B-splines sum to one)."""
+        return np.array([offset, 0.0]) if self.knots is None else np.full(self.size, offset)
+
+    def penalty(self) -> np.ndarray:
+        """Second differences of the coefficients (keeps knot spans without data determined)."""
+        if self.knots is None:
+            return np.zeros((0, 2))
+        return np.diff(np.eye(self.size), 2, axis=0)
+
+
+def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, iters=25, tol=1e-8):
+    """Least squares of lead(x + B theta) - uf over theta; (theta, weights, residual, normal matrix, converged)."""
+    b = basis(xg)
+    d2 = basis.penalty()
+    converged = False
+    for _ in range(iters):
+        xs = xg + b @ theta
+        m = wf * lead_ok(xs)
+        r = lead(xs) - uf
+        jac = lead(xs, 1)[:, None] * b
+        jw = jac * m[:, None]
+        a = jw.T @ jac
+        ridge = 1e-9 * max(np.trace(a), 1e-30) / basis.size * (d2.T @ d2)
+        try:
+            step = -np.linalg.solve(a + ridge, jw.T @ r)
+        except np.linalg.LinAlgError:
+            return theta, m, r, a, False
+        theta = theta + step
+        if np.max(np.abs(b @ step)) < tol:
+            converged = True
+            break
+    xs = xg + b @ theta
+    m = wf * lead_ok(xs)
+    return theta, m, lead(xs) - uf, a, converged
+
+
+def _unused(x, reason, correlation=math.nan, residual=math.nan) -> Alignment:
+    return Alignment(x=np.array(x, dtype=float, copy=True), offset_m=0.0, scale=1.0, residual_rms=float(residual),
+                     correlation=float(correlation), used=False, reason=reason)
+
+
+def _checked(t, x, u, who):
+    t, x, u = (np.asarray(a, dtype=float) for a in (t, x, u))
+    if not (t.shape == x.shape == u.shape) or x.ndim != 1:
+        raise ValueError(f"align_follower: {who} stamps, positions and displacements must be 1-D of one length, "
+                         f"got shapes {t.shape}, {x.shape}, {u.shape}")
+    ok = np.isfinite(t)
+    return x, np.where(ok, x, np.nan), np.where(ok, u, np.nan)
+
+
+def _grid_profiles(xl, ul, xf, uf, h, pad, band):
+    """Both profiles band-passed on one uniform grid: (grid, leader, leader weight, follower, follower weight)."""
+    finite = np.concatenate([xl[np.isfinite(xl)], xf[np.isfinite(xf)]])
+    lo, hi = finite.min() - pad, finite.max() + pad
+    grid = _Grid(lo + h * np.arange(math.ceil((hi - lo) / h) + 1), h)
+    out = [grid]
+    for x, u in ((xl, ul), (xf, uf)):
+        dx = np.diff(np.sort(x[np.isfinite(x) & np.isfinite(u)]))
+        gap = 3.0 * float(np.median(dx)) if dx.size else 0.0
+        values, valid = _resample(x, u, grid, max(gap, 2 * h))
+        out.extend(band_profile(values, valid, h, band))
+    return out
+
+
+def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=None, scale_max=DEFAULT_SCALE_MAX,
+                   travelled=None, max_offset=None, band=DEFAULT_BAND, grid_step=DEFAULT_GRID_STEP,
+                   knot_spacing=None, min_overlap=4.0, min_rms=1e-6, min_correlation=0.5, ambiguity=0.8,
+                   max_sigma=None) -> Alignment:
+    """Refine a follower's count-based positions x_foll [m] so its road profile u_foll(x) matches the
+    leader's u_lead(x). t_* stamps [s], x_* positions from the count fit [m] (any common frame), u_*
+    forced displacement [m] (Step 1 output, drift included). Vehicle 1 (leader) is the reference.
+
+    Parameters
+    ----------
+    t_lead, x_lead, u_lead, t_foll, x_foll, u_foll : (n,) arrays per vehicle; samples with a NaN stamp,
+        position or displacement are ignored (dropouts).
+    quantum : count step q [m] (None: DEFAULT_QUANTUM, 2 cm).
+    scale_max : largest |circumference scale error| of one vehicle.
+    travelled : distance from the counters' start to the data's far end [m] (None: the largest |x|, right
+        when x is in the route frame, whose origin is the start marker).
+    max_offset : the count bound [m]; None: q + 2 scale_max travelled + 1 mm.
+    band : spatial band (low, high) [cycle/m] in which the profiles are compared.
+    grid_step : position grid step [m].
+    knot_spacing : None fits offset + scale; a number [m] fits a cubic spline correction with knots that far
+        apart (follows a slowly varying count-fit error).
+    min_overlap, min_rms, min_correlation, ambiguity, max_sigma : the decision rule (module docstring);
+        max_sigma None is q / 10.
+
+    Returns
+    -------
+    Alignment; ``x`` is x_foll + c(x_foll) when ``used``, else a copy of x_foll.
+    """
+    x_in, xf, uf = _checked(t_foll, x_foll, u_foll, "follower")
+    xl, ul = _checked(t_lead, x_lead, u_lead, "leader")[1:]
+    q = DEFAULT_QUANTUM if quantum is None else float(quantum)
+    if not np.isfinite(xl).any() or not np.isfinite(xf).any():
+        return _unused(x_in, "no finite positions")
+    trav = float(np.nanmax(np.abs(np.concatenate([xl, xf])))) if travelled is None else float(travelled)
+    bound = q + 2.0 * scale_max * trav + 1e-3 if max_offset is None else float(max_offset)
+    sigma_max = 0.1 * q if max_sigma is None else float(max_sigma)
+    h = float(grid_step)
+    grid, al, wl, af, wf = _grid_profiles(xl, ul, xf, uf, h, bound + h, band)
+    overlap = float(np.sum(wl * wf)) * h
+    if overlap < min_overlap:
+        return _unused(x_in, f"profiles overlap over {overlap:.2f} m < {min_overlap} m")
+    rms = [math.sqrt(np.sum(w * a * a) / max(np.sum(w), 1.0)) for a, w in ((al, wl), (af, wf))]
+    if min(rms) < min_rms:
+        return _unused(x_in, f"no road profile in the band {band[0]}..{band[1]} cycle/m "
+                             f"(rms {min(rms) * 1e6:.2f} um < {min_rms * 1e6:.2f} um): smooth road?")
+    lags = math.ceil(bound / h)
+    rho = _xcorr(al * wl, af * wf, wl, wf, lags)
+    k, peak, problem = _peak(rho, ambiguity)
+    if problem or peak < min_correlation:
+        return _unused(x_in, problem or f"correlation {peak:.2f} < {min_correlation}", peak)
+    return _refine(x_in, grid, al, wl, af, wf, (k - lags) * h, peak, bound, sigma_max, band, knot_spacing,
+                   min_correlation)
+
+
+def _refine(x_in, grid, al, wl, af, wf, lag0, peak, bound, sigma_max, band, knot_spacing, min_correlation):
+    """Gauss-Newton from the correlation lag, then the decision rule's remaining checks."""
+    lead = CubicSpline(grid.x, al)
+    sel = wf > 0
+    xg, uf = grid.x[sel], af[sel]
+    basis = _Basis(float(xg[0]), float(xg[-1]), knot_spacing)
+
+    def lead_ok(xs):
+        return (np.interp(xs, grid.x, wl) > 0.999).astype(float)
+
+    theta, m, r, a, converged = _gauss_newton(lead, lead_ok, xg, uf, wf[sel], basis, basis.start(lag0))
+    n = float(m.sum())
+    if not converged or n < 4 * basis.size:
+        return _unused(x_in, "profile fit did not converge", peak)
+    resid = math.sqrt(float(np.sum(m * r * r)) / n)
+    b = basis(xg)
+    ls = lead(xg + b @ theta)
+    corr = float(np.sum(m * ls * uf) / math.sqrt(float(np.sum(m * ls * ls) * np.sum(m * uf * uf))))
+    # standard error: residual variance over the band's independent samples (2 x bandwidth per metre)
+    inflation = max(1.0, 1.0 / (2.0 * (band[1] - band[0]) * grid.h))
+    try:
+        cov = resid**2 * inflation * np.linalg.inv(a)
+    except np.linalg.LinAlgError:
+        return _unused(x_in, "profile fit is singular", peak, resid)
+    sigma = float(np.sqrt(np.max(np.einsum("ij,jk,ik->i", b, cov, b))))
+    c = b @ theta
+    reason = ""
+    if corr < min_correlation:
+        reason = f"correlation {corr:.2f} after the fit < {min_correlation}"
+    elif np.max(np.abs(c)) > bound:
+        reason = f"correction {np.max(np.abs(c)) * 1e3:.2f} mm exceeds the count bound {bound * 1e3:.2f} mm"
+    elif sigma > sigma_max:
+        reason = f"correction uncertain: standard error {sigma * 1e6:.0f} um > {sigma_max * 1e6:.0f} um"
+    if reason:
+        return _unused(x_in, reason, corr, resid)
+    x_out = np.array(x_in, dtype=float, copy=True)
+    fin = np.isfinite(x_out)
+    x_out[fin] = x_out[fin] + basis(x_out[fin]) @ theta
+    slope = np.polyfit(xg, c, 1)[0] if knot_spacing is not None else theta[1] / basis.half
+    return Alignment(x=x_out, offset_m=float(np.mean(x_out[fin] - x_in[fin])), scale=1.0 + float(slope),
+                     residual_rms=resid, correlation=corr, used=True, sigma_m=sigma)
+
+
+def align_convoy(ts, xs, us, **kw) -> list[Alignment]:
+    """Align vehicles 2..n along the convoy, each to its predecessor's aligned positions.
+
+    Step 2 subtracts consecutive vehicles, so what it needs is each pair's relative position; aligning
+    vehicle k to vehicle k-1 (after k-1's own alignment) makes that the error of one pairwise fit, uses
+    the two vehicles closest in time (most similar bridge motion), and still puts every vehicle in
+    vehicle 1's frame. If vehicle k-1's alignment was not used, k is aligned to k-1's count positions.
+
+    Parameters
+    ----------
+    ts, xs, us : sequences of per-vehicle stamps [s], count-fit positions [m], forced displacements [m],
+        front to back.
+    **kw : passed to align_follower.
+
+    Returns
+    -------
+    n - 1 Alignments, for vehicles 2..n.
+    """
+    if not len(ts) == len(xs) == len(us):
+        raise ValueError("align_convoy: ts, xs and us must have one entry per vehicle")
+    out = []
+    x_ref = np.asarray(xs[0], dtype=float)
+    for k in range(1, len(xs)):
+        al = align_follower(ts[k - 1], x_ref, us[k - 1], ts[k], xs[k], us[k], **kw)
+        out.append(al)
+        x_ref = al.x
+    return out
