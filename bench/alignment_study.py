@@ -45,13 +45,16 @@ def simulate_case(profile="GD1", speed=10.0, variation=0.0, scenario="intact", e
     return simulate(load_scenario(scenario, overrides=ov))
 
 
-def convoy_inputs(res, quantum, scale_error=0.0, gravity=9.80665, knot_spacing_s=0.1):
-    """Per vehicle (stamps, count-fit positions, forced displacement u, true positions), route frame."""
+def convoy_inputs(res, quantum, scale_errors=(), gravity=9.80665, knot_spacing_s=0.1):
+    """Per vehicle (stamps, count-fit positions, forced displacement u, true positions), route frame.
+
+    ``scale_errors[k]`` is vehicle k's circumference error (missing entries: 0).
+    """
     out = []
     for k, rec in enumerate(res.pass_data.vehicles):
         t = np.asarray(rec.stamps, dtype=float)
         x_true = np.interp(t, res.truth.times, res.truth.position[k])
-        e = scale_error * SCALE_PATTERN[k % len(SCALE_PATTERN)]
+        e = scale_errors[k] if k < len(scale_errors) else 0.0
         counts = quantise_distance(x_true * (1.0 + e), quantum)
         x_fit, _ = fit_crop(t, counts, slice(0, t.size), knot_spacing_s, "auto")
         u = forced_displacement(t, rec.specific_force, rec.laser_range, gravity)
@@ -74,7 +77,7 @@ def follower_errors(inputs, xs_est, lo, hi):
 
 def run_case(res, quantum, scale_error, **kw):
     """Counts-only and aligned (rel, abs) errors [m] over the bridge, alignments used, seconds per pair."""
-    inputs = convoy_inputs(res, quantum, scale_error)
+    inputs = convoy_inputs(res, quantum, [scale_error * f for f in SCALE_PATTERN])
     lo = res.pass_data.bridge_start
     hi = lo + res.pass_data.bridge_length
     counts = [x for _, x, _, _ in inputs]

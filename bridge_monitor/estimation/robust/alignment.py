@@ -16,7 +16,7 @@ Procedure (docs/robust_alignment.md, "Road-profile alignment"):
 2. Zero-phase Butterworth band-pass in space, ``band`` cycle/m (default 1.5..12): below, the
    bridge deflection (static and at the bridge frequencies, f/v cycle/m), the body motion left
    in u and the integration drift; above, no road content and only noise. Grid points within
-   1/f_lo of an end or a gap get zero weight (filter transients).
+   2/f_lo (EDGE_CYCLES) of an end or a gap get zero weight (filter transients).
 3. Normalised cross-correlation by FFT over lags |lag| <= the count bound; its peak (parabolic
    sub-sample) starts the fit. The bound is where the counts say the position can be:
    ``quantum`` (count step) plus twice ``scale_max`` x the distance travelled, plus 1 mm.
@@ -36,15 +36,20 @@ one leaves the counts as they are.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.interpolate import BSpline, CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
 #: Default spatial band [cycle/m]: see the module docstring and docs/robust_alignment.md.
-DEFAULT_BAND = (1.5, 12.0)
+DEFAULT_BAND = (3.0, 12.0)
+#: Grid points closer than EDGE_CYCLES / low cut-off to an end or a gap get no weight (filter transients:
+#: 2.4 % of a signal-sized step left there, 0.05 % at 3 cycles; docs/robust_alignment.md).
+EDGE_CYCLES = 2.0
 #: Default position grid step [m] (12 cycle/m is sampled 16x; the spline interpolates between).
 DEFAULT_GRID_STEP = 0.005
 #: Count step assumed when the caller gives none [m] (real vans: 1-2 cm).
@@ -102,24 +107,31 @@ def _erode(valid: np.ndarray, k: int) -> np.ndarray:
     return window == 0
 
 
-def _smooth(values: np.ndarray, valid: np.ndarray, h: float, spacing: float) -> np.ndarray:
-    """Least-squares cubic spline (knots ``spacing`` m apart) through the valid points, on the whole grid.
+def _smooth(values: np.ndarray, valid: np.ndarray, h: float, length: float) -> np.ndarray:
+    """Moving average of the valid points over ``length`` m, applied twice (a triangle ``2 length`` wide).
 
     Subtracted before the band-pass, it takes the long waves (deflection, drift: millimetres) out, so
     that the zeros put into gaps and beyond the ends make only roughness-sized steps for the filter.
     """
-    n = values.size
-    span = (n - 1) * h
-    basis = _Basis(0.0, span, spacing)
-    idx = np.flatnonzero(valid)
-    if idx.size < 4:
-        return np.zeros(n)
-    b = BSpline.design_matrix(idx * h, basis.knots, 3)
-    a = (b.T @ b).toarray()
-    d2 = basis.penalty()
-    a += 1e-9 * max(np.trace(a), 1.0) / basis.size * (d2.T @ d2)  # spans without data: straight
-    coef = np.linalg.solve(a, b.T @ values[idx])
-    return BSpline.design_matrix(np.arange(n) * h, basis.knots, 3) @ coef
+    k = max(1, round(0.5 * length / h))
+    v = valid.astype(float)
+    y = np.where(valid, values, 0.0)
+    for _ in range(2):
+        num, den = _box(y * v, k), _box(v, k)
+        y = np.divide(num, den, out=np.zeros_like(num), where=den > 0.5)
+    return y
+
+
+def _box(y: np.ndarray, k: int) -> np.ndarray:
+    """Sum of y over i-k..i+k (zeros beyond the ends), by a cumulative sum."""
+    c = np.concatenate([np.zeros(k + 1), np.cumsum(y), np.full(k, np.sum(y))])
+    return c[2 * k + 1:] - c[:-2 * k - 1]
+
+
+@lru_cache(maxsize=32)
+def _band_filter(lo: float, hi: float, h: float) -> np.ndarray:
+    nyq = 0.5 / h
+    return butter(4, [lo / nyq, min(hi / nyq, 0.99)], btype="bandpass", output="sos")
 
 
 def band_profile(values: np.ndarray, valid: np.ndarray, h: float, band=DEFAULT_BAND) -> tuple[np.ndarray, np.ndarray]:
@@ -133,15 +145,14 @@ def band_profile(values: np.ndarray, valid: np.ndarray, h: float, band=DEFAULT_B
 
     Returns
     -------
-    (filtered profile, weights): weights are 1 where the filter had data for 1/low either side.
+    (filtered profile, weights): weights are 1 where the filter had data for EDGE_CYCLES / low either side.
     """
     lo, hi = band
-    nyq = 0.5 / h
-    sos = butter(4, [lo / nyq, min(hi / nyq, 0.99)], btype="bandpass", output="sos")
+    sos = _band_filter(float(lo), float(hi), float(h))
     y = np.asarray(values, dtype=float) - _smooth(values, valid, h, 1.0 / lo)
     y[~valid] = 0.0
     out = sosfiltfilt(sos, y)
-    w = _erode(valid, math.ceil(1.0 / (lo * h)))
+    w = _erode(valid, math.ceil(EDGE_CYCLES / (lo * h)))
     return out, w.astype(float)
 
 
@@ -205,9 +216,12 @@ class _Basis:
             return np.column_stack([np.ones_like(x), (x - self.mid) / self.half])
         return BSpline.design_matrix(np.clip(x, self.lo, self.hi), self.knots, 3).toarray()
 
-    def start(self, offset: float) -> np.ndarray:
-        """Coefficients of the constant correction ``offset`` (B-splines sum to one)."""
-        return np.array([offset, 0.0]) if self.knots is None else np.full(self.size, offset)
+    def start(self, offset: float, slope: float, x0: float) -> np.ndarray:
+        """Coefficients of the straight correction offset + slope (x - x0)."""
+        if self.knots is None:
+            return np.array([offset + slope * (self.mid - x0), slope * self.half])
+        greville = (self.knots[1:-3] + self.knots[2:-2] + self.knots[3:-1]) / 3.0  # exact for lines
+        return offset + slope * (greville - x0)
 
     def penalty(self) -> np.ndarray:
         """Second differences of the coefficients (keeps knot spans without data determined)."""
@@ -270,10 +284,24 @@ def _grid_profiles(xl, ul, xf, uf, h, pad, band):
     return out
 
 
+@dataclass(frozen=True)
+class _Rule:
+    """The decision rule's thresholds (align_follower's keywords)."""
+
+    bound: float
+    min_overlap: float
+    min_rms: float
+    min_correlation: float
+    ambiguity: float
+    max_sigma: float
+    min_significance: float
+    segment: float
+
+
 def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=None, scale_max=DEFAULT_SCALE_MAX,
                    travelled=None, max_offset=None, band=DEFAULT_BAND, grid_step=DEFAULT_GRID_STEP,
                    knot_spacing=None, min_overlap=4.0, min_rms=1e-6, min_correlation=0.5, ambiguity=0.8,
-                   max_sigma=None) -> Alignment:
+                   max_sigma=0.5e-3, min_significance=3.0, segment=10.0) -> Alignment:
     """Refine a follower's count-based positions x_foll [m] so its road profile u_foll(x) matches the
     leader's u_lead(x). t_* stamps [s], x_* positions from the count fit [m] (any common frame), u_*
     forced displacement [m] (Step 1 output, drift included). Vehicle 1 (leader) is the reference.
@@ -291,8 +319,9 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
     grid_step : position grid step [m].
     knot_spacing : None fits offset + scale; a number [m] fits a cubic spline correction with knots that far
         apart (follows a slowly varying count-fit error).
-    min_overlap, min_rms, min_correlation, ambiguity, max_sigma : the decision rule (module docstring);
-        max_sigma None is q / 10.
+    min_overlap, min_rms, min_correlation, ambiguity, max_sigma, min_significance : the decision rule
+        (module docstring).
+    segment : length [m] of the pieces whose correlation lags start the fit.
 
     Returns
     -------
@@ -305,7 +334,7 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
         return _unused(x_in, "no finite positions")
     trav = float(np.nanmax(np.abs(np.concatenate([xl, xf])))) if travelled is None else float(travelled)
     bound = q + 2.0 * scale_max * trav + 1e-3 if max_offset is None else float(max_offset)
-    sigma_max = 0.1 * q if max_sigma is None else float(max_sigma)
+    rule = _Rule(bound, min_overlap, min_rms, min_correlation, ambiguity, max_sigma, min_significance, segment)
     h = float(grid_step)
     grid, al, wl, af, wf = _grid_profiles(xl, ul, xf, uf, h, bound + h, band)
     overlap = float(np.sum(wl * wf)) * h
@@ -315,17 +344,49 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
     if min(rms) < min_rms:
         return _unused(x_in, f"no road profile in the band {band[0]}..{band[1]} cycle/m "
                              f"(rms {min(rms) * 1e6:.2f} um < {min_rms * 1e6:.2f} um): smooth road?")
-    lags = math.ceil(bound / h)
-    rho = _xcorr(al * wl, af * wf, wl, wf, lags)
-    k, peak, problem = _peak(rho, ambiguity)
-    if problem or peak < min_correlation:
-        return _unused(x_in, problem or f"correlation {peak:.2f} < {min_correlation}", peak)
-    return _refine(x_in, grid, al, wl, af, wf, (k - lags) * h, peak, bound, sigma_max, band, knot_spacing,
-                   min_correlation)
+    line, peak, problem = _coarse(grid, al, wl, af, wf, rule)
+    if problem:
+        return _unused(x_in, problem, peak)
+    return _refine(x_in, grid, al, wl, af, wf, line, peak, rule, band, knot_spacing)
 
 
-def _refine(x_in, grid, al, wl, af, wf, lag0, peak, bound, sigma_max, band, knot_spacing, min_correlation):
-    """Gauss-Newton from the correlation lag, then the decision rule's remaining checks."""
+def _coarse(grid: _Grid, al, wl, af, wf, rule: _Rule):
+    """Correlation lags of ~``segment`` m pieces, a straight line through them: ((offset, slope, x0), peak, problem).
+
+    Pieces, not the whole record, because a scale difference of 2e-3 moves the lag by 12 cm over 60 m,
+    more than the shortest wavelengths in the band.
+    """
+    lags = math.ceil(rule.bound / grid.h)
+    both = np.flatnonzero(wl * wf > 0)
+    first, last = both[0], both[-1]
+    n_seg = max(1, round((last - first) * grid.h / rule.segment))
+    edges = np.linspace(first, last + 1, n_seg + 1).astype(int)
+    centres, found, peaks, problems = [], [], [], []
+    for i0, i1 in itertools.pairwise(edges):
+        lo, hi = max(i0 - lags, 0), min(i1 + lags, grid.x.size)
+        wseg = np.zeros(hi - lo)
+        wseg[i0 - lo:i1 - lo] = wf[i0:i1]
+        if np.sum(wseg * wl[lo:hi]) * grid.h < 0.5 * min(rule.segment, rule.min_overlap):
+            continue
+        rho = _xcorr(al[lo:hi] * wl[lo:hi], af[lo:hi] * wseg, wl[lo:hi], wseg, lags)
+        k, peak, problem = _peak(rho, rule.ambiguity)
+        peaks.append(peak)
+        if problem or peak < rule.min_correlation:
+            problems.append(problem or f"correlation {peak:.2f} < {rule.min_correlation}")
+            continue
+        centres.append(grid.x[(i0 + i1 - 1) // 2])
+        found.append((k - lags) * grid.h)
+    best = max(peaks, default=math.nan)
+    if not found:
+        return None, best, problems[0] if problems else "no piece of the profiles overlaps"
+    if len(found) < 2:
+        return (found[0], 0.0, centres[0]), best, ""
+    slope, offset = np.polyfit(np.asarray(centres) - centres[0], found, 1)
+    return (offset, slope, centres[0]), best, ""
+
+
+def _refine(x_in, grid, al, wl, af, wf, line, peak, rule: _Rule, band, knot_spacing):
+    """Gauss-Newton from the correlation line, then the decision rule's remaining checks."""
     lead = CubicSpline(grid.x, al)
     sel = wf > 0
     xg, uf = grid.x[sel], af[sel]
@@ -334,7 +395,7 @@ def _refine(x_in, grid, al, wl, af, wf, lag0, peak, bound, sigma_max, band, knot
     def lead_ok(xs):
         return (np.interp(xs, grid.x, wl) > 0.999).astype(float)
 
-    theta, m, r, a, converged = _gauss_newton(lead, lead_ok, xg, uf, wf[sel], basis, basis.start(lag0))
+    theta, m, r, a, converged = _gauss_newton(lead, lead_ok, xg, uf, wf[sel], basis, basis.start(*line))
     n = float(m.sum())
     if not converged or n < 4 * basis.size:
         return _unused(x_in, "profile fit did not converge", peak)
@@ -348,17 +409,22 @@ def _refine(x_in, grid, al, wl, af, wf, lag0, peak, bound, sigma_max, band, knot
         cov = resid**2 * inflation * np.linalg.inv(a)
     except np.linalg.LinAlgError:
         return _unused(x_in, "profile fit is singular", peak, resid)
-    sigma = float(np.sqrt(np.max(np.einsum("ij,jk,ik->i", b, cov, b))))
+    sigma = float(np.sqrt(np.max(np.sum((b @ cov) * b, axis=1))))
     c = b @ theta
+    size = float(np.max(np.abs(c)))
     reason = ""
-    if corr < min_correlation:
-        reason = f"correlation {corr:.2f} after the fit < {min_correlation}"
-    elif np.max(np.abs(c)) > bound:
-        reason = f"correction {np.max(np.abs(c)) * 1e3:.2f} mm exceeds the count bound {bound * 1e3:.2f} mm"
-    elif sigma > sigma_max:
-        reason = f"correction uncertain: standard error {sigma * 1e6:.0f} um > {sigma_max * 1e6:.0f} um"
+    if corr < rule.min_correlation:
+        reason = f"correlation {corr:.2f} after the fit < {rule.min_correlation}"
+    elif size > rule.bound:
+        reason = f"correction {size * 1e3:.2f} mm exceeds the count bound {rule.bound * 1e3:.2f} mm"
+    elif sigma > rule.max_sigma:
+        reason = f"correction uncertain: standard error {sigma * 1e6:.0f} um > {rule.max_sigma * 1e6:.0f} um"
+    elif size < rule.min_significance * sigma:
+        reason = (f"counts agree with the profile: correction {size * 1e6:.0f} um < {rule.min_significance} x "
+                  f"its standard error {sigma * 1e6:.0f} um")
     if reason:
-        return _unused(x_in, reason, corr, resid)
+        return Alignment(x=np.array(x_in, dtype=float, copy=True), offset_m=0.0, scale=1.0, residual_rms=resid,
+                         correlation=corr, used=False, reason=reason, sigma_m=sigma)
     x_out = np.array(x_in, dtype=float, copy=True)
     fin = np.isfinite(x_out)
     x_out[fin] = x_out[fin] + basis(x_out[fin]) @ theta
