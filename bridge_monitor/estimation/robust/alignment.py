@@ -13,25 +13,31 @@ Procedure (docs/robust_alignment.md, "Road-profile alignment"):
 
 1. Resample both u(x) on one uniform position grid (cubic spline against each vehicle's own
    positions, samples with NaN dropped; grid points inside a gap get zero weight).
-2. Zero-phase Butterworth band-pass in space, ``band`` cycle/m (default 1.5..12): below, the
-   bridge deflection (static and at the bridge frequencies, f/v cycle/m), the body motion left
-   in u and the integration drift; above, no road content and only noise. Grid points within
-   2/f_lo (EDGE_CYCLES) of an end or a gap get zero weight (filter transients).
-3. Normalised cross-correlation by FFT over lags |lag| <= the count bound; its peak (parabolic
-   sub-sample) starts the fit. The bound is where the counts say the position can be:
-   ``quantum`` (count step) plus twice ``scale_max`` x the distance travelled, plus 1 mm.
+2. Take the long waves out (a triangular moving average over 2/f_lo, gaps excluded), then a
+   zero-phase Butterworth band-pass in space, ``band`` cycle/m (default 3..12): below it the
+   bridge deflection (static, and dynamic at f/v cycle/m: the 4 Hz first mode is 0.27..0.5
+   cycle/m at 8..15 m/s), the body motion left in u and the integration drift; above it no road
+   content, only noise. Grid points within 2/f_lo (EDGE_CYCLES) of an end or a gap get zero
+   weight (filter transients).
+3. Normalised cross-correlation by FFT over lags |lag| <= the count bound, on pieces of
+   ``segment`` m; a straight line through the pieces' peaks (parabolic sub-sample) starts the
+   fit. The bound is where the counts say the position can be: ``quantum`` (count step) plus
+   twice ``scale_max`` x the distance travelled, plus 1 mm.
 4. Gauss-Newton least squares of u_l(x + c(x)) - u_f(x) over c = offset + scale (x - x_m)
-   (``knot_spacing`` None) or a cubic spline in x with knots every ``knot_spacing`` metres.
+   (``knot_spacing`` None, the default) or a cubic spline in x with knots every ``knot_spacing`` m.
 
 Decision rule (``used``): the correction is applied only if each of these holds, otherwise
 x is returned unchanged with ``used=False`` and the reason: enough weighted overlap
 (``min_overlap`` m); a profile in the band (rms >= ``min_rms`` on both vehicles: a smooth road
-has none); a correlation peak >= ``min_correlation``; the peak inside the count bound (not at
-its edge) and unambiguous (no other lobe within the bound reaching ``ambiguity`` x the peak: a
-periodic road); Gauss-Newton converged; |c| <= the bound everywhere; and the correction's
-standard error (residual scatter over the band's independent samples) <= ``max_sigma``.
-So a used correction never moves a position by more than the count bound, and an unused
-one leaves the counts as they are.
+has none); at least one piece whose correlation peak is >= ``min_correlation``, inside the count
+bound (not at its edge) and unambiguous (no other lobe within the bound reaching ``ambiguity`` x
+the peak: a periodic road); Gauss-Newton converged, and the correlation after the fit >=
+``min_correlation``; |c| <= the bound everywhere; the correction's standard error (residual
+scatter over the band's independent samples, largest over the fitted range) <= ``max_sigma``;
+and the correction significant, max |c| >= ``min_significance`` x its standard error (counts
+that already agree with the road within the alignment's own uncertainty are kept: they may be
+the more precise, as fine counts are). A used correction never moves a position by more than the
+count bound, and an unused one leaves the counts as they are.
 """
 
 from __future__ import annotations
@@ -344,13 +350,13 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
     if min(rms) < min_rms:
         return _unused(x_in, f"no road profile in the band {band[0]}..{band[1]} cycle/m "
                              f"(rms {min(rms) * 1e6:.2f} um < {min_rms * 1e6:.2f} um): smooth road?")
-    line, peak, problem = _coarse(grid, al, wl, af, wf, rule)
+    line, peak, problem = _coarse(grid, al, wl, af, wf, rule, band[1])
     if problem:
         return _unused(x_in, problem, peak)
     return _refine(x_in, grid, al, wl, af, wf, line, peak, rule, band, knot_spacing)
 
 
-def _coarse(grid: _Grid, al, wl, af, wf, rule: _Rule):
+def _coarse(grid: _Grid, al, wl, af, wf, rule: _Rule, band_high: float):
     """Correlation lags of ~``segment`` m pieces, a straight line through them: ((offset, slope, x0), peak, problem).
 
     Pieces, not the whole record, because a scale difference of 2e-3 moves the lag by 12 cm over 60 m,
@@ -379,10 +385,23 @@ def _coarse(grid: _Grid, al, wl, af, wf, rule: _Rule):
     best = max(peaks, default=math.nan)
     if not found:
         return None, best, problems[0] if problems else "no piece of the profiles overlaps"
-    if len(found) < 2:
-        return (found[0], 0.0, centres[0]), best, ""
-    slope, offset = np.polyfit(np.asarray(centres) - centres[0], found, 1)
-    return (offset, slope, centres[0]), best, ""
+    return _line(np.asarray(centres), np.asarray(found), 0.25 / band_high), best, ""
+
+
+def _line(x: np.ndarray, lag: np.ndarray, tol: float) -> tuple[float, float, float]:
+    """(offset, slope, x0) of a straight line through the pieces' lags, dropping the worst piece while it is
+    more than ``tol`` off (a piece that picked a wrong lobe) and at least three remain."""
+    keep = np.ones(x.size, dtype=bool)
+    while True:
+        if keep.sum() < 2:
+            return float(np.median(lag[keep])), 0.0, float(x[keep][0])
+        slope, offset = np.polyfit(x[keep] - x[0], lag[keep], 1)
+        res = np.abs(offset + slope * (x - x[0]) - lag)
+        res[~keep] = -1.0
+        worst = int(np.argmax(res))
+        if res[worst] <= tol or keep.sum() < 3:
+            return float(offset), float(slope), float(x[0])
+        keep[worst] = False
 
 
 def _refine(x_in, grid, al, wl, af, wf, line, peak, rule: _Rule, band, knot_spacing):
