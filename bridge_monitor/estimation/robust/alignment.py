@@ -33,11 +33,14 @@ has none); at least one piece whose correlation peak is >= ``min_correlation``, 
 bound (not at its edge) and unambiguous (no other lobe within the bound reaching ``ambiguity`` x
 the peak: a periodic road); Gauss-Newton converged, and the correlation after the fit >=
 ``min_correlation``; |c| <= the bound everywhere; the correction's standard error (residual
-scatter over the band's independent samples, largest over the fitted range) <= ``max_sigma``;
-and the correction significant, max |c| >= ``min_significance`` x its standard error (counts
-that already agree with the road within the alignment's own uncertainty are kept: they may be
-the more precise, as fine counts are). A used correction never moves a position by more than the
-count bound, and an unused one leaves the counts as they are.
+scatter over the band's independent samples, largest over the fitted range) <= ``max_sigma``
+(default a third of the count bound); and the correction significant, max |c| >=
+``min_significance`` x its standard error. The last test is the fusion with the counts: counts
+that agree with the road within the alignment's own uncertainty are kept (they may be the more
+precise: fine counts are, and so is the set-membership fit of 1 cm counts in the simulator);
+counts that are off by more than 3 sigma are replaced by a position about 1 sigma off. A used
+correction never moves a position by more than the count bound, and an unused one leaves the
+counts as they are.
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ EDGE_CYCLES = 2.0
 DEFAULT_GRID_STEP = 0.005
 #: Count step assumed when the caller gives none [m] (real vans: 1-2 cm).
 DEFAULT_QUANTUM = 0.02
+#: Knot spacing [m] of the spline correction tried by knot_spacing='auto'.
+AUTO_KNOT_SPACING = 2.0
 #: Largest wheel-circumference scale error per vehicle assumed in the count bound.
 DEFAULT_SCALE_MAX = 1e-3
 
@@ -220,7 +225,16 @@ class _Basis:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         if self.knots is None:
             return np.column_stack([np.ones_like(x), (x - self.mid) / self.half])
-        return BSpline.design_matrix(np.clip(x, self.lo, self.hi), self.knots, 3).toarray()
+        # beyond the fitted range: continued along the end tangent (a scale error goes on growing)
+        xc = np.clip(x, self.lo, self.hi)
+        d = BSpline.design_matrix(xc, self.knots, 3).toarray()
+        out = xc != x
+        if out.any():
+            eps = 1e-3 * (self.hi - self.lo)
+            inner = np.where(x[out] > self.hi, xc[out] - eps, xc[out] + eps)
+            slope = (d[out] - BSpline.design_matrix(inner, self.knots, 3).toarray()) / (xc[out] - inner)[:, None]
+            d[out] += (x[out] - xc[out])[:, None] * slope
+        return d
 
     def start(self, offset: float, slope: float, x0: float) -> np.ndarray:
         """Coefficients of the straight correction offset + slope (x - x0)."""
@@ -236,10 +250,14 @@ class _Basis:
         return np.diff(np.eye(self.size), 2, axis=0)
 
 
-def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, iters=25, tol=1e-8):
-    """Least squares of lead(x + B theta) - uf over theta; (theta, weights, residual, normal matrix, converged)."""
+def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, penalty=None, max_step=0.02,
+                  iters=25, tol=1e-8):
+    """Least squares of lead(x + B theta) - uf (+ theta' P theta) over theta.
+
+    Returns (theta, weights, residual, normal matrix including P, converged). P None: a vanishing
+    second-difference ridge, which only keeps knot spans without data determined.
+    """
     b = basis(xg)
-    d2 = basis.penalty()
     converged = False
     for _ in range(iters):
         xs = xg + b @ theta
@@ -248,13 +266,21 @@ def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, 
         jac = lead(xs, 1)[:, None] * b
         jw = jac * m[:, None]
         a = jw.T @ jac
-        ridge = 1e-9 * max(np.trace(a), 1e-30) / basis.size * (d2.T @ d2)
+        if penalty is None:
+            d2 = basis.penalty()
+            a = a + 1e-9 * max(np.trace(a), 1e-30) / basis.size * (d2.T @ d2)
+        else:
+            a = a + penalty
+        rhs = jw.T @ r + (0.0 if penalty is None else penalty @ theta)
         try:
-            step = -np.linalg.solve(a + ridge, jw.T @ r)
+            step = -np.linalg.solve(a, rhs)
         except np.linalg.LinAlgError:
             return theta, m, r, a, False
+        move = float(np.max(np.abs(b @ step)))
+        if move > max_step:  # a step beyond a quarter of the shortest wave may jump to another lobe
+            step *= max_step / move
         theta = theta + step
-        if np.max(np.abs(b @ step)) < tol:
+        if move < tol:
             converged = True
             break
     xs = xg + b @ theta
@@ -295,6 +321,7 @@ class _Rule:
     """The decision rule's thresholds (align_follower's keywords)."""
 
     bound: float
+    quantum: float
     min_overlap: float
     min_rms: float
     min_correlation: float
@@ -306,8 +333,8 @@ class _Rule:
 
 def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=None, scale_max=DEFAULT_SCALE_MAX,
                    travelled=None, max_offset=None, band=DEFAULT_BAND, grid_step=DEFAULT_GRID_STEP,
-                   knot_spacing=None, min_overlap=4.0, min_rms=1e-6, min_correlation=0.5, ambiguity=0.8,
-                   max_sigma=0.5e-3, min_significance=3.0, segment=10.0) -> Alignment:
+                   knot_spacing="auto", min_overlap=4.0, min_rms=1e-6, min_correlation=0.5, ambiguity=0.8,
+                   max_sigma=None, min_significance=3.0, segment=10.0) -> Alignment:
     """Refine a follower's count-based positions x_foll [m] so its road profile u_foll(x) matches the
     leader's u_lead(x). t_* stamps [s], x_* positions from the count fit [m] (any common frame), u_*
     forced displacement [m] (Step 1 output, drift included). Vehicle 1 (leader) is the reference.
@@ -324,9 +351,10 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
     band : spatial band (low, high) [cycle/m] in which the profiles are compared.
     grid_step : position grid step [m].
     knot_spacing : None fits offset + scale; a number [m] fits a cubic spline correction with knots that far
-        apart (follows a slowly varying count-fit error).
+        apart (follows a slowly varying count-fit error); 'auto' fits offset + scale and keeps a spline with
+        AUTO_KNOT_SPACING knots only where the profile demands it (_spline_fit).
     min_overlap, min_rms, min_correlation, ambiguity, max_sigma, min_significance : the decision rule
-        (module docstring).
+        (module docstring); max_sigma None is a third of the count bound.
     segment : length [m] of the pieces whose correlation lags start the fit.
 
     Returns
@@ -340,7 +368,8 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
         return _unused(x_in, "no finite positions")
     trav = float(np.nanmax(np.abs(np.concatenate([xl, xf])))) if travelled is None else float(travelled)
     bound = q + 2.0 * scale_max * trav + 1e-3 if max_offset is None else float(max_offset)
-    rule = _Rule(bound, min_overlap, min_rms, min_correlation, ambiguity, max_sigma, min_significance, segment)
+    sigma_max = bound / 3.0 if max_sigma is None else float(max_sigma)
+    rule = _Rule(bound, q, min_overlap, min_rms, min_correlation, ambiguity, sigma_max, min_significance, segment)
     h = float(grid_step)
     grid, al, wl, af, wf = _grid_profiles(xl, ul, xf, uf, h, bound + h, band)
     overlap = float(np.sum(wl * wf)) * h
@@ -405,51 +434,88 @@ def _line(x: np.ndarray, lag: np.ndarray, tol: float) -> tuple[float, float, flo
 
 
 def _refine(x_in, grid, al, wl, af, wf, line, peak, rule: _Rule, band, knot_spacing):
-    """Gauss-Newton from the correlation line, then the decision rule's remaining checks."""
+    """Gauss-Newton from the correlation line (offset + scale, then the spline if asked), then the decision
+    rule's remaining checks."""
     lead = CubicSpline(grid.x, al)
     sel = wf > 0
-    xg, uf = grid.x[sel], af[sel]
-    basis = _Basis(float(xg[0]), float(xg[-1]), knot_spacing)
+    xg, uf, wg = grid.x[sel], af[sel], wf[sel]
+    # standard errors: residual variance over the band's independent samples (2 x bandwidth per metre)
+    inflation = max(1.0, 1.0 / (2.0 * (band[1] - band[0]) * grid.h))
 
     def lead_ok(xs):
         return (np.interp(xs, grid.x, wl) > 0.999).astype(float)
 
-    theta, m, r, a, converged = _gauss_newton(lead, lead_ok, xg, uf, wf[sel], basis, basis.start(*line))
+    basis = _Basis(float(xg[0]), float(xg[-1]), None)
+    fit = _gauss_newton(lead, lead_ok, xg, uf, wg, basis, basis.start(*line), max_step=0.25 / band[1])
+    if fit[4] and knot_spacing is not None:
+        fit, basis = _spline_fit(lead, lead_ok, xg, uf, wg, basis, fit, rule, inflation, band, knot_spacing)
+    theta, m, r, a, converged = fit
     n = float(m.sum())
     if not converged or n < 4 * basis.size:
         return _unused(x_in, "profile fit did not converge", peak)
     resid = math.sqrt(float(np.sum(m * r * r)) / n)
     b = basis(xg)
-    ls = lead(xg + b @ theta)
+    c = b @ theta
+    ls = lead(xg + c)
     corr = float(np.sum(m * ls * uf) / math.sqrt(float(np.sum(m * ls * ls) * np.sum(m * uf * uf))))
-    # standard error: residual variance over the band's independent samples (2 x bandwidth per metre)
-    inflation = max(1.0, 1.0 / (2.0 * (band[1] - band[0]) * grid.h))
     try:
         cov = resid**2 * inflation * np.linalg.inv(a)
     except np.linalg.LinAlgError:
         return _unused(x_in, "profile fit is singular", peak, resid)
-    sigma = float(np.sqrt(np.max(np.sum((b @ cov) * b, axis=1))))
-    c = b @ theta
-    size = float(np.max(np.abs(c)))
-    reason = ""
-    if corr < rule.min_correlation:
-        reason = f"correlation {corr:.2f} after the fit < {rule.min_correlation}"
-    elif size > rule.bound:
-        reason = f"correction {size * 1e3:.2f} mm exceeds the count bound {rule.bound * 1e3:.2f} mm"
-    elif sigma > rule.max_sigma:
-        reason = f"correction uncertain: standard error {sigma * 1e6:.0f} um > {rule.max_sigma * 1e6:.0f} um"
-    elif size < rule.min_significance * sigma:
-        reason = (f"counts agree with the profile: correction {size * 1e6:.0f} um < {rule.min_significance} x "
-                  f"its standard error {sigma * 1e6:.0f} um")
+    sigma = float(np.sqrt(np.max(np.sum((b[m > 0] @ cov) * b[m > 0], axis=1))))
+    reason = _verdict(corr, float(np.max(np.abs(c))), sigma, rule)
     if reason:
         return Alignment(x=np.array(x_in, dtype=float, copy=True), offset_m=0.0, scale=1.0, residual_rms=resid,
                          correlation=corr, used=False, reason=reason, sigma_m=sigma)
     x_out = np.array(x_in, dtype=float, copy=True)
     fin = np.isfinite(x_out)
     x_out[fin] = x_out[fin] + basis(x_out[fin]) @ theta
-    slope = np.polyfit(xg, c, 1)[0] if knot_spacing is not None else theta[1] / basis.half
+    slope = np.polyfit(xg, c, 1)[0] if basis.knots is not None else theta[1] / basis.half
     return Alignment(x=x_out, offset_m=float(np.mean(x_out[fin] - x_in[fin])), scale=1.0 + float(slope),
                      residual_rms=resid, correlation=corr, used=True, sigma_m=sigma)
+
+
+def _spline_fit(lead, lead_ok, xg, uf, wg, affine: _Basis, fit, rule: _Rule, inflation, band, knot_spacing):
+    """The spline correction started from the offset + scale fit ``fit``; (fit, basis) of the one kept.
+
+    The spline's second differences have a prior of one count step per knot (the count fit's local
+    errors, e.g. the saw-tooth of least squares at a constant speed near a whole number of counts per
+    sample). With ``knot_spacing`` 'auto' (AUTO_KNOT_SPACING) the spline is kept only if it converged,
+    stayed within the count bound and lowered the residual by more than its extra parameters explain
+    (chi-square drop > extra parameters x ln(independent samples), a BIC).
+    """
+    theta, m, r, _, _ = fit
+    var = max(float(np.sum(m * r * r) / max(m.sum(), 1.0)), rule.min_rms**2)
+    spacing = AUTO_KNOT_SPACING if knot_spacing == "auto" else float(knot_spacing)
+    basis = _Basis(affine.lo, affine.hi, spacing)
+    d2 = basis.penalty()
+    penalty = var * inflation / rule.quantum**2 * (d2.T @ d2)
+    start = basis.start(theta[0], theta[1] / affine.half, affine.mid)
+    spline = _gauss_newton(lead, lead_ok, xg, uf, wg, basis, start, penalty, max_step=0.25 / band[1])
+    if knot_spacing != "auto":
+        return spline, basis
+    t2, m2, r2, _, ok = spline
+    if not ok or np.max(np.abs(basis(xg) @ t2)) > rule.bound:
+        return fit, affine
+    n_eff = max(float(m2.sum()) / inflation, 1.0)
+    floor = rule.min_rms**2  # residuals below the smallest profile worth aligning are not model misfit
+    var2 = float(np.sum(m2 * r2 * r2) / max(m2.sum(), 1.0))
+    drop = n_eff * (var / max(var2, floor) - 1.0)
+    return (spline, basis) if drop > (basis.size - 2) * math.log(n_eff) else (fit, affine)
+
+
+def _verdict(corr: float, size: float, sigma: float, rule: _Rule) -> str:
+    """The decision rule's checks after the fit: '' when the correction is to be used, else why not."""
+    if corr < rule.min_correlation:
+        return f"correlation {corr:.2f} after the fit < {rule.min_correlation}"
+    if size > rule.bound:
+        return f"correction {size * 1e3:.2f} mm exceeds the count bound {rule.bound * 1e3:.2f} mm"
+    if sigma > rule.max_sigma:
+        return f"correction uncertain: standard error {sigma * 1e6:.0f} um > {rule.max_sigma * 1e6:.0f} um"
+    if size < rule.min_significance * sigma:
+        return (f"counts agree with the profile: correction {size * 1e6:.0f} um < {rule.min_significance} x "
+                f"its standard error {sigma * 1e6:.0f} um")
+    return ""
 
 
 def align_convoy(ts, xs, us, **kw) -> list[Alignment]:
