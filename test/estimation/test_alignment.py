@@ -84,6 +84,16 @@ def test_noise_and_random_walk_drift(road):
     assert al.sigma_m < 0.5e-3 and al.residual_rms > 20e-6 * 0.5  # the noise is in the residual
 
 
+def test_slowly_varying_count_error_needs_the_spline(road):
+    # a count-fit error that no offset + scale describes: 3 mm over a 15 m wave, plus 3.7 mm and 5e-4
+    (tl, xl, ul, _), (tf, _, uf, pf) = two_vehicles(road)
+    xf = pf * (1 + 5e-4) - 3.7e-3 + 3e-3 * np.sin(2 * np.pi * pf / 15.0)
+    affine = align_follower(tl, xl, ul, tf, xf, uf, quantum=0.01, knot_spacing=None)
+    assert np.sqrt(np.mean((affine.x - pf) ** 2)) > 1e-3  # a line cannot follow it
+    al = align_follower(tl, xl, ul, tf, xf, uf, quantum=0.01)  # knot_spacing='auto'
+    check_recovered(al, pf)
+
+
 def test_dropouts_are_ignored(road):
     (tl, xl, ul, _), (tf, xf, uf, pf) = two_vehicles(road)
     uf, xf = uf.copy(), xf.copy()

@@ -222,9 +222,16 @@ class _Basis:
     def size(self) -> int:
         return 2 if self.knots is None else self.knots.size - 4
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def inside(self, x: np.ndarray):
+        """B(x) for x inside [lo, hi]: sparse (CSR) for the spline, dense for offset + scale."""
         if self.knots is None:
             return np.column_stack([np.ones_like(x), (x - self.mid) / self.half])
+        return BSpline.design_matrix(x, self.knots, 3)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Dense B(x) for any x."""
+        if self.knots is None:
+            return self.inside(x)
         # beyond the fitted range: continued along the end tangent (a scale error goes on growing)
         xc = np.clip(x, self.lo, self.hi)
         d = BSpline.design_matrix(xc, self.knots, 3).toarray()
@@ -251,27 +258,26 @@ class _Basis:
 
 
 def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, penalty=None, max_step=0.02,
-                  iters=25, tol=1e-8):
+                  iters=25, tol=1e-7):
     """Least squares of lead(x + B theta) - uf (+ theta' P theta) over theta.
 
     Returns (theta, weights, residual, normal matrix including P, converged). P None: a vanishing
     second-difference ridge, which only keeps knot spans without data determined.
     """
-    b = basis(xg)
+    b = basis.inside(xg)
     converged = False
     for _ in range(iters):
         xs = xg + b @ theta
         m = wf * lead_ok(xs)
         r = lead(xs) - uf
-        jac = lead(xs, 1)[:, None] * b
-        jw = jac * m[:, None]
-        a = jw.T @ jac
+        slope = lead(xs, 1)
+        a = _gram(b, m * slope * slope)  # J' W J with J = diag(slope) B
         if penalty is None:
             d2 = basis.penalty()
             a = a + 1e-9 * max(np.trace(a), 1e-30) / basis.size * (d2.T @ d2)
         else:
             a = a + penalty
-        rhs = jw.T @ r + (0.0 if penalty is None else penalty @ theta)
+        rhs = b.T @ (m * slope * r) + (0.0 if penalty is None else penalty @ theta)
         try:
             step = -np.linalg.solve(a, rhs)
         except np.linalg.LinAlgError:
@@ -286,6 +292,13 @@ def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, 
     xs = xg + b @ theta
     m = wf * lead_ok(xs)
     return theta, m, lead(xs) - uf, a, converged
+
+
+def _gram(b, w: np.ndarray) -> np.ndarray:
+    """B' diag(w) B as a dense array, for a dense or a sparse B."""
+    if isinstance(b, np.ndarray):
+        return b.T @ (b * w[:, None])
+    return (b.T @ b.multiply(w[:, None]).tocsr()).toarray()
 
 
 def _unused(x, reason, correlation=math.nan, residual=math.nan) -> Alignment:
@@ -454,7 +467,7 @@ def _refine(x_in, grid, al, wl, af, wf, line, peak, rule: _Rule, band, knot_spac
     if not converged or n < 4 * basis.size:
         return _unused(x_in, "profile fit did not converge", peak)
     resid = math.sqrt(float(np.sum(m * r * r)) / n)
-    b = basis(xg)
+    b = basis.inside(xg)
     c = b @ theta
     ls = lead(xg + c)
     corr = float(np.sum(m * ls * uf) / math.sqrt(float(np.sum(m * ls * ls) * np.sum(m * uf * uf))))
@@ -462,7 +475,8 @@ def _refine(x_in, grid, al, wl, af, wf, line, peak, rule: _Rule, band, knot_spac
         cov = resid**2 * inflation * np.linalg.inv(a)
     except np.linalg.LinAlgError:
         return _unused(x_in, "profile fit is singular", peak, resid)
-    sigma = float(np.sqrt(np.max(np.sum((b[m > 0] @ cov) * b[m > 0], axis=1))))
+    bm = b[m > 0] if isinstance(b, np.ndarray) else b[m > 0].toarray()
+    sigma = float(np.sqrt(np.max(np.sum((bm @ cov) * bm, axis=1))))
     reason = _verdict(corr, float(np.max(np.abs(c))), sigma, rule)
     if reason:
         return Alignment(x=np.array(x_in, dtype=float, copy=True), offset_m=0.0, scale=1.0, residual_rms=resid,
@@ -495,7 +509,7 @@ def _spline_fit(lead, lead_ok, xg, uf, wg, affine: _Basis, fit, rule: _Rule, inf
     if knot_spacing != "auto":
         return spline, basis
     t2, m2, r2, _, ok = spline
-    if not ok or np.max(np.abs(basis(xg) @ t2)) > rule.bound:
+    if not ok or np.max(np.abs(basis.inside(xg) @ t2)) > rule.bound:
         return fit, affine
     n_eff = max(float(m2.sum()) / inflation, 1.0)
     floor = rule.min_rms**2  # residuals below the smallest profile worth aligning are not model misfit
