@@ -1,6 +1,6 @@
 """Road-profile alignment of the vehicles: follower position error against truth, counts vs counts + alignment.
 
-    nice -n 10 .venv/bin/python bench/alignment_study.py [--quick]
+    nice -n 10 .venv/bin/python bench/alignment_study.py [--quick | --bands | --noise]
 
 For each case (profile x speed x count step x speed variation x circumference error) one pass of the
 ``intact`` scenario is simulated. Each vehicle's tire counts are re-made from its true position with
@@ -13,12 +13,14 @@ Printed per case, over the bridge, the rms over followers of:
   true point (zero when both sit on the same road point), for counts and for counts + alignment;
 - ``abs``: the follower's error against the true position (includes the leader's own error, which
   aligning to the leader cannot remove);
-and how many followers' alignments were used.
+and how many followers' alignments were used. ``--bands``: the in-band roughness and bridge deflection
+per spatial band and the aligned error with each band; ``--noise``: the aligned error under sensor noise.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import sys
 import time
@@ -28,12 +30,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge_monitor.estimation.robust.alignment import align_convoy
+from bridge_monitor.estimation.robust.alignment import DEFAULT_GRID_STEP, _grid_profiles, align_convoy
 from bridge_monitor.estimation.step1_forced_displacement import forced_displacement
 from bridge_monitor.estimation.synchronisation import fit_crop
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
-from bridge_monitor.simulation.sensors import quantise_distance
+from bridge_monitor.simulation.sensors import add_noise, quantise_distance
 
 SCALE_PATTERN = (1.0, -1.0, 0.5, -0.5)
 
@@ -89,10 +91,64 @@ def run_case(res, quantum, scale_error, **kw):
             sum(a.used for a in als), len(als), dt, als)
 
 
+def band_table(profile="GD1", speed=13.0, variation=0.02):
+    """In-band rms [um] of the leader's roughness and bridge deflection (truth) per band, and the aligned error."""
+    res = simulate_case(profile, speed, variation)
+    t = res.pass_data.vehicles[0].stamps
+    xt = np.interp(t, res.truth.times, res.truth.position[0])
+    rough = np.interp(t, res.truth.times, res.truth.roughness[0])
+    defl = np.interp(t, res.truth.times, res.truth.deflection[0])
+    lo, hi = res.pass_data.bridge_start, res.pass_data.bridge_start + res.pass_data.bridge_length
+    print(f"{profile} {speed:.0f} m/s +-{variation * 100:.0f} %, leader over the bridge; 1 cm counts, circumference "
+          "errors 1e-3 x (1, -1, 0.5, -0.5)")
+    print(f"{'band c/m':>10} | {'roughness um':>12} {'deflection um':>13} | {'aligned rel mm':>14}")
+    for band in ((1.5, 12.0), (3.0, 12.0), (5.0, 12.0), (1.5, 6.0)):
+        grid, r_f, w, d_f, _ = _grid_profiles(xt, rough, xt, defl, DEFAULT_GRID_STEP, 0.1, band)
+        on = (grid.x > lo) & (grid.x < hi) & (w > 0)
+        (_, _), (a_rel, _), *_ = run_case(res, 0.01, 1e-3, band=band)
+        print(f"{band[0]:4.1f}-{band[1]:<5.1f} | {np.sqrt(np.mean(r_f[on] ** 2)) * 1e6:12.1f} "
+              f"{np.sqrt(np.mean(d_f[on] ** 2)) * 1e6:13.2f} | {a_rel * 1e3:14.3f}")
+
+
+def noise_table():
+    """Aligned error with sensor noise (add_noise levels, and datasheet-like 100 ug/sqrt(Hz), 20 um laser)."""
+    print("noise on accelerometer and laser; 10 m/s +-2 %, 1 cm counts, circumference errors (0, 1e-3, -5e-4, 2e-4)")
+    print(f"{'profile':7} {'noise':>9} | {'count rel':>9} | {'align rel':>9} {'abs':>7} | used  sigma um")
+    for prof in ("EG1", "GD1", "ST1"):
+        clean = simulate_case(prof, 10.0, 0.02)
+        for label in ("1 %", "3 %", "10 %", "datasheet"):
+            if label == "datasheet":
+                rng = np.random.default_rng(5)
+                acc_sd = 100e-6 * 9.80665 * np.sqrt(0.5 * 1000.0)  # 100 ug/sqrt(Hz) over 500 Hz
+                vehicles = tuple(dataclasses.replace(v, specific_force=v.specific_force + rng.normal(0, acc_sd, len(v)),
+                                                     laser_range=v.laser_range + rng.normal(0, 20e-6, len(v)))
+                                 for v in clean.pass_data.vehicles)
+                noisy = dataclasses.replace(clean.pass_data, vehicles=vehicles)
+            else:
+                noisy = add_noise(clean.pass_data, float(label.split()[0]) / 100.0, seed=3)
+            res = dataclasses.replace(clean, pass_data=noisy)
+            inputs = convoy_inputs(res, 0.01, (0.0, 1e-3, -5e-4, 2e-4))
+            counts = [x for _, x, _, _ in inputs]
+            als = align_convoy([i[0] for i in inputs], counts, [i[2] for i in inputs], quantum=0.01)
+            c_rel, _ = follower_errors(inputs, counts, 20.0, 50.0)
+            a_rel, a_abs = follower_errors(inputs, [counts[0]] + [a.x for a in als], 20.0, 50.0)
+            sig = " ".join(f"{a.sigma_m * 1e6:.0f}" for a in als)
+            print(f"{prof:7} {label:>9} | {c_rel * 1e3:9.3f} | {a_rel * 1e3:9.3f} {a_abs * 1e3:7.3f} | "
+                  f"{sum(a.used for a in als)}/{len(als)}   {sig}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="GD1 only, 10 and 13 m/s")
+    ap.add_argument("--bands", action="store_true", help="only the band table (roughness vs deflection per band)")
+    ap.add_argument("--noise", action="store_true", help="only the sensor-noise table")
     args = ap.parse_args(argv)
+    if args.bands or args.noise:
+        if args.bands:
+            band_table()
+        if args.noise:
+            noise_table()
+        return
     profiles = ("GD1",) if args.quick else ("EG1", "GD1", "ST1")
     speeds = (10.0, 13.0) if args.quick else (8.0, 10.0, 13.0, 15.0)
     print("rms follower position error over the bridge [mm]: rel = vs the leader at the same true point "
