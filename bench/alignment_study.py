@@ -1,6 +1,7 @@
 """Road-profile alignment of the vehicles: follower position error against truth, counts vs counts + alignment.
 
-    nice -n 10 .venv/bin/python bench/alignment_study.py [--quick | --bands | --noise]
+    nice -n 10 .venv/bin/python bench/alignment_study.py [--quick] [--analytic] [--timing] [--count-fit]
+                                                         [--bands] [--noise]
 
 For each case (profile x speed x count step x speed variation x circumference error) one pass of the
 ``intact`` scenario is simulated. Each vehicle's tire counts are re-made from its true position with
@@ -14,7 +15,9 @@ Printed per case, over the bridge, the rms over followers of:
 - ``abs``: the follower's error against the true position (includes the leader's own error, which
   aligning to the leader cannot remove);
 and how many followers' alignments were used. ``--bands``: the in-band roughness and bridge deflection
-per spatial band and the aligned error with each band; ``--noise``: the aligned error under sensor noise.
+per spatial band and the aligned error with each band; ``--noise``: the aligned error under sensor noise;
+``--analytic``: the synthetic-road cases of test/estimation/test_alignment.py (random_road, two_vehicles
+live here); ``--timing``: time per call; ``--count-fit``: the count fit's error at a constant speed.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
+import os
 import sys
 import time
 from pathlib import Path
@@ -30,14 +34,49 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge_monitor.estimation.robust.alignment import DEFAULT_GRID_STEP, _grid_profiles, align_convoy
+from bridge_monitor.estimation.robust.alignment import DEFAULT_GRID_STEP, _grid_profiles, align_convoy, align_follower
 from bridge_monitor.estimation.step1_forced_displacement import forced_displacement
 from bridge_monitor.estimation.synchronisation import fit_crop
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
+from bridge_monitor.simulation.road import GRADES, psd
 from bridge_monitor.simulation.sensors import add_noise, quantise_distance
 
 SCALE_PATTERN = (1.0, -1.0, 0.5, -0.5)
+
+
+def random_road(seed=1, grade="GD", lo=0.05, hi=10.0, step=0.0005, period=409.6):
+    """r(x) [m]: cosines on the lines k / period in [lo, hi] cycle/m, amplitudes from the Eq. 39 PSD of
+    ``grade``, random phases, synthesised on a ``step`` grid by an inverse FFT and interpolated linearly."""
+    n = round(period / step)
+    lines = np.arange(n // 2 + 1) / period
+    band = (lines >= lo) & (lines <= hi)
+    amp = np.zeros(lines.size)
+    amp[band] = np.sqrt(2.0 * psd(lines[band], *GRADES[grade]) / period)
+    phase = np.random.default_rng(seed).uniform(0, 2 * np.pi, lines.size)
+    values = np.fft.irfft(amp * np.exp(1j * phase) * (n / 2.0), n)
+    grid = -10.0 + step * np.arange(n)
+    return lambda x: np.interp(x, grid, values)
+
+
+def two_vehicles(road, offset=3.7e-3, scale=5e-4, noise=0.0, drift=0.0, seed=2, duration=6.0, rate=1000.0,
+                 speed=10.0):
+    """Leader (exact positions) and follower 1 m behind with x_count = p (1 + scale) - offset [m];
+    u = r(p) + a + b t (+ a random walk of ``drift`` per sample, + white ``noise``). Returns
+    [(t, x, u, p_true)] for leader and follower."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration, 1.0 / rate)
+    p_lead, p_foll = 3.0 + speed * t, 2.0 + speed * t
+    out = []
+    for p, x in ((p_lead, p_lead), (p_foll, p_foll * (1.0 + scale) - offset)):
+        u = road(p) + 1e-3 + 2e-4 * t  # Step 1's unknown a + b t
+        if drift:
+            u = u + np.cumsum(rng.normal(0.0, drift, t.size))  # double-integration random walk
+        if noise:
+            u = u + rng.normal(0.0, noise, t.size)
+        out.append((t, x, u, p))
+    return out
+
 
 
 def simulate_case(profile="GD1", speed=10.0, variation=0.0, scenario="intact", extra=()):
@@ -137,17 +176,65 @@ def noise_table():
                   f"{sum(a.used for a in als)}/{len(als)}   {sig}", flush=True)
 
 
+def analytic_table():
+    """The analytic cases of test_alignment.py with their figures."""
+    road = random_road()
+    print("GD random road, 10 m/s, 1 kHz, 6 s; follower counts x = p (1 + 5e-4) - 3.7 mm; quantum 1 cm")
+    for label, kw in (("noise-free", {}), ("20 um noise + random walk 15 um/sample", {"noise": 20e-6, "drift": 15e-6})):
+        (tl, xl, ul, _), (tf, xf, uf, pf) = two_vehicles(road, **kw)
+        al = align_follower(tl, xl, ul, tf, xf, uf, quantum=0.01)
+        e = al.x - pf
+        print(f"{label}: counts {np.sqrt(np.mean((xf - pf) ** 2)) * 1e3:.3f} mm rms; aligned "
+              f"{np.sqrt(np.mean(e**2)) * 1e6:.2f} um rms, {np.abs(e).max() * 1e6:.2f} um max; scale error "
+              f"{al.scale - 1 / (1 + 5e-4):+.1e}; sigma {al.sigma_m * 1e6:.1f} um; correlation {al.correlation:.3f}")
+
+
+def timing_table(repeats=7):
+    """Seconds per align_follower call, 10 k samples per vehicle (minimum and median of ``repeats``)."""
+    road = random_road()
+    (tl, xl, ul, _), (tf, xf, uf, _) = two_vehicles(road, duration=10.0, noise=20e-6)
+    for ks in (None, "auto"):
+        runs, cpu = [], []
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            align_follower(tl, xl, ul, tf, xf, uf, quantum=0.01, knot_spacing=ks)
+            runs.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+        print(f"knot_spacing={ks!s:5}: 10 k samples per vehicle, wall min {min(runs) * 1e3:.1f} ms, "
+              f"median {np.median(runs) * 1e3:.1f} ms; CPU min {min(cpu) * 1e3:.1f} ms "
+              f"(load average {os.getloadavg()[0]:.1f})")
+
+
+def count_fit_table(profile="EG1", speed=10.0, quantum=0.01, scale=-2e-4, vehicle=1):
+    """Count-fit error against the scaled truth at constant speed: the stall of whole-count steps."""
+    res = simulate_case(profile, speed, 0.0)
+    t = res.pass_data.vehicles[vehicle].stamps
+    scaled = np.interp(t, res.truth.times, res.truth.position[vehicle]) * (1 + scale)
+    on = (scaled > res.pass_data.bridge_start) & (scaled < res.pass_data.bridge_start + res.pass_data.bridge_length)
+    for method in ("lsq", "feasible"):
+        x, _ = fit_crop(t, quantise_distance(scaled, quantum), slice(0, t.size), 0.1, method)
+        err = x - scaled
+        line = np.polyval(np.polyfit(scaled[on], err[on], 1), scaled[on])
+        print(f"{profile} {speed:.0f} m/s constant, q {quantum * 1e3:.0f} mm, e {scale:+.0e}, vehicle {vehicle + 1}, "
+              f"{method}: max {np.abs(err).max() * 1e3:.2f} mm, not a line over the bridge "
+              f"{np.sqrt(np.mean((err[on] - line) ** 2)) * 1e3:.2f} mm rms")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="GD1 only, 10 and 13 m/s")
     ap.add_argument("--bands", action="store_true", help="only the band table (roughness vs deflection per band)")
     ap.add_argument("--noise", action="store_true", help="only the sensor-noise table")
+    ap.add_argument("--analytic", action="store_true", help="only the analytic cases of the tests")
+    ap.add_argument("--timing", action="store_true", help="only the time per call")
+    ap.add_argument("--count-fit", action="store_true", help="only the constant-speed count-fit stall")
     args = ap.parse_args(argv)
-    if args.bands or args.noise:
-        if args.bands:
-            band_table()
-        if args.noise:
-            noise_table()
+    tables = [(args.analytic, analytic_table), (args.timing, timing_table), (args.count_fit, count_fit_table),
+              (args.bands, band_table), (args.noise, noise_table)]
+    if any(flag for flag, _ in tables):
+        for flag, table in tables:
+            if flag:
+                table()
         return
     profiles = ("GD1",) if args.quick else ("EG1", "GD1", "ST1")
     speeds = (10.0, 13.0) if args.quick else (8.0, 10.0, 13.0, 15.0)

@@ -16,40 +16,20 @@ import numpy as np
 import pytest
 
 from bridge_monitor.estimation.robust.alignment import Alignment, align_convoy, align_follower, band_profile
-from bridge_monitor.simulation.road import GRADES, psd
-
-RATE = 1000.0
-SPEED = 10.0
 
 
-def random_road(seed=1, grade="GD", lo=0.05, hi=10.0, step=0.0005, period=409.6):
-    """r(x) [m]: cosines on the lines k / period in [lo, hi] cycle/m, amplitudes from the Eq. 39 PSD of
-    ``grade``, random phases, synthesised on a ``step`` grid by an inverse FFT and interpolated linearly."""
-    n = round(period / step)
-    lines = np.arange(n // 2 + 1) / period
-    band = (lines >= lo) & (lines <= hi)
-    amp = np.zeros(lines.size)
-    amp[band] = np.sqrt(2.0 * psd(lines[band], *GRADES[grade]) / period)
-    phase = np.random.default_rng(seed).uniform(0, 2 * np.pi, lines.size)
-    values = np.fft.irfft(amp * np.exp(1j * phase) * (n / 2.0), n)
-    grid = -10.0 + step * np.arange(n)
-    return lambda x: np.interp(x, grid, values)
+def _study():
+    """bench/alignment_study.py: the synthetic road and vehicles, and the simulated-pass helpers."""
+    path = Path(__file__).resolve().parents[2] / "bench" / "alignment_study.py"
+    spec = importlib.util.spec_from_file_location("alignment_study", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
-def two_vehicles(road, offset=3.7e-3, scale=5e-4, noise=0.0, drift=0.0, seed=2, duration=6.0):
-    """Leader (exact positions) and follower with x_count = p (1 + scale) - offset; u = r(p) + drift + noise."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(0.0, duration, 1.0 / RATE)
-    p_lead, p_foll = 3.0 + SPEED * t, 2.0 + SPEED * t
-    out = []
-    for p, x in ((p_lead, p_lead), (p_foll, p_foll * (1.0 + scale) - offset)):
-        u = road(p) + 1e-3 + 2e-4 * t  # Step 1's unknown a + b t
-        if drift:
-            u = u + np.cumsum(rng.normal(0.0, drift, t.size))  # double-integration random walk
-        if noise:
-            u = u + rng.normal(0.0, noise, t.size)
-        out.append((t, x, u, p))
-    return out
+STUDY = _study()
+random_road, two_vehicles = STUDY.random_road, STUDY.two_vehicles
+RATE, SPEED = 1000.0, 10.0
 
 
 @pytest.fixture(scope="module")
@@ -186,19 +166,11 @@ def test_convoy_chain_puts_every_vehicle_in_the_leader_frame(road):
         check_recovered(al, p)
 
 
-def _study():
-    path = Path(__file__).resolve().parents[2] / "bench" / "alignment_study.py"
-    spec = importlib.util.spec_from_file_location("alignment_study", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.mark.parametrize("profile", ["GD1", "EG1", "ST1"])
 @pytest.mark.parametrize("speed", [8.0, 10.0, 13.0, 15.0])
 def test_simulated_pass_positions(profile, speed):
     """1 cm counts, +-2 % speed; circumference errors (0, 1e-3, -5e-4, 2e-4): followers within 0.5 mm of truth."""
-    study = _study()
+    study = STUDY
     res = study.simulate_case(profile, speed, 0.02)
     inputs = study.convoy_inputs(res, 0.01, (0.0, 1e-3, -5e-4, 2e-4))
     counts = [x for _, x, _, _ in inputs]

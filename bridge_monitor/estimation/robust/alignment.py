@@ -59,8 +59,8 @@ DEFAULT_BAND = (3.0, 12.0)
 #: Grid points closer than EDGE_CYCLES / low cut-off to an end or a gap get no weight (filter transients:
 #: 2.4 % of a signal-sized step left there, 0.05 % at 3 cycles; docs/robust_alignment.md).
 EDGE_CYCLES = 2.0
-#: Default position grid step [m] (12 cycle/m is sampled 16x; the spline interpolates between).
-DEFAULT_GRID_STEP = 0.005
+#: Default position grid step [m]: 12 cycle/m sampled 8 times, the spline interpolates between (5 mm: same errors).
+DEFAULT_GRID_STEP = 0.01
 #: Count step assumed when the caller gives none [m] (real vans: 1-2 cm).
 DEFAULT_QUANTUM = 0.02
 #: Knot spacing [m] of the spline correction tried by knot_spacing='auto'.
