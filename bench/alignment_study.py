@@ -34,7 +34,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge_monitor.estimation.robust.alignment import DEFAULT_GRID_STEP, _grid_profiles, align_convoy, align_follower
+from bridge_monitor.estimation.robust.alignment import (
+    DEFAULT_BAND,
+    DEFAULT_GRID_STEP,
+    align_convoy,
+    align_follower,
+    grid_profiles,
+)
 from bridge_monitor.estimation.step1_forced_displacement import forced_displacement
 from bridge_monitor.estimation.synchronisation import fit_crop
 from bridge_monitor.scenario import load_scenario
@@ -142,7 +148,7 @@ def band_table(profile="GD1", speed=13.0, variation=0.02):
           "errors 1e-3 x (1, -1, 0.5, -0.5)")
     print(f"{'band c/m':>10} | {'roughness um':>12} {'deflection um':>13} | {'aligned rel mm':>14}")
     for band in ((1.5, 12.0), (3.0, 12.0), (5.0, 12.0), (1.5, 6.0)):
-        grid, r_f, w, d_f, _ = _grid_profiles(xt, rough, xt, defl, DEFAULT_GRID_STEP, 0.1, band)
+        grid, r_f, w, d_f, _ = grid_profiles(xt, rough, xt, defl, DEFAULT_GRID_STEP, 0.1, band)
         on = (grid.x > lo) & (grid.x < hi) & (w > 0)
         (_, _), (a_rel, _), *_ = run_case(res, 0.01, 1e-3, band=band)
         print(f"{band[0]:4.1f}-{band[1]:<5.1f} | {np.sqrt(np.mean(r_f[on] ** 2)) * 1e6:12.1f} "
@@ -155,6 +161,12 @@ def noise_table():
     print(f"{'profile':7} {'noise':>9} | {'count rel':>9} | {'align rel':>9} {'abs':>7} | used  sigma um")
     for prof in ("EG1", "GD1", "ST1"):
         clean = simulate_case(prof, 10.0, 0.02)
+        lead = clean.pass_data.vehicles[0]
+        x1 = np.interp(lead.stamps, clean.truth.times, clean.truth.position[0])
+        r1 = np.interp(lead.stamps, clean.truth.times, clean.truth.roughness[0])
+        _, r_band, w_band, _, _ = grid_profiles(x1, r1, x1, r1, DEFAULT_GRID_STEP, 0.1, DEFAULT_BAND)
+        print(f"{prof}: laser range std {np.std(lead.laser_range) * 1e3:.3f} mm (add_noise scales with it), "
+              f"roughness in the band {np.sqrt(np.mean(r_band[w_band > 0] ** 2)) * 1e6:.1f} um")
         for label in ("1 %", "3 %", "10 %", "datasheet"):
             if label == "datasheet":
                 rng = np.random.default_rng(5)

@@ -315,8 +315,18 @@ def _checked(t, x, u, who):
     return x, np.where(ok, x, np.nan), np.where(ok, u, np.nan)
 
 
-def _grid_profiles(xl, ul, xf, uf, h, pad, band):
-    """Both profiles band-passed on one uniform grid: (grid, leader, leader weight, follower, follower weight)."""
+def grid_profiles(xl, ul, xf, uf, h, pad, band):
+    """Two vehicles' profiles u(x), band-passed on one uniform position grid.
+
+    Parameters
+    ----------
+    xl, ul, xf, uf : (n,) positions [m] and displacements [m] of two vehicles (NaN samples ignored).
+    h : grid step [m]; pad : grid margin beyond the data [m]; band : (low, high) [cycle/m].
+
+    Returns
+    -------
+    (grid, leader profile, leader weights, follower profile, follower weights); ``grid.x`` the positions.
+    """
     finite = np.concatenate([xl[np.isfinite(xl)], xf[np.isfinite(xf)]])
     lo, hi = finite.min() - pad, finite.max() + pad
     grid = _Grid(lo + h * np.arange(math.ceil((hi - lo) / h) + 1), h)
@@ -384,7 +394,7 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
     sigma_max = bound / 3.0 if max_sigma is None else float(max_sigma)
     rule = _Rule(bound, q, min_overlap, min_rms, min_correlation, ambiguity, sigma_max, min_significance, segment)
     h = float(grid_step)
-    grid, al, wl, af, wf = _grid_profiles(xl, ul, xf, uf, h, bound + h, band)
+    grid, al, wl, af, wf = grid_profiles(xl, ul, xf, uf, h, bound + h, band)
     overlap = float(np.sum(wl * wf)) * h
     if overlap < min_overlap:
         return _unused(x_in, f"profiles overlap over {overlap:.2f} m < {min_overlap} m")
