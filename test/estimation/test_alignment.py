@@ -134,6 +134,33 @@ def test_correction_never_exceeds_the_count_bound(road):
     assert not al.used or np.max(np.abs(al.x - xf)) <= 0.011
 
 
+def test_continuous_counts(road):
+    # quantum 0 (exact counts, scale error only): the bound is the scale allowance alone
+    (tl, xl, ul, _), (tf, xf, uf, pf) = two_vehicles(road, offset=0.0, scale=8e-4)
+    check_recovered(align_follower(tl, xl, ul, tf, xf, uf, quantum=0.0), pf)
+
+
+def test_all_nan_follower_is_not_used(road):
+    (tl, xl, ul, _), (tf, xf, uf, _) = two_vehicles(road)
+    al = align_follower(tl, xl, ul, tf, xf, np.full_like(uf, np.nan), quantum=0.01)
+    assert not al.used and "overlap" in al.reason
+    np.testing.assert_array_equal(al.x, xf)
+
+
+@pytest.mark.parametrize(("key", "value"), [("quantum", -0.01), ("scale_max", float("nan")), ("grid_step", 0.0),
+                                            ("band", (12.0, 3.0)), ("band", (3.0, 80.0)), ("segment", -1.0)])
+def test_bad_settings_name_the_key(road, key, value):
+    (tl, xl, ul, _), (tf, xf, uf, _) = two_vehicles(road)
+    with pytest.raises(ValueError, match=key):
+        align_follower(tl, xl, ul, tf, xf, uf, **{key: value})
+
+
+def test_mismatched_lengths_are_refused(road):
+    (tl, xl, ul, _), (tf, xf, uf, _) = two_vehicles(road)
+    with pytest.raises(ValueError, match="follower"):
+        align_follower(tl, xl, ul, tf, xf[:-1], uf)
+
+
 def test_band_profile_response():
     # a sine in the band passes with unit gain (zero phase), one far below is removed
     h = 0.005

@@ -94,11 +94,13 @@ def _resample(x, u, grid: _Grid, gap: float) -> tuple[np.ndarray, np.ndarray]:
     x, u = np.asarray(x, dtype=float).ravel(), np.asarray(u, dtype=float).ravel()
     ok = np.isfinite(x) & np.isfinite(u)
     xs, us = x[ok], u[ok]
+    g = grid.x
+    if xs.size < 4:
+        return np.zeros_like(g), np.zeros(g.shape, dtype=bool)
     order = np.argsort(xs, kind="stable")
     xs, us = xs[order], us[order]
     keep = np.concatenate([[True], np.diff(xs) > 0])
     xs, us = xs[keep], us[keep]
-    g = grid.x
     if xs.size < 4:
         return np.zeros_like(g), np.zeros(g.shape, dtype=bool)
     j = np.clip(np.searchsorted(xs, g), 1, xs.size - 1)
@@ -306,6 +308,30 @@ def _unused(x, reason, correlation=math.nan, residual=math.nan) -> Alignment:
                      correlation=float(correlation), used=False, reason=reason)
 
 
+def _settings_ok(quantum, scale_max, travelled, max_offset, band, grid_step, segment) -> None:
+    """ValueError naming the first setting that is not a usable number."""
+
+    def need(ok, key, value, what):
+        if not ok:
+            raise ValueError(f"align_follower: {key} must be {what}, got {value!r}")
+
+    for key, value in (("quantum", quantum), ("scale_max", scale_max), ("travelled", travelled),
+                       ("max_offset", max_offset)):
+        if value is not None:
+            need(isinstance(value, (int, float)) and math.isfinite(value) and value >= 0, key, value,
+                 "a finite number >= 0")
+    need(isinstance(grid_step, (int, float)) and math.isfinite(grid_step) and grid_step > 0, "grid_step",
+         grid_step, "a finite number > 0")
+    need(isinstance(segment, (int, float)) and math.isfinite(segment) and segment > 0, "segment", segment,
+         "a finite number > 0")
+    try:
+        lo, hi = (float(b) for b in band)
+    except (TypeError, ValueError):
+        lo = hi = math.nan
+    need(0 < lo < hi < 0.5 / grid_step, "band", band, f"(low, high) with 0 < low < high < {0.5 / grid_step:g} "
+         "cycle/m (the grid's Nyquist)")
+
+
 def _checked(t, x, u, who):
     t, x, u = (np.asarray(a, dtype=float) for a in (t, x, u))
     if not (t.shape == x.shape == u.shape) or x.ndim != 1:
@@ -387,6 +413,7 @@ def align_follower(t_lead, x_lead, u_lead, t_foll, x_foll, u_foll, *, quantum=No
     x_in, xf, uf = _checked(t_foll, x_foll, u_foll, "follower")
     xl, ul = _checked(t_lead, x_lead, u_lead, "leader")[1:]
     q = DEFAULT_QUANTUM if quantum is None else float(quantum)
+    _settings_ok(q, scale_max, travelled, max_offset, band, grid_step, segment)
     if not np.isfinite(xl).any() or not np.isfinite(xf).any():
         return _unused(x_in, "no finite positions")
     trav = float(np.nanmax(np.abs(np.concatenate([xl, xf])))) if travelled is None else float(travelled)
@@ -513,7 +540,7 @@ def _spline_fit(lead, lead_ok, xg, uf, wg, affine: _Basis, fit, rule: _Rule, inf
     spacing = AUTO_KNOT_SPACING if knot_spacing == "auto" else float(knot_spacing)
     basis = _Basis(affine.lo, affine.hi, spacing)
     d2 = basis.penalty()
-    penalty = var * inflation / rule.quantum**2 * (d2.T @ d2)
+    penalty = var * inflation / max(rule.quantum, 1e-3) ** 2 * (d2.T @ d2)  # continuous counts: 1 mm
     start = basis.start(theta[0], theta[1] / affine.half, affine.mid)
     spline = _gauss_newton(lead, lead_ok, xg, uf, wg, basis, start, penalty, max_step=0.25 / band[1])
     if knot_spacing != "auto":
