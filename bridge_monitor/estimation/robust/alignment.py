@@ -64,7 +64,7 @@ DEFAULT_GRID_STEP = 0.01
 #: Count step assumed when the caller gives none [m] (real vans: 1-2 cm).
 DEFAULT_QUANTUM = 0.02
 #: Knot spacing [m] of the spline correction tried by knot_spacing='auto'.
-AUTO_KNOT_SPACING = 2.0
+AUTO_KNOT_SPACING = 0.75
 #: Largest wheel-circumference scale error per vehicle assumed in the count bound.
 DEFAULT_SCALE_MAX = 1e-3
 
@@ -225,10 +225,10 @@ class _Basis:
         return 2 if self.knots is None else self.knots.size - 4
 
     def inside(self, x: np.ndarray):
-        """B(x) for x inside [lo, hi]: sparse (CSR) for the spline, dense for offset + scale."""
+        """B(x) for x inside [lo, hi]: _Banded for the spline, a dense array for offset + scale."""
         if self.knots is None:
             return np.column_stack([np.ones_like(x), (x - self.mid) / self.half])
-        return BSpline.design_matrix(x, self.knots, 3)
+        return _Banded(BSpline.design_matrix(x, self.knots, 3), self.size)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Dense B(x) for any x."""
@@ -253,10 +253,57 @@ class _Basis:
         return offset + slope * (greville - x0)
 
     def penalty(self) -> np.ndarray:
-        """Second differences of the coefficients (keeps knot spans without data determined)."""
-        if self.knots is None:
-            return np.zeros((0, 2))
-        return np.diff(np.eye(self.size), 2, axis=0)
+        """D'D for the second differences D of the coefficients (zero for offset + scale).
+
+        Built entry by entry: a BLAS product of two 100x100 matrices took ~9 ms on the loaded machine.
+        """
+        p = self.size
+        g = np.zeros((p, p))
+        if self.knots is None or p < 3:
+            return g
+        i = np.arange(p - 2)
+        stencil = (1.0, -2.0, 1.0)
+        for a in range(3):
+            for b in range(3):
+                np.add.at(g, (i + a, i + b), stencil[a] * stencil[b])
+        return g
+
+
+class _Banded:
+    """A cubic B-spline design matrix: each row's first column and its four values (O(n) products)."""
+
+    def __init__(self, csr, size: int):
+        cols = csr.indices.reshape(-1, 4)
+        self.first = cols.min(axis=1)
+        self.vals = np.zeros((cols.shape[0], 4))
+        np.put_along_axis(self.vals, cols - self.first[:, None], csr.data.reshape(-1, 4), axis=1)
+        self.size = size
+        self._cols = self.first[:, None] + np.arange(4)
+
+    def __matmul__(self, theta: np.ndarray) -> np.ndarray:
+        return np.sum(self.vals * theta[self._cols], axis=1)
+
+    def rmatvec(self, v: np.ndarray) -> np.ndarray:
+        """B' v."""
+        return np.bincount(self._cols.ravel(), weights=(self.vals * v[:, None]).ravel(), minlength=self.size)
+
+    def gram(self, w: np.ndarray) -> np.ndarray:
+        """B' diag(w) B."""
+        g = np.zeros((self.size, self.size))
+        for a in range(4):
+            for b in range(a, 4):
+                s = np.bincount(self.first, weights=w * self.vals[:, a] * self.vals[:, b], minlength=self.size)
+                i = np.arange(self.size - b)
+                g[i + a, i + b] += s[: self.size - b]
+                if a != b:
+                    g[i + b, i + a] += s[: self.size - b]
+        return g
+
+    def row_variance(self, cov: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """diag(B cov B') for the selected rows."""
+        cols, vals = self._cols[rows], self.vals[rows]
+        sub = cov[cols[:, :, None], cols[:, None, :]]
+        return np.einsum("na,nab,nb->n", vals, sub, vals, optimize=True)
 
 
 def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, penalty=None, max_step=0.02,
@@ -275,11 +322,10 @@ def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, 
         slope = lead(xs, 1)
         a = _gram(b, m * slope * slope)  # J' W J with J = diag(slope) B
         if penalty is None:
-            d2 = basis.penalty()
-            a = a + 1e-9 * max(np.trace(a), 1e-30) / basis.size * (d2.T @ d2)
+            a = a + 1e-9 * max(np.trace(a), 1e-30) / basis.size * basis.penalty()
         else:
             a = a + penalty
-        rhs = b.T @ (m * slope * r) + (0.0 if penalty is None else penalty @ theta)
+        rhs = _rmatvec(b, m * slope * r) + (0.0 if penalty is None else penalty @ theta)
         try:
             step = -np.linalg.solve(a, rhs)
         except np.linalg.LinAlgError:
@@ -297,10 +343,13 @@ def _gauss_newton(lead: CubicSpline, lead_ok, xg, uf, wf, basis: _Basis, theta, 
 
 
 def _gram(b, w: np.ndarray) -> np.ndarray:
-    """B' diag(w) B as a dense array, for a dense or a sparse B."""
-    if isinstance(b, np.ndarray):
-        return b.T @ (b * w[:, None])
-    return (b.T @ b.multiply(w[:, None]).tocsr()).toarray()
+    """B' diag(w) B for a dense B or a _Banded one."""
+    return b.T @ (b * w[:, None]) if isinstance(b, np.ndarray) else b.gram(w)
+
+
+def _rmatvec(b, v: np.ndarray) -> np.ndarray:
+    """B' v for a dense B or a _Banded one."""
+    return b.T @ v if isinstance(b, np.ndarray) else b.rmatvec(v)
 
 
 def _unused(x, reason, correlation=math.nan, residual=math.nan) -> Alignment:
@@ -512,8 +561,9 @@ def _refine(x_in, grid, al, wl, af, wf, line, peak, rule: _Rule, band, knot_spac
         cov = resid**2 * inflation * np.linalg.inv(a)
     except np.linalg.LinAlgError:
         return _unused(x_in, "profile fit is singular", peak, resid)
-    bm = b[m > 0] if isinstance(b, np.ndarray) else b[m > 0].toarray()
-    sigma = float(np.sqrt(np.max(np.sum((bm @ cov) * bm, axis=1))))
+    rows = np.flatnonzero(m > 0)
+    var = np.sum((b[rows] @ cov) * b[rows], axis=1) if isinstance(b, np.ndarray) else b.row_variance(cov, rows)
+    sigma = float(np.sqrt(np.max(var)))
     reason = _verdict(corr, float(np.max(np.abs(c))), sigma, rule)
     if reason:
         return Alignment(x=np.array(x_in, dtype=float, copy=True), offset_m=0.0, scale=1.0, residual_rms=resid,
@@ -539,8 +589,7 @@ def _spline_fit(lead, lead_ok, xg, uf, wg, affine: _Basis, fit, rule: _Rule, inf
     var = max(float(np.sum(m * r * r) / max(m.sum(), 1.0)), rule.min_rms**2)
     spacing = AUTO_KNOT_SPACING if knot_spacing == "auto" else float(knot_spacing)
     basis = _Basis(affine.lo, affine.hi, spacing)
-    d2 = basis.penalty()
-    penalty = var * inflation / max(rule.quantum, 1e-3) ** 2 * (d2.T @ d2)  # continuous counts: 1 mm
+    penalty = var * inflation / max(rule.quantum, 1e-3) ** 2 * basis.penalty()  # continuous counts: 1 mm
     start = basis.start(theta[0], theta[1] / affine.half, affine.mid)
     spline = _gauss_newton(lead, lead_ok, xg, uf, wg, basis, start, penalty, max_step=0.25 / band[1])
     if knot_spacing != "auto":
