@@ -15,7 +15,7 @@ Procedure (docs/robust_alignment.md, "Road-profile alignment"):
    positions, samples with NaN dropped; grid points inside a gap get zero weight).
 2. Take the long waves out (a triangular moving average over 2/f_lo, gaps excluded), then a
    zero-phase Butterworth band-pass in space, ``band`` cycle/m (default 3..12): below it the
-   bridge deflection (static, and dynamic at f/v cycle/m: the 4 Hz first mode is 0.27..0.5
+   bridge deflection (static, and dynamic at f/v cycle/m: the 3.98 Hz first mode is 0.27..0.50
    cycle/m at 8..15 m/s), the body motion left in u and the integration drift; above it no road
    content, only noise. Grid points within 2/f_lo (EDGE_CYCLES) of an end or a gap get zero
    weight (filter transients).
@@ -23,8 +23,10 @@ Procedure (docs/robust_alignment.md, "Road-profile alignment"):
    ``segment`` m; a straight line through the pieces' peaks (parabolic sub-sample) starts the
    fit. The bound is where the counts say the position can be: ``quantum`` (count step) plus
    twice ``scale_max`` x the distance travelled, plus 1 mm.
-4. Gauss-Newton least squares of u_l(x + c(x)) - u_f(x) over c = offset + scale (x - x_m)
-   (``knot_spacing`` None, the default) or a cubic spline in x with knots every ``knot_spacing`` m.
+4. Gauss-Newton least squares of u_l(x + c(x)) - u_f(x) over c = offset + scale (x - x_m); then
+   (``knot_spacing='auto'``, the default) a penalised cubic spline in x with knots every
+   AUTO_KNOT_SPACING m, kept only where the residual demands it (a BIC, _spline_fit). ``None``:
+   offset + scale only; a number: that spline always.
 
 Decision rule (``used``): the correction is applied only if each of these holds, otherwise
 x is returned unchanged with ``used=False`` and the reason: enough weighted overlap
@@ -57,7 +59,7 @@ from scipy.signal import butter, sosfiltfilt
 #: Default spatial band [cycle/m]: see the module docstring and docs/robust_alignment.md.
 DEFAULT_BAND = (3.0, 12.0)
 #: Grid points closer than EDGE_CYCLES / low cut-off to an end or a gap get no weight (filter transients:
-#: 2.4 % of a signal-sized step left there, 0.05 % at 3 cycles; docs/robust_alignment.md).
+#: beyond, an in-band sine comes through within 3 %, test_band_profile_response).
 EDGE_CYCLES = 2.0
 #: Default position grid step [m]: 12 cycle/m sampled 8 times, the spline interpolates between (5 mm: same errors).
 DEFAULT_GRID_STEP = 0.01
