@@ -1,7 +1,7 @@
 """Road-profile alignment of the vehicles: follower position error against truth, counts vs counts + alignment.
 
     nice -n 10 .venv/bin/python bench/alignment_study.py [--quick] [--analytic] [--timing] [--count-fit]
-                                                         [--bands] [--noise]
+                                                         [--bands] [--noise] [--crop]
 
 For each case (profile x speed x count step x speed variation x circumference error) one pass of the
 ``intact`` scenario is simulated. Each vehicle's tire counts are re-made from its true position with
@@ -17,7 +17,8 @@ Printed per case, over the bridge, the rms over followers of:
 and how many followers' alignments were used. ``--bands``: the in-band roughness and bridge deflection
 per spatial band and the aligned error with each band; ``--noise``: the aligned error under sensor noise;
 ``--analytic``: the synthetic-road cases of test/estimation/test_alignment.py (random_road, two_vehicles
-live here); ``--timing``: time per call; ``--count-fit``: the count fit's error at a constant speed.
+live here); ``--timing``: time per call; ``--count-fit``: the count fit's error at a constant speed;
+``--crop``: only the estimator's crop (bridge +- 1 m) given, as the estimator would call it.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from bridge_monitor.estimation.robust.alignment import (
     grid_profiles,
 )
 from bridge_monitor.estimation.step1_forced_displacement import forced_displacement
-from bridge_monitor.estimation.synchronisation import fit_crop
+from bridge_monitor.estimation.synchronisation import crop_slice, fit_crop
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
 from bridge_monitor.simulation.road import GRADES, psd
@@ -92,10 +93,11 @@ def simulate_case(profile="GD1", speed=10.0, variation=0.0, scenario="intact", e
     return simulate(load_scenario(scenario, overrides=ov))
 
 
-def convoy_inputs(res, quantum, scale_errors=(), gravity=9.80665, knot_spacing_s=0.1):
+def convoy_inputs(res, quantum, scale_errors=(), gravity=9.80665, knot_spacing_s=0.1, crop=None):
     """Per vehicle (stamps, count-fit positions, forced displacement u, true positions), route frame.
 
-    ``scale_errors[k]`` is vehicle k's circumference error (missing entries: 0).
+    ``scale_errors[k]`` is vehicle k's circumference error (missing entries: 0). ``crop`` (lo, hi) [m]:
+    only the estimator's crop of the counts (``crop_slice``), positions fitted as the estimator does.
     """
     out = []
     for k, rec in enumerate(res.pass_data.vehicles):
@@ -103,10 +105,29 @@ def convoy_inputs(res, quantum, scale_errors=(), gravity=9.80665, knot_spacing_s
         x_true = np.interp(t, res.truth.times, res.truth.position[k])
         e = scale_errors[k] if k < len(scale_errors) else 0.0
         counts = quantise_distance(x_true * (1.0 + e), quantum)
-        x_fit, _ = fit_crop(t, counts, slice(0, t.size), knot_spacing_s, "auto")
-        u = forced_displacement(t, rec.specific_force, rec.laser_range, gravity)
-        out.append((t, x_fit, u, x_true))
+        sl = slice(0, t.size) if crop is None else crop_slice(counts, *crop)
+        x_fit, _ = fit_crop(t, counts, sl, knot_spacing_s, "auto")
+        u = forced_displacement(t[sl], rec.specific_force[sl], rec.laser_range[sl], gravity)
+        out.append((t[sl], x_fit, u, x_true[sl]))
     return out
+
+
+def crop_table():
+    """Aligned error when only the estimator's crop (bridge +- 1 m) is given, in the bridge frame."""
+    print("only the crop [bridge start - 1 m, bridge end + 1 m], positions in the bridge frame, travelled=52 m")
+    print(f"{'profile':7} {'v':>4} {'var':>4} {'q_mm':>5} {'e_circ':>7} | {'count rel':>9} | {'align rel':>9} | used")
+    for (prof, v, var), (q, e) in itertools.product((("GD1", 13.0, 0.02), ("EG1", 10.0, 0.02), ("ST1", 8.0, 0.02),
+                                                     ("GD1", 10.0, 0.0)), ((0.01, 1e-3), (0.02, 2e-4))):
+        res = simulate_case(prof, v, var)
+        start, length = res.pass_data.bridge_start, res.pass_data.bridge_length
+        inputs = [(t, x - start, u, xt - start) for t, x, u, xt in
+                  convoy_inputs(res, q, [e * f for f in SCALE_PATTERN], crop=(start - 1.0, start + length + 1.0))]
+        counts = [x for _, x, _, _ in inputs]
+        als = align_convoy([i[0] for i in inputs], counts, [i[2] for i in inputs], quantum=q, travelled=52.0)
+        c_rel, _ = follower_errors(inputs, counts, 0.0, length)
+        a_rel, _ = follower_errors(inputs, [counts[0]] + [a.x for a in als], 0.0, length)
+        print(f"{prof:7} {v:4.0f} {var:4.2f} {q * 1e3:5.0f} {e:7.0e} | {c_rel * 1e3:9.3f} | {a_rel * 1e3:9.3f} | "
+              f"{sum(a.used for a in als)}/{len(als)}", flush=True)
 
 
 def follower_errors(inputs, xs_est, lo, hi):
@@ -240,9 +261,10 @@ def main(argv=None):
     ap.add_argument("--analytic", action="store_true", help="only the analytic cases of the tests")
     ap.add_argument("--timing", action="store_true", help="only the time per call")
     ap.add_argument("--count-fit", action="store_true", help="only the constant-speed count-fit stall")
+    ap.add_argument("--crop", action="store_true", help="only the estimator's crop given (bridge +- 1 m)")
     args = ap.parse_args(argv)
     tables = [(args.analytic, analytic_table), (args.timing, timing_table), (args.count_fit, count_fit_table),
-              (args.bands, band_table), (args.noise, noise_table)]
+              (args.bands, band_table), (args.noise, noise_table), (args.crop, crop_table)]
     if any(flag for flag, _ in tables):
         for flag, table in tables:
             if flag:
