@@ -1,0 +1,1 @@
+"""A noise-robust estimation method beside the paper's (issue 12)."""

@@ -1,0 +1,179 @@
+"""The robust method: the paper's Steps 1, 2 and 4 around a band-passed, global Step 3.
+
+``RobustEstimator`` has ``pipeline.Estimator``'s interface and returns the same ``Assessment``.
+Per pass it
+1. reuses the paper's validation, positions, crossings and drift model (``Estimator.prepare``);
+2. computes the Step-2 differences (Eqs. 5-7) on vehicle 1's clock over every sample where all
+   pairs have data (the crop +-1 m), not only the paper's window, and sets them to their true
+   value 0 where a pair's leader is off the bridge;
+3. band-passes them (``bandpass.py``), zero phase;
+4. fits smooth shapes over the whole sweep (``sweep_fit.py``) instead of N(t_k)^-1, and evaluates
+   them at the paper's fixed points: D = Phi(x_hat) H (n_fix x m);
+5. Step 4 (SVD, Eq. 25 normalisation, MAC) as the paper, on that D.
+``RobustConfig`` switches each lever off for the ablation (``conversion='pointwise'`` is the
+paper's Step 3 on the paper's window).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.pass_data import PassData
+
+from ..assessment import Assessment
+from ..baseline import Baseline
+from ..pipeline import Estimator, EstimatorConfig, PreparedPass, _Invalid, assess_d, validate_signals
+from ..step1_forced_displacement import forced_displacement
+from ..step2_roughness_cancellation import drift_operator
+from ..step4_mode_shapes import correlation_degree, generalised_coordinates
+from ..synchronisation import position_spline
+from .bandpass import bandpass_rows, design
+from .sweep_fit import fit_sweep, sine_basis
+
+CONVERSIONS = ("sweep", "pointwise")
+
+
+@dataclass(frozen=True)
+class RobustConfig:
+    """Settings of the robust levers (SI). ``band_hz`` None: no band-pass."""
+
+    band_hz: tuple[float, float] | None = (2.0, 60.0)
+    filter_order: int = 4
+    pad_s: float = 1.0  # zeros on each side before filtering (the true dy off the bridge)
+    conversion: str = "sweep"
+    rank: int | None = None  # shapes fitted; None: min(n_mov - 1, n_fix)
+    basis_count: int = 6
+    curvature_penalty: float = 0.0
+    window: str = "bridge"  # sweep fit over 'bridge' (all moving points on [0, L]) or the 'paper' window
+    decimate_hz: float | None = 250.0  # sweep fit on samples thinned to about this rate (band-passed only)
+
+    def __post_init__(self):
+        if self.conversion not in CONVERSIONS:
+            raise ValueError(f"robust conversion must be one of {', '.join(CONVERSIONS)}, got {self.conversion!r}")
+
+
+@dataclass
+class _Sweep:
+    """Noise-independent geometry of the extended Step 2 and of the sweep fit."""
+
+    grid: np.ndarray  # (M,) vehicle 1's crop stamps where every pair has data [s, relative]
+    moving: np.ndarray  # (n_mov, M) leader positions x_i(t_k) [m]
+    eval_x: list  # per vehicle: positions where U_v is needed [as leader, as follower]
+    pair_len: list  # per pair: number of evaluation points (grid + drift-fit points)
+    drift: list  # per pair: DriftOperator on the extended grid
+    off_bridge: np.ndarray  # (n_mov, M) leader off [0, L]: dy is 0 there
+    paper: np.ndarray  # (M,) bool, the paper's window t_a..t_b
+    sweep: np.ndarray  # (M,) bool, all moving points on [0, L]
+    rate_hz: float
+
+
+class RobustEstimator:
+    """Band-passed Step 2 and a global sweep fit in place of Step 3 (docs/robust.md)."""
+
+    def __init__(self, config: EstimatorConfig | None = None, baseline: Baseline | None = None,
+                 robust: RobustConfig | None = None):
+        self.config = config or EstimatorConfig()
+        self.baseline = baseline
+        self.robust = robust or RobustConfig()
+        self._paper = Estimator(self.config, baseline)
+        self._sweep: _Sweep | None = None
+
+    def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
+        """Validate and prepare a pass (the paper's prepare, plus the sweep geometry)."""
+        pp = self._paper.prepare(pass_data)
+        self._sweep = None if isinstance(pp, Assessment) else _sweep_geometry(pp, self.config)
+        return pp
+
+    def run(self, pass_data: PassData) -> Assessment:
+        """Assess a pass; reuses the prepared work when stamps and counts are the prepared pass's."""
+        if self._sweep is None or not self._paper._same_pass(pass_data):
+            pp = self.prepare(pass_data)
+            if isinstance(pp, Assessment):
+                return pp
+        pp = self._paper._prepared
+        try:
+            validate_signals(pass_data, ("specific_force", "laser_range"))
+        except _Invalid as exc:
+            return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
+                                      threshold=self.config.threshold, baseline=pp.baseline.source)
+        dy = self.differences(pass_data)
+        d, coords = self._convert(pp, dy)
+        a = assess_d(d, pp.baseline, self.config, pp.kappa, pp.window, pass_data.sequence, pass_data.vehicle_count)
+        if coords is not None:  # D has rank r < n_fix: F of the fitted modes' coordinates (Eq. 41)
+            q = generalised_coordinates(d, pp.baseline.shapes[:, :coords.shape[0]])
+            a = dataclasses.replace(a, correlation_degree=correlation_degree(q) if q.shape[0] > 1 else 0.0)
+        return a
+
+    def differences(self, pass_data: PassData) -> np.ndarray:
+        """Step 2 (Eqs. 5-7) on the extended grid, zero off the bridge, band-passed: (n_mov, M)."""
+        sw = self._sweep
+        pp = self._paper._prepared
+        values = []
+        for rec, veh, ex in zip(pass_data.vehicles, pp.vehicles, sw.eval_x, strict=True):
+            u = forced_displacement(veh.t, rec.specific_force[veh.sl], rec.laser_range[veh.sl], self.config.gravity)
+            values.append(position_spline(veh.x, u)(ex))
+        n_mov, big_m = sw.moving.shape
+        dy = np.empty((n_mov, big_m))
+        for i in range(n_mov):
+            n_i = sw.pair_len[i]
+            e = values[i][:n_i] - values[i + 1][-n_i:]  # Eq. 6
+            dy[i] = sw.drift[i].remove(e[:big_m], e[big_m:])  # Eq. 7
+        band = self.robust.band_hz
+        if band is not None:
+            dy[sw.off_bridge] = 0.0
+            sos = design(band[0], band[1], sw.rate_hz, self.robust.filter_order)
+            dy = bandpass_rows(dy, sos, int(round(self.robust.pad_s * sw.rate_hz)))
+        return dy
+
+    def _convert(self, pp: PreparedPass, dy: np.ndarray):
+        """Step 3: D (n_fix, m) and the fitted coordinates (None for the pointwise conversion)."""
+        sw = self._sweep
+        rc = self.robust
+        if rc.conversion == "pointwise":
+            return np.einsum("kjs,sk->jk", pp.ops, dy[:, sw.paper]), None  # Eq. 21 as the paper
+        idx = np.flatnonzero(sw.sweep if rc.window == "bridge" else sw.paper)
+        if rc.band_hz is not None and rc.decimate_hz:
+            idx = idx[::max(1, int(sw.rate_hz // rc.decimate_hz))]
+        n_mov, n_fix = len(pp.vehicles) - 1, len(pp.fixed)
+        rank = rc.rank or min(n_mov - 1, n_fix)
+        fit = fit_sweep(dy[:, idx], sw.moving[:, idx], pp.length, rank, rc.basis_count, rc.curvature_penalty)
+        phi = sine_basis(pp.fixed, pp.length, rc.basis_count) @ fit.coef.T  # (n_fix, r)
+        return phi @ fit.coords, fit.coords
+
+
+def _sweep_geometry(pp: PreparedPass, config: EstimatorConfig) -> _Sweep:
+    """Extended Step-2 grid, per-pair drift operators and the sweep window for a prepared pass."""
+    veh = pp.vehicles
+    n_mov = len(veh) - 1
+    t1 = veh[0].t
+    moving = np.stack([np.interp(t1, veh[i].t, veh[i].x, left=np.nan, right=np.nan) for i in range(n_mov)])
+    ok = np.all(np.isfinite(moving), axis=0)
+    for i in range(n_mov):  # the follower must have data where its leader is
+        ok &= (moving[i] >= veh[i + 1].x[0]) & (moving[i] <= veh[i + 1].x[-1])
+    grid, moving = t1[ok], moving[:, ok]
+    big_m = len(grid)
+    eval_lead, eval_foll, pair_len, drift = [], [], [], []
+    for i in range(n_mov):
+        lead, foll = veh[i], veh[i + 1]
+        fit_x = pp.pair_x[i][len(pp.grid):]  # the paper's drift-fit points (crossings, off-bridge samples)
+        fit_t = np.interp(fit_x, lead.x, lead.t)
+        fit_t[:2] = lead.t_in, lead.t_out
+        xs = np.concatenate([moving[i], fit_x])
+        drift.append(drift_operator(grid, np.interp(moving[i], foll.x, foll.t), fit_t,
+                                    np.interp(fit_x, foll.x, foll.t), lead.t_in, lead.t_out, config.drift_model))
+        eval_lead.append(xs)
+        eval_foll.append(xs)
+        pair_len.append(len(xs))
+    eval_x = [np.concatenate(([eval_lead[v]] if v < n_mov else []) + ([eval_foll[v - 1]] if v > 0 else []))
+              for v in range(n_mov + 1)]
+    length = pp.length
+    off = (moving < 0.0) | (moving > length)
+    paper = (grid >= pp.grid[0]) & (grid <= pp.grid[-1])
+    if int(paper.sum()) != len(pp.grid):
+        raise AssertionError("the extended grid must contain the paper's window")
+    sweep = np.all(~off, axis=0)
+    rate = 1.0 / float(np.median(np.diff(grid)))
+    return _Sweep(grid, moving, eval_x, pair_len, drift, off, paper, sweep, rate)
