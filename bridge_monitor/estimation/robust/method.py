@@ -43,7 +43,7 @@ class RobustConfig:
     band_hz: tuple[float, float] | None = (2.0, 60.0)
     filter_order: int = 4
     pad_s: float = 1.0  # zeros on each side before filtering (the true dy off the bridge)
-    conversion: str = "sweep"
+    conversion: str = "pointwise"
     rank: int | None = None  # shapes fitted; None: min(n_mov - 1, n_fix)
     basis_count: int = 6
     curvature_penalty: float = 0.0
@@ -125,7 +125,7 @@ class RobustEstimator:
         if band is not None:
             dy[sw.off_bridge] = 0.0
             sos = design(band[0], band[1], sw.rate_hz, self.robust.filter_order)
-            dy = bandpass_rows(dy, sos, int(round(self.robust.pad_s * sw.rate_hz)))
+            dy = bandpass_rows(dy, sos, round(self.robust.pad_s * sw.rate_hz))
         return dy
 
     def _convert(self, pp: PreparedPass, dy: np.ndarray):
@@ -154,8 +154,7 @@ def _sweep_geometry(pp: PreparedPass, config: EstimatorConfig) -> _Sweep:
     for i in range(n_mov):  # the follower must have data where its leader is
         ok &= (moving[i] >= veh[i + 1].x[0]) & (moving[i] <= veh[i + 1].x[-1])
     grid, moving = t1[ok], moving[:, ok]
-    big_m = len(grid)
-    eval_lead, eval_foll, pair_len, drift = [], [], [], []
+    pair_x, drift = [], []
     for i in range(n_mov):
         lead, foll = veh[i], veh[i + 1]
         fit_x = pp.pair_x[i][len(pp.grid):]  # the paper's drift-fit points (crossings, off-bridge samples)
@@ -164,11 +163,10 @@ def _sweep_geometry(pp: PreparedPass, config: EstimatorConfig) -> _Sweep:
         xs = np.concatenate([moving[i], fit_x])
         drift.append(drift_operator(grid, np.interp(moving[i], foll.x, foll.t), fit_t,
                                     np.interp(fit_x, foll.x, foll.t), lead.t_in, lead.t_out, config.drift_model))
-        eval_lead.append(xs)
-        eval_foll.append(xs)
-        pair_len.append(len(xs))
-    eval_x = [np.concatenate(([eval_lead[v]] if v < n_mov else []) + ([eval_foll[v - 1]] if v > 0 else []))
-              for v in range(n_mov + 1)]
+        pair_x.append(xs)
+    # vehicle v: its points as the leader of pair v first, then as the follower of pair v - 1
+    eval_x = [np.concatenate([pair_x[j] for j in (v, v - 1) if 0 <= j < n_mov]) for v in range(n_mov + 1)]
+    pair_len = [len(xs) for xs in pair_x]
     length = pp.length
     off = (moving < 0.0) | (moving > length)
     paper = (grid >= pp.grid[0]) & (grid <= pp.grid[-1])

@@ -130,9 +130,9 @@ def fit_sweep(y, x, length: float, rank: int, basis_count: int = 6, lam: float =
     pen = np.tile(np.arange(1, basis_count + 1, dtype=float) ** 4 / basis_count ** 4, rank)
     lam = lam * float(np.sum(y * y)) / len(pen)
     obj, coords, e = _objective(s, y, coef, lam, pen)
-    mu, converged, it = 1e-3, False, 0
+    mu, converged, iterations = 1e-3, False, 0
     floor = 1e-16 * float(np.sum(y * y))  # exact data: the residual is at rounding level
-    for it in range(1, max_iter + 1):
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
         _, a, inv = _coords(s, y, coef)
         step = _gauss_newton_step(s, coords, a, inv, e, coef, lam, pen, mu)
         trial = _orthonormal_rows(coef + step)
@@ -148,4 +148,4 @@ def fit_sweep(y, x, length: float, rank: int, basis_count: int = 6, lam: float =
             if mu > 1e4:  # no descent left: at a minimum to rounding
                 converged = True
                 break
-    return SweepFit(coef, coords, it, float(np.sqrt(np.mean(e * e))), converged)
+    return SweepFit(coef, coords, iterations, float(np.sqrt(np.mean(e * e))), converged)

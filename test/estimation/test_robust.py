@@ -1,0 +1,129 @@
+"""The robust method (bridge_monitor.estimation.robust): each stage against an analytic case, then the whole."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bridge_monitor.estimation import Estimator
+from bridge_monitor.estimation.robust.bandpass import bandpass_rows, design, zero_phase_magnitude
+from bridge_monitor.estimation.robust.method import RobustConfig, RobustEstimator
+from bridge_monitor.estimation.robust.sweep_fit import fit_sweep, sine_basis
+from bridge_monitor.estimation.step4_mode_shapes import mac
+from bridge_monitor.simulation.sensors import add_noise
+
+RATE = 1000.0
+
+
+# -- band-pass --------------------------------------------------------------------------------------------
+def test_bandpass_edges_are_half_power_of_the_zero_phase_filter():
+    # Butterworth: |H| = 1/sqrt(2) at the (pre-warped) edges, so forwards-backwards gives exactly 1/2 there
+    sos = design(2.0, 60.0, RATE)
+    mag = zero_phase_magnitude(sos, [2.0, 60.0], RATE)
+    np.testing.assert_allclose(mag, 0.5, atol=1e-9)
+
+
+def _butterworth_bandpass_power(f, low, high, rate, order):
+    """|H(f)|^2 of the digital Butterworth band-pass: the analog prototype 1 / (1 + Omega^(2N)) with
+    Omega = (w0^2 - w^2) / (w B) at bilinear-prewarped frequencies w = tan(pi f / rate)."""
+    w, wl, wh = (np.tan(np.pi * np.asarray(v, dtype=float) / rate) for v in (f, low, high))
+    omega = (wl * wh - w**2) / (w * (wh - wl))
+    return 1.0 / (1.0 + omega ** (2 * order))
+
+
+def test_bandpass_response_is_the_butterworth_formula_squared_once():
+    # forwards-backwards filtering gives |H|^2 (zero phase): 1e-8 at 0.2 Hz, ~1 in the band, small at 200 Hz
+    freqs = np.array([0.2, 1.0, 4.0, 11.0, 40.0, 100.0, 200.0])
+    mag = zero_phase_magnitude(design(2.0, 60.0, RATE, order=4), freqs, RATE)
+    np.testing.assert_allclose(mag, _butterworth_bandpass_power(freqs, 2.0, 60.0, RATE, 4), rtol=1e-6)
+    assert mag[0] < 1e-8 and abs(mag[3] - 1.0) < 1e-3
+
+
+def test_bandpass_is_zero_phase_on_a_sinusoid():
+    t = np.arange(4000) / RATE
+    y = np.sin(2 * np.pi * 2.0 * t)  # at the lower edge: output is exactly half, in phase (steady state)
+    out = bandpass_rows(y[None, :], design(2.0, 60.0, RATE), pad=0)[0]
+    mid = slice(1500, 2500)
+    np.testing.assert_allclose(out[mid], 0.5 * y[mid], atol=2e-3)
+
+
+# -- sweep fit --------------------------------------------------------------------------------------------
+def _moving_cluster(n=3, m=3000, spacing=1.0, speed=10.0, length=30.0):
+    t = np.arange(m) / RATE
+    x = np.stack([(n - 1) * spacing + speed * t - i * spacing for i in range(n)])  # all on [0, L]
+    return t, np.clip(x, 0.0, length)
+
+
+@pytest.mark.parametrize("init", [None, "random"])
+def test_sweep_fit_recovers_exact_sine_shapes_from_moving_points(init):
+    length = 30.0
+    t, x = _moving_cluster()
+    h = np.stack([np.sin(2 * np.pi * 4.0 * t), 0.3 * np.cos(2 * np.pi * 16.0 * t + 0.4)])
+    y = np.sin(np.pi * x / length) * h[0] + np.sin(2 * np.pi * x / length) * h[1]
+    start = np.random.default_rng(1).normal(size=(2, 6)) if init else None
+    fit = fit_sweep(y, x, length, rank=2, basis_count=6, init=start)
+    assert fit.converged
+    xs = np.linspace(1.0, 29.0, 15)
+    fitted = fit.shapes_at(xs, length)
+    for mode in (1, 2):  # each exact shape lies in the fitted span
+        exact = np.sin(mode * np.pi * xs / length)
+        proj = fitted @ np.linalg.lstsq(fitted, exact, rcond=None)[0]
+        assert mac(proj, exact) > 1 - 1e-9
+        assert np.max(np.abs(proj - exact)) < 1e-6
+    assert fit.residual < 1e-8
+
+
+def test_sine_basis_is_zero_off_the_span():
+    s = sine_basis(np.array([-0.5, 0.0, 15.0, 30.0, 31.0]), 30.0, 3)
+    np.testing.assert_allclose(s[[0, 4]], 0.0)
+    np.testing.assert_allclose(s[2], [1.0, 0.0, -1.0], atol=1e-12)
+
+
+def test_sweep_fit_refuses_an_unidentifiable_rank():
+    _, x = _moving_cluster()
+    with pytest.raises(ValueError, match="rank"):
+        fit_sweep(np.zeros_like(x), x, 30.0, rank=3)
+
+
+# -- the whole method ---------------------------------------------------------------------------------------
+def test_pointwise_without_band_pass_is_the_paper_method(sim):
+    # the same Eqs. 5-7, 21 and Step 4 on the same samples: the paper's MAC to rounding
+    p = sim("intact").pass_data
+    plain = RobustEstimator(robust=RobustConfig(band_hz=None, conversion="pointwise")).run(p)
+    paper = Estimator().run(p)
+    np.testing.assert_allclose(plain.mac, paper.mac, atol=1e-9)
+    np.testing.assert_allclose(plain.mode_shapes, paper.mode_shapes, atol=1e-7)
+
+
+def test_robust_noise_free_intact_and_support_fixed(sim):
+    intact = RobustEstimator().run(sim("intact").pass_data)
+    fixed = RobustEstimator().run(sim("support_fixed").pass_data)
+    assert intact.valid and fixed.valid
+    assert intact.mac_mean >= 0.99  # issue 12, target 1 (default geometry)
+    assert fixed.mac_mean <= intact.mac_mean - 0.03
+    assert intact.positions_m == Estimator().run(sim("intact").pass_data).positions_m  # the paper's fixed points
+
+
+def test_robust_reuses_the_prepared_pass(sim):
+    res = sim("intact")
+    noisy = add_noise(res.pass_data, 0.01, 3)
+    est = RobustEstimator()
+    est.prepare(res.pass_data)
+    assert est.run(noisy).mac == RobustEstimator().run(noisy).mac
+
+
+def test_robust_bad_input_is_an_invalid_assessment(sim):
+    p = sim("intact").pass_data
+    short = dataclasses.replace(p, vehicles=p.vehicles[:2])
+    a = RobustEstimator().run(short)
+    assert not a.valid and "at least 3 vehicles" in a.reason
+    v = p.vehicles[1]
+    sf = v.specific_force.copy()
+    sf[len(sf) // 2] = np.nan
+    bad = dataclasses.replace(p, vehicles=(p.vehicles[0], dataclasses.replace(v, specific_force=sf)) + p.vehicles[2:])
+    est = RobustEstimator()
+    est.prepare(p)
+    a = est.run(bad)
+    assert not a.valid and "vehicle 2" in a.reason and "specific_force" in a.reason
