@@ -31,14 +31,33 @@ from bridge_monitor.studies.power import samples_per_group  # noqa: E402
 ACCEL_SIGMA = 9.80665e-4 * np.sqrt(500.0)
 LASER_SIGMA = 20e-6
 
+#: name -> RobustConfig (None: the paper's Estimator)
 METHODS = {
-    "paper": lambda: Estimator(),
-    "robust": lambda: RobustEstimator(),
-    "pointwise, no band-pass": lambda: RobustEstimator(robust=RobustConfig(band_hz=None, conversion="pointwise")),
-    "band-pass + pointwise": lambda: RobustEstimator(robust=RobustConfig(conversion="pointwise")),
-    "sweep, no band-pass": lambda: RobustEstimator(robust=RobustConfig(band_hz=None)),
-    "band-pass + sweep (paper window)": lambda: RobustEstimator(robust=RobustConfig(window="paper")),
+    "paper": None,
+    "robust (default)": RobustConfig(),
+    "- band-pass off": RobustConfig(band_hz=None),
+    "- smooth conversion off (pointwise N^-1)": RobustConfig(conversion="pointwise"),
+    "- both off (= paper)": RobustConfig(band_hz=None, conversion="pointwise"),
+    "smooth, paper window": RobustConfig(window="paper"),
+    "sweep fit (rank n_mov-1)": RobustConfig(conversion="sweep"),
 }
+
+
+def estimator(method):
+    """A fresh estimator for a METHODS entry (a name or a RobustConfig)."""
+    rc = METHODS[method] if isinstance(method, str) else method
+    return Estimator() if rc is None else RobustEstimator(robust=rc)
+
+
+def signal_rms(method, p: PassData) -> float:
+    """rms of the noise-free Step-2 differences the method converts (band-passed if it band-passes)."""
+    rc = METHODS[method] if isinstance(method, str) else method
+    rc = rc or RobustConfig(band_hz=None, conversion="pointwise")
+    est = RobustEstimator(robust=rc)
+    est.prepare(p)
+    dy = est.differences(p)
+    return float(np.sqrt(np.mean(dy[:, est._window() if rc.conversion != "pointwise" else est._sweep.paper] ** 2)))
+
 
 _SIMS: dict = {}
 
@@ -68,7 +87,7 @@ def noisy(p: PassData, seed: int, grade: tuple) -> PassData:
 
 def macs(method: str, p: PassData, grade: tuple, seeds) -> np.ndarray:
     """mac_mean of every noisy realisation (NaN for invalid ones)."""
-    est = METHODS[method]()
+    est = estimator(method)
     est.prepare(p)
     out = []
     for s in seeds:
@@ -90,29 +109,87 @@ def detection(healthy: np.ndarray, damaged: np.ndarray) -> dict:
             "std_h": float(np.std(h, ddof=1)), "std_d": float(np.std(d, ddof=1))}
 
 
-def fmt_row(name: str, r: dict) -> str:
-    need = "inf" if r["passes"] is None else str(r["passes"])
-    return (f"| {name} | {r['mean_h']:.3f} ± {r['std_h']:.3f} | {r['mean_d']:.3f} ± {r['std_d']:.3f} | "
-            f"{r['auc']:.3f} | {r['det5']:.2f} | {need} |")
+def compare(method, grade: tuple, overrides: tuple = (), passes: int = 100, damage: str = "support_fixed") -> dict:
+    """Detection figures of one method: as simulated, and with the damaged pass's noise scaled so that its
+    Step-2 SNR equals the intact pass's (the SNR-matched control); plus the noise-free MACs."""
+    ci, cd = clean("intact", overrides), clean(damage, overrides)
+    k = signal_rms(method, cd) / signal_rms(method, ci)
+    h = macs(method, ci, grade, range(passes))
+    d = macs(method, cd, grade, range(10_000, 10_000 + passes))
+    kind, level = grade
+    dm = macs(method, cd, (kind, level * k), range(10_000, 10_000 + passes))
+    return {"raw": detection(h, d), "snr": detection(h, dm), "k": k,
+            "clean": (float(macs(method, ci, None, [0])[0]), float(macs(method, cd, None, [0])[0]))}
 
 
-HEADER = "| method | intact | support_fixed | AUC | det. @5 % FA | passes/state |\n|---|---|---|---|---|---|"
+TABLE = ("| method | noise-free intact / sf | intact | sf | AUC | det @5 % | passes | SNR-matched sf | AUC | "
+         "det @5 % | passes |\n|---|---|---|---|---|---|---|---|---|---|---|")
+
+
+def row(name: str, r: dict) -> str:
+    a, b = r["raw"], r["snr"]
+
+    def need(x):
+        return "inf" if x["passes"] is None else str(x["passes"])
+
+    return (f"| {name} | {r['clean'][0]:.4f} / {r['clean'][1]:.4f} | {a['mean_h']:.3f} ± {a['std_h']:.3f} | "
+            f"{a['mean_d']:.3f} ± {a['std_d']:.3f} | {a['auc']:.3f} | {a['det5']:.2f} | {need(a)} | "
+            f"{b['mean_d']:.3f} ± {b['std_d']:.3f} | {b['auc']:.3f} | {b['det5']:.2f} | {need(b)} |")
 
 
 def noise_table(title: str, grade: tuple, overrides: tuple, passes: int, methods) -> None:
-    print(f"\n### {title} ({passes} passes per state)\n\n{HEADER}")
+    print(f"\n### {title} ({passes} passes per state)\n\n{TABLE}")
     for name in methods:
         t0 = time.perf_counter()
-        h = macs(name, clean("intact", overrides), grade, range(passes))
-        d = macs(name, clean("support_fixed", overrides), grade, range(10_000, 10_000 + passes))
-        print(fmt_row(name, detection(h, d)) + f" <!-- {time.perf_counter() - t0:.1f} s -->", flush=True)
+        print(row(name if isinstance(name, str) else repr(name), compare(name, grade, overrides, passes))
+              + f" <!-- {time.perf_counter() - t0:.0f} s -->", flush=True)
+
+
+PROFILES = ("EG1", "EG2", "EG3", "GD1", "GD2", "GD3", "ST1", "ST2", "ST3")
+
+
+def envelope_cases() -> list[tuple]:
+    """Target 1's envelope, one factor at a time around the paper's convoy, trucks on and off."""
+    cases = []
+    for trucks in ("true", "false"):
+        t = (f"convoy.trucks.enabled={trucks}", "road.approach_length=40")
+        cases += [t + (f"convoy.monitoring.count={n}",) for n in (3, 4, 5, 6)]
+        cases += [t + (f"convoy.monitoring.spacing={d}",) for d in (0.5, 2.0, 3.0)]
+        cases += [t + (f"convoy.speed={v}",) for v in (5.0, 7.5, 12.5, 15.0, 20.0)]
+        cases += [t + (f"road.profile={r}",) for r in PROFILES if r != "GD1"]
+    return cases
+
+
+def envelope_table(methods) -> None:
+    """Noise-free MACs over the envelope; a case passes when intact >= 0.99 and sf <= intact - 0.03."""
+    print("\n### Target 1: noise-free envelope (pass: intact >= 0.99 and support_fixed <= intact - 0.03)\n")
+    print("| case | " + " | ".join(f"{m} intact / sf" for m in methods) + " |")
+    print("|---|" + "---|" * len(methods))
+    ok = dict.fromkeys(methods, 0)
+    cases = envelope_cases()
+    for case in cases:
+        cells = []
+        for m in methods:
+            i, d = (float(macs(m, clean(state, case), None, [0])[0]) for state in ("intact", "support_fixed"))
+            good = i >= 0.99 and d <= i - 0.03
+            ok[m] += good
+            cells.append(f"{i:.4f} / {d:.4f}{'' if good else ' ✗'}")
+        print(f"| {', '.join(c.replace('convoy.', '').replace('monitoring.', '') for c in case[2:])}, trucks "
+              f"{case[0].split('=')[1]} | " + " | ".join(cells) + " |", flush=True)
+    print("\npassing cases: " + ", ".join(f"{m} {ok[m]}/{len(cases)}" for m in methods))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
+    ap.add_argument("--only", nargs="*", default=["ablation", "envelope"], help="tables to print")
     args = ap.parse_args()
-    noise_table("datasheet noise, paper geometry", ("datasheet", 1.0), (), args.passes, list(METHODS))
+    if "envelope" in args.only:
+        envelope_table(["paper", "robust (default)"])
+    if "ablation" not in args.only:
+        return
+    noise_table("datasheet noise, paper geometry", ("datasheet", 1.0), (), args.passes,
+                [m for m in METHODS if "sweep" not in m])
 
 
 if __name__ == "__main__":

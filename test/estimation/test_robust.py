@@ -10,6 +10,7 @@ import pytest
 from bridge_monitor.estimation import Estimator
 from bridge_monitor.estimation.robust.bandpass import bandpass_rows, design, zero_phase_magnitude
 from bridge_monitor.estimation.robust.method import RobustConfig, RobustEstimator
+from bridge_monitor.estimation.robust.smooth_conversion import smooth_operators
 from bridge_monitor.estimation.robust.sweep_fit import fit_sweep, sine_basis
 from bridge_monitor.estimation.step4_mode_shapes import mac
 from bridge_monitor.simulation.sensors import add_noise
@@ -87,6 +88,20 @@ def test_sweep_fit_refuses_an_unidentifiable_rank():
         fit_sweep(np.zeros_like(x), x, 30.0, rank=3)
 
 
+# -- smooth conversion ---------------------------------------------------------------------------------------
+def test_smooth_conversion_is_exact_for_a_sine_deflection_without_penalty():
+    # dy(x) = sum_b g_b sin(b pi x / L) with B <= n_mov terms: plain least squares reproduces it everywhere
+    length, fixed = 30.0, np.array([7.5, 15.0, 22.5])
+    _, x = _moving_cluster(n=4, m=2500)
+    g = np.array([1.0, -0.4, 0.15, 0.05])
+    dy = np.einsum("nmb,b->nm", sine_basis(x, length, 4), g)
+    ops = smooth_operators(x.T, fixed, length, terms=4, lam=0.0)
+    d = np.einsum("kjs,sk->jk", ops, dy)
+    inside = np.all((x > 5.0) & (x < length - 5.0), axis=0)  # near a support the sines are nearly collinear
+    exact = sine_basis(fixed, length, 4) @ g
+    np.testing.assert_allclose(d[:, inside], np.repeat(exact[:, None], inside.sum(), axis=1), atol=1e-9)
+
+
 # -- the whole method ---------------------------------------------------------------------------------------
 def test_pointwise_without_band_pass_is_the_paper_method(sim):
     # the same Eqs. 5-7, 21 and Step 4 on the same samples: the paper's MAC to rounding
@@ -104,6 +119,30 @@ def test_robust_noise_free_intact_and_support_fixed(sim):
     assert intact.mac_mean >= 0.99  # issue 12, target 1 (default geometry)
     assert fixed.mac_mean <= intact.mac_mean - 0.03
     assert intact.positions_m == Estimator().run(sim("intact").pass_data).positions_m  # the paper's fixed points
+
+
+DATASHEET_ACCEL, DATASHEET_LASER = 9.80665e-4 * np.sqrt(500.0), 20e-6  # 100 ug/sqrt(Hz) at 1 kHz; 20 um
+
+
+def _datasheet(p, seed, scale=1.0):
+    rng = np.random.default_rng(seed)
+    vehicles = tuple(dataclasses.replace(
+        v, specific_force=v.specific_force + rng.normal(0, scale * DATASHEET_ACCEL, len(v)),
+        laser_range=np.float32(v.laser_range + rng.normal(0, scale * DATASHEET_LASER, len(v))).astype(float))
+        for v in p.vehicles)
+    return dataclasses.replace(p, vehicles=vehicles)
+
+
+def test_robust_separates_support_fixed_at_datasheet_noise_with_matched_snr(sim):
+    # the seized bridge's band-passed Step-2 signal is about half the intact one's: halve its noise so the
+    # separation cannot be a signal-size effect; the paper method cannot separate these (AUC ~ 0.5)
+    intact, fixed = sim("intact").clean_pass_data, sim("support_fixed").clean_pass_data
+    a, b = RobustEstimator(), RobustEstimator()
+    a.prepare(intact)
+    b.prepare(fixed)
+    h = [a.run(_datasheet(intact, s)).mac_mean for s in range(8)]
+    d = [b.run(_datasheet(fixed, 100 + s, scale=0.5)).mac_mean for s in range(8)]
+    assert min(h) > max(d)
 
 
 def test_robust_reuses_the_prepared_pass(sim):

@@ -28,12 +28,14 @@ from ..baseline import Baseline
 from ..pipeline import Estimator, EstimatorConfig, PreparedPass, _Invalid, assess_d, validate_signals
 from ..step1_forced_displacement import forced_displacement
 from ..step2_roughness_cancellation import drift_operator
+from ..step3_fixed_points import apply_operators
 from ..step4_mode_shapes import correlation_degree, generalised_coordinates
 from ..synchronisation import position_spline
 from .bandpass import bandpass_rows, design
+from .smooth_conversion import smooth_operators
 from .sweep_fit import fit_sweep, sine_basis
 
-CONVERSIONS = ("sweep", "pointwise")
+CONVERSIONS = ("smooth", "pointwise", "sweep")
 
 
 @dataclass(frozen=True)
@@ -43,10 +45,12 @@ class RobustConfig:
     band_hz: tuple[float, float] | None = (2.0, 60.0)
     filter_order: int = 4
     pad_s: float = 1.0  # zeros on each side before filtering (the true dy off the bridge)
-    conversion: str = "pointwise"
-    rank: int | None = None  # shapes fitted; None: min(n_mov - 1, n_fix)
-    basis_count: int = 6
-    curvature_penalty: float = 0.0
+    conversion: str = "smooth"
+    sine_terms: int | None = None  # smooth conversion: B; None: n_fix + 1
+    smoothing: float = 1e-3  # smooth conversion: curvature penalty lam
+    rank: int | None = None  # sweep fit: shapes fitted; None: min(n_mov - 1, n_fix)
+    basis_count: int = 6  # sweep fit: sine terms
+    curvature_penalty: float = 0.0  # sweep fit
     window: str = "bridge"  # sweep fit over 'bridge' (all moving points on [0, L]) or the 'paper' window
     decimate_hz: float | None = 250.0  # sweep fit on samples thinned to about this rate (band-passed only)
 
@@ -68,6 +72,7 @@ class _Sweep:
     paper: np.ndarray  # (M,) bool, the paper's window t_a..t_b
     sweep: np.ndarray  # (M,) bool, all moving points on [0, L]
     rate_hz: float
+    smooth_ops: np.ndarray | None = None  # (m, n_fix, n_mov) on the fit window, smooth conversion
 
 
 class RobustEstimator:
@@ -84,8 +89,19 @@ class RobustEstimator:
     def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
         """Validate and prepare a pass (the paper's prepare, plus the sweep geometry)."""
         pp = self._paper.prepare(pass_data)
-        self._sweep = None if isinstance(pp, Assessment) else _sweep_geometry(pp, self.config)
+        if isinstance(pp, Assessment):
+            self._sweep = None
+            return pp
+        sw = self._sweep = _sweep_geometry(pp, self.config)
+        rc = self.robust
+        if rc.conversion == "smooth":
+            terms = rc.sine_terms or len(pp.fixed) + 1
+            sw.smooth_ops = smooth_operators(sw.moving[:, self._window()].T, pp.fixed, pp.length, terms, rc.smoothing)
         return pp
+
+    def _window(self) -> np.ndarray:
+        """Samples of the extended grid that Step 3 uses: the whole bridge or the paper's window."""
+        return self._sweep.sweep if self.robust.window == "bridge" else self._sweep.paper
 
     def run(self, pass_data: PassData) -> Assessment:
         """Assess a pass; reuses the prepared work when stamps and counts are the prepared pass's."""
@@ -133,8 +149,10 @@ class RobustEstimator:
         sw = self._sweep
         rc = self.robust
         if rc.conversion == "pointwise":
-            return np.einsum("kjs,sk->jk", pp.ops, dy[:, sw.paper]), None  # Eq. 21 as the paper
-        idx = np.flatnonzero(sw.sweep if rc.window == "bridge" else sw.paper)
+            return apply_operators(pp.ops, dy[:, sw.paper]), None  # Eq. 21 as the paper
+        if rc.conversion == "smooth":
+            return apply_operators(sw.smooth_ops, dy[:, self._window()]), None
+        idx = np.flatnonzero(self._window())
         if rc.band_hz is not None and rc.decimate_hz:
             idx = idx[::max(1, int(sw.rate_hz // rc.decimate_hz))]
         n_mov, n_fix = len(pp.vehicles) - 1, len(pp.fixed)
