@@ -179,17 +179,43 @@ def envelope_table(methods) -> None:
     print("\npassing cases: " + ", ".join(f"{m} {ok[m]}/{len(cases)}" for m in methods))
 
 
+GEOMETRIES = [(f"convoy.monitoring.spacing={d}", f"convoy.speed={v}", "road.approach_length=40")
+              for d in (1.0, 2.0, 3.0, 5.0) for v in (5.0, 10.0)]
+OFF_GRID = [("bridge.length=20",), ("bridge.length=40",), ("bridge.flexural_rigidity=7.8e9",),
+            ("bridge.flexural_rigidity=3.12e10",), ("road.profile=EG1",), ("road.profile=ST3",),
+            ("convoy.speed=13",), ("convoy.monitoring.count=6",), ("convoy.trucks.enabled=false",)]
+
+
+def case_table(title: str, grade: tuple, cases, passes: int, methods) -> None:
+    """One row per (case, method) at one noise grade."""
+    print(f"\n### {title} ({passes} passes per state)\n\n" + TABLE.replace("| method |", "| case, method |", 1))
+    for case in cases:
+        for m in methods:
+            label = ", ".join(c for c in case if not c.startswith("road.approach")) or "paper geometry"
+            print(row(f"{label}, {m}", compare(m, grade, tuple(case), passes)), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
-    ap.add_argument("--only", nargs="*", default=["ablation", "envelope"], help="tables to print")
+    ap.add_argument("--only", nargs="*", default=["ablation", "relative", "geometry", "offgrid", "envelope"],
+                    help="tables to print")
     args = ap.parse_args()
+    n = args.passes
+    both = ["paper", "robust (default)"]
+    if "ablation" in args.only:
+        noise_table("Ablation, datasheet noise, paper geometry", ("datasheet", 1.0), (), n,
+                    [m for m in METHODS if "sweep" not in m])
+    if "relative" in args.only:
+        for level in (0.01, 0.03):
+            noise_table(f"Paper Sec. 3.2.3 noise {level:.0%}", ("relative", level), (), n, both)
+    if "geometry" in args.only:
+        case_table("Datasheet noise over the detection study's geometries (4 vehicles, trucks on)",
+                   ("datasheet", 1.0), GEOMETRIES, n // 2, both)
+    if "offgrid" in args.only:
+        case_table("Datasheet noise off the tuning case", ("datasheet", 1.0), OFF_GRID, n // 2, both)
     if "envelope" in args.only:
-        envelope_table(["paper", "robust (default)"])
-    if "ablation" not in args.only:
-        return
-    noise_table("datasheet noise, paper geometry", ("datasheet", 1.0), (), args.passes,
-                [m for m in METHODS if "sweep" not in m])
+        envelope_table(both)
 
 
 if __name__ == "__main__":

@@ -1,1 +1,1 @@
-"""A noise-robust estimation method beside the paper's (issue 12)."""
+"""The noise-robust estimation method ``robust`` (issue 12): its stages, one module each."""
