@@ -139,10 +139,29 @@ def row(name: str, r: dict) -> str:
 
 def noise_table(title: str, grade: tuple, overrides: tuple, passes: int, methods) -> None:
     print(f"\n### {title} ({passes} passes per state)\n\n{TABLE}")
+    out = {}
     for name in methods:
         t0 = time.perf_counter()
-        print(row(name if isinstance(name, str) else repr(name), compare(name, grade, overrides, passes))
+        out[name] = compare(name, grade, overrides, passes)
+        print(row(name if isinstance(name, str) else repr(name), out[name])
               + f" <!-- {time.perf_counter() - t0:.0f} s -->", flush=True)
+    return out
+
+
+#: The paper's Sec. 3.2.3 definition: passes to resolve a fixed MAC difference at each level (studies/noise.py).
+PAPER_DIFFERENCE = {0.01: 0.05, 0.03: 0.01}
+
+
+def paper_definition(level: float, results: dict) -> None:
+    """Passes per state to resolve the paper's difference at this level with each method's pooled sigma."""
+    delta = PAPER_DIFFERENCE[level]
+    cells = []
+    for name, r in results.items():
+        a = r["raw"]
+        sigma = float(np.sqrt(0.5 * (a["std_h"] ** 2 + a["std_d"] ** 2)))
+        cells.append(f"{name}: {samples_per_group(delta, sigma)} (sigma {sigma:.4f})")
+    print(f"\npasses to resolve the paper's difference {delta} at {level:.0%} (its Sec. 3.2.3 definition; "
+          f"README today: paper 14 at 1 %, 326 at 3 %): " + "; ".join(cells))
 
 
 PROFILES = ("EG1", "EG2", "EG3", "GD1", "GD2", "GD3", "ST1", "ST2", "ST3")
@@ -186,6 +205,30 @@ OFF_GRID = [("bridge.length=20",), ("bridge.length=40",), ("bridge.flexural_rigi
             ("convoy.speed=13",), ("convoy.monitoring.count=6",), ("convoy.trucks.enabled=false",)]
 
 
+def counts_table(methods) -> None:
+    """Target 2: 1 and 2 cm tire counts, +-2 % speed, 8-15 m/s, noise-free, against 1 mm counts."""
+    print("\n### Target 2: coarse counts, speed +-2 % (period 2 s), noise-free "
+          "(pass: intact within 0.005 of the 1 mm result and above support_fixed)\n")
+    print("| speed, counts | " + " | ".join(f"{m} intact / sf (1 mm: intact)" for m in methods) + " |")
+    print("|---|" + "---|" * len(methods))
+    ok, total = dict.fromkeys(methods, 0), 0
+    for v in (8.0, 10.0, 12.0, 13.0, 15.0):
+        base = (f"convoy.speed={v}", "convoy.speed_variation.amplitude=0.02")
+        ref = {m: float(macs(m, clean("intact", base + ("sensors.odometry_resolution=0.001",)), None, [0])[0])
+               for m in methods}
+        for q in (0.01, 0.02):
+            case = base + (f"sensors.odometry_resolution={q}",)
+            cells = []
+            total += 1
+            for m in methods:
+                i, d = (float(macs(m, clean(state, case), None, [0])[0]) for state in ("intact", "support_fixed"))
+                good = abs(i - ref[m]) <= 0.005 and i > d
+                ok[m] += good
+                cells.append(f"{i:.4f} / {d:.4f} ({ref[m]:.4f}){'' if good else ' ✗'}")
+            print(f"| {v:g} m/s, {q * 100:g} cm | " + " | ".join(cells) + " |", flush=True)
+    print("\npassing cases: " + ", ".join(f"{m} {ok[m]}/{total}" for m in methods))
+
+
 def case_table(title: str, grade: tuple, cases, passes: int, methods) -> None:
     """One row per (case, method) at one noise grade."""
     print(f"\n### {title} ({passes} passes per state)\n\n" + TABLE.replace("| method |", "| case, method |", 1))
@@ -198,7 +241,7 @@ def case_table(title: str, grade: tuple, cases, passes: int, methods) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
-    ap.add_argument("--only", nargs="*", default=["ablation", "relative", "geometry", "offgrid", "envelope"],
+    ap.add_argument("--only", nargs="*", default=["ablation", "relative", "geometry", "offgrid", "counts", "envelope"],
                     help="tables to print")
     args = ap.parse_args()
     n = args.passes
@@ -208,12 +251,15 @@ def main() -> None:
                     [m for m in METHODS if "sweep" not in m])
     if "relative" in args.only:
         for level in (0.01, 0.03):
-            noise_table(f"Paper Sec. 3.2.3 noise {level:.0%}", ("relative", level), (), n, both)
+            paper_definition(level, noise_table(f"Paper Sec. 3.2.3 noise {level:.0%}", ("relative", level), (), n,
+                                                both))
     if "geometry" in args.only:
         case_table("Datasheet noise over the detection study's geometries (4 vehicles, trucks on)",
                    ("datasheet", 1.0), GEOMETRIES, n // 2, both)
     if "offgrid" in args.only:
         case_table("Datasheet noise off the tuning case", ("datasheet", 1.0), OFF_GRID, n // 2, both)
+    if "counts" in args.only:
+        counts_table(both)
     if "envelope" in args.only:
         envelope_table(both)
 

@@ -47,7 +47,7 @@ class RobustConfig:
     pad_s: float = 1.0  # zeros on each side before filtering (the true dy off the bridge)
     conversion: str = "smooth"
     sine_terms: int | None = None  # smooth conversion: B; None: n_fix + 1
-    smoothing: float = 1e-3  # smooth conversion: curvature penalty lam
+    smoothing: float = 3e-3  # smooth conversion: curvature penalty lam (docs/robust.md: 1e-3, 1e-2 measured worse)
     rank: int | None = None  # sweep fit: shapes fitted; None: min(n_mov - 1, n_fix)
     basis_count: int = 6  # sweep fit: sine terms
     curvature_penalty: float = 0.0  # sweep fit
