@@ -19,7 +19,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from bridge_monitor.estimation import Estimator  # noqa: E402
+from bridge_monitor.estimation import Baseline, Estimator  # noqa: E402
 from bridge_monitor.estimation.robust.method import RobustConfig, RobustEstimator  # noqa: E402
 from bridge_monitor.pass_data import PassData, VehicleRecord  # noqa: E402
 from bridge_monitor.scenario import load_scenario  # noqa: E402
@@ -85,9 +85,21 @@ def noisy(p: PassData, seed: int, grade: tuple) -> PassData:
     return PassData(tuple(vehicles), p.bridge_start, p.bridge_length, p.sequence)
 
 
-def macs(method: str, p: PassData, grade: tuple, seeds) -> np.ndarray:
+def learned_baseline(method, p: PassData, grade: tuple, seeds) -> Baseline:
+    """Mean of the normalised (Eq. 25) mode shapes of separate healthy passes, as a learned baseline."""
+    est = estimator(method)
+    est.prepare(p)
+    shapes = [np.asarray(a.mode_shapes).T for a in (est.run(noisy(p, s, grade)) for s in seeds) if a.valid]
+    a = est.run(p)
+    return Baseline(np.asarray(a.positions_m), np.mean(shapes, axis=0), f"mean of {len(shapes)} intact passes")
+
+
+def macs(method: str, p: PassData, grade: tuple, seeds, baseline: Baseline | None = None) -> np.ndarray:
     """mac_mean of every noisy realisation (NaN for invalid ones)."""
     est = estimator(method)
+    if baseline is not None:
+        est = type(est)(baseline=baseline) if est.__class__ is Estimator else RobustEstimator(
+            baseline=baseline, robust=est.robust)
     est.prepare(p)
     out = []
     for s in seeds:
@@ -109,15 +121,18 @@ def detection(healthy: np.ndarray, damaged: np.ndarray) -> dict:
             "std_h": float(np.std(h, ddof=1)), "std_d": float(np.std(d, ddof=1))}
 
 
-def compare(method, grade: tuple, overrides: tuple = (), passes: int = 100, damage: str = "support_fixed") -> dict:
+def compare(method, grade: tuple, overrides: tuple = (), passes: int = 100, damage: str = "support_fixed",
+            learned: bool = False) -> dict:
     """Detection figures of one method: as simulated, and with the damaged pass's noise scaled so that its
-    Step-2 SNR equals the intact pass's (the SNR-matched control); plus the noise-free MACs."""
+    Step-2 SNR equals the intact pass's (the SNR-matched control); plus the noise-free MACs. ``learned``:
+    against the mean shapes of 50 separate intact passes (seeds 50000..) instead of sines."""
     ci, cd = clean("intact", overrides), clean(damage, overrides)
     k = signal_rms(method, cd) / signal_rms(method, ci)
-    h = macs(method, ci, grade, range(passes))
-    d = macs(method, cd, grade, range(10_000, 10_000 + passes))
+    base = learned_baseline(method, ci, grade, range(50_000, 50_050)) if learned else None
+    h = macs(method, ci, grade, range(passes), base)
+    d = macs(method, cd, grade, range(10_000, 10_000 + passes), base)
     kind, level = grade
-    dm = macs(method, cd, (kind, level * k), range(10_000, 10_000 + passes))
+    dm = macs(method, cd, (kind, level * k), range(10_000, 10_000 + passes), base)
     return {"raw": detection(h, d), "snr": detection(h, dm), "k": k,
             "clean": (float(macs(method, ci, None, [0])[0]), float(macs(method, cd, None, [0])[0]))}
 
@@ -241,14 +256,19 @@ def case_table(title: str, grade: tuple, cases, passes: int, methods) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
-    ap.add_argument("--only", nargs="*", default=["ablation", "relative", "geometry", "offgrid", "counts", "envelope"],
-                    help="tables to print")
+    ap.add_argument("--only", nargs="*", help="tables to print (default all)",
+                    default=["ablation", "learned", "relative", "geometry", "offgrid", "counts", "envelope"])
     args = ap.parse_args()
     n = args.passes
     both = ["paper", "robust (default)"]
     if "ablation" in args.only:
         noise_table("Ablation, datasheet noise, paper geometry", ("datasheet", 1.0), (), n,
                     [m for m in METHODS if "sweep" not in m])
+    if "learned" in args.only:
+        print("\n### Target 3 with a learned baseline (mean shapes of 50 separate intact passes), datasheet noise, "
+              f"paper geometry ({n} passes per state)\n\n{TABLE}")
+        for m in both:
+            print(row(m, compare(m, ("datasheet", 1.0), (), n, learned=True)), flush=True)
     if "relative" in args.only:
         for level in (0.01, 0.03):
             paper_definition(level, noise_table(f"Paper Sec. 3.2.3 noise {level:.0%}", ("relative", level), (), n,
