@@ -166,3 +166,21 @@ def test_robust_bad_input_is_an_invalid_assessment(sim):
     est.prepare(p)
     a = est.run(bad)
     assert not a.valid and "vehicle 2" in a.reason and "specific_force" in a.reason
+
+
+COARSE_VARYING = ("convoy.speed_variation.amplitude=0.02", "sensors.odometry_resolution=0.01")
+
+
+@pytest.mark.parametrize("overrides", [(), COARSE_VARYING])
+def test_robust_reads_only_the_samples_the_paper_method_reads(sim, overrides):
+    # each record cut to the crop plus FIT_EXTENSION_S before and after it (what a sync window holds) gives
+    # the same result bit for bit, so live (windows) = offline (whole records) holds as for the paper method
+    from bridge_monitor.estimation.pipeline import EstimatorConfig, crop_bounds
+    from bridge_monitor.estimation.synchronisation import crop_slice, fit_slice
+
+    p = sim("intact", *overrides).pass_data
+    lo, hi = crop_bounds(EstimatorConfig(), p.bridge_start, p.bridge_length)
+    cut = dataclasses.replace(p, vehicles=tuple(
+        v.slice(fit_slice(v.stamps, crop_slice(v.distance, lo, hi))) for v in p.vehicles))
+    assert sum(len(v) for v in cut.vehicles) < sum(len(v) for v in p.vehicles)
+    assert RobustEstimator().run(cut).to_dict() == RobustEstimator().run(p).to_dict()
