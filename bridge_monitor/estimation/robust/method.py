@@ -52,7 +52,7 @@ class RobustConfig:
     basis_count: int = 6  # sweep fit: sine terms
     curvature_penalty: float = 0.0  # sweep fit
     window: str = "bridge"  # sweep fit over 'bridge' (all moving points on [0, L]) or the 'paper' window
-    decimate_hz: float | None = 250.0  # sweep fit on samples thinned to about this rate (band-passed only)
+    decimate_hz: float | None = 250.0  # Step 3 on samples thinned to about this rate (band-passed only)
 
     def __post_init__(self):
         if self.conversion not in CONVERSIONS:
@@ -73,6 +73,8 @@ class _Sweep:
     sweep: np.ndarray  # (M,) bool, all moving points on [0, L]
     rate_hz: float
     smooth_ops: np.ndarray | None = None  # (m, n_fix, n_mov) on the fit window, smooth conversion
+    fit_idx: np.ndarray | None = None  # samples of the extended grid Step 3 uses (window, thinned)
+    sos: np.ndarray | None = None  # band-pass sections
 
 
 class RobustEstimator:
@@ -94,9 +96,15 @@ class RobustEstimator:
             return pp
         sw = self._sweep = _sweep_geometry(pp, self.config)
         rc = self.robust
+        idx = np.flatnonzero(self._window())
+        if rc.band_hz is not None:
+            sw.sos = design(rc.band_hz[0], rc.band_hz[1], sw.rate_hz, rc.filter_order)
+            if rc.decimate_hz:  # band-limited: thinning keeps the SVD's energies (and costs a quarter)
+                idx = idx[::max(1, int(sw.rate_hz // rc.decimate_hz))]
+        sw.fit_idx = idx
         if rc.conversion == "smooth":
             terms = rc.sine_terms or len(pp.fixed) + 1
-            sw.smooth_ops = smooth_operators(sw.moving[:, self._window()].T, pp.fixed, pp.length, terms, rc.smoothing)
+            sw.smooth_ops = smooth_operators(sw.moving[:, idx].T, pp.fixed, pp.length, terms, rc.smoothing)
         return pp
 
     def _window(self) -> np.ndarray:
@@ -140,8 +148,7 @@ class RobustEstimator:
         band = self.robust.band_hz
         if band is not None:
             dy[sw.off_bridge] = 0.0
-            sos = design(band[0], band[1], sw.rate_hz, self.robust.filter_order)
-            dy = bandpass_rows(dy, sos, round(self.robust.pad_s * sw.rate_hz))
+            dy = bandpass_rows(dy, sw.sos, round(self.robust.pad_s * sw.rate_hz))
         return dy
 
     def _convert(self, pp: PreparedPass, dy: np.ndarray):
@@ -150,11 +157,9 @@ class RobustEstimator:
         rc = self.robust
         if rc.conversion == "pointwise":
             return apply_operators(pp.ops, dy[:, sw.paper]), None  # Eq. 21 as the paper
+        idx = sw.fit_idx
         if rc.conversion == "smooth":
-            return apply_operators(sw.smooth_ops, dy[:, self._window()]), None
-        idx = np.flatnonzero(self._window())
-        if rc.band_hz is not None and rc.decimate_hz:
-            idx = idx[::max(1, int(sw.rate_hz // rc.decimate_hz))]
+            return apply_operators(sw.smooth_ops, dy[:, idx]), None
         n_mov, n_fix = len(pp.vehicles) - 1, len(pp.fixed)
         rank = rc.rank or min(n_mov - 1, n_fix)
         fit = fit_sweep(dy[:, idx], sw.moving[:, idx], pp.length, rank, rc.basis_count, rc.curvature_penalty)
