@@ -122,17 +122,18 @@ def detection(healthy: np.ndarray, damaged: np.ndarray) -> dict:
 
 
 def compare(method, grade: tuple, overrides: tuple = (), passes: int = 100, damage: str = "support_fixed",
-            learned: bool = False) -> dict:
+            learned: bool = False, seed0: int = 0) -> dict:
     """Detection figures of one method: as simulated, and with the damaged pass's noise scaled so that its
     Step-2 SNR equals the intact pass's (the SNR-matched control); plus the noise-free MACs. ``learned``:
-    against the mean shapes of 50 separate intact passes (seeds 50000..) instead of sines."""
+    against the mean shapes of 50 separate intact passes (seeds 50000..) instead of sines. Noise seeds:
+    intact seed0.., damaged seed0 + 10000.."""
     ci, cd = clean("intact", overrides), clean(damage, overrides)
     k = signal_rms(method, cd) / signal_rms(method, ci)
     base = learned_baseline(method, ci, grade, range(50_000, 50_050)) if learned else None
-    h = macs(method, ci, grade, range(passes), base)
-    d = macs(method, cd, grade, range(10_000, 10_000 + passes), base)
+    h = macs(method, ci, grade, range(seed0, seed0 + passes), base)
+    d = macs(method, cd, grade, range(seed0 + 10_000, seed0 + 10_000 + passes), base)
     kind, level = grade
-    dm = macs(method, cd, (kind, level * k), range(10_000, 10_000 + passes), base)
+    dm = macs(method, cd, (kind, level * k), range(seed0 + 10_000, seed0 + 10_000 + passes), base)
     return {"raw": detection(h, d), "snr": detection(h, dm), "k": k,
             "clean": (float(macs(method, ci, None, [0])[0]), float(macs(method, cd, None, [0])[0]))}
 
@@ -257,7 +258,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
     ap.add_argument("--only", nargs="*", help="tables to print (default all)",
-                    default=["ablation", "learned", "relative", "geometry", "offgrid", "counts", "envelope"])
+                    default=["ablation", "learned", "seeds", "relative", "geometry", "offgrid", "counts", "envelope"])
     args = ap.parse_args()
     n = args.passes
     both = ["paper", "robust (default)"]
@@ -269,6 +270,13 @@ def main() -> None:
               f"paper geometry ({n} passes per state)\n\n{TABLE}")
         for m in both:
             print(row(m, compare(m, ("datasheet", 1.0), (), n, learned=True)), flush=True)
+    if "seeds" in args.only:
+        print(f"\n### Other noise seeds (from 70000) and the stiffness_loss damage, datasheet noise, paper geometry "
+              f"({n} passes per state)\n\n{TABLE}")
+        for m in both:
+            print(row(f"support_fixed, seeds 70000.., {m}", compare(m, ("datasheet", 1.0), (), n, seed0=70_000)))
+            print(row(f"stiffness_loss, {m}", compare(m, ("datasheet", 1.0), (), n, damage="stiffness_loss")),
+                  flush=True)
     if "relative" in args.only:
         for level in (0.01, 0.03):
             paper_definition(level, noise_table(f"Paper Sec. 3.2.3 noise {level:.0%}", ("relative", level), (), n,
