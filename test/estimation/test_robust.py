@@ -184,3 +184,25 @@ def test_robust_reads_only_the_samples_the_paper_method_reads(sim, overrides):
         v.slice(fit_slice(v.stamps, crop_slice(v.distance, lo, hi))) for v in p.vehicles))
     assert sum(len(v) for v in cut.vehicles) < sum(len(v) for v in p.vehicles)
     assert RobustEstimator().run(cut).to_dict() == RobustEstimator().run(p).to_dict()
+
+
+@pytest.mark.parametrize(("values", "key"), [
+    ({"band_hz": [60.0, 2.0]}, "band_hz"), ({"band_hz": "2-60"}, "band_hz"), ({"smoothing": -1e-3}, "smoothing"),
+    ({"smoothing": "3e-3"}, "smoothing"), ({"conversion": "lagrange"}, "conversion"), ({"window": "all"}, "window"),
+    ({"sine_terms": 0}, "sine_terms"), ({"filter_order": True}, "filter_order"), ({"band": [2, 60]}, "band"),
+])
+def test_robust_config_errors_name_the_key(values, key):
+    from bridge_monitor.errors import InputError
+
+    with pytest.raises(InputError, match=f"robust config: .*{key}"):
+        RobustConfig.from_mapping(values)
+
+
+def test_robust_config_from_yaml_like_values():
+    rc = RobustConfig.from_mapping({"band_hz": [1, 40.0], "smoothing": 0.01, "sine_terms": None})
+    assert rc.band_hz == (1, 40.0) and rc.smoothing == 0.01
+
+
+def test_robust_unusable_configuration_is_an_invalid_assessment(sim):
+    a = RobustEstimator(robust=RobustConfig(smoothing=0.0)).run(sim("intact").pass_data)
+    assert not a.valid and "smoothing > 0" in a.reason

@@ -17,10 +17,12 @@ paper's Step 3 on the paper's window).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import PassData
 
 from ..assessment import Assessment
@@ -36,6 +38,7 @@ from .smooth_conversion import smooth_operators
 from .sweep_fit import fit_sweep, sine_basis
 
 CONVERSIONS = ("smooth", "pointwise", "sweep")
+WINDOWS = ("bridge", "paper")
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,46 @@ class RobustConfig:
     decimate_hz: float | None = 250.0  # Step 3 on samples thinned to about this rate (band-passed only)
 
     def __post_init__(self):
+        def bad(key, why):
+            raise InputError(f"robust config: {key} {why}, got {getattr(self, key)!r}")
+
+        def number(v):
+            return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+        def count(v):
+            return not isinstance(v, bool) and isinstance(v, int) and v >= 1
+
+        band = self.band_hz
+        if band is not None and not (isinstance(band, (tuple, list)) and len(band) == 2
+                                     and all(number(v) for v in band) and 0 <= band[0] < band[1]):
+            bad("band_hz", "must be null or [low, high] in Hz with 0 <= low < high")
+        for key in ("pad_s", "smoothing", "curvature_penalty"):
+            if not number(getattr(self, key)) or getattr(self, key) < 0:
+                bad(key, "must be a finite number >= 0")
+        for key in ("filter_order", "basis_count"):
+            if not count(getattr(self, key)):
+                bad(key, "must be a positive integer")
+        for key in ("sine_terms", "rank"):
+            if getattr(self, key) is not None and not count(getattr(self, key)):
+                bad(key, "must be null or a positive integer")
+        if self.decimate_hz is not None and not (number(self.decimate_hz) and self.decimate_hz > 0):
+            bad("decimate_hz", "must be null or a number > 0")
         if self.conversion not in CONVERSIONS:
-            raise ValueError(f"robust conversion must be one of {', '.join(CONVERSIONS)}, got {self.conversion!r}")
+            bad("conversion", f"must be one of {', '.join(CONVERSIONS)}")
+        if self.window not in WINDOWS:
+            bad("window", f"must be one of {', '.join(WINDOWS)}")
+
+    @classmethod
+    def from_mapping(cls, values: dict | None) -> RobustConfig:
+        """From a plain dict (e.g. a YAML section); unknown keys are an InputError naming the key."""
+        values = dict(values or {})
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise InputError(f"robust config: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+        if isinstance(values.get("band_hz"), list):
+            values["band_hz"] = tuple(values["band_hz"])
+        return cls(**values)
 
 
 @dataclass
@@ -102,10 +143,30 @@ class RobustEstimator:
             if rc.decimate_hz:  # band-limited: thinning keeps the SVD's energies (and costs a quarter)
                 idx = idx[::max(1, int(sw.rate_hz // rc.decimate_hz))]
         sw.fit_idx = idx
+        why = self._unusable(pp, len(idx))
+        if why:
+            self._sweep = None
+            return Assessment.invalid(why, sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
+                                      threshold=self.config.threshold, baseline=pp.baseline.source)
         if rc.conversion == "smooth":
-            terms = rc.sine_terms or len(pp.fixed) + 1
-            sw.smooth_ops = smooth_operators(sw.moving[:, idx].T, pp.fixed, pp.length, terms, rc.smoothing)
+            sw.smooth_ops = smooth_operators(sw.moving[:, idx].T, pp.fixed, pp.length, self._terms(pp),
+                                             rc.smoothing)
         return pp
+
+    def _terms(self, pp: PreparedPass) -> int:
+        return self.robust.sine_terms or len(pp.fixed) + 1
+
+    def _unusable(self, pp: PreparedPass, samples: int) -> str | None:
+        """Why this configuration cannot assess this pass (None when it can)."""
+        rc, n_mov = self.robust, len(pp.vehicles) - 1
+        if samples < self.config.min_window_samples:
+            return (f"robust: {samples} samples with every moving point on the bridge in the {rc.window} window "
+                    f"(need {self.config.min_window_samples})")
+        if rc.conversion == "smooth" and rc.smoothing == 0 and self._terms(pp) > n_mov:
+            return f"robust: sine_terms {self._terms(pp)} > {n_mov} moving points needs smoothing > 0"
+        if rc.conversion == "sweep" and (rc.rank or min(n_mov - 1, len(pp.fixed))) >= n_mov:
+            return f"robust: the sweep fit needs rank < {n_mov} (the moving points)"
+        return None
 
     def _window(self) -> np.ndarray:
         """Samples of the extended grid that Step 3 uses: the whole bridge or the paper's window."""
