@@ -90,14 +90,13 @@ class RobustConfig:
     @classmethod
     def from_mapping(cls, values: dict | None) -> RobustConfig:
         """From a plain dict (e.g. a YAML section); unknown keys are an InputError naming the key."""
-        values = dict(values or {})
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise InputError(f"robust config: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
-        if isinstance(values.get("band_hz"), list):
-            values["band_hz"] = tuple(values["band_hz"])
-        return cls(**values)
+        names = sorted(f.name for f in dataclasses.fields(cls))
+        kwargs = {}
+        for key, value in sorted((values or {}).items()):
+            if key not in names:
+                raise InputError(f"robust config: unknown key {key!r} (known: {', '.join(names)})")
+            kwargs[key] = tuple(value) if key == "band_hz" and isinstance(value, list) else value  # YAML lists
+        return cls(**kwargs)
 
 
 @dataclass
