@@ -218,7 +218,8 @@ GEOMETRIES = [(f"convoy.monitoring.spacing={d}", f"convoy.speed={v}", "road.appr
               for d in (1.0, 2.0, 3.0, 5.0) for v in (5.0, 10.0)]
 OFF_GRID = [("bridge.length=20",), ("bridge.length=40",), ("bridge.flexural_rigidity=7.8e9",),
             ("bridge.flexural_rigidity=3.12e10",), ("road.profile=EG1",), ("road.profile=ST3",),
-            ("convoy.speed=13",), ("convoy.monitoring.count=6",), ("convoy.trucks.enabled=false",)]
+            ("convoy.speed=13",), ("convoy.monitoring.count=6",), ("convoy.trucks.enabled=false",),
+            ("sensors.odometry_resolution=0.01", "convoy.speed_variation.amplitude=0.02")]
 
 
 def counts_table(methods) -> None:
