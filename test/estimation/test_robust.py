@@ -206,3 +206,15 @@ def test_robust_config_from_yaml_like_values():
 def test_robust_unusable_configuration_is_an_invalid_assessment(sim):
     a = RobustEstimator(robust=RobustConfig(smoothing=0.0)).run(sim("intact").pass_data)
     assert not a.valid and "smoothing > 0" in a.reason
+
+
+def test_robust_alignment_lever_reports_its_decision(sim):
+    # lever 3: when the road-profile alignment is not used the positions are the count fit's, refitted as
+    # sub-count 'counts', so the MAC is the one without alignment up to that refit
+    p = sim("intact", *COARSE_VARYING).pass_data
+    a = RobustEstimator(robust=RobustConfig(align=True)).run(p)
+    b = RobustEstimator().run(p)
+    used = a.window["alignment_used"]
+    assert a.valid and len(used) == p.vehicle_count - 1
+    if not any(used):
+        assert abs(a.mac_mean - b.mac_mean) < 1e-3

@@ -33,6 +33,7 @@ from ..step2_roughness_cancellation import drift_operator
 from ..step3_fixed_points import apply_operators
 from ..step4_mode_shapes import correlation_degree, generalised_coordinates
 from ..synchronisation import position_spline
+from .alignment import align_convoy
 from .bandpass import bandpass_rows, design
 from .smooth_conversion import smooth_operators
 from .sweep_fit import fit_sweep, sine_basis
@@ -56,6 +57,7 @@ class RobustConfig:
     curvature_penalty: float = 0.0  # sweep fit
     window: str = "bridge"  # sweep fit over 'bridge' (all moving points on [0, L]) or the 'paper' window
     decimate_hz: float | None = 250.0  # Step 3 on samples thinned to about this rate (band-passed only)
+    align: bool = False  # road-profile alignment of the followers (alignment.py) before Step 2, per pass
 
     def __post_init__(self):
         def bad(key, why):
@@ -86,6 +88,8 @@ class RobustConfig:
             bad("conversion", f"must be one of {', '.join(CONVERSIONS)}")
         if self.window not in WINDOWS:
             bad("window", f"must be one of {', '.join(WINDOWS)}")
+        if not isinstance(self.align, bool):
+            bad("align", "must be true or false")
 
     @classmethod
     def from_mapping(cls, values: dict | None) -> RobustConfig:
@@ -127,6 +131,7 @@ class RobustEstimator:
         self.robust = robust or RobustConfig()
         self._paper = Estimator(self.config, baseline)
         self._sweep: _Sweep | None = None
+        self._aligned: RobustEstimator | None = None  # assesses the aligned passes (align=True)
 
     def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
         """Validate and prepare a pass (the paper's prepare, plus the sweep geometry)."""
@@ -183,6 +188,8 @@ class RobustEstimator:
         except _Invalid as exc:
             return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
                                       threshold=self.config.threshold, baseline=pp.baseline.source)
+        if self.robust.align:
+            return self._run_aligned(pass_data)
         dy = self.differences(pass_data)
         d, coords = self._convert(pp, dy)
         a = assess_d(d, pp.baseline, self.config, pp.kappa, pp.window, pass_data.sequence, pass_data.vehicle_count)
@@ -190,6 +197,24 @@ class RobustEstimator:
             q = generalised_coordinates(d, pp.baseline.shapes[:, :coords.shape[0]])
             a = dataclasses.replace(a, correlation_degree=correlation_degree(q) if q.shape[0] > 1 else 0.0)
         return a
+
+    def _run_aligned(self, pass_data: PassData) -> Assessment:
+        """Lever 3: refine the followers' count positions by their road profiles (``align_convoy``), then
+        assess the crop with those positions as sub-count 'counts'. The positions depend on the signals,
+        so this prepares once per realisation (on a second estimator; the count fit stays prepared)."""
+        pp = self._paper._prepared
+        us = [forced_displacement(v.t, rec.specific_force[v.sl], rec.laser_range[v.sl], self.config.gravity)
+              for rec, v in zip(pass_data.vehicles, pp.vehicles, strict=True)]
+        start = float(pp.bridge_start)
+        found = align_convoy([v.t for v in pp.vehicles], [v.x + start for v in pp.vehicles], us)
+        xs = [pp.vehicles[0].x + start] + [al.x for al in found]
+        records = tuple(dataclasses.replace(rec.slice(v.sl), distance=np.maximum.accumulate(x))
+                        for rec, v, x in zip(pass_data.vehicles, pp.vehicles, xs, strict=True))
+        if self._aligned is None:
+            self._aligned = RobustEstimator(self.config, self.baseline, dataclasses.replace(self.robust, align=False))
+        a = self._aligned.run(dataclasses.replace(pass_data, vehicles=records))
+        used = [al.used for al in found]
+        return dataclasses.replace(a, window={**a.window, "alignment_used": used})
 
     def differences(self, pass_data: PassData) -> np.ndarray:
         """Step 2 (Eqs. 5-7) on the extended grid, zero off the bridge, band-passed: (n_mov, M)."""
