@@ -7,11 +7,14 @@ Per pass it
    pairs have data (the crop +-1 m), not only the paper's window, and sets them to their true
    value 0 where a pair's leader is off the bridge;
 3. band-passes them (``bandpass.py``), zero phase;
-4. fits smooth shapes over the whole sweep (``sweep_fit.py``) instead of N(t_k)^-1, and evaluates
-   them at the paper's fixed points: D = Phi(x_hat) H (n_fix x m);
+4. converts them to the paper's fixed points by a penalised smooth (sine-series) fit at each
+   instant over the whole bridge (``smooth_conversion.py``) instead of N(t_k)^-1 (Eq. 21);
+   ``conversion='sweep'`` is the global reduced-rank fit (``sweep_fit.py``), measured worse;
 5. Step 4 (SVD, Eq. 25 normalisation, MAC) as the paper, on that D.
-``RobustConfig`` switches each lever off for the ablation (``conversion='pointwise'`` is the
-paper's Step 3 on the paper's window).
+``RobustConfig`` switches each lever off for the ablation (``band_hz=None``;
+``conversion='pointwise'`` is the paper's Step 3 on the paper's window); ``align=True`` adds the
+road-profile alignment (``alignment.py``) of the followers. Equations and measurements:
+docs/robust.md.
 """
 
 from __future__ import annotations
@@ -122,7 +125,17 @@ class _Sweep:
 
 
 class RobustEstimator:
-    """Band-passed Step 2 and a global sweep fit in place of Step 3 (docs/robust.md)."""
+    """The robust method (docs/robust.md): ``pipeline.Estimator``'s interface, the same ``Assessment``.
+
+    Parameters
+    ----------
+    config : EstimatorConfig, optional
+        The paper method's settings (validation, positions, drift model, Step 4); default ``EstimatorConfig()``.
+    baseline : Baseline, optional
+        Shapes at the paper's fixed points; None: sines.
+    robust : RobustConfig, optional
+        The robust levers; default ``RobustConfig()``.
+    """
 
     def __init__(self, config: EstimatorConfig | None = None, baseline: Baseline | None = None,
                  robust: RobustConfig | None = None):
@@ -192,7 +205,10 @@ class RobustEstimator:
             return self._run_aligned(pass_data)
         dy = self.differences(pass_data)
         d, coords = self._convert(pp, dy)
-        a = assess_d(d, pp.baseline, self.config, pp.kappa, pp.window, pass_data.sequence, pass_data.vehicle_count)
+        rc = self.robust
+        window = {**pp.window, "method": "robust", "conversion": rc.conversion, "band_hz": rc.band_hz,
+                  "fit_samples": int(d.shape[1])}
+        a = assess_d(d, pp.baseline, self.config, pp.kappa, window, pass_data.sequence, pass_data.vehicle_count)
         if coords is not None:  # D has rank r < n_fix: F of the fitted modes' coordinates (Eq. 41)
             q = generalised_coordinates(d, pp.baseline.shapes[:, :coords.shape[0]])
             a = dataclasses.replace(a, correlation_degree=correlation_degree(q) if q.shape[0] > 1 else 0.0)
