@@ -255,10 +255,40 @@ def case_table(title: str, grade: tuple, cases, passes: int, methods) -> None:
             print(row(f"{label}, {m}", compare(m, grade, tuple(case), passes)), flush=True)
 
 
+def per_mode(method, p: PassData, grade: tuple, seeds) -> np.ndarray:
+    """Mean per-mode MAC over noisy realisations."""
+    est = estimator(method)
+    est.prepare(p)
+    return np.mean([est.run(noisy(p, s, grade)).mac for s in seeds], axis=0)
+
+
+def exploratory_tables(only, n: int) -> None:
+    """Band edges, the curvature penalty, the sweep fit and per-mode MACs (docs/robust.md, levers)."""
+    grade = ("datasheet", 1.0)
+    if "bands" in only:
+        bands = [(1.0, 60.0), (2.0, 60.0), (3.0, 60.0), (2.0, 30.0), (2.0, 100.0)]
+        noise_table("Band edges, pointwise conversion (lever 1 alone), datasheet noise", grade, (), n,
+                    [RobustConfig(band_hz=b, conversion="pointwise") for b in bands])
+    if "lambda" in only:
+        noise_table("Curvature penalty, datasheet noise", grade, (), n,
+                    [RobustConfig(smoothing=lam) for lam in (1e-3, 2e-3, 3e-3, 5e-3, 1e-2)])
+        noise_table("Curvature penalty, 3 % noise", ("relative", 0.03), (), n,
+                    [RobustConfig(smoothing=lam) for lam in (1e-3, 2e-3, 3e-3, 5e-3, 1e-2)])
+    if "sweep" in only:
+        noise_table("Sweep fit, datasheet noise", grade, (), max(n // 5, 10),
+                    [RobustConfig(conversion="sweep"), RobustConfig(conversion="sweep", band_hz=None)])
+    if "modes" in only:
+        print(f"\n### Mean MAC per mode, datasheet noise, paper geometry ({n} passes)\n")
+        for m in ("paper", "- smooth conversion off (pointwise N^-1)", "robust (default)"):
+            for state in ("intact", "support_fixed"):
+                print(f"- {m}, {state}: " + ", ".join(f"{v:.3f}" for v in per_mode(m, clean(state), grade, range(n))))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
-    ap.add_argument("--only", nargs="*", help="tables to print (default all)",
+    ap.add_argument("--only", nargs="*", help="tables to print (default all but the exploratory bands, lambda, "
+                    "sweep, modes)",
                     default=["ablation", "learned", "seeds", "relative", "geometry", "offgrid", "counts", "envelope"])
     args = ap.parse_args()
     n = args.passes
@@ -287,6 +317,7 @@ def main() -> None:
                    ("datasheet", 1.0), GEOMETRIES, n // 2, both)
     if "offgrid" in args.only:
         case_table("Datasheet noise off the tuning case", ("datasheet", 1.0), OFF_GRID, n // 2, both)
+    exploratory_tables(args.only, n)
     if "counts" in args.only:
         counts_table(both)
     if "envelope" in args.only:
