@@ -274,6 +274,9 @@ def exploratory_tables(only, n: int) -> None:
                     [RobustConfig(smoothing=lam) for lam in (1e-3, 2e-3, 3e-3, 5e-3, 1e-2)])
         noise_table("Curvature penalty, 3 % noise", ("relative", 0.03), (), n,
                     [RobustConfig(smoothing=lam) for lam in (1e-3, 2e-3, 3e-3, 5e-3, 1e-2)])
+        for lam in (1e-3, 2e-3, 5e-3, 1e-2):
+            METHODS[f"lambda {lam:g}"] = RobustConfig(smoothing=lam)
+        envelope_table([f"lambda {lam:g}" for lam in (1e-3, 2e-3, 5e-3, 1e-2)])
     if "sweep" in only:
         noise_table("Sweep fit, datasheet noise", grade, (), max(n // 5, 10),
                     [RobustConfig(conversion="sweep"), RobustConfig(conversion="sweep", band_hz=None)])
