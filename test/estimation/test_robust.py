@@ -218,3 +218,19 @@ def test_robust_alignment_lever_reports_its_decision(sim):
     assert a.valid and len(used) == p.vehicle_count - 1
     if not any(used):
         assert abs(a.mac_mean - b.mac_mean) < 1e-3
+
+
+def test_robust_uses_and_checks_a_stored_baseline(sim):
+    # the paper's baseline checks apply: shapes from one robust assessment are a baseline for the next;
+    # a baseline at other points is refused with a reason
+    from bridge_monitor.estimation import Baseline
+
+    p = sim("intact").pass_data
+    first = RobustEstimator().run(p)
+    learned = Baseline(np.array(first.positions_m), np.array(first.mode_shapes).T, "first pass")
+    again = RobustEstimator(baseline=learned).run(p)
+    assert again.valid and again.baseline == "first pass"
+    np.testing.assert_allclose(again.mac, 1.0, atol=1e-12)  # the same shapes: MAC 1 by definition
+    shifted = Baseline(learned.positions_m + 0.5, learned.shapes, "shifted")
+    bad = RobustEstimator(baseline=shifted).run(p)
+    assert not bad.valid and "fixed points" in bad.reason
