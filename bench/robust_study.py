@@ -265,6 +265,10 @@ def per_mode(method, p: PassData, grade: tuple, seeds) -> np.ndarray:
 def exploratory_tables(only, n: int) -> None:
     """Band edges, the curvature penalty, the sweep fit and per-mode MACs (docs/robust.md, levers)."""
     grade = ("datasheet", 1.0)
+    if "grades" in only:
+        for factor in (0.3, 3.0, 10.0):
+            noise_table(f"Datasheet noise x {factor:g}, paper geometry", ("datasheet", factor), (), n,
+                        ["paper", "robust (default)"])
     if "bands" in only:
         bands = [(1.0, 60.0), (2.0, 60.0), (3.0, 60.0), (2.0, 30.0), (2.0, 100.0)]
         noise_table("Band edges, pointwise conversion (lever 1 alone), datasheet noise", grade, (), n,
@@ -290,8 +294,8 @@ def exploratory_tables(only, n: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--passes", type=int, default=100)
-    ap.add_argument("--only", nargs="*", help="tables to print (default all but the exploratory bands, lambda, "
-                    "sweep, modes)",
+    ap.add_argument("--only", nargs="*", help="tables to print (default all but the exploratory grades, bands, "
+                    "lambda, sweep, modes)",
                     default=["ablation", "learned", "seeds", "relative", "geometry", "offgrid", "counts", "envelope"])
     args = ap.parse_args()
     n = args.passes
