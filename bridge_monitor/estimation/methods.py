@@ -44,6 +44,8 @@ class Method:
 _REGISTRY: dict[str, Method] = {
     "paper": Method("paper", "the paper's Steps 1-4 as published (pointwise N(t_k)^-1, Eqs. 1-30)",
                     "bridge_monitor.estimation.pipeline:Estimator"),
+    "robust": Method("robust", "band-passed Step 2 and a smooth, regularised Step 3 (docs/robust.md)",
+                     "bridge_monitor.estimation.robust.method:RobustEstimator"),
 }
 
 

@@ -381,23 +381,31 @@ class Estimator:
         )
 
     # -- per-realisation work ---------------------------------------------------------------
-    def intermediates(self, pass_data: PassData) -> Intermediates | Assessment:
-        """Steps 1-3 results (or an invalid Assessment). Missing samples are filled first (missing_samples.py)."""
+    def ready(self, pass_data: PassData, prepared=None) -> tuple[PassData, int] | Assessment:
+        """The pass with missing samples filled and its signals validated, prepared (unless ``prepared``
+        says it already is), and the number of filled samples; or an invalid Assessment. Every method's
+        per-realisation path starts here."""
         try:
             pass_data, filled = self._fill(pass_data)
         except MissingSampleError as exc:
             return self._invalid(pass_data, exc)
-        if not self._same_pass(pass_data):
-            prepared = self.prepare(pass_data)
-            if isinstance(prepared, Assessment):
-                return prepared
-        pp = self._prepared
+        if not (self._same_pass(pass_data) if prepared is None else prepared):
+            result = self.prepare(pass_data)
+            if isinstance(result, Assessment):
+                return result
         try:
             validate_signals(pass_data, ("specific_force", "laser_range"))
         except _Invalid as exc:
-            return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
-                                      threshold=self.config.threshold, baseline=pp.baseline.source,
-                                      method=self.config.method)
+            return self._invalid(pass_data, exc)
+        return pass_data, filled
+
+    def intermediates(self, pass_data: PassData) -> Intermediates | Assessment:
+        """Steps 1-3 results (or an invalid Assessment). Missing samples are filled first (missing_samples.py)."""
+        ready = self.ready(pass_data)
+        if isinstance(ready, Assessment):
+            return ready
+        pass_data, filled = ready
+        pp = self._prepared
         n_mov = len(pp.vehicles) - 1
         m = len(pp.grid)
         values = []

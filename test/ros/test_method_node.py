@@ -44,3 +44,29 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
     rows = np.reshape(shapes[0].data, (n, -1))
     assert np.allclose(np.linalg.norm(rows, axis=1), 1.0)  # the toy's unit-norm shapes, not the paper's
     assert "toy_unit_norm" in log.read_text()
+
+
+def test_live_robust_method_equals_offline_on_datasheet_sensors(probe, graph):
+    """simulator (realistic sensors: noise, dropouts, wheel error, +-2 % speed, 1 cm counts) -> sync ->
+    estimator with method robust: the published MAC equals the offline core's to 1e-9."""
+    from test_graph import Collect
+
+    from bridge_monitor.estimation import EstimatorConfig, estimate
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    offline = estimate(simulate(load_scenario("realistic")).pass_data, EstimatorConfig(method="robust"))
+    assert offline.valid and offline.method == "robust"
+    c = Collect(probe)
+    try:
+        procs = [
+            graph.start("sync"),
+            graph.start("estimator", {"method": "robust"}),
+            graph.start("simulator", {"scenario": "realistic", "rate_factor": 0.0, "min_subscribers": 1}),
+        ]
+        assert spin_until(probe, lambda: c.mac and c.shapes, 90, procs[:2]), graph.log_text()
+        assert abs(c.mac[0] - offline.mac_mean) <= 1e-9, (c.mac[0], offline.mac_mean)
+        flat = [x for row in offline.mode_shapes for x in row]
+        assert np.allclose(c.shapes[0].data, flat, atol=1e-9)
+    finally:
+        c.close()

@@ -30,7 +30,7 @@ from bridge_monitor.pass_data import PassData
 
 from ..assessment import Assessment
 from ..baseline import Baseline
-from ..pipeline import Estimator, EstimatorConfig, PreparedPass, _Invalid, assess_d, validate_signals
+from ..pipeline import Estimator, EstimatorConfig, PreparedPass, assess_d
 from ..step1_forced_displacement import forced_displacement
 from ..step2_roughness_cancellation import drift_operator
 from ..step3_fixed_points import apply_operators
@@ -164,7 +164,8 @@ class RobustEstimator:
         if why:
             self._sweep = None
             return Assessment.invalid(why, sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
-                                      threshold=self.config.threshold, baseline=pp.baseline.source)
+                                      threshold=self.config.threshold, baseline=pp.baseline.source,
+                                      method=self.config.method)
         if rc.conversion == "smooth":
             sw.smooth_ops = smooth_operators(sw.moving[:, idx].T, pp.fixed, pp.length, self._terms(pp),
                                              rc.smoothing)
@@ -195,19 +196,18 @@ class RobustEstimator:
             pp = self.prepare(pass_data)
             if isinstance(pp, Assessment):
                 return pp
+        ready = self._paper.ready(pass_data, prepared=True)  # missing samples filled, signals validated
+        if isinstance(ready, Assessment):
+            return ready
+        pass_data, filled = ready
         pp = self._paper._prepared
-        try:
-            validate_signals(pass_data, ("specific_force", "laser_range"))
-        except _Invalid as exc:
-            return Assessment.invalid(str(exc), sequence=pass_data.sequence, vehicles=pass_data.vehicle_count,
-                                      threshold=self.config.threshold, baseline=pp.baseline.source)
         if self.robust.align:
             return self._run_aligned(pass_data)
         dy = self.differences(pass_data)
         d, coords = self._convert(pp, dy)
         rc = self.robust
         window = {**pp.window, "method": "robust", "conversion": rc.conversion, "band_hz": rc.band_hz,
-                  "fit_samples": int(d.shape[1])}
+                  "fit_samples": int(d.shape[1]), "missing_samples_filled": filled}
         a = assess_d(d, pp.baseline, self.config, pp.kappa, window, pass_data.sequence, pass_data.vehicle_count)
         if coords is not None:  # D has rank r < n_fix: F of the fitted modes' coordinates (Eq. 41)
             q = generalised_coordinates(d, pp.baseline.shapes[:, :coords.shape[0]])
