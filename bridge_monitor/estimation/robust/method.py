@@ -60,7 +60,7 @@ class RobustConfig:
     curvature_penalty: float = 0.0  # sweep fit
     window: str = "bridge"  # sweep fit over 'bridge' (all moving points on [0, L]) or the 'paper' window
     decimate_hz: float | None = 250.0  # Step 3 on samples thinned to about this rate (band-passed only)
-    align: bool = False  # road-profile alignment of the followers (alignment.py) before Step 2, per pass
+    align: bool = True  # road-profile alignment of the followers (alignment.py) before Step 2, per pass
 
     def __post_init__(self):
         def bad(key, why):
