@@ -24,6 +24,8 @@ publishes those bytes and the estimator decodes them without rclpy message conve
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 from bridge_monitor.errors import InputError
@@ -64,24 +66,45 @@ def encode(pass_data: PassData) -> tuple[list[tuple[str, int, int]], int, np.nda
     return dims, off, data
 
 
+def _layout_fields(dims, data_offset, data):
+    """-> (data as a 1-D float64 array, labels, sizes, data_offset) or InputError on wrong types."""
+    try:
+        data = np.asarray(data, dtype=np.float64)
+        labels = tuple(str(d[0]) for d in dims)
+        sizes = tuple(operator.index(d[1]) for d in dims)
+        strides = tuple(operator.index(d[2]) for d in dims)
+        data_offset = operator.index(data_offset)
+    except (TypeError, ValueError, IndexError, OverflowError) as exc:
+        raise InputError(f"pass message: malformed layout ({type(exc).__name__})") from None
+    if data.ndim != 1 or len(sizes) != 3 or min(sizes + strides) < 0:
+        raise InputError(f"pass message: layout {sizes} with data of shape {data.shape} is not 3 dims of 1-D data")
+    return data, labels, sizes, data_offset
+
+
 def decode(dims, data_offset: int, data) -> PassData:
     """The inverse of ``encode``; ``dims`` as (label, size, stride). Raises InputError on a bad layout."""
-    data = np.asarray(data, dtype=np.float64)
-    labels = tuple(d[0] for d in dims)
+    data, labels, (n, c, m), data_offset = _layout_fields(dims, data_offset, data)
     if labels != ("vehicle", "channel", "sample"):
         raise InputError(f"pass message: dimensions {labels} are not ('vehicle', 'channel', 'sample')")
-    n, c, m = (int(d[1]) for d in dims)
-    if c != len(CHANNELS) or n < 1:
-        raise InputError(f"pass message: {n} vehicles x {c} channels, expected >= 1 x {len(CHANNELS)}")
+    if c != len(CHANNELS) or n < 1 or m < 1:
+        raise InputError(
+            f"pass message: {n} vehicles x {c} channels x {m} samples, expected >= 1 x {len(CHANNELS)} x >= 1"
+        )
     off = len(HEADER) + n
     if data_offset != off or len(data) != off + n * c * m or int(dims[0][2]) != n * c * m:
         raise InputError(f"pass message: {len(data)} values with data_offset {data_offset} do not fit {n}x{c}x{m}")
     if data[3] != n:
         raise InputError(f"pass message: header says {data[3]:g} vehicles, layout has {n}")
     counts = data[len(HEADER) : off]
-    if np.any(counts < 0) or np.any(counts > m) or np.any(counts != np.round(counts)):
-        raise InputError(f"pass message: bad sample counts {counts.tolist()}")
+    with np.errstate(invalid="ignore"):
+        bad = ~((counts >= 0) & (counts <= m) & (counts == np.round(counts)))
+    if bad.any():
+        i = int(np.argmax(bad))
+        why = f"sample count {float(counts[i])!r} is not a whole number in 0..{m}"
+        raise InputError(f"pass message: vehicle {i + 1}: {why}")
     body = data[off:].reshape(n, c, m)
+    check_header_values(data)
+    check_stamp_values(body[:, 0, :], counts)
     recs = []
     for i in range(n):
         k = int(counts[i])
@@ -89,6 +112,89 @@ def decode(dims, data_offset: int, data) -> PassData:
         stamps = ns_to_seconds(b[0].astype(np.int64))
         recs.append(VehicleRecord(stamps, b[1].copy(), b[2].copy(), b[3].copy(), b[4].copy()))
     return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]))
+
+
+# --- validation of decoded messages: every value is checked before any use -------------------
+
+#: Largest vehicle count a pass message may carry (the sync node's vehicle_count is 1..64).
+MAX_VEHICLES = 64
+
+
+def _integral_below(x, bound: float) -> np.ndarray:
+    """Elementwise: finite, a whole number and |x| < bound."""
+    x = np.asarray(x, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(x) & (np.abs(x) < bound) & (x == np.round(x))
+
+
+def check_header_values(data: np.ndarray) -> None:
+    """Header block of a raw message (see the layout): sequence a whole number in [0, 2**53),
+    bridge_start finite, bridge_length finite and > 0. InputError naming the field."""
+    seq, start, length = (float(x) for x in data[:3])
+    if not (_integral_below(seq, _MAX_NS) and seq >= 0):
+        raise InputError(f"pass message: sequence {seq!r} is not a whole number in [0, 2**53)")
+    if not np.isfinite(start):
+        raise InputError(f"pass message: bridge_start {start!r} is not finite")
+    if not (np.isfinite(length) and length > 0):
+        raise InputError(f"pass message: bridge_length {length!r} is not a finite length > 0")
+
+
+def check_stamp_values(stamps_ns: np.ndarray, counts) -> None:
+    """Stamp channel of a raw message, (vehicle, sample): within each vehicle's count, whole
+    nanoseconds below 2**53 in magnitude (else float64 -> int64 is not exact); beyond it, NaN padding."""
+    for i, k in enumerate(np.asarray(counts, dtype=np.int64)):
+        row = stamps_ns[i]
+        bad = ~_integral_below(row[:k], _MAX_NS)
+        if bad.any():
+            j = int(np.argmax(bad))
+            why = f"stamp {float(row[j])!r} ns is not a whole number below 2**53"
+            raise InputError(f"pass message: vehicle {i + 1}, sample {j}: {why}")
+        if not np.all(np.isnan(row[k:])):
+            raise InputError(f"pass message: vehicle {i + 1}: values beyond its {k} samples (not NaN padding)")
+
+
+def _first_bad(ok: np.ndarray) -> int | None:
+    bad = ~ok
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def _check_vehicle(i: int, rec: VehicleRecord) -> None:
+    """One decoded vehicle record: same lengths, >= 1 sample, finite signals, increasing stamps."""
+    arrays = {name: np.asarray(getattr(rec, name), dtype=np.float64) for name in ("stamps", *CHANNELS[1:])}
+    n = len(arrays["stamps"])
+    if n == 0:
+        raise InputError(f"pass message: vehicle {i} has no samples")
+    for name, arr in arrays.items():
+        if arr.shape != (n,):
+            raise InputError(f"pass message: vehicle {i}: {name} has shape {arr.shape}, stamps have ({n},)")
+        ok = np.isfinite(arr) | (np.isnan(arr) if name == "speed" else False)  # speed NaN = not measured
+        k = _first_bad(ok)
+        if k is not None:
+            raise InputError(f"pass message: vehicle {i}, sample {k}: {name} is {float(arr[k])!r}")
+    k = _first_bad(np.diff(arrays["stamps"]) > 0)
+    if k is not None:
+        raise InputError(f"pass message: vehicle {i}, sample {k + 1}: stamps do not increase")
+
+
+def validate_decoded(pass_data: PassData) -> PassData:
+    """Check a decoded pass completely before any use; returns it unchanged or raises InputError.
+
+    Geometry finite with L > 0; a sequence number that is a whole number in [0, 2**53); 1 to
+    ``MAX_VEHICLES`` vehicles, each with at least one sample, the five arrays of equal length,
+    stamps finite and strictly increasing, specific force, laser range and distance finite,
+    speed finite or NaN (not measured). Physics (enough vehicles, a crossing that covers the
+    bridge) is the estimator's to judge: it gives an invalid Assessment with a reason.
+    """
+    n = len(pass_data.vehicles)
+    if not 1 <= n <= MAX_VEHICLES:
+        raise InputError(f"pass message: {n} vehicles, expected 1..{MAX_VEHICLES}")
+    seq = pass_data.sequence
+    if not (isinstance(seq, (int, np.integer)) and not isinstance(seq, bool) and 0 <= seq < _MAX_NS):
+        raise InputError(f"pass message: sequence {seq!r} is not a whole number in [0, 2**53)")
+    check_header_values(np.array([seq, pass_data.bridge_start, pass_data.bridge_length], dtype=np.float64))
+    for i, rec in enumerate(pass_data.vehicles, start=1):
+        _check_vehicle(i, rec)
+    return pass_data
 
 
 def warm_up() -> None:
@@ -121,4 +227,4 @@ def from_cdr(raw) -> PassData:
     except Exception as exc:  # rosbags raises several types on malformed CDR
         raise InputError(f"pass message: malformed CDR ({len(raw)} bytes): {exc}") from None
     dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
-    return decode(dims, msg.layout.data_offset, msg.data)
+    return validate_decoded(decode(dims, msg.layout.data_offset, msg.data))

@@ -102,21 +102,25 @@ class EstimatorNode(Node):
         self.values, self.config, self.baseline = v, config, baseline
         return None
 
+    def _refuse_message(self, why: str) -> None:
+        """A pass message that cannot be used: one log line, an ERROR diagnostic, and carry on."""
+        self.invalid += 1
+        why = " ".join(why.split())[:500]  # one line, bounded: the text may come from a hostile peer
+        self.get_logger().error(f"bad pass message: {why}")
+        vals = {"reason": why, "passes": self.passes, "invalid_passes": self.invalid}
+        self.diag.publish([self.diag.status("estimate", ERROR, f"bad pass message: {why}", vals)])
+
     def _on_pass(self, raw: bytes) -> None:
         try:
-            pd = pass_message.from_cdr(raw)
+            pd = pass_message.from_cdr(raw)  # decoded and validated completely (pass_message.validate_decoded)
         except BridgeMonitorError as exc:
-            self.invalid += 1
-            self.get_logger().error(f"bad pass message: {exc}")
-            self.diag.publish(
-                [
-                    self.diag.status(
-                        "estimate", ERROR, f"bad pass message: {exc}", {"reason": str(exc), "passes": self.passes}
-                    )
-                ]
-            )
+            self._refuse_message(str(exc))
             return
-        a = estimate(pd, self.config, self.baseline)
+        try:
+            a = estimate(pd, self.config, self.baseline)
+        except Exception as exc:  # a bug must not let one (latched) message kill every estimator started
+            self._refuse_message(f"pass {pd.sequence}: internal error {type(exc).__name__}: {exc}")
+            return
         self.passes += 1
         vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}
         if not a.valid:

@@ -1,0 +1,127 @@
+"""Open only regular files below a size bound (core, no rclpy).
+
+Paths that users or peers name (a baseline JSON, a bag's metadata.yaml, a bag's storage files)
+may be a FIFO, a device (``/dev/zero``), a directory, or a file far too large to read. Every
+check here opens the path with ``O_NONBLOCK`` (a FIFO then neither blocks the caller nor waits
+for a writer), looks at the open descriptor's ``fstat`` (no race between the check and the
+read), and refuses anything that is not a regular file of at most ``max_bytes`` bytes.
+
+Errors are one line, ``cannot read <what> <path>: <reason>``, where the reason is one of a few
+fixed phrases (``no such file``, ``permission denied``, ``not a regular file``, ``larger than
+...``): never the file's contents.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+from pathlib import Path
+
+from bridge_monitor.errors import InputError
+
+MiB = 1 << 20
+#: Default bound for small files read whole (baseline JSON, bag metadata, scenario YAML).
+SMALL_FILE_MAX = 16 * MiB
+
+_REASONS = {
+    errno.ENOENT: "no such file",
+    errno.ENOTDIR: "no such file",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.ELOOP: "too many symbolic links",
+    errno.ENAMETOOLONG: "name too long",
+}
+
+
+def _size_text(n: int) -> str:
+    return f"{n // MiB} MiB" if n % MiB == 0 else f"{n} bytes"
+
+
+def _fail(what: str, path, reason: str) -> InputError:
+    return InputError(f"cannot read {what} {path}: {reason}")
+
+
+def _open_regular(path, what: str, max_bytes: int | None) -> tuple[int, int]:
+    """-> (fd, size) of a regular file of at most ``max_bytes``; InputError otherwise."""
+    try:
+        fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise _fail(what, path, _REASONS.get(exc.errno, "cannot open")) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise _fail(what, path, "not a regular file")
+        if max_bytes is not None and st.st_size > max_bytes:
+            raise _fail(what, path, f"larger than {_size_text(max_bytes)} ({st.st_size} bytes)")
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, st.st_size
+
+
+def check_regular_file(path, what: str = "file", max_bytes: int | None = SMALL_FILE_MAX) -> Path:
+    """Refuse ``path`` unless it is a regular file of at most ``max_bytes`` bytes (None: no bound).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to check; it is opened (non-blocking) and closed again, nothing is read.
+    what : str
+        What the file is, for the message (``baseline``, ``bag metadata``).
+    max_bytes : int or None
+        Largest accepted size.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
+
+    Raises
+    ------
+    InputError
+        ``cannot read <what> <path>: <reason>``.
+    """
+    fd, _ = _open_regular(path, what, max_bytes)
+    os.close(fd)
+    return Path(path)
+
+
+def read_bytes(path, what: str = "file", max_bytes: int | None = SMALL_FILE_MAX) -> bytes:
+    """The contents of a regular file of at most ``max_bytes`` bytes (see ``check_regular_file``).
+
+    Reads at most the size ``fstat`` gave at opening (plus one byte to notice growth), so a file
+    that grows while it is read cannot make this allocate more than the bound.
+    """
+    fd, size = _open_regular(path, what, max_bytes)
+    try:
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            data = fh.read(size + 1)
+    except OSError as exc:
+        raise _fail(what, path, _REASONS.get(exc.errno, "read error")) from None
+    if len(data) > size:
+        raise _fail(what, path, "changed while read")
+    return data
+
+
+def read_text(path, what: str = "file", max_bytes: int | None = SMALL_FILE_MAX) -> str:
+    """``read_bytes`` decoded as UTF-8; InputError (without the contents) when it is not UTF-8."""
+    data = read_bytes(path, what, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _fail(what, path, f"not UTF-8 text (byte {exc.start})") from None
+
+
+def path_kind(path) -> str:
+    """'dir', 'file' (regular), 'missing' or 'other' (FIFO, device, socket), following symlinks,
+    without opening the path."""
+    try:
+        mode = os.stat(os.fspath(path)).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        return "missing"
+    except OSError:
+        return "other"
+    if stat.S_ISDIR(mode):
+        return "dir"
+    return "file" if stat.S_ISREG(mode) else "other"
