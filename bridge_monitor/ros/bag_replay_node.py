@@ -217,7 +217,7 @@ class BagReplay:
             rounds += 1
             count, first, last = self._play_once()
             wall = time.monotonic() - (self.started or time.monotonic())
-            span = 0.0 if first is None else (last - first) / 1e9
+            span = 0.0 if first is None or last is None else (last - first) / 1e9  # None: stopped while paused
             log.info(
                 f"round {rounds} done: {count} messages, {span:.3f} s of bag time in {wall:.3f} s "
                 f"({span / wall if wall > 0 else 0:.2f}x real time)"

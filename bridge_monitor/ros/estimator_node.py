@@ -13,12 +13,25 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from bridge_monitor import pass_message
+from bridge_monitor import pass_message, safe_files
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import DEFAULT_THRESHOLD, EstimatorConfig, estimate, load_baseline
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
+
+
+def _baseline_file(path: str) -> str | None:
+    """A baseline path must be a regular file of at most 16 MiB (checked before it is read: a FIFO or
+    /dev/zero would block or exhaust the node); 'sine' is the built-in baseline."""
+    if path == "sine":
+        return None
+    try:
+        safe_files.check_regular_file(path, "file", safe_files.SMALL_FILE_MAX)
+    except BridgeMonitorError as exc:
+        return f"baseline: {exc}"
+    return None
+
 
 SPECS = [
     P.Spec(
@@ -26,8 +39,23 @@ SPECS = [
     ),
     P.Spec("dummy_ends", True, "add the supports as dummy fixed points with zero mode shape (Step 3)"),
     P.Spec("pairing", "index", "pair estimated and baseline modes by index or by best MAC", choices=("index", "best")),
-    P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file"),
-    P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN)", 0.0, 1.0),
+    # baseline and threshold decide what is reported as damage: read-only, so no peer on the domain can
+    # hide damage (threshold:=0.0) or stall the node (baseline:=/dev/zero or a FIFO) at run time.
+    P.Spec(
+        "baseline",
+        "sine",
+        "baseline mode shapes: 'sine' or the path of a baseline JSON file",
+        read_only=True,
+        check=_baseline_file,
+    ),
+    P.Spec(
+        "threshold",
+        DEFAULT_THRESHOLD,
+        "mean MAC below this marks the bridge as deviating (WARN)",
+        0.0,
+        1.0,
+        read_only=True,
+    ),
     P.qos_spec(),
 ]
 

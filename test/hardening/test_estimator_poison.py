@@ -6,12 +6,12 @@ Now each is refused with one ERROR diagnostic, the good pass published after the
 offline core's MAC, and a restarted estimator (which gets the whole latched history again) lives too."""
 
 import sys
-import time
 from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from poison import POISONED
+from rosutil import Probe
 from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_monitor import demo
@@ -30,32 +30,14 @@ ISSUE_CRASHES = ("vehicle of 0 samples", "sequence NaN", "sequence inf")
 
 
 @pytest.fixture
-def node():
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    n = rclpy.create_node("poison_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(n)
-    n.executor_ = ex
-    yield n
-    n.destroy_node()
-    rclpy.try_shutdown(context=ctx)
+def probe():
+    p = Probe("poison_probe")
+    yield p
+    p.close()
 
 
-def _spin_until(node, cond, timeout, proc):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        node.executor_.spin_once(timeout_sec=0.05)
-        if cond():
-            return True
-        assert proc.poll() is None, f"estimator exited with {proc.returncode}"
-    return False
-
-
-def test_poisoned_latched_pass_then_good_pass(node, tmp_path):
+def test_poisoned_latched_pass_then_good_pass(probe, tmp_path):
+    node = probe.node
     good = shift_stamps(synthetic_pass(vehicles=4), 0, sequence=5)
     expected = estimate(good).mac_mean
     macs, refused = [], []
@@ -76,11 +58,11 @@ def test_poisoned_latched_pass_then_good_pass(node, tmp_path):
         proc = demo.start(demo.node_command("estimator", namespace=NS), logs[-1])
         try:
             refused.clear()
-            assert _spin_until(node, lambda: len(refused) >= len(ISSUE_CRASHES), 60, proc), logs[-1].read_text()
+            assert probe.spin_until(lambda: len(refused) >= len(ISSUE_CRASHES), 60, [proc]), logs[-1].read_text()
             if start == 1:
                 pub.publish(pm.to_cdr(good))
             n = len(macs)
-            assert _spin_until(node, lambda n=n: len(macs) > n, 60, proc), logs[-1].read_text()
+            assert probe.spin_until(lambda n=n: len(macs) > n, 60, [proc]), logs[-1].read_text()
             assert macs[-1] == expected
             assert proc.poll() is None
         finally:

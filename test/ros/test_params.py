@@ -90,8 +90,10 @@ def test_runtime_changes_validated(probe, graph):
     assert not r[0].successful and "pairing" in r[0].reason
     r = _set(probe, "rt/estimator", procs, baseline="/nonexistent/baseline.json")
     assert not r[0].successful and "baseline" in r[0].reason
-    r = _set(probe, "rt/estimator", procs, pairing="best", threshold=0.9)
-    assert all(x.successful for x in r)
+    r = _set(probe, "rt/estimator", procs, pairing="best")
+    assert r[0].successful
+    r = _set(probe, "rt/estimator", procs, threshold=0.9)  # read-only: no peer may hide damage at run time
+    assert not r[0].successful and "read-only" in r[0].reason
 
 
 def test_yaml_names_declared_parameters():
