@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import struct
+from binascii import crc32
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -19,9 +20,9 @@ from pathlib import Path
 import yaml
 from backports import zstd
 from rosbags.rosbag2 import Reader
-from rosbags.rosbag2.errors import ReaderError
 
 from bridge_monitor import messages as msgs
+from bridge_monitor import safe_files
 from bridge_monitor.rosbag_io.errors import (
     BagNotFoundError,
     CorruptBagError,
@@ -30,6 +31,7 @@ from bridge_monitor.rosbag_io.errors import (
     UnknownMessageTypeError,
     VehicleCountError,
 )
+from bridge_monitor.rosbag_io.mcap_check import MAX_CHUNK_BYTES, check_mcap
 
 _STORAGE_SUFFIXES = (".mcap", ".db3")
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -92,9 +94,8 @@ class Bag:
             return
         last = None
         try:
-            reader = Reader(f)
-            reader.open()
-        except (ReaderError, OSError, ValueError, KeyError, struct.error) as exc:
+            reader = _open_reader(f)
+        except Exception as exc:  # as in open_bag: damaged storage, read what the scan recovers
             if f.suffix != ".mcap":
                 self.stopped = f"{f.name}: cannot read sqlite3 storage ({_one_line(exc)})"
                 return
@@ -156,39 +157,76 @@ def _one_line(exc: BaseException) -> str:
 
 def _storage_files(path: Path) -> tuple[list[Path], str, dict[str, str]]:
     """-> storage files in order, storage id, custom metadata."""
-    if not path.exists():
+    kind = safe_files.path_kind(path)
+    if kind == "missing":
         raise BagNotFoundError(f"{path} does not exist")
-    if path.is_file():
+    if kind == "other":
+        raise NotABagError(f"cannot read bag {path}: not a regular file or directory")
+    if kind == "file":
         if path.suffix not in _STORAGE_SUFFIXES:
             raise NotABagError(f"{path} is not a bag (expected a bag directory, a .mcap or a .db3 file)")
         return [path], "mcap" if path.suffix == ".mcap" else "sqlite3", {}
     meta = path / "metadata.yaml"
-    if not meta.is_file():
-        files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
-        # a recorder killed while writing leaves its open file in <bag>/<name>_<k>/
-        files += sorted(p for p in path.glob("*/*") if p.suffix in _STORAGE_SUFFIXES and p.stem == p.parent.name)
-        if not files:
-            raise NotABagError(f"{path} is not a bag (no metadata.yaml, .mcap or .db3 file)")
-        if len({p.suffix for p in files}) > 1:
-            raise NotABagError(f"{path} mixes .mcap and .db3 files and has no metadata.yaml")
-        return files, "mcap" if files[0].suffix == ".mcap" else "sqlite3", {}
-    try:
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-        names = [Path(p).name for p in info["relative_file_paths"]]
-        storage = info["storage_identifier"]
-        custom = info.get("custom_data") or {}
-        compression = (info.get("compression_mode") or "").lower()
-    except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError) as exc:
-        raise CorruptBagError(f"{meta}: unreadable bag metadata ({_one_line(exc)})") from None
+    if safe_files.path_kind(meta) == "missing":
+        return _unlisted_files(path)
+    text = safe_files.read_text(meta, "bag metadata", safe_files.SMALL_FILE_MAX)
+    names, storage, custom, compression = _metadata_fields(meta, text)
     if storage not in ("mcap", "sqlite3"):
         raise NotABagError(f"{path}: storage {storage!r} is not supported (mcap or sqlite3)")
     if compression == "file":
         raise NotABagError(f"{path}: file-compressed bags are not supported; decompress it first")
     files = [path / n for n in names]
-    missing = [f.name for f in files if not f.exists()]
+    missing = [f.name for f in files if safe_files.path_kind(f) == "missing"]
     if missing:
         raise CorruptBagError(f"{path}: storage files missing: {', '.join(missing)}")
-    return files, storage, {str(k): str(v) for k, v in custom.items()}
+    odd = [f.name for f in files if safe_files.path_kind(f) != "file"]
+    if odd:
+        raise CorruptBagError(f"cannot read bag {path}: storage {', '.join(odd)} not a regular file")
+    return files, storage, custom
+
+
+def _unlisted_files(path: Path) -> tuple[list[Path], str, dict[str, str]]:
+    """Storage files of a directory without metadata.yaml (a recorder that was killed)."""
+    files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
+    # a recorder killed while writing leaves its open file in <bag>/<name>_<k>/
+    files += sorted(p for p in path.glob("*/*") if p.suffix in _STORAGE_SUFFIXES and p.stem == p.parent.name)
+    files = [p for p in files if safe_files.path_kind(p) == "file"]  # a FIFO named x.mcap is not storage
+    if not files:
+        raise NotABagError(f"{path} is not a bag (no metadata.yaml, .mcap or .db3 file)")
+    if len({p.suffix for p in files}) > 1:
+        raise NotABagError(f"{path} mixes .mcap and .db3 files and has no metadata.yaml")
+    return files, "mcap" if files[0].suffix == ".mcap" else "sqlite3", {}
+
+
+def _metadata_fields(meta: Path, text: str) -> tuple[list[str], str, dict[str, str], str]:
+    """-> (storage file names, storage id, custom data, compression mode) of metadata.yaml's text.
+
+    Every field is checked for its type (rosbag2 writes strings; a hostile file may hold lists,
+    numbers or deep structures): CorruptBagError naming the field otherwise."""
+    try:
+        info = yaml.safe_load(text)["rosbag2_bagfile_information"]
+        names = info["relative_file_paths"]
+        storage = info["storage_identifier"]
+        custom = info.get("custom_data") or {}
+        compression = info.get("compression_mode") or ""
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError, RecursionError) as exc:
+        raise CorruptBagError(f"{meta}: unreadable bag metadata ({_one_line(exc)})") from None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise CorruptBagError(f"{meta}: relative_file_paths must be a list of file names")
+    if not isinstance(storage, str) or not isinstance(compression, str):
+        raise CorruptBagError(f"{meta}: storage_identifier and compression_mode must be strings")
+    if not isinstance(custom, dict) or not all(isinstance(v, (str, int, float)) for v in custom.values()):
+        raise CorruptBagError(f"{meta}: custom_data must be a mapping of keys to strings")
+    return [Path(n).name for n in names], storage, {str(k): str(v) for k, v in custom.items()}, compression.lower()
+
+
+def _open_reader(f: Path) -> Reader:
+    """rosbags Reader on one storage file, opened; an MCAP file's lengths are checked first (mcap_check)."""
+    if f.suffix == ".mcap":
+        check_mcap(f)
+    reader = Reader(f)
+    reader.open()
+    return reader
 
 
 def open_bag(path) -> Bag:
@@ -207,16 +245,16 @@ def open_bag(path) -> Bag:
                 with f.open("rb") as fh:
                     if fh.read(8) != _MCAP_MAGIC:
                         raise CorruptBagError(f"{f}: not an MCAP file (bad magic)")
-            reader = Reader(f)
-            reader.open()
+            reader = _open_reader(f)
         except CorruptBagError:
             raise
-        except (ReaderError, OSError, ValueError, KeyError, struct.error) as exc:
+        except Exception as exc:  # rosbags raises many types on damaged files; lengths were bounds-checked
             if f.suffix != ".mcap":
                 raise CorruptBagError(f"{f}: unreadable sqlite3 storage ({_one_line(exc)})") from None
             scan = McapScan(f.read_bytes(), f.name, index_only=True)
             if not scan.channels:
-                raise CorruptBagError(f"{f}: truncated or corrupt MCAP with no readable channel") from None
+                why = _one_line(exc)
+                raise CorruptBagError(f"{f}: truncated or corrupt MCAP with no readable channel ({why})") from None
             for topic, typ in scan.channels.values():
                 topics.setdefault(topic, typ)
                 counts.setdefault(topic, 0)
@@ -253,6 +291,7 @@ class McapScan:
         self.channels: dict[int, tuple[str, str]] = {}
         self.stopped: str | None = None
         self.last_ns: int | None = None
+        self._pos = 8  # the top-level record being read
         if index_only:
             for _ in self.messages(index_only=True):
                 pass
@@ -262,11 +301,16 @@ class McapScan:
         if buf[:8] != _MCAP_MAGIC:
             self.stopped = f"{self.name}: not an MCAP file (bad magic)"
             return
-        yield from self._records(memoryview(buf), 8, top=True, index_only=index_only)
+        try:
+            yield from self._records(memoryview(buf), 8, top=True, index_only=index_only)
+        except (struct.error, UnicodeDecodeError, ValueError, IndexError) as exc:  # a field beyond its record
+            self._stop(self._pos, True, f"malformed record ({_one_line(exc)})")
 
     def _records(self, buf: memoryview, pos: int, top: bool, index_only: bool):
         size = len(buf)
         while pos < size:
+            if top:
+                self._pos = pos
             if pos + 9 > size:
                 return self._stop(pos, top, "record header cut short")
             op = buf[pos]
@@ -275,6 +319,8 @@ class McapScan:
             if body + length > size:
                 if op == 0x06 and top and not index_only:
                     yield from self._partial_chunk(buf[body:], pos)
+                if not top:  # a chunk's own records must fit it: the chunk is damaged
+                    return self._stop(self._pos, True, f"record 0x{op:02x} inside the chunk cut short")
                 return self._stop(pos, top, f"record 0x{op:02x} cut short")
             rec = buf[body : body + length]
             if op == 0x03:
@@ -306,7 +352,7 @@ class McapScan:
         return None
 
     def _chunk_records(self, rec: memoryview, pos: int, index_only: bool):
-        (usize,) = struct.unpack_from("<Q", rec, 16)
+        usize, crc = struct.unpack_from("<QI", rec, 16)
         comp, off = _string(rec, 28)
         (clen,) = struct.unpack_from("<Q", rec, off)
         data = rec[off + 8 : off + 8 + clen]
@@ -314,6 +360,9 @@ class McapScan:
             raw = _decompress(comp, bytes(data), usize)
         except Exception as exc:
             self._stop(pos, True, f"chunk does not decompress ({_one_line(exc)})")
+            return None
+        if crc and crc32(raw) != crc:  # MCAP: a CRC of 0 means none was written
+            self._stop(pos, True, "chunk CRC mismatch (the chunk's bytes are damaged)")
             return None
         return self._records(memoryview(raw), 0, top=False, index_only=index_only)
 
@@ -323,7 +372,7 @@ class McapScan:
             comp, off = _string(rec, 28)
             if comp != "zstd":
                 return
-            raw = zstd.ZstdDecompressor().decompress(bytes(rec[off + 8 :]))
+            raw = zstd.ZstdDecompressor().decompress(bytes(rec[off + 8 :]), max_length=MAX_CHUNK_BYTES)
         except Exception:
             return
         yield from self._records(memoryview(raw), 0, top=False, index_only=False)
@@ -340,12 +389,23 @@ def _string(buf: memoryview, off: int) -> tuple[str, int]:
 
 
 def _decompress(comp: str, data: bytes, usize: int) -> bytes:
+    """A chunk's records: never more than ``usize`` (<= MAX_CHUNK_BYTES) bytes are produced."""
+    if usize > MAX_CHUNK_BYTES:
+        raise ValueError(f"chunk of {usize} bytes uncompressed, more than {MAX_CHUNK_BYTES}")
     if comp == "":
-        return data
-    if comp == "zstd":
-        return zstd.decompress(data)
-    if comp == "lz4":
+        raw, done = data, True
+    elif comp == "zstd":
+        d = zstd.ZstdDecompressor()
+        raw = d.decompress(data, max_length=usize)
+        done = d.eof
+    elif comp == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(data)
-    raise ValueError(f"unknown chunk compression {comp!r}")
+        d = lz4.frame.LZ4FrameDecompressor()
+        raw = d.decompress(data, max_length=usize)
+        done = d.eof
+    else:
+        raise ValueError(f"unknown chunk compression {comp!r}")
+    if len(raw) != usize or not done:
+        raise ValueError(f"chunk decompresses to other than its {usize} bytes")
+    return raw
