@@ -210,7 +210,8 @@ def _metadata_fields(meta: Path, text: str) -> tuple[list[str], str, dict[str, s
         custom = info.get("custom_data") or {}
         compression = info.get("compression_mode") or ""
     except (yaml.YAMLError, KeyError, TypeError, AttributeError, RecursionError) as exc:
-        raise CorruptBagError(f"{meta}: unreadable bag metadata ({_one_line(exc)})") from None
+        why = f"no key {exc}" if isinstance(exc, KeyError) else _one_line(exc)
+        raise CorruptBagError(f"{meta}: unreadable bag metadata ({why})") from None
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise CorruptBagError(f"{meta}: relative_file_paths must be a list of file names")
     if not isinstance(storage, str) or not isinstance(compression, str):
