@@ -68,14 +68,28 @@ HELP = usage(
 
 
 def message_class(msgtype: str):
-    """'pkg/msg/Name' -> the installed rclpy message class (UnknownMessageTypeError if absent)."""
-    parts = msgtype.split("/")
-    if len(parts) != 3:
-        raise UnknownMessageTypeError(f"message type {msgtype!r} is not of the form pkg/msg/Name")
+    """'pkg/msg/Name' -> the rclpy message class; UnknownMessageTypeError (one line) when it cannot be.
+
+    The name is looked up in the rosbags typestore of ROS 2 Jazzy (which holds the standard interfaces
+    and every type this project publishes) first; only a name found there selects an interface package
+    to take the class from, so a bag cannot make this process import a module of its choosing (a bag
+    whose type is ``this/msg/String`` used to import the installed module ``this``)."""
+    known = messages.TYPESTORE.types
+    parts = msgtype.split("/") if isinstance(msgtype, str) else []
+    if len(parts) != 3 or parts[1] != "msg" or msgtype not in known:
+        shown = msgtype if isinstance(msgtype, str) and len(msgtype) <= 200 else f"{str(msgtype)[:200]}..."
+        raise UnknownMessageTypeError(
+            f"message type {shown!r} is not a ROS 2 Jazzy message type known here, cannot replay it "
+            "(leave its topic out with topics:=...)"
+        )
+    pkg, _, name = next(k for k in known if k == msgtype).split("/")  # the typestore's own string
     try:
-        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+        cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
     except (ImportError, AttributeError):
-        raise UnknownMessageTypeError(f"message type {msgtype} is not installed, cannot replay it") from None
+        raise UnknownMessageTypeError(f"message type {msgtype} is not installed for rclpy, cannot replay it") from None
+    if not hasattr(cls, "_TYPE_SUPPORT"):  # rosidl-generated classes only
+        raise UnknownMessageTypeError(f"{pkg}.msg.{name} is not a ROS message class, cannot replay it")
+    return cls
 
 
 def _profile(q) -> QoSProfile:
@@ -124,7 +138,10 @@ class BagReplay:
             raise StartupError(f"{bag.path}: nothing to replay")
         self.pubs = {}
         for topic in selected:
-            cls = message_class(bag.topics[topic])
+            try:
+                cls = message_class(bag.topics[topic])
+            except UnknownMessageTypeError as exc:
+                raise UnknownMessageTypeError(f"{bag.path}: topic {topic}: {exc}") from None
             if p["qos"] == "recorded" and bag.qos.get(topic):
                 profile = _profile(bag.qos[topic][0])
             elif topic == messages.CLOCK_TOPIC:
