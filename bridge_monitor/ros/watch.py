@@ -30,6 +30,63 @@ def normalise_namespace(ns: str) -> str:
     return "/" + ns.strip("/")
 
 
+#: Longest value text shown; /diagnostics is open to any peer, so its strings are bounded and made one line.
+_MAX_TEXT = 200
+#: Sequence numbers remembered (seen lines, scenario names): a peer publishing endless new numbers
+#: must not grow the dashboard's memory without bound.
+_MAX_REMEMBERED = 10_000
+
+
+def clean_text(text) -> str:
+    """A peer's string as one printable line of at most ``_MAX_TEXT`` characters (no forged extra lines)."""
+    t = "".join(c if c.isprintable() else " " for c in str(text))
+    return t if len(t) <= _MAX_TEXT else t[:_MAX_TEXT] + "..."
+
+
+def parse_int(text) -> int | None:
+    try:
+        return int(text)
+    except (TypeError, ValueError):
+        return None
+
+
+def parse_float(text) -> float | None:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return None
+
+
+def show_value(text, fmt: str) -> str:
+    """``text`` formatted as a number, or shown as what it is: ``?'text'`` when it does not parse."""
+    v = parse_float(text)
+    return format(v, fmt) if v is not None else f"?{clean_text(text)!r}"
+
+
+def _mode_number(key: str) -> int:
+    n = parse_int(key.rsplit("_", 1)[1])
+    return n if n is not None else 1 << 30  # unparsable mode keys sort last
+
+
+def _sequence_key(text):
+    """The dedupe / scenario key of a status's ``sequence``: its integer, else its cleaned text."""
+    n = parse_int(text)
+    return n if n is not None else clean_text(text)
+
+
+def _unparsed(vals: dict, key, numbers: dict) -> dict[str, str]:
+    """Fields that should be numbers but are not, as cleaned text (shown, never dropped)."""
+    out = {} if isinstance(key, int) else {"sequence": clean_text(vals["sequence"])}
+    out |= {clean_text(k): clean_text(vals[k]) for k, v in numbers.items() if v is None}
+    return out
+
+
+def _remember(store: dict, key, value) -> None:
+    store[key] = value
+    while len(store) > _MAX_REMEMBERED:
+        del store[next(iter(store))]
+
+
 class WatchNode(Node):
     def __init__(self, namespace: str = "/", as_json: bool = False, out=None):
         ns = normalise_namespace(namespace)
@@ -37,10 +94,10 @@ class WatchNode(Node):
         self.ns = ns
         self.as_json = as_json
         self.out = out or sys.stdout
-        self.scenarios: dict[int, str] = {}
+        self.scenarios: dict = {}  # sequence key -> scenario name
         self.macs: list[float] = []  # values seen on bridge_monitor/mac
         self.lines = 0
-        self._seen: set[tuple[str, int]] = set()
+        self._seen: dict = {}  # (kind, sequence key) -> None, oldest first
         self._pending: list[tuple[float, str, object, dict]] = []  # lines waiting for their scenario name
         self.create_timer(0.2, self._flush)
         self.create_subscription(Float64, "bridge_monitor/mac", self._on_mac, result_qos())
@@ -48,6 +105,7 @@ class WatchNode(Node):
 
     def _on_mac(self, msg: Float64) -> None:
         self.macs.append(msg.data)
+        del self.macs[:-_MAX_REMEMBERED]
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -56,19 +114,20 @@ class WatchNode(Node):
                 continue
             task = st.name.split(": ", 1)[-1]
             vals = values_of(st)
-            if task == "pass" and "scenario" in vals:
-                self.scenarios[int(vals["sequence"])] = vals["scenario"]
+            if task == "pass" and "scenario" in vals and "sequence" in vals:
+                _remember(self.scenarios, _sequence_key(vals["sequence"]), clean_text(vals["scenario"]))
             elif task == "estimate" and "sequence" in vals:
                 self._line("estimate", st, vals)
-            elif task == "pass" and level_of(st) == level_of_error() and "reason" in vals:
+            elif task == "pass" and level_of(st) == level_of_error() and "reason" in vals and "sequence" in vals:
                 self._line("dropped", st, vals)
 
     def _line(self, kind: str, st, vals: dict) -> None:
-        seq = int(vals["sequence"])
-        if (kind, seq) in self._seen:  # the nodes repeat their last status periodically
+        key = (kind, _sequence_key(vals["sequence"]))
+        if key in self._seen:  # the nodes repeat their last status periodically
             return
-        self._seen.add((kind, seq))
-        self._pending.append((time.monotonic(), kind, st, vals))
+        _remember(self._seen, key, None)
+        if len(self._pending) < _MAX_REMEMBERED:
+            self._pending.append((time.monotonic(), kind, st, vals))
         self._flush()
 
     def _flush(self) -> None:
@@ -76,44 +135,47 @@ class WatchNode(Node):
         now = time.monotonic()
         while self._pending:
             t, kind, st, vals = self._pending[0]
-            if int(vals["sequence"]) not in self.scenarios and now - t < 2.0:
+            if _sequence_key(vals["sequence"]) not in self.scenarios and now - t < 2.0:
                 return
             self._pending.pop(0)
             self._print(kind, st, vals)
 
-    def _print(self, kind: str, st, vals: dict) -> None:
-        seq = int(vals["sequence"])
-        scenario = self.scenarios.get(seq, "?")
-        modes = [
-            float(vals[k])
-            for k in sorted((k for k in vals if k.startswith("mac_mode_")), key=lambda k: int(k.rsplit("_", 1)[1]))
-        ]
-        rec = {
+    def _record(self, kind: str, st, vals: dict) -> dict:
+        """The printed line's fields; values that do not parse are None in numbers and kept in ``unparsed``."""
+        key = _sequence_key(vals["sequence"])
+        mode_keys = sorted((k for k in vals if k.startswith("mac_mode_")), key=_mode_number)
+        numbers = {k: parse_float(vals[k]) for k in [*mode_keys, "mac_mean"] if k in vals and vals[k] != ""}
+        return {
             "kind": kind,
-            "sequence": seq,
-            "scenario": scenario,
-            "state": vals.get("state", "dropped"),
-            "mac": modes,
-            "mac_mean": float(vals["mac_mean"]) if vals.get("mac_mean") else None,
-            "reason": vals.get("reason", ""),
-            "vehicle": vals.get("vehicle", ""),
+            "sequence": key if isinstance(key, int) else None,
+            "scenario": self.scenarios.get(key, "?"),
+            "state": clean_text(vals.get("state", "dropped")),
+            "mac": [numbers[k] for k in mode_keys if k in numbers],
+            "mac_mean": numbers.get("mac_mean"),
+            "reason": clean_text(vals.get("reason", "")),
+            "vehicle": clean_text(vals.get("vehicle", "")),
             "wall_time": time.time(),
             "level": level_of(st),
+            "unparsed": _unparsed(vals, key, numbers),
         }
+
+    def _print(self, kind: str, st, vals: dict) -> None:
+        rec = self._record(kind, st, vals)
+        seq = f"{rec['sequence']:3d}" if rec["sequence"] is not None else f"?{clean_text(vals['sequence'])!r}"
+        scenario = rec["scenario"]
         self.lines += 1
         if self.as_json:
-            print(json.dumps(rec), file=self.out, flush=True)
+            line = json.dumps(rec)
         elif kind == "dropped":
-            print(f"pass {seq:3d}  {scenario:16s}  DROPPED  {rec['reason']}", file=self.out, flush=True)
-        elif rec["mac_mean"] is None:
-            print(f"pass {seq:3d}  {scenario:16s}  {rec['state']}: {rec['reason']}", file=self.out, flush=True)
+            line = f"pass {seq}  {scenario:16s}  DROPPED  {rec['reason']}"
+        elif "mac_mean" not in vals or vals["mac_mean"] == "":
+            line = f"pass {seq}  {scenario:16s}  {rec['state']}: {rec['reason']}"
         else:
-            per = " ".join(f"{m:.6f}" for m in modes)
-            print(
-                f"pass {seq:3d}  {scenario:16s}  MAC per mode [{per}]  mean {rec['mac_mean']:.6f}  {rec['state']}",
-                file=self.out,
-                flush=True,
-            )
+            modes = sorted((k for k in vals if k.startswith("mac_mode_")), key=_mode_number)
+            per = " ".join(show_value(vals[k], ".6f") for k in modes)
+            line = f"pass {seq}  {scenario:16s}  MAC per mode [{per}]  mean {show_value(vals['mac_mean'], '.6f')}  "
+            line += rec["state"]
+        print(line, file=self.out, flush=True)
 
 
 def level_of_error() -> int:
