@@ -9,8 +9,11 @@ bytes (rosbags writes no wall-clock time; chunks are cut at fixed sizes).
 from __future__ import annotations
 
 import shutil
+import struct
+from binascii import crc32
 from pathlib import Path
 
+from backports import zstd
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
@@ -157,4 +160,39 @@ def write_bag(
         shutil.rmtree(path, ignore_errors=True)
         raise
     writer.close()
+    if plugin == StoragePlugin.MCAP:
+        for f in sorted(path.glob("*.mcap")):
+            add_crcs(f)
     return path
+
+
+def add_crcs(path) -> None:
+    """Fill in the CRC fields that rosbags' MCAP writer leaves 0 (MCAP spec: 0 = no CRC).
+
+    Each chunk's ``uncompressed_crc`` (CRC-32 of its decompressed records), the DataEnd record's
+    ``data_section_crc`` (every byte before the DataEnd record, magic included) and the footer's
+    ``summary_crc`` (summary section start through the footer's ``summary_offset_start``). Only those
+    4-byte fields change: the messages, the index and the file size stay as written. Readers that
+    check CRCs (this project's scan, rosbags, the ``mcap`` package) then notice damaged chunks.
+    """
+    buf = bytearray(Path(path).read_bytes())
+    pos = 8
+    while pos + 9 <= len(buf):
+        op, length = struct.unpack_from("<BQ", buf, pos)
+        body = pos + 9
+        if op == 0x06:  # chunk: start, end, uncompressed_size (u64), uncompressed_crc (u32), compression, data
+            (n,) = struct.unpack_from("<I", buf, body + 28)
+            compression = bytes(buf[body + 32 : body + 32 + n]).decode()
+            (csize,) = struct.unpack_from("<Q", buf, body + 32 + n)
+            data = bytes(buf[body + 40 + n : body + 40 + n + csize])
+            raw = zstd.decompress(data) if compression == "zstd" else data
+            struct.pack_into("<I", buf, body + 24, crc32(raw))
+        elif op == 0x0F:  # data end
+            struct.pack_into("<I", buf, body, crc32(buf[:pos]))
+        elif op == 0x02:  # footer: summary_start, summary_offset_start, summary_crc
+            (summary_start,) = struct.unpack_from("<Q", buf, body)
+            crc = crc32(buf[summary_start : body + 16]) if summary_start else 0
+            struct.pack_into("<I", buf, body + 16, crc)
+            break
+        pos = body + length
+    Path(path).write_bytes(bytes(buf))
