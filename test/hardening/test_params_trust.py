@@ -97,3 +97,24 @@ def test_runtime_changes_of_security_parameters_refused(probe, tmp_path):
     finally:
         codes = demo.stop(procs)
     assert codes == [0, 0], log.read_text() + replay_log.read_text()
+
+
+def test_bag_replay_refuses_unsafe_bags_at_startup(tmp_path):
+    fifo = tmp_path / "x.mcap"
+    os.mkfifo(fifo)
+    cases = {"/dev/zero": "/dev/zero", "fifo x.mcap": str(fifo)}
+    procs = {
+        name: subprocess.Popen([*demo.node_command("estimator")[:2], "bridge_monitor.ros.bag_replay_node", "--ros-args",
+                                "-p", f"bag:={path}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for name, path in cases.items()
+    }  # fmt: skip
+    try:
+        for name, p in procs.items():
+            _, err = p.communicate(timeout=60)  # a FIFO used to hang bag_replay here
+            lines = err.strip().splitlines()
+            assert p.returncode == 2 and len(lines) == 1, (name, err)
+            assert lines[0].startswith("bag_replay: error: ") and "not a regular file or directory" in lines[0], err
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
