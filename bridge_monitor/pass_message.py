@@ -20,6 +20,11 @@ refuses larger stamps, and refuses stamps that are not whole nanoseconds (every 
 with ``pass_data.ns_to_seconds``), so ``decode(encode(p))`` returns ``p`` bit for bit.
 ``to_cdr``/``from_cdr`` give the message's CDR bytes via the rosbags typestore: the sync node
 publishes those bytes and the estimator decodes them without rclpy message conversion.
+
+Any peer can publish on the topic, so ``from_cdr`` validates completely before any value is used:
+``decode`` checks the layout, the header (``check_header_values``) and the stamp channel
+(``check_stamp_values``), then ``validate_decoded`` the decoded pass. Every failure is a one-line
+InputError (docs/reliability.md).
 """
 
 from __future__ import annotations

@@ -2,7 +2,10 @@
 
 Thin shell around ``bridge_monitor.estimation.estimate``. The pass arrives as raw CDR and is
 decoded by ``bridge_monitor.pass_message`` (no rclpy message conversion of the big array).
-An invalid pass publishes no MAC: an ERROR diagnostic carries the reason.
+An invalid pass publishes no MAC: an ERROR diagnostic carries the reason. A message that cannot
+be used (it fails ``pass_message.validate_decoded``) is refused with one log line and an ERROR
+diagnostic and the node runs on: the topic is latched, so a message that ended the node would end
+every estimator started after it. ``baseline`` and ``threshold`` are read-only at run time.
 """
 
 from __future__ import annotations
