@@ -79,8 +79,8 @@ def message_class(msgtype: str):
     if len(parts) != 3 or parts[1] != "msg" or msgtype not in known:
         shown = msgtype if isinstance(msgtype, str) and len(msgtype) <= 200 else f"{str(msgtype)[:200]}..."
         raise UnknownMessageTypeError(
-            f"message type {shown!r} is not a ROS 2 Jazzy message type known here, cannot replay it "
-            "(leave its topic out with topics:=...)"
+            f"message type {shown} is not installed here (not a ROS 2 Jazzy type of the typestore), "
+            "cannot replay it (leave its topic out with topics:=...)"
         )
     pkg, _, name = next(k for k in known if k == msgtype).split("/")  # the typestore's own string
     try:
