@@ -2,7 +2,10 @@
 
 Thin shell around ``bridge_monitor.estimation.estimate``. The pass arrives as raw CDR and is
 decoded by ``bridge_monitor.pass_message`` (no rclpy message conversion of the big array).
-An invalid pass publishes no MAC: an ERROR diagnostic carries the reason.
+An invalid pass publishes no MAC: an ERROR diagnostic carries the reason. A message that cannot
+be used (it fails ``pass_message.validate_decoded``) is refused with one log line and an ERROR
+diagnostic and the node runs on: the topic is latched, so a message that ended the node would end
+every estimator started after it. ``baseline`` and ``threshold`` are read-only at run time.
 """
 
 from __future__ import annotations
@@ -13,25 +16,41 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from bridge_monitor import pass_message
+from bridge_monitor import pass_message, safe_files
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, load_baseline, methods
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
 
+
+def _baseline_file(path: str) -> str | None:
+    """A baseline path must be a regular file of at most 16 MiB (checked before it is read: a FIFO or
+    /dev/zero would block or exhaust the node); 'sine' is the built-in baseline."""
+    if path == "sine":
+        return None
+    try:
+        safe_files.check_regular_file(path, "file", safe_files.SMALL_FILE_MAX)
+    except BridgeMonitorError as exc:
+        return f"baseline: {exc}"
+    return None
+
+
 SPECS = [
+    # method, baseline and threshold decide what is reported as damage: read-only, so no peer on the domain can
+    # hide damage (threshold:=0.0), swap the method, or stall the node (baseline:=/dev/zero or a FIFO) at run time.
     P.Spec("method", "paper", "estimation method (Steps 1-4): " + ", ".join(methods.names()),
-           choices=methods.names()),
+           choices=methods.names(), read_only=True),
     P.Spec(
         "fixed_points", 0, "number of fixed points (0 = vehicle count - 1, the quarter points for 4 vehicles)", 0, 63
     ),
     P.Spec("dummy_ends", True, "add the supports as dummy fixed points with zero mode shape (Step 3)"),
     P.Spec("pairing", "index", "pair estimated and baseline modes by index or by best MAC", choices=("index", "best")),
     P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file "
-           "(a learned baseline from 'bridge-monitor baseline build' brings its own threshold)"),
+           "(a learned baseline from 'bridge-monitor baseline build' brings its own threshold)",
+           read_only=True, check=_baseline_file),
     P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN); "
-           "unused with a learned baseline, whose threshold applies", 0.0, 1.0),
+           "unused with a learned baseline, whose threshold applies", 0.0, 1.0, read_only=True),
     P.qos_spec(),
 ]
 
@@ -112,23 +131,28 @@ class EstimatorNode(Node):
         self.values, self.config, self.baseline = v, config, baseline
         return None
 
+    def _refuse_message(self, why: str) -> None:
+        """A pass message that cannot be used: one log line, an ERROR diagnostic, and carry on."""
+        self.invalid += 1
+        why = " ".join(why.split())[:500]  # one line, bounded: the text may come from a hostile peer
+        self.get_logger().error(f"bad pass message: {why}")
+        vals = {"reason": why, "passes": self.passes, "invalid_passes": self.invalid}
+        self.diag.publish([self.diag.status("estimate", ERROR, f"bad pass message: {why}", vals)])
+
     def _on_pass(self, raw: bytes) -> None:
         try:
-            pd = pass_message.from_cdr(raw)
+            pd = pass_message.from_cdr(raw)  # decoded and validated completely (pass_message.validate_decoded)
         except BridgeMonitorError as exc:
-            self.invalid += 1
-            self.get_logger().error(f"bad pass message: {exc}")
-            self.diag.publish(
-                [
-                    self.diag.status(
-                        "estimate", ERROR, f"bad pass message: {exc}", {"reason": str(exc), "passes": self.passes}
-                    )
-                ]
-            )
+            self._refuse_message(str(exc))
             return
         why = self.baseline.incompatibility(pd.bridge_length, self.config.method) if self.baseline is not None else None
-        a = (Assessment.invalid(why, sequence=pd.sequence, vehicles=pd.vehicle_count, threshold=self.config.threshold)
-             if why else estimate(pd, self.config, self.baseline))
+        try:
+            a = (Assessment.invalid(why, sequence=pd.sequence, vehicles=pd.vehicle_count,
+                                    threshold=self.config.threshold, method=self.config.method)
+                 if why else estimate(pd, self.config, self.baseline))
+        except Exception as exc:  # a bug must not let one (latched) message kill every estimator started
+            self._refuse_message(f"pass {pd.sequence}: internal error {type(exc).__name__}: {exc}")
+            return
         self.passes += 1
         vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}
         if not a.valid:
