@@ -34,6 +34,7 @@ simulator restarts the route for every pass).
 
 from __future__ import annotations
 
+import math
 import re
 from collections import deque
 from collections.abc import Callable
@@ -46,10 +47,18 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation.pipeline import EstimatorConfig, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
+from bridge_monitor.resampling import Aligner
 
 CHANNELS = ("imu", "laser", "odom")
-_BIT = {"imu": 1, "laser": 2, "odom": 4}
-_ALL = 7
+#: Default frame ids ({i} = vehicle number), as the simulator publishes them (``child``: odometry child frame).
+FRAMES = {
+    "imu": "vehicle_{i}/imu_link",
+    "laser": "vehicle_{i}/laser_link",
+    "odom": messages.ROUTE_FRAME,
+    "child": "vehicle_{i}/base_link",
+}
+_NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
+_CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
 _NS = 1_000_000_000
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
@@ -64,12 +73,21 @@ class VehicleStats:
     late: int = 0
     duplicate: int = 0
     backwards: int = 0
-    nan: int = 0
+    nan: int = 0  # NaN or infinite values
     odom_jumps: int = 0
     bad_frame: int = 0
+    future: int = 0  # isolated stamps more than stamp_jump ahead of their channel: refused
+    foreign: int = 0  # isolated stamps more than stamp_jump behind (another stream on the topic)
+    restarts: int = 0  # confirmed stamp restarts of a channel (a new run, a bag loop, a clock jump back)
+    gaps: int = 0  # IMU samples not resampled: another channel's samples around them too far apart
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
+
+    @property
+    def faulty(self) -> int:
+        """Samples counted as faulty (restarts are events, not faulty samples)."""
+        return sum(v for k, v in self.__dict__.items() if k not in ("received", "restarts"))
 
 
 @dataclass
@@ -88,36 +106,53 @@ class PassOutcome:
 
 
 class _Channel:
-    __slots__ = ("gaps", "last", "period")
+    __slots__ = ("gaps", "held", "last", "period", "wall")
 
     def __init__(self):
-        self.last = None  # newest stamp [ns]
+        self.last = None  # newest accepted stamp [ns]
+        self.wall = None  # wall_clock() when it arrived
         self.period = None  # nominal period learnt from the stream [ns]
         self.gaps: list[tuple[int, int]] = []  # recent (lo, hi) gaps, exclusive
+        self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
 
 
 class _Vehicle:
-    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "last_wall", "pre", "prev_dist", "rows", "state",
-                 "stats", "win")
+    __slots__ = ("align", "ch", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "state", "stats", "win")
 
-    def __init__(self, index: int):
+    def __init__(self, index: int, frames: dict[str, str], align: Aligner):
         self.index = index
         self.ch = {c: _Channel() for c in CHANNELS}
-        self.rows: dict[int, list] = {}  # stamp -> [sf, range, dist, speed, mask]
+        self.align = align
         self.state = _APPROACH
         self.prev_dist = None
         self.pre: deque = deque()  # (stamp, row) before the window, for the extension
         self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
         self.last_ns = None  # newest stamp on any channel
-        self.last_wall = None  # wall_clock() when it arrived
         self.stats = VehicleStats()
         self.win: list[list] = [[], [], [], [], []]  # stamps, sf, range, dist, speed
-        self.frames = {
-            "imu": messages.imu_frame(index),
-            "laser": messages.laser_frame(index),
-            "odom": messages.ROUTE_FRAME,
-            "child": messages.base_frame(index),
-        }
+        self.frames = {k: f.format(i=index) for k, f in frames.items()}
+
+    def reset(self) -> None:
+        """A new stream: forget the crossing in progress."""
+        self.state = _APPROACH
+        self.prev_dist = None
+        self.last_ns = None
+        self.pre.clear()
+        for w in self.win:
+            w.clear()
+
+
+def _frames(frames: dict[str, str] | None) -> dict[str, str]:
+    out = dict(FRAMES)
+    for k, f in (frames or {}).items():
+        if k not in FRAMES:
+            raise InputError(f"frames: unknown key {k!r} (expected {', '.join(FRAMES)})")
+        try:
+            f.format(i=1)
+        except (KeyError, IndexError, ValueError, AttributeError) as exc:
+            raise InputError(f"frames.{k}: {f!r} is not a frame id template with {{i}}: {exc}") from None
+        out[k] = f
+    return out
 
 
 class PassAssembler:
@@ -134,6 +169,11 @@ class PassAssembler:
         extension: float = FIT_EXTENSION_S,
         estimator_config: EstimatorConfig | None = None,
         wall_clock: Callable[[], int] | None = None,
+        *,
+        stamp_jump: float = 1.0,
+        max_gap: float = 0.02,
+        buffer: float = 10.0,
+        frames: dict[str, str] | None = None,
     ):
         if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
             raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
@@ -144,26 +184,30 @@ class PassAssembler:
         if not margin >= crop:
             raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
                              f"got {margin!r}")
-        if not timeout > 0:
-            raise InputError(f"timeout must be > 0 s, got {timeout!r}")
-        if not max_odom_step > 0:
-            raise InputError(f"max_odom_step must be > 0 m, got {max_odom_step!r}")
+        for name, val in (("timeout", timeout), ("max_odom_step", max_odom_step), ("stamp_jump", stamp_jump),
+                          ("max_gap", max_gap), ("buffer", buffer)):
+            if not val > 0:
+                raise InputError(f"{name} must be > 0, got {val!r}")
+        if not extension >= 0:
+            raise InputError(f"extension must be >= 0 s, got {extension!r}")
         self.vehicle_count = int(vehicle_count)
         self.bridge_start = float(bridge_start)
         self.bridge_length = float(bridge_length)
         self.margin = float(margin)
         self.timeout_ns = round(timeout * _NS)
         self.max_odom_step = float(max_odom_step)
-        if not extension >= 0:
-            raise InputError(f"extension must be >= 0 s, got {extension!r}")
         self.extension = float(extension)
+        self._jump_ns = round(stamp_jump * _NS)
         # In integer ns, like the estimator's fit_slice: a row exactly ``extension`` away is in on every path.
         self._ext_ns = round(self.extension * _NS)
         self._keep_ns = self._ext_ns + _NS  # pre-window rows kept
         self._lo = self.bridge_start - self.margin
         self._hi = self.bridge_start + self.bridge_length + self.margin
-        self.vehicles = [_Vehicle(i) for i in range(1, self.vehicle_count + 1)]
+        fr = _frames(frames)
+        gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
+        self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns)) for i in range(1, self.vehicle_count + 1)]
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()
+        self.notices: list[str] = []  # stream events worth a warning (restarts); see pop_notices()
         self.sequence = 0  # crossings opened so far
         self.passes_ok = 0
         self.passes_dropped = 0
@@ -176,10 +220,10 @@ class PassAssembler:
 
     # --- input ------------------------------------------------------------------------------
     def add_imu(self, vehicle: int, stamp_ns: int, frame_id: str, specific_force: float) -> None:
-        self._add(vehicle, "imu", stamp_ns, frame_id, 0, specific_force, None)
+        self._add(vehicle, "imu", stamp_ns, frame_id, specific_force, None)
 
     def add_range(self, vehicle: int, stamp_ns: int, frame_id: str, range_m: float) -> None:
-        self._add(vehicle, "laser", stamp_ns, frame_id, 1, range_m, None)
+        self._add(vehicle, "laser", stamp_ns, frame_id, range_m, None)
 
     def add_odom(
         self, vehicle: int, stamp_ns: int, frame_id: str, child_frame_id: str, distance: float, speed: float
@@ -189,7 +233,7 @@ class PassAssembler:
             v.stats.received += 1
             self._bad_frame(v, "odom", f"child_frame_id {child_frame_id!r}", v.frames["child"])
             return
-        self._add(vehicle, "odom", stamp_ns, frame_id, 2, distance, speed)
+        self._add(vehicle, "odom", stamp_ns, frame_id, distance, speed)
 
     def add_message(self, vehicle: int, kind: str, data) -> None:
         """Decode one CDR message of ``kind`` (imu | laser | odom) and add it."""
@@ -218,6 +262,10 @@ class PassAssembler:
         out, self.outcomes = self.outcomes, []
         return out
 
+    def pop_notices(self) -> list[str]:
+        out, self.notices = self.notices, []
+        return out
+
     def expire(self) -> None:
         """The stream stopped (no message for ``timeout`` s of wall time): drop an open pass,
         naming the first vehicle that has not finished."""
@@ -243,14 +291,66 @@ class PassAssembler:
     def _in_pass(self, v: _Vehicle) -> bool:
         return v.state == _ON or v.state == _TAIL or (self._open and v.state == _APPROACH)
 
-    def _add(self, vehicle, kind, t, frame_id, slot, value, speed) -> None:
+    def _add(self, vehicle, kind, t, frame_id, value, speed) -> None:
         v = self._vehicle(vehicle)
-        st = v.stats
-        st.received += 1
+        v.stats.received += 1
         if frame_id != v.frames[kind]:
             self._bad_frame(v, kind, f"frame_id {frame_id!r}", v.frames[kind])
             return
         ch = v.ch[kind]
+        if ch.last is None or self._screen(v, kind, ch, t, value, speed):
+            self._accept(v, kind, ch, t, value, speed)
+
+    def _screen(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> bool:
+        """True for a sample within ``stamp_jump`` of its channel's newest. A sample beyond it is held:
+        ``_CONFIRM`` consecutive such samples in order are a new stream time (a restart when backwards,
+        a pause when forwards) and are then added; a held sample followed by any other is refused."""
+        d = t - ch.last
+        j = self._jump_ns
+        held = ch.held
+        if -j <= d <= j:
+            if held:
+                self._refuse_held(v, kind, ch)
+            return True
+        if held and ((held[-1][0] > ch.last) != (d > 0) or not 0 < t - held[-1][0] <= j):
+            self._refuse_held(v, kind, ch)
+            held = ch.held
+        held.append((t, value, speed))
+        if len(held) >= _CONFIRM:
+            ch.held = []
+            if d < 0:
+                self._restart(v, kind, ch, held[0][0])
+            for x in held:
+                self._accept(v, kind, ch, *x)
+        return False
+
+    def _refuse_held(self, v: _Vehicle, kind: str, ch: _Channel) -> None:
+        held, ch.held = ch.held, []
+        for t, _, _ in held:
+            if t > ch.last:
+                v.stats.future += 1
+                self._event(v, f"stamp t={_s(t)} s on {kind} is {(t - ch.last) / _NS:.3f} s ahead of the "
+                               f"stream (newest {_s(ch.last)} s): refused")
+            else:
+                v.stats.foreign += 1
+                self._event(v, f"foreign sample on {kind}: t={_s(t)} s is {(ch.last - t) / _NS:.3f} s behind "
+                               f"the stream (another stream on the topic?)")
+
+    def _restart(self, v: _Vehicle, kind: str, ch: _Channel, t: int) -> None:
+        v.stats.restarts += 1
+        text = (f"stamps restarted on {kind}: t={_s(t)} s after {_s(ch.last)} s (a new run, a bag loop or a "
+                f"clock jump back); a new stream begins")
+        self.notices.append(f"vehicle_{v.index}: {text}")
+        if self._open:
+            self._fault(v, text)
+        ch.last = ch.wall = ch.period = None
+        ch.gaps.clear()
+        v.align.reset(kind)
+        v.reset()
+        self._now = self._checked = None
+
+    def _accept(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> None:
+        st = v.stats
         last = ch.last
         if last is not None and t <= last:
             if t == last:
@@ -263,48 +363,49 @@ class PassAssembler:
                 st.backwards += 1
                 self._event(v, f"stamp went backwards on {kind}: t={_s(t)} s after {_s(last)} s")
             return
-        if value != value or (speed is not None and speed != speed):
+        if not (math.isfinite(value) and (speed is None or math.isfinite(speed))):
             st.nan += 1
-            self._event(v, f"NaN {('specific_force', 'laser range', 'odometry')[slot]} at t={_s(t)} s")
+            what = "NaN" if value != value or speed != speed else "infinite"
+            self._event(v, f"{what} {_NAMES[kind]} at t={_s(t)} s")
             ch.last = t
             return
         if last is not None:
-            d = t - last
-            p = ch.period
-            if p is None or d < p:
-                ch.period = p = d if p is None or d > p // 2 else p
-            if d > p + (p >> 1):
-                if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and not self._in_pass(v)):
-                    pass  # a pause between crossings: nothing lost
-                else:
-                    n = max(1, round(d / p) - 1)
-                    st.lost += n
-                    ch.gaps.append((last, t))
-                    del ch.gaps[:-16]
-                    self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
+            self._check_gap(v, kind, ch, t - last, last, t)
         ch.last = t
+        if self._wall is not None:
+            ch.wall = self._wall()
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
-            if self._wall is not None:
-                v.last_wall = self._wall()
-        row = v.rows.get(t)
-        if row is None:
-            row = v.rows[t] = [0.0, 0.0, 0.0, 0.0, 0]
-        row[slot] = value
-        if speed is not None:
-            row[3] = speed
-        row[4] |= _BIT[kind]
-        if row[4] == _ALL:
-            del v.rows[t]
-            if len(v.rows) > 64:  # rows older than a complete one miss a lost channel
-                for k in [k for k in v.rows if k < t]:
-                    del v.rows[k]
-            self._row(v, t, row)
+        if kind == "imu":
+            v.align.add_imu(t, value)
+        elif kind == "laser":
+            v.align.add("laser", t, value)
+        else:
+            v.align.add("odom", t, value, speed)
+        rows, issues = v.align.rows()
+        for text in issues:
+            st.gaps += 1
+            self._event(v, text)
+        for r in rows:
+            self._row(v, r[0], r[1:])
         if self._now is None or t > self._now:
             self._now = t
             if self._open and (self._checked is None or t - self._checked >= 10_000_000):
                 self._checked = t
                 self._check_silence(t)
+
+    def _check_gap(self, v: _Vehicle, kind: str, ch: _Channel, d: int, last: int, t: int) -> None:
+        p = ch.period
+        if p is None or d < p:
+            ch.period = p = d if p is None or d > p // 2 else p
+        if d > p + (p >> 1):
+            if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and not self._in_pass(v)):
+                return  # a pause between crossings: nothing lost
+            n = max(1, round(d / p) - 1)
+            v.stats.lost += n
+            ch.gaps.append((last, t))
+            del ch.gaps[:-16]
+            self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
 
     def _row(self, v: _Vehicle, t: int, row: list) -> None:
         dist = row[2]
@@ -396,18 +497,40 @@ class PassAssembler:
             return f"missing from the convoy (no message since the pass began at t={_s(self._open_ns)} s)"
         return f"fell silent (no message for {(now - v.last_ns) / _NS:.3f} s after t={_s(v.last_ns)} s)"
 
+    def _silent_channels(self, v: _Vehicle, now: int) -> list[tuple[str, bool, int]]:
+        """(kind, missing, last stamp) of the channels silent for ``timeout`` of stream time (and of wall
+        time, with a wall clock). A channel whose newest stamp is ahead of ``now`` by more than a stamp
+        jump belongs to a stream that ended (the others restarted): missing."""
+        out = []
+        for kind, ch in v.ch.items():
+            last = ch.last
+            missing = last is None or last < self._open_ns or last > now + self._jump_ns
+            if missing:
+                last = self._open_ns
+            if now - last <= self.timeout_ns:
+                continue
+            if self._wall is not None and self._wall() - (self._open_wall if missing else ch.wall) \
+                    <= self.timeout_ns:
+                continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
+            out.append((kind, missing, last))
+        return out
+
     def _check_silence(self, now: int) -> None:
         for v in self.vehicles:
             if v.state == _DONE:
                 continue
-            missing = v.last_ns is None or v.last_ns < self._open_ns
-            last = self._open_ns if missing else v.last_ns
-            if now - last > self.timeout_ns:
-                if self._wall is not None and self._wall() - (self._open_wall if missing else v.last_wall) \
-                        <= self.timeout_ns:
-                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
-                self._fault(v, self._silence(v, now))
-                return
+            silent = self._silent_channels(v, now)
+            if not silent:
+                continue
+            if len(silent) == len(CHANNELS):
+                text = self._silence(v, now)
+            else:
+                kind, missing, last = silent[0]
+                text = (f"{kind} missing (no {kind} message since the pass began at t={_s(last)} s)" if missing
+                        else f"fell silent on {kind} (no {kind} message for {(now - last) / _NS:.3f} s after "
+                             f"t={_s(last)} s)")
+            self._fault(v, text)
+            return
 
     def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str) -> None:
         v.stats.bad_frame += 1

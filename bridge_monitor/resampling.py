@@ -1,0 +1,97 @@
+"""One clock per vehicle: the laser range and the odometry resampled at the IMU's stamps (core, no rclpy).
+
+Real vans publish each sensor at its own rate with its own clock offset and jitter, so a vehicle's
+channels rarely share a stamp. ``Aligner`` takes the IMU's stamps as the vehicle's clock (the
+accelerometer is the signal the estimator integrates twice, Eqs. 1-2, so it is not resampled) and
+gives, for each IMU sample at ``t``, the laser range and the odometry (tire-count distance, speed)
+linearly interpolated in time between the two samples that bracket ``t``:
+
+    value(t) = v0 + (v1 - v0) * (t - t0) / (t1 - t0),     t0 <= t <= t1,
+
+and exactly ``v0`` when ``t0 == t`` (so a stream whose channels share stamps, the simulator's default,
+passes through bit for bit). A row is refused when the bracketing samples of a channel are more than
+``max_gap_ns`` apart (a reason names the channel and the gap), and IMU samples before the first
+sample of another channel are skipped. Buffers are bounded: samples more than ``buffer_ns`` older
+than the channel's newest are dropped (a silent channel holds at most that much of the others).
+All stamps are integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+AUX = ("laser", "odom")
+
+
+class Aligner:
+    """IMU-clocked rows ``(t, specific_force, range, distance, speed)`` for one vehicle."""
+
+    __slots__ = ("aux", "buffer_ns", "dropped", "imu", "max_gap_ns")
+
+    def __init__(self, max_gap_ns: int, buffer_ns: int):
+        self.max_gap_ns = int(max_gap_ns)
+        self.buffer_ns = int(buffer_ns)
+        self.imu: deque = deque()  # (t, specific_force) waiting for both other channels to pass t
+        self.aux = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
+        self.dropped = 0  # IMU samples dropped unmatched (buffer overflow or before the other channels)
+
+    def add_imu(self, t: int, specific_force: float) -> None:
+        self.imu.append((t, specific_force))
+        self._bound(self.imu, t, count=True)
+
+    def add(self, kind: str, t: int, *values: float) -> None:
+        """A laser (range) or odometry (distance, speed) sample."""
+        q = self.aux[kind]
+        q.append((t, *values))
+        self._bound(q, t)
+
+    def reset(self, kind: str) -> None:
+        """Forget a channel's samples (its stream restarted)."""
+        if kind == "imu":
+            self.imu.clear()
+        else:
+            self.aux[kind].clear()
+
+    def _bound(self, q: deque, newest: int, count: bool = False) -> None:
+        while q[0][0] < newest - self.buffer_ns:
+            q.popleft()
+            if count:
+                self.dropped += 1
+
+    def rows(self) -> tuple[list[tuple], list[str]]:
+        """Rows ready now (every channel has a sample at or after the IMU stamp), and the reasons of
+        rows refused for a gap."""
+        out, issues = [], []
+        imu, laser, odom = self.imu, self.aux["laser"], self.aux["odom"]
+        while imu and laser and odom and laser[-1][0] >= imu[0][0] and odom[-1][0] >= imu[0][0]:
+            t, sf = imu.popleft()
+            r = _at(laser, t)
+            o = _at(odom, t)
+            if r is None or o is None:
+                self.dropped += 1  # before the first sample of a channel
+                continue
+            gap = max(r[1], o[1])
+            if gap > self.max_gap_ns:
+                kind = "laser" if r[1] >= o[1] else "odom"
+                issues.append(f"{kind} gap of {gap / 1e6:.3f} ms around t={t / 1e9:.3f} s "
+                              f"(max_gap {self.max_gap_ns / 1e6:g} ms): not resampled")
+                continue
+            out.append((t, sf, r[0][0], o[0][0], o[0][1]))
+        return out, issues
+
+
+def _at(q: deque, t: int):
+    """(values at ``t``, bracket width [ns]) from the samples of ``q``; None if ``t`` precedes them all.
+
+    Drops the samples no later IMU stamp needs (all but the last at or before ``t``)."""
+    while len(q) > 1 and q[1][0] <= t:
+        q.popleft()
+    t0 = q[0][0]
+    if t0 == t:
+        return q[0][1:], 0
+    if t0 > t:
+        return None
+    t1 = q[1][0]  # exists: the caller checked that the newest sample is at or after t
+    f = (t - t0) / (t1 - t0)
+    a, b = q[0], q[1]
+    return tuple(a[k] + (b[k] - a[k]) * f for k in range(1, len(a))), t1 - t0
