@@ -300,7 +300,7 @@ def sensor_stream(pass_data: PassData, clock: bool = True) -> Iterator[tuple[int
     """
     per_vehicle = []
     for i, rec in enumerate(pass_data.vehicles, start=1):
-        ns = seconds_to_ns(rec.stamps)
+        ns = seconds_to_ns(rec.stamps) + int(pass_data.stamp_origin_ns)
         if len(ns) > 1 and np.any(np.diff(ns) <= 0):
             raise InputError(f"vehicle {i}: stamps are not strictly increasing")
         topics = vehicle_topics(i)

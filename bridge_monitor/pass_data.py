@@ -64,6 +64,9 @@ class PassData:
     bridge_start: float
     bridge_length: float
     sequence: int = 0
+    #: Integer ns added to every stamp for the absolute time (0, or e.g. an epoch second for stamps in
+    #: epoch time, whose float seconds would not be exact): absolute = stamp_origin_ns + stamps * 1e9.
+    stamp_origin_ns: int = 0
 
     @property
     def vehicle_count(self) -> int:

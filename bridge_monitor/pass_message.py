@@ -17,7 +17,10 @@ Channels, in order: ``stamp_ns`` (integer nanoseconds stored in float64), ``spec
 
 Integer nanoseconds are exact in float64 below 2**53 ns (about 104 days of stamps): ``encode``
 refuses larger stamps, and refuses stamps that are not whole nanoseconds (every path forms them
-with ``pass_data.ns_to_seconds``), so ``decode(encode(p))`` returns ``p`` bit for bit.
+with ``pass_data.ns_to_seconds``), so ``decode(encode(p))`` returns ``p`` bit for bit. Stamps in
+epoch time (above 2**53 ns) are carried relative to the pass's ``stamp_origin_ns`` (a whole second,
+set by the sync node): when it is not 0, two values follow the body, ``origin_sec`` and
+``origin_nanosec`` (each exact in float64); absolute stamp = origin + stamp_ns.
 ``to_cdr``/``from_cdr`` give the message's CDR bytes via the rosbags typestore: the sync node
 publishes those bytes and the estimator decodes them without rclpy message conversion.
 """
@@ -34,6 +37,7 @@ TOPIC = "bridge_monitor/pass"
 CHANNELS = ("stamp_ns", "specific_force", "laser_range", "distance", "speed")
 HEADER = ("sequence", "bridge_start", "bridge_length", "n_vehicles")  # then count_1..count_n
 _MAX_NS = 2**53
+_NS = 1_000_000_000
 
 
 def encode(pass_data: PassData) -> tuple[list[tuple[str, int, int]], int, np.ndarray]:
@@ -61,6 +65,9 @@ def encode(pass_data: PassData) -> tuple[list[tuple[str, int, int]], int, np.nda
         body[i, 3, :k] = r.distance
         body[i, 4, :k] = r.speed
     dims = [("vehicle", n, n * c * m), ("channel", c, c * m), ("sample", m, m)]
+    origin = int(pass_data.stamp_origin_ns)
+    if origin:
+        data = np.append(data, divmod(origin, _NS))
     return dims, off, data
 
 
@@ -74,7 +81,14 @@ def decode(dims, data_offset: int, data) -> PassData:
     if c != len(CHANNELS) or n < 1:
         raise InputError(f"pass message: {n} vehicles x {c} channels, expected >= 1 x {len(CHANNELS)}")
     off = len(HEADER) + n
-    if data_offset != off or len(data) != off + n * c * m or int(dims[0][2]) != n * c * m:
+    origin, size = 0, off + n * c * m
+    if len(data) == size + 2:  # the epoch origin trailer
+        sec, nsec = data[size:]
+        whole = np.isfinite(sec) and np.isfinite(nsec) and sec == int(sec) and nsec == int(nsec)
+        if not (whole and 0 <= nsec < _NS and abs(sec) < 2**40):
+            raise InputError(f"pass message: bad stamp origin {sec!r} s + {nsec!r} ns")
+        origin, data = int(sec) * _NS + int(nsec), data[:size]
+    if data_offset != off or len(data) != size or int(dims[0][2]) != n * c * m:
         raise InputError(f"pass message: {len(data)} values with data_offset {data_offset} do not fit {n}x{c}x{m}")
     if data[3] != n:
         raise InputError(f"pass message: header says {data[3]:g} vehicles, layout has {n}")
@@ -88,7 +102,7 @@ def decode(dims, data_offset: int, data) -> PassData:
         b = body[i, :, :k]
         stamps = ns_to_seconds(b[0].astype(np.int64))
         recs.append(VehicleRecord(stamps, b[1].copy(), b[2].copy(), b[3].copy(), b[4].copy()))
-    return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]))
+    return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]), stamp_origin_ns=origin)
 
 
 def warm_up() -> None:

@@ -34,6 +34,7 @@ simulator restarts the route for every pass).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections import deque
@@ -58,6 +59,7 @@ FRAMES = {
     "child": "vehicle_{i}/base_link",
 }
 _NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
+_EXACT_NS = 2**53  # integer ns exact in float64 below this
 _CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
 _NS = 1_000_000_000
@@ -554,12 +556,17 @@ class PassAssembler:
                 w.clear()
 
     def _complete(self) -> None:
+        ends = [v.win[0][-1] for v in self.vehicles if v.win[0]]
+        lead = self.vehicles[0].win[0]
+        # Stamps below 2**53 ns are exact as float seconds; larger ones (epoch time) are made relative to
+        # a whole second before the pass, carried as the pass's stamp_origin_ns.
+        origin = 0 if not ends or max(ends) < _EXACT_NS or not lead else lead[0] // _NS * _NS
         recs = []
         for v in self.vehicles:
             w = v.win
             recs.append(
                 VehicleRecord(
-                    stamps=ns_to_seconds(np.array(w[0], dtype=np.int64)),
+                    stamps=ns_to_seconds(np.array(w[0], dtype=np.int64) - origin),
                     specific_force=np.array(w[1], dtype=np.float64),
                     laser_range=np.array(w[2], dtype=np.float64),
                     distance=np.array(w[3], dtype=np.float64),
@@ -568,7 +575,7 @@ class PassAssembler:
             )
             for x in w:
                 x.clear()
-        pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence)
+        pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence, stamp_origin_ns=origin)
         self.outcomes.append(PassOutcome(self.sequence, pd))
         self.passes_ok += 1
         self._open = False
@@ -580,19 +587,22 @@ def _s(ns) -> str:
 
 def shift_stamps(pass_data: PassData, offset_ns: int, sequence: int | None = None) -> PassData:
     """The same pass with every stamp moved by ``offset_ns`` (exact in integer ns), so that
-    consecutive passes published by the simulator node keep stamps and /clock increasing."""
-    recs = []
-    for r in pass_data.vehicles:
-        ns = messages.seconds_to_ns(r.stamps) + int(offset_ns)
-        recs.append(VehicleRecord(ns_to_seconds(ns), r.specific_force, r.laser_range, r.distance, r.speed))
+    consecutive passes published by the simulator node keep stamps and /clock increasing. When the
+    shifted stamps reach 2**53 ns (epoch time), the offset goes into ``stamp_origin_ns`` instead."""
     seq = pass_data.sequence if sequence is None else sequence
-    return PassData(tuple(recs), pass_data.bridge_start, pass_data.bridge_length, seq)
+    origin = int(pass_data.stamp_origin_ns) + int(offset_ns)
+    recs = pass_data.vehicles
+    if abs(origin) < _EXACT_NS // 2:
+        recs = tuple(VehicleRecord(ns_to_seconds(messages.seconds_to_ns(r.stamps) + origin), r.specific_force,
+                                   r.laser_range, r.distance, r.speed) for r in recs)
+        origin = 0
+    return dataclasses.replace(pass_data, vehicles=tuple(recs), sequence=seq, stamp_origin_ns=origin)
 
 
 def crossing_bounds_ns(pass_data: PassData) -> tuple[int, int]:
-    """(first, last) stamp [ns] of a pass over all vehicles."""
+    """(first, last) absolute stamp [ns] of a pass over all vehicles."""
     firsts = [int(messages.seconds_to_ns(r.stamps[:1])[0]) for r in pass_data.vehicles if len(r)]
     lasts = [int(messages.seconds_to_ns(r.stamps[-1:])[0]) for r in pass_data.vehicles if len(r)]
     if not firsts:
         raise InputError("the pass has no samples")
-    return min(firsts), max(lasts)
+    return min(firsts) + pass_data.stamp_origin_ns, max(lasts) + pass_data.stamp_origin_ns

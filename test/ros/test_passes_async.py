@@ -1,0 +1,246 @@
+"""PassAssembler for real vans, without ROS: stamp restarts, stamps far in the future, epoch time,
+interleaved foreign streams, one silent laser, per-sensor rates and clock offsets (resampling)."""
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+from synth import synthetic_pass
+
+from bridge_monitor import messages as m
+from bridge_monitor import pass_message as pm
+from bridge_monitor.estimation import estimate
+from bridge_monitor.passes import PassAssembler, crossing_bounds_ns, shift_stamps
+from bridge_monitor.resampling import Aligner
+
+BS, BL = 20.0, 30.0
+EPOCH_NS = 1_765_000_000_123_456_789  # Dec 2025 in epoch ns, > 2**53
+
+
+def _stream(p, offset_ns=0):
+    return list(m.sensor_stream(shift_stamps(p, offset_ns), clock=False))
+
+
+def _same_records(a, b):
+    for x, y in zip(a.vehicles, b.vehicles, strict=True):
+        for name in ("specific_force", "laser_range", "distance", "speed"):
+            assert np.array_equal(getattr(x, name), getattr(y, name)), name
+
+
+def _rel_ns(pd):
+    return [m.seconds_to_ns(r.stamps) + pd.stamp_origin_ns for r in pd.vehicles]
+
+
+def _mid(stream, topic, frac=0.5, before=None):
+    idx = [k for k, x in enumerate(stream) if x[1] == topic and (before is None or x[0] < before)]
+    return idx[int(len(idx) * frac)]
+
+
+# --- stamp restarts ---------------------------------------------------------------------------------
+
+
+def test_second_run_from_stamp_zero_gives_passes_again():
+    """A second simulator run (or a bag loop): the stream starts again at stamp 0 after a complete pass.
+    Today every later sample counted as 'backwards' and no pass came. Now: a notice per channel, the next
+    pass is complete and equals the first run's."""
+    p = synthetic_pass(seed=11)
+    asm = PassAssembler(4, BS, BL)
+    first = asm.feed(_stream(p))
+    again = asm.feed(_stream(p))
+    assert [o.ok for o in first] == [True] and [o.ok for o in again] == [True], again
+    _same_records(first[0].pass_data, again[0].pass_data)
+    notices = asm.pop_notices()
+    assert len(notices) == 12 and all("stamps restarted" in n for n in notices), notices
+    assert all(s.restarts == 3 and s.backwards == 0 and s.foreign == 0 for s in asm.stats())
+
+
+def test_restart_mid_pass_drops_it_with_a_reason_then_assembles_the_next():
+    p = synthetic_pass(seed=12)
+    s1 = _stream(p, 5_000_000_000)
+    s1 = s1[: _mid(s1, "vehicle_1/odom", 0.5)]  # the run stops mid-bridge; a new run starts at 0
+    asm = PassAssembler(4, BS, BL)
+    out = asm.feed(s1 + _stream(p))
+    assert [o.ok for o in out] == [False, True]
+    assert "stamps restarted" in out[0].reason and "a new stream begins" in out[0].reason, out[0].reason
+    assert out[0].reason.startswith("vehicle_")
+
+
+def test_one_sample_out_of_order_is_still_backwards():
+    p = synthetic_pass(seed=13)
+    s = _stream(p)
+    k = _mid(s, "vehicle_2/imu")
+    t = s[k][0] - 5_000_000
+    s.insert(k + 1, (t, "vehicle_2/imu", m.IMU_TYPE, m.encode_imu(t, 2, 9.8)))
+    asm = PassAssembler(4, BS, BL)
+    out = asm.feed(s)
+    assert not out[0].ok and "went backwards" in out[0].reason
+    assert asm.stats()[1].backwards == 1 and asm.stats()[1].restarts == 0
+
+
+# --- a stamp far in the future -----------------------------------------------------------------------
+
+
+def test_one_stamp_an_hour_ahead_does_not_poison_later_passes():
+    """Today one IMU stamp 1 h ahead dropped that pass and every later one as 'late' (21 of 21)."""
+    passes = [synthetic_pass(seed=20 + k) for k in range(3)]
+    stream, offset = [], 0
+    for p in passes:
+        stream += _stream(p, offset)
+        offset = crossing_bounds_ns(shift_stamps(p, offset))[1] + 1_000_000
+    k = _mid(stream, "vehicle_1/imu", 0.1)  # in pass 1, on the bridge
+    t = stream[k][0] + 3600 * 10**9
+    stream.insert(k + 1, (t, "vehicle_1/imu", m.IMU_TYPE, m.encode_imu(t, 1, 9.8)))
+    asm = PassAssembler(4, BS, BL)
+    out = asm.feed(stream)
+    assert [o.ok for o in out] == [False, True, True], [o.reason for o in out]
+    assert "3600.000 s ahead of the stream" in out[0].reason
+    st = asm.stats()[0]
+    assert st.future == 1 and st.late == 0 and st.lost == 0
+
+
+def test_a_pause_longer_than_the_stamp_jump_is_not_refused():
+    """Four samples in order beyond the jump bound are a new stream time (a pause between passes)."""
+    p1, p2 = synthetic_pass(seed=21), synthetic_pass(seed=22)
+    gap = crossing_bounds_ns(p1)[1] + 30 * 10**9
+    out = PassAssembler(4, BS, BL, stamp_jump=1.0).feed(_stream(p1) + _stream(p2, gap))
+    assert [o.ok for o in out] == [True, True]
+
+
+# --- epoch time ---------------------------------------------------------------------------------------
+
+
+def test_epoch_stamps_give_a_bit_identical_assessment():
+    """Stamps of 1.7e18 ns (epoch time, what real drivers publish): today the float seconds lose ~100 ns
+    and the MAC moves (0.997951 against 0.997943); now the pass carries an integer origin and the
+    estimator's relative clock sees the same float64 times, through the pass message too."""
+    p = synthetic_pass(seed=14)
+    plain = PassAssembler(4, BS, BL).feed(_stream(p))[0].pass_data
+    ep = PassAssembler(4, BS, BL).feed(_stream(p, EPOCH_NS))[0].pass_data
+    assert plain.stamp_origin_ns == 0 and ep.stamp_origin_ns % 10**9 == 0 and ep.stamp_origin_ns > 2**53
+    for a, b in zip(_rel_ns(plain), _rel_ns(ep), strict=True):
+        assert np.array_equal(a + EPOCH_NS, b)  # absolute stamps exact
+    wire = pm.from_cdr(pm.to_cdr(ep))
+    assert wire.stamp_origin_ns == ep.stamp_origin_ns
+    a, b, c = estimate(plain), estimate(ep), estimate(wire)
+    assert a.valid and a.mac_mean == b.mac_mean == c.mac_mean and a.mode_shapes == b.mode_shapes == c.mode_shapes
+
+
+def test_pass_message_refuses_a_bad_origin_trailer():
+    dims, off, data = pm.encode(shift_stamps(synthetic_pass(vehicles=2), EPOCH_NS))
+    data = data.copy()
+    data[-1] = math.nan
+    with pytest.raises(pm.InputError, match="stamp origin"):
+        pm.decode(dims, off, data)
+
+
+# --- two streams on one topic --------------------------------------------------------------------------
+
+
+def test_interleaved_foreign_stream_is_diagnosed_as_foreign():
+    """Another convoy 3 s behind on the same topics, sample for sample interleaved: its samples are counted
+    as foreign (not 'backwards') and the pass in progress is dropped naming them."""
+    p = synthetic_pass(seed=15)
+    own, other = _stream(p, 3_000_000_000), _stream(synthetic_pass(seed=16))
+    mixed = [x for pair in zip(own, other, strict=False) for x in pair]
+    asm = PassAssembler(4, BS, BL)
+    out = asm.feed(mixed)
+    st = asm.stats()
+    assert all(s.foreign > 1000 and s.backwards == 0 and s.restarts == 0 for s in st), st
+    assert out and not out[0].ok and "foreign sample" in out[0].reason
+
+
+# --- one silent laser ---------------------------------------------------------------------------------
+
+
+def test_one_silent_laser_drops_the_pass_after_the_timeout_with_bounded_memory():
+    """Only vehicle 3's laser stops: today the pass stayed open with no fault and memory grew. Now the pass is
+    dropped once the laser has been silent for ``timeout``, and the vehicle's buffers stay bounded."""
+    p = synthetic_pass(seed=17, tail=200.0)  # 25 s of stream
+    s = _stream(p)
+    t_stop = s[_mid(s, "vehicle_3/laser", 0.12)][0]  # on the bridge
+    s = [x for x in s if not (x[1] == "vehicle_3/laser" and x[0] > t_stop)]
+    asm = PassAssembler(4, BS, BL, timeout=1.0, buffer=2.0)
+    out = asm.feed(s[: len(s) // 3])
+    tracemalloc.start()
+    out += asm.feed(s[len(s) // 3:])
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert len(out) >= 1 and out[0].reason.startswith("vehicle_3: fell silent on laser"), out
+    pending = len(asm.vehicles[2].align.imu)
+    assert pending <= 2001, pending  # buffer = 2 s at 1 kHz
+    assert peak < 20e6, peak
+
+
+# --- resampling -----------------------------------------------------------------------------------------
+
+
+def test_aligner_interpolates_linearly_and_refuses_gaps():
+    a = Aligner(max_gap_ns=20_000_000, buffer_ns=10**10)
+    for t in range(0, 100_000_000, 1_000_000):
+        a.add_imu(t, float(t))
+    for t in range(300_000, 100_000_000, 500_000):  # 2 kHz, 0.3 ms late
+        a.add("laser", t, 2.0 * t)
+    for t in [0, 5_000_000, 10_000_000, 40_000_000, 45_000_000]:  # a 30 ms gap
+        a.add("odom", t, 3.0 * t, 1.0)
+    rows, issues = a.rows()
+    ts = [r[0] for r in rows]
+    assert 0 not in ts  # before the first laser sample
+    assert all(r[2] == pytest.approx(2.0 * r[0]) and r[3] == pytest.approx(3.0 * r[0]) for r in rows)
+    assert set(ts) == set(range(1_000_000, 11_000_000, 1_000_000)) | set(range(40_000_000, 46_000_000, 1_000_000))
+    assert len(issues) == 29 and all("odom gap of 30.000 ms" in i for i in issues)
+
+
+def test_laser_stamps_a_little_after_the_imus_give_a_pass():
+    """Today laser stamps 0.3 ms after the IMU's gave no pass and no fault counter."""
+    p = synthetic_pass(seed=18)
+    s = []
+    for t, topic, typ, data in _stream(p):
+        if topic.endswith("/laser"):
+            stamp, _, r = m.decode_range(data)
+            i = int(topic.split("/")[0].split("_")[1])
+            t, data = stamp + 300_000, m.encode_range(stamp + 300_000, i, r)
+        s.append((t, topic, typ, data))
+    s.sort(key=lambda x: x[0])
+    out = PassAssembler(4, BS, BL).feed(s)
+    assert [o.ok for o in out] == [True]
+    ideal = estimate(PassAssembler(4, BS, BL).feed(_stream(p))[0].pass_data)
+    got = estimate(out[0].pass_data)
+    assert got.valid and abs(got.mac_mean - ideal.mac_mean) < 1e-4
+
+
+def test_non_finite_values_are_invalid_samples():
+    p = synthetic_pass(seed=19)
+    s = _stream(p)
+    k = _mid(s, "vehicle_4/laser")
+    s[k] = (s[k][0], s[k][1], s[k][2], m.encode_range(s[k][0], 4, math.inf))
+    asm = PassAssembler(4, BS, BL)
+    out = asm.feed(s)
+    assert not out[0].ok and "infinite laser range" in out[0].reason and asm.stats()[3].nan == 1
+
+
+def test_configured_frame_ids():
+    p = synthetic_pass(seed=19, vehicles=2)
+    s = []
+    for t, topic, typ, data in _stream(p):
+        if topic.endswith("/imu"):
+            stamp, _, sf = m.decode_imu(data)
+            data = bytes(m.TYPESTORE.serialize_cdr(_imu(stamp, "imu_link", sf), m.IMU_TYPE))
+        s.append((t, topic, typ, data))
+    asm = PassAssembler(2, BS, BL)
+    assert asm.feed(s) == [] and asm.stats()[0].bad_frame == len(p.vehicles[0])  # no row: no crossing
+    out = PassAssembler(2, BS, BL, frames={"imu": "imu_link"}).feed(s)
+    assert [o.ok for o in out] == [True]
+    with pytest.raises(pm.InputError, match=r"frames\.laser"):
+        PassAssembler(2, BS, BL, frames={"laser": "{j}_laser"})
+
+
+def _imu(stamp, frame, sf):
+    T = m.TYPESTORE.types
+    sec, nsec = divmod(stamp, 10**9)
+    hdr = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id=frame)
+    vec = T["geometry_msgs/msg/Vector3"]
+    return T[m.IMU_TYPE](header=hdr, orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                         orientation_covariance=np.zeros(9), angular_velocity=vec(x=0.0, y=0.0, z=0.0),
+                         angular_velocity_covariance=np.zeros(9), linear_acceleration=vec(x=0.0, y=0.0, z=sf),
+                         linear_acceleration_covariance=np.zeros(9))
