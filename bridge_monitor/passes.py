@@ -176,6 +176,7 @@ class PassAssembler:
         max_gap: float = 0.02,
         buffer: float = 10.0,
         frames: dict[str, str] | None = None,
+        convoy_id: str = "",
     ):
         if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
             raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
@@ -206,6 +207,9 @@ class PassAssembler:
         self._lo = self.bridge_start - self.margin
         self._hi = self.bridge_start + self.bridge_length + self.margin
         fr = _frames(frames)
+        self.convoy_id = str(convoy_id)
+        if self.convoy_id:  # every frame id carries the convoy's prefix
+            fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
         gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
         self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns)) for i in range(1, self.vehicle_count + 1)]
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()
@@ -535,6 +539,10 @@ class PassAssembler:
             return
 
     def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str) -> None:
+        if self.convoy_id and got.endswith(expected[len(self.convoy_id):] + "'"):
+            v.stats.foreign += 1  # the right frame of another convoy
+            self._event(v, f"foreign sample on {kind}: {got} is not convoy {self.convoy_id!r}'s")
+            return
         v.stats.bad_frame += 1
         self._event(v, f"unexpected {got} on {kind} (expected {expected!r})")
 

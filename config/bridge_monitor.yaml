@@ -25,6 +25,17 @@
     timeout: 1.0                  # a vehicle silent this long (stream time) drops the pass [s]
     max_odom_step: 0.5            # an odometry step larger than this between samples is a jump [m]
     diagnostics_period: 1.0       # per-vehicle /diagnostics report period [s]
+    stamp_jump: 1.0               # stamps this far behind/ahead: 4 in order = restart/pause, one alone refused [s]
+    max_gap: 0.02                 # largest laser/odometry interval interpolated at an IMU stamp [s]
+    buffer: 10.0                  # stream time buffered per channel while waiting for the others [s]
+    convoy_id: ""                 # when set, frame ids must start with '<convoy_id>/'
+    imu_topic: vehicle_{i}/imu    # per-vehicle topic and frame names, {i} = vehicle number
+    laser_topic: vehicle_{i}/laser
+    odom_topic: vehicle_{i}/odom
+    imu_frame: vehicle_{i}/imu_link
+    laser_frame: vehicle_{i}/laser_link
+    odom_frame: route
+    base_frame: vehicle_{i}/base_link
     qos: reliable                 # must match the publishers': reliable | sensor_data
     use_sim_time: true            # follow /clock from the simulator or bag_replay
 

@@ -22,12 +22,25 @@ from bridge_monitor import messages, pass_message
 from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import EstimatorConfig
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
-from bridge_monitor.passes import PassAssembler
+from bridge_monitor.passes import FRAMES, PassAssembler
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, sensor_qos
 
 CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
+
+
+def _template(value: str) -> str | None:
+    try:
+        value.format(i=1)
+    except (KeyError, IndexError, ValueError) as exc:
+        return f"{value!r} is not a name with {{i}} for the vehicle number: {exc}"
+    return None if value else "must not be empty"
+
+
+def _no_slash(value: str) -> str | None:
+    return f"{value!r} must not contain '/'" if "/" in value else None
+
 
 SPECS = [
     P.Spec(
@@ -62,6 +75,34 @@ SPECS = [
     ),
     P.Spec("max_odom_step", 0.5, "largest odometry step between samples before it counts as a jump [m]", 0.0001, 100.0),
     P.Spec("diagnostics_period", 1.0, "period of the per-vehicle /diagnostics report [s]", 0.05, 60.0, read_only=True),
+    P.Spec(
+        "stamp_jump",
+        1.0,
+        "a stamp this far behind or ahead of its channel's newest is held: 4 such in order are a new stream "
+        "time (behind: a restart, which drops the open pass; ahead: a pause), one alone is refused [s]",
+        0.001,
+        3600.0,
+        read_only=True,
+    ),
+    P.Spec(
+        "max_gap",
+        0.02,
+        "largest interval between two laser or odometry samples that are interpolated at an IMU stamp [s]",
+        0.0001,
+        10.0,
+        read_only=True,
+    ),
+    P.Spec("buffer", 10.0, "stream time buffered per channel while waiting for the others [s]", 0.1, 600.0,
+           read_only=True),
+    P.Spec("convoy_id", "", "when set, every frame id must start with '<convoy_id>/'; other convoys' samples are "
+           "counted as foreign", read_only=True, check=_no_slash),
+    *[P.Spec(f"{k}_topic", f"vehicle_{{i}}/{k}", f"{k} topic of vehicle {{i}} (relative names follow the namespace)",
+             read_only=True, check=_template) for k in ("imu", "laser", "odom")],
+    P.Spec("imu_frame", FRAMES["imu"], "frame_id of vehicle {i}'s IMU", read_only=True, check=_template),
+    P.Spec("laser_frame", FRAMES["laser"], "frame_id of vehicle {i}'s laser", read_only=True, check=_template),
+    P.Spec("odom_frame", FRAMES["odom"], "frame_id of the odometry (the route frame)", read_only=True,
+           check=_template),
+    P.Spec("base_frame", FRAMES["child"], "odometry child_frame_id of vehicle {i}", read_only=True, check=_template),
     P.qos_spec(),
 ]
 
@@ -69,7 +110,7 @@ WATCHDOG_PERIOD = 0.1  # s of wall time
 STREAM_TIMEOUT = 5.0  # s of wall time without any message before an open pass is dropped
 
 TOPICS = """  sub vehicle_<i>/imu (sensor_msgs/Imu), vehicle_<i>/laser (sensor_msgs/Range),
-      vehicle_<i>/odom (nav_msgs/Odometry) for i = 1..vehicle_count
+      vehicle_<i>/odom (nav_msgs/Odometry) for i = 1..vehicle_count (names: *_topic parameters)
   pub bridge_monitor/pass (std_msgs/Float64MultiArray, layout in bridge_monitor.pass_message)
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)"""
 
@@ -87,6 +128,12 @@ class SyncNode(Node):
             v["max_odom_step"],
             v["extension"],
             wall_clock=time.monotonic_ns,
+            stamp_jump=v["stamp_jump"],
+            max_gap=v["max_gap"],
+            buffer=v["buffer"],
+            frames={"imu": v["imu_frame"], "laser": v["laser_frame"], "odom": v["odom_frame"],
+                    "child": v["base_frame"]},
+            convoy_id=v["convoy_id"],
         )
         P.guard(self, SPECS, self._apply)
         self.diag = Diagnostics(self)
@@ -96,8 +143,9 @@ class SyncNode(Node):
         self.decode_errors = 0
         self.rx_count = self.rx_at_tick = self.idle_ticks = 0
         self.last_outcome = None
+        self.last_notice = None
         for i in range(1, self.asm.vehicle_count + 1):
-            t = messages.vehicle_topics(i)
+            t = {k: v[f"{k}_topic"].format(i=i) for k in ("imu", "laser", "odom")}
             self.create_subscription(Imu, t["imu"], self._cb(i, "imu"), qos, raw=True)
             self.create_subscription(Range, t["laser"], self._cb(i, "laser"), qos, raw=True)
             self.create_subscription(Odometry, t["odom"], self._cb(i, "odom"), qos, raw=True)
@@ -128,6 +176,8 @@ class SyncNode(Node):
                 self.decode_errors += 1
                 self.get_logger().warning(f"vehicle_{i}/{kind}: {exc}", throttle_duration_sec=5.0)
                 return
+            if asm.notices:
+                self._notify(asm.pop_notices())
             if asm.outcomes:
                 self._emit(asm.pop_outcomes())
 
@@ -144,6 +194,18 @@ class SyncNode(Node):
                 self.get_logger().error(f"pass {o.sequence} dropped: {o.reason}")
                 st = self.diag.status("pass", ERROR, f"pass {o.sequence} dropped: {o.reason}", self._pass_values(o))
             self.diag.publish([st])
+
+    def _notify(self, notices: list[str]) -> None:
+        for text in notices:
+            self.get_logger().warning(text)
+        self.last_notice = notices[-1]
+        self.diag.publish([self._stream_status()])
+
+    def _stream_status(self):
+        restarts = sum(s.restarts for s in self.asm.stats())
+        if self.last_notice is None:
+            return self.diag.status("stream", OK, "no restart", {"restarts": 0})
+        return self.diag.status("stream", WARN, self.last_notice, {"restarts": restarts, "reason": self.last_notice})
 
     def _pass_values(self, o) -> dict:
         vals = {"sequence": o.sequence, "passes_ok": self.asm.passes_ok, "passes_dropped": self.asm.passes_dropped}
@@ -168,7 +230,7 @@ class SyncNode(Node):
         statuses = []
         for i, s in enumerate(self.asm.stats(), start=1):
             vals = s.as_dict()
-            bad = s.lost + s.late + s.duplicate + s.backwards + s.nan + s.odom_jumps + s.bad_frame
+            bad = s.faulty
             level = OK if bad == 0 else WARN
             msg = "ok" if bad == 0 else f"{s.lost} lost, {s.late} late, {bad} faulty samples so far"
             statuses.append(self.diag.status(f"vehicle_{i}", level, msg, vals))
@@ -186,6 +248,7 @@ class SyncNode(Node):
             level = OK if o.ok else ERROR
             text = f"pass {o.sequence} complete" if o.ok else f"pass {o.sequence} dropped: {o.reason}"
             statuses.append(self.diag.status("pass", level, text, self._pass_values(o)))
+        statuses.append(self._stream_status())
         self.diag.publish(statuses)
 
 
