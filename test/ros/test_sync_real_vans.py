@@ -1,0 +1,95 @@
+"""The sync node for real vans, over real DDS: configured topic names and frame ids, a stamp restart
+(a refused pass, a WARN diagnostic, then passes again) and stamps in epoch time (bit-identical MAC)."""
+
+import time
+
+import numpy as np
+import pytest
+from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, Range
+from std_msgs.msg import Float64
+from synth import synthetic_pass
+from test_passes_async import EPOCH_NS, _imu
+
+from bridge_monitor import messages as m
+from bridge_monitor.estimation import estimate
+from bridge_monitor.passes import PassAssembler, shift_stamps
+from bridge_monitor.ros.diagnostics import ERROR, WARN, level_of, values_of
+from bridge_monitor.ros.qos import diagnostics_qos, result_qos, sensor_qos
+
+pytestmark = pytest.mark.ros
+_TYPES = {"imu": Imu, "laser": Range, "odom": Odometry}
+VAN = {"imu_topic": "van_{i}/accel", "imu_frame": "imu_link"}  # a real van's names
+
+
+def _trimmed(p, offset_ns):
+    """The pass shifted by ``offset_ns``, vehicle 1 at 12 m to vehicle 4 at 57 m, IMU on frame imu_link."""
+    q = shift_stamps(p, offset_ns)
+    v1, v4 = q.vehicles[0], q.vehicles[-1]
+    t0 = int(m.seconds_to_ns(v1.stamps[np.searchsorted(v1.distance, 12.0)])) + q.stamp_origin_ns
+    t1 = int(m.seconds_to_ns(v4.stamps[np.searchsorted(v4.distance, 57.0)])) + q.stamp_origin_ns
+    out = []
+    for t, topic, typ, data in m.sensor_stream(q, clock=False):
+        if t0 <= t <= t1:
+            if topic.endswith("/imu"):
+                stamp, _, sf = m.decode_imu(data)
+                data = bytes(m.TYPESTORE.serialize_cdr(_imu(stamp, "imu_link", sf), m.IMU_TYPE))
+            out.append((t, topic, typ, data))
+    return out
+
+
+def _offline(streams):
+    asm = PassAssembler(4, 20.0, 30.0, frames={"imu": "imu_link"})
+    outs = [o for s in streams for o in asm.feed(s)]
+    return [estimate(o.pass_data).mac_mean if o.ok else o.reason for o in outs]
+
+
+def test_restart_and_epoch_stamps_live(probe, graph):
+    p, q = synthetic_pass(seed=31), synthetic_pass(seed=32)
+    cut = _trimmed(p, 20 * 10**9)
+    cut = cut[: len(cut) // 2]  # the first run stops mid-bridge, the second starts again at stamp 0
+    streams = [cut, _trimmed(p, 0), _trimmed(q, 10 * 10**9), _trimmed(p, EPOCH_NS)]
+    expected = _offline(streams)
+    assert isinstance(expected[0], str) and "stamps restarted" in expected[0], expected
+    assert expected[1] == expected[3]  # the same pass in epoch time: the same MAC, bit for bit
+    macs, errors, warns = [], {}, []
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name == "sync: pass" and level_of(st) == ERROR[0]:
+                errors[int(values_of(st)["sequence"])] = values_of(st)["reason"]
+            elif st.name == "sync: stream" and level_of(st) == WARN[0]:
+                warns.append(st.message)
+
+    subs = [
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+        probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
+    ]
+    pubs = {}
+    for i in range(1, 5):
+        for kind, topic in m.vehicle_topics(i).items():
+            name = VAN["imu_topic"].format(i=i) if kind == "imu" else topic
+            pubs[topic] = probe.create_publisher(_TYPES[kind], "/" + name, sensor_qos("reliable"))
+    try:
+        procs = [graph.start("sync", VAN), graph.start("estimator")]
+        assert spin_until(probe, lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
+        spin_until(probe, lambda: False, 1.0)
+        for s in streams:
+            w0, t0 = time.monotonic(), s[0][0]
+            for n, (t, topic, _, data) in enumerate(s):
+                pubs[topic].publish(data)
+                if not n & 255:  # ~3 x real time
+                    probe.executor_.spin_once(timeout_sec=max((t - t0) / 3e9 - (time.monotonic() - w0), 0.0))
+        assert spin_until(probe, lambda: len(macs) >= 3 and errors, 30, procs), (macs, errors, graph.log_text())
+        assert macs == expected[1:]  # bit for bit: the epoch pass too
+        assert "stamps restarted" in errors[1]
+        assert warns and "stamps restarted" in warns[0]
+        assert "stamps restarted" in graph.log_text()
+        assert all(x.poll() is None for x in procs)
+    finally:
+        for x in subs:
+            probe.destroy_subscription(x)
+        for x in pubs.values():
+            probe.destroy_publisher(x)
