@@ -61,6 +61,7 @@ FRAMES = {
 _NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
 _EXACT_NS = 2**53  # integer ns exact in float64 below this
 _CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
+_STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
 _NS = 1_000_000_000
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
@@ -221,6 +222,8 @@ class PassAssembler:
         self._open_ns = 0
         self._wall = wall_clock
         self._open_wall = 0
+        self._wall_prev = wall_clock() if wall_clock is not None else 0
+        self._stalled = 0
         self._now = None  # newest stamp from any vehicle
         self._checked = None
 
@@ -304,7 +307,9 @@ class PassAssembler:
             self._bad_frame(v, kind, f"frame_id {frame_id!r}", v.frames[kind])
             return
         ch = v.ch[kind]
-        if ch.last is None or self._screen(v, kind, ch, t, value, speed):
+        last = ch.last
+        if last is None or (not ch.held and -self._jump_ns <= t - last <= self._jump_ns) \
+                or self._screen(v, kind, ch, t, value, speed):
             self._accept(v, kind, ch, t, value, speed)
 
     def _screen(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> bool:
@@ -376,29 +381,37 @@ class PassAssembler:
             ch.last = t
             return
         if last is not None:
-            self._check_gap(v, kind, ch, t - last, last, t)
+            d, p = t - last, ch.period
+            if p is None or d < p or d > p + (p >> 1):
+                self._check_gap(v, kind, ch, d, last, t)
         ch.last = t
         if self._wall is not None:
-            ch.wall = self._wall()
+            ch.wall = self._active_wall()
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
-        if kind == "imu":
-            v.align.add_imu(t, value)
-        elif kind == "laser":
-            v.align.add("laser", t, value)
-        else:
-            v.align.add("odom", t, value, speed)
-        rows, issues = v.align.rows()
-        for text in issues:
-            st.gaps += 1
-            self._event(v, text)
-        for r in rows:
-            self._row(v, r[0], r[1:])
+        al = v.align
+        if al.add(kind, t, value, speed):
+            rows, issues = al.rows()
+            for text in issues:
+                st.gaps += 1
+                self._event(v, text)
+            for tr, row in rows:
+                self._row(v, tr, row)
         if self._now is None or t > self._now:
             self._now = t
             if self._open and (self._checked is None or t - self._checked >= 10_000_000):
                 self._checked = t
                 self._check_silence(t)
+
+    def _active_wall(self) -> int:
+        """The wall clock [ns] less the time this process received nothing at all for over _STALL_NS (a stall
+        of the process or of the whole stream is not a channel falling silent; the node's watchdog sees
+        a stream that stops)."""
+        w = self._wall()
+        if w - self._wall_prev > _STALL_NS:
+            self._stalled += w - self._wall_prev
+        self._wall_prev = w
+        return w - self._stalled
 
     def _check_gap(self, v: _Vehicle, kind: str, ch: _Channel, d: int, last: int, t: int) -> None:
         p = ch.period
@@ -495,7 +508,7 @@ class PassAssembler:
         self._open = True
         self._open_ns = t
         if self._wall is not None:
-            self._open_wall = self._wall()
+            self._open_wall = self._active_wall()
         self._checked = t
 
     def _silence(self, v: _Vehicle, now: int) -> str:
@@ -515,7 +528,7 @@ class PassAssembler:
                 last = self._open_ns
             if now - last <= self.timeout_ns:
                 continue
-            if self._wall is not None and self._wall() - (self._open_wall if missing else ch.wall) \
+            if self._wall is not None and self._active_wall() - (self._open_wall if missing else ch.wall) \
                     <= self.timeout_ns:
                 continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
             out.append((kind, missing, last))

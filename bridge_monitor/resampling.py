@@ -24,7 +24,7 @@ AUX = ("laser", "odom")
 
 
 class Aligner:
-    """IMU-clocked rows ``(t, specific_force, range, distance, speed)`` for one vehicle."""
+    """IMU-clocked rows of one vehicle: ``add`` samples, then take the ``rows`` that are ready."""
 
     __slots__ = ("aux", "buffer_ns", "dropped", "imu", "max_gap_ns")
 
@@ -35,15 +35,23 @@ class Aligner:
         self.aux = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
         self.dropped = 0  # IMU samples dropped unmatched (buffer overflow or before the other channels)
 
-    def add_imu(self, t: int, specific_force: float) -> None:
-        self.imu.append((t, specific_force))
-        self._bound(self.imu, t, count=True)
-
-    def add(self, kind: str, t: int, *values: float) -> None:
-        """A laser (range) or odometry (distance, speed) sample."""
-        q = self.aux[kind]
-        q.append((t, *values))
-        self._bound(q, t)
+    def add(self, kind: str, t: int, value: float, speed: float | None = None) -> bool:
+        """An imu (specific force), laser (range) or odom (distance, speed) sample; True when rows may be
+        ready (call ``rows``)."""
+        if kind == "imu":
+            q = self.imu
+            q.append((t, value))
+        else:
+            q = self.aux[kind]
+            q.append((t, value) if speed is None else (t, value, speed))
+        if q[0][0] < t - self.buffer_ns:
+            self._bound(q, t, q is self.imu)
+        imu = self.imu
+        if not imu:
+            return False
+        t0 = imu[0][0]
+        laser, odom = self.aux["laser"], self.aux["odom"]
+        return bool(laser and odom and laser[-1][0] >= t0 and odom[-1][0] >= t0)
 
     def reset(self, kind: str) -> None:
         """Forget a channel's samples (its stream restarted)."""
@@ -59,12 +67,16 @@ class Aligner:
                 self.dropped += 1
 
     def rows(self) -> tuple[list[tuple], list[str]]:
-        """Rows ready now (every channel has a sample at or after the IMU stamp), and the reasons of
-        rows refused for a gap."""
+        """Rows ``(t, (specific_force, range, distance, speed))`` ready now (every channel has a sample at
+        or after the IMU stamp), and the reasons of rows refused for a gap."""
         out, issues = [], []
         imu, laser, odom = self.imu, self.aux["laser"], self.aux["odom"]
         while imu and laser and odom and laser[-1][0] >= imu[0][0] and odom[-1][0] >= imu[0][0]:
             t, sf = imu.popleft()
+            if laser[0][0] == t and odom[0][0] == t:  # shared stamps: no interpolation
+                o = odom[0]
+                out.append((t, (sf, laser[0][1], o[1], o[2])))
+                continue
             r = _at(laser, t)
             o = _at(odom, t)
             if r is None or o is None:
@@ -76,7 +88,7 @@ class Aligner:
                 issues.append(f"{kind} gap of {gap / 1e6:.3f} ms around t={t / 1e9:.3f} s "
                               f"(max_gap {self.max_gap_ns / 1e6:g} ms): not resampled")
                 continue
-            out.append((t, sf, r[0][0], o[0][0], o[0][1]))
+            out.append((t, (sf, r[0][0], o[0][0], o[0][1])))
         return out, issues
 
 

@@ -80,6 +80,13 @@ SCHEMA: tuple[Key, ...] = (
     _k("sensors.float32_range", bool, True, "-",
        "round laser ranges to float32, as sensor_msgs/Range carries them"),
     _k("simulation.dt", float, 0.001, "s", "Newmark time step (paper: 1 ms)", 0, 0.1),
+    # sensor timing (sync helper)
+    *(k for ch in ("imu", "laser", "odom") for k in (
+        _k(f"sensors.timing.{ch}.rate", float, 0.0, "Hz", f"{ch} sample rate (0 = sensors.rate)", 0, 1e5, True),
+        _k(f"sensors.timing.{ch}.offset", float, 0.0, "s", f"{ch} clock offset (stamps later by this)", -1, 1, True),
+        _k(f"sensors.timing.{ch}.jitter", float, 0.0, "s", f"{ch} stamp jitter, uniform in +-this", 0, 0.1, True),
+    )),
+    _k("sensors.timing.seed", int, 0, "-", "seed of the stamp jitter", 0, 2**63 - 1, True),
 )
 SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 SPECIAL_KEYS = ("name", "bridge.damage", "road.profile")

@@ -1,5 +1,8 @@
 """simulator node: simulated convoy crossings published as sensor topics and /clock.
 
+With the ``sensors.timing.*`` scenario keys each sensor is published at its own rate, clock offset
+and jitter (``sensor_timing.emulate``), as a real van's drivers would stamp them.
+
 Each scenario in ``scenario`` (a name or path; a comma-separated list for several) is simulated
 once at start-up. Passes are then published in sequence, cycling through the list (``passes``,
 0 = forever): the exact CDR bytes of ``messages.sensor_stream`` (the bytes ``simulate --out``
@@ -28,6 +31,7 @@ from bridge_monitor.passes import crossing_bounds_ns, shift_stamps
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import OK, Diagnostics
 from bridge_monitor.ros.qos import clock_qos, sensor_qos
+from bridge_monitor.sensor_timing import emulate, timed_stream
 
 SPECS = [
     P.Spec(
@@ -67,9 +71,10 @@ def _load(names: str, overrides):
     runs = []
     for name in items:
         sc = load_scenario(name, overrides=list(overrides or []))
-        runs.append((sc.name, simulate(sc).pass_data))
+        res = simulate(sc)
+        runs.append((sc.name, res.pass_data, emulate(res)))
     first = runs[0][1]
-    for name, pd in runs[1:]:
+    for name, pd, _ in runs[1:]:
         if (pd.vehicle_count, pd.bridge_start, pd.bridge_length) != (
             first.vehicle_count,
             first.bridge_start,
@@ -106,7 +111,7 @@ class SimulatorNode(Node):
         self.period_ns = int(
             messages.seconds_to_ns(pd.vehicles[0].stamps[1:2])[0] - messages.seconds_to_ns(pd.vehicles[0].stamps[:1])[0]
         )
-        names = ", ".join(n for n, _ in self.runs)
+        names = ", ".join(n for n, _, _ in self.runs)
         self.get_logger().info(
             f"simulated {names}: {pd.vehicle_count} vehicles, bridge [{pd.bridge_start}, "
             f"{pd.bridge_end}] m; rate_factor {self.rate}, passes {self.values['passes']}"
@@ -154,13 +159,18 @@ class SimulatorNode(Node):
         k = 0
         clock_pub = self.pubs[messages.CLOCK_TOPIC]
         while ok() and (self.values["passes"] == 0 or k < self.values["passes"]):
-            name, base = self.runs[k % len(self.runs)]
+            name, base, timed = self.runs[k % len(self.runs)]
             pd = shift_stamps(base, cursor, sequence=k + 1)
             last_rec = pd.vehicles[-1]
             off = int(np.searchsorted(last_rec.distance, pd.bridge_end, side="left"))
             off_ns = int(messages.seconds_to_ns(last_rec.stamps[min(off, len(last_rec) - 1) :][:1])[0])
             off_wall = None
             first, last = crossing_bounds_ns(pd)
+            if timed is None:
+                stream = messages.sensor_stream(pd, clock=True)
+            else:  # each sensor at its own rate, offset and jitter (sensors.timing.*)
+                first, last = (cursor + b for b in timed.bounds_ns())
+                stream = timed_stream(timed, cursor, clock=True)
             self.current = self.diag.status(
                 "pass",
                 OK,
@@ -171,7 +181,7 @@ class SimulatorNode(Node):
             n = 0
             w_start = time.monotonic()
             pubs = self.pubs
-            for t, topic, _, data in messages.sensor_stream(pd, clock=True):
+            for t, topic, _, data in stream:
                 self._pace(t)
                 pubs[topic].publish(data)
                 n += 1

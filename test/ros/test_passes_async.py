@@ -178,7 +178,7 @@ def test_one_silent_laser_drops_the_pass_after_the_timeout_with_bounded_memory()
 def test_aligner_interpolates_linearly_and_refuses_gaps():
     a = Aligner(max_gap_ns=20_000_000, buffer_ns=10**10)
     for t in range(0, 100_000_000, 1_000_000):
-        a.add_imu(t, float(t))
+        a.add("imu", t, float(t))
     for t in range(300_000, 100_000_000, 500_000):  # 2 kHz, 0.3 ms late
         a.add("laser", t, 2.0 * t)
     for t in [0, 5_000_000, 10_000_000, 40_000_000, 45_000_000]:  # a 30 ms gap
@@ -186,7 +186,7 @@ def test_aligner_interpolates_linearly_and_refuses_gaps():
     rows, issues = a.rows()
     ts = [r[0] for r in rows]
     assert 0 not in ts  # before the first laser sample
-    assert all(r[2] == pytest.approx(2.0 * r[0]) and r[3] == pytest.approx(3.0 * r[0]) for r in rows)
+    assert all(x[1] == pytest.approx(2.0 * t) and x[2] == pytest.approx(3.0 * t) for t, x in rows)
     assert set(ts) == set(range(1_000_000, 11_000_000, 1_000_000)) | set(range(40_000_000, 46_000_000, 1_000_000))
     assert len(issues) == 29 and all("odom gap of 30.000 ms" in i for i in issues)
 
