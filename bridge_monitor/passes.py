@@ -301,7 +301,7 @@ class PassAssembler:
         return v.state == _ON or v.state == _TAIL or (self._open and v.state == _APPROACH)
 
     def _add(self, vehicle, kind, t, frame_id, value, speed) -> None:
-        v = self._vehicle(vehicle)
+        v = self.vehicles[vehicle - 1] if 1 <= vehicle <= self.vehicle_count else self._vehicle(vehicle)
         v.stats.received += 1
         if frame_id != v.frames[kind]:
             self._bad_frame(v, kind, f"frame_id {frame_id!r}", v.frames[kind])
@@ -386,7 +386,11 @@ class PassAssembler:
                 self._check_gap(v, kind, ch, d, last, t)
         ch.last = t
         if self._wall is not None:
-            ch.wall = self._active_wall()
+            w = self._wall()
+            if w - self._wall_prev > _STALL_NS:
+                self._stalled += w - self._wall_prev
+            self._wall_prev = w
+            ch.wall = w - self._stalled
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
         al = v.align

@@ -93,3 +93,38 @@ def test_restart_and_epoch_stamps_live(probe, graph):
             probe.destroy_subscription(x)
         for x in pubs.values():
             probe.destroy_publisher(x)
+
+
+BRIEF_TIMING = [  # IMU at 1 kHz, laser at 2 kHz 0.3 ms late, odometry at 200 Hz with +-0.2 ms jitter
+    "sensors.timing.laser.rate=2000",
+    "sensors.timing.laser.offset=0.0003",
+    "sensors.timing.odom.rate=200",
+    "sensors.timing.odom.jitter=0.0002",
+]
+
+
+def test_sensors_at_their_own_rates_live(probe, graph, offline):
+    """The simulator emulates a real van's sensor timing; the sync node resamples the laser and the odometry
+    at the IMU stamps. The MAC equals the offline core's on the same stream (bit for bit) and is within
+    1e-4 of the ideal stream's (measured: 7e-6, docs/ros.md; the issue's bound is 0.002)."""
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.sensor_timing import emulate, timed_stream
+    from bridge_monitor.simulation import simulate
+
+    _, ideal = offline("intact")
+    sc = load_scenario("intact", overrides=BRIEF_TIMING)
+    res = simulate(sc)
+    out = PassAssembler(4, 20.0, 30.0).feed(timed_stream(emulate(res), clock=False))
+    assert [o.ok for o in out] == [True]
+    expected = estimate(out[0].pass_data).mac_mean
+    assert abs(expected - ideal.mac_mean) < 1e-4, (expected, ideal.mac_mean)
+    macs = []
+    sub = probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())
+    try:
+        procs = [graph.start("sync"), graph.start("estimator"),
+                 graph.start("simulator", {"scenario": "intact", "set": BRIEF_TIMING, "rate_factor": 2.0,
+                                           "min_subscribers": 1})]
+        assert spin_until(probe, lambda: macs, 90, procs), graph.log_text()
+        assert macs == [expected]
+    finally:
+        probe.destroy_subscription(sub)
