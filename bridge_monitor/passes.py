@@ -48,7 +48,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation.pipeline import EstimatorConfig, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
-from bridge_monitor.resampling import Aligner
+from bridge_monitor.resampling import INTERPOLATION, Aligner
 
 CHANNELS = ("imu", "laser", "odom")
 #: Default frame ids ({i} = vehicle number), as the simulator publishes them (``child``: odometry child frame).
@@ -178,6 +178,7 @@ class PassAssembler:
         buffer: float = 10.0,
         frames: dict[str, str] | None = None,
         convoy_id: str = "",
+        laser_interpolation: str = "cubic",
     ):
         if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
             raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
@@ -212,7 +213,11 @@ class PassAssembler:
         if self.convoy_id:  # every frame id carries the convoy's prefix
             fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
         gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
-        self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns)) for i in range(1, self.vehicle_count + 1)]
+        if laser_interpolation not in INTERPOLATION:
+            raise InputError(f"laser_interpolation must be one of {', '.join(INTERPOLATION)}, "
+                             f"got {laser_interpolation!r}")
+        self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns, laser_interpolation))
+                         for i in range(1, self.vehicle_count + 1)]
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()
         self.notices: list[str] = []  # stream events worth a warning (restarts); see pop_notices()
         self.sequence = 0  # crossings opened so far

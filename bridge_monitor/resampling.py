@@ -21,14 +21,18 @@ from __future__ import annotations
 from collections import deque
 
 AUX = ("laser", "odom")
+INTERPOLATION = ("cubic", "linear")
 
 
 class Aligner:
     """IMU-clocked rows of one vehicle: ``add`` samples, then take the ``rows`` that are ready."""
 
-    __slots__ = ("aux", "buffer_ns", "dropped", "imu", "max_gap_ns")
+    __slots__ = ("aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns")
 
-    def __init__(self, max_gap_ns: int, buffer_ns: int):
+    def __init__(self, max_gap_ns: int, buffer_ns: int, laser: str = "cubic"):
+        if laser not in INTERPOLATION:
+            raise ValueError(f"laser interpolation must be one of {', '.join(INTERPOLATION)}, got {laser!r}")
+        self.cubic = laser == "cubic"
         self.max_gap_ns = int(max_gap_ns)
         self.buffer_ns = int(buffer_ns)
         self.imu: deque = deque()  # (t, specific_force) waiting for both other channels to pass t
@@ -46,12 +50,19 @@ class Aligner:
             q.append((t, value) if speed is None else (t, value, speed))
         if q[0][0] < t - self.buffer_ns:
             self._bound(q, t, q is self.imu)
+        return self._ready()
+
+    def _ready(self) -> bool:
+        """The oldest waiting IMU sample can be resampled: the odometry has a sample at or after it, and so
+        has the laser (cubic: its stamp exactly, or two samples at or after it)."""
         imu = self.imu
         if not imu:
             return False
         t0 = imu[0][0]
         laser, odom = self.aux["laser"], self.aux["odom"]
-        return bool(laser and odom and laser[-1][0] >= t0 and odom[-1][0] >= t0)
+        if not (laser and odom and laser[-1][0] >= t0 and odom[-1][0] >= t0):
+            return False
+        return not self.cubic or laser[-1][0] == t0 or (len(laser) > 1 and laser[-2][0] >= t0)
 
     def reset(self, kind: str) -> None:
         """Forget a channel's samples (its stream restarted)."""
@@ -71,13 +82,19 @@ class Aligner:
         or after the IMU stamp), and the reasons of rows refused for a gap."""
         out, issues = [], []
         imu, laser, odom = self.imu, self.aux["laser"], self.aux["odom"]
-        while imu and laser and odom and laser[-1][0] >= imu[0][0] and odom[-1][0] >= imu[0][0]:
+        at_laser = _at_cubic if self.cubic else _at
+        keep = 2 if self.cubic else 1  # laser samples at or before t that later stamps may need
+        while self._ready():
             t, sf = imu.popleft()
-            if laser[0][0] == t and odom[0][0] == t:  # shared stamps: no interpolation
-                o = odom[0]
-                out.append((t, (sf, laser[0][1], o[1], o[2])))
+            if laser[-1][0] == t and odom[-1][0] == t:  # shared stamps: no interpolation
+                o = odom[-1]
+                out.append((t, (sf, laser[-1][1], o[1], o[2])))
+                while len(odom) > 1:
+                    odom.popleft()
+                while len(laser) > keep:
+                    laser.popleft()
                 continue
-            r = _at(laser, t)
+            r = at_laser(laser, t, self.max_gap_ns)
             o = _at(odom, t)
             if r is None or o is None:
                 self.dropped += 1  # before the first sample of a channel
@@ -92,8 +109,8 @@ class Aligner:
         return out, issues
 
 
-def _at(q: deque, t: int):
-    """(values at ``t``, bracket width [ns]) from the samples of ``q``; None if ``t`` precedes them all.
+def _at(q: deque, t: int, max_gap_ns: int = 0):
+    """(values at ``t``, bracket width [ns]) by linear interpolation in ``q``; None if ``t`` precedes it.
 
     Drops the samples no later IMU stamp needs (all but the last at or before ``t``)."""
     while len(q) > 1 and q[1][0] <= t:
@@ -107,3 +124,29 @@ def _at(q: deque, t: int):
     f = (t - t0) / (t1 - t0)
     a, b = q[0], q[1]
     return tuple(a[k] + (b[k] - a[k]) * f for k in range(1, len(a))), t1 - t0
+
+
+def _at_cubic(q: deque, t: int, max_gap_ns: int):
+    """(range at ``t``, bracket width [ns]) by the cubic through the two samples on each side of ``t``
+    (Lagrange on the actual stamps); linear where there is only one on a side or an outer interval exceeds
+    ``max_gap_ns``; None if ``t`` precedes every sample. Keeps one sample before the bracket."""
+    while len(q) > 2 and q[2][0] <= t:
+        q.popleft()
+    b = 1 if len(q) > 1 and q[1][0] <= t else 0
+    tb = q[b][0]
+    if tb == t:
+        return q[b][1:], 0
+    if tb > t:
+        return None
+    if b == 0 or len(q) < 4 or q[1][0] - q[0][0] > max_gap_ns or q[3][0] - q[2][0] > max_gap_ns:
+        q2 = deque((q[b], q[b + 1]))
+        return _at(q2, t)
+    x = [p[0] - t for p in (q[0], q[1], q[2], q[3])]
+    v = 0.0
+    for i in range(4):
+        w = 1.0
+        for j in range(4):
+            if j != i:
+                w *= x[j] / (x[j] - x[i])  # (t - t_j) / (t_i - t_j) with x = stamp - t
+        v += w * q[i][1]
+    return (v,), q[2][0] - q[1][0]

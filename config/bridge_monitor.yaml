@@ -27,6 +27,7 @@
     diagnostics_period: 1.0       # per-vehicle /diagnostics report period [s]
     stamp_jump: 1.0               # stamps this far behind/ahead: 4 in order = restart/pause, one alone refused [s]
     max_gap: 0.02                 # largest laser/odometry interval interpolated at an IMU stamp [s]
+    laser_interpolation: cubic    # laser range at the IMU stamps: cubic | linear
     buffer: 10.0                  # stream time buffered per channel while waiting for the others [s]
     convoy_id: ""                 # when set, frame ids must start with '<convoy_id>/'
     imu_topic: vehicle_{i}/imu    # per-vehicle topic and frame names, {i} = vehicle number

@@ -23,6 +23,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import EstimatorConfig
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.passes import FRAMES, PassAssembler
+from bridge_monitor.resampling import INTERPOLATION
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, sensor_qos
@@ -92,6 +93,8 @@ SPECS = [
         10.0,
         read_only=True,
     ),
+    P.Spec("laser_interpolation", "cubic", "laser range at the IMU stamps: cubic (4 samples, Lagrange) or linear",
+           choices=INTERPOLATION, read_only=True),
     P.Spec("buffer", 10.0, "stream time buffered per channel while waiting for the others [s]", 0.1, 600.0,
            read_only=True),
     P.Spec("convoy_id", "", "when set, every frame id must start with '<convoy_id>/'; other convoys' samples are "
@@ -134,6 +137,7 @@ class SyncNode(Node):
             frames={"imu": v["imu_frame"], "laser": v["laser_frame"], "odom": v["odom_frame"],
                     "child": v["base_frame"]},
             convoy_id=v["convoy_id"],
+            laser_interpolation=v["laser_interpolation"],
         )
         P.guard(self, SPECS, self._apply)
         self.diag = Diagnostics(self)

@@ -191,6 +191,24 @@ def test_aligner_interpolates_linearly_and_refuses_gaps():
     assert len(issues) == 29 and all("odom gap of 30.000 ms" in i for i in issues)
 
 
+@pytest.mark.parametrize("method", ["cubic", "linear"])
+def test_aligner_laser_interpolation_order(method):
+    """The cubic (4-sample Lagrange) reproduces a cubic polynomial exactly on uneven stamps; linear does
+    not (its error is (t - t0)(t1 - t) / 2 x the second derivative)."""
+    f = lambda t: 1e-24 * t**3 - 2e-16 * t**2 + 3e-9 * t + 0.3  # noqa: E731  (t in ns)
+    a = Aligner(max_gap_ns=20_000_000, buffer_ns=10**10, laser=method)
+    stamps = np.cumsum(np.random.default_rng(0).uniform(3e5, 7e5, 200)).astype(np.int64)
+    for t in stamps:
+        a.add("laser", int(t), f(float(t)))
+    for t in range(int(stamps[5]), int(stamps[-5]), 1_000_000):
+        a.add("odom", t, 0.0, 0.0)
+        a.add("imu", t, 9.8)
+    rows, issues = a.rows()
+    assert len(rows) > 50 and not issues
+    err = max(abs(x[1] - f(float(t))) for t, x in rows)
+    assert (err < 1e-12) if method == "cubic" else (err > 1e-9), err
+
+
 def test_laser_stamps_a_little_after_the_imus_give_a_pass():
     """Today laser stamps 0.3 ms after the IMU's gave no pass and no fault counter."""
     p = synthetic_pass(seed=18)
