@@ -128,3 +128,40 @@ def test_sensors_at_their_own_rates_live(probe, graph, offline):
         assert macs == [expected]
     finally:
         probe.destroy_subscription(sub)
+
+
+def test_bag_loop_gives_a_pass_per_loop(probe, graph):
+    """``bag_replay -p loop:=true``: today the second loop gave no pass (every sample 'backwards'). Now each
+    loop is a restart (a WARN, no pass lost) and gives the golden MAC again."""
+    import json
+    import sys
+    from pathlib import Path
+
+    from bridge_monitor import demo
+
+    root = Path(__file__).resolve().parents[2]
+    golden = json.loads((root / "test" / "bags" / "golden.json").read_text())["intact"]["mac_mean"]
+    macs, warns = [], []
+
+    def on_diag(msg):
+        warns.extend(st.message for st in msg.status if st.name == "sync: stream" and level_of(st) == WARN[0])
+
+    subs = [
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+        probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
+    ]
+    try:
+        procs = [graph.start("sync"), graph.start("estimator")]
+        log = graph.tmp / "bag_replay.log"
+        cmd = [sys.executable, "-m", "bridge_monitor.ros.bag_replay_node", "--ros-args", "-p",
+               f"bag:={root / 'bags' / 'intact'}", "-p", "loop:=true", "-p", "rate:=2.0", "-p",
+               "wait_for_subscribers:=1", "-p", "delay:=3.0"]
+        procs.append(demo.start(cmd, log))
+        graph.procs.append(procs[-1])
+        graph.logs.append(log)
+        assert spin_until(probe, lambda: len(macs) >= 2, 120, procs), (macs, graph.log_text()[-3000:])
+        assert macs[:2] == pytest.approx([golden] * 2, abs=1e-9)
+        assert warns and all("stamps restarted" in w for w in warns)
+    finally:
+        for x in subs:
+            probe.destroy_subscription(x)
