@@ -62,6 +62,7 @@ _NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
 _EXACT_NS = 2**53  # integer ns exact in float64 below this
 _CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
 _STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
+_PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
 _NS = 1_000_000_000
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
@@ -525,10 +526,10 @@ class PassAssembler:
             return f"missing from the convoy (no message since the pass began at t={_s(self._open_ns)} s)"
         return f"fell silent (no message for {(now - v.last_ns) / _NS:.3f} s after t={_s(v.last_ns)} s)"
 
-    def _silent_channels(self, v: _Vehicle, now: int) -> list[tuple[str, bool, int]]:
-        """(kind, missing, last stamp) of the channels silent for ``timeout`` of stream time (and of wall
-        time, with a wall clock). A channel whose newest stamp is ahead of ``now`` by more than a stamp
-        jump belongs to a stream that ended (the others restarted): missing."""
+    def _silent_channels(self, v: _Vehicle, now: int) -> list[tuple[str, bool, int, float]]:
+        """(kind, missing, last stamp, wall silence [ns]) of the channels silent for ``timeout`` of stream
+        time (and of wall time, with a wall clock). A channel whose newest stamp is ahead of ``now`` by more
+        than a stamp jump belongs to a stream that ended (the others restarted): missing."""
         out = []
         for kind, ch in v.ch.items():
             last = ch.last
@@ -537,10 +538,12 @@ class PassAssembler:
                 last = self._open_ns
             if now - last <= self.timeout_ns:
                 continue
-            if self._wall is not None and self._active_wall() - (self._open_wall if missing else ch.wall) \
-                    <= self.timeout_ns:
-                continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
-            out.append((kind, missing, last))
+            quiet = 0.0
+            if self._wall is not None:
+                quiet = self._active_wall() - (self._open_wall if missing else ch.wall)
+                if quiet <= self.timeout_ns:
+                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
+            out.append((kind, missing, last, quiet))
         return out
 
     def _check_silence(self, now: int) -> None:
@@ -548,17 +551,18 @@ class PassAssembler:
             if v.state == _DONE:
                 continue
             silent = self._silent_channels(v, now)
-            if not silent:
-                continue
             if len(silent) == len(CHANNELS):
-                text = self._silence(v, now)
-            else:
-                kind, missing, last = silent[0]
-                text = (f"{kind} missing (no {kind} message since the pass began at t={_s(last)} s)" if missing
-                        else f"fell silent on {kind} (no {kind} message for {(now - last) / _NS:.3f} s after "
-                             f"t={_s(last)} s)")
-            self._fault(v, text)
-            return
+                self._fault(v, self._silence(v, now))
+                return
+            # One channel silent while the vehicle's others go on: with a wall clock, only after
+            # _PARTIAL_WALL_NS of wall time too, since a flooded node can lag on one topic for a second.
+            silent = [x for x in silent if self._wall is None or x[3] > max(self.timeout_ns, _PARTIAL_WALL_NS)]
+            if silent:
+                kind, missing, last, _ = silent[0]
+                self._fault(v, f"{kind} missing (no {kind} message since the pass began at t={_s(last)} s)"
+                            if missing else f"fell silent on {kind} (no {kind} message for "
+                            f"{(now - last) / _NS:.3f} s after t={_s(last)} s)")
+                return
 
     def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str) -> None:
         if self.convoy_id and got.endswith(expected[len(self.convoy_id):] + "'"):

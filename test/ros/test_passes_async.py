@@ -172,6 +172,30 @@ def test_one_silent_laser_drops_the_pass_after_the_timeout_with_bounded_memory()
     assert peak < 20e6, peak
 
 
+def test_one_silent_laser_with_a_wall_clock_needs_five_seconds_of_wall_time():
+    """Live (a wall clock), one channel silent while the vehicle's others go on is a fault only after 5 s of
+    wall time as well: a flooded node can lag on one topic for a second (measured in the graph tests)."""
+    p = synthetic_pass(seed=17, tail=200.0)
+    s = _stream(p)
+    t_stop = s[_mid(s, "vehicle_3/laser", 0.12)][0]
+    s = [x for x in s if not (x[1] == "vehicle_3/laser" and x[0] > t_stop)]
+
+    class Wall:
+        ns = 0
+
+        def __call__(self):
+            return self.ns
+
+    wall = Wall()
+    asm = PassAssembler(4, BS, BL, timeout=1.0, wall_clock=wall)
+    dropped_at = None
+    for item in s:
+        wall.ns = item[0]  # real time
+        if asm.feed([item]) and dropped_at is None:
+            dropped_at = item[0]
+    assert dropped_at is not None and 5.0e9 < dropped_at - t_stop < 5.05e9, (dropped_at, t_stop)
+
+
 # --- resampling -----------------------------------------------------------------------------------------
 
 
