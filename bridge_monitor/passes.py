@@ -121,13 +121,15 @@ class _Channel:
 
 
 class _Vehicle:
-    __slots__ = ("align", "ch", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "state", "stats", "win")
+    __slots__ = ("align", "ch", "done_seq", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "state",
+                 "stats", "win")
 
     def __init__(self, index: int, frames: dict[str, str], align: Aligner):
         self.index = index
         self.ch = {c: _Channel() for c in CHANNELS}
         self.align = align
         self.state = _APPROACH
+        self.done_seq = -1  # the pass in which this vehicle last completed its window
         self.prev_dist = None
         self.pre: deque = deque()  # (stamp, row) before the window, for the extension
         self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
@@ -286,7 +288,7 @@ class PassAssembler:
         naming the first vehicle that has not finished."""
         if self._open:
             for v in self.vehicles:
-                if v.state != _DONE:
+                if v.done_seq != self.sequence:
                     self._fault(v, f"fell silent: the stream stopped after t={_s(v.last_ns)} s")
                     return
 
@@ -428,7 +430,7 @@ class PassAssembler:
         if p is None or d < p:
             ch.period = p = d if p is None or d > p // 2 else p
         if d > p + (p >> 1):
-            if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and not self._in_pass(v)):
+            if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and v.state == _APPROACH):
                 return  # a pause between crossings: nothing lost
             n = max(1, round(d / p) - 1)
             v.stats.lost += n
@@ -441,8 +443,10 @@ class PassAssembler:
         prev = v.prev_dist
         v.prev_dist = dist
         if (prev is None or dist < prev) and dist < self._lo and v.state in (_DONE, _SKIP, _APPROACH):
-            if self._open and v.state == _DONE:  # a new crossing starts before the last one ended
-                u = next(u for u in self.vehicles if u.state != _DONE)
+            if self._open and v.done_seq == self.sequence and self._wall is None:
+                # A new crossing starts before the last one ended. Offline (topics merged by stamp) that ends
+                # it; live, a topic may lag, so the last one may still complete until this vehicle's window.
+                u = next(u for u in self.vehicles if u.done_seq != self.sequence)
                 self._fault(u, self._silence(u, t))
             v.state = _APPROACH  # the route restarted: a new crossing
             v.pre.clear()
@@ -460,7 +464,17 @@ class PassAssembler:
                 pre.append((t, row))
                 while pre[0][0] < t - self._keep_ns:
                     pre.popleft()
+            elif not v.pre and dist > self._hi:
+                return  # still past the bridge from the last crossing (a lagging topic): wait for its restart
+            elif not v.pre:  # the stream starts inside the window: no sample before it
+                v.state = _SKIP
+                self._fault(v, f"joined the crossing at {dist:.3f} m, inside the window [{self._lo:.3f}, "
+                               f"{self._hi:.3f}] m (no sample before it)")
+                return
             else:
+                if self._open and v.done_seq == self.sequence:  # a new crossing before the last one ended
+                    u = next(u for u in self.vehicles if u.done_seq != self.sequence)
+                    self._fault(u, self._silence(u, t))
                 v.state = _ON
                 for w in v.win:
                     w.clear()
@@ -498,7 +512,8 @@ class PassAssembler:
 
     def _done(self, v: _Vehicle) -> None:
         v.state = _DONE
-        if self._open and all(u.state == _DONE for u in self.vehicles):
+        v.done_seq = self.sequence
+        if self._open and all(u.done_seq == self.sequence for u in self.vehicles):
             self._complete()
 
     @staticmethod
@@ -548,7 +563,7 @@ class PassAssembler:
 
     def _check_silence(self, now: int) -> None:
         for v in self.vehicles:
-            if v.state == _DONE:
+            if v.done_seq == self.sequence:
                 continue
             silent = self._silent_channels(v, now)
             if len(silent) == len(CHANNELS):
@@ -583,8 +598,8 @@ class PassAssembler:
         self.outcomes.append(PassOutcome(self.sequence, None, reason, v.index, [reason]))
         self.passes_dropped += 1
         self._open = False
-        for u in self.vehicles:  # skip the rest of this crossing
-            if u.state != _DONE:
+        for u in self.vehicles:  # skip the rest of this crossing (not the next one some have begun)
+            if u.state != _DONE and u.done_seq != self.sequence:
                 u.state = _SKIP
             for w in u.win:
                 w.clear()

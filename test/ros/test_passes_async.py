@@ -196,6 +196,18 @@ def test_one_silent_laser_with_a_wall_clock_needs_five_seconds_of_wall_time():
     assert dropped_at is not None and 5.0e9 < dropped_at - t_stop < 5.05e9, (dropped_at, t_stop)
 
 
+def test_a_stream_that_starts_on_the_bridge_gives_no_truncated_pass():
+    """A bag or a node started while the convoy is on the bridge: before, that crossing was published with
+    windows starting mid-bridge (the estimator refused it: 'record starts at 30 m'); now it is skipped and
+    the next crossing is assembled."""
+    p1, p2 = synthetic_pass(seed=23), synthetic_pass(seed=24)
+    s1 = _stream(p1)
+    k = next(k for k, x in enumerate(s1) if x[1] == "vehicle_4/odom" and m.decode_odom(x[3])[3] > 30.0)
+    gap = crossing_bounds_ns(p1)[1] + 1_000_000
+    out = PassAssembler(4, BS, BL).feed(s1[k:] + _stream(p2, gap))
+    assert [o.ok for o in out] == [True] and estimate(out[0].pass_data).valid
+
+
 # --- resampling -----------------------------------------------------------------------------------------
 
 
