@@ -298,3 +298,32 @@ def _imu(stamp, frame, sf):
                          orientation_covariance=np.zeros(9), angular_velocity=vec(x=0.0, y=0.0, z=0.0),
                          angular_velocity_covariance=np.zeros(9), linear_acceleration=vec(x=0.0, y=0.0, z=sf),
                          linear_acceleration_covariance=np.zeros(9))
+
+
+# --- simulator emulation (sensor_timing) ------------------------------------------------------------------
+
+
+def test_sensor_timing_emulation():
+    from bridge_monitor.errors import ScenarioError
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.sensor_timing import emulate, timed_stream
+    from bridge_monitor.simulation import simulate
+
+    res = simulate(load_scenario("intact", overrides=["bridge.length=10", "bridge.modes=3"]))
+    assert emulate(res) is None  # default timing: the simulator publishes messages.sensor_stream as before
+    sc = res.scenario.with_overrides(["sensors.timing.laser.rate=2000", "sensors.timing.laser.offset=0.0003",
+                                      "sensors.timing.odom.rate=200", "sensors.timing.odom.jitter=0.0002"])
+    tp = emulate(res, sc)
+    base = m.seconds_to_ns(res.pass_data.vehicles[0].stamps)
+    ch = tp.vehicles[0]
+    assert np.array_equal(ch["imu"].stamps_ns, base)  # IMU untouched
+    assert np.array_equal(ch["imu"].values[0], res.pass_data.vehicles[0].specific_force)
+    assert np.all(np.diff(ch["laser"].stamps_ns) == 500_000) and ch["laser"].stamps_ns[0] == base[0] + 300_000
+    d = np.diff(ch["odom"].stamps_ns)
+    assert d.min() >= 5_000_000 - 400_000 and d.max() <= 5_000_000 + 400_000 and d.std() > 0
+    odom = ch["odom"].values[0]
+    assert np.allclose(odom / 0.001, np.round(odom / 0.001), atol=1e-6)  # whole counts
+    stamps = [x[0] for x in timed_stream(tp, 10**9, clock=False)]
+    assert stamps == sorted(stamps) and stamps[0] == base[0] + 10**9
+    with pytest.raises(ScenarioError, match=r"sensors\.timing\.odom\.jitter"):
+        emulate(res, res.scenario.with_overrides(["sensors.timing.odom.rate=200", "sensors.timing.odom.jitter=0.003"]))
