@@ -3,8 +3,13 @@
 The sync node's pure-Python core (no rclpy); the offline ``assess BAG`` path uses the same class,
 so live and offline results see exactly the same samples.
 
-Samples arrive per vehicle and channel (``imu``, ``laser``, ``odom``) with integer-ns stamps. The
-three channels of one vehicle are joined by stamp into rows. Vehicle ``i``'s window runs from the
+Samples arrive per vehicle and channel (``imu``, ``laser``, ``odom``) with integer-ns stamps. Each
+channel's stamps are screened first: a stamp more than ``stamp_jump`` from the channel's newest is
+held; four in order are a new stream time (backwards: a restart, which drops the open pass and is
+reported in ``notices``; forwards: a pause), a single one is refused (``future`` / ``foreign``). The
+laser and the odometry are then resampled at the vehicle's IMU stamps (``resampling.Aligner``: cubic
+for the range, linear for the counts, exact where the stamps coincide, refused across gaps beyond
+``max_gap``), giving one row per IMU sample. Vehicle ``i``'s window runs from the
 last row with tire-count distance < ``bridge_start - margin`` to its first row with distance >
 ``bridge_start + bridge_length + margin`` (both included), widened by ``extension`` seconds of
 rows before it, and after it only when the estimator will fit that vehicle's positions over
@@ -19,13 +24,16 @@ from the full record (live and offline MACs agree). Both set the latency: the pa
 ``margin / speed`` after the last vehicle leaves the bridge (plus ``extension`` when it is needed).
 
 Faults (counted per vehicle always; they drop the open pass when they hit a vehicle that takes
-part in it): lost samples (a gap in stamps > 1.5 x the nominal period learnt from the stream),
+part in it): lost samples (a gap in stamps > 1.5 x the nominal period learnt from each channel),
 late samples (a stamp that falls in an earlier gap), duplicate stamps, stamps going backwards, NaN
 values, odometry jumps (a step > ``max_odom_step`` or backwards inside the window), a vehicle
 falling silent (no message for ``timeout`` s of stream time while the others go on; with a
 ``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time, so that a topic
 lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
-missing from the convoy (no message since the pass opened), messages on an unexpected frame_id. A
+missing from the convoy (no message since the pass opened), one channel silent while the others go on
+(with a wall clock after 5 s of wall time too), messages on an unexpected frame_id, infinite values,
+stamp jumps and resampling gaps. Passes whose stamps reach 2**53 ns (epoch time) carry them relative
+to ``PassData.stamp_origin_ns``, so their float seconds stay exact. A
 dropped pass is reported at once with a reason naming the vehicle and the fault; the convoy's
 remaining samples of that crossing are skipped and the next crossing is assembled normally. A new
 crossing starts when a vehicle's odometry falls back below ``bridge_start - margin`` (the
