@@ -169,6 +169,21 @@ def _frames(frames: dict[str, str] | None) -> dict[str, str]:
     return out
 
 
+def _check_config(vehicle_count, bridge_length, margin, crop, extension, **positive) -> None:
+    if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
+        raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
+    if not bridge_length > 0:
+        raise InputError(f"bridge_length must be > 0 m, got {bridge_length!r}")
+    if not margin >= crop:
+        raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
+                         f"got {margin!r}")
+    for name, val in positive.items():
+        if not val > 0:
+            raise InputError(f"{name} must be > 0, got {val!r}")
+    if not extension >= 0:
+        raise InputError(f"extension must be >= 0 s, got {extension!r}")
+
+
 class PassAssembler:
     """Assemble convoy crossings from per-vehicle samples (see the module docstring)."""
 
@@ -191,21 +206,13 @@ class PassAssembler:
         convoy_id: str = "",
         laser_interpolation: str = "cubic",
     ):
-        if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
-            raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
-        if not bridge_length > 0:
-            raise InputError(f"bridge_length must be > 0 m, got {bridge_length!r}")
         self.estimator_config = estimator_config or EstimatorConfig()
-        crop = self.estimator_config.integration_margin_m
-        if not margin >= crop:
-            raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
-                             f"got {margin!r}")
-        for name, val in (("timeout", timeout), ("max_odom_step", max_odom_step), ("stamp_jump", stamp_jump),
-                          ("max_gap", max_gap), ("buffer", buffer)):
-            if not val > 0:
-                raise InputError(f"{name} must be > 0, got {val!r}")
-        if not extension >= 0:
-            raise InputError(f"extension must be >= 0 s, got {extension!r}")
+        _check_config(vehicle_count, bridge_length, margin, self.estimator_config.integration_margin_m, extension,
+                      timeout=timeout, max_odom_step=max_odom_step, stamp_jump=stamp_jump, max_gap=max_gap,
+                      buffer=buffer)
+        if laser_interpolation not in INTERPOLATION:
+            raise InputError(f"laser_interpolation must be one of {', '.join(INTERPOLATION)}, "
+                             f"got {laser_interpolation!r}")
         self.vehicle_count = int(vehicle_count)
         self.bridge_start = float(bridge_start)
         self.bridge_length = float(bridge_length)
@@ -224,9 +231,6 @@ class PassAssembler:
         if self.convoy_id:  # every frame id carries the convoy's prefix
             fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
         gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
-        if laser_interpolation not in INTERPOLATION:
-            raise InputError(f"laser_interpolation must be one of {', '.join(INTERPOLATION)}, "
-                             f"got {laser_interpolation!r}")
         self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns, laser_interpolation))
                          for i in range(1, self.vehicle_count + 1)]
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()

@@ -152,6 +152,15 @@ class SimulatorNode(Node):
             if ahead > 0.001:
                 self.runner.spin_for(ahead)  # serve parameter services while waiting
 
+    def _pass_stream(self, k: int, cursor: int):
+        """(scenario name, pass, message stream, first and last stamp) of pass ``k`` starting at ``cursor``."""
+        name, base, timed = self.runs[k % len(self.runs)]
+        pd = shift_stamps(base, cursor, sequence=k + 1)
+        if timed is None:
+            return (name, pd, messages.sensor_stream(pd, clock=True), *crossing_bounds_ns(pd))
+        first, last = (cursor + b for b in timed.bounds_ns())  # each sensor at its own rate (sensors.timing.*)
+        return name, pd, timed_stream(timed, cursor, clock=True), first, last
+
     def run(self, ok) -> int:
         if not self._wait_for_subscribers(ok):
             return 0
@@ -159,18 +168,11 @@ class SimulatorNode(Node):
         k = 0
         clock_pub = self.pubs[messages.CLOCK_TOPIC]
         while ok() and (self.values["passes"] == 0 or k < self.values["passes"]):
-            name, base, timed = self.runs[k % len(self.runs)]
-            pd = shift_stamps(base, cursor, sequence=k + 1)
+            name, pd, stream, first, last = self._pass_stream(k, cursor)
             last_rec = pd.vehicles[-1]
             off = int(np.searchsorted(last_rec.distance, pd.bridge_end, side="left"))
             off_ns = int(messages.seconds_to_ns(last_rec.stamps[min(off, len(last_rec) - 1) :][:1])[0])
             off_wall = None
-            first, last = crossing_bounds_ns(pd)
-            if timed is None:
-                stream = messages.sensor_stream(pd, clock=True)
-            else:  # each sensor at its own rate, offset and jitter (sensors.timing.*)
-                first, last = (cursor + b for b in timed.bounds_ns())
-                stream = timed_stream(timed, cursor, clock=True)
             self.current = self.diag.status(
                 "pass",
                 OK,
