@@ -3,8 +3,13 @@
 The sync node's pure-Python core (no rclpy); the offline ``assess BAG`` path uses the same class,
 so live and offline results see exactly the same samples.
 
-Samples arrive per vehicle and channel (``imu``, ``laser``, ``odom``) with integer-ns stamps. The
-three channels of one vehicle are joined by stamp into rows. Vehicle ``i``'s window runs from the
+Samples arrive per vehicle and channel (``imu``, ``laser``, ``odom``) with integer-ns stamps. Each
+channel's stamps are screened first: a stamp more than ``stamp_jump`` from the channel's newest is
+held; four in order are a new stream time (backwards: a restart, which drops the open pass and is
+reported in ``notices``; forwards: a pause), a single one is refused (``future`` / ``foreign``). The
+laser and the odometry are then resampled at the vehicle's IMU stamps (``resampling.Aligner``: cubic
+for the range, linear for the counts, exact where the stamps coincide, refused across gaps beyond
+``max_gap``), giving one row per IMU sample. Vehicle ``i``'s window runs from the
 last row with tire-count distance < ``bridge_start - margin`` to its first row with distance >
 ``bridge_start + bridge_length + margin`` (both included), widened by ``extension`` seconds of
 rows before it, and after it only when the estimator will fit that vehicle's positions over
@@ -19,13 +24,16 @@ from the full record (live and offline MACs agree). Both set the latency: the pa
 ``margin / speed`` after the last vehicle leaves the bridge (plus ``extension`` when it is needed).
 
 Faults (counted per vehicle always; they drop the open pass when they hit a vehicle that takes
-part in it): lost samples (a gap in stamps > 1.5 x the nominal period learnt from the stream),
+part in it): lost samples (a gap in stamps > 1.5 x the nominal period learnt from each channel),
 late samples (a stamp that falls in an earlier gap), duplicate stamps, stamps going backwards, NaN
 values, odometry jumps (a step > ``max_odom_step`` or backwards inside the window), a vehicle
 falling silent (no message for ``timeout`` s of stream time while the others go on; with a
 ``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time, so that a topic
 lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
-missing from the convoy (no message since the pass opened), messages on an unexpected frame_id. A
+missing from the convoy (no message since the pass opened), one channel silent while the others go on
+(with a wall clock after 5 s of wall time too), messages on an unexpected frame_id, infinite values,
+stamp jumps and resampling gaps. Passes whose stamps reach 2**53 ns (epoch time) carry them relative
+to ``PassData.stamp_origin_ns``, so their float seconds stay exact. A
 dropped pass is reported at once with a reason naming the vehicle and the fault; the convoy's
 remaining samples of that crossing are skipped and the next crossing is assembled normally. A new
 crossing starts when a vehicle's odometry falls back below ``bridge_start - margin`` (the
@@ -34,6 +42,8 @@ simulator restarts the route for every pass).
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 from collections import deque
 from collections.abc import Callable
@@ -46,10 +56,21 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation.pipeline import EstimatorConfig, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
+from bridge_monitor.resampling import INTERPOLATION, Aligner
 
 CHANNELS = ("imu", "laser", "odom")
-_BIT = {"imu": 1, "laser": 2, "odom": 4}
-_ALL = 7
+#: Default frame ids ({i} = vehicle number), as the simulator publishes them (``child``: odometry child frame).
+FRAMES = {
+    "imu": "vehicle_{i}/imu_link",
+    "laser": "vehicle_{i}/laser_link",
+    "odom": messages.ROUTE_FRAME,
+    "child": "vehicle_{i}/base_link",
+}
+_NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
+_EXACT_NS = 2**53  # integer ns exact in float64 below this
+_CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
+_STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
+_PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
 _NS = 1_000_000_000
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
@@ -64,12 +85,21 @@ class VehicleStats:
     late: int = 0
     duplicate: int = 0
     backwards: int = 0
-    nan: int = 0
+    nan: int = 0  # NaN or infinite values
     odom_jumps: int = 0
     bad_frame: int = 0
+    future: int = 0  # isolated stamps more than stamp_jump ahead of their channel: refused
+    foreign: int = 0  # isolated stamps more than stamp_jump behind (another stream on the topic)
+    restarts: int = 0  # confirmed stamp restarts of a channel (a new run, a bag loop, a clock jump back)
+    gaps: int = 0  # IMU samples not resampled: another channel's samples around them too far apart
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
+
+    @property
+    def faulty(self) -> int:
+        """Samples counted as faulty (restarts are events, not faulty samples)."""
+        return sum(v for k, v in self.__dict__.items() if k not in ("received", "restarts"))
 
 
 @dataclass
@@ -88,36 +118,70 @@ class PassOutcome:
 
 
 class _Channel:
-    __slots__ = ("gaps", "last", "period")
+    __slots__ = ("gaps", "held", "last", "period", "wall")
 
     def __init__(self):
-        self.last = None  # newest stamp [ns]
+        self.last = None  # newest accepted stamp [ns]
+        self.wall = None  # wall_clock() when it arrived
         self.period = None  # nominal period learnt from the stream [ns]
         self.gaps: list[tuple[int, int]] = []  # recent (lo, hi) gaps, exclusive
+        self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
 
 
 class _Vehicle:
-    __slots__ = ("ch", "end_ns", "frames", "index", "last_ns", "last_wall", "pre", "prev_dist", "rows", "state",
+    __slots__ = ("align", "ch", "done_seq", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "state",
                  "stats", "win")
 
-    def __init__(self, index: int):
+    def __init__(self, index: int, frames: dict[str, str], align: Aligner):
         self.index = index
         self.ch = {c: _Channel() for c in CHANNELS}
-        self.rows: dict[int, list] = {}  # stamp -> [sf, range, dist, speed, mask]
+        self.align = align
         self.state = _APPROACH
+        self.done_seq = -1  # the pass in which this vehicle last completed its window
         self.prev_dist = None
         self.pre: deque = deque()  # (stamp, row) before the window, for the extension
         self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
         self.last_ns = None  # newest stamp on any channel
-        self.last_wall = None  # wall_clock() when it arrived
         self.stats = VehicleStats()
         self.win: list[list] = [[], [], [], [], []]  # stamps, sf, range, dist, speed
-        self.frames = {
-            "imu": messages.imu_frame(index),
-            "laser": messages.laser_frame(index),
-            "odom": messages.ROUTE_FRAME,
-            "child": messages.base_frame(index),
-        }
+        self.frames = {k: f.format(i=index) for k, f in frames.items()}
+
+    def reset(self) -> None:
+        """A new stream: forget the crossing in progress."""
+        self.state = _APPROACH
+        self.prev_dist = None
+        self.last_ns = None
+        self.pre.clear()
+        for w in self.win:
+            w.clear()
+
+
+def _frames(frames: dict[str, str] | None) -> dict[str, str]:
+    out = dict(FRAMES)
+    for k, f in (frames or {}).items():
+        if k not in FRAMES:
+            raise InputError(f"frames: unknown key {k!r} (expected {', '.join(FRAMES)})")
+        try:
+            f.format(i=1)
+        except (KeyError, IndexError, ValueError, AttributeError) as exc:
+            raise InputError(f"frames.{k}: {f!r} is not a frame id template with {{i}}: {exc}") from None
+        out[k] = f
+    return out
+
+
+def _check_config(vehicle_count, bridge_length, margin, crop, extension, **positive) -> None:
+    if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
+        raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
+    if not bridge_length > 0:
+        raise InputError(f"bridge_length must be > 0 m, got {bridge_length!r}")
+    if not margin >= crop:
+        raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
+                         f"got {margin!r}")
+    for name, val in positive.items():
+        if not val > 0:
+            raise InputError(f"{name} must be > 0, got {val!r}")
+    if not extension >= 0:
+        raise InputError(f"extension must be >= 0 s, got {extension!r}")
 
 
 class PassAssembler:
@@ -134,36 +198,43 @@ class PassAssembler:
         extension: float = FIT_EXTENSION_S,
         estimator_config: EstimatorConfig | None = None,
         wall_clock: Callable[[], int] | None = None,
+        *,
+        stamp_jump: float = 1.0,
+        max_gap: float = 0.02,
+        buffer: float = 10.0,
+        frames: dict[str, str] | None = None,
+        convoy_id: str = "",
+        laser_interpolation: str = "cubic",
     ):
-        if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
-            raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
-        if not bridge_length > 0:
-            raise InputError(f"bridge_length must be > 0 m, got {bridge_length!r}")
         self.estimator_config = estimator_config or EstimatorConfig()
-        crop = self.estimator_config.integration_margin_m
-        if not margin >= crop:
-            raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
-                             f"got {margin!r}")
-        if not timeout > 0:
-            raise InputError(f"timeout must be > 0 s, got {timeout!r}")
-        if not max_odom_step > 0:
-            raise InputError(f"max_odom_step must be > 0 m, got {max_odom_step!r}")
+        _check_config(vehicle_count, bridge_length, margin, self.estimator_config.integration_margin_m, extension,
+                      timeout=timeout, max_odom_step=max_odom_step, stamp_jump=stamp_jump, max_gap=max_gap,
+                      buffer=buffer)
+        if laser_interpolation not in INTERPOLATION:
+            raise InputError(f"laser_interpolation must be one of {', '.join(INTERPOLATION)}, "
+                             f"got {laser_interpolation!r}")
         self.vehicle_count = int(vehicle_count)
         self.bridge_start = float(bridge_start)
         self.bridge_length = float(bridge_length)
         self.margin = float(margin)
         self.timeout_ns = round(timeout * _NS)
         self.max_odom_step = float(max_odom_step)
-        if not extension >= 0:
-            raise InputError(f"extension must be >= 0 s, got {extension!r}")
         self.extension = float(extension)
+        self._jump_ns = round(stamp_jump * _NS)
         # In integer ns, like the estimator's fit_slice: a row exactly ``extension`` away is in on every path.
         self._ext_ns = round(self.extension * _NS)
         self._keep_ns = self._ext_ns + _NS  # pre-window rows kept
         self._lo = self.bridge_start - self.margin
         self._hi = self.bridge_start + self.bridge_length + self.margin
-        self.vehicles = [_Vehicle(i) for i in range(1, self.vehicle_count + 1)]
+        fr = _frames(frames)
+        self.convoy_id = str(convoy_id)
+        if self.convoy_id:  # every frame id carries the convoy's prefix
+            fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
+        gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
+        self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns, laser_interpolation))
+                         for i in range(1, self.vehicle_count + 1)]
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()
+        self.notices: list[str] = []  # stream events worth a warning (restarts); see pop_notices()
         self.sequence = 0  # crossings opened so far
         self.passes_ok = 0
         self.passes_dropped = 0
@@ -171,15 +242,17 @@ class PassAssembler:
         self._open_ns = 0
         self._wall = wall_clock
         self._open_wall = 0
+        self._wall_prev = wall_clock() if wall_clock is not None else 0
+        self._stalled = 0
         self._now = None  # newest stamp from any vehicle
         self._checked = None
 
     # --- input ------------------------------------------------------------------------------
     def add_imu(self, vehicle: int, stamp_ns: int, frame_id: str, specific_force: float) -> None:
-        self._add(vehicle, "imu", stamp_ns, frame_id, 0, specific_force, None)
+        self._add(vehicle, "imu", stamp_ns, frame_id, specific_force, None)
 
     def add_range(self, vehicle: int, stamp_ns: int, frame_id: str, range_m: float) -> None:
-        self._add(vehicle, "laser", stamp_ns, frame_id, 1, range_m, None)
+        self._add(vehicle, "laser", stamp_ns, frame_id, range_m, None)
 
     def add_odom(
         self, vehicle: int, stamp_ns: int, frame_id: str, child_frame_id: str, distance: float, speed: float
@@ -189,7 +262,7 @@ class PassAssembler:
             v.stats.received += 1
             self._bad_frame(v, "odom", f"child_frame_id {child_frame_id!r}", v.frames["child"])
             return
-        self._add(vehicle, "odom", stamp_ns, frame_id, 2, distance, speed)
+        self._add(vehicle, "odom", stamp_ns, frame_id, distance, speed)
 
     def add_message(self, vehicle: int, kind: str, data) -> None:
         """Decode one CDR message of ``kind`` (imu | laser | odom) and add it."""
@@ -218,12 +291,16 @@ class PassAssembler:
         out, self.outcomes = self.outcomes, []
         return out
 
+    def pop_notices(self) -> list[str]:
+        out, self.notices = self.notices, []
+        return out
+
     def expire(self) -> None:
         """The stream stopped (no message for ``timeout`` s of wall time): drop an open pass,
         naming the first vehicle that has not finished."""
         if self._open:
             for v in self.vehicles:
-                if v.state != _DONE:
+                if v.done_seq != self.sequence:
                     self._fault(v, f"fell silent: the stream stopped after t={_s(v.last_ns)} s")
                     return
 
@@ -243,14 +320,68 @@ class PassAssembler:
     def _in_pass(self, v: _Vehicle) -> bool:
         return v.state == _ON or v.state == _TAIL or (self._open and v.state == _APPROACH)
 
-    def _add(self, vehicle, kind, t, frame_id, slot, value, speed) -> None:
-        v = self._vehicle(vehicle)
-        st = v.stats
-        st.received += 1
+    def _add(self, vehicle, kind, t, frame_id, value, speed) -> None:
+        v = self.vehicles[vehicle - 1] if 1 <= vehicle <= self.vehicle_count else self._vehicle(vehicle)
+        v.stats.received += 1
         if frame_id != v.frames[kind]:
             self._bad_frame(v, kind, f"frame_id {frame_id!r}", v.frames[kind])
             return
         ch = v.ch[kind]
+        last = ch.last
+        if last is None or (not ch.held and -self._jump_ns <= t - last <= self._jump_ns) \
+                or self._screen(v, kind, ch, t, value, speed):
+            self._accept(v, kind, ch, t, value, speed)
+
+    def _screen(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> bool:
+        """True for a sample within ``stamp_jump`` of its channel's newest. A sample beyond it is held:
+        ``_CONFIRM`` consecutive such samples in order are a new stream time (a restart when backwards,
+        a pause when forwards) and are then added; a held sample followed by any other is refused."""
+        d = t - ch.last
+        j = self._jump_ns
+        held = ch.held
+        if -j <= d <= j:
+            if held:
+                self._refuse_held(v, kind, ch)
+            return True
+        if held and ((held[-1][0] > ch.last) != (d > 0) or not 0 < t - held[-1][0] <= j):
+            self._refuse_held(v, kind, ch)
+            held = ch.held
+        held.append((t, value, speed))
+        if len(held) >= _CONFIRM:
+            ch.held = []
+            if d < 0:
+                self._restart(v, kind, ch, held[0][0])
+            for x in held:
+                self._accept(v, kind, ch, *x)
+        return False
+
+    def _refuse_held(self, v: _Vehicle, kind: str, ch: _Channel) -> None:
+        held, ch.held = ch.held, []
+        for t, _, _ in held:
+            if t > ch.last:
+                v.stats.future += 1
+                self._event(v, f"stamp t={_s(t)} s on {kind} is {(t - ch.last) / _NS:.3f} s ahead of the "
+                               f"stream (newest {_s(ch.last)} s): refused")
+            else:
+                v.stats.foreign += 1
+                self._event(v, f"foreign sample on {kind}: t={_s(t)} s is {(ch.last - t) / _NS:.3f} s behind "
+                               f"the stream (another stream on the topic?)")
+
+    def _restart(self, v: _Vehicle, kind: str, ch: _Channel, t: int) -> None:
+        v.stats.restarts += 1
+        text = (f"stamps restarted on {kind}: t={_s(t)} s after {_s(ch.last)} s (a new run, a bag loop or a "
+                f"clock jump back); a new stream begins")
+        self.notices.append(f"vehicle_{v.index}: {text}")
+        if self._open:
+            self._fault(v, text)
+        ch.last = ch.wall = ch.period = None
+        ch.gaps.clear()
+        v.align.reset(kind)
+        v.reset()
+        self._now = self._checked = None
+
+    def _accept(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> None:
+        st = v.stats
         last = ch.last
         if last is not None and t <= last:
             if t == last:
@@ -263,56 +394,71 @@ class PassAssembler:
                 st.backwards += 1
                 self._event(v, f"stamp went backwards on {kind}: t={_s(t)} s after {_s(last)} s")
             return
-        if value != value or (speed is not None and speed != speed):
+        if not (math.isfinite(value) and (speed is None or math.isfinite(speed))):
             st.nan += 1
-            self._event(v, f"NaN {('specific_force', 'laser range', 'odometry')[slot]} at t={_s(t)} s")
+            what = "NaN" if value != value or speed != speed else "infinite"
+            self._event(v, f"{what} {_NAMES[kind]} at t={_s(t)} s")
             ch.last = t
             return
         if last is not None:
-            d = t - last
-            p = ch.period
-            if p is None or d < p:
-                ch.period = p = d if p is None or d > p // 2 else p
-            if d > p + (p >> 1):
-                if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and not self._in_pass(v)):
-                    pass  # a pause between crossings: nothing lost
-                else:
-                    n = max(1, round(d / p) - 1)
-                    st.lost += n
-                    ch.gaps.append((last, t))
-                    del ch.gaps[:-16]
-                    self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
+            d, p = t - last, ch.period
+            if p is None or d < p or d > p + (p >> 1):
+                self._check_gap(v, kind, ch, d, last, t)
         ch.last = t
+        if self._wall is not None:
+            w = self._wall()
+            if w - self._wall_prev > _STALL_NS:
+                self._stalled += w - self._wall_prev
+            self._wall_prev = w
+            ch.wall = w - self._stalled
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
-            if self._wall is not None:
-                v.last_wall = self._wall()
-        row = v.rows.get(t)
-        if row is None:
-            row = v.rows[t] = [0.0, 0.0, 0.0, 0.0, 0]
-        row[slot] = value
-        if speed is not None:
-            row[3] = speed
-        row[4] |= _BIT[kind]
-        if row[4] == _ALL:
-            del v.rows[t]
-            if len(v.rows) > 64:  # rows older than a complete one miss a lost channel
-                for k in [k for k in v.rows if k < t]:
-                    del v.rows[k]
-            self._row(v, t, row)
+        al = v.align
+        if al.add(kind, t, value, speed):
+            rows, issues = al.rows()
+            for text in issues:
+                st.gaps += 1
+                self._event(v, text)
+            for tr, row in rows:
+                self._row(v, tr, row)
         if self._now is None or t > self._now:
             self._now = t
             if self._open and (self._checked is None or t - self._checked >= 10_000_000):
                 self._checked = t
                 self._check_silence(t)
 
+    def _active_wall(self) -> int:
+        """The wall clock [ns] less the time this process received nothing at all for over _STALL_NS (a stall
+        of the process or of the whole stream is not a channel falling silent; the node's watchdog sees
+        a stream that stops)."""
+        w = self._wall()
+        if w - self._wall_prev > _STALL_NS:
+            self._stalled += w - self._wall_prev
+        self._wall_prev = w
+        return w - self._stalled
+
+    def _check_gap(self, v: _Vehicle, kind: str, ch: _Channel, d: int, last: int, t: int) -> None:
+        p = ch.period
+        if p is None or d < p:
+            ch.period = p = d if p is None or d > p // 2 else p
+        if d > p + (p >> 1):
+            if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and v.state == _APPROACH):
+                return  # a pause between crossings: nothing lost
+            n = max(1, round(d / p) - 1)
+            v.stats.lost += n
+            ch.gaps.append((last, t))
+            del ch.gaps[:-16]
+            self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
+
     def _row(self, v: _Vehicle, t: int, row: list) -> None:
         dist = row[2]
         prev = v.prev_dist
         v.prev_dist = dist
         if (prev is None or dist < prev) and dist < self._lo and v.state in (_DONE, _SKIP, _APPROACH):
-            if self._open and v.state == _DONE:  # a new crossing starts before the last one ended
-                u = next(u for u in self.vehicles if u.state != _DONE)
+            if self._open and v.done_seq == self.sequence and self._wall is None:
+                # A new crossing starts before the last one ended. Offline (topics merged by stamp) that ends
+                # it; live, a topic may lag, so the last one may still complete until this vehicle's window.
+                u = next(u for u in self.vehicles if u.done_seq != self.sequence)
                 self._fault(u, self._silence(u, t))
             v.state = _APPROACH  # the route restarted: a new crossing
             v.pre.clear()
@@ -330,7 +476,17 @@ class PassAssembler:
                 pre.append((t, row))
                 while pre[0][0] < t - self._keep_ns:
                     pre.popleft()
+            elif not v.pre and dist > self._hi:
+                return  # still past the bridge from the last crossing (a lagging topic): wait for its restart
+            elif not v.pre:  # the stream starts inside the window: no sample before it
+                v.state = _SKIP
+                self._fault(v, f"joined the crossing at {dist:.3f} m, inside the window [{self._lo:.3f}, "
+                               f"{self._hi:.3f}] m (no sample before it)")
+                return
             else:
+                if self._open and v.done_seq == self.sequence:  # a new crossing before the last one ended
+                    u = next(u for u in self.vehicles if u.done_seq != self.sequence)
+                    self._fault(u, self._silence(u, t))
                 v.state = _ON
                 for w in v.win:
                     w.clear()
@@ -368,7 +524,8 @@ class PassAssembler:
 
     def _done(self, v: _Vehicle) -> None:
         v.state = _DONE
-        if self._open and all(u.state == _DONE for u in self.vehicles):
+        v.done_seq = self.sequence
+        if self._open and all(u.done_seq == self.sequence for u in self.vehicles):
             self._complete()
 
     @staticmethod
@@ -388,7 +545,7 @@ class PassAssembler:
         self._open = True
         self._open_ns = t
         if self._wall is not None:
-            self._open_wall = self._wall()
+            self._open_wall = self._active_wall()
         self._checked = t
 
     def _silence(self, v: _Vehicle, now: int) -> str:
@@ -396,20 +553,49 @@ class PassAssembler:
             return f"missing from the convoy (no message since the pass began at t={_s(self._open_ns)} s)"
         return f"fell silent (no message for {(now - v.last_ns) / _NS:.3f} s after t={_s(v.last_ns)} s)"
 
+    def _silent_channels(self, v: _Vehicle, now: int) -> list[tuple[str, bool, int, float]]:
+        """(kind, missing, last stamp, wall silence [ns]) of the channels silent for ``timeout`` of stream
+        time (and of wall time, with a wall clock). A channel whose newest stamp is ahead of ``now`` by more
+        than a stamp jump belongs to a stream that ended (the others restarted): missing."""
+        out = []
+        for kind, ch in v.ch.items():
+            last = ch.last
+            missing = last is None or last < self._open_ns or last > now + self._jump_ns
+            if missing:
+                last = self._open_ns
+            if now - last <= self.timeout_ns:
+                continue
+            quiet = 0.0
+            if self._wall is not None:
+                quiet = self._active_wall() - (self._open_wall if missing else ch.wall)
+                if quiet <= self.timeout_ns:
+                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
+            out.append((kind, missing, last, quiet))
+        return out
+
     def _check_silence(self, now: int) -> None:
         for v in self.vehicles:
-            if v.state == _DONE:
+            if v.done_seq == self.sequence:
                 continue
-            missing = v.last_ns is None or v.last_ns < self._open_ns
-            last = self._open_ns if missing else v.last_ns
-            if now - last > self.timeout_ns:
-                if self._wall is not None and self._wall() - (self._open_wall if missing else v.last_wall) \
-                        <= self.timeout_ns:
-                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
+            silent = self._silent_channels(v, now)
+            if len(silent) == len(CHANNELS):
                 self._fault(v, self._silence(v, now))
+                return
+            # One channel silent while the vehicle's others go on: with a wall clock, only after
+            # _PARTIAL_WALL_NS of wall time too, since a flooded node can lag on one topic for a second.
+            silent = [x for x in silent if self._wall is None or x[3] > max(self.timeout_ns, _PARTIAL_WALL_NS)]
+            if silent:
+                kind, missing, last, _ = silent[0]
+                self._fault(v, f"{kind} missing (no {kind} message since the pass began at t={_s(last)} s)"
+                            if missing else f"fell silent on {kind} (no {kind} message for "
+                            f"{(now - last) / _NS:.3f} s after t={_s(last)} s)")
                 return
 
     def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str) -> None:
+        if self.convoy_id and got.endswith(expected[len(self.convoy_id):] + "'"):
+            v.stats.foreign += 1  # the right frame of another convoy
+            self._event(v, f"foreign sample on {kind}: {got} is not convoy {self.convoy_id!r}'s")
+            return
         v.stats.bad_frame += 1
         self._event(v, f"unexpected {got} on {kind} (expected {expected!r})")
 
@@ -424,19 +610,24 @@ class PassAssembler:
         self.outcomes.append(PassOutcome(self.sequence, None, reason, v.index, [reason]))
         self.passes_dropped += 1
         self._open = False
-        for u in self.vehicles:  # skip the rest of this crossing
-            if u.state != _DONE:
+        for u in self.vehicles:  # skip the rest of this crossing (not the next one some have begun)
+            if u.state != _DONE and u.done_seq != self.sequence:
                 u.state = _SKIP
             for w in u.win:
                 w.clear()
 
     def _complete(self) -> None:
+        ends = [v.win[0][-1] for v in self.vehicles if v.win[0]]
+        lead = self.vehicles[0].win[0]
+        # Stamps below 2**53 ns are exact as float seconds; larger ones (epoch time) are made relative to
+        # a whole second before the pass, carried as the pass's stamp_origin_ns.
+        origin = 0 if not ends or max(ends) < _EXACT_NS or not lead else lead[0] // _NS * _NS
         recs = []
         for v in self.vehicles:
             w = v.win
             recs.append(
                 VehicleRecord(
-                    stamps=ns_to_seconds(np.array(w[0], dtype=np.int64)),
+                    stamps=ns_to_seconds(np.array(w[0], dtype=np.int64) - origin),
                     specific_force=np.array(w[1], dtype=np.float64),
                     laser_range=np.array(w[2], dtype=np.float64),
                     distance=np.array(w[3], dtype=np.float64),
@@ -445,7 +636,7 @@ class PassAssembler:
             )
             for x in w:
                 x.clear()
-        pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence)
+        pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence, stamp_origin_ns=origin)
         self.outcomes.append(PassOutcome(self.sequence, pd))
         self.passes_ok += 1
         self._open = False
@@ -457,19 +648,22 @@ def _s(ns) -> str:
 
 def shift_stamps(pass_data: PassData, offset_ns: int, sequence: int | None = None) -> PassData:
     """The same pass with every stamp moved by ``offset_ns`` (exact in integer ns), so that
-    consecutive passes published by the simulator node keep stamps and /clock increasing."""
-    recs = []
-    for r in pass_data.vehicles:
-        ns = messages.seconds_to_ns(r.stamps) + int(offset_ns)
-        recs.append(VehicleRecord(ns_to_seconds(ns), r.specific_force, r.laser_range, r.distance, r.speed))
+    consecutive passes published by the simulator node keep stamps and /clock increasing. When the
+    shifted stamps reach 2**53 ns (epoch time), the offset goes into ``stamp_origin_ns`` instead."""
     seq = pass_data.sequence if sequence is None else sequence
-    return PassData(tuple(recs), pass_data.bridge_start, pass_data.bridge_length, seq)
+    origin = int(pass_data.stamp_origin_ns) + int(offset_ns)
+    recs = pass_data.vehicles
+    if abs(origin) < _EXACT_NS // 2:
+        recs = tuple(VehicleRecord(ns_to_seconds(messages.seconds_to_ns(r.stamps) + origin), r.specific_force,
+                                   r.laser_range, r.distance, r.speed) for r in recs)
+        origin = 0
+    return dataclasses.replace(pass_data, vehicles=tuple(recs), sequence=seq, stamp_origin_ns=origin)
 
 
 def crossing_bounds_ns(pass_data: PassData) -> tuple[int, int]:
-    """(first, last) stamp [ns] of a pass over all vehicles."""
+    """(first, last) absolute stamp [ns] of a pass over all vehicles."""
     firsts = [int(messages.seconds_to_ns(r.stamps[:1])[0]) for r in pass_data.vehicles if len(r)]
     lasts = [int(messages.seconds_to_ns(r.stamps[-1:])[0]) for r in pass_data.vehicles if len(r)]
     if not firsts:
         raise InputError("the pass has no samples")
-    return min(firsts), max(lasts)
+    return min(firsts) + pass_data.stamp_origin_ns, max(lasts) + pass_data.stamp_origin_ns
