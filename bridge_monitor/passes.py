@@ -31,7 +31,8 @@ falling silent (no message for ``timeout`` s of stream time while the others go 
 ``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time, so that a topic
 lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
 missing from the convoy (no message since the pass opened), one channel silent while the others go on
-(with a wall clock after 5 s of wall time too), messages on an unexpected frame_id, infinite values,
+(with a wall clock after 5 s of wall time too), messages on an unexpected frame_id, infinite values
+(except a laser's +-inf, REP-117's no return, which is carried to the estimator as a missing sample),
 stamp jumps and resampling gaps. Passes whose stamps reach 2**53 ns (epoch time) carry them relative
 to ``PassData.stamp_origin_ns``, so their float seconds stay exact. A
 dropped pass is reported at once with a reason naming the vehicle and the fault; the convoy's
@@ -394,7 +395,8 @@ class PassAssembler:
                 st.backwards += 1
                 self._event(v, f"stamp went backwards on {kind}: t={_s(t)} s after {_s(last)} s")
             return
-        if not (math.isfinite(value) and (speed is None or math.isfinite(speed))):
+        finite = math.isfinite(value) or (kind == "laser" and math.isinf(value))  # REP-117: +-inf = no return
+        if not (finite and (speed is None or math.isfinite(speed))):
             st.nan += 1
             what = "NaN" if value != value or speed != speed else "infinite"
             self._event(v, f"{what} {_NAMES[kind]} at t={_s(t)} s")

@@ -18,6 +18,7 @@ All stamps are integer nanoseconds.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 AUX = ("laser", "odom")
@@ -123,7 +124,9 @@ def _at(q: deque, t: int, max_gap_ns: int = 0):
     t1 = q[1][0]  # exists: the caller checked that the newest sample is at or after t
     f = (t - t0) / (t1 - t0)
     a, b = q[0], q[1]
-    return tuple(a[k] + (b[k] - a[k]) * f for k in range(1, len(a))), t1 - t0
+    # a laser no-return (+-inf, REP-117) on either side leaves the resampled range missing (+inf), never NaN
+    return tuple(a[k] + (b[k] - a[k]) * f if math.isfinite(a[k]) and math.isfinite(b[k]) else math.inf
+                 for k in range(1, len(a))), t1 - t0
 
 
 def _at_cubic(q: deque, t: int, max_gap_ns: int):
@@ -138,8 +141,9 @@ def _at_cubic(q: deque, t: int, max_gap_ns: int):
         return q[b][1:], 0
     if tb > t:
         return None
-    if b == 0 or len(q) < 4 or q[1][0] - q[0][0] > max_gap_ns or q[3][0] - q[2][0] > max_gap_ns:
-        q2 = deque((q[b], q[b + 1]))
+    if (b == 0 or len(q) < 4 or q[1][0] - q[0][0] > max_gap_ns or q[3][0] - q[2][0] > max_gap_ns
+            or not all(math.isfinite(p[1]) for p in (q[0], q[1], q[2], q[3]))):
+        q2 = deque((q[b], q[b + 1]))  # a no-return (+-inf) in the stencil: only the bracket may be missing
         return _at(q2, t)
     x = [p[0] - t for p in (q[0], q[1], q[2], q[3])]
     v = 0.0

@@ -111,7 +111,8 @@ SCHEMA: tuple[Key, ...] = (
 )
 SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 #: The datasheet sensor models (all off by default), see docs/simulation.md.
-DATASHEET_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odometry.")
+#: Sections whose keys, when left at their "off" default, to_yaml omits (bags stay byte-identical).
+DATASHEET_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odometry.", "sensors.timing.")
 SPECIAL_KEYS = ("name", "bridge.damage", "road.profile")
 
 #: Input bounds: refused with a one-line error instead of exhausting time or memory.

@@ -263,14 +263,47 @@ def test_laser_stamps_a_little_after_the_imus_give_a_pass():
     assert got.valid and abs(got.mac_mean - ideal.mac_mean) < 1e-4
 
 
-def test_non_finite_values_are_invalid_samples():
+def test_a_laser_no_return_is_carried_and_filled_by_the_estimator():
+    """REP-117: a Range of +inf is a measurement ("no return"): the sync core carries it, the estimator
+    fills it as a missing sample, exactly as offline."""
     p = synthetic_pass(seed=19)
     s = _stream(p)
     k = _mid(s, "vehicle_4/laser")
     s[k] = (s[k][0], s[k][1], s[k][2], m.encode_range(s[k][0], 4, math.inf))
     asm = PassAssembler(4, BS, BL)
     out = asm.feed(s)
-    assert not out[0].ok and "infinite laser range" in out[0].reason and asm.stats()[3].nan == 1
+    assert out[0].ok and asm.stats()[3].nan == 0
+    ranges = out[0].pass_data.vehicles[3].laser_range
+    assert np.isinf(ranges).sum() == 1
+    a = estimate(out[0].pass_data)
+    assert a.valid and a.window["missing_samples_filled"] == 1
+
+
+def test_resampling_across_a_no_return_gives_a_missing_sample_never_nan():
+    p = synthetic_pass(seed=19)
+    s = []
+    for t, topic, typ, data in _stream(p):
+        if topic.endswith("/laser"):  # laser 0.3 ms after the IMU: resampled onto the IMU clock
+            stamp, _, r = m.decode_range(data)
+            t, data = stamp + 300_000, m.encode_range(stamp + 300_000, int(topic.split("/")[0].split("_")[1]), r)
+        s.append((t, topic, typ, data))
+    k = _mid(s, "vehicle_2/laser")
+    s[k] = (s[k][0], s[k][1], s[k][2], m.encode_range(s[k][0], 2, math.inf))
+    s.sort(key=lambda x: x[0])
+    out = PassAssembler(4, BS, BL).feed(s)
+    ranges = out[0].pass_data.vehicles[1].laser_range
+    assert out[0].ok and not np.isnan(ranges).any()
+    assert 1 <= np.isinf(ranges).sum() <= 2  # only the IMU stamps bracketed by the no-return
+
+
+def test_an_infinite_acceleration_is_an_invalid_sample():
+    p = synthetic_pass(seed=19)
+    s = _stream(p)
+    k = _mid(s, "vehicle_4/imu")
+    s[k] = (s[k][0], s[k][1], s[k][2], m.encode_imu(s[k][0], 4, math.inf))
+    asm = PassAssembler(4, BS, BL)
+    out = asm.feed(s)
+    assert not out[0].ok and "infinite" in out[0].reason and asm.stats()[3].nan == 1
 
 
 def test_configured_frame_ids():
