@@ -263,5 +263,5 @@ def crossing_time(t: np.ndarray, x: np.ndarray, x0: float) -> float:
 
 
 def position_spline(x: np.ndarray, values: np.ndarray) -> CubicSpline:
-    """Cubic spline of a vehicle's signal against its own position (NOTES: linear leaves roughness)."""
+    """Cubic spline of a vehicle's signal against its own position (linear leaves roughness: docs/measured_facts.md)."""
     return CubicSpline(x, values, axis=-1)

@@ -1,6 +1,6 @@
 """Road roughness profiles from the PSD of Eq. 39 with the Table 4 grades.
 
-Units (NOTES): Omega in cycle/m, alpha in cm^2/(cycle/m), so S [m^2/(cycle/m)] =
+Units (docs/measured_facts.md): Omega in cycle/m, alpha in cm^2/(cycle/m), so S [m^2/(cycle/m)] =
 1e-4 * alpha / (Omega^xi + eta^xi). A profile is a sum of cosines with random phases on
 the frequency lines n * dOmega inside [OMEGA_MIN, OMEGA_MAX], synthesised by an inverse
 FFT on a fixed periodic grid anchored at ROAD_ORIGIN, so the same seed gives the same
@@ -22,7 +22,7 @@ GRADES = {"EG": (0.001, 0.05, 2.00), "GD": (0.003, 0.02, 2.50), "ST": (0.0098, 0
 NAMED_SEEDS = {f"{g}{i}": 1000 * (k + 1) + i for k, g in enumerate(GRADES) for i in (1, 2, 3)}
 
 OMEGA_MIN = 0.01  # cycle/m (100 m wavelength)
-OMEGA_MAX = 10.0  # cycle/m (10 cm wavelength; NOTES: content up to 10 cycle/m matters)
+OMEGA_MAX = 10.0  # cycle/m (10 cm wavelength; content up to 10 cycle/m matters)
 GRID_STEP = 0.01  # m
 PERIOD = 2048.0  # m: the synthesised road repeats after this length
 ROAD_ORIGIN = -200.0  # m, route frame: the grid starts here

@@ -64,7 +64,8 @@ def pass_case(scenario: str, overrides: list[str]) -> list[dict]:
     """One noise-free pass: the estimate, the exact MAC at the fixed points and F of the true coordinates.
 
     Also the averaged MAC with modes paired by best MAC (``mac_mean_best``), since with 5-6 vehicles
-    the singular-value order can differ from the mode order (NOTES.md); ``mac_mean`` is the paper's l-with-l.
+    the singular-value order can differ from the mode order (docs/measured_facts.md); ``mac_mean`` is the
+    paper's l-with-l.
     """
     from bridge_monitor.estimation import EstimatorConfig, correlation_degree, estimate
     from bridge_monitor.scenario import load_scenario

@@ -257,8 +257,8 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
     text.append("")
     text.append(
         "Our σ and means differ from the paper's because the noise model and the integration chain differ in "
-        "detail (NOTES.md: double integration turns white acceleration noise into a random walk that Eq. 7 "
-        "cannot remove), so the MAC distributions at the same nominal noise level are not the same."
+        "detail (docs/measured_facts.md; double integration turns white acceleration noise into a random walk "
+        "that Eq. 7 cannot remove), so the MAC distributions at the same nominal noise level are not the same."
     )
     clean = {r["state"]: r.get("mac_mean") for r in rows if r["level"] == 0 and r["status"] == "ok"}
     onset = [["0 (the fixed pass)", 1, fmt(clean.get("intact")), "-", fmt(clean.get("support_fixed")), "-"]]

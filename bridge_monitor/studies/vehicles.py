@@ -187,7 +187,7 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
     if r4["support_fixed"]:
         ours = r4["support_fixed"]["exact_mac_mean"]
         why.append(
-            f"our exact support_fixed value, {ours:.4f}, is a finite-element one (NOTES.md checked 0.9386 "
+            f"our exact support_fixed value, {ours:.4f}, is a finite-element one (docs/measured_facts.md: 0.9386 "
             f"independently with 300 Hermite elements); the paper's 0.9379 differs by "
             f"{PAPER_EXACT['support_fixed'] - ours:+.4f}, presumably from its own discretisation."
         )
@@ -195,7 +195,7 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         why.append(
             f"Our noise-free intact estimate is {PAPER_INTACT_ESTIMATE - r4['intact']['mac_mean']:.4f} below the "
             "paper's: with ideal fixed-point data Step 4 returns the exact MAC, so the loss comes from Steps 1-3 "
-            "(integration, resampling, and the Lagrange conversion with κ in the hundreds; NOTES.md)."
+            "(integration, resampling, and the Lagrange conversion with κ in the hundreds; docs/measured_facts.md)."
         )
     text += [" ".join(why), ""]
 
@@ -232,7 +232,8 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
     ]
     findings.append(
         "Pairing the estimated shapes with the baseline by best MAC instead of l with l changes the averaged MAC "
-        f"by more than 0.01 for: {', '.join(swapped)}; there the singular values are not in mode order (NOTES.md)."
+        f"by more than 0.01 for: {', '.join(swapped)}; there the singular values are not in mode order "
+        "(docs/measured_facts.md)."
         if swapped
         else "Pairing by best MAC instead of l with l changes no averaged MAC by more than 0.01."
     )

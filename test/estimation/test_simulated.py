@@ -1,5 +1,5 @@
 """Steps 1-4 on the vehicle-bridge interaction simulator (sensor outputs only), checked against its ground truth
-and the paper's / NOTES' exact MACs. Simulations are shared per session (conftest ``sim``)."""
+and the paper's and our FE's exact MACs. Simulations are shared per session (conftest ``sim``)."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def ideal_d(res):
     return res.modes.shapes(fixed) @ (q(grid) - q(grid + tau)).T, fixed
 
 
-# exact: the true mode shapes 1-3 at the quarter points against sines (NOTES, 300 Hermite elements: 0.9386)
+# exact: the true mode shapes 1-3 at the quarter points against sines (300 Hermite elements: 0.9386)
 # Step 4 from ideal D: the SVD returns ORTHOGONAL vectors, and the fixed-pinned shapes sampled at three points
 # are not orthogonal, so even ideal data gives a little less than the exact 0.9386 (0.928 measured).
 @pytest.mark.parametrize("name, exact, low, high", [("intact", 1.0, 0.999, 1.0), ("support_fixed", 0.9386, 0.92, 0.94)])
@@ -70,7 +70,7 @@ def test_default_scenario_noise_free(default_macs):
     assert abs(default_macs["stiffness_loss"].mac_mean - intact) <= 0.005
     assert default_macs["support_fixed"].mac_mean <= intact - 0.02
     assert default_macs["intact"].state == "consistent" and default_macs["support_fixed"].state == "deviates"
-    # Eq. 40 for the paper's layout (NOTES: ~360)
+    # Eq. 40 for the paper's layout (docs/measured_facts.md: ~360)
     assert 300 < default_macs["intact"].condition_number["max"] < 420
 
 

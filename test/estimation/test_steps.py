@@ -213,7 +213,7 @@ def test_conversion_is_exact_for_shapes_in_the_lagrange_space():
 
 
 def test_condition_number_of_the_paper_layout():
-    # NOTES: three points 1 m apart converted to the quarter points: kappa ~ 360 at worst
+    # docs/measured_facts.md: three points 1 m apart converted to the quarter points: kappa ~ 360 at worst
     fixed = fixed_points(30.0, 3)
     lead = np.linspace(9.5, 22.5, 500)
     _, kappa = conversion_operators(np.stack([lead, lead - 1, lead - 2], 1), fixed, 30.0, True)

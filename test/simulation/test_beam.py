@@ -24,7 +24,7 @@ def test_intact_frequencies_match_simply_supported_theory():
     n = np.arange(1, 6)
     exact = (n * np.pi / L) ** 2 * np.sqrt(EI / RHO_A) / (2 * np.pi)
     np.testing.assert_allclose(f, exact, rtol=0.005)
-    assert f[0] == pytest.approx(3.98, abs=0.01)  # NOTES: independent FE gives 3.98 Hz (paper quotes 3.96)
+    assert f[0] == pytest.approx(3.98, abs=0.01)  # 300 Hermite elements give 3.98 Hz (the paper quotes 3.96)
 
 
 @pytest.mark.parametrize("support", ["left", "right"])

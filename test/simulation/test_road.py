@@ -24,7 +24,7 @@ def test_profile_psd_matches_eq39_within_25_percent(name):
 
 
 def test_gd_units_match_iso_class_b_value():
-    # NOTES: GD at 0.1 cycle/m gives 0.93 cm^2/(cycle/m) = 93e-6 m^3.
+    # Table 4's units (docs/measured_facts.md): GD at 0.1 cycle/m gives 0.93 cm^2/(cycle/m) = 93e-6 m^3.
     assert psd(0.1, *GRADES["GD"]) == pytest.approx(93e-6, rel=0.01)
 
 

@@ -90,7 +90,7 @@ def test_intact_exceeds_support_fixed_on_average_over_the_profiles(quick_all):
 
 
 def test_exact_macs_are_the_papers(quick_all):
-    # Independent of the estimator: the FE mode shapes at the quarter points (NOTES: 0.9386 and 0.99994).
+    # Independent of the estimator: the FE mode shapes at the quarter points (0.9386 and 0.99994).
     rows = {r["state"]: r for r in read_csv(quick_all[0] / "vehicles.csv") if r["vehicles"] == "4"}
     assert float(rows["support_fixed"]["exact_mac_mean"]) == pytest.approx(0.938, abs=0.003)
     assert float(rows["stiffness_loss"]["exact_mac_mean"]) == pytest.approx(0.9999, abs=0.0002)
