@@ -58,16 +58,14 @@ def check_pass_count(n) -> int:
 def simulated_passes(result, n: int):
     """The simulated pass and n - 1 more with consecutive noise seeds (as ``simulate --out --passes``)."""
     seed = result.scenario["sensors.noise_seed"]
-    for k in range(n):
-        yield result.pass_data if k == 0 else result.with_noise_seed(seed + k)
+    for k in range(n):  # numbered 0..n-1, so a warning or a report names the pass (its seed is seed + k)
+        yield dataclasses.replace(result.pass_data if k == 0 else result.with_noise_seed(seed + k), sequence=k)
 
 
 def bag_passes(paths) -> list:
     """Every complete pass of the bags; refused crossings are warned about on stderr."""
-    try:
-        from bridge_monitor.rosbag_io import read_passes
-    except ImportError:
-        raise BridgeMonitorError("bag input is not available yet") from None
+    from bridge_monitor.rosbag_io import read_passes
+
     passes = []
     for path in paths:
         passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr)))
