@@ -118,7 +118,7 @@ def noise_case(scenario: str, overrides: list[str], level: float, seed0: int, co
     return rows
 
 
-def detection_case(scenario: str, overrides: list[str], method: str, seed0: int, count: int) -> list[dict]:
+def detection_case(scenario: str | dict, overrides: list[str], method: str, seed0: int, count: int) -> list[dict]:
     """``count`` passes of one fixed noise-free pass with the scenario's sensor noise drawn from seeds
     seed0 .. seed0+count-1 (``SimulationResult.with_noise_seed``), estimated by ``method``.
 

@@ -56,13 +56,20 @@ class Geometry:
     speed: float = 10.0
     speed_variation: float = 0.0
 
-    def overrides(self) -> list[str]:
-        """The convoy, GD1, trucks on; the approach grows with the convoy so that the leading vehicle always
-        counts the same distance from the start marker to the bridge as in the paper's convoy (20 m there)."""
-        approach = 17.0 + (self.vehicles - 1) * self.spacing
+    def approach(self, base: float = 20.0) -> float:
+        """The approach that gives the leading vehicle the distance from the start marker to the bridge it
+        has in the paper's convoy with ``base`` (20 m there): it grows with the convoy's length."""
+        return base - 3.0 + (self.vehicles - 1) * self.spacing
+
+    def convoy_overrides(self) -> list[str]:
         return [f"convoy.monitoring.count={self.vehicles}", f"convoy.monitoring.spacing={self.spacing}",
-                f"convoy.speed={self.speed}", f"convoy.speed_variation.amplitude={self.speed_variation}",
-                "convoy.trucks.enabled=true", "road.profile=GD1", f"road.approach_length={approach}"]
+                f"convoy.speed={self.speed}"]
+
+    def overrides(self) -> list[str]:
+        """The convoy, GD1, trucks on, the approach of ``approach()``, the speed variation."""
+        return self.convoy_overrides() + [f"convoy.speed_variation.amplitude={self.speed_variation}",
+                                          "convoy.trucks.enabled=true", "road.profile=GD1",
+                                          f"road.approach_length={self.approach()}"]
 
 
 PAPER = Geometry("paper (4 x 1 m, 10 m/s)")
@@ -152,6 +159,12 @@ def auc(negatives: np.ndarray, positives: np.ndarray) -> float:
     return float(np.mean(pos < neg) + 0.5 * np.mean(pos == neg))
 
 
+def roc_detection(negatives: np.ndarray, positives: np.ndarray, false_alarm: float) -> float:
+    """Detection rate where the ROC crosses ``false_alarm``: damaged MACs below the false-alarm quantile of
+    the intact ones. What a well-learned threshold gives, free of one small baseline's sampling luck."""
+    return float(np.mean(np.asarray(positives) < np.quantile(np.asarray(negatives), false_alarm)))
+
+
 def passes_needed(intact: np.ndarray, damaged: np.ndarray) -> int | str:
     """Passes per state for a two-sample t-test (alpha 0.05, power 0.8); 'inverted' when damaged >= intact."""
     delta = float(np.mean(intact) - np.mean(damaged))
@@ -168,14 +181,15 @@ def _as_assessments(rows: list[dict]) -> list[Assessment]:
                        sequence=r["seed"]) for r in rows]
 
 
-def evaluate(rows: list[dict]) -> dict | None:
+def evaluate(rows: list[dict], damages: tuple[str, ...] = DAMAGES) -> dict | None:
     """Scores of one (method, geometry, grade) group; None when a role has no valid pass.
 
     The baseline is learned from the training passes exactly as ``bridge-monitor baseline build`` does
     (``learn_baseline``: mean shapes of one half, threshold from the other half's MACs).
     """
+    states = ("intact", *damages)
     by_role = {role: [r for r in rows if r["role"] == role and r.get("status") == "ok" and r.get("valid")]
-               for role in ("train", *STATES)}
+               for role in ("train", *states)}
     if any(not v for v in by_role.values()):
         return None
     train = by_role["train"]
@@ -190,14 +204,16 @@ def evaluate(rows: list[dict]) -> dict | None:
         base = learn_baseline(_as_assessments(train * 2), length, 0.5)
         threshold = 1.0 - 1e-9
     macs = {s: held_out_macs(np.array([np.asarray(r["mode_shapes"], dtype=float).T for r in by_role[s]]),
-                             base.shapes) for s in STATES}
+                             base.shapes) for s in states}
     out = {"threshold": threshold, "macs": macs, "false_alarm": float(np.mean(macs["intact"] < threshold)),
            "invalid": sum(1 for r in rows if r.get("status") != "ok" or not r.get("valid"))}
-    for dmg in DAMAGES:
+    for dmg in damages:
         out[dmg] = {"auc": auc(macs["intact"], macs[dmg]), "detection": float(np.mean(macs[dmg] < threshold)),
+                    "roc_detection": roc_detection(macs["intact"], macs[dmg], FALSE_ALARM),
                     "passes": passes_needed(macs["intact"], macs[dmg]), "mean": float(np.mean(macs[dmg]))}
     out["intact_mean"] = float(np.mean(macs["intact"]))
-    out["sine_means"] = {st: float(np.mean([r["mac_mean"] for r in by_role[st]])) for st in STATES}
+    out["sine_means"] = {st: float(np.mean([r["mac_mean"] for r in by_role[st]])) for st in states}
+    out["condition_max"] = float(np.max([r["condition_max"] for r in by_role["intact"]]))
     return out
 
 
@@ -260,10 +276,10 @@ def _table(groups: dict) -> str:
     for (method, geom, grade), ev in groups.items():
         sf, sl = ev["support_fixed"], ev["stiffness_loss"]
         rows.append([method, geom, grade, fmt(ev["intact_mean"]), fmt(sf["mean"]), fmt(sf["auc"], 3),
-                     fmt(sf["detection"], 2), fmt(ev["false_alarm"], 2), sf["passes"], fmt(sl["auc"], 3),
-                     fmt(sl["detection"], 2), sl["passes"]])
-    header = ["method", "geometry", "sensors", "MAC intact", "MAC sf", "AUC sf", "det. sf", "FA", "passes sf",
-              "AUC sl", "det. sl", "passes sl"]
+                     fmt(sf["detection"], 2), fmt(ev["false_alarm"], 2), fmt(sf["roc_detection"], 2), sf["passes"],
+                     fmt(sl["auc"], 3), fmt(sl["detection"], 2), sl["passes"]])
+    header = ["method", "geometry", "sensors", "MAC intact", "MAC sf", "AUC sf", "det. sf", "FA", "det. sf (ROC)",
+              "passes sf", "AUC sl", "det. sl", "passes sl"]
     return md_table(header, rows)
 
 
@@ -298,7 +314,9 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         "`bridge-monitor baseline build` learns it (mean shapes of every other pass; the threshold is an order "
         f"statistic of the remaining passes' MACs for a {FALSE_ALARM:.0%} false alarm). {n_test} test passes "
         "per state. AUC: probability that a damaged pass has the lower MAC (0.5 = chance). det.: damaged passes "
-        "below the threshold; FA: intact test passes below it (the achieved false alarm). passes: per state for "
+        "below the threshold; FA: intact test passes below it (the achieved false alarm); det. (ROC): damaged "
+        "passes below the 5 % quantile of the intact test passes (what a well-learned threshold gives, free of "
+        "one small baseline's luck: its threshold is the lowest of 20 held-out MACs). passes: per state for "
         "a two-sample t-test at alpha 0.05, power 0.8 ('inverted': damaged MACs are not lower). sf = "
         "support_fixed, sl = stiffness_loss. GD1 road, trucks on, constant speed unless said. With ideal "
         "sensors every pass of a state is the same, so any change of the shapes is detected (AUC 1) and the "

@@ -83,3 +83,32 @@ def _shapes(row: dict) -> list[list[float]]:
 def _positions(row: dict) -> list[float]:
     keys = sorted((k for k in row if k.startswith("positions_m_")), key=lambda k: int(k.split("_")[-1]))
     return [float(row[k]) for k in keys]
+
+
+def test_design_ranks_convoys_and_prefers_separable_ones(tmp_path, capsys):
+    """Datasheet sensors at a constant speed: at 1 m and 3 m spacing the robust method separates a seized
+    support (AUC near 1, docs/robust.md); the paper method at 1 m does not (AUC near 0.5)."""
+    import json
+
+    from bridge_monitor.cli import main
+
+    common = ["design", "--scenario", "realistic", "--set", "convoy.speed_variation.amplitude=0", "--quick",
+              "--cache", str(tmp_path), "--json", "--jobs", "2"]
+    assert main(common + ["--spacings", "1,3"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    cands = doc["candidates"]
+    assert [c["spacing_m"] for c in cands] and {c["spacing_m"] for c in cands} == {1.0, 3.0}
+    assert all(c["usable"] and c["auc"] > 0.9 for c in cands)
+    keys = [(-c["detection"], c["passes_needed"]) for c in cands]
+    assert keys == sorted(keys)  # best first
+    assert main(common + ["--method", "paper", "--spacings", "1"]) == 0
+    paper = json.loads(capsys.readouterr().out)["candidates"][0]
+    assert paper["auc"] < 0.8
+
+
+def test_design_refuses_bad_bounds_in_one_line(capsys):
+    from bridge_monitor.cli import main
+
+    assert main(["design", "--vehicles", "four"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--vehicles" in err

@@ -1,0 +1,70 @@
+"""``bridge-monitor design``: rank candidate convoys by predicted detection of a seized support."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from bridge_monitor.cli.common import add_scenario_arguments, print_json
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import methods
+
+
+def _floats(text: str, what: str, integer: bool = False) -> tuple:
+    try:
+        values = tuple(int(v) if integer else float(v) for v in text.split(","))
+    except ValueError:
+        raise BridgeMonitorError(f"--{what}: expected a comma-separated list of numbers, got {text!r}") from None
+    if not values or any(v <= 0 for v in values):
+        raise BridgeMonitorError(f"--{what}: every value must be > 0, got {text!r}")
+    return values
+
+
+def register(sub) -> None:
+    p = sub.add_parser("design", help="rank candidate convoys by predicted detection of a seized support")
+    add_scenario_arguments(p)
+    p.add_argument("--method", choices=methods.names(), default="robust",
+                   help="estimation method (default robust: the paper method detects nothing with real sensors)")
+    p.add_argument("--vehicles", metavar="N,N", help="vehicle counts to try (default 4,5,6; --quick 4)")
+    p.add_argument("--spacings", metavar="M,M", help="spacings [m] to try (default 1,2,3,5; --quick 1,2,3)")
+    p.add_argument("--speeds", metavar="V,V", help="speeds [m/s] to try (default 5,10,15; --quick 10)")
+    p.add_argument("--quick", action="store_true", help="fewer candidates and passes")
+    p.add_argument("--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)")
+    p.add_argument("--cache", default="study-results/cache", metavar="DIR", help="case cache (default %(default)s)")
+    p.add_argument("--json", action="store_true", help="print the ranked candidates as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from bridge_monitor.studies import default_jobs
+    from bridge_monitor.studies.design import FALSE_ALARM, design
+
+    bounds = {}
+    for key, opt, integer in (("vehicles", "vehicles", True), ("spacing", "spacings", False),
+                              ("speed", "speeds", False)):
+        text = getattr(args, opt)
+        if text is not None:
+            bounds[key] = _floats(text, opt, integer)
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    if jobs < 1:
+        raise BridgeMonitorError(f"--jobs must be a positive integer, got {jobs}")
+    ranked = design(args.scenario, args.overrides, args.method, quick=args.quick, bounds=bounds, jobs=jobs,
+                    cache_dir=Path(args.cache))
+    if args.json:
+        print_json({"scenario": args.scenario, "method": args.method, "false_alarm": FALSE_ALARM,
+                    "candidates": [c.to_dict() for c in ranked]})
+        return 0
+    print(f"scenario {args.scenario}, method {args.method}: a seized left support detected per pass at "
+          f"{FALSE_ALARM:.0%} false alarm, best first. detect: at the ROC's {FALSE_ALARM:.0%} point; learned / FA: "
+          "with the threshold learned from this run's intact passes, and its false alarm on fresh ones")
+    print(f"{'vehicles':>8} {'spacing':>8} {'speed':>6} {'kappa max':>10} {'AUC':>6} {'detect':>7} {'learned':>8} "
+          f"{'FA':>5} {'passes':>7}")
+    for c in ranked:
+        d = c.to_dict()
+        head = f"{d['vehicles']:>8} {d['spacing_m']:>7g}m {d['speed_m_s']:>5g} "
+        if not d["usable"]:
+            print(head + f"  too few valid passes ({d['invalid_passes']} refused)")
+            continue
+        print(head + f"{d['condition_number_max']:>10.0f} {d['auc']:>6.3f} {d['detection']:>7.2f} "
+              f"{d['detection_learned_threshold']:>8.2f} {d['false_alarm_learned_threshold']:>5.2f} "
+              f"{d['passes_needed']!s:>7}")
+    return 0
