@@ -42,10 +42,11 @@
 
 /**/estimator:
   ros__parameters:
+    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)
     fixed_points: 0               # 0 = vehicle count - 1 (quarter points for 4 vehicles)
     dummy_ends: true              # supports as dummy fixed points with zero mode shape
     pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
-    baseline: sine                # sine, or the path of a baseline JSON file
+    baseline: sine                # sine, or a baseline JSON file (e.g. from 'bridge-monitor baseline build')
     threshold: 0.985              # mean MAC below this: state "deviates" (WARN diagnostic)
     qos: reliable                 # declared for uniformity; the pass topic is always reliable
     use_sim_time: true
