@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from pathlib import Path
 
 from bridge_monitor.cli.baseline import (
     bag_passes,
@@ -209,6 +210,15 @@ def _output(args, results, baseline, threshold: float, source: str) -> None:
         print(_summary_line(summary))
 
 
+def _source_name(args) -> str:
+    """What the passes came from, for the plot's title: the scenario (and method) or the bag names."""
+    method = f", method {args.method}" if args.method != "paper" else ""
+    if args.simulate:
+        return f"scenario {args.scenario}{method}"
+    names = [Path(b).name for b in args.bags]
+    return (", ".join(names[:2]) + (f" (+{len(names) - 2})" if len(names) > 2 else "")) + method
+
+
 def run(args) -> int:
     baseline = load_baseline(args.baseline) if args.baseline else None
     threshold, source = _threshold(args, baseline)
@@ -228,7 +238,7 @@ def run(args) -> int:
     if args.plot:
         from bridge_monitor.estimation.plot import plot_mode_shapes
 
-        plot_mode_shapes(results, args.plot, baseline, lengths[0] if lengths else None)
+        plot_mode_shapes(results, args.plot, baseline, lengths[0] if lengths else None, _source_name(args))
     _output(args, results, baseline, threshold, source)
     invalid = [a for a in results if not a.valid]
     if invalid:

@@ -10,16 +10,42 @@ from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation.assessment import Assessment
 from bridge_monitor.estimation.baseline import Baseline, sine_baseline
 
+#: Passes up to this many get a colour and a legend entry each; more share a colour map.
+LEGEND_PASSES = 10
+PANEL_SIZE = (4.2, 3.8)  # inches per mode panel, at studies.output.DPI (100): 1260 x 380 px for 3 modes
 
-def _normalised(values: np.ndarray) -> np.ndarray:
-    """Scaled so that the largest-magnitude value is +1 (Eq. 25's normalisation)."""
-    return values / values[np.argmax(np.abs(values))]
+
+def aligned(shape: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``shape`` scaled to a peak magnitude of 1, its sign chosen so that it points like ``reference``
+    (a mode shape's sign is arbitrary: Eq. 25 fixes the scale, not the sign)."""
+    shape = np.asarray(shape, dtype=float)
+    peak = float(np.max(np.abs(shape)))
+    if peak == 0.0:
+        return shape
+    sign = -1.0 if float(shape @ np.asarray(reference, dtype=float)) < 0.0 else 1.0
+    return sign * shape / peak
+
+
+def _title(valid: list[Assessment], source: str | None, span: float) -> str:
+    mac = float(np.mean([a.mac_mean for a in valid]))
+    head = f"{source}, " if source else ""
+    if len(valid) == 1:
+        a = valid[0]
+        return (f"{head}bridge {span:g} m, pass {a.sequence}: averaged MAC {mac:.4f}, {a.state} "
+                f"(threshold {a.threshold:g})")
+    deviating = sum(a.state == "deviates" for a in valid)
+    return (f"{head}bridge {span:g} m, {len(valid)} passes: mean averaged MAC {mac:.4f}, "
+            f"{deviating} deviate (threshold {valid[0].threshold:g})")
 
 
 def plot_mode_shapes(assessments: list[Assessment], path: str | Path, baseline: Baseline | None = None,
-                     length: float | None = None) -> Path:
-    """One panel per mode: every valid pass's estimated shape (points at the fixed points, zero at the
-    supports) and the baseline (sines drawn as curves). Raises BridgeMonitorError when nothing is valid."""
+                     length: float | None = None, source: str | None = None) -> Path:
+    """One panel per mode: the baseline and every valid pass's estimated shape at the fixed points, each
+    pass in its own colour, signs aligned to the baseline; the supports drawn as the known zeros they are
+    (not estimated). ``source`` (a bag or scenario name) goes into the title. Raises BridgeMonitorError
+    when nothing is valid or the file cannot be written."""
+    from matplotlib import colormaps
+
     from bridge_monitor.studies.output import new_figure, save_figure  # matplotlib only when plotting
 
     valid = [a for a in assessments if a.valid]
@@ -29,29 +55,42 @@ def plot_mode_shapes(assessments: list[Assessment], path: str | Path, baseline: 
     n_modes = len(valid[0].mode_shapes)
     span = float(length) if length is not None else float(pos[-1] + pos[0])  # equally spaced fixed points
     base = baseline or sine_baseline(pos, span, n_modes)
-    fig = new_figure(3.2 * n_modes, 3.0)
+    many = len(valid) > LEGEND_PASSES
+    colours = (colormaps["viridis"](np.linspace(0.0, 0.9, len(valid))) if many
+               else [colormaps["tab10"](k) for k in range(len(valid))])
+    fig = new_figure(PANEL_SIZE[0] * n_modes, PANEL_SIZE[1])
     axes = fig.subplots(1, n_modes, squeeze=False)[0]
     x_ends = np.concatenate([[0.0], pos, [span]])
     for mode, ax in enumerate(axes):
-        ref = base.shapes[:, mode]
+        ref = aligned(base.shapes[:, mode], base.shapes[:, mode])
         if base.source == "sine":
             xs = np.linspace(0.0, span, 301)
-            curve = np.sin((mode + 1) * np.pi * xs / span)
-            ax.plot(xs, curve / ref[np.argmax(np.abs(ref))], color="0.4", lw=1.2, label="baseline (sine)")
+            at_pos = np.sin((mode + 1) * np.pi * pos / span)
+            scale = float(ref @ at_pos) / float(at_pos @ at_pos)  # the curve through the baseline's points
+            ax.plot(xs, scale * np.sin((mode + 1) * np.pi * xs / span), color="0.35", lw=1.4,
+                    label="baseline (sine)")
         else:
-            ax.plot(x_ends, np.concatenate([[0.0], _normalised(ref), [0.0]]), "s--", color="0.4", label="baseline")
+            ax.plot(x_ends, np.concatenate([[0.0], ref, [0.0]]), "s--", color="0.35", label="baseline")
         for k, a in enumerate(valid):
-            est = np.asarray(a.mode_shapes[mode], dtype=float)
-            est = est * np.sign(est @ ref or 1.0)  # the sign of a shape is arbitrary: align it with the baseline
-            ax.plot(x_ends, np.concatenate([[0.0], _normalised(est), [0.0]]), "o-", color="tab:red",
-                    alpha=1.0 if len(valid) == 1 else 0.35, label="estimated" if k == 0 else None)
+            est = aligned(a.mode_shapes[mode], ref)
+            first_or_last = k in (0, len(valid) - 1)
+            label = f"pass {a.sequence}" if not many or first_or_last else None
+            ax.plot(x_ends, np.concatenate([[0.0], est, [0.0]]), "-", color=colours[k], lw=1.0,
+                    alpha=0.6 if many else 0.9)
+            ax.plot(pos, est, "o", color=colours[k], ms=4, label=label)
+        ax.plot([0.0, span], [0.0, 0.0], "k^", ms=8, label="support (known zero)" if mode == 0 else None)
         mac = float(np.mean([a.mac[mode] for a in valid]))
         ax.set_title(f"mode {mode + 1}: MAC {mac:.4f}" + (f" (mean of {len(valid)})" if len(valid) > 1 else ""))
-        ax.set_xlabel("x [m]")
-        ax.axhline(0.0, color="0.8", lw=0.8)
-        ax.set_xlim(0.0, span)
-    axes[0].set_ylabel("normalised shape")
-    axes[0].legend(loc="best", fontsize=8)
+        ax.set_xlabel("x along the bridge [m]")
+        ax.axhline(0.0, color="0.85", lw=0.8)
+        ax.set_xlim(-0.02 * span, 1.02 * span)
+        ax.set_ylim(-1.15, 1.15)
+    axes[0].set_ylabel("shape, peak-normalised")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if many:
+        labels = [lab.replace(f"pass {valid[-1].sequence}", f"... pass {valid[-1].sequence}") for lab in labels]
+    fig.legend(handles, labels, loc="outside right center", fontsize=8)
+    fig.suptitle(_title(valid, source, span), fontsize=10)
     out = Path(path)
     try:
         save_figure(fig, out)

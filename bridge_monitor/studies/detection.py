@@ -82,15 +82,16 @@ GEOMETRIES = (
     Geometry("6 vehicles", vehicles=6),
 )
 VARYING = Geometry("paper, speed +-2 %", speed_variation=0.02)
-QUICK_GEOMETRIES = (PAPER, GEOMETRIES[2])
+QUICK_GEOMETRIES = (PAPER,)
 GRADE_FACTORS = {"ideal": 0.0, "0.3x": 0.3, "realistic": 1.0, "3x": 3.0, "10x": 10.0}
 PAPER_GRADES = {"paper 1 %": 0.01, "paper 3 %": 0.03}
 QUICK_GRADES = ("ideal", "realistic", "10x")
+QUICK_PAPER_GRADES = ("paper 1 %",)
 #: (training intact passes, test passes per state), full and quick; VARYING uses fewer (slow fits). A learned
 #: baseline takes its shapes from half of the training passes and its MAC distribution from the other half;
 #: a 5 % threshold needs 19 in the second half (order statistic k = floor(0.05 (19 + 1)) = 1); a few more
 #: passes than 38 leave room for refused ones (laser dropout gaps).
-PASSES = {False: (44, 100), True: (42, 20)}
+PASSES = {False: (44, 50), True: (42, 20)}
 VARYING_PASSES = (42, 40)
 CHUNK = 50
 SEED_BASE = {"train": 1_000_000, "intact": 2_000_000, "support_fixed": 3_000_000, "stiffness_loss": 4_000_000}
@@ -119,7 +120,7 @@ def _plan(quick: bool) -> list[tuple[Geometry, str, tuple[int, int]]]:
     geoms = QUICK_GEOMETRIES if quick else GEOMETRIES
     grades = QUICK_GRADES if quick else tuple(GRADE_FACTORS)
     plan = [(g, grade, PASSES[quick]) for g in geoms for grade in grades]
-    plan += [(PAPER, grade, PASSES[quick]) for grade in PAPER_GRADES]
+    plan += [(PAPER, grade, PASSES[quick]) for grade in (QUICK_PAPER_GRADES if quick else PAPER_GRADES)]
     if not quick:
         plan.append((VARYING, "realistic", VARYING_PASSES))
     return plan
