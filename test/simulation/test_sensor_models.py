@@ -130,6 +130,12 @@ def test_every_source_is_off_by_default_so_the_clean_pass_is_untouched():
     assert res.with_noise_seed(3) is res.clean_pass_data
 
 
+def _assert_same_signals(p: PassData, q: PassData) -> None:
+    for a, b in zip(p.vehicles, q.vehicles, strict=True):
+        for name in ("stamps", "specific_force", "laser_range", "distance", "speed"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
 @pytest.fixture(scope="module")
 def realistic():
     return simulate(load_scenario("realistic"))
@@ -138,11 +144,9 @@ def realistic():
 def test_with_noise_seed_applies_every_source_and_equals_a_fresh_simulation(realistic):
     sc = realistic.scenario
     assert SensorModel.from_scenario(sc).active and sc["convoy.speed_variation.amplitude"] == 0.02
-    again = simulate(sc.with_overrides({"sensors.noise_seed": 11})).pass_data
-    for a, b, clean in zip(realistic.with_noise_seed(11).vehicles, again.vehicles,
-                           realistic.clean_pass_data.vehicles, strict=True):
-        for name in ("specific_force", "laser_range", "distance", "speed"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    drawn = realistic.with_noise_seed(11)
+    _assert_same_signals(drawn, simulate(sc.with_overrides({"sensors.noise_seed": 11})).pass_data)
+    for a, clean in zip(drawn.vehicles, realistic.clean_pass_data.vehicles, strict=True):
         assert not np.array_equal(a.distance, clean.distance)  # the wheel scale moved the counts
         assert np.isposinf(a.laser_range).any()  # dropouts
     start = time.perf_counter()
@@ -153,11 +157,8 @@ def test_with_noise_seed_applies_every_source_and_equals_a_fresh_simulation(real
 
 def test_the_papers_noise_and_the_datasheet_models_combine_the_same_way_on_both_paths():
     sc = load_scenario("realistic", ["sensors.noise=0.001", "sensors.noise_seed=2"])
-    res = simulate(sc)
     fresh = simulate(sc.with_overrides({"sensors.noise_seed": 3})).pass_data
-    for a, b in zip(res.with_noise_seed(3).vehicles, fresh.vehicles, strict=True):
-        np.testing.assert_array_equal(a.specific_force, b.specific_force)
-        np.testing.assert_array_equal(a.laser_range, b.laser_range)
+    _assert_same_signals(simulate(sc).with_noise_seed(3), fresh)
 
 
 def test_realistic_scenarios_load_simulate_and_are_assessed(realistic):
