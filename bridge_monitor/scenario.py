@@ -439,7 +439,8 @@ def yaml_load(text: str, where: str):
         _check_events(loader, text, where)
         return loader.load(text)
     except YAMLError as exc:
-        raise ScenarioError(f"{where}: cannot parse YAML: {' '.join(str(exc).split())}") from None
+        text = " ".join(str(exc).split()).split(" To suppress this check")[0]  # ruamel's duplicate-key advice
+        raise ScenarioError(f"{where}: cannot parse YAML: {text}") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:

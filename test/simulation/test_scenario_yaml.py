@@ -46,7 +46,7 @@ def test_the_same_from_set():
 
 @pytest.mark.parametrize("word", ["yes", "no", "on", "off", "y", "n"])
 def test_yaml_1_1_booleans_are_strings_where_a_number_or_name_is_expected(tmp_path, word):
-    # YAML 1.1 reads these as booleans; YAML 1.2 as strings: a number key refuses them by name.
+    # YAML 1.1 reads these as booleans; YAML 1.2 as strings: a number key and a true/false key refuse them.
     _refused(_file(tmp_path, f"convoy:\n  speed: {word}\n"), r"^convoy\.speed: expected a number")
     assert load_scenario(_file(tmp_path, f"name: {word}\n")).name == word
     _refused(_file(tmp_path, f"convoy:\n  trucks: {{enabled: {word}}}\n"), r"^convoy\.trucks\.enabled: expected true")
@@ -85,6 +85,7 @@ def test_deep_nesting_is_refused_without_a_recursion_error(tmp_path):
         (b"name: a\x00b\n", r"cannot parse YAML"),
         (b"convoy: [1\n", r"cannot parse YAML"),
         (b"a: 1\n---\nb: 2\n", r"cannot parse YAML"),
+        (b"convoy:\n  speed: 12\n  speed: 13\n", r"cannot parse YAML: .*duplicate key \"speed\""),
         (b"name: !!python/object:os.system x\n", r"cannot parse YAML"),
     ],
 )
