@@ -133,12 +133,39 @@ def test_mcap_package_decodes_every_message(name):
     assert values == ours
 
 
+#: Largest difference of a regenerated IMU value from the shipped one [m/s^2]. The simulation's linear algebra
+#: (BLAS kernels chosen by the CPU) rounds differently on other processors: on an AMD EPYC the shipped bags'
+#: specific forces come back within 2.2e-12 m/s^2 (last bits of ~10 m/s^2), every other byte identical.
+IMU_ROUNDING = 1e-9
+
+
 @pytest.mark.slow
-def test_shipped_bags_regenerate_byte_for_byte():
-    """`simulate` + `write_bag` are deterministic: the generation script reproduces every shipped file."""
-    import subprocess
+def test_shipped_bags_regenerate(tmp_path):
+    """The generation script reproduces every shipped bag: the metadata byte for byte, every message's stamp,
+    topic and type, the laser and odometry messages byte for byte, the IMU values to rounding; and writing is
+    deterministic (the same bag twice gives the same bytes)."""
+    import filecmp
     import sys
 
-    res = subprocess.run([sys.executable, str(BAGS / "generate.py"), "--check"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert res.stdout.count("identical") == len(NAMES)
+    sys.path.insert(0, str(BAGS))
+    try:
+        import generate
+    finally:
+        sys.path.remove(str(BAGS))
+    for name in NAMES:
+        new = generate.generate(name, tmp_path / name)
+        assert filecmp.cmp(BAGS / name / "metadata.yaml", new / "metadata.yaml", shallow=False), name
+        shipped, fresh = list(open_bag(BAGS / name).messages()), list(open_bag(new).messages())
+        assert [r[:3] for r in shipped] == [r[:3] for r in fresh], name
+        worst = 0.0
+        for (_, topic, _, a), (_, _, _, b) in zip(shipped, fresh, strict=True):
+            if topic.endswith("/imu"):
+                (ta, fa, va), (tb, fb, vb) = m.decode_imu(a), m.decode_imu(b)
+                assert (ta, fa) == (tb, fb)
+                worst = max(worst, abs(va - vb))
+            else:
+                assert bytes(a) == bytes(b), (name, topic)
+        assert worst <= IMU_ROUNDING, (name, worst)
+    again = generate.generate(NAMES[0], tmp_path / "again" / NAMES[0])
+    first = tmp_path / NAMES[0]
+    assert all(filecmp.cmp(first / f.name, f, shallow=False) for f in again.iterdir())
