@@ -260,14 +260,15 @@ def _plot_map(groups: dict, out: Path, methods_: tuple[str, ...], grades: tuple[
             for j, g in enumerate(geoms):
                 ev = groups.get((method, g.name, grade))
                 if ev is not None:
-                    grid[i, j] = ev["support_fixed"]["detection"]
+                    grid[i, j] = ev["support_fixed"]["roc_detection"]
         im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
         for (i, j), v in np.ndenumerate(grid):
             ax.text(j, i, "-" if np.isnan(v) else f"{v:.2f}", ha="center", va="center", fontsize=8)
         ax.set_xticks(range(len(geoms)), [g.name for g in geoms], rotation=30, ha="right", fontsize=7)
         ax.set_yticks(range(len(grades)), grades, fontsize=7)
         ax.set_title(f"method {method}", fontsize=9)
-    fig.colorbar(im, ax=list(axes), label=f"support_fixed detected\n(threshold for {FALSE_ALARM:.0%} false alarm)")
+    fig.colorbar(im, ax=list(axes), label=f"support_fixed detected at {FALSE_ALARM:.0%} false alarm\n"
+                                          "(ROC point: the intact test passes' quantile)")
     fig.suptitle("Detection map: sensor grade x convoy geometry (single pass)", fontsize=10)
     return save_figure(fig, out / "detection_map.png")
 
@@ -317,7 +318,8 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         "per state. AUC: probability that a damaged pass has the lower MAC (0.5 = chance). det.: damaged passes "
         "below the threshold; FA: intact test passes below it (the achieved false alarm); det. (ROC): damaged "
         "passes below the 5 % quantile of the intact test passes (what a well-learned threshold gives, free of "
-        "one small baseline's luck: its threshold is the lowest of 20 held-out MACs). passes: per state for "
+        "one small baseline's luck: its threshold is the lowest of "
+        f"{n_train // 2} held-out MACs; the detection map shows this column). passes: per state for "
         "a two-sample t-test at alpha 0.05, power 0.8 ('inverted': damaged MACs are not lower). sf = "
         "support_fixed, sl = stiffness_loss. GD1 road, trucks on, constant speed unless said. With ideal "
         "sensors every pass of a state is the same, so any change of the shapes is detected (AUC 1) and the "
