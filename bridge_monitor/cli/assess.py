@@ -24,6 +24,7 @@ from bridge_monitor.estimation import (
     summarise,
 )
 from bridge_monitor.estimation.baseline import json_numbers
+from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, noting_crossings
 
 
 def register(sub) -> None:
@@ -46,6 +47,10 @@ def register(sub) -> None:
                         f"else {DEFAULT_THRESHOLD})")
     p.add_argument("--json", action="store_true", help="print the assessment(s) as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the estimated mode shapes against the baseline")
+    p.add_argument("--bridge-id", default=DEFAULT_BRIDGE_ID, metavar="ID",
+                   help=f"bridge id of passes that name none (default {DEFAULT_BRIDGE_ID!r})")
+    p.add_argument("--store", metavar="FILE", help="add the assessment records to this history database (SQLite; "
+                                                   "docs/history.md)")
     p.set_defaults(func=run)
 
 
@@ -188,15 +193,17 @@ def _summary_line(s: dict) -> str:
             f"{s['minimal_effect']:g}; further passes for power {s['power']:g}: {further}")
 
 
-def _pass_dict(a, baseline, source: str) -> dict:
-    return a.to_dict() | {"baseline_id": baseline.id if baseline is not None else None, "threshold_source": source}
+def _pass_dict(a, baseline, source: str, record) -> dict:
+    """The Assessment's JSON plus the record's fields (the shared ones have the same values)."""
+    return a.to_dict() | {"baseline_id": baseline.id if baseline is not None else None,
+                          "threshold_source": source} | record.to_dict()
 
 
-def _output(args, results, baseline, threshold: float, source: str) -> None:
+def _output(args, results, baseline, threshold: float, source: str, records) -> None:
     multi = args.passes is not None or len(results) > 1
     summary = _summary(results, baseline, threshold) if multi else None
     if args.json:
-        entries = [_pass_dict(a, baseline, source) for a in results]
+        entries = [_pass_dict(a, baseline, source, r) for a, r in zip(results, records, strict=True)]
         if not multi:
             print_json(entries[0])
         else:
@@ -219,14 +226,23 @@ def _source_name(args) -> str:
     return (", ".join(names[:2]) + (f" (+{len(names) - 2})" if len(names) > 2 else "")) + method
 
 
+def _store(path, records, baseline) -> None:
+    from bridge_monitor.history import History
+
+    with History(path, baseline) as history:
+        for r in records:
+            history.keep(r)
+
+
 def run(args) -> int:
     baseline = load_baseline(args.baseline) if args.baseline else None
     threshold, source = _threshold(args, baseline)
     config = EstimatorConfig(method=args.method, pairing=_pairing(args, baseline), threshold=threshold)
     passes, n = _passes(args, baseline)
-    lengths = []
-    checked = _checked(passes, baseline, config.method, lengths)
+    lengths, crossings = [], []
+    checked = _checked(noting_crossings(passes, crossings, args.bridge_id), baseline, config.method, lengths)
     results = estimate_all(methods.create(config, baseline), checked, n)
+    records = [build_record(a, c, baseline) for a, c in zip(results, crossings, strict=True)]
     refused = next((a for a in results if not a.valid and a.reason.startswith("baseline ")), None)
     if refused is not None:  # the baseline does not fit the pass (fixed points, mode count)
         raise BridgeMonitorError(refused.reason)
@@ -239,7 +255,9 @@ def run(args) -> int:
         from bridge_monitor.estimation.plot import plot_mode_shapes
 
         plot_mode_shapes(results, args.plot, baseline, lengths[0] if lengths else None, _source_name(args))
-    _output(args, results, baseline, threshold, source)
+    if args.store:
+        _store(args.store, records, baseline)
+    _output(args, results, baseline, threshold, source, records)
     invalid = [a for a in results if not a.valid]
     if invalid:
         if args.json:

@@ -1,0 +1,105 @@
+"""``bridge-monitor history``: list the stored assessments, the alarm state per bridge, and plot the MAC trend."""
+
+from __future__ import annotations
+
+import math
+from datetime import datetime, timezone
+
+from bridge_monitor.cli.common import print_json
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.record import stamp_text
+
+
+def register(sub) -> None:
+    p = sub.add_parser("history", help="list stored assessments and the alarm state per bridge; plot the MAC trend",
+                       description="Reads a history database written by the estimator node (history parameter) "
+                                   "or by 'assess --store'. docs/history.md.")
+    p.add_argument("file", metavar="FILE", help="history database (SQLite)")
+    p.add_argument("--bridge", metavar="ID", help="only this bridge")
+    p.add_argument("--since", metavar="T", help="only passes that left the bridge at or after T: an ISO 8601 date "
+                                                "or time (UTC unless it gives a zone) or stamp seconds, e.g. 12.5")
+    p.add_argument("--json", action="store_true", help="print the records, the alarm changes and states as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the MAC trend per bridge with threshold and alarm band")
+    p.set_defaults(func=run)
+
+
+def parse_since(text: str) -> int:
+    """--since as integer ns: stamp seconds (a number >= 0) or an ISO 8601 date/time."""
+    try:
+        seconds = float(text)
+    except ValueError:
+        seconds = None
+    if seconds is not None:
+        if not (math.isfinite(seconds) and seconds >= 0):
+            raise BridgeMonitorError(f"--since {text!r}: give stamp seconds >= 0 or an ISO 8601 date/time")
+        return round(seconds * 1e9)
+    try:
+        t = datetime.fromisoformat(text.strip().replace("Z", "+00:00"))
+    except ValueError:
+        raise BridgeMonitorError(f"--since {text!r} is neither stamp seconds nor an ISO 8601 date/time "
+                                 "(e.g. 2026-05-01 or 2026-05-01T08:00:00Z)") from None
+    if t.tzinfo is None:
+        t = t.replace(tzinfo=timezone.utc)
+    return round(t.timestamp()) * 10**9 + t.microsecond * 1000
+
+
+def _line(r, alarm: str) -> str:
+    mac = "-" if r.mac_mean is None else f"{r.mac_mean:.6f}"
+    tail = f"  {r.reason}" if not r.valid else ""
+    return (f"{stamp_text(r.exit_ns):>22}  {r.bridge_id:<12} pass {r.sequence:<5} {r.state:<10} MAC {mac:>8}  "
+            f"threshold {r.threshold:.4f}  alarm {alarm}{tail}")
+
+
+def _by_bridge(records, healthy) -> dict:
+    from bridge_monitor.history.alarm import alarm_series
+
+    out = {}
+    for bridge in sorted({r.bridge_id for r in records}):
+        mine = [r for r in records if r.bridge_id == bridge]
+        states, changes = alarm_series(mine, healthy)
+        out[bridge] = (mine, states, changes)
+    return out
+
+
+def run(args) -> int:
+    from bridge_monitor.history.store import HistoryReader
+
+    since = parse_since(args.since) if args.since is not None else None
+    with HistoryReader(args.file) as db:
+        # the alarm needs the window before --since: decide over every record, then filter
+        records = db.records(args.bridge)
+        healthy, logged = db.healthy_macs(), db.alarms(args.bridge, since)
+    groups = _by_bridge(records, healthy)
+    keep = (lambda r: True) if since is None else (lambda r: r.exit_ns >= since)
+    if args.plot:
+        from bridge_monitor.history.plot import plot_trend
+
+        shown = {b: ([r for r in rs if keep(r)], [s for r, s in zip(rs, st, strict=True) if keep(r)])
+                 for b, (rs, st, _) in groups.items()}
+        shown = {b: v for b, v in shown.items() if v[0]}
+        if not shown:
+            raise BridgeMonitorError(f"history {args.file}: no records to plot")
+        plot_trend(shown, args.plot)
+    if args.json:
+        print_json(_json(groups, keep, logged))
+        return 0
+    for bridge, (rs, states, _) in groups.items():
+        mine = [(r, s) for r, s in zip(rs, states, strict=True) if keep(r)]
+        print(f"bridge {bridge}: {len(mine)} records, alarm {states[-1]} ({len(rs)} passes in the database)")
+        for r, s in mine:
+            print("  " + _line(r, s))
+    if not groups:
+        print(f"history {args.file}: no records")
+    return 0
+
+
+def _json(groups, keep, logged) -> dict:
+    from bridge_monitor.history.store import SCHEMA_VERSION
+
+    records = sorted((r for rs, _, _ in groups.values() for r in rs if keep(r)), key=lambda r: r.exit_ns)
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "records": [r.to_dict() for r in records],
+        "alarm": {b: {"state": st[-1], "changes": [c.to_dict() for c in ch]} for b, (_, st, ch) in groups.items()},
+        "logged_alarms": logged,
+    }

@@ -1,0 +1,91 @@
+"""The per-bridge alarm: the multi-pass decision over each bridge's recent passes (core).
+
+One low pass is no alarm. After every record, the bridge's last ``window`` records assessed against
+the same baseline are decided together:
+
+- with a learned baseline (its healthy MACs are known): ``estimation.decision.decide``, the one-sided
+  Mann-Whitney test against the healthy MACs (``deviates`` at p < 0.05, ``consistent`` once the test
+  has the power to see the minimal effect, else ``undetermined``);
+- otherwise (sines, or a baseline of one assessment): the documented fallback
+  ``estimation.statistics.summarise``, the one-sided t-test of the window's mean MAC against the
+  threshold at 95 % (``undetermined`` below 2 valid passes or 95 % confidence).
+
+The alarm state of a bridge is that decision's state; an ``AlarmChange`` is returned only when it
+differs from the bridge's previous state, so a change is logged and published once.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+from bridge_monitor.estimation.decision import decide
+from bridge_monitor.estimation.statistics import summarise
+
+#: Records per bridge the decision looks at (the most recent ones, valid or not).
+ALARM_WINDOW = 10
+MANN_WHITNEY = "mann-whitney against the learned baseline's healthy MACs"
+T_TEST = "t-test of the mean MAC against the threshold (no learned baseline)"
+
+
+@dataclass(frozen=True)
+class AlarmChange:
+    bridge_id: str
+    state: str  # consistent | deviates | undetermined
+    previous: str | None  # None: the bridge's first state
+    sequence: int  # the pass that changed it
+    stamp_ns: int  # that pass's exit time
+    detail: dict = field(default_factory=dict)  # test, n, n_invalid, mean, p_value or confidence, baseline_id
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def evaluate(records, healthy_macs=None) -> dict:
+    """The decision over ``records`` (one bridge, one baseline): state and what it rests on."""
+    records = list(records)
+    macs = [r.mac_mean for r in records if r.valid]
+    n_invalid = len(records) - len(macs)
+    if healthy_macs is not None:
+        d = decide(macs, healthy_macs)
+        return {"state": d.state, "test": MANN_WHITNEY, "n": d.n, "n_invalid": n_invalid, "mean": d.mean,
+                "p_value": d.p_value, "reference_n": d.reference_n}
+    threshold = records[-1].threshold if records else None
+    s = summarise(macs, threshold) if records else None
+    return {"state": s.state if s else "undetermined", "test": T_TEST, "n": len(macs), "n_invalid": n_invalid,
+            "mean": s.mean if s else None, "confidence": s.confidence if s else None, "threshold": threshold}
+
+
+class AlarmTracker:
+    """Per-bridge windows of recent records and the last alarm state of each bridge."""
+
+    def __init__(self, healthy_macs: dict | None = None, window: int = ALARM_WINDOW):
+        self.healthy_macs = dict(healthy_macs or {})  # baseline id -> healthy MACs of a learned baseline
+        self.window = window
+        self._recent: dict[str, deque] = {}
+        self.states: dict[str, str] = {}
+
+    def update(self, record) -> AlarmChange | None:
+        """Add a record; the change of its bridge's alarm state, or None when the state stays."""
+        recent = self._recent.setdefault(record.bridge_id, deque(maxlen=self.window))
+        if recent and recent[-1].baseline_id != record.baseline_id:
+            recent.clear()  # another baseline: the earlier MACs are not comparable
+        recent.append(record)
+        detail = evaluate(recent, self.healthy_macs.get(record.baseline_id)) | {"baseline_id": record.baseline_id}
+        previous = self.states.get(record.bridge_id)
+        if detail["state"] == previous:
+            return None
+        self.states[record.bridge_id] = detail["state"]
+        return AlarmChange(record.bridge_id, detail["state"], previous, record.sequence, record.stamp_ns, detail)
+
+
+def alarm_series(records, healthy_macs=None, window: int = ALARM_WINDOW) -> tuple[list[str], list[AlarmChange]]:
+    """The alarm state after each record (in order) and the changes, as the estimator node computes them."""
+    tracker = AlarmTracker(healthy_macs, window)
+    states, changes = [], []
+    for r in records:
+        change = tracker.update(r)
+        if change is not None:
+            changes.append(change)
+        states.append(tracker.states[r.bridge_id])
+    return states, changes

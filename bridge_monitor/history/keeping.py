@@ -1,0 +1,44 @@
+"""Keeping records: the writer plus the alarm tracker, as the estimator node and ``assess --store`` use them."""
+
+from __future__ import annotations
+
+from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker
+from .store import HistoryWriter
+
+
+class History:
+    """A history database being written: each ``keep(record)`` stores the record, decides the alarm of its
+    bridge over the recent records (those stored before count too) and stores a state change."""
+
+    def __init__(self, path, baseline=None, window: int = ALARM_WINDOW):
+        self.writer = HistoryWriter(path)
+        try:
+            self.writer.add_baseline(baseline)
+            learned = baseline is not None and baseline.healthy_macs is not None
+            healthy = self.writer.healthy_macs()
+            if learned:
+                healthy[baseline.id] = [float(x) for x in baseline.healthy_macs]
+            self.tracker = AlarmTracker(healthy, window)
+            for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
+                self.tracker.update(r)
+        except BaseException:
+            self.writer.close()
+            raise
+
+    def keep(self, record) -> AlarmChange | None:
+        """Store the record; the alarm change it causes (None: no change, or the record was stored before)."""
+        if not self.writer.append(record):
+            return None
+        change = self.tracker.update(record)
+        if change is not None:
+            self.writer.add_alarm(change)
+        return change
+
+    def close(self) -> None:
+        self.writer.close()
+
+    def __enter__(self) -> History:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,278 @@
+"""The history store: every AssessmentRecord in an SQLite database (stdlib sqlite3, core).
+
+WAL journal, ``synchronous=FULL``, one writer (an exclusive ``flock`` on the database file, held
+while the writer is open), and every record committed in its own transaction: a process killed
+at any instant leaves the database readable with every record committed before the kill.
+``PRAGMA user_version`` holds the schema version; a database of another version is refused.
+Readers open the file read-only (``mode=ro``). docs/history.md describes the tables.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import sqlite3
+import stat
+from datetime import datetime, timezone
+from urllib.parse import quote
+
+from bridge_monitor.errors import InputError
+from bridge_monitor.record import FORMAT, AssessmentRecord
+
+SCHEMA_VERSION = 1
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_SCHEMA = """
+CREATE TABLE records (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    bridge_id TEXT NOT NULL,
+    sequence INTEGER NOT NULL,
+    entry_ns INTEGER NOT NULL,
+    exit_ns INTEGER NOT NULL,
+    vehicle_ids TEXT NOT NULL,
+    method TEXT NOT NULL,
+    baseline TEXT NOT NULL,
+    baseline_id TEXT,
+    threshold REAL NOT NULL,
+    valid INTEGER NOT NULL,
+    reason TEXT,
+    state TEXT NOT NULL,
+    mac_mean REAL,
+    mac TEXT NOT NULL,
+    positions_m TEXT NOT NULL,
+    mode_shapes TEXT NOT NULL,
+    stored_at TEXT NOT NULL
+);
+CREATE INDEX records_bridge_time ON records (bridge_id, exit_ns);
+CREATE INDEX records_time ON records (exit_ns);
+CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, baseline,
+                                             IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));
+CREATE TABLE baselines (
+    id TEXT PRIMARY KEY,
+    name TEXT NOT NULL,
+    threshold REAL,
+    healthy_macs TEXT
+);
+CREATE TABLE alarms (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    bridge_id TEXT NOT NULL,
+    stamp_ns INTEGER NOT NULL,
+    sequence INTEGER NOT NULL,
+    state TEXT NOT NULL,
+    previous TEXT,
+    detail TEXT NOT NULL
+);
+CREATE INDEX alarms_bridge_time ON alarms (bridge_id, stamp_ns);
+"""
+#: Record fields stored as JSON text (lists); the others are columns of their own type.
+_JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
+_FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
+           "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes")
+
+
+def _error(path, what: str) -> InputError:
+    return InputError(f"history {path}: {what}")
+
+
+def _db_error(path, exc: sqlite3.Error) -> InputError:
+    return _error(path, f"not a readable history database ({' '.join(str(exc).split())})")
+
+
+def _check_header(fd: int, path) -> None:
+    """An existing file must be empty (a new database) or start with the SQLite magic string."""
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        raise _error(path, "not a regular file")
+    if st.st_size and os.pread(fd, len(_SQLITE_MAGIC), 0) != _SQLITE_MAGIC:
+        raise _error(path, "not an SQLite database")
+
+
+def _check_schema(conn: sqlite3.Connection, path) -> int:
+    """The schema version (0: an empty new database); InputError for any other database."""
+    version = conn.execute("PRAGMA user_version").fetchone()[0]
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    if version == 0 and not tables:
+        return 0
+    if version != SCHEMA_VERSION or not {"records", "baselines", "alarms"} <= tables:
+        raise _error(path, f"schema version {version} with tables {sorted(tables)}: not a history database "
+                           f"of version {SCHEMA_VERSION}")
+    return version
+
+
+def _row(record: AssessmentRecord) -> tuple:
+    d = record.to_dict()
+    d["valid"] = int(record.valid)
+    for k in _JSON_FIELDS:
+        d[k] = json.dumps(d[k], allow_nan=False)
+    return tuple(d[k] for k in _FIELDS) + (datetime.now(timezone.utc).isoformat(timespec="milliseconds"),)
+
+
+def _record(row: sqlite3.Row, path) -> AssessmentRecord:
+    d = {k: row[k] for k in _FIELDS}
+    try:
+        for k in _JSON_FIELDS:
+            d[k] = json.loads(d[k])
+    except (TypeError, ValueError):
+        raise _error(path, f"record {row['id']}: a list field is not JSON") from None
+    d["valid"] = bool(d["valid"]) if d["valid"] in (0, 1) else d["valid"]
+    return AssessmentRecord.from_dict(d | {"format": FORMAT}, f"history {path}: record {row['id']}")
+
+
+class _Queries:
+    """Reading a history database (``self._conn``, ``self.path``); shared by the writer and the reader."""
+
+    def _query(self, sql: str, values=()) -> list:
+        try:
+            self._conn.row_factory = sqlite3.Row
+            return self._conn.execute(sql, values).fetchall()
+        except sqlite3.Error as exc:
+            raise _db_error(self.path, exc) from None
+
+    def records(self, bridge: str | None = None, since_ns: int | None = None) -> list[AssessmentRecord]:
+        """Records in time order (exit time, then storage order), optionally of one bridge and from a time."""
+        where, values = _filters(bridge, since_ns, "exit_ns")
+        rows = self._query(f"SELECT * FROM records{where} ORDER BY exit_ns, id", values)
+        return [_record(r, self.path) for r in rows]
+
+    def alarms(self, bridge: str | None = None, since_ns: int | None = None) -> list[dict]:
+        where, values = _filters(bridge, since_ns, "stamp_ns")
+        rows = self._query(f"SELECT * FROM alarms{where} ORDER BY stamp_ns, id", values)
+        return [{k: r[k] for k in ("bridge_id", "stamp_ns", "sequence", "state", "previous")}
+                | {"detail": json.loads(r["detail"])} for r in rows]
+
+    def healthy_macs(self) -> dict[str, list[float]]:
+        """Learned baselines' healthy MACs by baseline id."""
+        rows = self._query("SELECT id, healthy_macs FROM baselines WHERE healthy_macs IS NOT NULL")
+        return {r["id"]: json.loads(r["healthy_macs"]) for r in rows}
+
+
+class HistoryWriter(_Queries):
+    """The one writer of a history database (created when missing). Use as a context manager."""
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        try:
+            self._lock = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise _error(path, f"cannot open for writing ({exc.strerror})") from None
+        try:
+            _check_header(self._lock, path)
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self._lock)
+            raise _error(path, "in use by another writer") from None
+        except BaseException:
+            os.close(self._lock)
+            raise
+        try:
+            self._conn = self._connect()
+        except BaseException:
+            os.close(self._lock)
+            raise
+
+    def _connect(self) -> sqlite3.Connection:
+        try:
+            conn = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+            if conn.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
+                raise _error(self.path, "cannot use WAL mode")
+            conn.execute("PRAGMA synchronous = FULL")
+            conn.execute("PRAGMA busy_timeout = 5000")
+            if _check_schema(conn, self.path) == 0:
+                conn.executescript(f"BEGIN IMMEDIATE; {_SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+        except sqlite3.Error as exc:
+            raise _db_error(self.path, exc) from None
+        return conn
+
+    def _commit(self, sql: str, values: tuple) -> int:
+        """One statement in one transaction: it is in the file or not at all. Returns the rows changed."""
+        try:
+            with self._conn:
+                self._conn.execute("BEGIN IMMEDIATE")
+                return self._conn.execute(sql, values).rowcount
+        except sqlite3.Error as exc:
+            raise _error(self.path, f"write failed ({' '.join(str(exc).split())})") from None
+
+    def append(self, record: AssessmentRecord) -> bool:
+        """Store a record; False (nothing stored) when the same assessment of the same crossing is there
+        already: same bridge, times, sequence, method, baseline and result (a restarted estimator
+        re-estimates the latched passes; simulated passes that share stamps differ in their MAC)."""
+        cols = ", ".join(_FIELDS + ("stored_at",))
+        sql = f"INSERT OR IGNORE INTO records ({cols}) VALUES ({', '.join('?' * (len(_FIELDS) + 1))})"
+        return self._commit(sql, _row(record)) == 1
+
+    def add_baseline(self, baseline) -> None:
+        """Keep a baseline's threshold and healthy MACs (a learned one's), so the alarm can be recomputed."""
+        if baseline is None or baseline.id is None:
+            return
+        macs = None if baseline.healthy_macs is None else json.dumps([float(x) for x in baseline.healthy_macs])
+        self._commit("INSERT OR IGNORE INTO baselines (id, name, threshold, healthy_macs) VALUES (?, ?, ?, ?)",
+                     (baseline.id, str(baseline.source), baseline.threshold, macs))
+
+    def add_alarm(self, change) -> None:
+        """Log an alarm state change (``alarm.AlarmChange``)."""
+        self._commit("INSERT INTO alarms (bridge_id, stamp_ns, sequence, state, previous, detail) "
+                     "VALUES (?, ?, ?, ?, ?, ?)", (change.bridge_id, change.stamp_ns, change.sequence,
+                                                    change.state, change.previous,
+                                                    json.dumps(change.detail, allow_nan=False)))
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+            os.close(self._lock)  # after the connection: closing a descriptor drops SQLite's POSIX locks
+
+    def __enter__(self) -> HistoryWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class HistoryReader(_Queries):
+    """Read-only access to a history database; every error is one InputError line."""
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        try:
+            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        except FileNotFoundError:
+            raise _error(path, "no such file") from None
+        except OSError as exc:
+            raise _error(path, f"cannot open ({exc.strerror})") from None
+        try:
+            _check_header(fd, path)
+            if os.fstat(fd).st_size == 0:
+                raise _error(path, "empty file, not a history database")
+        finally:
+            os.close(fd)
+        try:
+            self._conn = sqlite3.connect(f"file:{quote(os.path.abspath(self.path))}?mode=ro", uri=True)
+            self._conn.row_factory = sqlite3.Row
+            _check_schema(self._conn, path)
+        except sqlite3.Error as exc:
+            raise _db_error(path, exc) from None
+
+    def integrity(self) -> str:
+        """``PRAGMA integrity_check``: 'ok' for a sound file."""
+        return "; ".join(r[0] for r in self._query("PRAGMA integrity_check"))
+
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> HistoryReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _filters(bridge, since_ns, time_column: str) -> tuple[str, list]:
+    clauses, values = [], []
+    if bridge is not None:
+        clauses.append("bridge_id = ?")
+        values.append(bridge)
+    if since_ns is not None:
+        clauses.append(f"{time_column} >= ?")
+        values.append(int(since_ns))
+    return (" WHERE " + " AND ".join(clauses) if clauses else ""), values

@@ -1,0 +1,27 @@
+"""Shared inputs for the record and history tests: one simulated pass of each scenario, assessed once."""
+
+from __future__ import annotations
+
+import pytest
+
+
+class Passes:
+    """simulate() + estimate() once per scenario name in the session."""
+
+    def __init__(self):
+        self._cache = {}
+
+    def __call__(self, name: str = "intact"):
+        if name not in self._cache:
+            from bridge_monitor.estimation import EstimatorConfig, estimate
+            from bridge_monitor.scenario import load_scenario
+            from bridge_monitor.simulation import simulate
+
+            pd = simulate(load_scenario(name)).pass_data
+            self._cache[name] = (pd, estimate(pd, EstimatorConfig()))
+        return self._cache[name]
+
+
+@pytest.fixture(scope="session")
+def passes():
+    return Passes()
