@@ -48,5 +48,7 @@
     pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
     baseline: sine                # sine, or a baseline JSON file (e.g. from 'bridge-monitor baseline build')
     threshold: 0.985              # mean MAC below this: state "deviates" (WARN diagnostic)
+    bridge_id: bridge             # bridge id of passes that name none (the route's only bridge)
+    history: ""                   # SQLite history database of every assessment record; "" = none (docs/history.md)
     qos: reliable                 # declared for uniformity; the pass topic is always reliable
     use_sim_time: true

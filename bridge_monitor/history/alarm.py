@@ -56,6 +56,13 @@ def evaluate(records, healthy_macs=None) -> dict:
             "mean": s.mean if s else None, "confidence": s.confidence if s else None, "threshold": threshold}
 
 
+def healthy_macs_of(baseline) -> dict:
+    """{baseline id: healthy MACs} of a learned baseline; {} for the sines or a baseline without them."""
+    if baseline is None or baseline.healthy_macs is None:
+        return {}
+    return {baseline.id: [float(x) for x in baseline.healthy_macs]}
+
+
 class AlarmTracker:
     """Per-bridge windows of recent records and the last alarm state of each bridge."""
 

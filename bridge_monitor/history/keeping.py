@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker
+from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker, healthy_macs_of
 from .store import HistoryWriter
 
 
@@ -14,10 +14,7 @@ class History:
         self.writer = HistoryWriter(path)
         try:
             self.writer.add_baseline(baseline)
-            learned = baseline is not None and baseline.healthy_macs is not None
-            healthy = self.writer.healthy_macs()
-            if learned:
-                healthy[baseline.id] = [float(x) for x in baseline.healthy_macs]
+            healthy = self.writer.healthy_macs() | healthy_macs_of(baseline)
             self.tracker = AlarmTracker(healthy, window)
             for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
                 self.tracker.update(r)

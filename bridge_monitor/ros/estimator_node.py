@@ -10,15 +10,19 @@ every estimator started after it. ``baseline`` and ``threshold`` are read-only a
 
 from __future__ import annotations
 
+import os
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from bridge_monitor import pass_message, safe_files
+from bridge_monitor import alarm_message, pass_message, record_message, safe_files
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, load_baseline, methods
+from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
@@ -36,6 +40,23 @@ def _baseline_file(path: str) -> str | None:
     return None
 
 
+def _bridge_id(value: str) -> str | None:
+    if value.strip() and value.isprintable():
+        return None
+    return f"bridge_id must be a non-empty printable id, got {value!r}"
+
+
+def _history_file(path: str) -> str | None:
+    """Empty, or a regular file (or a new file in an existing directory): no FIFO or device."""
+    if not path:
+        return None
+    kind = safe_files.path_kind(path)
+    if kind == "missing":
+        parent = os.path.dirname(os.path.abspath(path))
+        return None if safe_files.path_kind(parent) == "dir" else f"history: no directory {parent}"
+    return None if kind == "file" else f"history {path}: not a regular file"
+
+
 SPECS = [
     # method, baseline and threshold decide what is reported as damage: read-only, so no peer on the domain can
     # hide damage (threshold:=0.0), swap the method, or stall the node (baseline:=/dev/zero or a FIFO) at run time.
@@ -51,6 +72,10 @@ SPECS = [
            read_only=True, check=_baseline_file),
     P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN); "
            "unused with a learned baseline, whose threshold applies", 0.0, 1.0, read_only=True),
+    P.Spec("bridge_id", DEFAULT_BRIDGE_ID, "bridge id of passes that name none (the route's only bridge)",
+           read_only=True, check=_bridge_id),
+    P.Spec("history", "", "history database (SQLite) to add every assessment record to; empty: none "
+           "(docs/history.md)", read_only=True, check=_history_file),
     P.qos_spec(),
 ]
 
@@ -59,6 +84,8 @@ TOPICS = """  sub bridge_monitor/pass (std_msgs/Float64MultiArray)
   pub bridge_monitor/mac_per_mode (std_msgs/Float64MultiArray, dim mode)
   pub bridge_monitor/mode_shapes (std_msgs/Float64MultiArray, dims mode x point, row-major)
   pub bridge_monitor/positions (std_msgs/Float64MultiArray, dim point) [m from the bridge start]
+  pub bridge_monitor/assessment (sensor_msgs/JointState): the assessment record of every pass (docs/ros.md)
+  pub bridge_monitor/alarm (diagnostic_msgs/DiagnosticArray): each bridge's multi-pass alarm, on a change
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)"""
 
 
@@ -107,12 +134,59 @@ class EstimatorNode(Node):
         self.per_mode_pub = self.create_publisher(Float64MultiArray, "bridge_monitor/mac_per_mode", q)
         self.shapes_pub = self.create_publisher(Float64MultiArray, "bridge_monitor/mode_shapes", q)
         self.pos_pub = self.create_publisher(Float64MultiArray, "bridge_monitor/positions", q)
+        self.record_pub = self.create_publisher(JointState, record_message.TOPIC, q)
+        self.alarm_pub = self.create_publisher(DiagnosticArray, alarm_message.TOPIC, q)
+        self.history = self._open_history()
+        self.alarms = {}  # bridge id -> its last AlarmChange
         self.create_subscription(Float64MultiArray, pass_message.TOPIC, self._on_pass, pass_qos(), raw=True)
         self.passes = 0
         self.invalid = 0
         self.last_status = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
         self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"estimating with {self.config} against baseline {self.values['baseline']!r}")
+
+    def _open_history(self):
+        """The History (None when off); its alarm windows start from the records already stored."""
+        if not self.values["history"]:
+            from bridge_monitor.history import AlarmTracker, healthy_macs_of
+
+            self.tracker = AlarmTracker(healthy_macs_of(self.baseline))
+            return None
+        from bridge_monitor.history import History
+
+        try:
+            history = History(self.values["history"], self.baseline)
+        except BridgeMonitorError as exc:
+            raise P.StartupError(str(exc)) from None
+        self.tracker = history.tracker
+        return history
+
+    def destroy_node(self):
+        if self.history is not None:
+            self.history.close()
+        return super().destroy_node()
+
+    def _keep(self, pd, a) -> None:
+        """The pass's record: published, stored, and its bridge's alarm decided (a change logged and published)."""
+        rec = build_record(a, crossing(pd, self.values["bridge_id"]), self.baseline)
+        self.record_pub.publish(record_message.to_cdr(rec))
+        try:
+            change = self.history.keep(rec) if self.history is not None else self.tracker.update(rec)
+        except BridgeMonitorError as exc:  # e.g. the disk is full: report it, keep estimating
+            self.get_logger().error(str(exc))
+            self.diag.publish([self.diag.status("history", ERROR, str(exc)[:500], {"sequence": pd.sequence})])
+            return
+        if change is None:
+            return
+        self.alarms[change.bridge_id] = change
+        self.alarm_pub.publish(alarm_message.to_cdr(self.alarms, change))
+        d = change.detail
+        text = (f"alarm: bridge {change.bridge_id}: {change.previous or 'none'} -> {change.state} after pass "
+                f"{change.sequence} ({d['n']} valid of the last {d['n'] + d['n_invalid']} passes; {d['test']})")
+        if change.state == "deviates":  # rclpy wants one severity per call site
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     def _report(self) -> None:
         self.diag.publish([self.last_status])  # repeated: late subscribers see the last pass too
@@ -154,6 +228,10 @@ class EstimatorNode(Node):
             self._refuse_message(f"pass {pd.sequence}: internal error {type(exc).__name__}: {exc}")
             return
         self.passes += 1
+        try:
+            self._keep(pd, a)
+        except Exception as exc:  # a bug in the record or the alarm must not end the node (the pass is latched)
+            self.get_logger().error(f"pass {pd.sequence}: record not kept: internal error {type(exc).__name__}: {exc}")
         vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}
         if not a.valid:
             self.invalid += 1
