@@ -7,8 +7,9 @@ dashboard prints one line per pass; the demo then checks that every MAC equals t
 (``simulate`` + ``estimate``) to 1e-9 and exits 0 (1 on a mismatch, 2 on a setup error).
 
 It runs in a private ROS domain (ROS_DOMAIN_ID claimed with a lock file unless already set) with
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. The helpers here (no rclpy) also start the graph for the
-tests and the benchmark.
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. The estimator keeps every pass in ``<logs>/history.sqlite``;
+the demo prints ``bridge-monitor history`` of it at the end and checks that it holds the live MACs.
+The helpers here (no rclpy) also start the graph for the tests and the benchmark.
 """
 
 from __future__ import annotations
@@ -115,6 +116,35 @@ def offline_macs(scenarios=SCENARIOS) -> list[dict]:
     return out
 
 
+def fresh_history(logs: Path) -> Path:
+    """The demo's history database in the log directory, emptied (a --logs directory may be reused)."""
+    path = logs / "history.sqlite"
+    for suffix in ("", "-wal", "-shm"):
+        Path(f"{path}{suffix}").unlink(missing_ok=True)
+    return path
+
+
+def show_history(path: Path, live: list) -> bool:
+    """Print ``bridge-monitor history`` of the demo's database; True when it holds the live passes' MACs."""
+    from bridge_monitor.cli import main as cli
+    from bridge_monitor.errors import BridgeMonitorError
+    from bridge_monitor.history import HistoryReader
+
+    print(f"demo: the passes are in the history database; bridge-monitor history {path}", flush=True)
+    if cli(["history", str(path)]) != 0:
+        return False
+    try:
+        with HistoryReader(path) as db:
+            stored = [r.mac_mean for r in db.records()]
+    except BridgeMonitorError as exc:
+        print(f"demo: history: {exc}", file=sys.stderr)
+        return False
+    if stored != [rec["mac_mean"] for rec in live]:
+        print(f"demo: MISMATCH history MACs {stored}, live {[rec['mac_mean'] for rec in live]}", file=sys.stderr)
+        return False
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bridge_monitor.demo", description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=2.0, help="simulator rate_factor (default 2 x real time)")
@@ -129,7 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     logs = Path(args.logs or tempfile.mkdtemp(prefix="bridge_monitor_demo_"))
     logs.mkdir(parents=True, exist_ok=True)
     print(f"demo: ROS_DOMAIN_ID={domain}, LOCALHOST discovery, logs in {logs}", flush=True)
-    nodes = [start(node_command("sync"), logs / "sync.log"), start(node_command("estimator"), logs / "estimator.log")]
+    history = fresh_history(logs)
+    nodes = [start(node_command("sync"), logs / "sync.log"),
+             start(node_command("estimator", {"history": str(history)}), logs / "estimator.log")]
     dash = subprocess.Popen(
         [
             sys.executable,
@@ -192,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     if any(c != 0 for c in codes[:3]):
         ok = False
         print(f"demo: a node exited with status {codes[:3]} (simulator, sync, estimator); see {logs}", file=sys.stderr)
+    ok &= show_history(history, live)
     took = time.monotonic() - t0
     if ok:
         print(

@@ -21,6 +21,16 @@ def test_demo_passes_and_matches_the_offline_core(tmp_path):
     assert [x.split()[2] for x in lines] == ["intact", "support_fixed", "stiffness_loss"]
     assert [x.split()[-1] for x in lines] == ["consistent", "deviates", "consistent"]
     assert "live MACs equal the offline core" in r.stdout
+    # the estimator kept the passes in the demo's history database, and the demo printed it
+    from bridge_monitor.history import HistoryReader
+
+    with HistoryReader(tmp_path / "history.sqlite") as db:
+        records = db.records()
+        assert db.integrity() == "ok"
+    assert [(r.sequence, r.state) for r in records] == [(1, "consistent"), (2, "deviates"), (3, "consistent")]
+    assert [f"{r.mac_mean:.6f}" for r in records] == [x.split()[-2] for x in lines]
+    assert f"bridge-monitor history {tmp_path / 'history.sqlite'}" in r.stdout
+    assert "bridge bridge: 3 records" in r.stdout
 
 
 @pytest.mark.parametrize(
