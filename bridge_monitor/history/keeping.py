@@ -1,0 +1,41 @@
+"""Keeping records: the writer plus the alarm tracker, as the estimator node and ``assess --store`` use them."""
+
+from __future__ import annotations
+
+from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker, healthy_macs_of
+from .store import HistoryWriter
+
+
+class History:
+    """A history database being written: each ``keep(record)`` stores the record, decides the alarm of its
+    bridge over the recent records (those stored before count too) and stores a state change."""
+
+    def __init__(self, path, baseline=None, window: int = ALARM_WINDOW):
+        self.writer = HistoryWriter(path)
+        try:
+            self.writer.add_baseline(baseline)
+            healthy = self.writer.healthy_macs() | healthy_macs_of(baseline)
+            self.tracker = AlarmTracker(healthy, window)
+            for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
+                self.tracker.update(r)
+        except BaseException:
+            self.writer.close()
+            raise
+
+    def keep(self, record) -> AlarmChange | None:
+        """Store the record; the alarm change it causes (None: no change, or the record was stored before)."""
+        if not self.writer.append(record):
+            return None
+        change = self.tracker.update(record)
+        if change is not None:
+            self.writer.add_alarm(change)
+        return change
+
+    def close(self) -> None:
+        self.writer.close()
+
+    def __enter__(self) -> History:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
