@@ -67,6 +67,7 @@ class PassData:
     #: Integer ns added to every stamp for the absolute time (0, or e.g. an epoch second for stamps in
     #: epoch time, whose float seconds would not be exact): absolute = stamp_origin_ns + stamps * 1e9.
     stamp_origin_ns: int = 0
+    bridge_id: str = ""
 
     @property
     def vehicle_count(self) -> int:

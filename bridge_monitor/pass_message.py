@@ -21,6 +21,10 @@ with ``pass_data.ns_to_seconds``), so ``decode(encode(p))`` returns ``p`` bit fo
 epoch time (above 2**53 ns) are carried relative to the pass's ``stamp_origin_ns`` (a whole second,
 set by the sync node): when it is not 0, two values follow the body, ``origin_sec`` and
 ``origin_nanosec`` (each exact in float64); absolute stamp = origin + stamp_ns.
+A pass of a route's bridge (``PassData.bridge_id`` not empty) carries its id in a fourth, trailing
+dimension ``("bridge:<id>", 1, 1)``: a singleton dimension leaves every element's address as above,
+and a pass of the only bridge (empty id) is the three-dimension message of before, byte for byte.
+Older peers refuse a four-dimension message with a reason (not 3 dims); this decoder reads both.
 ``to_cdr``/``from_cdr`` give the message's CDR bytes via the rosbags typestore: the sync node
 publishes those bytes and the estimator decodes them without rclpy message conversion.
 
@@ -38,11 +42,13 @@ import numpy as np
 
 from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
+from bridge_monitor.route import BRIDGE_ID
 
 MSG_TYPE = "std_msgs/msg/Float64MultiArray"
 TOPIC = "bridge_monitor/pass"
 CHANNELS = ("stamp_ns", "specific_force", "laser_range", "distance", "speed")
 HEADER = ("sequence", "bridge_start", "bridge_length", "n_vehicles")  # then count_1..count_n
+BRIDGE_LABEL = "bridge:"  # label prefix of the bridge-id dimension
 _MAX_NS = 2**53
 _NS = 1_000_000_000
 
@@ -72,6 +78,8 @@ def encode(pass_data: PassData) -> tuple[list[tuple[str, int, int]], int, np.nda
         body[i, 3, :k] = r.distance
         body[i, 4, :k] = r.speed
     dims = [("vehicle", n, n * c * m), ("channel", c, c * m), ("sample", m, m)]
+    if pass_data.bridge_id:
+        dims.append((BRIDGE_LABEL + _bridge_id(pass_data.bridge_id), 1, 1))
     origin = int(pass_data.stamp_origin_ns)
     if origin:
         data = np.append(data, divmod(origin, _NS))
@@ -88,14 +96,25 @@ def _layout_fields(dims, data_offset, data):
         data_offset = operator.index(data_offset)
     except (TypeError, ValueError, IndexError, OverflowError) as exc:
         raise InputError(f"pass message: malformed layout ({type(exc).__name__})") from None
+    bridge = ""
+    if len(sizes) == 4 and labels[3].startswith(BRIDGE_LABEL) and (sizes[3], strides[3]) == (1, 1):
+        bridge = _bridge_id(labels[3][len(BRIDGE_LABEL):])
+        labels, sizes = labels[:3], sizes[:3]
     if data.ndim != 1 or len(sizes) != 3 or min(sizes + strides) < 0:
-        raise InputError(f"pass message: layout {sizes} with data of shape {data.shape} is not 3 dims of 1-D data")
-    return data, labels, sizes, data_offset
+        raise InputError(f"pass message: layout {sizes} with data of shape {data.shape} is not 3 dims of 1-D data "
+                         f"(and an optional ('{BRIDGE_LABEL}<id>', 1, 1))")
+    return data, labels, sizes, data_offset, bridge
+
+
+def _bridge_id(text) -> str:
+    if not isinstance(text, str) or not BRIDGE_ID.match(text):
+        raise InputError(f"pass message: bridge id {text!r} is not 1..64 letters, digits, '_', '.', '-'")
+    return text
 
 
 def decode(dims, data_offset: int, data) -> PassData:
     """The inverse of ``encode``; ``dims`` as (label, size, stride). Raises InputError on a bad layout."""
-    data, labels, (n, c, m), data_offset = _layout_fields(dims, data_offset, data)
+    data, labels, (n, c, m), data_offset, bridge = _layout_fields(dims, data_offset, data)
     if labels != ("vehicle", "channel", "sample"):
         raise InputError(f"pass message: dimensions {labels} are not ('vehicle', 'channel', 'sample')")
     if c != len(CHANNELS) or n < 1 or m < 1:
@@ -130,7 +149,8 @@ def decode(dims, data_offset: int, data) -> PassData:
         b = body[i, :, :k]
         stamps = ns_to_seconds(b[0].astype(np.int64))
         recs.append(VehicleRecord(stamps, b[1].copy(), b[2].copy(), b[3].copy(), b[4].copy()))
-    return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]), stamp_origin_ns=origin)
+    return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]), stamp_origin_ns=origin,
+                    bridge_id=bridge)
 
 
 # --- validation of decoded messages: every value is checked before any use -------------------
@@ -205,7 +225,8 @@ def validate_decoded(pass_data: PassData) -> PassData:
     Geometry finite with L > 0; a sequence number that is a whole number in [0, 2**53); 1 to
     ``MAX_VEHICLES`` vehicles, each with at least one sample, the five arrays of equal length,
     stamps finite and strictly increasing, specific force and distance finite, laser range finite
-    or +-inf (REP-117), speed finite or NaN (not measured). Physics (enough vehicles, a crossing that covers the
+    or +-inf (REP-117), speed finite or NaN (not measured); a bridge id empty or 1..64 of
+    ``[A-Za-z0-9_.-]``. Physics (enough vehicles, a crossing that covers the
     bridge) is the estimator's to judge: it gives an invalid Assessment with a reason.
     """
     n = len(pass_data.vehicles)
@@ -215,6 +236,8 @@ def validate_decoded(pass_data: PassData) -> PassData:
     if not (isinstance(seq, (int, np.integer)) and not isinstance(seq, bool) and 0 <= seq < _MAX_NS):
         raise InputError(f"pass message: sequence {seq!r} is not a whole number in [0, 2**53)")
     check_header_values(np.array([seq, pass_data.bridge_start, pass_data.bridge_length], dtype=np.float64))
+    if pass_data.bridge_id != "":
+        _bridge_id(pass_data.bridge_id)
     for i, rec in enumerate(pass_data.vehicles, start=1):
         _check_vehicle(i, rec)
     return pass_data

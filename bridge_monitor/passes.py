@@ -112,10 +112,16 @@ class PassOutcome:
     reason: str = ""
     vehicle: int | None = None  # the vehicle named in ``reason``
     faults: list[str] = field(default_factory=list)
+    bridge_id: str = ""  # the route's bridge ("" = the only bridge)
 
     @property
     def ok(self) -> bool:
         return self.pass_data is not None
+
+    @property
+    def name(self) -> str:
+        """'pass 3' (the only bridge) or 'bridge A pass 3' (a route's bridge A)."""
+        return f"bridge {self.bridge_id} pass {self.sequence}" if self.bridge_id else f"pass {self.sequence}"
 
 
 class _Channel:
@@ -206,6 +212,7 @@ class PassAssembler:
         frames: dict[str, str] | None = None,
         convoy_id: str = "",
         laser_interpolation: str = "cubic",
+        bridge_id: str = "",
     ):
         self.estimator_config = estimator_config or EstimatorConfig()
         _check_config(vehicle_count, bridge_length, margin, self.estimator_config.integration_margin_m, extension,
@@ -217,6 +224,7 @@ class PassAssembler:
         self.vehicle_count = int(vehicle_count)
         self.bridge_start = float(bridge_start)
         self.bridge_length = float(bridge_length)
+        self.bridge_id = str(bridge_id)
         self.margin = float(margin)
         self.timeout_ns = round(timeout * _NS)
         self.max_odom_step = float(max_odom_step)
@@ -609,7 +617,7 @@ class PassAssembler:
         if not self._open:
             return
         reason = f"vehicle_{v.index}: {text}"
-        self.outcomes.append(PassOutcome(self.sequence, None, reason, v.index, [reason]))
+        self.outcomes.append(PassOutcome(self.sequence, None, reason, v.index, [reason], self.bridge_id))
         self.passes_dropped += 1
         self._open = False
         for u in self.vehicles:  # skip the rest of this crossing (not the next one some have begun)
@@ -638,8 +646,9 @@ class PassAssembler:
             )
             for x in w:
                 x.clear()
-        pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence, stamp_origin_ns=origin)
-        self.outcomes.append(PassOutcome(self.sequence, pd))
+        pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence, stamp_origin_ns=origin,
+                      bridge_id=self.bridge_id)
+        self.outcomes.append(PassOutcome(self.sequence, pd, bridge_id=self.bridge_id))
         self.passes_ok += 1
         self._open = False
 

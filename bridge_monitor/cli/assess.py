@@ -28,7 +28,9 @@ from bridge_monitor.estimation.baseline import json_numbers
 
 def register(sub) -> None:
     p = sub.add_parser("assess", help="estimate mode shapes (Steps 1-4) and assess the bridge by MAC")
-    p.add_argument("bags", nargs="*", metavar="BAG", help="rosbag2 bag(s) with recorded passes")
+    p.add_argument("bags", nargs="*", metavar="BAG",
+                   help="rosbag2 bag(s) with recorded passes (a bag folder, a .mcap file; with --route also a "
+                        "folder of bags)")
     p.add_argument("--simulate", action="store_true", help="simulate one pass of the scenario and assess it")
     add_scenario_arguments(p)
     p.add_argument("--passes", type=int, metavar="N",
@@ -46,6 +48,9 @@ def register(sub) -> None:
                         f"else {DEFAULT_THRESHOLD})")
     p.add_argument("--json", action="store_true", help="print the assessment(s) as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the estimated mode shapes against the baseline")
+    from bridge_monitor.cli import assess_route
+
+    assess_route.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -220,6 +225,11 @@ def _source_name(args) -> str:
 
 
 def run(args) -> int:
+    from bridge_monitor.cli import assess_route
+
+    assess_route.check_args(args)
+    if args.route:
+        return assess_route.run(args)
     baseline = load_baseline(args.baseline) if args.baseline else None
     threshold, source = _threshold(args, baseline)
     config = EstimatorConfig(method=args.method, pairing=_pairing(args, baseline), threshold=threshold)

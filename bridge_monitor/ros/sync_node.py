@@ -1,9 +1,10 @@
 """sync node: the convoy's sensor topics -> one ``bridge_monitor/pass`` message per crossing.
 
-Thin shell around ``bridge_monitor.passes.PassAssembler``: raw (undeserialised) subscriptions
-decoded with ``bridge_monitor.messages``, an EventsExecutor, the steady clock as the assembler's
-wall clock (a vehicle is silent after ``timeout`` of stream and wall time), a watchdog for a stream
-that stops, and /diagnostics (per-vehicle counters; an ERROR status naming the vehicle and the
+Thin shell around ``bridge_monitor.passes.PassAssembler`` (one bridge: ``bridge_start``/``bridge_length``)
+or ``bridge_monitor.route_passes.RouteAssembler`` (``route``: one pass per crossing of each bridge): raw
+(undeserialised) subscriptions decoded with ``bridge_monitor.messages``, an EventsExecutor, the steady
+clock as the assembler's wall clock (a vehicle is silent after ``timeout`` of stream and wall time), a
+watchdog for a stream that stops, and /diagnostics (per-vehicle counters; an ERROR status naming the vehicle and the
 fault for every dropped crossing).
 """
 
@@ -27,6 +28,8 @@ from bridge_monitor.resampling import INTERPOLATION
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, sensor_qos
+from bridge_monitor.route import load_route
+from bridge_monitor.route_passes import RouteAssembler
 
 CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
 
@@ -47,6 +50,9 @@ SPECS = [
     P.Spec(
         "vehicle_count", 4, "monitoring vehicles in the convoy (topics vehicle_1 .. vehicle_N)", 1, 64, read_only=True
     ),
+    P.Spec("route", "", "route file (YAML, docs/vehicles.md): one pass per crossing of each of its bridges, with its "
+           "id; its frame is the odometry frame. Empty: the one bridge of bridge_start/bridge_length",
+           read_only=True),
     P.Spec("bridge_start", 20.0, "route position of the bridge start [m]", -1e6, 1e6, read_only=True),
     P.Spec("bridge_length", 30.0, "bridge span [m]", 0.001, 1e4, read_only=True),
     P.Spec(
@@ -122,14 +128,12 @@ class SyncNode(Node):
     def __init__(self):
         super().__init__("sync")
         v = P.declare(self, SPECS)
-        self.asm = PassAssembler(
-            v["vehicle_count"],
-            v["bridge_start"],
-            v["bridge_length"],
-            v["margin"],
-            v["timeout"],
-            v["max_odom_step"],
-            v["extension"],
+        self.asm = _assembler(
+            v,
+            margin=v["margin"],
+            timeout=v["timeout"],
+            max_odom_step=v["max_odom_step"],
+            extension=v["extension"],
             wall_clock=time.monotonic_ns,
             stamp_jump=v["stamp_jump"],
             max_gap=v["max_gap"],
@@ -157,8 +161,8 @@ class SyncNode(Node):
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=steady)
         self.create_timer(v["diagnostics_period"], self._report, clock=steady)
         self.get_logger().info(
-            f"assembling crossings of {self.asm.vehicle_count} vehicles over [{self.asm.bridge_start}, "
-            f"{self.asm.bridge_start + self.asm.bridge_length}] m (margin {self.asm.margin} m, qos {v['qos']})"
+            f"assembling crossings of {self.asm.vehicle_count} vehicles over {_bridges_text(self.asm)} "
+            f"(margin {self.asm.margin} m, qos {v['qos']})"
         )
 
     def _apply(self, changes: dict) -> None:
@@ -192,11 +196,11 @@ class SyncNode(Node):
             self.last_outcome = o
             if o.ok:
                 self.pass_pub.publish(pass_message.to_cdr(o.pass_data))
-                self.get_logger().info(f"pass {o.sequence}: complete, published")
-                st = self.diag.status("pass", OK, f"pass {o.sequence} complete", self._pass_values(o))
+                self.get_logger().info(f"{o.name}: complete, published")
+                st = self.diag.status("pass", OK, f"{o.name} complete", self._pass_values(o))
             else:
-                self.get_logger().error(f"pass {o.sequence} dropped: {o.reason}")
-                st = self.diag.status("pass", ERROR, f"pass {o.sequence} dropped: {o.reason}", self._pass_values(o))
+                self.get_logger().error(f"{o.name} dropped: {o.reason}")
+                st = self.diag.status("pass", ERROR, f"{o.name} dropped: {o.reason}", self._pass_values(o))
             self.diag.publish([st])
 
     def _notify(self, notices: list[str]) -> None:
@@ -213,6 +217,8 @@ class SyncNode(Node):
 
     def _pass_values(self, o) -> dict:
         vals = {"sequence": o.sequence, "passes_ok": self.asm.passes_ok, "passes_dropped": self.asm.passes_dropped}
+        if o.bridge_id:
+            vals["bridge_id"] = o.bridge_id
         if not o.ok:
             vals["vehicle"] = f"vehicle_{o.vehicle}"
             vals["reason"] = o.reason
@@ -250,10 +256,30 @@ class SyncNode(Node):
             )
         else:
             level = OK if o.ok else ERROR
-            text = f"pass {o.sequence} complete" if o.ok else f"pass {o.sequence} dropped: {o.reason}"
+            text = f"{o.name} complete" if o.ok else f"{o.name} dropped: {o.reason}"
             statuses.append(self.diag.status("pass", level, text, self._pass_values(o)))
         statuses.append(self._stream_status())
         self.diag.publish(statuses)
+
+
+def _assembler(v: dict, **options):
+    """The parameters' assembler: a RouteAssembler for a ``route`` file, else today's one-bridge PassAssembler."""
+    if not v["route"]:
+        return PassAssembler(v["vehicle_count"], v["bridge_start"], v["bridge_length"], **options)
+    defaults = {s.name: s.default for s in SPECS}
+    if (v["bridge_start"], v["bridge_length"]) != (defaults["bridge_start"], defaults["bridge_length"]):
+        raise InputError("give either route or bridge_start/bridge_length, not both (the route places the bridges)")
+    route = load_route(v["route"])
+    if v["odom_frame"] not in (FRAMES["odom"], route.frame):
+        raise InputError(f"odom_frame {v['odom_frame']!r} differs from the route's frame {route.frame!r} "
+                         f"(with a route, its frame is the odometry frame)")
+    return RouteAssembler(v["vehicle_count"], route, **options)
+
+
+def _bridges_text(asm) -> str:
+    if isinstance(asm, PassAssembler):
+        return f"[{asm.bridge_start}, {asm.bridge_start + asm.bridge_length}] m"
+    return f"route {asm.route.name!r}: " + ", ".join(f"{b.id} [{b.start}, {b.end}] m" for b in asm.route.bridges)
 
 
 HELP = P.usage("sync", "Assemble complete convoy crossings from the vehicles' sensor topics.", SPECS, TOPICS)

@@ -14,6 +14,8 @@ from bridge_monitor.passes import PassAssembler, PassOutcome
 from bridge_monitor.rosbag_io import writer as w
 from bridge_monitor.rosbag_io.errors import BagError
 from bridge_monitor.rosbag_io.reader import Bag, open_bag
+from bridge_monitor.route import Route
+from bridge_monitor.route_passes import RouteAssembler
 
 
 @dataclass
@@ -48,18 +50,24 @@ def read_bag_passes(
     bridge_length: float | None = None,
     margin: float | None = None,
     timeout: float | None = None,
+    route: Route | None = None,
+    topic_map: dict | None = None,
 ) -> BagPasses:
     """Every crossing in the bag at ``path``; refused ones carry the PassAssembler's reason.
 
-    ``margin`` and ``timeout`` default to the PassAssembler's (= the sync node's) defaults."""
+    ``margin`` and ``timeout`` default to the PassAssembler's (= the sync node's) defaults. With a
+    ``route``, every crossing of each of its bridges (``RouteAssembler``, passes carry the bridge id)
+    and no project metadata is needed; ``topic_map`` as ``Bag.convoy``'s."""
     bag = open_bag(path)
-    convoy = bag.convoy(vehicle_count)
+    convoy = bag.convoy(vehicle_count, topic_map)
     meta_n = bag.custom.get(w.KEY_VEHICLES)
     if meta_n is not None and meta_n.isdigit() and int(meta_n) != convoy.vehicle_count:
         raise BagError(f"{bag.path}: metadata says {meta_n} vehicles, the topics have {convoy.vehicle_count}")
-    bs, bl = bag_geometry(bag, bridge_start, bridge_length)
     opts = {k: v for k, v in (("margin", margin), ("timeout", timeout)) if v is not None}
-    asm = PassAssembler(convoy.vehicle_count, bs, bl, **opts)
+    if route is not None:
+        asm = RouteAssembler(convoy.vehicle_count, route, **opts)
+    else:
+        asm = PassAssembler(convoy.vehicle_count, *bag_geometry(bag, bridge_start, bridge_length), **opts)
     route = {}
     for i, topics in enumerate(convoy.topics, start=1):
         for kind, topic in topics.items():
@@ -74,7 +82,7 @@ def read_bag_passes(
         asm.expire()
         for o in asm.pop_outcomes():
             end = f"stopped ({bag.stopped})" if bag.stopped else "ends"
-            o.reason = f"pass {o.sequence} incomplete: the bag {end} before every vehicle left the bridge; {o.reason}"
+            o.reason = f"{o.name} incomplete: the bag {end} before every vehicle left the bridge; {o.reason}"
             outcomes.append(o)
     for o in outcomes:
         (out.passes if o.ok else out.refused).append(o.pass_data if o.ok else o)

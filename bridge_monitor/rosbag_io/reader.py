@@ -23,6 +23,7 @@ from rosbags.rosbag2 import Reader
 
 from bridge_monitor import messages as msgs
 from bridge_monitor import safe_files
+from bridge_monitor.errors import InputError
 from bridge_monitor.rosbag_io.errors import (
     BagNotFoundError,
     CorruptBagError,
@@ -121,8 +122,13 @@ class Bag:
                 yield t, topic, msgtype, data
         self.stopped = scan.stopped or f"{f.name}: no MCAP summary (writer did not close), read to the end"
 
-    def convoy(self, vehicle_count: int | None = None) -> Convoy:
-        """The bag's convoy; MissingTopicsError / UnknownMessageTypeError / VehicleCountError."""
+    def convoy(self, vehicle_count: int | None = None, topic_map: dict | None = None) -> Convoy:
+        """The bag's convoy; MissingTopicsError / UnknownMessageTypeError / VehicleCountError.
+
+        ``topic_map`` ((vehicle, kind) -> recorded topic, from ``parse_topic_map``) names the topics
+        of a bag recorded under other names; the channels it leaves out keep ``vehicle_<i>/<kind>``."""
+        if topic_map:
+            return self._mapped_convoy(vehicle_count, topic_map)
         found: dict[str, dict[int, dict[str, str]]] = {}
         for topic, typ in self.topics.items():
             m = _VEHICLE_TOPIC.match(topic)
@@ -148,6 +154,74 @@ class Bag:
         if missing:
             raise MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)}")
         return Convoy(ns, n, [vehicles[i] for i in range(1, n + 1)])
+
+
+    def _mapped_convoy(self, vehicle_count: int | None, topic_map: dict) -> Convoy:
+        n = vehicle_count or max([*(i for i, _ in topic_map), *self._default_vehicles()])
+        beyond = sorted(i for i, _ in topic_map if i > n)
+        if beyond:
+            raise VehicleCountError(f"{self.path}: the topic map names vehicle {beyond[0]}, the convoy has {n}")
+        topics, missing = [], []
+        for i in range(1, n + 1):
+            per = {}
+            for kind in msgs.SENSOR_KINDS:
+                want = topic_map.get((i, kind), f"vehicle_{i}/{kind}")
+                found = self._topic(want)
+                if found is None:
+                    missing.append(want)
+                    continue
+                if self.topics[found] != msgs.MSG_TYPES[kind]:
+                    raise UnknownMessageTypeError(f"{self.path}: topic {found} has type {self.topics[found]}, "
+                                                  f"expected {msgs.MSG_TYPES[kind]} for vehicle_{i}/{kind}")
+                per[kind] = found
+            topics.append(per)
+        if missing:
+            raise MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)} "
+                                     f"(the bag has {', '.join(sorted(self.topics)) or 'none'})")
+        return Convoy("", n, topics)
+
+    def _default_vehicles(self) -> list[int]:
+        """Vehicle numbers of topics named ``[/]vehicle_<i>/<kind>`` (no namespace)."""
+        return [int(m["i"]) for m in map(_VEHICLE_TOPIC.match, self.topics) if m and not m["ns"].strip("/")]
+
+    def _topic(self, name: str) -> str | None:
+        """The recorded topic called ``name``, with or without a leading '/'."""
+        for t in (name, "/" + name.lstrip("/"), name.lstrip("/")):
+            if t in self.topics:
+                return t
+        return None
+
+
+_MAP_KEY = re.compile(r"^vehicle_(?P<i>[1-9][0-9]{0,1})/(?P<kind>imu|laser|odom)$")
+
+
+def parse_topic_map(items) -> dict[tuple[int, str], str]:
+    """``["vehicle_1/imu=/van1/imu", ...]`` -> {(1, "imu"): "/van1/imu"}; InputError (one line) when wrong."""
+    out: dict[tuple[int, str], str] = {}
+    for item in items or ():
+        key, sep, topic = str(item).partition("=")
+        m = _MAP_KEY.match(key.strip())
+        topic = topic.strip()
+        if not sep or m is None or not topic or any(c.isspace() for c in topic):
+            raise InputError(f"--topic-map {item!r}: expected vehicle_<i>/<imu|laser|odom>=TOPIC, "
+                             "e.g. vehicle_1/imu=/van1/imu")
+        k = (int(m["i"]), m["kind"])
+        if k in out:
+            raise InputError(f"--topic-map: {key.strip()} is mapped twice")
+        out[k] = topic
+    return out
+
+
+def bag_paths(path) -> list[Path]:
+    """A bag (directory or storage file) -> [it]; a folder whose sub-folders are bags (each with a
+    metadata.yaml) and that is no bag itself -> those sub-folders, sorted by name."""
+    path = Path(path)
+    if safe_files.path_kind(path) != "dir" or safe_files.path_kind(path / "metadata.yaml") != "missing":
+        return [path]
+    if any(p.suffix in _STORAGE_SUFFIXES for p in path.iterdir()):
+        return [path]
+    subs = sorted(p for p in path.iterdir() if safe_files.path_kind(p / "metadata.yaml") == "file")
+    return subs or [path]
 
 
 def _one_line(exc: BaseException) -> str:

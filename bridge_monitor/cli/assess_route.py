@@ -1,0 +1,154 @@
+"""``bridge-monitor assess BAG --route FILE``: any rosbag2 bag, every crossing of every bridge of a route.
+
+No project metadata is needed: the route places the bridges, ``--topic-map`` names the recorded
+topics and ``--vehicles`` the convoy size. Passes are cut by the sync node's core
+(``route_passes.RouteAssembler``), so a bag gives the passes a live sync node with the same route
+would have published. Results are grouped per bag, then per bridge; each names its bag, bridge and
+crossing (the bridge's pass sequence in that bag, with its first and last stamp).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from bridge_monitor.cli import assess as A
+from bridge_monitor.cli.common import print_json
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import EstimatorConfig, load_baseline, methods
+from bridge_monitor.pass_message import MAX_VEHICLES
+from bridge_monitor.passes import crossing_bounds_ns
+from bridge_monitor.route import Bridge, load_route
+
+#: Options of the scenario/bag path that a route assessment refuses rather than ignores.
+_NOT_WITH_ROUTE = (("simulate", "--simulate"), ("passes", "--passes"), ("baseline", "--baseline"),
+                   ("save_baseline", "--save-baseline"), ("plot", "--plot"))
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--route", metavar="FILE",
+                   help="route file (YAML: bridges with id, start, length, modes, baseline); assesses every "
+                        "crossing of each bridge in BAGs recorded by any rosbag2 writer (no metadata needed)")
+    p.add_argument("--vehicles", type=int, metavar="N", help="with --route: vehicles in the convoy (default: "
+                                                                "the largest vehicle number of the topics)")
+    p.add_argument("--topic-map", nargs="+", action="extend", default=[], metavar="vehicle_I/KIND=TOPIC",
+                   help="with --route: the recorded topic of a channel, e.g. vehicle_1/imu=/van1/imu "
+                        "(KIND imu, laser or odom; unmapped channels keep vehicle_I/KIND)")
+
+
+def check_args(args) -> None:
+    """--vehicles and --topic-map belong to --route; --route refuses what it would not use."""
+    if not args.route:
+        if args.vehicles is not None or args.topic_map:
+            raise BridgeMonitorError("--vehicles and --topic-map need --route")
+        return
+    for attr, flag in _NOT_WITH_ROUTE:
+        if getattr(args, attr):
+            raise BridgeMonitorError(f"{flag} is not used with --route (the route gives each bridge's baseline)"
+                                     if attr == "baseline" else f"{flag} is not used with --route")
+    if args.vehicles is not None and not 1 <= args.vehicles <= MAX_VEHICLES:
+        raise BridgeMonitorError(f"--vehicles must be in 1..{MAX_VEHICLES}, got {args.vehicles}")
+    if not args.bags:
+        raise BridgeMonitorError("--route needs one or more BAG paths (a bag folder, a .mcap file or a folder of bags)")
+
+
+class _BridgeEstimator:
+    """One bridge's baseline, threshold and estimator."""
+
+    def __init__(self, bridge: Bridge, args):
+        self.bridge = bridge
+        self.baseline = load_baseline(bridge.baseline) if bridge.baseline else None
+        self.threshold, self.source = A._threshold(args, self.baseline)
+        config = EstimatorConfig(method=args.method, pairing=A._pairing(args, self.baseline),
+                                 threshold=self.threshold)
+        self.method = config.method
+        self.estimator = methods.create(config, self.baseline)
+
+    def assess(self, p, bag: str) -> dict:
+        why = self.baseline.incompatibility(p.bridge_length, self.method) if self.baseline is not None else None
+        if why:
+            raise BridgeMonitorError(f"bridge {self.bridge.id}: {why}")
+        a = self.estimator.run(p)
+        if a.valid and len(a.mac) != self.bridge.modes:
+            raise BridgeMonitorError(f"bridge {self.bridge.id}: the route expects {self.bridge.modes} modes, "
+                                     f"{bag} pass {p.sequence} gives {len(a.mac)} (the convoy's fixed points "
+                                     "or the baseline decide it)")
+        first, last = crossing_bounds_ns(p)
+        where = {"bag": bag, "bridge_id": self.bridge.id, "crossing": p.sequence,
+                 "crossing_start_ns": first, "crossing_end_ns": last}
+        return {"assessment": a, "entry": where | A._pass_dict(a, self.baseline, self.source)}
+
+
+def _warn(msg: str) -> None:
+    print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
+
+
+def _bag_group(path, route, est: dict, args, topic_map) -> dict:
+    from bridge_monitor.rosbag_io import read_bag_passes
+
+    res = read_bag_passes(path, args.vehicles, route=route, topic_map=topic_map)
+    bag = str(path)
+    if res.stopped:
+        _warn(f"{bag}: bag damaged, read what was readable: {res.stopped}")
+    bridges = []
+    for b in route.bridges:
+        done = [est[b.id].assess(p, bag) for p in res.passes if p.bridge_id == b.id]
+        refused = [{"crossing": o.sequence, "reason": o.reason} for o in res.refused if o.bridge_id == b.id]
+        for r in refused:
+            _warn(f"{bag}: bridge {b.id} pass {r['crossing']} refused: {r['reason']}")
+        bridges.append({"bridge": b, "done": done, "refused": refused})
+    return {"bag": bag, "vehicles": res.passes[0].vehicle_count if res.passes else None, "bridges": bridges}
+
+
+def _bridge_json(g: dict, e: _BridgeEstimator) -> dict:
+    b = g["bridge"]
+    results = [d["assessment"] for d in g["done"]]
+    return {"id": b.id, "name": b.name, "start": b.start, "length": b.length, "modes": b.modes,
+            "baseline": str(b.baseline) if b.baseline else None,
+            "assessments": [d["entry"] for d in g["done"]], "refused": g["refused"],
+            "summary": A._summary(results, e.baseline, e.threshold) if len(results) > 1 else None}
+
+
+def _print_text(route, groups: list, est: dict) -> None:
+    for grp in groups:
+        print(f"bag {grp['bag']} (route {route.name}, {len(route.bridges)} bridges)")
+        for g in grp["bridges"]:
+            b, e = g["bridge"], est[g["bridge"].id]
+            print(f"  bridge {b.id} ({b.name}, {b.start:g}..{b.end:g} m): "
+                  f"{A._baseline_line(e.baseline, e.threshold, e.source)}")
+            if not g["done"] and not g["refused"]:
+                print("    no crossing")
+            for d in g["done"]:
+                print("    " + A._report(d["assessment"]).replace("\n", "\n    "))
+            for r in g["refused"]:
+                print(f"    pass {r['crossing']}: REFUSED: {r['reason']}")
+            results = [d["assessment"] for d in g["done"]]
+            if len(results) > 1:
+                print("    " + A._summary_line(A._summary(results, e.baseline, e.threshold)).replace("\n", "\n    "))
+
+
+def run(args) -> int:
+    from bridge_monitor.rosbag_io.reader import bag_paths, parse_topic_map
+
+    check_args(args)
+    route = load_route(args.route)
+    topic_map = parse_topic_map(args.topic_map)
+    paths = [p for b in args.bags for p in bag_paths(b)]
+    est = {b.id: _BridgeEstimator(b, args) for b in route.bridges}
+    groups = [_bag_group(p, route, est, args, topic_map) for p in paths]
+    done = [d for grp in groups for g in grp["bridges"] for d in g["done"]]
+    if not done:
+        raise BridgeMonitorError(f"no complete crossing of any bridge of route {route.name!r} in "
+                                 f"{', '.join(map(str, paths))}")
+    if args.json:
+        print_json({"route": route.name, "route_file": route.source, "bags": [
+            {"bag": grp["bag"], "vehicles": grp["vehicles"],
+             "bridges": [_bridge_json(g, est[g["bridge"].id]) for g in grp["bridges"]]} for grp in groups]})
+    else:
+        _print_text(route, groups, est)
+    invalid = [d["entry"] for d in done if not d["assessment"].valid]
+    if invalid:
+        if args.json:
+            return 2
+        i = invalid[0]
+        raise BridgeMonitorError(f"{i['bag']}: bridge {i['bridge_id']} pass {i['crossing']}: {i['reason']}")
+    return 0

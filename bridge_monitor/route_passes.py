@@ -1,0 +1,111 @@
+"""RouteAssembler: the crossings of every bridge of a route from one sensor stream (core, no rclpy).
+
+One ``PassAssembler`` per bridge, each fed every sample: each cuts its own bridge's window
+(``[start - margin, end + margin]`` plus its extension) exactly as a single-bridge assembler does,
+so a route's pass of bridge A is bit for bit the pass a sync node configured with A's start and
+length alone would give (live = offline holds per bridge). The convoy passing A, then B gives a
+pass of A, then one of B, each carrying its ``bridge_id`` and its own sequence number (crossings
+of that bridge so far). Cost: every sample is screened and resampled once per bridge.
+
+It has the interface of ``PassAssembler`` the sync node and the bag reader use: ``add_*``,
+``add_message``, ``feed``, ``pop_outcomes``, ``pop_notices``, ``expire``, ``pass_open``,
+``stats``. Outcomes come in the order the crossings end. Stream notices (restarts) are the same
+in every part and are reported once; each statistics counter is the largest of the parts'
+(some counters, such as lost samples between crossings, depend on where a bridge is).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from bridge_monitor.passes import PassAssembler, PassOutcome, VehicleStats
+from bridge_monitor.route import Route
+
+
+class RouteAssembler:
+    """Crossings of every bridge of ``route`` (see the module docstring); ``options`` as PassAssembler's."""
+
+    def __init__(self, vehicle_count: int, route: Route, **options):
+        frames = {**(options.pop("frames", None) or {}), "odom": route.frame}  # the route's frame
+        self.route = route
+        self.parts = [PassAssembler(vehicle_count, b.start, b.length, frames=frames, bridge_id=b.id, **options)
+                      for b in route.bridges]
+        first = self.parts[0]
+        self.vehicle_count = first.vehicle_count
+        self.margin = first.margin
+        self.outcomes: list[PassOutcome] = []
+        self.notices: list[str] = []
+
+    # --- the PassAssembler interface ---------------------------------------------------------
+    def add_imu(self, vehicle: int, stamp_ns: int, frame_id: str, specific_force: float) -> None:
+        for p in self.parts:
+            p.add_imu(vehicle, stamp_ns, frame_id, specific_force)
+        self._collect()
+
+    def add_range(self, vehicle: int, stamp_ns: int, frame_id: str, range_m: float) -> None:
+        for p in self.parts:
+            p.add_range(vehicle, stamp_ns, frame_id, range_m)
+        self._collect()
+
+    def add_odom(self, vehicle: int, stamp_ns: int, frame_id: str, child_frame_id: str, distance: float,
+                 speed: float) -> None:
+        for p in self.parts:
+            p.add_odom(vehicle, stamp_ns, frame_id, child_frame_id, distance, speed)
+        self._collect()
+
+    add_message = PassAssembler.add_message
+    feed = PassAssembler.feed
+    pop_outcomes = PassAssembler.pop_outcomes
+    pop_notices = PassAssembler.pop_notices
+
+    def expire(self) -> None:
+        for p in self.parts:
+            p.expire()
+        self._collect()
+
+    @property
+    def pass_open(self) -> bool:
+        return any(p.pass_open for p in self.parts)
+
+    @property
+    def passes_ok(self) -> int:
+        return sum(p.passes_ok for p in self.parts)
+
+    @property
+    def passes_dropped(self) -> int:
+        return sum(p.passes_dropped for p in self.parts)
+
+    @property
+    def timeout_ns(self) -> int:
+        return self.parts[0].timeout_ns
+
+    @timeout_ns.setter
+    def timeout_ns(self, value: int) -> None:
+        for p in self.parts:
+            p.timeout_ns = value
+
+    @property
+    def max_odom_step(self) -> float:
+        return self.parts[0].max_odom_step
+
+    @max_odom_step.setter
+    def max_odom_step(self, value: float) -> None:
+        for p in self.parts:
+            p.max_odom_step = value
+
+    def stats(self) -> list[VehicleStats]:
+        out = []
+        for per_part in zip(*(p.stats() for p in self.parts), strict=True):
+            out.append(VehicleStats(**{f.name: max(getattr(s, f.name) for s in per_part)
+                                       for f in dataclasses.fields(VehicleStats)}))
+        return out
+
+    # --- internals ----------------------------------------------------------------------------
+    def _collect(self) -> None:
+        first = self.parts[0]
+        if first.notices:
+            self.notices.extend(first.pop_notices())
+        for p in self.parts:
+            p.notices.clear()
+            if p.outcomes:
+                self.outcomes.extend(p.pop_outcomes())
