@@ -37,18 +37,20 @@ InputError (docs/reliability.md).
 from __future__ import annotations
 
 import operator
+import re
 
 import numpy as np
 
 from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
-from bridge_monitor.route import BRIDGE_ID
 
 MSG_TYPE = "std_msgs/msg/Float64MultiArray"
 TOPIC = "bridge_monitor/pass"
 CHANNELS = ("stamp_ns", "specific_force", "laser_range", "distance", "speed")
 HEADER = ("sequence", "bridge_start", "bridge_length", "n_vehicles")  # then count_1..count_n
 BRIDGE_LABEL = "bridge:"  # label prefix of the bridge-id dimension
+#: A bridge id (route files, PassData.bridge_id): 1..64 letters, digits, '_', '.', '-'.
+BRIDGE_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 _MAX_NS = 2**53
 _NS = 1_000_000_000
 

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from bridge_monitor import messages
 from bridge_monitor.errors import InputError
+from bridge_monitor.pass_message import BRIDGE_ID  # also the label of the pass message's bridge dimension
 from bridge_monitor.scenario import read_text_file, yaml_load
 
 MAX_BRIDGES = 100
@@ -35,8 +36,6 @@ MAX_NAME = 200
 START_BOUND = 1e6  # |start| <= this [m], as the sync node's bridge_start parameter
 LENGTH_BOUNDS = (0.001, 1e4)  # [m], as the sync node's bridge_length parameter
 MODE_BOUNDS = (1, 20)  # as the scenario's bridge.modes
-#: A bridge id: also the label of the pass message's bridge dimension (pass_message).
-BRIDGE_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 _FRAME = re.compile(r"^[A-Za-z0-9_./-]{1,200}$")
 _TOP_KEYS = {"name", "frame", "bridges"}
 _BRIDGE_KEYS = {"id", "name", "start", "length", "modes", "baseline"}

@@ -17,9 +17,12 @@ in every part and are reported once; each statistics counter is the largest of t
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 from bridge_monitor.passes import PassAssembler, PassOutcome, VehicleStats
-from bridge_monitor.route import Route
+
+if TYPE_CHECKING:
+    from bridge_monitor.route import Route
 
 
 class RouteAssembler:

@@ -33,13 +33,16 @@ def add_arguments(p) -> None:
     p.add_argument("--topic-map", nargs="+", action="extend", default=[], metavar="vehicle_I/KIND=TOPIC",
                    help="with --route: the recorded topic of a channel, e.g. vehicle_1/imu=/van1/imu "
                         "(KIND imu, laser or odom; unmapped channels keep vehicle_I/KIND)")
+    p.add_argument("--frame", nargs="+", action="extend", default=[], metavar="KIND=TEMPLATE",
+                   help="with --route: the frame_id of vehicle {i}'s imu, laser or base (odometry child) frame, "
+                        "e.g. imu={i}/imu_link (default vehicle_{i}/imu_link, ...; the odometry's is the route's)")
 
 
 def check_args(args) -> None:
     """--vehicles and --topic-map belong to --route; --route refuses what it would not use."""
     if not args.route:
-        if args.vehicles is not None or args.topic_map:
-            raise BridgeMonitorError("--vehicles and --topic-map need --route")
+        if args.vehicles is not None or args.topic_map or args.frame:
+            raise BridgeMonitorError("--vehicles, --topic-map and --frame need --route")
         return
     for attr, flag in _NOT_WITH_ROUTE:
         if getattr(args, attr):
@@ -82,10 +85,22 @@ def _warn(msg: str) -> None:
     print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
 
 
-def _bag_group(path, route, est: dict, args, topic_map) -> dict:
+def parse_frames(items) -> dict[str, str]:
+    """``["imu={i}/imu_link", ...]`` -> PassAssembler frames (``base`` is the odometry child frame)."""
+    keys = {"imu": "imu", "laser": "laser", "base": "child"}
+    out = {}
+    for item in items:
+        kind, sep, template = item.partition("=")
+        if not sep or kind not in keys or not template:
+            raise BridgeMonitorError(f"--frame {item!r}: expected imu|laser|base=TEMPLATE, e.g. imu={{i}}/imu_link")
+        out[keys[kind]] = template
+    return out
+
+
+def _bag_group(path, route, est: dict, args, topic_map, frames) -> dict:
     from bridge_monitor.rosbag_io import read_bag_passes
 
-    res = read_bag_passes(path, args.vehicles, route=route, topic_map=topic_map)
+    res = read_bag_passes(path, args.vehicles, route=route, topic_map=topic_map, frames=frames)
     bag = str(path)
     if res.stopped:
         _warn(f"{bag}: bag damaged, read what was readable: {res.stopped}")
@@ -96,6 +111,9 @@ def _bag_group(path, route, est: dict, args, topic_map) -> dict:
         for r in refused:
             _warn(f"{bag}: bridge {b.id} pass {r['crossing']} refused: {r['reason']}")
         bridges.append({"bridge": b, "done": done, "refused": refused})
+    bad = sum(s.bad_frame for s in res.stats)
+    if bad and not res.passes:
+        _warn(f"{bag}: {bad} samples on unexpected frame ids (see --frame and the route's frame)")
     return {"bag": bag, "vehicles": res.passes[0].vehicle_count if res.passes else None, "bridges": bridges}
 
 
@@ -132,9 +150,10 @@ def run(args) -> int:
     check_args(args)
     route = load_route(args.route)
     topic_map = parse_topic_map(args.topic_map)
+    frames = parse_frames(args.frame)
     paths = [p for b in args.bags for p in bag_paths(b)]
     est = {b.id: _BridgeEstimator(b, args) for b in route.bridges}
-    groups = [_bag_group(p, route, est, args, topic_map) for p in paths]
+    groups = [_bag_group(p, route, est, args, topic_map, frames) for p in paths]
     done = [d for grp in groups for g in grp["bridges"] for d in g["done"]]
     if not done:
         raise BridgeMonitorError(f"no complete crossing of any bridge of route {route.name!r} in "

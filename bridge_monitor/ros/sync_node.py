@@ -28,7 +28,6 @@ from bridge_monitor.resampling import INTERPOLATION
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, sensor_qos
-from bridge_monitor.route import load_route
 from bridge_monitor.route_passes import RouteAssembler
 
 CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
@@ -269,6 +268,8 @@ def _assembler(v: dict, **options):
     defaults = {s.name: s.default for s in SPECS}
     if (v["bridge_start"], v["bridge_length"]) != (defaults["bridge_start"], defaults["bridge_length"]):
         raise InputError("give either route or bridge_start/bridge_length, not both (the route places the bridges)")
+    from bridge_monitor.route import load_route  # the YAML loader only when a route is given
+
     route = load_route(v["route"])
     if v["odom_frame"] not in (FRAMES["odom"], route.frame):
         raise InputError(f"odom_frame {v['odom_frame']!r} differs from the route's frame {route.frame!r} "

@@ -8,14 +8,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from bridge_monitor.pass_data import PassData
 from bridge_monitor.passes import PassAssembler, PassOutcome
 from bridge_monitor.rosbag_io import writer as w
 from bridge_monitor.rosbag_io.errors import BagError
 from bridge_monitor.rosbag_io.reader import Bag, open_bag
-from bridge_monitor.route import Route
 from bridge_monitor.route_passes import RouteAssembler
+
+if TYPE_CHECKING:
+    from bridge_monitor.route import Route
 
 
 @dataclass
@@ -26,6 +29,7 @@ class BagPasses:
     passes: list[PassData] = field(default_factory=list)
     refused: list[PassOutcome] = field(default_factory=list)
     stopped: str | None = None  # where reading stopped when the storage is damaged
+    stats: list = field(default_factory=list)  # the assembler's per-vehicle VehicleStats
 
 
 def bag_geometry(bag: Bag, bridge_start: float | None = None, bridge_length: float | None = None):
@@ -52,18 +56,19 @@ def read_bag_passes(
     timeout: float | None = None,
     route: Route | None = None,
     topic_map: dict | None = None,
+    frames: dict | None = None,
 ) -> BagPasses:
     """Every crossing in the bag at ``path``; refused ones carry the PassAssembler's reason.
 
     ``margin`` and ``timeout`` default to the PassAssembler's (= the sync node's) defaults. With a
     ``route``, every crossing of each of its bridges (``RouteAssembler``, passes carry the bridge id)
-    and no project metadata is needed; ``topic_map`` as ``Bag.convoy``'s."""
+    and no project metadata is needed; ``topic_map`` as ``Bag.convoy``'s; ``frames`` as PassAssembler's."""
     bag = open_bag(path)
     convoy = bag.convoy(vehicle_count, topic_map)
     meta_n = bag.custom.get(w.KEY_VEHICLES)
     if meta_n is not None and meta_n.isdigit() and int(meta_n) != convoy.vehicle_count:
         raise BagError(f"{bag.path}: metadata says {meta_n} vehicles, the topics have {convoy.vehicle_count}")
-    opts = {k: v for k, v in (("margin", margin), ("timeout", timeout)) if v is not None}
+    opts = {k: v for k, v in (("margin", margin), ("timeout", timeout), ("frames", frames)) if v is not None}
     if route is not None:
         asm = RouteAssembler(convoy.vehicle_count, route, **opts)
     else:
@@ -76,7 +81,7 @@ def read_bag_passes(
     for _t, topic, _typ, data in bag.messages(topics=route):
         i, kind = route[topic]
         add(i, kind, data)
-    out = BagPasses(bag, stopped=bag.stopped)
+    out = BagPasses(bag, stopped=bag.stopped, stats=asm.stats())
     outcomes = asm.pop_outcomes()
     if asm.pass_open:
         asm.expire()

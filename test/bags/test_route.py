@@ -50,13 +50,17 @@ def _write_route(path, tree):
     return path
 
 
-def _record_like(path, passes, rename):
+def _record_like(path, passes, rename, imu_frame=None):
     """A bag as ``ros2 bag record`` writes it: only the sensor topics (renamed), no bridge_monitor metadata."""
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
         conns = {}
         for p in passes:
             for t, topic, typ, data in m.sensor_stream(p, clock=False):
                 name = rename(topic)
+                if imu_frame and typ == m.IMU_TYPE:
+                    msg = m.TYPESTORE.deserialize_cdr(data, typ)
+                    msg.header.frame_id = imu_frame
+                    data = m.TYPESTORE.serialize_cdr(msg, typ)
                 if name not in conns:
                     conns[name] = wr.add_connection(name, typ, typestore=m.TYPESTORE)
                 wr.write(conns[name], t, data)
@@ -213,6 +217,17 @@ def test_assess_a_recorded_bag_without_metadata_equals_the_simulation(tmp_path, 
         assert np.allclose(a["mode_shapes"], ref["mode_shapes"], rtol=0, atol=1e-9)
 
 
+def test_assess_with_the_vans_frame_ids(tmp_path, capsys, intact):
+    bag = _record_like(tmp_path / "framed", [intact], _van, imu_frame="imu_link")
+    route = _write_route(tmp_path / "r.yaml", {"name": "r", "bridges": [_bridge(start=20, length=30)]})
+    code, _, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP)
+    assert code == 2 and "samples on unexpected frame ids (see --frame" in err and "no complete crossing" in err
+    code, doc, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP, "--frame", "imu=imu_link")
+    assert code == 0, err
+    mac = doc["bags"][0]["bridges"][0]["assessments"][0]["mac_mean"]
+    assert mac == pytest.approx(estimate(intact).mac_mean, abs=1e-9)
+
+
 def test_assess_a_folder_of_bags_grouped_per_bag_and_bridge(tmp_path, capsys, long_road):
     from bridge_monitor.passes import shift_stamps
 
@@ -258,7 +273,9 @@ def test_assess_folder_lists_each_bag(tmp_path, capsys, intact):
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--topic-map", "vehicle_1/imu=/x"], "--vehicles and --topic-map need --route"),
+    (["--topic-map", "vehicle_1/imu=/x"], "--vehicles, --topic-map and --frame need --route"),
+    (["--route", "R", "--frame", "gps=x"], "expected imu|laser|base=TEMPLATE"),
+    (["--route", "R", "--frame", "imu={j}", "--topic-map", *VAN_MAP], "frames.imu: '{j}' is not a frame id template"),
     (["--route", "R", "--topic-map", "imu=/x"], "expected vehicle_<i>/<imu|laser|odom>=TOPIC"),
     (["--route", "R", "--topic-map", "vehicle_1/imu=/x", "vehicle_1/imu=/y"], "mapped twice"),
     (["--route", "R", "--vehicles", "0"], "--vehicles must be in 1..64"),

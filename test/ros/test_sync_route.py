@@ -1,0 +1,99 @@
+"""The sync node with a route file, over real DDS: two bridges on one route give two passes per convoy run,
+each with its bridge id, bit for bit the offline RouteAssembler's; the estimator assesses them."""
+
+import time
+
+import numpy as np
+import pytest
+import yaml
+from conftest import spin_until
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, Range
+from std_msgs.msg import Float64, Float64MultiArray
+from synth import synthetic_pass
+
+from bridge_monitor import messages as m
+from bridge_monitor import pass_message as pm
+from bridge_monitor.estimation import estimate
+from bridge_monitor.passes import shift_stamps
+from bridge_monitor.ros import sync_node
+from bridge_monitor.ros.qos import pass_qos, result_qos, sensor_qos
+from bridge_monitor.route import parse_route
+from bridge_monitor.route_passes import RouteAssembler
+
+pytestmark = pytest.mark.ros
+_TYPES = {"imu": Imu, "laser": Range, "odom": Odometry}
+ROUTE = {"name": "two_bridges", "bridges": [
+    {"id": "west", "start": 10.0, "length": 15.0, "modes": 3},
+    {"id": "river", "start": 40.0, "length": 30.0, "modes": 3}]}
+
+
+def _same(a, b) -> bool:
+    head = ("bridge_id", "sequence", "bridge_start", "bridge_length")
+    return [getattr(a, k) for k in head] == [getattr(b, k) for k in head] and all(
+        np.array_equal(getattr(x, f), getattr(y, f), equal_nan=True)
+        for x, y in zip(a.vehicles, b.vehicles, strict=True)
+        for f in ("stamps", "specific_force", "laser_range", "distance", "speed"))
+
+
+def test_two_bridges_give_two_passes_per_run_with_their_ids(probe, graph, tmp_path):
+    route_file = tmp_path / "route.yaml"
+    route_file.write_text(yaml.safe_dump(ROUTE))
+    p = synthetic_pass(bridge_start=40.0, seed=5)
+    streams = [list(m.sensor_stream(q, clock=False)) for q in (p, shift_stamps(p, 20 * 10**9))]  # two convoy runs
+    asm = RouteAssembler(4, parse_route(ROUTE, "test"))
+    expected = [o.pass_data for s in streams for o in asm.feed(s)]
+    assert [(x.bridge_id, x.sequence) for x in expected] == [("west", 1), ("river", 1), ("west", 2), ("river", 2)]
+    assessed = [estimate(x) for x in expected]
+    got, macs = [], []
+    subs = [probe.create_subscription(Float64MultiArray, "/bridge_monitor/pass", lambda raw: got.append(
+                pm.from_cdr(raw)), pass_qos(), raw=True),
+            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())]
+    pubs = {t: probe.create_publisher(_TYPES[k], "/" + t, sensor_qos("reliable"))
+            for i in range(1, 5) for k, t in m.vehicle_topics(i).items()}
+    try:
+        procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator")]
+        assert spin_until(probe, lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
+        for s in streams:  # the runs 1.5 s of wall time apart, as convoys are: lagging topics catch up
+            spin_until(probe, lambda: False, 1.5)
+            w0, t0 = time.monotonic(), s[0][0]
+            for n, (t, topic, _, data) in enumerate(s):
+                pubs[topic].publish(data)
+                if not n & 255:  # ~3 x real time
+                    probe.executor_.spin_once(timeout_sec=max((t - t0) / 3e9 - (time.monotonic() - w0), 0.0))
+        valid = [a.mac_mean for a in assessed if a.valid]
+        assert spin_until(probe, lambda: len(got) >= 4 and len(macs) >= len(valid), 30, procs), graph.log_text()
+        assert [(x.bridge_id, x.sequence) for x in got] == [("west", 1), ("river", 1), ("west", 2), ("river", 2)]
+        assert all(_same(a, b) for a, b in zip(got, expected, strict=True))  # live = offline
+        assert macs == valid and valid
+        assert "bridge river pass 2: complete, published" in graph.log_text()
+        assert "route 'two_bridges': west [10.0, 25.0] m, river [40.0, 70.0] m" in graph.log_text()
+    finally:
+        for x in subs:
+            probe.destroy_subscription(x)
+        for x in pubs.values():
+            probe.destroy_publisher(x)
+
+
+@pytest.mark.parametrize(("params", "needle"), [
+    ({"route": "/nonexistent/route.yaml"}, "cannot read"),
+    ({"route": "R", "bridge_start": 5.0}, "give either route or bridge_start/bridge_length"),
+    ({"route": "R", "odom_frame": "map"}, "differs from the route's frame 'route'"),
+])
+def test_bad_route_parameters_exit_2_with_one_line(tmp_path, params, needle):
+    import subprocess
+    import sys
+
+    route_file = tmp_path / "route.yaml"
+    route_file.write_text(yaml.safe_dump(ROUTE))
+    cmd = [sys.executable, "-m", "bridge_monitor.ros.sync_node", "--ros-args"]
+    for k, v in params.items():
+        cmd += ["-p", f"{k}:={route_file if v == 'R' else v}"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    lines = [x for x in res.stderr.splitlines() if x.strip()]
+    assert res.returncode == 2 and lines[-1].startswith("sync: error: ") and needle in lines[-1], res.stderr
+
+
+def test_route_parameter_is_declared_read_only():
+    spec = next(s for s in sync_node.SPECS if s.name == "route")
+    assert spec.default == "" and spec.read_only
