@@ -17,6 +17,8 @@
 /**/sync:
   ros__parameters:
     vehicle_count: 4              # monitoring vehicles: topics vehicle_1 .. vehicle_4
+    route: ""                     # route file (docs/vehicles.md): one pass per crossing of each of its bridges;
+                                  # empty: the one bridge below (set route, or bridge_start/bridge_length)
     bridge_start: 20.0            # route position of the bridge start [m] (road.approach_length)
     bridge_length: 30.0           # span [m]
     margin: 1.0                   # window beyond each bridge end [m]; >= the estimator's 1 m crop; / speed = latency
