@@ -113,13 +113,15 @@ SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 #: The datasheet sensor models (all off by default), see docs/simulation.md.
 #: Sections whose keys, when left at their "off" default, to_yaml omits (bags stay byte-identical).
 DATASHEET_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odometry.", "sensors.timing.")
-SPECIAL_KEYS = ("name", "bridge.damage", "road.profile")
+SPECIAL_KEYS = ("name", "bridge.damage", "road.profile", "road.bridges")
 
 #: Input bounds: refused with a one-line error instead of exhausting time or memory.
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
 MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
 MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
 MAX_DAMAGES = 100
+MAX_ROAD_BRIDGES = 10  # further bridges along the road (road.bridges)
+ROAD_BRIDGE_KEYS = {"id", "start", "length", "damage"}
 MIN_REMAINING_EI = 0.01  # fraction of EI overlapping stiffness losses must leave
 #: Newmark steps of one pass; each stores 760 B of response for the default convoy (1e6 steps: 0.76 GB).
 MAX_STEPS = 1_000_000
@@ -232,14 +234,14 @@ def _number(path: str, value, low=None, high=None, low_open=True, high_open=Fals
     return float(value)
 
 
-def _check_damage(damage, length: float) -> list[dict]:
+def _check_damage(damage, length: float, key: str = "bridge.damage") -> list[dict]:
     if not isinstance(damage, list):
-        raise ScenarioError(f"bridge.damage: expected a list, got {type(damage).__name__}")
+        raise ScenarioError(f"{key}: expected a list, got {type(damage).__name__}")
     if len(damage) > MAX_DAMAGES:
-        raise ScenarioError(f"bridge.damage: {len(damage)} damages, at most {MAX_DAMAGES}")
+        raise ScenarioError(f"{key}: {len(damage)} damages, at most {MAX_DAMAGES}")
     out = []
     for i, item in enumerate(damage):
-        where = f"bridge.damage[{i}]"
+        where = f"{key}[{i}]"
         if not isinstance(item, Mapping) or "type" not in item:
             raise ScenarioError(f"{where}: expected a mapping with a 'type'")
         kind = item["type"]
@@ -266,6 +268,30 @@ def _check_damage(damage, length: float) -> list[dict]:
                 )
             out.append({"type": kind, "position": pos, "length": seg, "reduction": red})
     _check_remaining_stiffness(out)
+    return out
+
+
+def _check_road_bridges(items, main_end: float) -> list[dict]:
+    """``road.bridges``: further bridges after the scenario's own, in order along the road, not overlapping;
+    each {id, start, length, damage (optional)} with the beam properties of ``bridge.*``."""
+    from bridge_monitor.pass_message import BRIDGE_ID
+
+    if not isinstance(items, list) or len(items) > MAX_ROAD_BRIDGES:
+        raise ScenarioError(f"road.bridges: expected a list of at most {MAX_ROAD_BRIDGES} bridges, got {items!r}"[:200])
+    out, end, ids = [], main_end, set()
+    for i, item in enumerate(items):
+        where = f"road.bridges[{i}]"
+        if not isinstance(item, Mapping) or not {"id", "start", "length"} <= set(item) <= ROAD_BRIDGE_KEYS:
+            raise ScenarioError(f"{where}: expected a mapping with id, start, length and optionally damage")
+        ident = item["id"]
+        if not isinstance(ident, str) or not BRIDGE_ID.match(ident) or ident in ids:
+            raise ScenarioError(f"{where}.id: {ident!r} is not a new id of 1..64 letters, digits, '_', '.', '-'")
+        ids.add(ident)
+        start = _number(f"{where}.start", item["start"], low=end, low_open=False)
+        length = _number(f"{where}.length", item["length"], low=0, high=1000)
+        damage = _check_damage(item.get("damage", []), length, f"{where}.damage")
+        out.append({"id": ident, "start": start, "length": length, "damage": damage})
+        end = start + length
     return out
 
 
@@ -354,6 +380,16 @@ class Scenario:
         return self["road.approach_length"]
 
     @property
+    def road_bridges(self) -> list[dict]:
+        """Further bridges after the scenario's own (``road.bridges``; [] for one bridge)."""
+        return copy.deepcopy(self._tree["road"].get("bridges", []))
+
+    @property
+    def road_end(self) -> float:
+        """Route position of the last bridge's end."""
+        return road_end(self._tree)
+
+    @property
     def sample_stride(self) -> int:
         """Integration steps per sensor sample."""
         return round(1.0 / (self["sensors.rate"] * self["simulation.dt"]))
@@ -368,6 +404,11 @@ def _validate(tree: dict) -> dict:
         raise ScenarioError(f"name: expected a non-empty string, got {full['name']!r}")
     full["bridge"]["damage"] = _check_damage(full["bridge"]["damage"], full["bridge"]["length"])
     full["road"]["profile"] = _check_profile(full["road"]["profile"])
+    main_end = full["road"]["approach_length"] + full["bridge"]["length"]
+    if full["road"].get("bridges"):  # absent or empty: the one bridge (the tree is then as before)
+        full["road"]["bridges"] = _check_road_bridges(full["road"]["bridges"], main_end)
+    else:
+        full["road"].pop("bridges", None)
     dt, rate = full["simulation"]["dt"], full["sensors"]["rate"]
     ratio = 1.0 / (rate * dt)
     if ratio < 1 - 1e-9:
@@ -392,7 +433,7 @@ def _validate(tree: dict) -> dict:
 def _check_step_count(tree: Mapping) -> None:
     """Refuse a time step that would need more than MAX_STEPS integration steps for one pass."""
     road, conv = tree["road"], tree["convoy"]
-    travel = road["approach_length"] + tree["bridge"]["length"] + road["exit_length"]
+    travel = road_end(tree) + road["exit_length"]
     if conv["trucks"]["enabled"]:
         travel += conv["trucks"]["gap"] + 2 * conv["trucks"]["axle_offset"]
     slowest = conv["speed"] * (1 - conv["speed_variation"]["amplitude"])
@@ -402,6 +443,14 @@ def _check_step_count(tree: Mapping) -> None:
             f"simulation.dt: {tree['simulation']['dt']:g} s needs ~{steps:.3g} integration steps for one pass "
             f"(at most {MAX_STEPS:g}); use a larger time step"
         )
+
+
+def road_end(tree: Mapping) -> float:
+    """Route position of the last bridge's end (the scenario's bridge, or the last of ``road.bridges``)."""
+    extra = tree["road"].get("bridges") or []
+    if extra:
+        return extra[-1]["start"] + extra[-1]["length"]
+    return tree["road"]["approach_length"] + tree["bridge"]["length"]
 
 
 def _convoy_front_offset(tree: Mapping) -> float:

@@ -14,6 +14,7 @@ from bridge_monitor.simulation.beam import BridgeModes, bridge_modes, modes_for
 from bridge_monitor.simulation.interaction import Response, convoy_motion, integrate
 from bridge_monitor.simulation.road import make_profile
 from bridge_monitor.simulation.sensors import SensorModel, add_noise, vehicle_record
+from bridge_monitor.simulation.spans import road_modes
 from bridge_monitor.simulation.vehicles import Convoy, convoy_for
 
 __all__ = ["GroundTruth", "SimulationResult", "bridge_modes", "modes_for", "simulate"]
@@ -23,7 +24,8 @@ __all__ = ["GroundTruth", "SimulationResult", "bridge_modes", "modes_for", "simu
 class GroundTruth:
     """What the sensors cannot see, at the sensor sample times, for tests and studies.
 
-    modal: q (nt, n_modes); position, deflection (w = b q under the wheel, z up),
+    modal: q (nt, n_modes; with ``road.bridges`` every span's modes, in road order); position,
+    deflection (w = b q under the wheel, z up),
     roughness (r under the wheel) and body (z) are (n_ve, nt), front to back.
     """
 
@@ -71,7 +73,7 @@ def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
     """Steps until the last axle is ``road.exit_length`` past the bridge end (speed variation included)."""
     dt, v = scenario["simulation.dt"], scenario["convoy.speed"]
     a = scenario["convoy.speed_variation.amplitude"]
-    travel = scenario.bridge_start + scenario["bridge.length"] + scenario["road.exit_length"] - convoy.rear_offset
+    travel = scenario.road_end + scenario["road.exit_length"] - convoy.rear_offset
     guess = int(np.ceil(travel / (v * (1 - a)) / dt)) + 2
     motion = convoy_motion(guess, dt, v, a, scenario["convoy.speed_variation.period"])
     return int(np.searchsorted(motion.position, travel)) + 1
@@ -104,13 +106,19 @@ def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> Simulatio
     road = make_profile(
         scenario["road.profile"], convoy.rear_offset - 1.0, motion.position[-1] + convoy.front_offset + 1.0
     )
-    resp = integrate(modes, convoy, road, motion, scenario.bridge_start, dt)
+    if scenario.road_bridges:  # several bridges: every span's modes, positions in the route frame
+        spans = road_modes(scenario, modes)
+        check_stability(spans, dt)
+        resp = integrate(spans, convoy, road, motion, 0.0, dt)
+        nm = spans.count
+    else:
+        resp = integrate(modes, convoy, road, motion, scenario.bridge_start, dt)
+        nm = modes.count
 
     stride = scenario.sample_stride
     idx = np.arange(0, nt, stride)
     dt_ns = round(dt * 1e9)
     stamps = ns_to_seconds(idx.astype(np.int64) * dt_ns)
-    nm = modes.count
     ax, dof = convoy.monitoring_axles, nm + convoy.monitoring_dofs
     q = resp.displacement[idx, :nm]
     deflection = np.einsum("tjm,tm->jt", resp.axle_shapes[idx][:, ax], q)

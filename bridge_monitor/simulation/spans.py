@@ -1,0 +1,61 @@
+"""Several bridges on one road: each its own beam and modes, the road between them rigid.
+
+``RoadModes`` stacks the modal coordinates of every span, q = [q_1; q_2; ...], with each span's
+shapes evaluated at ``x - start`` (zero off its span, so a wheel is on at most one beam at a time).
+The modal block of Eq. 38 is then block-diagonal, diag(omega^2) and diag(2 xi omega), and the
+spans couple only through the vehicles. It has the interface ``interaction.integrate`` uses of a
+``BridgeModes`` (``count``, ``omega``, ``damping_ratio``, ``shapes``, ``slopes``) with positions in
+the route frame, so integrate runs with bridge_start = 0. A span no wheel has reached yet stays
+exactly at rest (its load and its coupling terms are exact zeros).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.simulation.beam import BridgeModes, bridge_modes
+
+
+@dataclass(frozen=True)
+class RoadModes:
+    spans: tuple[tuple[float, BridgeModes], ...]  # (start [m, route frame], the span's modes), in road order
+
+    @property
+    def omega(self) -> np.ndarray:
+        return np.concatenate([m.omega for _, m in self.spans])
+
+    @property
+    def damping_ratio(self) -> np.ndarray:
+        return np.concatenate([np.full(m.count, m.damping_ratio) for _, m in self.spans])
+
+    @property
+    def count(self) -> int:
+        return sum(m.count for _, m in self.spans)
+
+    def columns(self, k: int) -> slice:
+        """The modal coordinates of span ``k``."""
+        first = sum(m.count for _, m in self.spans[:k])
+        return slice(first, first + self.spans[k][1].count)
+
+    def shapes(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        return np.concatenate([m.shapes(x - s) for s, m in self.spans], axis=-1)
+
+    def slopes(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        return np.concatenate([m.slopes(x - s) for s, m in self.spans], axis=-1)
+
+
+def road_modes(scenario, main: BridgeModes) -> RoadModes:
+    """The scenario's bridge (``main``, at road.approach_length) and every one of ``road.bridges``; those
+    share ``bridge.*``'s mass, rigidity, element count, mode count and damping, with their own length and
+    damage."""
+    spans = [(scenario.bridge_start, main)]
+    for b in scenario.road_bridges:
+        modes = bridge_modes(b["length"], scenario["bridge.elements"], scenario["bridge.mass_per_length"],
+                             scenario["bridge.flexural_rigidity"], scenario["bridge.modes"],
+                             scenario["bridge.damping_ratio"], tuple(b["damage"]))
+        spans.append((b["start"], modes))
+    return RoadModes(tuple(spans))

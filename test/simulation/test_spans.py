@@ -1,0 +1,85 @@
+"""Several bridges on one road (``road.bridges``): validation, causality, the one-bridge results kept,
+and each bridge's own damage seen in its own pass."""
+
+import numpy as np
+import pytest
+
+from bridge_monitor import messages as m
+from bridge_monitor.errors import ScenarioError
+from bridge_monitor.estimation import estimate
+from bridge_monitor.route import parse_route
+from bridge_monitor.route_passes import RouteAssembler
+from bridge_monitor.scenario import load_scenario
+from bridge_monitor.simulation import simulate
+
+B_HEALTHY = "road.bridges=[{id: B, start: 80, length: 30}]"
+B_SEIZED = "road.bridges=[{id: B, start: 80, length: 30, damage: [{type: support_rotation_fixed, support: left}]}]"
+ROUTE = parse_route({"name": "ab", "bridges": [{"id": "A", "start": 20, "length": 30, "modes": 3},
+                                               {"id": "B", "start": 80, "length": 30, "modes": 3}]}, "test")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {key: simulate(load_scenario("intact", [] if key == "one" else [over]))
+            for key, over in (("one", None), ("healthy", B_HEALTHY), ("seized", B_SEIZED))}
+
+
+def _passes(result):
+    out = RouteAssembler(4, ROUTE).feed(m.sensor_stream(result.pass_data, clock=False))
+    assert [(o.bridge_id, o.ok) for o in out] == [("A", True), ("B", True)], out
+    return {o.bridge_id: o.pass_data for o in out}
+
+
+def test_one_bridge_scenarios_are_unchanged():
+    sc = load_scenario("intact")
+    assert "bridges" not in sc.to_dict()["road"] and "bridges" not in sc.to_yaml()
+    assert load_scenario("intact", ["road.bridges=[]"]) == sc
+    assert sc.road_bridges == [] and sc.road_end == 50.0
+
+
+@pytest.mark.parametrize(("override", "needle"), [
+    ("road.bridges=3", "road.bridges: expected a list"),
+    ("road.bridges=[{id: B, start: 80}]", "road.bridges[0]: expected a mapping with id, start, length"),
+    ("road.bridges=[{id: B, start: 40, length: 30}]", "road.bridges[0].start: must be >= 50"),
+    ("road.bridges=[{id: B, start: 60, length: 5}, {id: C, start: 62, length: 5}]", "road.bridges[1].start"),
+    ("road.bridges=[{id: B, start: 60, length: 5}, {id: B, start: 70, length: 5}]", "road.bridges[1].id: 'B'"),
+    ("road.bridges=[{id: 'a b', start: 60, length: 5}]", "is not a new id"),
+    ("road.bridges=[{id: B, start: 60, length: 5, damage: [{type: crack}]}]", "road.bridges[0].damage[0].type"),
+    ("road.bridges=[{id: B, start: 60, length: 5, span: 3}]", "expected a mapping with id"),
+])
+def test_bad_road_bridges_give_one_line(override, needle):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario("intact", [override])
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_bridge_no_wheel_has_reached_stays_at_rest(runs):
+    r = runs["healthy"]
+    nm = 5  # bridge.modes per span
+    front = r.truth.position[0]  # the front monitoring vehicle; the trucks lead it
+    assert r.truth.modal.shape[1] == 2 * nm
+    first = int(np.argmax(front > 80.0 - 20.0))  # well before any axle of the convoy reaches B
+    assert np.all(r.truth.modal[:first, nm:] == 0.0)
+    assert np.abs(r.truth.modal[:, nm:]).max() > 1e-5  # B vibrates once crossed
+
+
+def test_bridge_a_pass_equals_the_one_bridge_simulation(runs):
+    """B cannot act on the convoy before it is reached: A's crossing is the one-bridge scenario's (the
+    larger block-diagonal solve differs by rounding only)."""
+    a = _passes(runs["healthy"])["A"]
+    single = runs["one"].pass_data
+    for x, y in zip(a.vehicles, single.vehicles, strict=True):
+        w = slice(int(np.searchsorted(y.stamps, x.stamps[0])), None)
+        w = slice(w.start, w.start + len(x))  # the sync window of the one-bridge record
+        assert np.array_equal(x.stamps, y.stamps[w]) and np.array_equal(x.distance, y.distance[w])
+        assert np.allclose(x.laser_range, y.laser_range[w], rtol=0, atol=1e-9)
+        assert np.allclose(x.specific_force, y.specific_force[w], rtol=0, atol=1e-9)
+    assert estimate(a).mac_mean == pytest.approx(estimate(single).mac_mean, abs=1e-9)
+
+
+def test_each_bridge_has_its_own_beam_and_damage(runs):
+    healthy, seized = _passes(runs["healthy"]), _passes(runs["seized"])
+    assert estimate(seized["A"]).mac_mean == pytest.approx(estimate(healthy["A"]).mac_mean, abs=1e-12)
+    mac_b, mac_b_seized = estimate(healthy["B"]).mac_mean, estimate(seized["B"]).mac_mean
+    # the seized left support: the exact shapes give 0.9386 against sines (docs/measured_facts.md)
+    assert mac_b > 0.99 and mac_b_seized < 0.98, (mac_b, mac_b_seized)
