@@ -68,21 +68,19 @@ def _load(names: str, overrides):
     items = [s.strip() for s in names.split(",")]
     if not all(items):
         raise P.StartupError(f"parameter scenario: empty name in {names!r}")
-    runs = []
+    runs, shapes = [], []
     for name in items:
         sc = load_scenario(name, overrides=list(overrides or []))
         res = simulate(sc)
         runs.append((sc.name, res.pass_data, emulate(res)))
-    first = runs[0][1]
-    for name, pd, _ in runs[1:]:
-        if (pd.vehicle_count, pd.bridge_start, pd.bridge_length) != (
-            first.vehicle_count,
-            first.bridge_start,
-            first.bridge_length,
-        ):
+        pd = res.pass_data
+        shapes.append((pd.vehicle_count, pd.bridge_start, pd.bridge_length,
+                       [(b["start"], b["length"]) for b in sc.road_bridges]))
+    for (name, _, _), shape in zip(runs[1:], shapes[1:], strict=True):
+        if shape != shapes[0]:
             raise P.StartupError(
-                f"scenario {name}: convoy or bridge differs from {runs[0][0]} (one sync node "
-                "assembles one convoy over one bridge)"
+                f"scenario {name}: convoy or bridges differ from {runs[0][0]} (one sync node "
+                "assembles one convoy over one bridge or one route)"
             )
     return runs
 

@@ -75,6 +75,40 @@ def test_two_bridges_give_two_passes_per_run_with_their_ids(probe, graph, tmp_pa
             probe.destroy_publisher(x)
 
 
+SIM_ROUTE = {"name": "a_and_b", "bridges": [{"id": "A", "start": 20.0, "length": 30.0, "modes": 3},
+                                            {"id": "B", "start": 80.0, "length": 30.0, "modes": 3}]}
+SEIZED_B = ["road.bridges=[{id: B, start: 80, length: 30, damage: [{type: support_rotation_fixed, support: left}]}]"]
+
+
+def test_simulated_road_with_two_bridges_gives_two_passes_per_run(probe, graph, tmp_path):
+    """The simulator with ``road.bridges`` (B's left support seized), the sync node with the matching
+    route: each convoy run gives a pass of A, then of B, with their ids; the estimator's MACs are the
+    offline core's, bit for bit, and B's shows its damage."""
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    route_file = tmp_path / "route.yaml"
+    route_file.write_text(yaml.safe_dump(SIM_ROUTE))
+    res = simulate(load_scenario("intact", SEIZED_B))
+    out = RouteAssembler(4, parse_route(SIM_ROUTE, "test")).feed(m.sensor_stream(res.pass_data, clock=False))
+    expected = [estimate(o.pass_data).mac_mean for o in out]
+    assert [o.bridge_id for o in out] == ["A", "B"] and expected[1] < expected[0] - 0.01
+    got, macs = [], []
+    subs = [probe.create_subscription(Float64MultiArray, "/bridge_monitor/pass", lambda raw: got.append(
+                pm.from_cdr(raw)), pass_qos(), raw=True),
+            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())]
+    try:
+        procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator"),
+                 graph.start("simulator", {"scenario": "intact", "set": SEIZED_B, "passes": 2, "rate_factor": 2.0,
+                                           "pause_between_passes": 1.0, "min_subscribers": 1})]
+        assert spin_until(probe, lambda: len(got) >= 4 and len(macs) >= 4, 150, procs), graph.log_text()[-3000:]
+        assert [(x.bridge_id, x.sequence) for x in got] == [("A", 1), ("B", 1), ("A", 2), ("B", 2)]
+        assert macs == expected * 2
+    finally:
+        for x in subs:
+            probe.destroy_subscription(x)
+
+
 @pytest.mark.parametrize(("params", "needle"), [
     ({"route": "/nonexistent/route.yaml"}, "cannot read"),
     ({"route": "R", "bridge_start": 5.0}, "give either route or bridge_start/bridge_length"),
