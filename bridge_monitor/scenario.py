@@ -475,10 +475,10 @@ def _check_events(loader, text: str, where: str) -> None:
     depth = 0
     for count, event in enumerate(loader.parse(text)):
         if isinstance(event, AliasEvent):
-            raise ScenarioError(f"{where}: YAML aliases (*{event.anchor}) are not supported in a scenario")
+            raise ScenarioError(f"{where}: YAML aliases (*{event.anchor}) are not supported")
         if isinstance(event, DocumentStartEvent) and event.version not in (None, (1, 2)):
             version = ".".join(map(str, event.version))
-            raise ScenarioError(f"{where}: '%YAML {version}' is not supported, scenarios are YAML 1.2")
+            raise ScenarioError(f"{where}: '%YAML {version}' is not supported (YAML 1.2 only)")
         if isinstance(event, CollectionStartEvent):
             depth += 1
             if depth > MAX_YAML_DEPTH:

@@ -56,6 +56,8 @@ def run(args) -> int:
         passes = [result.pass_data] + [result.with_noise_seed(seed + k) for k in range(1, args.passes)]
         info["bag"] = str(write_bag(args.out, sc, passes, overwrite=args.overwrite))
         info["passes"] = args.passes
+    if sc.road_bridges:
+        info["road_bridges"] = sc.road_bridges
     if args.json:
         print_json(info)
         return 0
@@ -67,6 +69,9 @@ def run(args) -> int:
                                            ", ".join(f"{f:.2f}" for f in info["frequencies_hz"])))
     print(f"  max deflection under a monitoring wheel {info['max_deflection_under_wheels_mm']:.3f} mm, "
           f"roughness rms {info['roughness_rms_mm']:.2f} mm")
+    for b in info.get("road_bridges", []):
+        print(f"  further bridge {b['id']}: [{b['start']:g}, {b['start'] + b['length']:g}] m, "
+              f"damage {b['damage'] or 'none'}")
     if args.out:
         print(f"  wrote {args.passes} pass(es) to {info['bag']}")
     return 0

@@ -83,3 +83,23 @@ def test_each_bridge_has_its_own_beam_and_damage(runs):
     mac_b, mac_b_seized = estimate(healthy["B"]).mac_mean, estimate(seized["B"]).mac_mean
     # the seized left support: the exact shapes give 0.9386 against sines (docs/measured_facts.md)
     assert mac_b > 0.99 and mac_b_seized < 0.98, (mac_b, mac_b_seized)
+
+
+def test_simulate_out_and_assess_route_end_to_end(tmp_path, capsys, runs):
+    """``simulate --out`` of a two-bridge road, then ``assess --route``: A as the one-bridge scenario, B deviates."""
+    import json
+
+    import yaml
+
+    from bridge_monitor.cli import main
+
+    assert main(["simulate", "--set", B_SEIZED, "--out", str(tmp_path / "ab")]) == 0
+    assert "further bridge B: [80, 110] m, damage [{'type': 'support_rotation_fixed'" in capsys.readouterr().out
+    route = tmp_path / "ab.yaml"
+    route.write_text(yaml.safe_dump({"name": "ab", "bridges": [
+        {"id": b.id, "start": b.start, "length": b.length, "modes": b.modes} for b in ROUTE.bridges]}))
+    assert main(["assess", str(tmp_path / "ab"), "--route", str(route), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (a,), (b,) = (br["assessments"] for br in doc["bags"][0]["bridges"])
+    assert (a["bridge_id"], a["state"], b["bridge_id"], b["state"]) == ("A", "consistent", "B", "deviates")
+    assert a["mac_mean"] == pytest.approx(estimate(runs["one"].pass_data).mac_mean, abs=1e-9)
