@@ -64,7 +64,7 @@ def crossing(pass_data, default_bridge_id: str = DEFAULT_BRIDGE_ID) -> Crossing:
     origin = int(pass_data.stamp_origin_ns)
     entry = _stamp_at(vs[0], origin, pass_data.bridge_start, 0) if vs else 0
     exit_ = _stamp_at(vs[-1], origin, pass_data.bridge_end, -1) if vs else 0
-    bridge = getattr(pass_data, "bridge_id", "") or default_bridge_id
+    bridge = pass_data.bridge_id or default_bridge_id
     return Crossing(bridge, int(pass_data.sequence), vehicle_ids(len(vs)), entry, exit_)
 
 

@@ -29,7 +29,9 @@ from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, noting_crossi
 
 def register(sub) -> None:
     p = sub.add_parser("assess", help="estimate mode shapes (Steps 1-4) and assess the bridge by MAC")
-    p.add_argument("bags", nargs="*", metavar="BAG", help="rosbag2 bag(s) with recorded passes")
+    p.add_argument("bags", nargs="*", metavar="BAG",
+                   help="rosbag2 bag(s) with recorded passes (a bag folder, a .mcap file; with --route also a "
+                        "folder of bags)")
     p.add_argument("--simulate", action="store_true", help="simulate one pass of the scenario and assess it")
     add_scenario_arguments(p)
     p.add_argument("--passes", type=int, metavar="N",
@@ -51,6 +53,9 @@ def register(sub) -> None:
                    help=f"bridge id of passes that name none (default {DEFAULT_BRIDGE_ID!r})")
     p.add_argument("--store", metavar="FILE", help="add the assessment records to this history database (SQLite; "
                                                    "docs/history.md)")
+    from bridge_monitor.cli import assess_route
+
+    assess_route.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -235,6 +240,11 @@ def _store(path, records, baseline) -> None:
 
 
 def run(args) -> int:
+    from bridge_monitor.cli import assess_route
+
+    assess_route.check_args(args)
+    if args.route:
+        return assess_route.run(args)
     baseline = load_baseline(args.baseline) if args.baseline else None
     threshold, source = _threshold(args, baseline)
     config = EstimatorConfig(method=args.method, pairing=_pairing(args, baseline), threshold=threshold)

@@ -11,10 +11,16 @@ class History:
     bridge over the recent records (those stored before count too) and stores a state change."""
 
     def __init__(self, path, baseline=None, window: int = ALARM_WINDOW):
+        """``baseline``: the Baseline the records are judged against, None (sines), or a list of them (one
+        per bridge of a route)."""
+        baselines = list(baseline) if isinstance(baseline, (list, tuple)) else [baseline]
         self.writer = HistoryWriter(path)
         try:
-            self.writer.add_baseline(baseline)
-            healthy = self.writer.healthy_macs() | healthy_macs_of(baseline)
+            healthy = {}
+            for b in baselines:
+                self.writer.add_baseline(b)
+                healthy |= healthy_macs_of(b)
+            healthy = self.writer.healthy_macs() | healthy
             self.tracker = AlarmTracker(healthy, window)
             for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
                 self.tracker.update(r)
