@@ -81,6 +81,15 @@ def _unparsed(vals: dict, key, numbers: dict) -> dict[str, str]:
     return out
 
 
+def missing_before(last: int | None, sequence) -> tuple[int, int] | None:
+    """Pass sequences are consecutive, so a result for ``sequence`` after ``last`` (the highest seen)
+    means ``last + 1 .. sequence - 1`` never arrived (lost on the link, or dropped where this dashboard
+    cannot see the reason): that range, or None."""
+    if last is None or not isinstance(sequence, int) or sequence <= last + 1:
+        return None
+    return last + 1, sequence - 1
+
+
 def _remember(store: dict, key, value) -> None:
     store[key] = value
     while len(store) > _MAX_REMEMBERED:
@@ -97,6 +106,7 @@ class WatchNode(Node):
         self.scenarios: dict = {}  # sequence key -> scenario name
         self.macs: list[float] = []  # values seen on bridge_monitor/mac
         self.lines = 0
+        self.last_sequence: int | None = None  # highest pass sequence printed (gaps are reported)
         self._seen: dict = {}  # (kind, sequence key) -> None, oldest first
         self._pending: list[tuple[float, str, object, dict]] = []  # lines waiting for their scenario name
         self.create_timer(0.2, self._flush)
@@ -159,8 +169,25 @@ class WatchNode(Node):
             "unparsed": _unparsed(vals, key, numbers),
         }
 
+    def _report_gap(self, sequence) -> None:
+        """Print one ``missing`` line for the pass sequences skipped before ``sequence``."""
+        gap = missing_before(self.last_sequence, sequence)
+        if isinstance(sequence, int):
+            self.last_sequence = max(sequence, self.last_sequence if self.last_sequence is not None else sequence)
+        if gap is None:
+            return
+        first, end = gap
+        if self.as_json:
+            line = json.dumps({"kind": "missing", "first": first, "last": end, "count": end - first + 1,
+                               "wall_time": time.time()})  # fmt: skip
+        else:
+            span = f"{first}" if first == end else f"{first}-{end}"
+            line = f"pass {span}  MISSING  no result received ({end - first + 1} pass(es))"
+        print(line, file=self.out, flush=True)
+
     def _print(self, kind: str, st, vals: dict) -> None:
         rec = self._record(kind, st, vals)
+        self._report_gap(rec["sequence"])
         seq = f"{rec['sequence']:3d}" if rec["sequence"] is not None else f"?{clean_text(vals['sequence'])!r}"
         scenario = rec["scenario"]
         self.lines += 1
