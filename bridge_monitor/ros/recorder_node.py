@@ -29,6 +29,7 @@ from bridge_monitor.ros import qos as graph_qos
 from bridge_monitor.ros.bag_replay_node import message_class
 from bridge_monitor.ros.params import Spec, StartupError, declare, qos_spec, run_main, usage
 from bridge_monitor.rosbag_io import writer as bagw
+from bridge_monitor.rosbag_io.repair import write_custom_data
 
 EXE = "recorder"
 
@@ -78,6 +79,7 @@ class BagFiles:
         self.first_ns = None
         self.count = 0
         path.mkdir(parents=True)
+        write_custom_data(path, custom)  # the geometry survives a kill before the first metadata.yaml
 
     def open_next(self) -> None:
         self.index += 1
@@ -107,6 +109,7 @@ class BagFiles:
             return
         w.close()
         sub = self.path / f"{self.name}_{self.index}"
+        bagw.add_crcs(sub / f"{sub.name}.mcap")  # rosbags writes every CRC as 0
         meta = yaml.safe_load((sub / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         (sub / f"{sub.name}.mcap").replace(self.path / f"{sub.name}.mcap")
         shutil.rmtree(sub)
