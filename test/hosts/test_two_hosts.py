@@ -169,7 +169,7 @@ def record(two_hosts, tmp_path_factory, ros_domain_id):
         vehicle = run.start_reader("vehicle", _watch_cmd(), "LOCALHOST", "vehicle_watch")
         office = run.start_reader("office", _watch_cmd(), "SUBNET", "office_watch")
         probe = run.start_reader("office", [sys.executable, PROBE], "SUBNET", "office_probe")
-        params = {"scenario": ",".join(SCENARIOS), "passes": 0, "rate_factor": 1.0, "pause_between_passes": 0.5,
+        params = {"scenario": ",".join(SCENARIOS), "passes": 0, "rate_factor": 1.0, "pause_between_passes": 0.0,
                   "min_subscribers": 1}  # fmt: skip
         run.start_node("vehicle", "simulator", "LOCALHOST", params)
         run.mark("start")
