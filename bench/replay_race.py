@@ -1,10 +1,10 @@
 """Replay race: ``bag_replay`` into a freshly started sync + estimator, many times; counts refusals.
 
-    .venv/bin/python bench/replay_race.py [--runs 50] [--bag bags/intact] [--rate 2] [--wait 1] [--delay 0]
+    .venv/bin/python bench/replay_race.py [--runs 50] [--bag bags/intact] [--rate 2] [--wait -1] [--sync-late S]
 
-Each run starts ``sync`` (the bag's geometry) and ``estimator``, then at once ``bag_replay`` of the bag
-(its sensor topics: the graph does not subscribe to /clock) with ``wait_for_subscribers`` and ``delay``
-as given, waits for the replay to end and for the pass's
+Each run starts ``estimator`` and ``sync`` (the bag's geometry), then at once ``bag_replay`` of the
+whole bag with ``wait_for_subscribers`` as given (``--sync-late S``: the replay first and the sync node
+S seconds later, which makes the race certain); waits for the replay to end and for the pass's
 outcome in the nodes' logs: ``assessed`` (the estimator's MAC), ``refused`` (the estimator found the
 pass invalid, e.g. "record starts at 20.610 m"), ``dropped`` (the sync node refused the crossing) or
 ``none`` (no pass at all). Prints one line per run and the counts. Runs in a private ROS domain.
@@ -39,24 +39,35 @@ def outcome(sync_log: str, est_log: str) -> tuple[str, str]:
     return "none", ""
 
 
+def _replay_command(args) -> list[str]:
+    params = {"bag": str(args.bag), "rate": args.rate, "wait_for_subscribers": args.wait,
+              "linger": 1.0}  # fmt: skip
+    cmd = demo.node_command("sync", params)  # the parameter syntax; the module is replaced below
+    return [cmd[0], "-m", MODULE, *cmd[3:]]
+
+
+def _logs(d: Path) -> tuple[str, str]:
+    return tuple((d / f"{n}.log").read_text() if (d / f"{n}.log").exists() else "" for n in ("sync", "estimator"))
+
+
 def one_run(k: int, args, geometry: dict, logs: Path) -> tuple[str, str]:
     d = logs / f"run{k:02d}"
     d.mkdir()
-    nodes = [demo.start(demo.node_command(n, geometry if n == "sync" else None), d / f"{n}.log")
-             for n in ("sync", "estimator")]  # fmt: skip
-    params = {"bag": str(args.bag), "topics": args.topics, "rate": args.rate, "wait_for_subscribers": args.wait, "delay": args.delay,
-              "linger": 1.0}  # fmt: skip
-    replay = demo.start([*demo.node_command("sync", params)[:2], MODULE, *demo.node_command("sync", params)[3:]],
-                        d / "bag_replay.log")  # fmt: skip
+    procs = [demo.start(demo.node_command("estimator"), d / "estimator.log")]
+    if args.sync_late:  # the replay first: the cause of the race, made certain
+        procs.append(demo.start(_replay_command(args), d / "bag_replay.log"))
+        time.sleep(args.sync_late)
+    procs.append(demo.start(demo.node_command("sync", geometry), d / "sync.log"))
+    if not args.sync_late:
+        procs.append(demo.start(_replay_command(args), d / "bag_replay.log"))
     try:
-        replay.wait(120)
+        procs[1 if args.sync_late else 2].wait(120)
         end = time.monotonic() + 10
-        while time.monotonic() < end and outcome((d / "sync.log").read_text(), (d / "estimator.log").read_text())[0] \
-                in ("none", "dropped"):  # fmt: skip
+        while time.monotonic() < end and outcome(*_logs(d))[0] in ("none", "dropped"):
             time.sleep(0.2)
     finally:
-        demo.stop([replay, *nodes])
-    return outcome((d / "sync.log").read_text(), (d / "estimator.log").read_text())
+        demo.stop(procs)
+    return outcome(*_logs(d))
 
 
 def main() -> int:
@@ -64,19 +75,19 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=50)
     ap.add_argument("--bag", type=Path, default=Path(__file__).resolve().parents[1] / "bags" / "intact")
     ap.add_argument("--rate", type=float, default=2.0, help="bag_replay rate (default 2)")
-    ap.add_argument("--wait", type=int, default=1, help="bag_replay wait_for_subscribers (default 1)")
-    ap.add_argument("--delay", type=float, default=0.0, help="bag_replay delay [s] (default 0)")
+    ap.add_argument("--wait", type=int, default=-1, help="bag_replay wait_for_subscribers (default -1, its default)")
+    ap.add_argument("--sync-late", type=float, default=0.0,
+                    help="start the sync node this many seconds after bag_replay (default 0: replay last)")
     ap.add_argument("--logs", type=Path, default=None)
     args = ap.parse_args()
     domain = demo.claim_domain()
     b = open_bag(args.bag)
     geometry = {"vehicle_count": int(b.custom[w.KEY_VEHICLES]), "bridge_start": float(b.custom[w.KEY_BRIDGE_START]),
                 "bridge_length": float(b.custom[w.KEY_BRIDGE_LENGTH])}  # fmt: skip
-    args.topics = ",".join(sorted(t for t in b.topics if t != "/clock"))  # the sync node needs no /clock
     logs = args.logs or Path(tempfile.mkdtemp(prefix="replay_race_"))
     logs.mkdir(parents=True, exist_ok=True)
     print(f"replay_race: ROS_DOMAIN_ID={domain}, {args.runs} runs of {args.bag.name} at rate {args.rate:g}, "
-          f"wait_for_subscribers {args.wait}, delay {args.delay:g} s; logs in {logs}", flush=True)  # fmt: skip
+          f"wait_for_subscribers {args.wait}, sync {args.sync_late:g} s late; logs in {logs}", flush=True)  # fmt: skip
     counts = Counter()
     t0 = time.monotonic()
     for k in range(1, args.runs + 1):

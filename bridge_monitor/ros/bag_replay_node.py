@@ -11,6 +11,7 @@ says where it stopped and exits 2. Services ``~/pause``, ``~/resume``, ``~/toggl
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 import threading
 import time
@@ -26,6 +27,8 @@ from bridge_monitor.rosbag_io import UnknownMessageTypeError, open_bag
 EXE = "bag_replay"
 #: Bags with at most this many messages are read into memory before playing (about 0.3 kB each).
 PRELOAD_MAX = 1_000_000
+#: A vehicle sensor topic (any namespace): what ``wait_for_subscribers:=-1`` waits for.
+_SENSOR_TOPIC = re.compile(r"(^|/)vehicle_[1-9][0-9]*/(imu|laser|odom)$")
 
 
 def _nonempty(v):
@@ -46,8 +49,9 @@ SPECS = [
          0.0, 1e6, read_only=True),
     Spec("start_paused", False, "start paused; call ~/resume or ~/toggle_paused to play", read_only=True),
     Spec("vehicle_count", 0, "expected convoy size in the bag; 0 = do not check", 0, 1000, read_only=True),
-    Spec("wait_for_subscribers", 0, "before playing, wait until every replayed topic has this many subscribers",
-         0, 1000, read_only=True),
+    Spec("wait_for_subscribers", -1, "before playing, wait until every replayed topic has this many subscribers; "
+         "-1 = one on every vehicle sensor topic (the sync node's inputs; not /clock); 0 = play at once",
+         -1, 1000, read_only=True),
     Spec("wait_timeout", 30.0, "longest wait [s] for wait_for_subscribers", 0.0, 3600.0, read_only=True),
     Spec("wait_acked_timeout", 30.0, "at the end, wait at most this long [s] until every reliable subscriber has "
          "acknowledged every message", 0.0, 3600.0, read_only=True),
@@ -208,13 +212,28 @@ class BagReplay:
         """Serve service and parameter requests for up to ``seconds`` (returns early on one)."""
         self.runner.spin_for(max(0.0, seconds))
 
+    def _awaited(self) -> tuple[int, list]:
+        """(subscribers wanted, [(topic, publisher)]) for ``wait_for_subscribers``.
+
+        A VOLATILE topic delivers nothing to a subscription that has not matched yet, so a replay that
+        starts before the sync node's subscriptions lost the stream's first seconds and the crossing
+        began inside its window (the estimator refused it: 'record starts at 20.610 m'). The default
+        (-1) therefore waits for one subscriber on each vehicle sensor topic; /clock and other recorded
+        topics need none. With RELIABLE topics the writer's side of the match suffices: the writer keeps
+        every later sample for that reader until it is acknowledged."""
+        n = self.p["wait_for_subscribers"]
+        pubs = [*self.pubs.items(), *([(messages.CLOCK_TOPIC, self.clock_pub)] if self.clock_pub else [])]
+        if n >= 0:
+            return n, pubs
+        return 1, [(t, pub) for t, pub in pubs if _SENSOR_TOPIC.search(t)]
+
     def _wait_for_subscribers(self) -> None:
-        n, log = self.p["wait_for_subscribers"], self.node.get_logger()
-        if not n:
+        n, pubs = self._awaited()
+        log = self.node.get_logger()
+        if not n or not pubs:
             return
         deadline = time.monotonic() + self.p["wait_timeout"]
         while not self.runner.stopped:
-            pubs = [*self.pubs.items(), *([(messages.CLOCK_TOPIC, self.clock_pub)] if self.clock_pub else [])]
             short = [t for t, pub in pubs if pub.get_subscription_count() < n]
             if not short:
                 return
