@@ -210,10 +210,17 @@ def test_every_result_reaches_the_office_with_the_offline_mac(record):
     offline = demo.offline_macs(SCENARIOS)
     office = record["office"].passes()
     assert len(office) >= 8, record["run"].logs()
+    dropped = record["vehicle"].passes("dropped")
+    first_drop = min(dropped, default=float("inf"))
+    by_mac = {round(o["mac_mean"], 9): o for o in offline}
     for seq, r in office.items():
-        want = offline[(seq - 1) % len(SCENARIOS)]
+        if seq < first_drop:  # pass k is scenario (k - 1) mod 2 while the sync node has dropped none
+            want = offline[(seq - 1) % len(SCENARIOS)]
+        else:  # a crossing the sync node drops may shift its numbering: then one of the scenarios' MACs
+            want = by_mac.get(round(r["mac_mean"], 9), offline[0])
         assert r["mac_mean"] == pytest.approx(want["mac_mean"], abs=1e-9), (seq, r, want)
         assert r["state"] == want["state"]
+        assert r["mac_mean"] == record["vehicle"].passes()[seq]["mac_mean"]  # what the vehicle published
     seen = set(record["vehicle"].passes()) | set(record["vehicle"].passes("dropped"))
     assert seen == set(range(1, max(seen) + 1))  # the vehicle accounts for every pass (a busy sync may drop one)
     up = set(record["vehicle"].passes())
