@@ -41,12 +41,18 @@ def _replay(bag, probe_topics=TOPICS, services=(), **params):
     return probe, start_node("bag_replay_node", bag=str(bag), **params)
 
 
-def _finish(probe, proc, timeout=60):
+def _finish(probe, proc, timeout=60, expect=None):
+    """Wait for the replay to exit; then for the probe's reports to reach ``expect`` messages on TOPICS
+    (the replay exits once every message is acknowledged, but the probe reports every 0.1 s and lags on a
+    loaded machine), or 0.3 s without ``expect``."""
     try:
         _out, err = proc.communicate(timeout=timeout)
     finally:
         kill(proc)
-        probe.wait(lambda p: False, timeout=0.3)  # let the last reports arrive
+        if expect is None:
+            probe.wait(lambda p: False, timeout=0.3)  # let the last reports arrive
+        else:
+            probe.wait(lambda p: sum(p.count(t) for t in TOPICS) >= expect, timeout=15.0)
         probe.close()
     return proc.returncode, err
 
@@ -185,7 +191,7 @@ def test_truncated_bag_replays_what_is_readable_then_exits_2(small_bag, tmp_path
     (cut / "small.mcap").write_bytes(data[: len(data) * 2 // 3])
     readable = sum(1 for _ in open_bag(cut).messages())
     probe, proc = _replay(cut, rate=4.0)
-    rc, err = _finish(probe, proc)
+    rc, err = _finish(probe, proc, expect=readable)
     assert rc == 2
     assert "Traceback" not in err
     line = last_line(err)

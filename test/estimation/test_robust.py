@@ -57,15 +57,13 @@ def _moving_cluster(n=3, m=3000, spacing=1.0, speed=10.0, length=30.0):
     return t, np.clip(x, 0.0, length)
 
 
-@pytest.mark.parametrize("init", [None, "random"])
-def test_sweep_fit_recovers_exact_sine_shapes_from_moving_points(init):
-    length = 30.0
-    t, x = _moving_cluster()
+def _exact_sweep(length=30.0):
+    t, x = _moving_cluster(length=length)
     h = np.stack([np.sin(2 * np.pi * 4.0 * t), 0.3 * np.cos(2 * np.pi * 16.0 * t + 0.4)])
-    y = np.sin(np.pi * x / length) * h[0] + np.sin(2 * np.pi * x / length) * h[1]
-    start = np.random.default_rng(1).normal(size=(2, 6)) if init else None
-    fit = fit_sweep(y, x, length, rank=2, basis_count=6, init=start)
-    assert fit.converged
+    return np.sin(np.pi * x / length) * h[0] + np.sin(2 * np.pi * x / length) * h[1], x
+
+
+def _assert_recovers_sines(fit, length=30.0):
     xs = np.linspace(1.0, 29.0, 15)
     fitted = fit.shapes_at(xs, length)
     for mode in (1, 2):  # each exact shape lies in the fitted span
@@ -74,6 +72,25 @@ def test_sweep_fit_recovers_exact_sine_shapes_from_moving_points(init):
         assert mac(proj, exact) > 1 - 1e-9
         assert np.max(np.abs(proj - exact)) < 1e-6
     assert fit.residual < 1e-8
+
+
+def test_sweep_fit_recovers_exact_sine_shapes_from_moving_points():
+    y, x = _exact_sweep()
+    fit = fit_sweep(y, x, 30.0, rank=2, basis_count=6)  # the default start: the first sine terms
+    assert fit.converged
+    _assert_recovers_sines(fit)
+
+
+def test_sweep_fit_from_random_starts_needs_several():
+    """The fit is not convex: from random starts Levenberg-Marquardt also stops in local minima or runs out
+    of iterations (on one AMD EPYC, 2 of 12 starts reached the exact solution, the others residuals of
+    8e-4..9e-3; which ones depends on the CPU's rounding). The best of several starts recovers the shapes."""
+    y, x = _exact_sweep()
+    fits = [fit_sweep(y, x, 30.0, rank=2, basis_count=6, init=np.random.default_rng(seed).normal(size=(2, 6)))
+            for seed in range(12)]
+    best = min(fits, key=lambda f: f.residual)
+    assert best.converged
+    _assert_recovers_sines(best)
 
 
 def test_sine_basis_is_zero_off_the_span():

@@ -68,7 +68,8 @@ def test_quick_detection_study_end_to_end(tmp_path):
     ev = detection.evaluate([{**r, "status": "ok", "valid": r["valid"] == "True",
                               "mode_shapes": _shapes(r), "positions_m": _positions(r),
                               "mac_mean": float(r["mac_mean"]), "seed": int(r["seed"]),
-                              "bridge_length": float(r["bridge_length"])}
+                              "bridge_length": float(r["bridge_length"]),
+                              "condition_max": float(r["condition_max"])}
                              for r in per_method["paper"] if r["grade"] == "ideal"
                              and r["geometry"] == detection.PAPER.name])
     assert ev["support_fixed"]["auc"] == 1.0 and ev["false_alarm"] == 0.0
