@@ -14,13 +14,14 @@ CONSOLE_SCRIPTS = [
     "estimator = bridge_monitor.ros.estimator_node:main",
     "bag_replay = bridge_monitor.ros.bag_replay_node:main",
     "recorder = bridge_monitor.ros.recorder_node:main",
+    "dashboard = bridge_monitor.ros.dashboard_node:main",
 ]
 
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={PACKAGE: ["scenarios/*.yaml"]},
+    package_data={PACKAGE: ["scenarios/*.yaml", "dashboard/static/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

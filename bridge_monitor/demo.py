@@ -30,6 +30,7 @@ MODULES = {
     "simulator": "bridge_monitor.ros.simulator_node",
     "sync": "bridge_monitor.ros.sync_node",
     "estimator": "bridge_monitor.ros.estimator_node",
+    "dashboard": "bridge_monitor.ros.dashboard_node",
 }
 _LOCK_DIR = Path(tempfile.gettempdir()) / "bridge_monitor_ros_domains"
 _locks = []

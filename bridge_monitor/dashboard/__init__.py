@@ -1,0 +1,1 @@
+"""The dashboard: state (core), web server (aiohttp), static page."""

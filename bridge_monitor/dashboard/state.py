@@ -1,0 +1,228 @@
+"""What the dashboard shows, kept per bridge (core, no rclpy): the MAC trend, the latest shapes against
+the baseline, the alarm state, the refused passes and the nodes' health.
+
+Every method returns JSON-ready dicts: ``snapshot()`` is what a page gets when it connects, and
+``add_record`` / ``set_alarms`` / ``add_drop`` return the event to push to the pages already open
+(None when nothing changed). Times for staleness are passed in (``now``, monotonic seconds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation.baseline import load_baseline, sine_baseline
+from bridge_monitor.estimation.plot import aligned
+from bridge_monitor.record import AssessmentRecord, stamp_text
+
+#: Trend points sent to a page per bridge; beyond it the history is decimated (min and max per bucket).
+TREND_POINTS = 2000
+#: Refused passes kept per bridge (newest last).
+REFUSED_KEPT = 50
+#: Points of the drawn sine baseline curve.
+CURVE_POINTS = 61
+#: Longest text taken from a peer (reasons, messages).
+MAX_TEXT = 300
+
+
+def clean(text) -> str:
+    """A peer's string as one printable line of bounded length."""
+    t = "".join(c if c.isprintable() else " " for c in str(text))
+    return t if len(t) <= MAX_TEXT else t[:MAX_TEXT] + "..."
+
+
+def decimate(n: int, values: list[float], budget: int) -> list[int]:
+    """Indices of at most ``budget`` of ``values`` (n of them): all when they fit, else the minimum and the
+    maximum of each of budget/2 consecutive buckets, in order, so no low MAC disappears from the trend."""
+    if n <= budget:
+        return list(range(n))
+    buckets = max(1, budget // 2)
+    size = math.ceil(n / buckets)
+    out = []
+    for start in range(0, n, size):
+        chunk = values[start:start + size]
+        lo = start + min(range(len(chunk)), key=chunk.__getitem__)
+        hi = start + max(range(len(chunk)), key=chunk.__getitem__)
+        out += sorted({lo, hi})
+    return out
+
+
+def split_status_name(name: str) -> tuple[str, str, str]:
+    """'g1/estimator: estimate' -> ('/g1', 'estimator', 'estimate') (docs/ros.md: node name, then task)."""
+    path, _, task = name.partition(": ")
+    ns, _, node = path.rpartition("/")
+    return "/" + ns.strip("/"), node, task
+
+
+def _key(r: AssessmentRecord) -> tuple:
+    """The same assessment of the same crossing (as the history store's unique index)."""
+    return (r.bridge_id, r.sequence, r.entry_ns, r.exit_ns, r.method, r.baseline, r.baseline_id, r.mac_mean, r.reason)
+
+
+def _span(positions) -> float:
+    """Bridge length from equally spaced interior fixed points j L / (n + 1)."""
+    return float(positions[-1] + positions[0])
+
+
+class Baselines:
+    """The baseline shapes of a record: the sines, or its baseline file (read once; None when unreadable)."""
+
+    def __init__(self):
+        self._files: dict = {}
+
+    def shapes(self, r: AssessmentRecord) -> np.ndarray | None:
+        pos = np.asarray(r.positions_m, dtype=float)
+        if r.baseline == "sine":
+            return sine_baseline(pos, _span(pos), len(r.mac)).shapes
+        if r.baseline not in self._files:
+            try:
+                self._files[r.baseline] = load_baseline(r.baseline)
+            except BridgeMonitorError:
+                self._files[r.baseline] = None
+        b = self._files[r.baseline]
+        return None if b is None or b.mismatch(pos, len(r.mac)) else b.shapes
+
+
+def shapes_view(r: AssessmentRecord, base: np.ndarray | None) -> dict:
+    """The latest shapes for drawing: per mode the estimate at the supports (known zeros) and the fixed
+    points, its sign and scale aligned to the baseline, and the baseline (a sine curve, or its points)."""
+    pos = [float(x) for x in r.positions_m]
+    span = _span(pos)
+    ends = [0.0, *pos, span]
+    modes = []
+    for k, est in enumerate(r.mode_shapes):
+        ref = aligned(base[:, k], base[:, k]) if base is not None else np.asarray(est)
+        mode = {"mode": k + 1, "mac": r.mac[k], "x": ends,
+                "estimate": [0.0, *[float(v) for v in aligned(est, ref)], 0.0]}
+        if base is not None and r.baseline == "sine":
+            xs = np.linspace(0.0, span, CURVE_POINTS)
+            at_pos = np.sin((k + 1) * np.pi * np.asarray(pos) / span)
+            scale = float(ref @ at_pos) / float(at_pos @ at_pos)
+            mode |= {"baseline_x": [float(x) for x in xs],
+                     "baseline": [float(v) for v in scale * np.sin((k + 1) * np.pi * xs / span)]}
+        elif base is not None:
+            mode |= {"baseline_x": ends, "baseline": [0.0, *[float(v) for v in ref], 0.0]}
+        modes.append(mode)
+    return {"positions_m": pos, "span_m": span, "supports_m": [0.0, span], "modes": modes}
+
+
+@dataclass
+class BridgeState:
+    bridge_id: str
+    count: int = 0  # records seen (valid or not)
+    x: list[int] = field(default_factory=list)  # record number (1-based) of each valid pass
+    mac: list[float] = field(default_factory=list)
+    sequence: list[int] = field(default_factory=list)
+    threshold: float | None = None
+    latest: dict | None = None  # the last record's summary
+    shapes: dict | None = None  # the last valid record's shapes
+    alarm: dict | None = None
+    refused: list[dict] = field(default_factory=list)
+
+    def trend(self, budget: int) -> dict:
+        idx = decimate(len(self.mac), self.mac, budget)
+        return {"x": [self.x[i] for i in idx], "mac": [self.mac[i] for i in idx],
+                "sequence": [self.sequence[i] for i in idx], "valid_passes": len(self.mac),
+                "records": self.count, "decimated": len(idx) < len(self.mac)}
+
+    def view(self, budget: int) -> dict:
+        return {"bridge_id": self.bridge_id, "threshold": self.threshold, "latest": self.latest,
+                "shapes": self.shapes, "alarm": self.alarm, "refused": self.refused, "trend": self.trend(budget)}
+
+
+def _summary(r: AssessmentRecord) -> dict:
+    return {"sequence": r.sequence, "state": r.state, "valid": r.valid, "mac_mean": r.mac_mean, "mac": list(r.mac),
+            "threshold": r.threshold, "reason": r.reason, "stamp": stamp_text(r.exit_ns), "method": r.method,
+            "baseline": r.baseline}
+
+
+def _refusal(sequence, reason: str, source: str, stamp: str = "") -> dict:
+    return {"sequence": sequence, "reason": clean(reason), "source": source, "stamp": stamp}
+
+
+class DashboardState:
+    """Everything the page shows. ``trend_points`` bounds the trend sent per bridge."""
+
+    def __init__(self, trend_points: int = TREND_POINTS, stale_after: float = 5.0):
+        self.trend_points = trend_points
+        self.stale_after = stale_after
+        self.bridges: dict[str, BridgeState] = {}
+        self.nodes: dict[str, dict] = {}  # status name -> last status and when it came
+        self._seen: set = set()
+        self._drops: set = set()
+        self._baselines = Baselines()
+
+    def bridge(self, bridge_id: str) -> BridgeState:
+        if bridge_id not in self.bridges:
+            self.bridges[bridge_id] = BridgeState(bridge_id)
+        return self.bridges[bridge_id]
+
+    def add_record(self, r: AssessmentRecord) -> dict | None:
+        """A pass's record (from the history or the topic); None when already shown."""
+        if _key(r) in self._seen:
+            return None
+        self._seen.add(_key(r))
+        b = self.bridge(r.bridge_id)
+        b.count += 1
+        b.threshold = r.threshold
+        b.latest = _summary(r)
+        event = {"type": "record", "bridge_id": r.bridge_id, "latest": b.latest, "threshold": r.threshold,
+                 "records": b.count}
+        if r.valid:
+            b.x.append(b.count)
+            b.mac.append(float(r.mac_mean))
+            b.sequence.append(r.sequence)
+            b.shapes = shapes_view(r, self._baselines.shapes(r))
+            event |= {"point": [b.count, float(r.mac_mean), r.sequence], "shapes": b.shapes}
+        else:
+            event["refused"] = self._refuse(b, _refusal(r.sequence, r.reason or "", "estimator",
+                                                         stamp_text(r.exit_ns)))
+        return event
+
+    def _refuse(self, b: BridgeState, entry: dict) -> dict:
+        b.refused.append(entry)
+        del b.refused[:-REFUSED_KEPT]
+        return entry
+
+    def add_drop(self, bridge_id: str, node: str, sequence, reason: str) -> dict | None:
+        """A pass the sync node dropped (its /diagnostics ERROR status), shown once."""
+        key = (bridge_id, node, clean(sequence), clean(reason))
+        if key in self._drops:
+            return None
+        self._drops.add(key)
+        entry = self._refuse(self.bridge(bridge_id), _refusal(clean(sequence), reason, node))
+        return {"type": "refused", "bridge_id": bridge_id, "refused": entry}
+
+    def set_alarms(self, alarms: dict[str, dict]) -> dict | None:
+        """The alarm message's states ({bridge: {"state", "sequence", ...}}); None when nothing changed."""
+        changed = {}
+        for bridge_id, a in alarms.items():
+            view = {"state": clean(a.get("state", "")), "sequence": clean(a.get("sequence", "")),
+                    "test": clean(a.get("test", ""))}
+            b = self.bridge(clean(bridge_id))
+            if b.alarm != view:
+                b.alarm = changed[b.bridge_id] = view
+        return {"type": "alarm", "alarms": changed} if changed else None
+
+    def add_stored_alarms(self, alarms: list[dict]) -> None:
+        """The history store's alarm changes (in time order): the last one per bridge counts."""
+        for a in alarms:
+            self.set_alarms({a["bridge_id"]: {"state": a["state"], "sequence": a["sequence"],
+                                              "test": a["detail"].get("test", "")}})
+
+    def heard(self, name: str, level: int, message: str, now: float) -> None:
+        """A /diagnostics status of a node of this graph."""
+        self.nodes[clean(name)] = {"level": int(level), "message": clean(message), "at": now}
+
+    def health(self, now: float) -> dict:
+        nodes = [{"name": name, "level": s["level"], "message": s["message"], "age_s": round(now - s["at"], 1),
+                  "stale": now - s["at"] > self.stale_after} for name, s in sorted(self.nodes.items())]
+        return {"type": "health", "stale_after_s": self.stale_after, "nodes": nodes}
+
+    def snapshot(self, now: float) -> dict:
+        return {"type": "snapshot", "trend_points": self.trend_points,
+                "bridges": [self.bridges[b].view(self.trend_points) for b in sorted(self.bridges)],
+                "health": self.health(now)}

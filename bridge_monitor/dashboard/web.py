@@ -1,0 +1,139 @@
+"""The dashboard's web server (aiohttp, no rclpy): the page, its static files, a JSON snapshot and a
+WebSocket of live events. Read-only: GET (and HEAD) only, nothing changes any state.
+
+The server runs its own asyncio loop in a thread; ``push(event)`` may be called from any thread (the
+ROS callbacks). With a ``token``, every request needs ``?token=...`` or ``Authorization: Bearer ...``;
+without it the answer is 401 and the refusal is logged.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import json
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from aiohttp import WSMsgType, web
+
+STATIC = Path(__file__).with_name("static")
+#: The only files served under /static/ (the page and the vendored uPlot).
+STATIC_FILES = {"dashboard.js": "text/javascript", "dashboard.css": "text/css",
+                "uPlot.iife.min.js": "text/javascript", "uPlot.min.css": "text/css", "uPlot.LICENSE": "text/plain"}
+#: Seconds between node-health pushes (so a node going quiet shows as stale without new messages).
+HEALTH_PERIOD = 1.0
+
+
+def _given_token(request: web.Request) -> str:
+    auth = request.headers.get("Authorization", "")
+    if auth.startswith("Bearer "):
+        return auth[len("Bearer "):].strip()
+    return request.query.get("token", "")
+
+
+class WebServer:
+    """``snapshot()`` and ``health()`` return the state as dicts (called in the server's thread, so they
+    must lock what they read); ``log(text)`` reports refusals and errors."""
+
+    def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
+                 token: str = "", log: Callable[[str], None] = print):
+        self.snapshot, self.health, self.log = snapshot, health, log
+        self.host, self.port, self.token = host, port, token
+        self.clients: set[web.WebSocketResponse] = set()
+        self.loop = asyncio.new_event_loop()
+        self._runner: web.AppRunner | None = None
+        self._thread: threading.Thread | None = None
+
+    # -- life cycle (called from the node's thread) --------------------------------------------------
+
+    def start(self) -> int:
+        """Bind and serve in a thread; returns the bound port. OSError when the address is taken."""
+        self.loop.run_until_complete(self._bind())
+        self._thread = threading.Thread(target=self.loop.run_forever, name="dashboard-web", daemon=True)
+        self._thread.start()
+        return self.port
+
+    def stop(self) -> None:
+        if self._thread is None:
+            return
+        asyncio.run_coroutine_threadsafe(self._close(), self.loop).result(5)
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self._thread.join(5)
+
+    def push(self, event: dict) -> None:
+        """Send an event to every open page (thread-safe)."""
+        text = json.dumps(event, allow_nan=False)
+        self.loop.call_soon_threadsafe(self._send_all, text)
+
+    # -- inside the loop -------------------------------------------------------------------------------
+
+    async def _bind(self) -> None:
+        app = web.Application(middlewares=[self._auth])
+        app.router.add_get("/", self._index)
+        app.router.add_get("/static/{name}", self._static)
+        app.router.add_get("/api/snapshot", self._snapshot)
+        app.router.add_get("/ws", self._websocket)
+        self._runner = web.AppRunner(app, access_log=None)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, self.host, self.port)
+        await site.start()
+        self.port = site._server.sockets[0].getsockname()[1]  # the bound one when port was 0
+        self.loop.create_task(self._health_loop())
+
+    async def _close(self) -> None:
+        for ws in list(self.clients):
+            await ws.close()
+        if self._runner is not None:
+            await self._runner.cleanup()
+
+    @web.middleware
+    async def _auth(self, request: web.Request, handler):
+        if self.token and not hmac.compare_digest(_given_token(request).encode(), self.token.encode()):
+            self.log(f"refused {request.method} {request.path} from {request.remote}: no valid token (401)")
+            return web.Response(status=401, text="401: this dashboard needs its token (?token=...)\n",
+                                headers={"WWW-Authenticate": "Bearer"})
+        return await handler(request)
+
+    async def _index(self, request: web.Request) -> web.Response:
+        return web.FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+
+    async def _static(self, request: web.Request) -> web.StreamResponse:
+        name = request.match_info["name"]
+        if name not in STATIC_FILES:
+            raise web.HTTPNotFound()
+        return web.FileResponse(STATIC / name, headers={"Content-Type": STATIC_FILES[name]})
+
+    async def _snapshot(self, request: web.Request) -> web.Response:
+        return web.json_response(self.snapshot(), dumps=lambda d: json.dumps(d, allow_nan=False))
+
+    async def _websocket(self, request: web.Request) -> web.WebSocketResponse:
+        ws = web.WebSocketResponse(heartbeat=20.0)
+        await ws.prepare(request)
+        await ws.send_str(json.dumps(self.snapshot(), allow_nan=False))
+        self.clients.add(ws)
+        try:
+            async for msg in ws:  # the page sends nothing that changes anything; read only to see it close
+                if msg.type == WSMsgType.ERROR:
+                    break
+        finally:
+            self.clients.discard(ws)
+        return ws
+
+    def _send_all(self, text: str) -> None:
+        for ws in list(self.clients):
+            if not ws.closed:
+                self.loop.create_task(self._send(ws, text))
+
+    async def _send(self, ws: web.WebSocketResponse, text: str) -> None:
+        try:
+            await ws.send_str(text)
+        except (ConnectionError, RuntimeError):  # the page went away meanwhile
+            self.clients.discard(ws)
+
+    async def _health_loop(self) -> None:
+        while True:
+            await asyncio.sleep(HEALTH_PERIOD)
+            if self.clients:
+                self._send_all(json.dumps(self.health() | {"wall_time": time.time()}, allow_nan=False))

@@ -1,0 +1,192 @@
+"""dashboard node: a web page of the graph's results (docs/dashboard.md).
+
+Thin shell: subscribes to ``bridge_monitor/assessment``, ``bridge_monitor/alarm`` and ``/diagnostics``,
+reads the history store (read-only) for the passes before it started, keeps everything in
+``bridge_monitor.dashboard.state`` and serves it with ``bridge_monitor.dashboard.web`` (aiohttp in a
+thread of its own). Read-only: no endpoint changes anything; ``token`` guards every request.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from bridge_monitor import alarm_message, record_message, safe_files
+from bridge_monitor.dashboard.state import DashboardState, split_status_name
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.record import DEFAULT_BRIDGE_ID
+from bridge_monitor.ros import params as P
+from bridge_monitor.ros.diagnostics import OK, Diagnostics, level_of, values_of
+from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+from bridge_monitor.ros.watch import level_of_error
+
+
+def _host(value: str) -> str | None:
+    try:
+        ipaddress.ip_address(value)
+    except ValueError:
+        return None if value == "localhost" else f"host must be an IP address or localhost, got {value!r}"
+    return None
+
+
+def _history(path: str) -> str | None:
+    if not path or safe_files.path_kind(path) in ("file", "missing"):
+        return None
+    return f"history {path}: not a regular file"
+
+
+def _token(value: str) -> str | None:
+    if value == "" or (value.isprintable() and " " not in value):
+        return None
+    return "token must be printable without spaces"
+
+
+SPECS = [
+    P.Spec("host", "127.0.0.1", "address the web page is served on (0.0.0.0: every interface)",
+           read_only=True, check=_host),
+    P.Spec("port", 8080, "TCP port of the web page (0: any free one, logged)", 0, 65535, read_only=True),
+    P.Spec("token", "", "access token required on every request and the WebSocket (?token= or "
+           "Authorization: Bearer); empty: none", read_only=True, check=_token),
+    P.Spec("history", "", "history database (SQLite) to read the passes before the start from, read-only; "
+           "empty: none; a missing file is waited for", read_only=True, check=_history),
+    P.Spec("trend_points", 2000, "MAC trend points sent per bridge; a longer history is decimated "
+           "(minimum and maximum per bucket)", 10, 100000, read_only=True),
+    P.Spec("stale_after", 5.0, "a node silent on /diagnostics for longer than this is shown stale [s]",
+           0.5, 3600.0, read_only=True),
+]
+
+TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assessment record of every pass
+  sub bridge_monitor/alarm (diagnostic_msgs/DiagnosticArray): each bridge's multi-pass alarm
+  sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
+  pub /diagnostics (diagnostic_msgs/DiagnosticArray)
+  serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)"""
+
+
+class DashboardNode(Node):
+    def __init__(self):
+        super().__init__("dashboard")
+        self.values = v = P.declare(self, SPECS)
+        self.state = DashboardState(v["trend_points"], v["stale_after"])
+        self.lock = threading.Lock()
+        self.ns = "/" + self.get_namespace().strip("/")
+        self.diag = Diagnostics(self)
+        self._history_loaded = False
+        self._load_history()
+        from bridge_monitor.dashboard.web import WebServer  # aiohttp only where the dashboard runs
+
+        self.web = WebServer(self._snapshot, self._health, v["host"], v["port"], v["token"],
+                             self.get_logger().warning)
+        try:
+            port = self.web.start()
+        except OSError as exc:
+            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {exc.strerror or exc}") from None
+        self.url = f"http://{v['host']}:{port}/"
+        q = result_qos()
+        self.create_subscription(JointState, record_message.TOPIC, self._on_record, q, raw=True)
+        self.create_subscription(DiagnosticArray, alarm_message.TOPIC, self._on_alarm, q, raw=True)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
+        self.create_timer(2.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"dashboard at {self.url}" + (" (token required)" if v["token"] else ""))
+
+    def destroy_node(self):
+        if getattr(self, "web", None) is not None:
+            self.web.stop()
+        return super().destroy_node()
+
+    def _load_history(self) -> None:
+        """The passes and alarms already stored (once the file exists)."""
+        path = self.values["history"]
+        if not path or self._history_loaded or safe_files.path_kind(path) == "missing":
+            return
+        from bridge_monitor.history import HistoryReader
+
+        try:
+            with HistoryReader(path) as db:
+                records, alarms = db.records(), db.alarms()
+        except BridgeMonitorError as exc:
+            raise P.StartupError(str(exc)) from None
+        with self.lock:
+            for r in records:
+                self.state.add_record(r)
+            self.state.add_stored_alarms(alarms)
+        self._history_loaded = True
+        self.get_logger().info(f"history {path}: {len(records)} records")
+
+    def _snapshot(self) -> dict:
+        with self.lock:
+            return self.state.snapshot(time.monotonic())
+
+    def _health(self) -> dict:
+        with self.lock:
+            return self.state.health(time.monotonic())
+
+    def _push(self, event) -> None:
+        if event is not None:
+            self.web.push(event)
+
+    def _on_record(self, raw: bytes) -> None:
+        try:
+            rec = record_message.from_cdr(raw)
+        except BridgeMonitorError as exc:
+            self.get_logger().error(f"bad assessment message: {exc}")
+            return
+        with self.lock:
+            event = self.state.add_record(rec)
+        self._push(event)
+
+    def _on_alarm(self, raw: bytes) -> None:
+        try:
+            alarms = alarm_message.from_cdr(raw)
+        except BridgeMonitorError as exc:
+            self.get_logger().error(f"bad alarm message: {exc}")
+            return
+        with self.lock:
+            event = self.state.set_alarms(alarms)
+        self._push(event)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        now = time.monotonic()
+        for st in msg.status:
+            ns, node, task = split_status_name(st.name)
+            if ns != self.ns or node == "dashboard":
+                continue
+            vals = values_of(st)
+            with self.lock:
+                self.state.heard(f"{node}: {task}", level_of(st), st.message, now)
+                drop = (self.state.add_drop(self._drop_bridge(), node, vals["sequence"], vals["reason"])
+                        if node == "sync" and task == "pass" and level_of(st) == level_of_error() and "reason" in vals
+                        and "sequence" in vals else None)
+            self._push(drop)
+
+    def _drop_bridge(self) -> str:
+        """The bridge a dropped pass belongs to: the sync node names none, so the only one known (else the default)."""
+        known = list(self.state.bridges)
+        return known[0] if len(known) == 1 else DEFAULT_BRIDGE_ID
+
+    def _report(self) -> None:
+        if not self._history_loaded:
+            try:
+                self._load_history()
+            except BridgeMonitorError as exc:
+                self.get_logger().error(str(exc))
+        clients = len(self.web.clients)
+        self.diag.publish([self.diag.status("web", OK, f"serving {self.url}", {"url": self.url, "clients": clients})])
+
+
+HELP = P.usage("dashboard", "Serve a read-only web page of the MAC trend, shapes, alarms and node health.",
+               SPECS, TOPICS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return P.run_main("dashboard", DashboardNode, HELP, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
