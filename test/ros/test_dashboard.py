@@ -1,0 +1,93 @@
+"""The dashboard node with real clients: aiohttp over HTTP and WebSocket, a real record over real DDS.
+
+The token: 401 without it (logged), 200 with it, for the page, the snapshot and the WebSocket. A record the
+probe publishes on bridge_monitor/assessment (an offline assessment, encoded as the estimator encodes it)
+reaches an open WebSocket as a live event with the same values, bit for bit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+
+import aiohttp
+import pytest
+from conftest import spin_until
+from dashboard_helpers import start_dashboard
+from sensor_msgs.msg import JointState
+
+from bridge_monitor import record_message
+from bridge_monitor.record import build_record, crossing
+from bridge_monitor.ros.qos import result_qos
+
+pytestmark = pytest.mark.ros
+TOKEN = "s3cret-token"
+
+
+async def _status(session, url, **kw) -> int:
+    async with session.get(url, **kw) as r:
+        await r.read()
+        return r.status
+
+
+async def _token_checks(url: str) -> dict:
+    async with aiohttp.ClientSession() as s:
+        out = {"page": await _status(s, url), "page_token": await _status(s, url + f"?token={TOKEN}"),
+               "snapshot_bearer": await _status(s, url + "api/snapshot", headers={"Authorization": f"Bearer {TOKEN}"}),
+               "wrong": await _status(s, url + "?token=nope"),
+               "static": await _status(s, url + f"static/uPlot.iife.min.js?token={TOKEN}"),
+               "unknown_static": await _status(s, url + f"static/..%2Fweb.py?token={TOKEN}")}
+        async with s.post(url + f"api/snapshot?token={TOKEN}") as r:
+            out["post"] = r.status
+        try:
+            async with s.ws_connect(url + "ws"):
+                out["ws"] = 101
+        except aiohttp.WSServerHandshakeError as exc:
+            out["ws"] = exc.status
+        async with s.ws_connect(url + "ws", headers={"Authorization": f"Bearer {TOKEN}"}) as ws:
+            out["ws_token"] = json.loads((await ws.receive(timeout=10)).data)["type"]
+    return out
+
+
+def test_token_guards_page_snapshot_and_websocket(graph, tmp_path):
+    url = start_dashboard(graph, {"token": TOKEN})
+    got = asyncio.run(_token_checks(url))
+    assert got == {"page": 401, "page_token": 200, "snapshot_bearer": 200, "wrong": 401, "static": 200,
+                   "unknown_static": 404, "post": 405, "ws": 401, "ws_token": "snapshot"}, got
+    time.sleep(0.3)
+    assert graph.log_text().count("no valid token (401)") == 3, graph.log_text()
+
+
+async def _live_events(url: str, publish, want: int, timeout: float) -> list[dict]:
+    events = []
+    async with aiohttp.ClientSession() as s, s.ws_connect(url + "ws") as ws:
+        events.append(json.loads((await ws.receive(timeout=10)).data))
+        publish()
+        end = time.monotonic() + timeout
+        while sum(e["type"] == "record" for e in events) < want and time.monotonic() < end:
+            msg = await ws.receive(timeout=max(0.1, end - time.monotonic()))
+            events.append(json.loads(msg.data))
+    return events
+
+
+def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
+    pd, a = offline("intact")
+    rec = build_record(a, crossing(pd, "probe_bridge"))
+    url = start_dashboard(graph, {})
+    pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
+    try:
+        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
+
+        def publish():
+            pub.publish(record_message.to_cdr(rec))
+            spin_until(probe, lambda: False, 0.2)
+
+        events = asyncio.run(_live_events(url, publish, 1, 20))
+    finally:
+        probe.destroy_publisher(pub)
+    assert events[0]["type"] == "snapshot" and events[0]["bridges"] == []
+    live = next(e for e in events if e["type"] == "record")
+    assert live["bridge_id"] == "probe_bridge" and live["latest"]["mac_mean"] == rec.mac_mean
+    assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [1, rec.mac_mean, rec.sequence]
+    assert [m["mac"] for m in live["shapes"]["modes"]] == list(rec.mac)
