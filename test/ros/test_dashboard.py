@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import socket
+import subprocess
 import time
 
 import aiohttp
@@ -17,7 +19,7 @@ from conftest import spin_until
 from dashboard_helpers import start_dashboard
 from sensor_msgs.msg import JointState
 
-from bridge_monitor import record_message
+from bridge_monitor import demo, record_message
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.ros.qos import result_qos
 
@@ -57,6 +59,17 @@ def test_token_guards_page_snapshot_and_websocket(graph, tmp_path):
                    "unknown_static": 404, "post": 405, "ws": 401, "ws_token": "snapshot"}, got
     time.sleep(0.3)
     assert graph.log_text().count("no valid token (401)") == 3, graph.log_text()
+
+
+def test_a_taken_port_is_one_line_and_exit_2():
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        r = subprocess.run(demo.node_command("dashboard", {"port": port}), capture_output=True, text=True, timeout=60)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith(f"dashboard: error: cannot serve on 127.0.0.1:{port}: ")
 
 
 async def _live_events(url: str, publish, want: int, timeout: float) -> list[dict]:

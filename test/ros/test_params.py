@@ -13,10 +13,11 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 
 from bridge_monitor import demo
-from bridge_monitor.ros import estimator_node, simulator_node, sync_node
+from bridge_monitor.ros import dashboard_node, estimator_node, simulator_node, sync_node
 
 ROOT = Path(__file__).resolve().parents[2]
-SPECS = {"simulator": simulator_node.SPECS, "sync": sync_node.SPECS, "estimator": estimator_node.SPECS}
+SPECS = {"simulator": simulator_node.SPECS, "sync": sync_node.SPECS, "estimator": estimator_node.SPECS,
+         "dashboard": dashboard_node.SPECS}
 
 
 @pytest.mark.parametrize("exe", sorted(SPECS))
@@ -42,6 +43,11 @@ BAD = [
     ("simulator", {"set": ["bogus.key=1"]}, "bogus.key"),
     ("simulator", {"rate_factor": -1.0}, "rate_factor"),
     ("simulator", {"scenario": "intact,nope"}, "nope"),
+    ("dashboard", {"host": "example.org"}, "host must be an IP address"),
+    ("dashboard", {"port": 70000}, "port"),
+    ("dashboard", {"token": "two words"}, "token"),
+    ("dashboard", {"history": "/dev/null"}, "history /dev/null: not a regular file"),
+    ("dashboard", {"history": str(Path(__file__).resolve())}, "not an SQLite database"),
 ]
 
 

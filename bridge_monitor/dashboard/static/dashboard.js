@@ -12,9 +12,10 @@ function el(tag, cls, text) {
   return e;
 }
 
-function badge(e, state) {
+function badge(e, state) {  // keeps the element's first class (its role: alarm-badge, pass-badge)
   const s = STATES.includes(state) ? state : "none";
-  e.className = "badge badge-" + s;
+  e.dataset.role = e.dataset.role || e.className.split(" ")[0];
+  e.className = `${e.dataset.role} badge badge-${s}`;
   e.textContent = state || "none";
   e.dataset.state = state || "none";
 }
@@ -25,7 +26,8 @@ function panel(id) {
   const p = el("section", "panel bridge");
   p.dataset.bridge = id;
   const h = el("h2");
-  h.append(el("span", "", "bridge " + id), el("span", "alarm-badge"), el("span", "note", "last pass"),
+  h.append(el("span", "", "bridge " + id), el("span", "note", "alarm"), el("span", "alarm-badge"),
+           el("span", "note", "last pass"),
            el("span", "pass-badge"));
   const figures = el("div", "figures");
   figures.innerHTML = '<span class="figure">latest MAC <b class="latest-mac">–</b></span>' +
@@ -57,7 +59,8 @@ function trendOpts(b) {
     }}},
     series: [{label: "record"}, {label: "MAC", stroke: "#1f5fa8", width: 1, points: {show: true, size: 5}},
              {label: "threshold", stroke: "#c62828", dash: [6, 4], width: 1.5, points: {show: false}}],
-    axes: [{label: "record number (history)"}, {label: "MAC"}],
+    axes: [{label: "record number (history)", incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000]},
+           {label: "MAC"}],
     hooks: {drawClear: [u => {  // the alarm band: everything below the threshold
       if (b.threshold === null) return;
       const y = u.valToPos(b.threshold, "y", true), {left, top, width, height} = u.bbox;

@@ -1,0 +1,71 @@
+"""The dashboard in a real browser over the real graph (simulator, sync, estimator with a history file).
+
+Asserted from the DOM: the latest MAC to 4 decimals equals the offline assessment of the same pass, the last
+pass's state badge equals it too, the alarm badge equals the alarm the history core decides over the stored
+records, the trend has one point per pass, and the sync node shows stale once it is stopped. A screenshot is
+saved (``DASHBOARD_SCREENSHOT=docs/img/dashboard.png`` writes the one in the docs).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+from browser import launch, require_chromium
+from dashboard_helpers import start_dashboard
+
+from bridge_monitor.history import HistoryReader, alarm_series
+
+pytestmark = pytest.mark.ros
+PASSES = 3
+
+
+def _stored(db):
+    try:
+        with HistoryReader(db) as h:
+            return h.records()
+    except Exception:  # not created yet
+        return []
+
+
+def test_page_shows_the_live_graph(graph, offline, tmp_path):
+    require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    db = tmp_path / "history.sqlite"
+    graph.start("sync")
+    graph.start("estimator", {"history": str(db)})
+    url = start_dashboard(graph, {"history": str(db), "stale_after": 2.0})
+    graph.start("simulator", {"scenario": "intact", "passes": PASSES, "rate_factor": 0.0, "min_subscribers": 1})
+    _, a = offline("intact")
+    with sync_playwright() as p:
+        browser = launch(p)
+        page = browser.new_page(viewport={"width": 1300, "height": 900})
+        console = []
+        page.on("console", lambda m: console.append(m.text))
+        page.on("pageerror", lambda e: console.append(f"page error: {e} {e.stack}"))
+        page.on("response", lambda r: console.append(f"{r.status} {r.url}") if r.status != 200 else None)
+        page.goto(url)
+        panel = page.locator('section.bridge[data-bridge="bridge"]')
+        try:
+            page.wait_for_selector(f'section.bridge .trend[data-points="{PASSES}"]', timeout=90_000)
+        except Exception:
+            page.screenshot(path=str(tmp_path / "failed.png"), full_page=True)
+            raise AssertionError(f"trend never had {PASSES} points; console: {console}\n{graph.log_text()}") from None
+        page.wait_for_function("document.querySelector('.alarm-badge').dataset.state !== 'none'", timeout=10_000)
+        records = _stored(db)
+        alarm = alarm_series(records)[0][-1]
+        assert len(records) == PASSES
+        assert panel.locator(".latest-mac").inner_text() == f"{a.mac_mean:.4f}"
+        assert panel.locator(".pass-badge").inner_text() == a.state
+        assert panel.locator(".alarm-badge").inner_text() == alarm
+        assert panel.locator(".trend-count").inner_text().startswith(f"{PASSES} records, {PASSES} points")
+        assert panel.locator(".mode-mac").all_inner_texts() == [f"{m:.4f}" for m in a.mac]
+        assert panel.locator(".shapes .uplot").count() == len(a.mac)
+        sync = page.locator('#health tr[data-node="sync: pass"]')
+        assert sync.get_attribute("data-stale") == "false"
+        page.screenshot(path=os.environ.get("DASHBOARD_SCREENSHOT", str(tmp_path / "dashboard.png")), full_page=True)
+        graph.procs[0].send_signal(signal.SIGINT)  # the sync node goes quiet
+        page.wait_for_selector('#health tr[data-node="sync: pass"][data-stale="true"]', timeout=15_000)
+        browser.close()
