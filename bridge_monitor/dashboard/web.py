@@ -2,8 +2,8 @@
 WebSocket of live events. Read-only: GET (and HEAD) only, nothing changes any state.
 
 The server runs its own asyncio loop in a thread; ``push(event)`` may be called from any thread (the
-ROS callbacks). With a ``token``, every request needs ``?token=...`` or ``Authorization: Bearer ...``;
-without it the answer is 401 and the refusal is logged.
+ROS callbacks). With a ``token``, every request needs ``?token=...``, ``Authorization: Bearer ...`` or the
+cookie the page is served with; without it the answer is 401 and the refusal is logged.
 """
 
 from __future__ import annotations
@@ -26,11 +26,15 @@ STATIC_FILES = {"dashboard.js": "text/javascript", "dashboard.css": "text/css",
 HEALTH_PERIOD = 1.0
 
 
+#: The cookie the page gets with its token, so that its files and its WebSocket carry the token too.
+COOKIE = "bridge_monitor_token"
+
+
 def _given_token(request: web.Request) -> str:
     auth = request.headers.get("Authorization", "")
     if auth.startswith("Bearer "):
         return auth[len("Bearer "):].strip()
-    return request.query.get("token", "")
+    return request.query.get("token", "") or request.cookies.get(COOKIE, "")
 
 
 class WebServer:
@@ -97,7 +101,10 @@ class WebServer:
         return await handler(request)
 
     async def _index(self, request: web.Request) -> web.Response:
-        return web.FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        page = web.FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        if self.token:
+            page.set_cookie(COOKIE, self.token, httponly=True, samesite="Strict", path="/")
+        return page
 
     async def _static(self, request: web.Request) -> web.StreamResponse:
         name = request.match_info["name"]

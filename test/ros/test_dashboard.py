@@ -40,6 +40,9 @@ async def _token_checks(url: str) -> dict:
                "wrong": await _status(s, url + "?token=nope"),
                "static": await _status(s, url + f"static/uPlot.iife.min.js?token={TOKEN}"),
                "unknown_static": await _status(s, url + f"static/..%2Fweb.py?token={TOKEN}")}
+        async with aiohttp.ClientSession(cookie_jar=aiohttp.CookieJar(unsafe=True)) as page:  # as a browser does
+            out["page_then_files"] = [await _status(page, url + f"?token={TOKEN}"),
+                                      await _status(page, url + "static/dashboard.js")]
         async with s.post(url + f"api/snapshot?token={TOKEN}") as r:
             out["post"] = r.status
         try:
@@ -56,7 +59,8 @@ def test_token_guards_page_snapshot_and_websocket(graph, tmp_path):
     url = start_dashboard(graph, {"token": TOKEN})
     got = asyncio.run(_token_checks(url))
     assert got == {"page": 401, "page_token": 200, "snapshot_bearer": 200, "wrong": 401, "static": 200,
-                   "unknown_static": 404, "post": 405, "ws": 401, "ws_token": "snapshot"}, got
+                   "unknown_static": 404, "page_then_files": [200, 200], "post": 405, "ws": 401,
+                   "ws_token": "snapshot"}, got
     time.sleep(0.3)
     assert graph.log_text().count("no valid token (401)") == 3, graph.log_text()
 

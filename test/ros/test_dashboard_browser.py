@@ -1,9 +1,10 @@
 """The dashboard in a real browser over the real graph (simulator, sync, estimator with a history file).
 
-Asserted from the DOM: the latest MAC to 4 decimals equals the offline assessment of the same pass, the last
-pass's state badge equals it too, the alarm badge equals the alarm the history core decides over the stored
-records, the trend has one point per pass, and the sync node shows stale once it is stopped. A screenshot is
-saved (``DASHBOARD_SCREENSHOT=docs/img/dashboard.png`` writes the one in the docs).
+Asserted from the DOM of the page opened with its token: the latest MAC to 4 decimals equals the offline
+assessment of the same pass, the last pass's state badge equals it too, the alarm badge equals the alarm
+the history core decides over the stored records, the trend has one point per pass, and the sync node
+shows stale once it is stopped. A screenshot is saved (``DASHBOARD_SCREENSHOT=docs/img/dashboard.png``
+writes the one in the docs).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from bridge_monitor.history import HistoryReader, alarm_series
 
 pytestmark = pytest.mark.ros
 PASSES = 3
+TOKEN = "browser-token"
 
 
 def _stored(db):
@@ -36,7 +38,7 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
     db = tmp_path / "history.sqlite"
     graph.start("sync")
     graph.start("estimator", {"history": str(db)})
-    url = start_dashboard(graph, {"history": str(db), "stale_after": 2.0})
+    url = start_dashboard(graph, {"history": str(db), "stale_after": 2.0, "token": TOKEN})
     graph.start("simulator", {"scenario": "intact", "passes": PASSES, "rate_factor": 0.0, "min_subscribers": 1})
     _, a = offline("intact")
     with sync_playwright() as p:
@@ -46,7 +48,7 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
         page.on("console", lambda m: console.append(m.text))
         page.on("pageerror", lambda e: console.append(f"page error: {e} {e.stack}"))
         page.on("response", lambda r: console.append(f"{r.status} {r.url}") if r.status != 200 else None)
-        page.goto(url)
+        page.goto(url + f"?token={TOKEN}")  # the page's files and WebSocket then carry the token too
         panel = page.locator('section.bridge[data-bridge="bridge"]')
         try:
             page.wait_for_selector(f'section.bridge .trend[data-points="{PASSES}"]', timeout=90_000)
@@ -69,3 +71,4 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
         graph.procs[0].send_signal(signal.SIGINT)  # the sync node goes quiet
         page.wait_for_selector('#health tr[data-node="sync: pass"][data-stale="true"]', timeout=15_000)
         browser.close()
+    assert "no valid token" not in graph.log_text()
