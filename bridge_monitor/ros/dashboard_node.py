@@ -131,25 +131,22 @@ class DashboardNode(Node):
         if event is not None:
             self.web.push(event)
 
-    def _on_record(self, raw: bytes) -> None:
+    def _on_message(self, raw: bytes, decode, what: str, apply) -> None:
+        """Decode a raw message (a bad one is one log line), apply it to the state, push the event."""
         try:
-            rec = record_message.from_cdr(raw)
+            value = decode(raw)
         except BridgeMonitorError as exc:
-            self.get_logger().error(f"bad assessment message: {exc}")
+            self.get_logger().error(f"bad {what} message: {exc}")
             return
         with self.lock:
-            event = self.state.add_record(rec)
+            event = apply(value)
         self._push(event)
 
+    def _on_record(self, raw: bytes) -> None:
+        self._on_message(raw, record_message.from_cdr, "assessment", self.state.add_record)
+
     def _on_alarm(self, raw: bytes) -> None:
-        try:
-            alarms = alarm_message.from_cdr(raw)
-        except BridgeMonitorError as exc:
-            self.get_logger().error(f"bad alarm message: {exc}")
-            return
-        with self.lock:
-            event = self.state.set_alarms(alarms)
-        self._push(event)
+        self._on_message(raw, alarm_message.from_cdr, "alarm", self.state.set_alarms)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
