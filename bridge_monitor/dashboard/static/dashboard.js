@@ -155,6 +155,8 @@ function onRecord(e) {
   if (e.refused) addRefused(b, e.refused);
   drawTrend(b);
   countText(b, e.records, false);
+  document.body.dataset.lastRecord = `${e.bridge_id} ${e.latest.sequence}`;  // for tests and the latency bench
+  document.body.dataset.lastRecordMs = Date.now();
 }
 
 function onHealth(h) {
