@@ -1,6 +1,7 @@
 """``make demo``: the node graph over real DDS on localhost, checked against the offline core.
 
-Four processes: ``sync``, ``estimator``, a dashboard (``bridge-monitor watch --json``) and the
+Five processes: ``sync``, ``estimator``, the web ``dashboard`` (its URL is printed; ``--hold`` keeps it
+up after the check), a terminal dashboard (``bridge-monitor watch --json``) and the
 ``simulator``, which publishes the default convoy over the intact bridge, then ``support_fixed``,
 then ``stiffness_loss`` (its ``scenario`` parameter takes the comma-separated list). The
 dashboard prints one line per pass; the demo then checks that every MAC equals the offline core
@@ -18,6 +19,7 @@ import argparse
 import fcntl
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -87,6 +89,20 @@ def start(cmd: list[str], log=None, **kw) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=kw.pop("stdout", out), stderr=subprocess.STDOUT if log else None, **kw)
 
 
+DASHBOARD_URL = re.compile(r"dashboard at (http://\S+/)")
+
+
+def dashboard_url(proc: subprocess.Popen, log: Path, timeout: float = 30.0) -> str | None:
+    """The URL a dashboard node logs once it serves (None if it exits first or takes longer than timeout)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and proc.poll() is None:
+        m = DASHBOARD_URL.search(log.read_text()) if log.exists() else None
+        if m:
+            return m.group(1)
+        time.sleep(0.1)
+    return None
+
+
 def stop(procs, timeout: float = 10.0) -> list[int]:
     """SIGINT every process, wait, SIGKILL what is left; returns the exit codes."""
     for p in procs:
@@ -146,11 +162,29 @@ def show_history(path: Path, live: list) -> bool:
     return True
 
 
+def hold_dashboard(web: subprocess.Popen, url: str | None, hold: bool) -> bool:
+    """Keep the dashboard up until Ctrl-C with ``hold``, then stop it; False when it did not serve or exit 0."""
+    if hold and url:
+        print(f"demo: the dashboard stays up at {url}; Ctrl-C stops it", flush=True)
+        try:
+            web.wait()
+        except KeyboardInterrupt:
+            pass
+    code = stop([web])[0]
+    if url is None or code != 0:
+        print(f"demo: the dashboard failed (exit status {code})", file=sys.stderr)
+        return False
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bridge_monitor.demo", description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=2.0, help="simulator rate_factor (default 2 x real time)")
     ap.add_argument("--logs", default=None, help="directory for the nodes' logs (default: a temporary one)")
     ap.add_argument("--timeout", type=float, default=100.0, help="give up after this many seconds")
+    ap.add_argument("--dashboard-port", type=int, default=0,
+                    help="port of the dashboard's web page (default 0: a free one, printed)")
+    ap.add_argument("--hold", action="store_true", help="keep the dashboard up after the check, until Ctrl-C")
     args = ap.parse_args(argv)
     if not 0 <= args.rate <= 100:
         print(f"demo: error: --rate must lie in [0, 100], got {args.rate}", file=sys.stderr)
@@ -163,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     history = fresh_history(logs)
     nodes = [start(node_command("sync"), logs / "sync.log"),
              start(node_command("estimator", {"history": str(history)}), logs / "estimator.log")]
+    web = start(node_command("dashboard", {"history": str(history), "port": args.dashboard_port}),
+                logs / "dashboard.log")
     dash = subprocess.Popen(
         [
             sys.executable,
@@ -192,6 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("demo: offline core (simulate + estimate) for comparison ...", flush=True)
     offline = offline_macs()
+    url = dashboard_url(web, logs / "dashboard.log")  # started meanwhile
+    print(f"demo: dashboard at {url}" if url else f"demo: the dashboard did not start; see {logs / 'dashboard.log'}",
+          flush=True)
     live = []
     try:
         for line in dash.stdout:
@@ -227,6 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"demo: a node exited with status {codes[:3]} (simulator, sync, estimator); see {logs}", file=sys.stderr)
     ok &= show_history(history, live)
     took = time.monotonic() - t0
+    ok &= hold_dashboard(web, url, args.hold)
     if ok:
         print(
             f"demo: OK: {len(live)} passes, live MACs equal the offline core (largest difference {worst:.1e}) "

@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-import re
-import time
-
-URL = re.compile(r"dashboard at (http://\S+/)")
+from bridge_monitor import demo
 
 
 def start_dashboard(graph, params: dict, timeout: float = 30.0) -> str:
     """Start ``dashboard`` with ``params`` (port 0 unless given) and return its URL once it serves."""
     p = graph.start("dashboard", {"port": 0} | params)
-    log = graph.logs[-1]
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        m = URL.search(log.read_text()) if log.exists() else None
-        if m:
-            return m.group(1)
-        if p.poll() is not None:
-            raise AssertionError(f"dashboard exited with {p.returncode}\n{graph.log_text()}")
-        time.sleep(0.1)
-    raise AssertionError(f"dashboard did not log its URL within {timeout} s\n{graph.log_text()}")
+    url = demo.dashboard_url(p, graph.logs[-1], timeout)
+    if url is None:
+        raise AssertionError(f"dashboard did not serve within {timeout} s (status {p.poll()})\n{graph.log_text()}")
+    return url

@@ -21,6 +21,7 @@ def test_demo_passes_and_matches_the_offline_core(tmp_path):
     assert [x.split()[2] for x in lines] == ["intact", "support_fixed", "stiffness_loss"]
     assert [x.split()[-1] for x in lines] == ["consistent", "deviates", "consistent"]
     assert "live MACs equal the offline core" in r.stdout
+    assert "demo: dashboard at http://127.0.0.1:" in r.stdout  # the web dashboard served (and exited 0)
     # the estimator kept the passes in the demo's history database, and the demo printed it
     from bridge_monitor.history import HistoryReader
 
