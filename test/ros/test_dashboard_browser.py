@@ -2,7 +2,8 @@
 
 Asserted from the DOM of the page opened with its token: the latest MAC to 4 decimals equals the offline
 assessment of the same pass, the last pass's state badge equals it too, the alarm badge equals the alarm
-the history core decides over the stored records, the trend has one point per pass, and the sync node
+the history core decides over the stored records, the trend has one point per valid pass, a pass with
+injected laser dropouts is listed as refused with the offline core's reason, and the sync node
 shows stale once it is stopped. A screenshot is saved (``DASHBOARD_SCREENSHOT=docs/img/dashboard.png``
 writes the one in the docs).
 """
@@ -10,6 +11,7 @@ writes the one in the docs).
 from __future__ import annotations
 
 import os
+import re
 import signal
 
 import pytest
@@ -31,6 +33,10 @@ def _stored(db):
         return []
 
 
+def _unindexed(reason: str) -> str:
+    return re.sub(r"sample \d+", "sample #", reason)
+
+
 def test_page_shows_the_live_graph(graph, offline, tmp_path):
     require_chromium()
     from playwright.sync_api import sync_playwright
@@ -39,8 +45,13 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
     graph.start("sync")
     graph.start("estimator", {"history": str(db)})
     url = start_dashboard(graph, {"history": str(db), "stale_after": 2.0, "token": TOKEN})
-    graph.start("simulator", {"scenario": "intact", "passes": PASSES, "rate_factor": 0.0, "min_subscribers": 1})
+    fault = tmp_path / "dropout.yaml"  # the intact scenario with 30 % laser dropouts: the estimator refuses it
+    fault.write_text("name: dropout\nbridge:\n  damage: []\nsensors:\n  laser:\n    dropout: 0.3\n")
+    graph.start("simulator", {"scenario": f"intact,{fault},intact,intact", "passes": PASSES + 1, "rate_factor": 0.0,
+                              "min_subscribers": 1})
     _, a = offline("intact")
+    _, refused = offline(str(fault))
+    assert not refused.valid
     with sync_playwright() as p:
         browser = launch(p)
         page = browser.new_page(viewport={"width": 1300, "height": 900})
@@ -58,11 +69,15 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
         page.wait_for_function("document.querySelector('.alarm-badge').dataset.state !== 'none'", timeout=10_000)
         records = _stored(db)
         alarm = alarm_series(records)[0][-1]
-        assert len(records) == PASSES
+        assert len(records) == PASSES + 1
+        assert panel.locator(".refused tbody tr").count() == 1
+        # the same gap of the same vehicle; the sample index counts from the start of the pass the sync node cut
+        seq, reason = panel.locator(".refused tbody tr td").all_inner_texts()[::3]
+        assert seq == "2" and _unindexed(reason) == _unindexed(refused.reason), reason
         assert panel.locator(".latest-mac").inner_text() == f"{a.mac_mean:.4f}"
         assert panel.locator(".pass-badge").inner_text() == a.state
         assert panel.locator(".alarm-badge").inner_text() == alarm
-        assert panel.locator(".trend-count").inner_text().startswith(f"{PASSES} records, {PASSES} points")
+        assert panel.locator(".trend-count").inner_text().startswith(f"{PASSES + 1} records, {PASSES} points")
         assert panel.locator(".mode-mac").all_inner_texts() == [f"{m:.4f}" for m in a.mac]
         assert panel.locator(".shapes .uplot").count() == len(a.mac)
         sync = page.locator('#health tr[data-node="sync: pass"]')
