@@ -65,6 +65,7 @@ class WebServer:
         asyncio.run_coroutine_threadsafe(self._close(), self.loop).result(5)
         self.loop.call_soon_threadsafe(self.loop.stop)
         self._thread.join(5)
+        self._thread = None
 
     def push(self, event: dict) -> None:
         """Send an event to every open page (thread-safe)."""

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from bridge_monitor import alarm_message, record_message, safe_files
-from bridge_monitor.dashboard.state import DashboardState, split_status_name
+from bridge_monitor.dashboard.state import DashboardState, clean, split_status_name
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.record import DEFAULT_BRIDGE_ID
 from bridge_monitor.ros import params as P
@@ -56,6 +56,10 @@ SPECS = [
            "Authorization: Bearer); empty: none", read_only=True, check=_token),
     P.Spec("history", "", "history database (SQLite) to read the passes before the start from, read-only; "
            "empty: none; a missing file is waited for", read_only=True, check=_history),
+    P.Spec("foxglove", False, "also run a Foxglove WebSocket server (foxglove-sdk) with the results as channels "
+           "(it has no access token: not with token)", read_only=True),
+    P.Spec("foxglove_port", 8765, "TCP port of the Foxglove server on host (0: any free one, logged)", 0, 65535,
+           read_only=True),
     P.Spec("trend_points", 2000, "MAC trend points sent per bridge; a longer history is decimated "
            "(minimum and maximum per bucket)", 10, 100000, read_only=True),
     P.Spec("stale_after", 5.0, "a node silent on /diagnostics for longer than this is shown stale [s]",
@@ -66,13 +70,18 @@ TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assess
   sub bridge_monitor/alarm (diagnostic_msgs/DiagnosticArray): each bridge's multi-pass alarm
   sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)
-  serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)"""
+  serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)
+  with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) channels /bridge_monitor/mac, /bridge_monitor/assessment,
+  /bridge_monitor/alarm, /diagnostics (JSON)"""
 
 
 class DashboardNode(Node):
     def __init__(self):
         super().__init__("dashboard")
         self.values = v = P.declare(self, SPECS)
+        if v["foxglove"] and v["token"]:
+            raise P.StartupError("foxglove: the Foxglove server has no access control; leave token empty or "
+                                 "foxglove off")
         self.state = DashboardState(v["trend_points"], v["stale_after"])
         self.lock = threading.Lock()
         self.ns = "/" + self.get_namespace().strip("/")
@@ -88,6 +97,7 @@ class DashboardNode(Node):
         except OSError as exc:
             raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {exc.strerror or exc}") from None
         self.url = f"http://{v['host']}:{port}/"
+        self.fox = self._start_foxglove()
         q = result_qos()
         self.create_subscription(JointState, record_message.TOPIC, self._on_record, q, raw=True)
         self.create_subscription(DiagnosticArray, alarm_message.TOPIC, self._on_alarm, q, raw=True)
@@ -95,7 +105,23 @@ class DashboardNode(Node):
         self.create_timer(2.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"dashboard at {self.url}" + (" (token required)" if v["token"] else ""))
 
+    def _start_foxglove(self):
+        """The Foxglove server (None when off)."""
+        v = self.values
+        if not v["foxglove"]:
+            return None
+        from bridge_monitor.dashboard.foxglove_bridge import FoxgloveBridge
+
+        try:
+            fox = FoxgloveBridge(v["host"], v["foxglove_port"])
+        except Exception as exc:  # the SDK raises its own error types (a taken port, ...)
+            raise P.StartupError(f"foxglove: cannot serve on {v['host']}:{v['foxglove_port']}: {exc}") from None
+        self.get_logger().info(f"foxglove at ws://{v['host']}:{fox.port}")
+        return fox
+
     def destroy_node(self):
+        if getattr(self, "fox", None) is not None:
+            self.fox.stop()
         if getattr(self, "web", None) is not None:
             self.web.stop()
         return super().destroy_node()
@@ -131,8 +157,9 @@ class DashboardNode(Node):
         if event is not None:
             self.web.push(event)
 
-    def _on_message(self, raw: bytes, decode, what: str, apply) -> None:
-        """Decode a raw message (a bad one is one log line), apply it to the state, push the event."""
+    def _on_message(self, raw: bytes, decode, what: str, apply, forward) -> None:
+        """Decode a raw message (a bad one is one log line), apply it to the state, push the event, and
+        forward it to Foxglove when that is on."""
         try:
             value = decode(raw)
         except BridgeMonitorError as exc:
@@ -141,12 +168,16 @@ class DashboardNode(Node):
         with self.lock:
             event = apply(value)
         self._push(event)
+        if self.fox is not None:
+            forward(self.fox, value)
 
     def _on_record(self, raw: bytes) -> None:
-        self._on_message(raw, record_message.from_cdr, "assessment", self.state.add_record)
+        self._on_message(raw, record_message.from_cdr, "assessment", self.state.add_record,
+                         lambda fox, rec: fox.record(rec))
 
     def _on_alarm(self, raw: bytes) -> None:
-        self._on_message(raw, alarm_message.from_cdr, "alarm", self.state.set_alarms)
+        self._on_message(raw, alarm_message.from_cdr, "alarm", self.state.set_alarms,
+                         lambda fox, alarms: fox.alarms(alarms))
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -161,6 +192,9 @@ class DashboardNode(Node):
                         if node == "sync" and task == "pass" and level_of(st) == level_of_error() and "reason" in vals
                         and "sequence" in vals else None)
             self._push(drop)
+        if self.fox is not None:
+            self.fox.diagnostics([{"name": clean(st.name), "level": level_of(st), "message": clean(st.message)}
+                                  for st in msg.status])
 
     def _drop_bridge(self) -> str:
         """The bridge a dropped pass belongs to: the sync node names none, so the only one known (else the default)."""

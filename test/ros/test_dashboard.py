@@ -2,14 +2,17 @@
 
 The token: 401 without it (logged), 200 with it, for the page, the snapshot and the WebSocket. A record the
 probe publishes on bridge_monitor/assessment (an offline assessment, encoded as the estimator encodes it)
-reaches an open WebSocket as a live event with the same values, bit for bit.
+reaches an open WebSocket as a live event with the same values, bit for bit, and a Foxglove-protocol client
+subscribed to the dashboard's /bridge_monitor/mac channel.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import re
 import socket
+import struct
 import subprocess
 import time
 
@@ -108,3 +111,43 @@ def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
     assert live["bridge_id"] == "probe_bridge" and live["latest"]["mac_mean"] == rec.mac_mean
     assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [1, rec.mac_mean, rec.sequence]
     assert [m["mac"] for m in live["shapes"]["modes"]] == list(rec.mac)
+
+
+async def _foxglove_mac(port: int, publish) -> tuple[list[str], dict]:
+    """A Foxglove-protocol client (subprotocol foxglove.sdk.v1): subscribe to /bridge_monitor/mac, get one message."""
+    async with aiohttp.ClientSession() as s, s.ws_connect(f"ws://127.0.0.1:{port}/",
+                                                          protocols=["foxglove.sdk.v1"]) as ws:
+        channels = {}
+        while "/bridge_monitor/mac" not in channels:
+            msg = json.loads((await ws.receive(timeout=10)).data)
+            if msg["op"] == "advertise":
+                channels |= {c["topic"]: c for c in msg["channels"]}
+        mac = channels["/bridge_monitor/mac"]
+        await ws.send_str(json.dumps({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": mac["id"]}]}))
+        await asyncio.sleep(0.5)
+        publish()
+        while True:
+            frame = await ws.receive(timeout=20)
+            if frame.type == aiohttp.WSMsgType.BINARY:
+                break
+        opcode, sub = frame.data[0], struct.unpack_from("<I", frame.data, 1)[0]
+        assert (opcode, sub, mac["encoding"]) == (1, 5, "json")  # message data, our subscription, JSON
+        return sorted(channels), json.loads(frame.data[13:])  # after opcode, subscription id, log time
+
+
+def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
+    pd, a = offline("intact")
+    rec = build_record(a, crossing(pd, "fox_bridge"))
+    graph.start("dashboard", {"port": 0, "foxglove": True, "foxglove_port": 0})
+    url = demo.dashboard_url(graph.procs[-1], graph.logs[-1])
+    assert url, graph.log_text()
+    port = int(re.search(r"foxglove at ws://127\.0\.0\.1:(\d+)", graph.log_text()).group(1))
+    pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
+    try:
+        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
+        topics, got = asyncio.run(_foxglove_mac(port, lambda: pub.publish(record_message.to_cdr(rec))))
+    finally:
+        probe.destroy_publisher(pub)
+    assert topics == ["/bridge_monitor/alarm", "/bridge_monitor/assessment", "/bridge_monitor/mac", "/diagnostics"]
+    assert got == {"bridge_id": "fox_bridge", "sequence": rec.sequence, "mac_mean": rec.mac_mean, "state": rec.state,
+                   "threshold": rec.threshold, "mac": list(rec.mac)}

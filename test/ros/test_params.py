@@ -46,6 +46,7 @@ BAD = [
     ("dashboard", {"host": "example.org"}, "host must be an IP address"),
     ("dashboard", {"port": 70000}, "port"),
     ("dashboard", {"token": "two words"}, "token"),
+    ("dashboard", {"foxglove": True, "token": "t0ken"}, "foxglove: the Foxglove server has no access control"),
     ("dashboard", {"history": "/dev/null"}, "history /dev/null: not a regular file"),
     ("dashboard", {"history": str(Path(__file__).resolve())}, "not an SQLite database"),
 ]

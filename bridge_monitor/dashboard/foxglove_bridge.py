@@ -1,0 +1,65 @@
+"""The dashboard's Foxglove WebSocket server (foxglove-sdk, no rclpy): the results as JSON channels.
+
+Channels (JSON-encoded, each with a JSON schema, so Foxglove and Lichtblick plot them without a ROS
+install): ``/bridge_monitor/mac`` (one message per valid pass: bridge, pass, averaged MAC, state,
+threshold), ``/bridge_monitor/assessment`` (every record, the fields of docs/history.md),
+``/bridge_monitor/alarm`` (each bridge's alarm state) and ``/diagnostics`` (the graph's statuses).
+The SDK's server speaks the ``foxglove.sdk.v1`` subprotocol and has no access control.
+"""
+
+from __future__ import annotations
+
+from bridge_monitor.record import AssessmentRecord
+
+_NUMBER = {"type": ["number", "null"]}
+_STRING = {"type": ["string", "null"]}
+SCHEMAS = {
+    "/bridge_monitor/mac": {"type": "object", "properties": {
+        "bridge_id": _STRING, "sequence": {"type": "integer"}, "mac_mean": _NUMBER, "state": _STRING,
+        "threshold": _NUMBER, "mac": {"type": "array", "items": {"type": "number"}}}},
+    "/bridge_monitor/assessment": {"type": "object", "properties": {
+        "bridge_id": _STRING, "sequence": {"type": "integer"}, "valid": {"type": "boolean"}, "state": _STRING,
+        "reason": _STRING, "mac_mean": _NUMBER, "mac": {"type": "array", "items": {"type": "number"}},
+        "positions_m": {"type": "array", "items": {"type": "number"}},
+        "mode_shapes": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}}},
+    "/bridge_monitor/alarm": {"type": "object", "properties": {
+        "bridges": {"type": "array", "items": {"type": "object", "properties": {
+            "bridge_id": _STRING, "state": _STRING, "sequence": _STRING, "test": _STRING}}}}},
+    "/diagnostics": {"type": "object", "properties": {
+        "status": {"type": "array", "items": {"type": "object", "properties": {
+            "name": _STRING, "level": {"type": "integer"}, "message": _STRING}}}}},
+}
+
+
+def mac_message(r: AssessmentRecord) -> dict:
+    return {"bridge_id": r.bridge_id, "sequence": r.sequence, "mac_mean": r.mac_mean, "state": r.state,
+            "threshold": r.threshold, "mac": list(r.mac)}
+
+
+def alarm_message(alarms: dict[str, dict]) -> dict:
+    return {"bridges": [{"bridge_id": b} | a for b, a in sorted(alarms.items())]}
+
+
+class FoxgloveBridge:
+    """A foxglove-sdk WebSocket server on ``host``:``port`` (0: a free one) with the channels above."""
+
+    def __init__(self, host: str, port: int):
+        import foxglove  # only when the Foxglove server is on
+
+        self.server = foxglove.start_server(name="bridge_monitor", host=host, port=port)
+        self.port = self.server.port
+        self.channels = {topic: foxglove.Channel(topic, schema=schema) for topic, schema in SCHEMAS.items()}
+
+    def record(self, r: AssessmentRecord) -> None:
+        self.channels["/bridge_monitor/assessment"].log(r.to_dict())
+        if r.valid:
+            self.channels["/bridge_monitor/mac"].log(mac_message(r))
+
+    def alarms(self, alarms: dict[str, dict]) -> None:
+        self.channels["/bridge_monitor/alarm"].log(alarm_message(alarms))
+
+    def diagnostics(self, statuses: list[dict]) -> None:
+        self.channels["/diagnostics"].log({"status": statuses})
+
+    def stop(self) -> None:
+        self.server.stop()
