@@ -114,7 +114,14 @@ def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
 
 
 async def _foxglove_mac(port: int, publish) -> tuple[list[str], dict]:
-    """A Foxglove-protocol client (subprotocol foxglove.sdk.v1): subscribe to /bridge_monitor/mac, get one message."""
+    """A Foxglove-protocol client (subprotocol foxglove.sdk.v1): subscribe to /bridge_monitor/mac, get one message.
+    A client offering only the older foxglove.websocket.v1 is refused (HTTP 400)."""
+    async with aiohttp.ClientSession() as s:
+        try:
+            async with s.ws_connect(f"ws://127.0.0.1:{port}/", protocols=["foxglove.websocket.v1"]):
+                raise AssertionError("the old subprotocol was accepted")
+        except aiohttp.WSServerHandshakeError as exc:
+            assert exc.status == 400
     async with aiohttp.ClientSession() as s, s.ws_connect(f"ws://127.0.0.1:{port}/",
                                                           protocols=["foxglove.sdk.v1"]) as ws:
         channels = {}
