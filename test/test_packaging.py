@@ -25,6 +25,7 @@ EXECUTABLES = {
     "estimator": "bridge_monitor.ros.estimator_node:main",
     "bag_replay": "bridge_monitor.ros.bag_replay_node:main",
     "recorder": "bridge_monitor.ros.recorder_node:main",
+    "dashboard": "bridge_monitor.ros.dashboard_node:main",
 }
 EXEC_DEPENDS = {
     "rclpy", "std_msgs", "sensor_msgs", "nav_msgs", "diagnostic_msgs", "rosgraph_msgs", "std_srvs",
@@ -127,7 +128,14 @@ def test_ci_runs_make_test_only():
         if line.strip() and not line.lstrip().startswith("#")
     ]
     assert commands[0] == "set -euo pipefail"
-    assert [c for c in commands[1:] if not c.startswith("cd ")] == ["exec make test </dev/null"]
+    rest = [c for c in commands[1:] if not c.startswith("cd ")]
+    assert rest[-1] == "exec make test </dev/null"
+    # before it, only the dashboard's browser: Debian's chromium, installed non-interactively when missing
+    block = rest[:-1]
+    assert not block or (block[0] == "if [ ! -x /usr/bin/chromium ]; then" and block[-1] == "fi"), block
+    installs = [c for c in block if "apt-get install" in c]
+    assert all("DEBIAN_FRONTEND=noninteractive" in c and " -y " in c and c.endswith("chromium >/dev/null")
+               for c in installs) and len(installs) <= 1, installs
 
 
 def test_rclpy_starts_in_a_subprocess_on_this_sessions_private_domain(ros_domain_id):
