@@ -1,4 +1,5 @@
-"""Start the bridge_monitor node graph: simulator, sync and estimator, with config/bridge_monitor.yaml.
+"""Start the bridge_monitor node graph: simulator, sync, estimator and the web dashboard (127.0.0.1:8080,
+docs/dashboard.md), with config/bridge_monitor.yaml.
 
     ros2 launch bridge_monitor bridge_monitor.launch.py namespace:=bridge_a scenario:=support_fixed
 
@@ -40,6 +41,14 @@ def generate_launch_description():
                 package="bridge_monitor",
                 executable="estimator",
                 name="estimator",
+                namespace=namespace,
+                parameters=[params],
+                output="screen",
+            ),
+            Node(
+                package="bridge_monitor",
+                executable="dashboard",
+                name="dashboard",
                 namespace=namespace,
                 parameters=[params],
                 output="screen",

@@ -145,7 +145,7 @@ def test_launch_file_names_existing_executables_and_parameters():
     tree = ast.parse((ROOT / "launch" / "bridge_monitor.launch.py").read_text())
     setup = (ROOT / "setup.py").read_text()
     nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", None) == "Node"]
-    assert len(nodes) == 3
+    assert len(nodes) == 4
     seen = set()
     for call in nodes:
         kw = {k.arg: k.value for k in call.keywords}
