@@ -95,7 +95,8 @@ class DashboardNode(Node):
         try:
             port = self.web.start()
         except OSError as exc:
-            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {exc.strerror or exc}") from None
+            why = str(exc.strerror or exc).rsplit(": ", 1)[-1]  # asyncio repeats the address before the reason
+            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {why}") from None
         self.url = f"http://{v['host']}:{port}/"
         self.fox = self._start_foxglove()
         q = result_qos()

@@ -76,7 +76,7 @@ def test_a_taken_port_is_one_line_and_exit_2():
         r = subprocess.run(demo.node_command("dashboard", {"port": port}), capture_output=True, text=True, timeout=60)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1, r.stderr
-    assert lines[0].startswith(f"dashboard: error: cannot serve on 127.0.0.1:{port}: ")
+    assert lines[0] == f"dashboard: error: cannot serve on 127.0.0.1:{port}: address already in use"
 
 
 async def _live_events(url: str, publish, want: int, timeout: float) -> list[dict]:
