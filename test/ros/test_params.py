@@ -13,10 +13,11 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 
 from bridge_monitor import demo
-from bridge_monitor.ros import estimator_node, simulator_node, sync_node
+from bridge_monitor.ros import dashboard_node, estimator_node, simulator_node, sync_node
 
 ROOT = Path(__file__).resolve().parents[2]
-SPECS = {"simulator": simulator_node.SPECS, "sync": sync_node.SPECS, "estimator": estimator_node.SPECS}
+SPECS = {"simulator": simulator_node.SPECS, "sync": sync_node.SPECS, "estimator": estimator_node.SPECS,
+         "dashboard": dashboard_node.SPECS}
 
 
 @pytest.mark.parametrize("exe", sorted(SPECS))
@@ -42,6 +43,12 @@ BAD = [
     ("simulator", {"set": ["bogus.key=1"]}, "bogus.key"),
     ("simulator", {"rate_factor": -1.0}, "rate_factor"),
     ("simulator", {"scenario": "intact,nope"}, "nope"),
+    ("dashboard", {"host": "example.org"}, "host must be an IP address"),
+    ("dashboard", {"port": 70000}, "port"),
+    ("dashboard", {"token": "two words"}, "token"),
+    ("dashboard", {"foxglove": True, "token": "t0ken"}, "foxglove: the Foxglove server has no access control"),
+    ("dashboard", {"history": "/dev/null"}, "history /dev/null: not a regular file"),
+    ("dashboard", {"history": str(Path(__file__).resolve())}, "not an SQLite database"),
 ]
 
 
@@ -138,7 +145,7 @@ def test_launch_file_names_existing_executables_and_parameters():
     tree = ast.parse((ROOT / "launch" / "bridge_monitor.launch.py").read_text())
     setup = (ROOT / "setup.py").read_text()
     nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", None) == "Node"]
-    assert len(nodes) == 3
+    assert len(nodes) == 4
     seen = set()
     for call in nodes:
         kw = {k.arg: k.value for k in call.keywords}

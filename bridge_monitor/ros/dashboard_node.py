@@ -1,0 +1,224 @@
+"""dashboard node: a web page of the graph's results (docs/dashboard.md).
+
+Thin shell: subscribes to ``bridge_monitor/assessment``, ``bridge_monitor/alarm`` and ``/diagnostics``,
+reads the history store (read-only) for the passes before it started, keeps everything in
+``bridge_monitor.dashboard.state`` and serves it with ``bridge_monitor.dashboard.web`` (aiohttp in a
+thread of its own). Read-only: no endpoint changes anything; ``token`` guards every request.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from bridge_monitor import alarm_message, record_message, safe_files
+from bridge_monitor.dashboard.state import DashboardState, clean, split_status_name
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.record import DEFAULT_BRIDGE_ID
+from bridge_monitor.ros import params as P
+from bridge_monitor.ros.diagnostics import OK, Diagnostics, level_of, values_of
+from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+from bridge_monitor.ros.watch import level_of_error
+
+
+def _host(value: str) -> str | None:
+    try:
+        ipaddress.ip_address(value)
+    except ValueError:
+        return None if value == "localhost" else f"host must be an IP address or localhost, got {value!r}"
+    return None
+
+
+def _history(path: str) -> str | None:
+    if not path or safe_files.path_kind(path) in ("file", "missing"):
+        return None
+    return f"history {path}: not a regular file"
+
+
+def _token(value: str) -> str | None:
+    if value == "" or (value.isprintable() and " " not in value):
+        return None
+    return "token must be printable without spaces"
+
+
+SPECS = [
+    P.Spec("host", "127.0.0.1", "address the web page is served on (0.0.0.0: every interface)",
+           read_only=True, check=_host),
+    P.Spec("port", 8080, "TCP port of the web page (0: any free one, logged)", 0, 65535, read_only=True),
+    P.Spec("token", "", "access token required on every request and the WebSocket (?token= or "
+           "Authorization: Bearer); empty: none", read_only=True, check=_token),
+    P.Spec("history", "", "history database (SQLite) to read the passes before the start from, read-only; "
+           "empty: none; a missing file is waited for", read_only=True, check=_history),
+    P.Spec("foxglove", False, "also run a Foxglove WebSocket server (foxglove-sdk) with the results as channels "
+           "(it has no access token: not with token)", read_only=True),
+    P.Spec("foxglove_port", 8765, "TCP port of the Foxglove server on host (0: any free one, logged)", 0, 65535,
+           read_only=True),
+    P.Spec("trend_points", 2000, "MAC trend points sent per bridge; a longer history is decimated "
+           "(minimum and maximum per bucket)", 10, 100000, read_only=True),
+    P.Spec("stale_after", 5.0, "a node silent on /diagnostics for longer than this is shown stale [s]",
+           0.5, 3600.0, read_only=True),
+]
+
+TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assessment record of every pass
+  sub bridge_monitor/alarm (diagnostic_msgs/DiagnosticArray): each bridge's multi-pass alarm
+  sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
+  pub /diagnostics (diagnostic_msgs/DiagnosticArray)
+  serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)
+  with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) channels /bridge_monitor/mac, /bridge_monitor/assessment,
+  /bridge_monitor/alarm, /diagnostics (JSON)"""
+
+
+class DashboardNode(Node):
+    def __init__(self):
+        super().__init__("dashboard")
+        self.values = v = P.declare(self, SPECS)
+        if v["foxglove"] and v["token"]:
+            raise P.StartupError("foxglove: the Foxglove server has no access control; leave token empty or "
+                                 "foxglove off")
+        self.state = DashboardState(v["trend_points"], v["stale_after"])
+        self.lock = threading.Lock()
+        self.ns = "/" + self.get_namespace().strip("/")
+        self.diag = Diagnostics(self)
+        self._history_loaded = False
+        self._load_history()
+        from bridge_monitor.dashboard.web import WebServer  # aiohttp only where the dashboard runs
+
+        self.web = WebServer(self._snapshot, self._health, v["host"], v["port"], v["token"],
+                             self.get_logger().warning)
+        try:
+            port = self.web.start()
+        except OSError as exc:
+            why = str(exc.strerror or exc).rsplit(": ", 1)[-1]  # asyncio repeats the address before the reason
+            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {why}") from None
+        self.url = f"http://{v['host']}:{port}/"
+        self.fox = self._start_foxglove()
+        q = result_qos()
+        self.create_subscription(JointState, record_message.TOPIC, self._on_record, q, raw=True)
+        self.create_subscription(DiagnosticArray, alarm_message.TOPIC, self._on_alarm, q, raw=True)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
+        self.create_timer(2.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"dashboard at {self.url}" + (" (token required)" if v["token"] else ""))
+
+    def _start_foxglove(self):
+        """The Foxglove server (None when off)."""
+        v = self.values
+        if not v["foxglove"]:
+            return None
+        from bridge_monitor.dashboard.foxglove_bridge import FoxgloveBridge
+
+        try:
+            fox = FoxgloveBridge(v["host"], v["foxglove_port"])
+        except Exception as exc:  # the SDK raises its own error types (a taken port, ...)
+            raise P.StartupError(f"foxglove: cannot serve on {v['host']}:{v['foxglove_port']}: {exc}") from None
+        self.get_logger().info(f"foxglove at ws://{v['host']}:{fox.port}")
+        return fox
+
+    def destroy_node(self):
+        if getattr(self, "fox", None) is not None:
+            self.fox.stop()
+        if getattr(self, "web", None) is not None:
+            self.web.stop()
+        return super().destroy_node()
+
+    def _load_history(self) -> None:
+        """The passes and alarms already stored (once the file exists)."""
+        path = self.values["history"]
+        if not path or self._history_loaded or safe_files.path_kind(path) == "missing":
+            return
+        from bridge_monitor.history import HistoryReader
+
+        try:
+            with HistoryReader(path) as db:
+                records, alarms = db.records(), db.alarms()
+        except BridgeMonitorError as exc:
+            raise P.StartupError(str(exc)) from None
+        with self.lock:
+            for r in records:
+                self.state.add_record(r)
+            self.state.add_stored_alarms(alarms)
+        self._history_loaded = True
+        self.get_logger().info(f"history {path}: {len(records)} records")
+
+    def _snapshot(self) -> dict:
+        with self.lock:
+            return self.state.snapshot(time.monotonic())
+
+    def _health(self) -> dict:
+        with self.lock:
+            return self.state.health(time.monotonic())
+
+    def _push(self, event) -> None:
+        if event is not None:
+            self.web.push(event)
+
+    def _on_message(self, raw: bytes, decode, what: str, apply, forward) -> None:
+        """Decode a raw message (a bad one is one log line), apply it to the state, push the event, and
+        forward it to Foxglove when that is on."""
+        try:
+            value = decode(raw)
+        except BridgeMonitorError as exc:
+            self.get_logger().error(f"bad {what} message: {exc}")
+            return
+        with self.lock:
+            event = apply(value)
+        self._push(event)
+        if self.fox is not None:
+            forward(self.fox, value)
+
+    def _on_record(self, raw: bytes) -> None:
+        self._on_message(raw, record_message.from_cdr, "assessment", self.state.add_record,
+                         lambda fox, rec: fox.record(rec))
+
+    def _on_alarm(self, raw: bytes) -> None:
+        self._on_message(raw, alarm_message.from_cdr, "alarm", self.state.set_alarms,
+                         lambda fox, alarms: fox.alarms(alarms))
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        now = time.monotonic()
+        for st in msg.status:
+            ns, node, task = split_status_name(st.name)
+            if ns != self.ns or node == "dashboard":
+                continue
+            vals = values_of(st)
+            with self.lock:
+                self.state.heard(f"{node}: {task}", level_of(st), st.message, now)
+                drop = (self.state.add_drop(self._drop_bridge(), node, vals["sequence"], vals["reason"])
+                        if node == "sync" and task == "pass" and level_of(st) == level_of_error() and "reason" in vals
+                        and "sequence" in vals else None)
+            self._push(drop)
+        if self.fox is not None:
+            self.fox.diagnostics([{"name": clean(st.name), "level": level_of(st), "message": clean(st.message)}
+                                  for st in msg.status])
+
+    def _drop_bridge(self) -> str:
+        """The bridge a dropped pass belongs to: the sync node names none, so the only one known (else the default)."""
+        known = list(self.state.bridges)
+        return known[0] if len(known) == 1 else DEFAULT_BRIDGE_ID
+
+    def _report(self) -> None:
+        if not self._history_loaded:
+            try:
+                self._load_history()
+            except BridgeMonitorError as exc:
+                self.get_logger().error(str(exc))
+        clients = len(self.web.clients)
+        self.diag.publish([self.diag.status("web", OK, f"serving {self.url}", {"url": self.url, "clients": clients})])
+
+
+HELP = P.usage("dashboard", "Serve a read-only web page of the MAC trend, shapes, alarms and node health.",
+               SPECS, TOPICS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return P.run_main("dashboard", DashboardNode, HELP, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

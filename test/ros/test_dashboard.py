@@ -1,0 +1,160 @@
+"""The dashboard node with real clients: aiohttp over HTTP and WebSocket, a real record over real DDS.
+
+The token: 401 without it (logged), 200 with it, for the page, the snapshot and the WebSocket. A record the
+probe publishes on bridge_monitor/assessment (an offline assessment, encoded as the estimator encodes it)
+reaches an open WebSocket as a live event with the same values, bit for bit, and a Foxglove-protocol client
+subscribed to the dashboard's /bridge_monitor/mac channel.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import socket
+import struct
+import subprocess
+import time
+
+import aiohttp
+import pytest
+from conftest import spin_until
+from dashboard_helpers import start_dashboard
+from sensor_msgs.msg import JointState
+
+from bridge_monitor import demo, record_message
+from bridge_monitor.record import build_record, crossing
+from bridge_monitor.ros.qos import result_qos
+
+pytestmark = pytest.mark.ros
+TOKEN = "s3cret-token"
+
+
+async def _status(session, url, **kw) -> int:
+    async with session.get(url, **kw) as r:
+        await r.read()
+        return r.status
+
+
+async def _token_checks(url: str) -> dict:
+    async with aiohttp.ClientSession() as s:
+        out = {"page": await _status(s, url), "page_token": await _status(s, url + f"?token={TOKEN}"),
+               "snapshot_bearer": await _status(s, url + "api/snapshot", headers={"Authorization": f"Bearer {TOKEN}"}),
+               "wrong": await _status(s, url + "?token=nope"),
+               "static": await _status(s, url + f"static/uPlot.iife.min.js?token={TOKEN}"),
+               "unknown_static": await _status(s, url + f"static/..%2Fweb.py?token={TOKEN}")}
+        async with aiohttp.ClientSession(cookie_jar=aiohttp.CookieJar(unsafe=True)) as page:  # as a browser does
+            out["page_then_files"] = [await _status(page, url + f"?token={TOKEN}"),
+                                      await _status(page, url + "static/dashboard.js")]
+        async with s.post(url + f"api/snapshot?token={TOKEN}") as r:
+            out["post"] = r.status
+        try:
+            async with s.ws_connect(url + "ws"):
+                out["ws"] = 101
+        except aiohttp.WSServerHandshakeError as exc:
+            out["ws"] = exc.status
+        async with s.ws_connect(url + "ws", headers={"Authorization": f"Bearer {TOKEN}"}) as ws:
+            out["ws_token"] = json.loads((await ws.receive(timeout=10)).data)["type"]
+    return out
+
+
+def test_token_guards_page_snapshot_and_websocket(graph, tmp_path):
+    url = start_dashboard(graph, {"token": TOKEN})
+    got = asyncio.run(_token_checks(url))
+    assert got == {"page": 401, "page_token": 200, "snapshot_bearer": 200, "wrong": 401, "static": 200,
+                   "unknown_static": 404, "page_then_files": [200, 200], "post": 405, "ws": 401,
+                   "ws_token": "snapshot"}, got
+    time.sleep(0.3)
+    assert graph.log_text().count("no valid token (401)") == 3, graph.log_text()
+
+
+def test_a_taken_port_is_one_line_and_exit_2():
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        r = subprocess.run(demo.node_command("dashboard", {"port": port}), capture_output=True, text=True, timeout=60)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0] == f"dashboard: error: cannot serve on 127.0.0.1:{port}: address already in use"
+
+
+async def _live_events(url: str, publish, want: int, timeout: float) -> list[dict]:
+    events = []
+    async with aiohttp.ClientSession() as s, s.ws_connect(url + "ws") as ws:
+        events.append(json.loads((await ws.receive(timeout=10)).data))
+        publish()
+        end = time.monotonic() + timeout
+        while sum(e["type"] == "record" for e in events) < want and time.monotonic() < end:
+            msg = await ws.receive(timeout=max(0.1, end - time.monotonic()))
+            events.append(json.loads(msg.data))
+    return events
+
+
+def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
+    pd, a = offline("intact")
+    rec = build_record(a, crossing(pd, "probe_bridge"))
+    url = start_dashboard(graph, {})
+    pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
+    try:
+        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
+
+        def publish():
+            pub.publish(record_message.to_cdr(rec))
+            spin_until(probe, lambda: False, 0.2)
+
+        events = asyncio.run(_live_events(url, publish, 1, 20))
+    finally:
+        probe.destroy_publisher(pub)
+    assert events[0]["type"] == "snapshot" and events[0]["bridges"] == []
+    live = next(e for e in events if e["type"] == "record")
+    assert live["bridge_id"] == "probe_bridge" and live["latest"]["mac_mean"] == rec.mac_mean
+    assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [1, rec.mac_mean, rec.sequence]
+    assert [m["mac"] for m in live["shapes"]["modes"]] == list(rec.mac)
+
+
+async def _foxglove_mac(port: int, publish) -> tuple[list[str], dict]:
+    """A Foxglove-protocol client (subprotocol foxglove.sdk.v1): subscribe to /bridge_monitor/mac, get one message.
+    A client offering only the older foxglove.websocket.v1 is refused (HTTP 400)."""
+    async with aiohttp.ClientSession() as s:
+        try:
+            async with s.ws_connect(f"ws://127.0.0.1:{port}/", protocols=["foxglove.websocket.v1"]):
+                raise AssertionError("the old subprotocol was accepted")
+        except aiohttp.WSServerHandshakeError as exc:
+            assert exc.status == 400
+    async with aiohttp.ClientSession() as s, s.ws_connect(f"ws://127.0.0.1:{port}/",
+                                                          protocols=["foxglove.sdk.v1"]) as ws:
+        channels = {}
+        while "/bridge_monitor/mac" not in channels:
+            msg = json.loads((await ws.receive(timeout=10)).data)
+            if msg["op"] == "advertise":
+                channels |= {c["topic"]: c for c in msg["channels"]}
+        mac = channels["/bridge_monitor/mac"]
+        await ws.send_str(json.dumps({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": mac["id"]}]}))
+        await asyncio.sleep(0.5)
+        publish()
+        while True:
+            frame = await ws.receive(timeout=20)
+            if frame.type == aiohttp.WSMsgType.BINARY:
+                break
+        opcode, sub = frame.data[0], struct.unpack_from("<I", frame.data, 1)[0]
+        assert (opcode, sub, mac["encoding"]) == (1, 5, "json")  # message data, our subscription, JSON
+        return sorted(channels), json.loads(frame.data[13:])  # after opcode, subscription id, log time
+
+
+def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
+    pd, a = offline("intact")
+    rec = build_record(a, crossing(pd, "fox_bridge"))
+    graph.start("dashboard", {"port": 0, "foxglove": True, "foxglove_port": 0})
+    url = demo.dashboard_url(graph.procs[-1], graph.logs[-1])
+    assert url, graph.log_text()
+    port = int(re.search(r"foxglove at ws://127\.0\.0\.1:(\d+)", graph.log_text()).group(1))
+    pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
+    try:
+        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
+        topics, got = asyncio.run(_foxglove_mac(port, lambda: pub.publish(record_message.to_cdr(rec))))
+    finally:
+        probe.destroy_publisher(pub)
+    assert topics == ["/bridge_monitor/alarm", "/bridge_monitor/assessment", "/bridge_monitor/mac", "/diagnostics"]
+    assert got == {"bridge_id": "fox_bridge", "sequence": rec.sequence, "mac_mean": rec.mac_mean, "state": rec.state,
+                   "threshold": rec.threshold, "mac": list(rec.mac)}
