@@ -302,3 +302,24 @@ def test_assess_route_checks_the_expected_mode_count(tmp_path, capsys, intact):
     assert main(["assess", str(bag), "--route", str(route)]) == 2
     err = capsys.readouterr().err
     assert "bridge A: the route expects 2 modes" in err and "gives 3" in err
+
+
+def test_assess_route_store_keeps_each_bridges_records(tmp_path, capsys, long_road):
+    """--store with --route: every crossing's record goes into the history under its own bridge id, and the
+    stored record is the one the JSON prints."""
+    from bridge_monitor.history import HistoryReader
+    from bridge_monitor.record import FORMAT
+
+    bag = _record_like(tmp_path / "run", [long_road], _van)
+    route = _write_route(tmp_path / "two.yaml", TWO)
+    store = tmp_path / "history.sqlite"
+    code, doc, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP, "--store", store)
+    assert code == 0, err
+    printed = {a["bridge_id"]: a for b in doc["bags"][0]["bridges"] for a in b["assessments"]}
+    assert set(printed) == {"west", "river"}
+    with HistoryReader(store) as history:
+        stored = {r.bridge_id: r.to_dict() for r in history.records()}
+    assert set(stored) == set(printed)
+    for bridge, rec in stored.items():
+        assert rec["format"] == FORMAT
+        assert {k: printed[bridge][k] for k in rec} == rec
