@@ -15,6 +15,7 @@ from datetime import datetime, timezone
 import numpy as np
 
 from bridge_monitor.errors import InputError
+from bridge_monitor.messages import seconds_to_ns
 
 FORMAT = "bridge_monitor.assessment/1"
 #: The bridge id of a pass that names none (``PassData.bridge_id`` empty: the route's only bridge).
@@ -54,7 +55,7 @@ def _stamp_at(vehicle, origin_ns: int, x: float, fallback: int) -> int:
         return 0
     reached = np.asarray(vehicle.distance, dtype=float) >= x
     k = int(np.argmax(reached)) if reached.any() else (fallback % len(vehicle))
-    return origin_ns + int(np.rint(float(vehicle.stamps[k]) * 1e9))
+    return origin_ns + int(seconds_to_ns(vehicle.stamps[k:k + 1])[0])
 
 
 def crossing(pass_data, default_bridge_id: str = DEFAULT_BRIDGE_ID) -> Crossing:
