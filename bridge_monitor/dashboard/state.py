@@ -15,7 +15,7 @@ import numpy as np
 
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation.baseline import load_baseline, sine_baseline
-from bridge_monitor.estimation.plot import aligned
+from bridge_monitor.estimation.plot import aligned, sine_curve
 from bridge_monitor.record import AssessmentRecord, stamp_text
 
 #: Trend points sent to a page per bridge; beyond it the history is decimated (min and max per bucket).
@@ -99,10 +99,8 @@ def shapes_view(r: AssessmentRecord, base: np.ndarray | None) -> dict:
                 "estimate": [0.0, *[float(v) for v in aligned(est, ref)], 0.0]}
         if base is not None and r.baseline == "sine":
             xs = np.linspace(0.0, span, CURVE_POINTS)
-            at_pos = np.sin((k + 1) * np.pi * np.asarray(pos) / span)
-            scale = float(ref @ at_pos) / float(at_pos @ at_pos)
             mode |= {"baseline_x": [float(x) for x in xs],
-                     "baseline": [float(v) for v in scale * np.sin((k + 1) * np.pi * xs / span)]}
+                     "baseline": [float(v) for v in sine_curve(ref, pos, span, k + 1, xs)]}
         elif base is not None:
             mode |= {"baseline_x": ends, "baseline": [0.0, *[float(v) for v in ref], 0.0]}
         modes.append(mode)

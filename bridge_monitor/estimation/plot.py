@@ -26,6 +26,13 @@ def aligned(shape: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return sign * shape / peak
 
 
+def sine_curve(ref: np.ndarray, pos: np.ndarray, span: float, mode: int, xs: np.ndarray) -> np.ndarray:
+    """The sine of mode ``mode`` (1-based) at ``xs``, scaled by least squares to pass through the baseline's
+    values ``ref`` at the fixed points ``pos``: the sine baseline drawn as the curve it is."""
+    at_pos = np.sin(mode * np.pi * np.asarray(pos, dtype=float) / span)
+    return float(ref @ at_pos) / float(at_pos @ at_pos) * np.sin(mode * np.pi * np.asarray(xs, dtype=float) / span)
+
+
 def _title(valid: list[Assessment], source: str | None, span: float) -> str:
     mac = float(np.mean([a.mac_mean for a in valid]))
     head = f"{source}, " if source else ""
@@ -65,10 +72,7 @@ def plot_mode_shapes(assessments: list[Assessment], path: str | Path, baseline: 
         ref = aligned(base.shapes[:, mode], base.shapes[:, mode])
         if base.source == "sine":
             xs = np.linspace(0.0, span, 301)
-            at_pos = np.sin((mode + 1) * np.pi * pos / span)
-            scale = float(ref @ at_pos) / float(at_pos @ at_pos)  # the curve through the baseline's points
-            ax.plot(xs, scale * np.sin((mode + 1) * np.pi * xs / span), color="0.35", lw=1.4,
-                    label="baseline (sine)")
+            ax.plot(xs, sine_curve(ref, pos, span, mode + 1, xs), color="0.35", lw=1.4, label="baseline (sine)")
         else:
             ax.plot(x_ends, np.concatenate([[0.0], ref, [0.0]]), "s--", color="0.35", label="baseline")
         for k, a in enumerate(valid):
