@@ -23,6 +23,8 @@ DEFAULT_BRIDGE_ID = "bridge"
 STATES = ("consistent", "deviates", "invalid")
 #: Stamps from this on (2001-09-09) are epoch time; earlier ones are stream time (simulator, bags).
 EPOCH_STAMPS_NS = 10**18
+#: Longest key_id / signature text accepted in a record (a signature is 64 hex digits).
+MAX_SIGNATURE_TEXT = 128
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,8 @@ def noting_crossings(passes, out: list, default_bridge_id: str = DEFAULT_BRIDGE_
 class AssessmentRecord:
     """One pass's assessment in its context. ``baseline`` is the baseline's name (``sine`` or its
     path), ``baseline_id`` the first 16 hex digits of its file's SHA-256 (None for the sines);
-    ``mac_mean`` is None and the lists are empty when the pass is invalid (``reason`` says why)."""
+    ``mac_mean`` is None and the lists are empty when the pass is invalid (``reason`` says why).
+    ``key_id`` and ``signature`` (hex HMAC-SHA256, ``bridge_monitor.signing``) are None when unsigned."""
 
     bridge_id: str
     sequence: int
@@ -98,6 +101,8 @@ class AssessmentRecord:
     mac: tuple[float, ...]
     positions_m: tuple[float, ...]
     mode_shapes: tuple[tuple[float, ...], ...]
+    key_id: str | None = None
+    signature: str | None = None
 
     @property
     def stamp_ns(self) -> int:
@@ -156,6 +161,14 @@ def _str(d: dict, key: str, what: str, optional: bool = False) -> str | None:
     return v
 
 
+def _short(d: dict, key: str, what: str) -> str | None:
+    """An optional short printable string (the signature fields: a wrong one is for the verifier to report)."""
+    v = _str(d, key, what, optional=True)
+    if v is not None and not (len(v) <= MAX_SIGNATURE_TEXT and v.isprintable()):
+        raise _bad(what, key, f"must be at most {MAX_SIGNATURE_TEXT} printable characters")
+    return v
+
+
 def _number(v, what: str, key: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise _bad(what, key, f"must hold finite numbers, got {v!r}"[:200])
@@ -203,6 +216,7 @@ def _parse(d, what: str) -> AssessmentRecord:
         reason=_str(d, "reason", what, optional=True), state=state,
         mac_mean=None if mac_mean is None else _number(mac_mean, what, "mac_mean"), mac=_numbers(d, "mac", what),
         positions_m=positions, mode_shapes=_shapes(d, what, len(positions)),
+        key_id=_short(d, "key_id", what), signature=_short(d, "signature", what),
     )
     if valid and (rec.mac_mean is None or len(rec.mac) != len(rec.mode_shapes)):
         raise _bad(what, "mac", "must give mac_mean and one MAC per mode shape for a valid pass")

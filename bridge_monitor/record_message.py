@@ -9,7 +9,8 @@ interface package (docs/ros.md says why and gives the mapping):
   ``threshold``, ``entry_sec`` / ``entry_nanosec``, ``mac_<mode>``, ``position_<point>`` [m],
   ``shape_<mode>_<point>`` (modes and points 1-based);
 - text fields are names of the form ``<key>=<value>`` with position NaN: ``method``, ``baseline``,
-  ``baseline_id`` (empty for the sines), ``reason`` (empty when valid) and ``vehicle_ids`` (a JSON list).
+  ``baseline_id`` (empty for the sines), ``reason`` (empty when valid), ``vehicle_ids`` (a JSON list),
+  ``key_id`` and ``signature`` (empty when unsigned; optional when decoding: older messages lack them).
 
 ``velocity`` and ``effort`` stay empty. Numbers are float64, so every value round-trips exactly.
 """
@@ -30,6 +31,7 @@ TYPE = "sensor_msgs/msg/JointState"
 VERSION = 1
 STATE_CODES = {"consistent": 1.0, "deviates": 0.0, "invalid": -1.0}
 TEXT_KEYS = ("method", "baseline", "baseline_id", "reason", "vehicle_ids")
+SIGNATURE_KEYS = ("key_id", "signature")
 _NS = 1_000_000_000
 _INT32 = 2**31
 
@@ -47,8 +49,9 @@ def _numbers(r: AssessmentRecord) -> list[tuple[str, float]]:
 
 def _texts(r: AssessmentRecord) -> list[str]:
     vals = {"method": r.method, "baseline": r.baseline, "baseline_id": r.baseline_id or "",
-            "reason": r.reason or "", "vehicle_ids": json.dumps(list(r.vehicle_ids))}
-    return [f"{k}={vals[k]}" for k in TEXT_KEYS]
+            "reason": r.reason or "", "vehicle_ids": json.dumps(list(r.vehicle_ids)),
+            "key_id": r.key_id or "", "signature": r.signature or ""}
+    return [f"{k}={vals[k]}" for k in TEXT_KEYS + SIGNATURE_KEYS]
 
 
 def _time(ns: int):
@@ -125,7 +128,8 @@ def from_message(msg) -> AssessmentRecord:
          "threshold": nums.get("threshold"), "valid": _whole(nums, "valid") == 1,
          "reason": texts["reason"] or None, "state": codes.get(nums.get("state_code")),
          "mac_mean": None if math.isnan(mac_mean) else mac_mean, "mac": mac,
-         "positions_m": _series(nums, "position_"), "mode_shapes": shapes}
+         "positions_m": _series(nums, "position_"), "mode_shapes": shapes,
+         "key_id": texts.get("key_id") or None, "signature": texts.get("signature") or None}
     return AssessmentRecord.from_dict(d, "assessment message")
 
 

@@ -104,6 +104,26 @@ def read_bytes(path, what: str = "file", max_bytes: int | None = SMALL_FILE_MAX)
     return data
 
 
+def read_private_bytes(path, what: str, max_bytes: int) -> bytes:
+    """``read_bytes`` of a secret (a key): also refused when the group or others may read or write it."""
+    fd, size = _open_regular(path, what, max_bytes)
+    try:
+        mode = stat.S_IMODE(os.fstat(fd).st_mode)
+        if mode & 0o077:
+            raise _fail(what, path, f"readable or writable by group or others (mode {mode:04o}); chmod 600 it")
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = None
+            data = fh.read(size + 1)
+    except OSError as exc:
+        raise _fail(what, path, _REASONS.get(exc.errno, "read error")) from None
+    finally:
+        if fd is not None:
+            os.close(fd)
+    if len(data) > size:
+        raise _fail(what, path, "changed while read")
+    return data
+
+
 def read_text(path, what: str = "file", max_bytes: int | None = SMALL_FILE_MAX) -> str:
     """``read_bytes`` decoded as UTF-8; InputError (without the contents) when it is not UTF-8."""
     data = read_bytes(path, what, max_bytes)

@@ -10,11 +10,12 @@ class History:
     """A history database being written: each ``keep(record)`` stores the record, decides the alarm of its
     bridge over the recent records (those stored before count too) and stores a state change."""
 
-    def __init__(self, path, baseline=None, window: int = ALARM_WINDOW):
+    def __init__(self, path, baseline=None, window: int = ALARM_WINDOW, keyring=None):
         """``baseline``: the Baseline the records are judged against, None (sines), or a list of them (one
-        per bridge of a route)."""
+        per bridge of a route). ``keyring`` (``signing.Keyring``): with keys, a record that does not verify
+        is refused (InputError) and the stored ones that do not verify are left out of the alarm."""
         baselines = list(baseline) if isinstance(baseline, (list, tuple)) else [baseline]
-        self.writer = HistoryWriter(path)
+        self.writer = HistoryWriter(path, keyring)
         try:
             healthy = {}
             for b in baselines:
@@ -23,7 +24,8 @@ class History:
             healthy = self.writer.healthy_macs() | healthy
             self.tracker = AlarmTracker(healthy, window)
             for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
-                self.tracker.update(r)
+                if not keyring or keyring.verify(r).genuine:
+                    self.tracker.update(r)
         except BaseException:
             self.writer.close()
             raise

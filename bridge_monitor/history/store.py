@@ -3,8 +3,10 @@
 WAL journal, ``synchronous=FULL``, one writer (an exclusive ``flock`` on the database file, held
 while the writer is open), and every record committed in its own transaction: a process killed
 at any instant leaves the database readable with every record committed before the kill.
-``PRAGMA user_version`` holds the schema version; a database of another version is refused.
-Readers open the file read-only (``mode=ro``). docs/history.md describes the tables.
+``PRAGMA user_version`` holds the schema version; the writer upgrades a version 1 database (adds the
+signature columns), any other version is refused. Readers open the file read-only (``mode=ro``) and
+read versions 1 and 2. A writer given a ``Keyring`` refuses every record that does not verify under it
+(docs/security.md). docs/history.md describes the tables.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from urllib.parse import quote
 from bridge_monitor.errors import InputError
 from bridge_monitor.record import FORMAT, AssessmentRecord
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Older versions a reader reads and a writer upgrades.
+_UPGRADES = {1: "ALTER TABLE records ADD COLUMN key_id TEXT; ALTER TABLE records ADD COLUMN signature TEXT;"}
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _SCHEMA = """
@@ -42,7 +46,9 @@ CREATE TABLE records (
     mac TEXT NOT NULL,
     positions_m TEXT NOT NULL,
     mode_shapes TEXT NOT NULL,
-    stored_at TEXT NOT NULL
+    stored_at TEXT NOT NULL,
+    key_id TEXT,
+    signature TEXT
 );
 CREATE INDEX records_bridge_time ON records (bridge_id, exit_ns);
 CREATE INDEX records_time ON records (exit_ns);
@@ -68,7 +74,8 @@ CREATE INDEX alarms_bridge_time ON alarms (bridge_id, stamp_ns);
 #: Record fields stored as JSON text (lists); the others are columns of their own type.
 _JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
 _FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
-           "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes")
+           "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes", "key_id",
+           "signature")
 
 
 def _error(path, what: str) -> InputError:
@@ -94,9 +101,9 @@ def _check_schema(conn: sqlite3.Connection, path) -> int:
     tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     if version == 0 and not tables:
         return 0
-    if version != SCHEMA_VERSION or not {"records", "baselines", "alarms"} <= tables:
+    if (version != SCHEMA_VERSION and version not in _UPGRADES) or not {"records", "baselines", "alarms"} <= tables:
         raise _error(path, f"schema version {version} with tables {sorted(tables)}: not a history database "
-                           f"of version {SCHEMA_VERSION}")
+                           f"of version {' or '.join(map(str, [*_UPGRADES, SCHEMA_VERSION]))}")
     return version
 
 
@@ -109,7 +116,7 @@ def _row(record: AssessmentRecord) -> tuple:
 
 
 def _record(row: sqlite3.Row, path) -> AssessmentRecord:
-    d = {k: row[k] for k in _FIELDS}
+    d = {k: row[k] if k in row.keys() else None for k in _FIELDS}  # a version 1 file has no signature columns
     try:
         for k in _JSON_FIELDS:
             d[k] = json.loads(d[k])
@@ -150,8 +157,10 @@ class _Queries:
 class HistoryWriter(_Queries):
     """The one writer of a history database (created when missing). Use as a context manager."""
 
-    def __init__(self, path):
+    def __init__(self, path, keyring=None):
+        """``keyring`` (``signing.Keyring``): when it holds keys, only records it verifies are stored."""
         self.path = os.fspath(path)
+        self.keyring = keyring
         try:
             self._lock = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
         except OSError as exc:
@@ -178,8 +187,12 @@ class HistoryWriter(_Queries):
                 raise _error(self.path, "cannot use WAL mode")
             conn.execute("PRAGMA synchronous = FULL")
             conn.execute("PRAGMA busy_timeout = 5000")
-            if _check_schema(conn, self.path) == 0:
+            version = _check_schema(conn, self.path)
+            if version == 0:
                 conn.executescript(f"BEGIN IMMEDIATE; {_SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+            elif version in _UPGRADES:
+                conn.executescript(f"BEGIN IMMEDIATE; {_UPGRADES[version]} PRAGMA user_version = {SCHEMA_VERSION}; "
+                                   "COMMIT;")
         except sqlite3.Error as exc:
             raise _db_error(self.path, exc) from None
         return conn
@@ -197,6 +210,11 @@ class HistoryWriter(_Queries):
         """Store a record; False (nothing stored) when the same assessment of the same crossing is there
         already: same bridge, times, sequence, method, baseline and result (a restarted estimator
         re-estimates the latched passes; simulated passes that share stamps differ in their MAC)."""
+        if self.keyring:
+            v = self.keyring.verify(record)
+            if not v.genuine:
+                raise _error(self.path, f"record of bridge {record.bridge_id} pass {record.sequence} refused: "
+                                        f"{v.text}")
         cols = ", ".join(_FIELDS + ("stored_at",))
         sql = f"INSERT OR IGNORE INTO records ({cols}) VALUES ({', '.join('?' * (len(_FIELDS) + 1))})"
         return self._commit(sql, _row(record)) == 1

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from bridge_monitor import alarm_message, pass_message, record_message, safe_files
+from bridge_monitor import alarm_message, pass_message, record_message, safe_files, signing
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, load_baseline, methods
 from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
@@ -57,6 +57,17 @@ def _history_file(path: str) -> str | None:
     return None if kind == "file" else f"history {path}: not a regular file"
 
 
+def _signing_key(path: str) -> str | None:
+    """Empty (records unsigned), or a key file only its owner can read (docs/security.md)."""
+    if not path:
+        return None
+    try:
+        signing.load_key(path)
+    except BridgeMonitorError as exc:
+        return str(exc)
+    return None
+
+
 SPECS = [
     # method, baseline and threshold decide what is reported as damage: read-only, so no peer on the domain can
     # hide damage (threshold:=0.0), swap the method, or stall the node (baseline:=/dev/zero or a FIFO) at run time.
@@ -76,6 +87,8 @@ SPECS = [
            read_only=True, check=_bridge_id),
     P.Spec("history", "", "history database (SQLite) to add every assessment record to; empty: none "
            "(docs/history.md)", read_only=True, check=_history_file),
+    P.Spec("signing_key", "", "key file to sign every assessment record with (HMAC-SHA256, docs/security.md); "
+           "empty: records are unsigned", read_only=True, check=_signing_key),
     P.qos_spec(),
 ]
 
@@ -124,6 +137,7 @@ class EstimatorNode(Node):
         try:
             self.baseline = _baseline(self.values["baseline"], self.values["method"])
             self.config = _config(self.values, self.baseline)
+            self.key = signing.load_key(self.values["signing_key"]) if self.values["signing_key"] else None
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         P.guard(self, SPECS, self._apply)
@@ -143,7 +157,9 @@ class EstimatorNode(Node):
         self.invalid = 0
         self.last_status = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
         self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"estimating with {self.config} against baseline {self.values['baseline']!r}")
+        signed = f"signed with key {self.key.key_id}" if self.key is not None else "unsigned"
+        self.get_logger().info(f"estimating with {self.config} against baseline {self.values['baseline']!r}; "
+                               f"records {signed}")
 
     def _open_history(self):
         """The History (None when off); its alarm windows start from the records already stored."""
@@ -155,7 +171,8 @@ class EstimatorNode(Node):
         from bridge_monitor.history import History
 
         try:
-            history = History(self.values["history"], self.baseline)
+            keyring = signing.Keyring([self.key] if self.key is not None else [])
+            history = History(self.values["history"], self.baseline, keyring=keyring)
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         self.tracker = history.tracker
@@ -168,7 +185,7 @@ class EstimatorNode(Node):
 
     def _keep(self, pd, a) -> None:
         """The pass's record: published, stored, and its bridge's alarm decided (a change logged and published)."""
-        rec = build_record(a, crossing(pd, self.values["bridge_id"]), self.baseline)
+        rec = signing.sign(build_record(a, crossing(pd, self.values["bridge_id"]), self.baseline), self.key)
         self.record_pub.publish(record_message.to_cdr(rec))
         try:
             change = self.history.keep(rec) if self.history is not None else self.tracker.update(rec)
