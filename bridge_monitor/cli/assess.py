@@ -12,7 +12,13 @@ from bridge_monitor.cli.baseline import (
     estimate_all,
     simulated_passes,
 )
-from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
+from bridge_monitor.cli.common import (
+    add_scenario_arguments,
+    add_verify_key_argument,
+    keyring_from_args,
+    print_json,
+    scenario_from_args,
+)
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import (
     DEFAULT_THRESHOLD,
@@ -25,6 +31,7 @@ from bridge_monitor.estimation import (
 )
 from bridge_monitor.estimation.baseline import json_numbers
 from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, noting_crossings
+from bridge_monitor.signing import sign
 
 
 def register(sub) -> None:
@@ -53,6 +60,9 @@ def register(sub) -> None:
                    help=f"bridge id of passes that name none (default {DEFAULT_BRIDGE_ID!r})")
     p.add_argument("--store", metavar="FILE", help="add the assessment records to this history database (SQLite; "
                                                    "docs/history.md)")
+    p.add_argument("--signing-key", metavar="FILE", help="sign every record with this key file (HMAC-SHA256, "
+                                                         "owner-only file; docs/security.md)")
+    add_verify_key_argument(p, "the assessment records recorded in the bags")
     from bridge_monitor.cli import assess_route
 
     assess_route.add_arguments(p)
@@ -204,11 +214,17 @@ def _pass_dict(a, baseline, source: str, record) -> dict:
                           "threshold_source": source} | record.to_dict()
 
 
-def _output(args, results, baseline, threshold: float, source: str, records) -> None:
+def with_recorded(entry: dict, checked: dict | None) -> dict:
+    """An assess --json entry with what the bag recorded for its crossing (when the bag has records)."""
+    return entry if checked is None else entry | {"recorded": checked}
+
+
+def _output(args, results, baseline, threshold: float, source: str, records, checks) -> None:
     multi = args.passes is not None or len(results) > 1
     summary = _summary(results, baseline, threshold) if multi else None
     if args.json:
-        entries = [_pass_dict(a, baseline, source, r) for a, r in zip(results, records, strict=True)]
+        entries = [with_recorded(_pass_dict(a, baseline, source, r), c)
+                   for a, r, c in zip(results, records, checks, strict=True)]
         if not multi:
             print_json(entries[0])
         else:
@@ -216,8 +232,10 @@ def _output(args, results, baseline, threshold: float, source: str, records) -> 
         return
     if baseline is not None or source != "default":  # plain runs print what they printed before
         print(_baseline_line(baseline, threshold, source))
-    for a in results:
+    for a, c in zip(results, checks, strict=True):
         print(_brief(a) if args.passes is not None else _report(a))
+        if c is not None:
+            print(f"  {c['text']}")
     if summary is not None:
         print(_summary_line(summary))
 
@@ -231,10 +249,42 @@ def _source_name(args) -> str:
     return (", ".join(names[:2]) + (f" (+{len(names) - 2})" if len(names) > 2 else "")) + method
 
 
-def _store(path, records, baseline) -> None:
-    from bridge_monitor.history import History
+def signing_key(args):
+    """The --signing-key's Key (None: records unsigned)."""
+    from bridge_monitor.signing import load_key
 
-    with History(path, baseline) as history:
+    return load_key(args.signing_key) if args.signing_key else None
+
+
+def check_recorded(paths, records: list, keyring) -> list:
+    """Per record, what the bags at ``paths`` recorded for its crossing (``recorded.check``)."""
+    from bridge_monitor.recorded import Recorded, check
+
+    found = Recorded()
+    for p in paths:
+        found.add_bag(p)
+    for line in found.unreadable:
+        _warn(f"recorded assessment unreadable: {line}")
+    return [check(r, found, keyring) for r in records]
+
+
+def fail_on_recorded(checks: list, as_json: bool) -> int:
+    """2 (with one error line unless JSON was printed) when a recorded record is not genuine or differs."""
+    from bridge_monitor.recorded import problems
+
+    bad = problems(checks)
+    if not bad:
+        return 0
+    if as_json:
+        return 2
+    raise BridgeMonitorError(f"{len(bad)} recorded record(s) not genuine or not the recomputed result: {bad[0]}")
+
+
+def _store(path, records, baseline, key=None) -> None:
+    from bridge_monitor.history import History
+    from bridge_monitor.signing import Keyring
+
+    with History(path, baseline, keyring=Keyring([key] if key is not None else [])) as history:
         for r in records:
             history.keep(r)
 
@@ -246,13 +296,15 @@ def run(args) -> int:
     if args.route:
         return assess_route.run(args)
     baseline = load_baseline(args.baseline) if args.baseline else None
+    key, keyring = signing_key(args), keyring_from_args(args)
     threshold, source = _threshold(args, baseline)
     config = EstimatorConfig(method=args.method, pairing=_pairing(args, baseline), threshold=threshold)
     passes, n = _passes(args, baseline)
     lengths, crossings = [], []
     checked = _checked(noting_crossings(passes, crossings, args.bridge_id), baseline, config.method, lengths)
     results = estimate_all(methods.create(config, baseline), checked, n)
-    records = [build_record(a, c, baseline) for a, c in zip(results, crossings, strict=True)]
+    records = [sign(build_record(a, c, baseline), key) for a, c in zip(results, crossings, strict=True)]
+    checks = check_recorded(args.bags, records, keyring)
     refused = next((a for a in results if not a.valid and a.reason.startswith("baseline ")), None)
     if refused is not None:  # the baseline does not fit the pass (fixed points, mode count)
         raise BridgeMonitorError(refused.reason)
@@ -266,11 +318,11 @@ def run(args) -> int:
 
         plot_mode_shapes(results, args.plot, baseline, lengths[0] if lengths else None, _source_name(args))
     if args.store:
-        _store(args.store, records, baseline)
-    _output(args, results, baseline, threshold, source, records)
+        _store(args.store, records, baseline, key)
+    _output(args, results, baseline, threshold, source, records, checks)
     invalid = [a for a in results if not a.valid]
     if invalid:
         if args.json:
             return 2
         raise BridgeMonitorError(f"pass {invalid[0].sequence}: {invalid[0].reason}")
-    return 0
+    return fail_on_recorded(checks, args.json)

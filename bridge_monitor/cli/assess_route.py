@@ -19,6 +19,7 @@ from bridge_monitor.pass_message import MAX_VEHICLES
 from bridge_monitor.passes import crossing_bounds_ns
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.route import Bridge, load_route
+from bridge_monitor.signing import sign
 
 #: Options of the scenario/bag path that a route assessment refuses rather than ignores.
 _NOT_WITH_ROUTE = (("simulate", "--simulate"), ("passes", "--passes"), ("baseline", "--baseline"),
@@ -58,8 +59,9 @@ def check_args(args) -> None:
 class _BridgeEstimator:
     """One bridge's baseline, threshold and estimator."""
 
-    def __init__(self, bridge: Bridge, args):
+    def __init__(self, bridge: Bridge, args, key=None):
         self.bridge = bridge
+        self.key = key
         self.baseline = load_baseline(bridge.baseline) if bridge.baseline else None
         self.threshold, self.source = A._threshold(args, self.baseline)
         config = EstimatorConfig(method=args.method, pairing=A._pairing(args, self.baseline),
@@ -79,7 +81,7 @@ class _BridgeEstimator:
         first, last = crossing_bounds_ns(p)
         where = {"bag": bag, "bridge_id": self.bridge.id, "crossing": p.sequence,
                  "crossing_start_ns": first, "crossing_end_ns": last}
-        record = build_record(a, crossing(p, self.bridge.id), self.baseline)
+        record = sign(build_record(a, crossing(p, self.bridge.id), self.baseline), self.key)
         return {"assessment": a, "record": record,
                 "entry": where | A._pass_dict(a, self.baseline, self.source, record)}
 
@@ -100,7 +102,7 @@ def parse_frames(items) -> dict[str, str]:
     return out
 
 
-def _bag_group(path, route, est: dict, args, topic_map, frames) -> dict:
+def _bag_group(path, route, est: dict, args, topic_map, frames, keyring) -> dict:
     from bridge_monitor.rosbag_io import read_bag_passes
 
     res = read_bag_passes(path, args.vehicles, route=route, topic_map=topic_map, frames=frames)
@@ -110,6 +112,9 @@ def _bag_group(path, route, est: dict, args, topic_map, frames) -> dict:
     bridges = []
     for b in route.bridges:
         done = [est[b.id].assess(p, bag) for p in res.passes if p.bridge_id == b.id]
+        for d, c in zip(done, A.check_recorded([path], [d["record"] for d in done], keyring), strict=True):
+            d["checked"] = c
+            d["entry"] = A.with_recorded(d["entry"], c)
         refused = [{"crossing": o.sequence, "reason": o.reason} for o in res.refused if o.bridge_id == b.id]
         for r in refused:
             _warn(f"{bag}: bridge {b.id} pass {r['crossing']} refused: {r['reason']}")
@@ -140,6 +145,8 @@ def _print_text(route, groups: list, est: dict) -> None:
                 print("    no crossing")
             for d in g["done"]:
                 print("    " + A._report(d["assessment"]).replace("\n", "\n    "))
+                if d["checked"] is not None:
+                    print(f"      {d['checked']['text']}")
             for r in g["refused"]:
                 print(f"    pass {r['crossing']}: REFUSED: {r['reason']}")
             results = [d["assessment"] for d in g["done"]]
@@ -155,14 +162,15 @@ def run(args) -> int:
     topic_map = parse_topic_map(args.topic_map)
     frames = parse_frames(args.frame)
     paths = [p for b in args.bags for p in bag_paths(b)]
-    est = {b.id: _BridgeEstimator(b, args) for b in route.bridges}
-    groups = [_bag_group(p, route, est, args, topic_map, frames) for p in paths]
+    key, keyring = A.signing_key(args), A.keyring_from_args(args)
+    est = {b.id: _BridgeEstimator(b, args, key) for b in route.bridges}
+    groups = [_bag_group(p, route, est, args, topic_map, frames, keyring) for p in paths]
     done = [d for grp in groups for g in grp["bridges"] for d in g["done"]]
     if not done:
         raise BridgeMonitorError(f"no complete crossing of any bridge of route {route.name!r} in "
                                  f"{', '.join(map(str, paths))}")
     if args.store:
-        A._store(args.store, [d["record"] for d in done], [e.baseline for e in est.values()])
+        A._store(args.store, [d["record"] for d in done], [e.baseline for e in est.values()], key)
     if args.json:
         print_json({"route": route.name, "route_file": route.source, "bags": [
             {"bag": grp["bag"], "vehicles": grp["vehicles"],
@@ -175,4 +183,4 @@ def run(args) -> int:
             return 2
         i = invalid[0]
         raise BridgeMonitorError(f"{i['bag']}: bridge {i['bridge_id']} pass {i['crossing']}: {i['reason']}")
-    return 0
+    return A.fail_on_recorded([d["checked"] for d in done], args.json)

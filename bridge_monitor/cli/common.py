@@ -34,3 +34,15 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 def print_json(obj) -> None:
     print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+def add_verify_key_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--verify-key", metavar="FILE", action="append", default=[],
+                        help=f"key file to verify {what} with (repeatable: keys are chosen by key id); with a key, "
+                             "records that do not verify are shown as unsigned or FORGED (docs/security.md)")
+
+
+def keyring_from_args(args):
+    from bridge_monitor.signing import Keyring
+
+    return Keyring.load(args.verify_key)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from datetime import datetime, timezone
 
-from bridge_monitor.cli.common import print_json
+from bridge_monitor.cli.common import add_verify_key_argument, keyring_from_args, print_json
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.record import stamp_text
 
@@ -20,6 +20,8 @@ def register(sub) -> None:
                                                 "or time (UTC unless it gives a zone) or stamp seconds, e.g. 12.5")
     p.add_argument("--json", action="store_true", help="print the records, the alarm changes and states as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the MAC trend per bridge with threshold and alarm band")
+    add_verify_key_argument(p, "the stored records (with a key, the alarm and the plot count only those that "
+                               "verify)")
     p.set_defaults(func=run)
 
 
@@ -43,63 +45,80 @@ def parse_since(text: str) -> int:
     return round(t.timestamp()) * 10**9 + t.microsecond * 1000
 
 
-def _line(r, alarm: str) -> str:
+def _line(r, alarm: str, verification) -> str:
     mac = "-" if r.mac_mean is None else f"{r.mac_mean:.6f}"
     tail = f"  {r.reason}" if not r.valid else ""
     return (f"{stamp_text(r.exit_ns):>22}  {r.bridge_id:<12} pass {r.sequence:<5} {r.state:<10} MAC {mac:>8}  "
-            f"threshold {r.threshold:.4f}  alarm {alarm}{tail}")
+            f"threshold {r.threshold:.4f}  alarm {alarm}  {verification.text}{tail}")
 
 
-def _by_bridge(records, healthy) -> dict:
+#: The alarm column of a record the verifier does not admit (it is not part of the alarm).
+NOT_COUNTED = "not counted"
+
+
+def _by_bridge(records, healthy, admitted) -> dict:
+    """Per bridge: its records, the alarm state after each (NOT_COUNTED for the records not admitted) and the
+    changes; the alarm is decided over the admitted records only."""
     from bridge_monitor.history.alarm import alarm_series
 
     out = {}
     for bridge in sorted({r.bridge_id for r in records}):
         mine = [r for r in records if r.bridge_id == bridge]
-        states, changes = alarm_series(mine, healthy)
-        out[bridge] = (mine, states, changes)
+        counted = [r for r in mine if admitted(r)]
+        states, changes = alarm_series(counted, healthy)
+        it = iter(states)
+        out[bridge] = (mine, [next(it) if admitted(r) else NOT_COUNTED for r in mine], changes,
+                       states[-1] if states else "none")
     return out
 
 
 def run(args) -> int:
     from bridge_monitor.history.store import HistoryReader
+    from bridge_monitor.signing import admitted
 
     since = parse_since(args.since) if args.since is not None else None
+    keyring = keyring_from_args(args)
     with HistoryReader(args.file) as db:
         # the alarm needs the window before --since: decide over every record, then filter
         records = db.records(args.bridge)
         healthy, logged = db.healthy_macs(), db.alarms(args.bridge, since)
-    groups = _by_bridge(records, healthy)
+    checked = {id(r): keyring.verify(r) for r in records}
+    groups = _by_bridge(records, healthy, lambda r: admitted(checked[id(r)], keyring))
     keep = (lambda r: True) if since is None else (lambda r: r.exit_ns >= since)
     if args.plot:
         from bridge_monitor.history.plot import plot_trend
 
-        shown = {b: ([r for r in rs if keep(r)], [s for r, s in zip(rs, st, strict=True) if keep(r)])
-                 for b, (rs, st, _) in groups.items()}
+        pairs = {b: [(r, s) for r, s in zip(rs, st, strict=True) if keep(r) and s != NOT_COUNTED]
+                 for b, (rs, st, _, _) in groups.items()}
+        shown = {b: ([r for r, _ in ps], [s for _, s in ps]) for b, ps in pairs.items()}
         shown = {b: v for b, v in shown.items() if v[0]}
         if not shown:
             raise BridgeMonitorError(f"history {args.file}: no records to plot")
         plot_trend(shown, args.plot)
     if args.json:
-        print_json(_json(groups, keep, logged))
+        print_json(_json(groups, keep, logged, checked))
         return 0
-    for bridge, (rs, states, _) in groups.items():
+    for bridge, (rs, states, _, last) in groups.items():
         mine = [(r, s) for r, s in zip(rs, states, strict=True) if keep(r)]
-        print(f"bridge {bridge}: {len(mine)} records, alarm {states[-1]} ({len(rs)} passes in the database)")
+        flagged = sum(s == NOT_COUNTED for s in states)
+        extra = f"; {flagged} not verified, not counted" if flagged else ""
+        print(f"bridge {bridge}: {len(mine)} records, alarm {last} ({len(rs)} passes in the database{extra})")
         for r, s in mine:
-            print("  " + _line(r, s))
+            print("  " + _line(r, s, checked[id(r)]))
     if not groups:
         print(f"history {args.file}: no records")
     return 0
 
 
-def _json(groups, keep, logged) -> dict:
+def _json(groups, keep, logged, checked) -> dict:
     from bridge_monitor.history.store import SCHEMA_VERSION
 
-    records = sorted((r for rs, _, _ in groups.values() for r in rs if keep(r)), key=lambda r: r.exit_ns)
+    records = sorted((r for rs, _, _, _ in groups.values() for r in rs if keep(r)), key=lambda r: r.exit_ns)
     return {
         "schema_version": SCHEMA_VERSION,
         "records": [r.to_dict() for r in records],
-        "alarm": {b: {"state": st[-1], "changes": [c.to_dict() for c in ch]} for b, (_, st, ch) in groups.items()},
+        "verification": [checked[id(r)].to_dict() for r in records],  # one per record, in the same order
+        "alarm": {b: {"state": last, "changes": [c.to_dict() for c in ch]}
+                  for b, (_, _, ch, last) in groups.items()},
         "logged_alarms": logged,
     }

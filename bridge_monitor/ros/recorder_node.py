@@ -1,7 +1,8 @@
 """``recorder``: record a convoy's sensor topics to a rosbag2 bag (MCAP, zstd, metadata v9).
 
 For vehicles with the pip install and no ``ros2 bag``. Raw subscriptions (no deserialisation)
-to ``vehicle_<i>/{imu,laser,odom}`` (relative: resolved in the node's namespace) and ``/clock``.
+to ``vehicle_<i>/{imu,laser,odom}`` (relative: resolved in the node's namespace), ``/clock`` and the
+estimator's ``bridge_monitor/assessment`` records (signed ones stay verifiable: the bytes are kept as sent).
 Topics are stored under their convoy-relative names, as ``simulate --out`` writes them, so a
 recording replays into any namespace. The bag directory holds ``<name>_<k>.mcap`` files and one
 ``metadata.yaml`` that is rewritten each time a file is closed: splitting by size or duration
@@ -24,7 +25,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 
-from bridge_monitor import messages
+from bridge_monitor import messages, record_message
 from bridge_monitor.ros import qos as graph_qos
 from bridge_monitor.ros.bag_replay_node import message_class
 from bridge_monitor.ros.params import Spec, StartupError, declare, qos_spec, run_main, usage
@@ -42,6 +43,7 @@ SPECS = [
     Spec("bag", "", "output bag directory (must not exist)", read_only=True, check=_nonempty),
     Spec("vehicle_count", 4, "monitoring vehicles to record (vehicle_1 .. vehicle_<n>)", 1, 1000, read_only=True),
     Spec("clock", True, "record /clock too", read_only=True),
+    Spec("results", True, "record bridge_monitor/assessment too (assess of the bag checks them)", read_only=True),
     qos_spec(),
     Spec("scenario", "", "scenario name or YAML path stored in the bag's metadata (bridge geometry for assess)",
          read_only=True),
@@ -60,7 +62,8 @@ HELP = usage(
     EXE,
     "Record a convoy's sensor topics (raw, no deserialisation) to a rosbag2 MCAP bag; Ctrl-C closes it.",
     SPECS,
-    "  vehicle_<i>/imu, vehicle_<i>/laser, vehicle_<i>/odom for i = 1..vehicle_count; /clock",
+    "  vehicle_<i>/imu, vehicle_<i>/laser, vehicle_<i>/odom for i = 1..vehicle_count; /clock; "
+    "bridge_monitor/assessment",
 )
 
 _STAMP = struct.Struct("<iI")
@@ -169,6 +172,8 @@ class Recorder:
         for i in range(1, p["vehicle_count"] + 1):
             for kind, topic in messages.vehicle_topics(i).items():
                 topics.append((topic, messages.MSG_TYPES[kind], sensor))
+        if p["results"]:
+            topics.append((record_message.TOPIC, record_message.TYPE, bagw.result_qos()))
         try:
             self.files = BagFiles(out, custom, topics)
             self.files.open_next()
@@ -181,12 +186,18 @@ class Recorder:
         self.clock = node.get_clock()
         self.subs = []
         for topic, typ, _ in topics:
-            # /clock too gets the sensors' deep reader queue: nothing is lost while a file is closed
-            qos = graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else p["qos"])
+            qos = self._qos(topic)
             self.subs.append(node.create_subscription(message_class(typ), topic, self._callback(topic), qos, raw=True))
         self.started = time.monotonic()
         node.create_timer(p["progress_period"], self._progress)
         node.get_logger().info(f"recording {len(topics)} topics to {out}")
+
+    def _qos(self, topic: str):
+        """The subscription's QoS: the results' own (latched), else the sensors' deep reader queue (which /clock
+        gets too: nothing is lost while a file is closed)."""
+        if topic == record_message.TOPIC:
+            return graph_qos.result_qos()
+        return graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else self.p["qos"])
 
     def _callback(self, topic: str):
         files = self.files

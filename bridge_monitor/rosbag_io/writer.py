@@ -55,6 +55,13 @@ def offered_qos(profile: str = "reliable", depth: int = SENSOR_QOS_DEPTH) -> Qos
                QosLiveliness.AUTOMATIC, _INFINITE, False)  # fmt: skip
 
 
+def result_qos() -> Qos:
+    """A result topic (``bridge_monitor/assessment``) as the estimator offers it: reliable, transient local,
+    keep last 1."""
+    return Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, _INFINITE,
+               _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)  # fmt: skip
+
+
 def clock_qos() -> Qos:
     """/clock as the simulator node offers it (reliable, keep last 10)."""
     return offered_qos("reliable", depth=CLOCK_QOS_DEPTH)
