@@ -235,6 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for line in dash.stdout:
             rec = json.loads(line)
+            if rec.get("kind") == "record":  # the assessment records' lines (docs/security.md)
+                continue
             live.append(rec)
             if rec["mac_mean"] is None:
                 print(f"pass {rec['sequence']}  {rec['scenario']:15s}  {rec['state']}: {rec['reason']}", flush=True)

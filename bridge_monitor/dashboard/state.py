@@ -4,6 +4,11 @@ the baseline, the alarm state, the refused passes and the nodes' health.
 Every method returns JSON-ready dicts: ``snapshot()`` is what a page gets when it connects, and
 ``add_record`` / ``set_alarms`` / ``add_drop`` return the event to push to the pages already open
 (None when nothing changed). Times for staleness are passed in (``now``, monotonic seconds).
+
+Every record is verified (``signing.Keyring``, the dashboard's ``verify_keys``) and shows its status:
+"signed (key id)", "unsigned" or "FORGED (...)". With keys, only records that verify enter the trend,
+the latest pass and the shapes; the others are listed among the refused passes with their status.
+Without keys (the default) every record is shown, unsigned ones as "unsigned". docs/security.md.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation.baseline import load_baseline, sine_baseline
 from bridge_monitor.estimation.plot import aligned, sine_curve
 from bridge_monitor.record import AssessmentRecord, stamp_text
+from bridge_monitor.signing import Keyring, admitted
 
 #: Trend points sent to a page per bridge; beyond it the history is decimated (min and max per bucket).
 TREND_POINTS = 2000
@@ -58,8 +64,10 @@ def split_status_name(name: str) -> tuple[str, str, str]:
 
 
 def _key(r: AssessmentRecord) -> tuple:
-    """The same assessment of the same crossing (as the history store's unique index)."""
-    return (r.bridge_id, r.sequence, r.entry_ns, r.exit_ns, r.method, r.baseline, r.baseline_id, r.mac_mean, r.reason)
+    """The same assessment of the same crossing (as the history store's unique index), with the same signature
+    (a forged copy seen first must not hide the genuine record)."""
+    return (r.bridge_id, r.sequence, r.entry_ns, r.exit_ns, r.method, r.baseline, r.baseline_id, r.mac_mean, r.reason,
+            r.key_id, r.signature)
 
 
 def _span(positions) -> float:
@@ -119,6 +127,7 @@ class BridgeState:
     shapes: dict | None = None  # the last valid record's shapes
     alarm: dict | None = None
     refused: list[dict] = field(default_factory=list)
+    not_genuine: int = 0  # records that did not verify (listed among the refused)
 
     def trend(self, budget: int) -> dict:
         idx = decimate(len(self.mac), self.mac, budget)
@@ -128,13 +137,14 @@ class BridgeState:
 
     def view(self, budget: int) -> dict:
         return {"bridge_id": self.bridge_id, "threshold": self.threshold, "latest": self.latest,
-                "shapes": self.shapes, "alarm": self.alarm, "refused": self.refused, "trend": self.trend(budget)}
+                "shapes": self.shapes, "alarm": self.alarm, "refused": self.refused, "trend": self.trend(budget),
+                "not_genuine": self.not_genuine}
 
 
-def _summary(r: AssessmentRecord) -> dict:
+def _summary(r: AssessmentRecord, verification) -> dict:
     return {"sequence": r.sequence, "state": r.state, "valid": r.valid, "mac_mean": r.mac_mean, "mac": list(r.mac),
             "threshold": r.threshold, "reason": r.reason, "stamp": stamp_text(r.exit_ns), "method": r.method,
-            "baseline": r.baseline}
+            "baseline": r.baseline, "signature": verification.text, "signature_status": verification.status}
 
 
 def _refusal(sequence, reason: str, source: str, stamp: str = "") -> dict:
@@ -144,7 +154,8 @@ def _refusal(sequence, reason: str, source: str, stamp: str = "") -> dict:
 class DashboardState:
     """Everything the page shows. ``trend_points`` bounds the trend sent per bridge."""
 
-    def __init__(self, trend_points: int = TREND_POINTS, stale_after: float = 5.0):
+    def __init__(self, trend_points: int = TREND_POINTS, stale_after: float = 5.0, keyring: Keyring | None = None):
+        self.keyring = keyring if keyring is not None else Keyring()
         self.trend_points = trend_points
         self.stale_after = stale_after
         self.bridges: dict[str, BridgeState] = {}
@@ -158,15 +169,22 @@ class DashboardState:
             self.bridges[bridge_id] = BridgeState(bridge_id)
         return self.bridges[bridge_id]
 
+    def admits(self, r: AssessmentRecord) -> bool:
+        """Whether a record counts as a result here (``signing.admitted``)."""
+        return admitted(self.keyring.verify(r), self.keyring)
+
     def add_record(self, r: AssessmentRecord) -> dict | None:
         """A pass's record (from the history or the topic); None when already shown."""
         if _key(r) in self._seen:
             return None
         self._seen.add(_key(r))
+        v = self.keyring.verify(r)
+        if not admitted(v, self.keyring):
+            return self._not_genuine(r, v)
         b = self.bridge(r.bridge_id)
         b.count += 1
         b.threshold = r.threshold
-        b.latest = _summary(r)
+        b.latest = _summary(r, v)
         event = {"type": "record", "bridge_id": r.bridge_id, "latest": b.latest, "threshold": r.threshold,
                  "records": b.count}
         if r.valid:
@@ -179,6 +197,15 @@ class DashboardState:
             event["refused"] = self._refuse(b, _refusal(r.sequence, r.reason or "", "estimator",
                                                          stamp_text(r.exit_ns)))
         return event
+
+    def _not_genuine(self, r: AssessmentRecord, v) -> dict:
+        """A record that does not verify: listed as refused with what it claims, nowhere else."""
+        mac = "-" if r.mac_mean is None else f"{r.mac_mean:.6f}"
+        b = self.bridge(clean(r.bridge_id))
+        b.not_genuine += 1
+        entry = self._refuse(b, _refusal(r.sequence, f"{v.text}: claims {r.state}, MAC {mac}", "verifier",
+                                         stamp_text(r.exit_ns)))
+        return {"type": "refused", "bridge_id": b.bridge_id, "refused": entry, "not_genuine": b.not_genuine}
 
     def _refuse(self, b: BridgeState, entry: dict) -> dict:
         b.refused.append(entry)

@@ -16,9 +16,10 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from bridge_monitor import alarm_message, record_message, safe_files
+from bridge_monitor import alarm_message, record_message, safe_files, signing
 from bridge_monitor.dashboard.state import DashboardState, clean, split_status_name
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.record import DEFAULT_BRIDGE_ID
@@ -48,6 +49,22 @@ def _token(value: str) -> str | None:
     return "token must be printable without spaces"
 
 
+def key_files(paths) -> str | None:
+    """Unset, or key files only their owner can read (docs/security.md)."""
+    try:
+        signing.Keyring.load(paths or [])
+    except BridgeMonitorError as exc:
+        return f"verify_keys: {exc}"
+    return None
+
+
+def verify_keys_spec() -> P.Spec:
+    return P.Spec("verify_keys", Parameter.Type.STRING_ARRAY, "key files to verify the assessment records with "
+                  "(several: chosen by key id); set: only records that verify are shown as results, the others "
+                  "as refused (unsigned / FORGED); unset: every record, marked signed or unsigned (docs/security.md)",
+                  read_only=True, check=key_files)
+
+
 SPECS = [
     P.Spec("host", "127.0.0.1", "address the web page is served on (0.0.0.0: every interface)",
            read_only=True, check=_host),
@@ -64,6 +81,7 @@ SPECS = [
            "(minimum and maximum per bucket)", 10, 100000, read_only=True),
     P.Spec("stale_after", 5.0, "a node silent on /diagnostics for longer than this is shown stale [s]",
            0.5, 3600.0, read_only=True),
+    verify_keys_spec(),
 ]
 
 TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assessment record of every pass
@@ -82,7 +100,7 @@ class DashboardNode(Node):
         if v["foxglove"] and v["token"]:
             raise P.StartupError("foxglove: the Foxglove server has no access control; leave token empty or "
                                  "foxglove off")
-        self.state = DashboardState(v["trend_points"], v["stale_after"])
+        self.state = DashboardState(v["trend_points"], v["stale_after"], signing.Keyring.load(v["verify_keys"] or []))
         self.lock = threading.Lock()
         self.ns = "/" + self.get_namespace().strip("/")
         self.diag = Diagnostics(self)
@@ -174,7 +192,7 @@ class DashboardNode(Node):
 
     def _on_record(self, raw: bytes) -> None:
         self._on_message(raw, record_message.from_cdr, "assessment", self.state.add_record,
-                         lambda fox, rec: fox.record(rec))
+                         lambda fox, rec: fox.record(rec) if self.state.admits(rec) else None)
 
     def _on_alarm(self, raw: bytes) -> None:
         self._on_message(raw, alarm_message.from_cdr, "alarm", self.state.set_alarms,

@@ -64,7 +64,7 @@ def _signing_key(path: str) -> str | None:
     try:
         signing.load_key(path)
     except BridgeMonitorError as exc:
-        return str(exc)
+        return f"signing_key: {exc}"
     return None
 
 

@@ -1,6 +1,11 @@
 """A dashboard: subscribes to ``bridge_monitor/mac`` and ``/diagnostics`` of one graph and prints
 one line per pass (scenario, MAC per mode, mean, state) or per dropped pass (vehicle, reason).
 
+It also prints one ``record`` line per ``bridge_monitor/assessment`` record with its verification
+(``signing.Keyring``): "signed (key id)", "unsigned" or "FORGED (...)". /diagnostics is open to any
+peer; a signed record is what a verifier can trust (docs/security.md). Record lines do not count
+towards ``count``.
+
 Used by ``bridge-monitor watch`` and by the demo's fourth process. /diagnostics is shared by all
 graphs on a domain; statuses are kept when their node's namespace equals ``namespace``.
 """
@@ -13,8 +18,12 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from bridge_monitor import record_message
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.record import stamp_text
 from bridge_monitor.ros.diagnostics import ERROR, level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos
 
@@ -96,8 +105,22 @@ def _remember(store: dict, key, value) -> None:
         del store[next(iter(store))]
 
 
+def record_line(rec, verification, as_json: bool) -> str:
+    """The printed line of an assessment record and its verification."""
+    if as_json:
+        return json.dumps({"kind": "record", "bridge_id": clean_text(rec.bridge_id), "sequence": rec.sequence,
+                           "state": rec.state, "mac_mean": rec.mac_mean, "mac": list(rec.mac),
+                           "stamp_ns": rec.exit_ns, "verification": verification.to_dict(),
+                           "wall_time": time.time()})  # fmt: skip
+    mac = "-" if rec.mac_mean is None else f"{rec.mac_mean:.6f}"
+    return (f"record {clean_text(rec.bridge_id)} pass {rec.sequence}  {stamp_text(rec.exit_ns)}  {rec.state}  "
+            f"MAC {mac}  {verification.text}")
+
+
 class WatchNode(Node):
-    def __init__(self, namespace: str = "/", as_json: bool = False, out=None):
+    def __init__(self, namespace: str = "/", as_json: bool = False, out=None, keyring=None):
+        from bridge_monitor.signing import Keyring
+
         ns = normalise_namespace(namespace)
         super().__init__("watch", namespace=ns)
         self.ns = ns
@@ -110,12 +133,28 @@ class WatchNode(Node):
         self._seen: dict = {}  # (kind, sequence key) -> None, oldest first
         self._pending: list[tuple[float, str, object, dict]] = []  # lines waiting for their scenario name
         self.create_timer(0.2, self._flush)
+        self.keyring = keyring if keyring is not None else Keyring()
+        self.records: list = []  # (record, verification) of the last records, for tests and tools
         self.create_subscription(Float64, "bridge_monitor/mac", self._on_mac, result_qos())
+        self.create_subscription(JointState, record_message.TOPIC, self._on_record, result_qos(), raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
 
     def _on_mac(self, msg: Float64) -> None:
         self.macs.append(msg.data)
         del self.macs[:-_MAX_REMEMBERED]
+
+    def _on_record(self, raw: bytes) -> None:
+        try:
+            rec = record_message.from_cdr(raw)
+        except BridgeMonitorError as exc:
+            line = (json.dumps({"kind": "bad_record", "reason": clean_text(exc), "wall_time": time.time()})
+                    if self.as_json else f"record ?  unreadable: {clean_text(exc)}")
+            print(line, file=self.out, flush=True)
+            return
+        v = self.keyring.verify(rec)
+        self.records.append((rec, v))
+        del self.records[:-_MAX_REMEMBERED]
+        print(record_line(rec, v, self.as_json), file=self.out, flush=True)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -209,7 +248,7 @@ def level_of_error() -> int:
     return ERROR[0] if isinstance(ERROR, (bytes, bytearray)) else int(ERROR)
 
 
-def run(namespace: str = "/", count: int = 0, timeout: float = 0.0, as_json: bool = False) -> int:
+def run(namespace: str = "/", count: int = 0, timeout: float = 0.0, as_json: bool = False, keyring=None) -> int:
     """Watch until ``count`` pass lines (0 = forever), ``timeout`` s (0 = none), or SIGINT/SIGTERM.
     Returns 0, or 1 when the timeout expired before ``count`` lines."""
     import signal
@@ -225,7 +264,7 @@ def run(namespace: str = "/", count: int = 0, timeout: float = 0.0, as_json: boo
     runner = Runner(executor)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, runner.stop)
-    node = WatchNode(namespace, as_json)
+    node = WatchNode(namespace, as_json, keyring=keyring)
     executor.add_node(node)
     end = time.monotonic() + timeout if timeout > 0 else None
     code = 0

@@ -28,7 +28,7 @@ function panel(id) {
   const h = el("h2");
   h.append(el("span", "", "bridge " + id), el("span", "note", "alarm"), el("span", "alarm-badge"),
            el("span", "note", "last pass"),
-           el("span", "pass-badge"));
+           el("span", "pass-badge"), el("span", "sig-badge"));
   const figures = el("div", "figures");
   figures.innerHTML = '<span class="figure">latest MAC <b class="latest-mac">–</b></span>' +
     '<span class="figure">threshold <b class="threshold">–</b></span>' +
@@ -111,6 +111,9 @@ function showLatest(b, latest, threshold) {
   q(".threshold").textContent = fmt(threshold, 4);
   q(".latest-seq").textContent = latest.sequence;
   badge(q(".pass-badge"), latest.state);
+  const sig = q(".sig-badge");
+  sig.textContent = latest.signature || "";
+  sig.className = `sig-badge badge sig-${latest.signature_status || "unsigned"}`;
   if (latest.valid) {
     const modes = q(".modes");
     modes.innerHTML = "<tr><th>mode</th><th>MAC</th></tr>" +

@@ -1,0 +1,145 @@
+"""Signed assessment records over real DDS (docs/security.md).
+
+An estimator with ``signing_key`` publishes records signed with that key: the signature equals the one the
+offline core's record gets with the same key (live = offline), a verifier with the key accepts them, and
+``watch`` and the dashboard show "signed (key id)". Records a foreign rclpy publisher puts on
+``bridge_monitor/assessment`` (a genuine record with its MAC changed, an unsigned one, one signed with another
+key) show as FORGED / unsigned in ``watch`` and the dashboard, never in the trend, and never in the history.
+A key file that others may read, a missing one or a FIFO stops the estimator with one line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import urllib.request
+
+import pytest
+from conftest import spin_until
+from dashboard_helpers import start_dashboard
+from sensor_msgs.msg import JointState
+
+from bridge_monitor import demo, record_message, signing
+from bridge_monitor.history import HistoryReader
+from bridge_monitor.record import build_record, crossing
+from bridge_monitor.ros.qos import result_qos
+
+pytestmark = pytest.mark.ros
+SECRET = b"signed-records-test-key-0123456789"
+OTHER = b"a-peer-with-its-own-key-9876543210"
+
+
+def _key_file(path, secret=SECRET, mode=0o600):
+    path.write_bytes(secret)
+    os.chmod(path, mode)
+    return path
+
+
+def _stored(path) -> list:
+    try:
+        with HistoryReader(path) as db:
+            return db.records()
+    except Exception:  # not created yet
+        return []
+
+
+def _watch(key) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "bridge_monitor.cli", "watch", "--json", "--timeout", "60", "--verify-key", str(key)]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _watch_records(p: subprocess.Popen) -> list[dict]:
+    p.send_signal(2)  # SIGINT: watch exits 0 and has flushed every line
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 0 and "Traceback" not in err, err
+    return [r for r in map(json.loads, out.splitlines()) if r["kind"] == "record"]
+
+
+def _snapshot(url: str) -> dict:
+    with urllib.request.urlopen(url + "api/snapshot", timeout=10) as r:
+        return json.loads(r.read())
+
+
+def test_estimator_signs_and_verifiers_accept(probe, graph, offline, tmp_path):
+    key_path, db = _key_file(tmp_path / "key"), tmp_path / "history.sqlite"
+    key = signing.load_key(key_path)
+    records = []
+    sub = probe.create_subscription(JointState, "/bridge_monitor/assessment",
+                                    lambda raw: records.append(record_message.from_cdr(raw)), result_qos(), raw=True)
+    url = start_dashboard(graph, {"verify_keys": [str(key_path)]})
+    watch = _watch(key_path)
+    try:
+        procs = [graph.start("sync"),
+                 graph.start("estimator", {"history": str(db), "signing_key": str(key_path)})]
+        assert spin_until(probe, lambda: procs[1] and "records signed with key" in graph.log_text(), 30, procs)
+        procs.append(graph.start("simulator", {"scenario": "intact", "passes": 1, "rate_factor": 0.0,
+                                               "min_subscribers": 1}))
+        assert spin_until(probe, lambda: records and _stored(db), 90, procs[:2]), graph.log_text()
+        spin_until(probe, lambda: False, 1.0)  # the dashboard and watch have it by now
+        seen = _watch_records(watch)
+        snap = _snapshot(url)
+    finally:
+        probe.destroy_subscription(sub)
+        if watch.poll() is None:
+            watch.kill()
+    pd, a = offline("intact")
+    want = signing.sign(build_record(a, crossing(dataclasses.replace(pd, sequence=1))), key)
+    assert records == [want]  # live = offline, signature included
+    assert signing.Keyring([key]).verify(records[0]).text == f"signed ({key.key_id})"
+    assert _stored(db) == [want]
+    assert [(r["sequence"], r["verification"]["status"]) for r in seen] == [(1, "signed")], seen
+    (bridge,) = snap["bridges"]
+    assert bridge["latest"]["signature"] == f"signed ({key.key_id})" and bridge["trend"]["valid_passes"] == 1
+    assert bridge["not_genuine"] == 0
+
+
+def test_foreign_records_show_as_forged_and_never_enter_the_history(probe, graph, offline, tmp_path):
+    key_path, db = _key_file(tmp_path / "key"), tmp_path / "history.sqlite"
+    key, other = signing.load_key(key_path), signing.Key.from_secret(OTHER)
+    pd, a = offline("intact")
+    genuine = signing.sign(build_record(a, crossing(pd, "b9")), key)
+    forged = [dataclasses.replace(genuine, mac_mean=0.41, state="deviates", sequence=11),  # MAC changed after signing
+              dataclasses.replace(genuine, key_id=None, signature=None, sequence=12),  # unsigned
+              signing.sign(dataclasses.replace(genuine, sequence=13, key_id=None, signature=None), other)]
+    url = start_dashboard(graph, {"verify_keys": [str(key_path)], "history": str(db)})
+    est = graph.start("estimator", {"history": str(db), "signing_key": str(key_path), "bridge_id": "b9"})
+    watch = _watch(key_path)
+    pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
+    try:
+        assert spin_until(probe, lambda: pub.get_subscription_count() >= 2, 30, [est]), graph.log_text()
+        spin_until(probe, lambda: False, 2.0)  # watch's subscription is matched too
+        for r in forged:
+            pub.publish(record_message.to_cdr(r))
+            spin_until(probe, lambda: False, 0.5)
+        seen = _watch_records(watch)
+        snap = _snapshot(url)
+    finally:
+        probe.destroy_publisher(pub)
+        if watch.poll() is None:
+            watch.kill()
+    assert [(r["sequence"], r["verification"]["status"]) for r in seen] == [
+        (11, "forged"), (12, "unsigned"), (13, "unknown_key")], seen
+    (bridge,) = snap["bridges"]
+    assert bridge["not_genuine"] == 3 and bridge["trend"]["valid_passes"] == 0 and bridge["latest"] is None
+    reasons = [r["reason"] for r in bridge["refused"]]
+    assert reasons[0].startswith(f"FORGED (signature does not match key {key.key_id}): claims deviates, MAC 0.410000")
+    assert reasons[1].startswith("unsigned: claims") and reasons[2].startswith(f"FORGED (unknown key {other.key_id})")
+    assert _stored(db) == []  # the estimator keeps only its own records; nothing arrived through the topic
+    assert est.poll() is None
+
+
+@pytest.mark.parametrize("make, reason", [
+    (lambda p: _key_file(p, mode=0o644), "readable or writable by group or others (mode 0644); chmod 600 it"),
+    (lambda p: p, "no such file"),
+    (lambda p: os.mkfifo(p, 0o600) or p, "not a regular file"),
+])
+def test_bad_key_file_stops_the_estimator_with_one_line(tmp_path, make, reason):
+    path = make(tmp_path / "key")
+    r = subprocess.run(demo.node_command("estimator", {"signing_key": str(path)}), capture_output=True, text=True,
+                       timeout=60)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0] == f"estimator: error: parameter signing_key: cannot read signing key {path}: {reason}"
