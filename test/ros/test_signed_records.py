@@ -143,3 +143,53 @@ def test_bad_key_file_stops_the_estimator_with_one_line(tmp_path, make, reason):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1, r.stderr
     assert lines[0] == f"estimator: error: parameter signing_key: cannot read signing key {path}: {reason}"
+
+
+def _recorder(out, log):
+    cmd = [sys.executable, "-m", "bridge_monitor.ros.recorder_node", "--ros-args", "-p", f"bag:={out}",
+           "-p", "scenario:=intact"]
+    return demo.start(cmd, log)
+
+
+def _assess(bag, *args) -> tuple[int, dict, str]:
+    r = subprocess.run([sys.executable, "-m", "bridge_monitor.cli", "assess", str(bag), "--json", *map(str, args)],
+                       capture_output=True, text=True, timeout=300)
+    return r.returncode, json.loads(r.stdout) if r.stdout.strip() else {}, r.stderr
+
+
+def test_recorded_bag_carries_signed_records_that_assess_verifies(probe, graph, tmp_path):
+    key_path = _key_file(tmp_path / "key")
+    key = signing.load_key(key_path)
+    records = []
+    sub = probe.create_subscription(JointState, "/bridge_monitor/assessment",
+                                    lambda raw: records.append(record_message.from_cdr(raw)), result_qos(), raw=True)
+    out = tmp_path / "bag"
+    rec = _recorder(out, tmp_path / "recorder.log")
+    graph.procs.append(rec)
+    graph.logs.append(tmp_path / "recorder.log")
+    try:
+        procs = [graph.start("sync"), graph.start("estimator", {"signing_key": str(key_path)}), rec]
+        procs.append(graph.start("simulator", {"scenario": "intact", "passes": 1, "rate_factor": 2.0,
+                                               "min_subscribers": 2}))
+        assert spin_until(probe, lambda: records, 120, procs[:3]), graph.log_text()
+        spin_until(probe, lambda: False, 1.0)  # the recorder has the record too
+        assert demo.stop([rec], timeout=20) == [0], graph.log_text()
+    finally:
+        probe.destroy_subscription(sub)
+    from bridge_monitor.recorded import Recorded
+
+    found = Recorded()
+    found.add_bag(out)
+    assert [r for rs in found.records.values() for r in rs] == records  # the bytes as published
+    code, entry, err = _assess(out, "--verify-key", key_path)
+    assert code == 0, err
+    assert entry["recorded"]["status"] == "equal" and entry["recorded"]["verification"]["status"] == "signed"
+    assert entry["mac_mean"] == records[0].mac_mean  # offline recomputation = live
+    other = _key_file(tmp_path / "other", OTHER)
+    code, entry, _ = _assess(out, "--verify-key", other)
+    assert code == 2 and entry["recorded"]["status"] == "not genuine"
+    assert entry["recorded"]["verification"]["text"] == f"FORGED (unknown key {key.key_id})"
+    r = subprocess.run([sys.executable, "-m", "bridge_monitor.cli", "assess", str(out)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0 and f"recorded record signed ({key.key_id}), not verified: no key, equal to the " \
+                                  "recomputed one" in r.stdout, r.stdout + r.stderr
