@@ -10,6 +10,7 @@ A key file that others may read, a missing one or a FIFO stops the estimator wit
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -21,9 +22,9 @@ import pytest
 from conftest import spin_until
 from dashboard_helpers import start_dashboard
 from sensor_msgs.msg import JointState
+from test_assessment_topic import _stored
 
 from bridge_monitor import demo, record_message, signing
-from bridge_monitor.history import HistoryReader
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.ros.qos import result_qos
 
@@ -38,17 +39,16 @@ def _key_file(path, secret=SECRET, mode=0o600):
     return path
 
 
-def _stored(path) -> list:
-    try:
-        with HistoryReader(path) as db:
-            return db.records()
-    except Exception:  # not created yet
-        return []
-
-
-def _watch(key) -> subprocess.Popen:
+@contextlib.contextmanager
+def _watching(key):
+    """``bridge-monitor watch --json --verify-key KEY`` running (killed at the end if still running)."""
     cmd = [sys.executable, "-m", "bridge_monitor.cli", "watch", "--json", "--timeout", "60", "--verify-key", str(key)]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield p
+    finally:
+        if p.poll() is None:
+            p.kill()
 
 
 def _watch_records(p: subprocess.Popen) -> list[dict]:
@@ -70,21 +70,19 @@ def test_estimator_signs_and_verifiers_accept(probe, graph, offline, tmp_path):
     sub = probe.create_subscription(JointState, "/bridge_monitor/assessment",
                                     lambda raw: records.append(record_message.from_cdr(raw)), result_qos(), raw=True)
     url = start_dashboard(graph, {"verify_keys": [str(key_path)]})
-    watch = _watch(key_path)
     try:
-        procs = [graph.start("sync"),
-                 graph.start("estimator", {"history": str(db), "signing_key": str(key_path)})]
-        assert spin_until(probe, lambda: procs[1] and "records signed with key" in graph.log_text(), 30, procs)
-        procs.append(graph.start("simulator", {"scenario": "intact", "passes": 1, "rate_factor": 0.0,
-                                               "min_subscribers": 1}))
-        assert spin_until(probe, lambda: records and _stored(db), 90, procs[:2]), graph.log_text()
-        spin_until(probe, lambda: False, 1.0)  # the dashboard and watch have it by now
-        seen = _watch_records(watch)
-        snap = _snapshot(url)
+        with _watching(key_path) as watch:
+            procs = [graph.start("sync"),
+                     graph.start("estimator", {"history": str(db), "signing_key": str(key_path)})]
+            assert spin_until(probe, lambda: procs[1] and "records signed with key" in graph.log_text(), 30, procs)
+            procs.append(graph.start("simulator", {"scenario": "intact", "passes": 1, "rate_factor": 0.0,
+                                                   "min_subscribers": 1}))
+            assert spin_until(probe, lambda: records and _stored(db), 90, procs[:2]), graph.log_text()
+            spin_until(probe, lambda: False, 1.0)  # the dashboard and watch have it by now
+            seen = _watch_records(watch)
+            snap = _snapshot(url)
     finally:
         probe.destroy_subscription(sub)
-        if watch.poll() is None:
-            watch.kill()
     pd, a = offline("intact")
     want = signing.sign(build_record(a, crossing(dataclasses.replace(pd, sequence=1))), key)
     assert records == [want]  # live = offline, signature included
@@ -106,20 +104,18 @@ def test_foreign_records_show_as_forged_and_never_enter_the_history(probe, graph
               signing.sign(dataclasses.replace(genuine, sequence=13, key_id=None, signature=None), other)]
     url = start_dashboard(graph, {"verify_keys": [str(key_path)], "history": str(db)})
     est = graph.start("estimator", {"history": str(db), "signing_key": str(key_path), "bridge_id": "b9"})
-    watch = _watch(key_path)
     pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
     try:
-        assert spin_until(probe, lambda: pub.get_subscription_count() >= 2, 30, [est]), graph.log_text()
-        spin_until(probe, lambda: False, 2.0)  # watch's subscription is matched too
-        for r in forged:
-            pub.publish(record_message.to_cdr(r))
-            spin_until(probe, lambda: False, 0.5)
-        seen = _watch_records(watch)
-        snap = _snapshot(url)
+        with _watching(key_path) as watch:
+            assert spin_until(probe, lambda: pub.get_subscription_count() >= 2, 30, [est]), graph.log_text()
+            spin_until(probe, lambda: False, 2.0)  # watch's subscription is matched too
+            for r in forged:
+                pub.publish(record_message.to_cdr(r))
+                spin_until(probe, lambda: False, 0.5)
+            seen = _watch_records(watch)
+            snap = _snapshot(url)
     finally:
         probe.destroy_publisher(pub)
-        if watch.poll() is None:
-            watch.kill()
     assert [(r["sequence"], r["verification"]["status"]) for r in seen] == [
         (11, "forged"), (12, "unsigned"), (13, "unknown_key")], seen
     (bridge,) = snap["bridges"]
