@@ -76,6 +76,7 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
         assert seq == "2" and _unindexed(reason) == _unindexed(refused.reason), reason
         assert panel.locator(".latest-mac").inner_text() == f"{a.mac_mean:.4f}"
         assert panel.locator(".pass-badge").inner_text() == a.state
+        assert panel.locator(".sig-badge").inner_text() == "unsigned"  # no signing_key: the default
         assert panel.locator(".alarm-badge").inner_text() == alarm
         assert panel.locator(".trend-count").inner_text().startswith(f"{PASSES + 1} records, {PASSES} points")
         assert panel.locator(".mode-mac").all_inner_texts() == [f"{m:.4f}" for m in a.mac]
