@@ -29,7 +29,7 @@ class Recorded:
 
     records: dict = field(default_factory=dict)
     unreadable: list[str] = field(default_factory=list)
-    topics: int = 0  # bags that have the topic
+    topics: int = 0  # bags with at least one message on the topic (a recording without an estimator has none)
 
     def add_bag(self, path) -> None:
         from bridge_monitor.rosbag_io.reader import open_bag
@@ -38,14 +38,16 @@ class Recorded:
         names = [t for t in bag.topics if t.lstrip("/") == record_message.TOPIC]
         if not names:
             return
-        self.topics += 1
+        count = 0
         for t, _topic, _typ, data in bag.messages(topics=names):
+            count += 1
             try:
                 r = record_message.from_cdr(data)
             except BridgeMonitorError as exc:
                 self.unreadable.append(f"{bag.path} t={t / 1e9:.3f}s: {exc}")
                 continue
             self.records.setdefault((r.entry_ns, r.exit_ns), []).append(r)
+        self.topics += count > 0
 
 
 def _same(a, b) -> bool:

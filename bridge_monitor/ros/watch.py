@@ -26,6 +26,7 @@ from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.record import stamp_text
 from bridge_monitor.ros.diagnostics import ERROR, level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+from bridge_monitor.signing import Keyring
 
 
 def _node_namespace(status_name: str) -> tuple[str, str]:
@@ -119,8 +120,6 @@ def record_line(rec, verification, as_json: bool) -> str:
 
 class WatchNode(Node):
     def __init__(self, namespace: str = "/", as_json: bool = False, out=None, keyring=None):
-        from bridge_monitor.signing import Keyring
-
         ns = normalise_namespace(namespace)
         super().__init__("watch", namespace=ns)
         self.ns = ns

@@ -1,0 +1,39 @@
+"""A bag's recorded records against the recomputed ones (bridge_monitor/recorded.py), without a bag."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from test_signing import SECRET
+
+from bridge_monitor import signing
+from bridge_monitor.record import build_record, crossing
+from bridge_monitor.recorded import Recorded, check, problems
+
+KEY = signing.Key.from_secret(SECRET)
+
+
+def _found(*records) -> Recorded:
+    found = Recorded(topics=1)
+    for r in records:
+        found.records.setdefault((r.entry_ns, r.exit_ns), []).append(r)
+    return found
+
+
+def test_each_outcome_is_named(passes):
+    pd, a = passes("intact")
+    mine = build_record(a, crossing(pd))
+    live = signing.sign(dataclasses.replace(mine, sequence=7, baseline="/elsewhere/sine"), KEY)  # not compared
+    ring = signing.Keyring([KEY])
+    assert check(mine, Recorded(), ring) is None  # the bag has no records: nothing to say
+    assert check(mine, _found(), ring)["status"] == "none"
+    ok = check(mine, _found(live), ring)
+    assert (ok["status"], ok["differs"]) == ("equal", []) and ok["text"].endswith("equal to the recomputed one")
+    other = signing.sign(dataclasses.replace(live, threshold=0.9, key_id=None, signature=None), KEY)
+    diff = check(mine, _found(other), ring)
+    assert (diff["status"], diff["differs"]) == ("different", ["threshold"])
+    forged = dataclasses.replace(live, mac_mean=0.5)
+    bad = check(mine, _found(forged), ring)
+    assert bad["status"] == "not genuine" and bad["verification"]["status"] == "forged"
+    assert check(mine, _found(forged, live), ring)["status"] == "equal"  # the genuine one speaks for the crossing
+    assert len(problems([ok, diff, bad, None])) == 2
