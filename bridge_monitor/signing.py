@@ -135,7 +135,8 @@ class Keyring:
         key = self.keys.get(record.key_id)
         if key is None:
             return Verification(UNKNOWN_KEY, record.key_id)
-        ok = hmac.compare_digest(_mac(key.secret, record), record.signature)
+        # as bytes: compare_digest refuses str with non-ASCII characters, which a peer may send
+        ok = hmac.compare_digest(_mac(key.secret, record).encode(), record.signature.encode("utf-8", "replace"))
         return Verification(SIGNED if ok else FORGED, record.key_id)
 
 

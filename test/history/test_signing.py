@@ -101,6 +101,7 @@ def test_state_and_reason_changes_are_forged_too(record, key):
     assert ring.verify(dataclasses.replace(signed, state="deviates")).status == "forged"
     assert ring.verify(dataclasses.replace(signed, baseline_id="0" * 16)).status == "forged"
     assert ring.verify(dataclasses.replace(signed, signature=_flip_bit(signed.signature))).status == "forged"
+    assert ring.verify(dataclasses.replace(signed, signature="é" * 64)).status == "forged"  # not hex, not ASCII
 
 
 def test_wrong_key_missing_signature_and_no_verifier_are_each_named(record, key):
