@@ -20,6 +20,7 @@ one-line InputError naming the file and the key.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import re
 from collections.abc import Mapping
@@ -163,3 +164,29 @@ def _check_overlap(bridges: tuple[Bridge, ...], where: str) -> None:
             raise InputError(f"{where}: bridges {a.id} [{a.start:g}, {a.end:g}] m and {b.id} "
                              f"[{b.start:g}, {b.end:g}] m overlap")
 
+
+
+def route_from_scenario(scenario, main_id: str = "A", name: str | None = None) -> Route:
+    """The route a scenario's convoy drives: its own bridge (id ``main_id``, at ``road.approach_length``),
+    then each of ``road.bridges``. Every bridge expects the convoy's fixed points as modes (n - 1)."""
+    if not isinstance(main_id, str) or not BRIDGE_ID.match(main_id):
+        raise InputError(f"bridge id {main_id!r} is not an id (1..64 letters, digits, '_', '.', '-')")
+    modes = int(scenario["convoy.monitoring.count"]) - 1
+    spans = [(main_id, scenario.bridge_start, float(scenario["bridge.length"]))]
+    spans += [(b["id"], float(b["start"]), float(b["length"])) for b in scenario.road_bridges]
+    tree = {"name": name or scenario.name, "frame": messages.ROUTE_FRAME,
+            "bridges": [{"id": i, "start": s, "length": n, "modes": modes} for i, s, n in spans]}
+    return parse_route(tree, f"route of scenario {scenario.name!r}")
+
+
+def route_to_yaml(route: Route) -> str:
+    """The route file text of ``route`` (``load_route`` reads it back to an equal route; baselines
+    are written as given, so write the file where they resolve). Strings are JSON-quoted (a JSON
+    scalar is a YAML 1.2 scalar), floats as ``repr``, so the numbers read back exactly."""
+    lines = [f"name: {json.dumps(route.name)}", f"frame: {json.dumps(route.frame)}", "bridges:"]
+    for b in route.bridges:
+        lines += [f"  - id: {json.dumps(b.id)}", f"    name: {json.dumps(b.name)}",
+                  f"    start: {b.start!r}", f"    length: {b.length!r}", f"    modes: {b.modes}"]
+        if b.baseline is not None:
+            lines.append(f"    baseline: {json.dumps(str(b.baseline))}")
+    return "\n".join(lines) + "\n"

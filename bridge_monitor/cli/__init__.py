@@ -10,7 +10,7 @@ import sys
 from bridge_monitor.errors import BridgeMonitorError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("modes", "simulate", "assess", "baseline", "design", "study", "watch", "history", "bag")
+SUBCOMMANDS = ("modes", "simulate", "assess", "baseline", "design", "route", "study", "watch", "history", "bag")
 
 
 def build_parser() -> argparse.ArgumentParser:

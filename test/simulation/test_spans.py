@@ -7,7 +7,7 @@ import pytest
 from bridge_monitor import messages as m
 from bridge_monitor.errors import ScenarioError
 from bridge_monitor.estimation import estimate
-from bridge_monitor.route import parse_route
+from bridge_monitor.route import load_route, parse_route, route_from_scenario, route_to_yaml
 from bridge_monitor.route_passes import RouteAssembler
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
@@ -89,17 +89,44 @@ def test_simulate_out_and_assess_route_end_to_end(tmp_path, capsys, runs):
     """``simulate --out`` of a two-bridge road, then ``assess --route``: A as the one-bridge scenario, B deviates."""
     import json
 
-    import yaml
-
     from bridge_monitor.cli import main
 
     assert main(["simulate", "--set", B_SEIZED, "--out", str(tmp_path / "ab")]) == 0
     assert "further bridge B: [80, 110] m, damage [{'type': 'support_rotation_fixed'" in capsys.readouterr().out
-    route = tmp_path / "ab.yaml"
-    route.write_text(yaml.safe_dump({"name": "ab", "bridges": [
-        {"id": b.id, "start": b.start, "length": b.length, "modes": b.modes} for b in ROUTE.bridges]}))
+    route = tmp_path / "ab.yaml"  # the route file written from the scenario, as a user makes it
+    assert main(["route", "--set", B_SEIZED, "--output", str(route)]) == 0
+    assert capsys.readouterr().out == f"wrote {route}\n"
+    assert [(b.id, b.start, b.end, b.modes) for b in load_route(route).bridges] == [
+        (b.id, b.start, b.end, b.modes) for b in ROUTE.bridges]  # the hand-written route of this file
     assert main(["assess", str(tmp_path / "ab"), "--route", str(route), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     (a,), (b,) = (br["assessments"] for br in doc["bags"][0]["bridges"])
     assert (a["bridge_id"], a["state"], b["bridge_id"], b["state"]) == ("A", "consistent", "B", "deviates")
     assert a["mac_mean"] == pytest.approx(estimate(runs["one"].pass_data).mac_mean, abs=1e-9)
+
+
+def test_route_of_a_scenario_places_each_bridge_and_reads_back_exactly(tmp_path):
+    """The scenario's own bridge at road.approach_length, then road.bridges; n - 1 fixed points as modes."""
+    sc = load_scenario("intact", ["road.approach_length=22.5", "bridge.length=25.1", "convoy.monitoring.count=6",
+                                  "road.bridges=[{id: B, start: 50.3, length: 0.1}, {id: C.2, start: 99, length: 7}]"])
+    route = route_from_scenario(sc, main_id="main", name="Weg \"Süd\": 1")
+    assert [(b.id, b.start, b.length, b.modes) for b in route.bridges] == [
+        ("main", 22.5, 25.1, 5), ("B", 50.3, 0.1, 5), ("C.2", 99.0, 7.0, 5)]
+    path = tmp_path / "r.yaml"
+    path.write_text(route_to_yaml(route), encoding="utf-8")
+    back = load_route(path)
+    assert (back.name, back.frame, back.bridges) == (route.name, route.frame, route.bridges)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["route", "--id", "a b"], "bridge id 'a b' is not an id"),
+    (["route", "--check", "config/route_example.yaml", "--set", "convoy.speed=5"], "--check reads a route file"),
+    (["route", "--json"], "--json applies to --check only"),
+    (["route", "--set", "road.bridges=[{id: A, start: 80, length: 30}]"], "bridge id 'A' appears twice"),
+])
+def test_route_command_refuses_with_one_line(args, needle, capsys):
+    from bridge_monitor.cli import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1, err
