@@ -7,6 +7,7 @@ from datetime import datetime, timezone
 
 from bridge_monitor.cli.common import print_json
 from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.history.alarm import ALARM_WINDOW, MAX_WINDOW
 from bridge_monitor.record import stamp_text
 
 
@@ -19,6 +20,9 @@ def register(sub) -> None:
     p.add_argument("--since", metavar="T", help="only passes that left the bridge at or after T: an ISO 8601 date "
                                                 "or time (UTC unless it gives a zone) or stamp seconds, e.g. 12.5")
     p.add_argument("--json", action="store_true", help="print the records, the alarm changes and states as JSON")
+    p.add_argument("--alarm-window", type=int, metavar="N",
+                   help="passes per bridge the alarm decides over (default: the window of the bridge's logged "
+                        f"alarms, as the node used it, else {ALARM_WINDOW})")
     p.add_argument("--plot", metavar="FILE.png", help="draw the MAC trend per bridge with threshold and alarm band")
     p.set_defaults(func=run)
 
@@ -50,15 +54,23 @@ def _line(r, alarm: str) -> str:
             f"threshold {r.threshold:.4f}  alarm {alarm}{tail}")
 
 
-def _by_bridge(records, healthy) -> dict:
+def _by_bridge(records, healthy, logged, window: int | None) -> dict:
     from bridge_monitor.history.alarm import alarm_series
 
     out = {}
     for bridge in sorted({r.bridge_id for r in records}):
         mine = [r for r in records if r.bridge_id == bridge]
-        states, changes = alarm_series(mine, healthy)
+        states, changes = alarm_series(mine, healthy, _logged_window(logged, bridge) if window is None else window)
         out[bridge] = (mine, states, changes)
     return out
+
+
+def _logged_window(logged, bridge: str) -> int:
+    """The window of the bridge's last logged alarm change (the one the node decided with), else the default."""
+    windows = [a["detail"].get("window") for a in logged
+               if a["bridge_id"] == bridge and isinstance(a.get("detail"), dict)]
+    windows = [w for w in windows if isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WINDOW]
+    return windows[-1] if windows else ALARM_WINDOW
 
 
 def run(args) -> int:
@@ -69,7 +81,8 @@ def run(args) -> int:
         # the alarm needs the window before --since: decide over every record, then filter
         records = db.records(args.bridge)
         healthy, logged = db.healthy_macs(), db.alarms(args.bridge, since)
-    groups = _by_bridge(records, healthy)
+        every_logged = db.alarms(args.bridge, None) if since is not None else logged
+    groups = _by_bridge(records, healthy, every_logged, args.alarm_window)
     keep = (lambda r: True) if since is None else (lambda r: r.exit_ns >= since)
     if args.plot:
         from bridge_monitor.history.plot import plot_trend

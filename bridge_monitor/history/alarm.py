@@ -19,11 +19,13 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 
+from bridge_monitor.errors import InputError
 from bridge_monitor.estimation.decision import decide
 from bridge_monitor.estimation.statistics import summarise
 
 #: Records per bridge the decision looks at (the most recent ones, valid or not).
 ALARM_WINDOW = 10
+MAX_WINDOW = 1000
 MANN_WHITNEY = "mann-whitney against the learned baseline's healthy MACs"
 T_TEST = "t-test of the mean MAC against the threshold (no learned baseline)"
 
@@ -35,7 +37,7 @@ class AlarmChange:
     previous: str | None  # None: the bridge's first state
     sequence: int  # the pass that changed it
     stamp_ns: int  # that pass's exit time
-    detail: dict = field(default_factory=dict)  # test, n, n_invalid, mean, p_value or confidence, baseline_id
+    detail: dict = field(default_factory=dict)  # test, n, n_invalid, mean, p_value or confidence, baseline_id, window
 
     def to_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -67,6 +69,8 @@ class AlarmTracker:
     """Per-bridge windows of recent records and the last alarm state of each bridge."""
 
     def __init__(self, healthy_macs: dict | None = None, window: int = ALARM_WINDOW):
+        if isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= MAX_WINDOW:
+            raise InputError(f"alarm window: expected a whole number of passes in 1..{MAX_WINDOW}, got {window!r}")
         self.healthy_macs = dict(healthy_macs or {})  # baseline id -> healthy MACs of a learned baseline
         self.window = window
         self._recent: dict[str, deque] = {}
@@ -78,7 +82,8 @@ class AlarmTracker:
         if recent and recent[-1].baseline_id != record.baseline_id:
             recent.clear()  # another baseline: the earlier MACs are not comparable
         recent.append(record)
-        detail = evaluate(recent, self.healthy_macs.get(record.baseline_id)) | {"baseline_id": record.baseline_id}
+        detail = evaluate(recent, self.healthy_macs.get(record.baseline_id)) | {
+            "baseline_id": record.baseline_id, "window": self.window}
         previous = self.states.get(record.bridge_id)
         if detail["state"] == previous:
             return None

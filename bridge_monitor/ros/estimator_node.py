@@ -22,6 +22,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from bridge_monitor import alarm_message, pass_message, record_message, safe_files
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, load_baseline, methods
+from bridge_monitor.history.alarm import ALARM_WINDOW
 from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
@@ -76,6 +77,8 @@ SPECS = [
            read_only=True, check=_bridge_id),
     P.Spec("history", "", "history database (SQLite) to add every assessment record to; empty: none "
            "(docs/history.md)", read_only=True, check=_history_file),
+    P.Spec("alarm_window", ALARM_WINDOW, "passes per bridge the alarm decides over (the most recent ones; "
+           "docs/history.md)", 2, 1000, read_only=True),
     P.qos_spec(),
 ]
 
@@ -150,12 +153,12 @@ class EstimatorNode(Node):
         if not self.values["history"]:
             from bridge_monitor.history import AlarmTracker, healthy_macs_of
 
-            self.tracker = AlarmTracker(healthy_macs_of(self.baseline))
+            self.tracker = AlarmTracker(healthy_macs_of(self.baseline), self.values["alarm_window"])
             return None
         from bridge_monitor.history import History
 
         try:
-            history = History(self.values["history"], self.baseline)
+            history = History(self.values["history"], self.baseline, self.values["alarm_window"])
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         self.tracker = history.tracker

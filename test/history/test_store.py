@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import os
 import pickle
 import sqlite3
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -143,3 +145,33 @@ def test_alarm_is_the_multi_pass_decision_over_the_window(record):
 def test_alarm_without_learned_baseline_is_the_t_test_fallback(record):
     states, _ = alarm_series(_copies(record, [0.97, 0.97, 0.971]))
     assert states == ["undetermined", "deviates", "deviates"]  # 1 pass: undetermined; then mean << threshold
+
+
+def test_alarm_window_is_a_setting_and_the_cli_reuses_the_logged_one(record, tmp_path, capsys):
+    """A window of 2: after 8 healthy passes, two low ones alone decide (window 10 still sees the 8 healthy ones)."""
+    from bridge_monitor.cli import main
+
+    rng = np.random.default_rng(4)
+    healthy = list(0.99 + 0.002 * rng.standard_normal(40))
+    macs = list(0.99 + 0.002 * rng.standard_normal(8)) + [0.95, 0.951]
+    recs = [dataclasses.replace(r, baseline_id="b1") for r in _copies(record, macs)]
+    for window in (2, 10):
+        states, changes = alarm_series(recs, {"b1": healthy}, window)
+        assert states == [decide(macs[max(0, k - window + 1): k + 1], healthy).state for k in range(len(macs))]
+        assert all(c.detail["window"] == window for c in changes)
+    assert decide(macs[-2:], healthy).state != decide(macs[-10:], healthy).state  # the setting matters here
+    with pytest.raises(InputError, match=r"alarm window: expected a whole number of passes in 1\.\.1000, got 0"):
+        AlarmTracker({}, 0)
+    path = tmp_path / "h.sqlite"
+    learned = types.SimpleNamespace(id="b1", source="test", threshold=0.985, healthy_macs=healthy)  # Baseline's fields
+    with History(path, learned, window=2) as h:
+        for r in recs:
+            h.keep(r)
+    assert main(["history", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["alarm"]["bridge"]["state"] == decide(macs[-2:], healthy).state  # the logged window, 2
+    assert main(["history", str(path), "--json", "--alarm-window", "10"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["alarm"]["bridge"]["state"] == decide(macs[-10:], healthy).state
+    assert main(["history", str(path), "--alarm-window", "0"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
