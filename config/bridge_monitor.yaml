@@ -52,6 +52,7 @@
     threshold: 0.985              # mean MAC below this: state "deviates" (WARN diagnostic)
     bridge_id: bridge             # bridge id of passes that name none (the route's only bridge)
     history: ""                   # SQLite history database of every assessment record; "" = none (docs/history.md)
+    route: ""                     # route file: each pass against its bridge's baseline (then baseline: sine)
     alarm_window: 10              # passes per bridge the multi-pass alarm decides over (2..1000)
     qos: reliable                 # declared for uniformity; the pass topic is always reliable
     use_sim_time: true

@@ -20,13 +20,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from bridge_monitor import alarm_message, pass_message, record_message, safe_files
-from bridge_monitor.errors import BridgeMonitorError, InputError
-from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, load_baseline, methods
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, methods
 from bridge_monitor.history.alarm import ALARM_WINDOW
 from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
+from bridge_monitor.route_baselines import BridgeBaselines
 
 
 def _baseline_file(path: str) -> str | None:
@@ -77,6 +78,8 @@ SPECS = [
            read_only=True, check=_bridge_id),
     P.Spec("history", "", "history database (SQLite) to add every assessment record to; empty: none "
            "(docs/history.md)", read_only=True, check=_history_file),
+    P.Spec("route", "", "route file (YAML, docs/vehicles.md): each pass is compared with the baseline of its bridge "
+           "and must give the route's modes; empty: every pass against 'baseline'", read_only=True),
     P.Spec("alarm_window", ALARM_WINDOW, "passes per bridge the alarm decides over (the most recent ones; "
            "docs/history.md)", 2, 1000, read_only=True),
     P.qos_spec(),
@@ -103,14 +106,6 @@ def _config(v: dict, baseline=None) -> EstimatorConfig:
     )
 
 
-def _baseline(path: str, method: str):
-    """The baseline file (None: sines); one built with another estimation method is refused."""
-    b = None if path == "sine" else load_baseline(path)
-    if b is not None and b.method is not None and b.method != method:
-        raise InputError(f"baseline {path} was built with estimator method {b.method!r}, this node runs {method!r}")
-    return b
-
-
 def _array(values, dims) -> Float64MultiArray:
     msg = Float64MultiArray(data=[float(x) for x in values])
     stride = len(msg.data)
@@ -125,10 +120,10 @@ class EstimatorNode(Node):
         super().__init__("estimator")
         self.values = P.declare(self, SPECS)
         try:
-            self.baseline = _baseline(self.values["baseline"], self.values["method"])
-            self.config = _config(self.values, self.baseline)
+            self.judges = BridgeBaselines(self.values["method"], self.values["baseline"], self.values["route"])
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
+        self._configure(self.values)
         P.guard(self, SPECS, self._apply)
         self.diag = Diagnostics(self)
         pass_message.warm_up()
@@ -146,19 +141,30 @@ class EstimatorNode(Node):
         self.invalid = 0
         self.last_status = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
         self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"estimating with {self.config} against baseline {self.values['baseline']!r}")
+        route = self.judges.route
+        against = (f"baseline {self.values['baseline']!r}" if route is None else f"route {route.name!r}: " + ", ".join(
+            f"bridge {b.id} baseline {str(b.baseline) if b.baseline else 'sine'}" for b in route.bridges))
+        self.get_logger().info(f"estimating with {self.config} against {against}")
+
+    def _configure(self, values: dict) -> None:
+        """The estimator configuration of each bridge (a learned baseline brings its threshold)."""
+        self.configs = {key: _config(values, j.baseline) for key, j in self.judges.judges.items()}
+        self.config = self.configs.get(None) or _config(values)  # no route: the one; else for refusals
 
     def _open_history(self):
         """The History (None when off); its alarm windows start from the records already stored."""
         if not self.values["history"]:
             from bridge_monitor.history import AlarmTracker, healthy_macs_of
 
-            self.tracker = AlarmTracker(healthy_macs_of(self.baseline), self.values["alarm_window"])
+            healthy = {}
+            for b in self.judges.baselines:
+                healthy |= healthy_macs_of(b)
+            self.tracker = AlarmTracker(healthy, self.values["alarm_window"])
             return None
         from bridge_monitor.history import History
 
         try:
-            history = History(self.values["history"], self.baseline, self.values["alarm_window"])
+            history = History(self.values["history"], self.judges.baselines, self.values["alarm_window"])
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         self.tracker = history.tracker
@@ -169,9 +175,9 @@ class EstimatorNode(Node):
             self.history.close()
         return super().destroy_node()
 
-    def _keep(self, pd, a) -> None:
+    def _keep(self, pd, a, baseline) -> None:
         """The pass's record: published, stored, and its bridge's alarm decided (a change logged and published)."""
-        rec = build_record(a, crossing(pd, self.values["bridge_id"]), self.baseline)
+        rec = build_record(a, crossing(pd, self.values["bridge_id"]), baseline)
         self.record_pub.publish(record_message.to_cdr(rec))
         try:
             change = self.history.keep(rec) if self.history is not None else self.tracker.update(rec)
@@ -199,13 +205,14 @@ class EstimatorNode(Node):
         self.diag.publish([st])
 
     def _apply(self, changes: dict) -> str | None:
+        """Run-time changes (fixed_points, dummy_ends, pairing; the baselines and method are read-only)."""
         v = dict(self.values) | changes
         try:
-            baseline = _baseline(v["baseline"], v["method"]) if {"baseline", "method"} & set(changes) else self.baseline
-            config = _config(v, baseline)
+            self._configure(v)
         except BridgeMonitorError as exc:
+            self._configure(self.values)
             return str(exc)
-        self.values, self.config, self.baseline = v, config, baseline
+        self.values = v
         return None
 
     def _refuse_message(self, why: str) -> None:
@@ -222,17 +229,25 @@ class EstimatorNode(Node):
         except BridgeMonitorError as exc:
             self._refuse_message(str(exc))
             return
-        why = self.baseline.incompatibility(pd.bridge_length, self.config.method) if self.baseline is not None else None
+        bridge = pd.bridge_id or self.values["bridge_id"]
+        judge, why = self.judges.judge(bridge)
+        baseline = judge.baseline if judge is not None else None
+        config = self.configs[None if self.judges.route is None else bridge] if judge is not None else self.config
+        if why is None and baseline is not None:
+            why = baseline.incompatibility(pd.bridge_length, config.method)
         try:
-            a = (Assessment.invalid(why, sequence=pd.sequence, vehicles=pd.vehicle_count,
-                                    threshold=self.config.threshold, method=self.config.method)
-                 if why else estimate(pd, self.config, self.baseline))
+            a = None if why else estimate(pd, config, baseline)
+            if a is not None and a.valid:
+                why = self.judges.modes_problem(judge, bridge, len(a.mac))
+            if why:
+                a = Assessment.invalid(why, sequence=pd.sequence, vehicles=pd.vehicle_count,
+                                       threshold=config.threshold, method=config.method)
         except Exception as exc:  # a bug must not let one (latched) message kill every estimator started
             self._refuse_message(f"pass {pd.sequence}: internal error {type(exc).__name__}: {exc}")
             return
         self.passes += 1
         try:
-            self._keep(pd, a)
+            self._keep(pd, a, baseline)
         except Exception as exc:  # a bug in the record or the alarm must not end the node (the pass is latched)
             self.get_logger().error(f"pass {pd.sequence}: record not kept: internal error {type(exc).__name__}: {exc}")
         vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}

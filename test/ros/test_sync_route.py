@@ -8,7 +8,7 @@ import pytest
 import yaml
 from conftest import spin_until
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, Range
+from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Float64, Float64MultiArray
 from synth import synthetic_pass
 
@@ -81,29 +81,44 @@ SEIZED_B = ["road.bridges=[{id: B, start: 80, length: 30, damage: [{type: suppor
 
 
 def test_simulated_road_with_two_bridges_gives_two_passes_per_run(probe, graph, tmp_path):
-    """The simulator with ``road.bridges`` (B's left support seized), the sync node with the matching
-    route: each convoy run gives a pass of A, then of B, with their ids; the estimator's MACs are the
-    offline core's, bit for bit, and B's shows its damage."""
+    """The simulator with ``road.bridges`` (B's left support seized), the sync node and the estimator with
+    the matching route, B's baseline the shapes of its seized state (saved offline): each convoy run gives
+    a pass of A, then of B, with their ids; A against the sines shows nothing, B against its own seized
+    shapes is consistent; the estimator's MACs and records are the offline core's, bit for bit."""
+    from bridge_monitor import record_message
+    from bridge_monitor.estimation import load_baseline, save_baseline
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
 
-    route_file = tmp_path / "route.yaml"
-    route_file.write_text(yaml.safe_dump(SIM_ROUTE))
     res = simulate(load_scenario("intact", SEIZED_B))
     out = RouteAssembler(4, parse_route(SIM_ROUTE, "test")).feed(m.sensor_stream(res.pass_data, clock=False))
-    expected = [estimate(o.pass_data).mac_mean for o in out]
-    assert [o.bridge_id for o in out] == ["A", "B"] and expected[1] < expected[0] - 0.01
-    got, macs = [], []
+    assert [o.bridge_id for o in out] == ["A", "B"]
+    seized = estimate(out[1].pass_data)
+    assert seized.mac_mean < estimate(out[0].pass_data).mac_mean - 0.01  # against the sines B deviates
+    save_baseline(seized, tmp_path / "B.json")
+    tree = {**SIM_ROUTE, "bridges": [SIM_ROUTE["bridges"][0], {**SIM_ROUTE["bridges"][1], "baseline": "B.json"}]}
+    route_file = tmp_path / "route.yaml"
+    route_file.write_text(yaml.safe_dump(tree))
+    b_base = load_baseline(tmp_path / "B.json")
+    expected = [estimate(out[0].pass_data).mac_mean, estimate(out[1].pass_data, baseline=b_base).mac_mean]
+    assert expected[1] > 0.9999  # its own shapes
+    got, macs, records = [], [], []
     subs = [probe.create_subscription(Float64MultiArray, "/bridge_monitor/pass", lambda raw: got.append(
                 pm.from_cdr(raw)), pass_qos(), raw=True),
-            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())]
+            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+            probe.create_subscription(JointState, "/" + record_message.TOPIC, lambda raw: records.append(
+                record_message.from_cdr(raw)), result_qos(), raw=True)]
     try:
-        procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator")]
+        procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator", {"route": str(route_file)})]
         graph.start("simulator", {"scenario": "intact", "set": SEIZED_B, "passes": 2, "rate_factor": 1.0,
                                   "pause_between_passes": 2.0, "min_subscribers": 1})  # exits when done
-        assert spin_until(probe, lambda: len(got) >= 4 and len(macs) >= 4, 150, procs), graph.log_text()[-3000:]
+        assert spin_until(probe, lambda: len(got) >= 4 and len(records) >= 4 and len(macs) >= 4, 150, procs), \
+            graph.log_text()[-3000:]
         assert [(x.bridge_id, x.sequence) for x in got] == [("A", 1), ("B", 1), ("A", 2), ("B", 2)]
         assert macs == expected * 2
+        assert [(r.bridge_id, r.state, r.baseline_id) for r in records] == [
+            ("A", "consistent", None), ("B", "consistent", b_base.id)] * 2
+        assert "bridge B baseline " + str(tmp_path / "B.json") in graph.log_text()
     finally:
         for x in subs:
             probe.destroy_subscription(x)
