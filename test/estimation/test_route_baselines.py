@@ -44,5 +44,5 @@ def test_on_a_route_each_bridge_gets_its_own_and_strangers_are_refused(route_fil
 def test_route_and_baseline_together_are_refused(route_file):
     with pytest.raises(InputError, match="give either a route"):
         BridgeBaselines("paper", str(route_file.parent / "B.json"), str(route_file))
-    with pytest.raises(BridgeMonitorError, match="cannot read|no such file"):
+    with pytest.raises(BridgeMonitorError, match=r"cannot read|no such file"):
         BridgeBaselines("paper", route=str(route_file.parent / "missing.yaml"))
