@@ -255,3 +255,43 @@ def test_ros2_run_finds_and_starts_executable(colcon_ws, name, monkeypatch):
     except subprocess.TimeoutExpired:
         pytest.fail(f"`{name} --help` did not exit within {HELP_TIMEOUT_S} s")
     assert run.returncode == 0, f"`{name} --help` exited {run.returncode}:\n{run.stderr}"
+
+
+# --- the install on a van with ROS 2 Jazzy (docs/vehicles.md): colcon run by the venv's own Python ------------------
+
+
+def _bare_venv(path: Path, sees: Path | None = None) -> Path:
+    """A venv without pip; with ``sees``, a .pth makes that folder's packages importable, as
+    ``--system-site-packages`` makes apt's visible to a venv on Ubuntu."""
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(path)], check=True, timeout=120)
+    if sees is not None:
+        site = next(path.glob("lib/python3*/site-packages"))
+        (site / "system_site.pth").write_text(f"{sees}\n")
+    return path / "bin" / "python"
+
+
+def test_colcon_run_by_a_venv_python_writes_that_python(tmp_path):
+    """`<venv>/bin/python -m colcon build` (the documented van install) writes the venv's interpreter into
+    every script, and the scripts start; run by an interpreter that cannot see the dependencies, the same
+    script fails on an import, which is what a colcon from another venv gives."""
+    import sysconfig
+
+    van = _bare_venv(tmp_path / "van", sees=Path(sysconfig.get_paths()["purelib"]))
+    ws = tmp_path / "ws"
+    _source_files(ws / "src" / PACKAGE)
+    env = {k: v for k, v in os.environ.items() if k not in ("AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH", "PYTHONPATH")}
+    env["COLCON_HOME"] = str(ws / ".colcon")
+    build = subprocess.run([str(van), "-m", "colcon", "build"], cwd=ws, env=env, capture_output=True, text=True,
+                           timeout=300)
+    assert build.returncode == 0, f"colcon build failed:\n{build.stdout}\n{build.stderr}"
+    libdir = ws / "install" / PACKAGE / "lib" / PACKAGE
+    for name in EXECUTABLES:
+        assert (libdir / name).read_text().splitlines()[0] == f"#!{van}", name
+    sourced = _sourced_env(ws)
+    run = subprocess.run([str(libdir / "sync"), "--help"], cwd=ws, env=sourced, capture_output=True, text=True,
+                         timeout=HELP_TIMEOUT_S)
+    assert run.returncode == 0 and "vehicle_count" in run.stdout, run.stderr
+    other = _bare_venv(tmp_path / "other")  # sees neither the venv's packages nor a system's
+    run = subprocess.run([str(other), str(libdir / "sync"), "--help"], cwd=ws, env=sourced, capture_output=True,
+                         text=True, timeout=HELP_TIMEOUT_S)
+    assert run.returncode != 0 and "ModuleNotFoundError: No module named" in run.stderr, run.stderr
