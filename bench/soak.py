@@ -7,8 +7,8 @@ history database) as three processes on this session's own ROS domain, and a sub
 collects every assessment record. Every ``--sample`` seconds the resident set size (VmRSS) of each
 node is read from /proc. At the end it prints, and exits 1 unless all hold:
 
-- passes: how many the simulator started, the sync node published and the estimator assessed
-  (a pass still in flight at the stop is not counted as lost);
+- passes: the sequences assessed and the ones missing, with the sync node's reason for each pass
+  it dropped (from its log);
 - identical passes give identical MACs: the noise-free scenarios repeat bit for bit with shifted
   stamps, so every intact pass must give one MAC and every seized one another (the offline core's,
   computed here first);
@@ -125,6 +125,9 @@ def report(records, expected, rss, died, codes, minutes, logs) -> int:
     print(f"\nsoak {minutes:g} min at real time, scenarios {', '.join(SCENARIOS)} alternating; logs in {logs}")
     print(f"assessed {len(records)} passes (sequences 1..{max(sequences, default=0)}), missing {gaps or 'none'}, "
           f"invalid {sum(not r.valid for r in records)}")
+    dropped = [line.split("]: ", 1)[-1] for line in (logs / "sync.log").read_text().splitlines() if " dropped: " in line]
+    for line in dropped:
+        print(f"  sync: {line}")
     print(f"distinct MACs {len(macs)}: {sorted(macs)}; offline {sorted(want)}")
     ok &= not gaps and bool(records) and macs <= want and all(r.valid for r in records)
     print(f"{'node':10s} {'first MB':>9s} {'last MB':>8s} {'max MB':>7s} {'slope MB/h':>11s} {'samples':>8s}")
