@@ -125,9 +125,9 @@ def report(records, expected, rss, died, codes, minutes, logs) -> int:
     print(f"\nsoak {minutes:g} min at real time, scenarios {', '.join(SCENARIOS)} alternating; logs in {logs}")
     print(f"assessed {len(records)} passes (sequences 1..{max(sequences, default=0)}), missing {gaps or 'none'}, "
           f"invalid {sum(not r.valid for r in records)}")
-    dropped = [line.split("]: ", 1)[-1] for line in (logs / "sync.log").read_text().splitlines() if " dropped: " in line]
-    for line in dropped:
-        print(f"  sync: {line}")
+    for line in (logs / "sync.log").read_text().splitlines():
+        if " dropped: " in line:
+            print(f"  sync: {line.split(']: ', 1)[-1]}")
     print(f"distinct MACs {len(macs)}: {sorted(macs)}; offline {sorted(want)}")
     ok &= not gaps and bool(records) and macs <= want and all(r.valid for r in records)
     print(f"{'node':10s} {'first MB':>9s} {'last MB':>8s} {'max MB':>7s} {'slope MB/h':>11s} {'samples':>8s}")
