@@ -53,9 +53,10 @@ def register(sub) -> None:
                    help=f"bridge id of passes that name none (default {DEFAULT_BRIDGE_ID!r})")
     p.add_argument("--store", metavar="FILE", help="add the assessment records to this history database (SQLite; "
                                                    "docs/history.md)")
-    from bridge_monitor.cli import assess_route
+    from bridge_monitor.cli import assess_fleet, assess_route
 
     assess_route.add_arguments(p)
+    assess_fleet.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -240,9 +241,11 @@ def _store(path, records, baseline) -> None:
 
 
 def run(args) -> int:
-    from bridge_monitor.cli import assess_route
+    from bridge_monitor.cli import assess_fleet, assess_route
 
     assess_route.check_args(args)
+    if assess_fleet.wanted(args):
+        return assess_fleet.run(args)
     if args.route:
         return assess_route.run(args)
     baseline = load_baseline(args.baseline) if args.baseline else None

@@ -65,6 +65,18 @@ CREATE TABLE alarms (
 );
 CREATE INDEX alarms_bridge_time ON alarms (bridge_id, stamp_ns);
 """
+#: Bags whose records are all stored (``assess --jobs/--dask --store``: resume skips them). Added to any
+#: version-1 database by its writer; readers and older writers ignore it.
+_BAGS_SCHEMA = """
+CREATE TABLE IF NOT EXISTS bags (
+    identity TEXT NOT NULL,
+    settings TEXT NOT NULL,
+    path TEXT NOT NULL,
+    records INTEGER NOT NULL,
+    stored_at TEXT NOT NULL,
+    PRIMARY KEY (identity, settings)
+);
+"""
 #: Record fields stored as JSON text (lists); the others are columns of their own type.
 _JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
 _FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
@@ -105,7 +117,11 @@ def _row(record: AssessmentRecord) -> tuple:
     d["valid"] = int(record.valid)
     for k in _JSON_FIELDS:
         d[k] = json.dumps(d[k], allow_nan=False)
-    return tuple(d[k] for k in _FIELDS) + (datetime.now(timezone.utc).isoformat(timespec="milliseconds"),)
+    return tuple(d[k] for k in _FIELDS) + (_now(),)
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
 
 def _record(row: sqlite3.Row, path) -> AssessmentRecord:
@@ -180,6 +196,7 @@ class HistoryWriter(_Queries):
             conn.execute("PRAGMA busy_timeout = 5000")
             if _check_schema(conn, self.path) == 0:
                 conn.executescript(f"BEGIN IMMEDIATE; {_SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+            conn.executescript(f"BEGIN IMMEDIATE; {_BAGS_SCHEMA} COMMIT;")
         except sqlite3.Error as exc:
             raise _db_error(self.path, exc) from None
         return conn
@@ -200,6 +217,15 @@ class HistoryWriter(_Queries):
         cols = ", ".join(_FIELDS + ("stored_at",))
         sql = f"INSERT OR IGNORE INTO records ({cols}) VALUES ({', '.join('?' * (len(_FIELDS) + 1))})"
         return self._commit(sql, _row(record)) == 1
+
+    def stored_bags(self, settings: str) -> set[str]:
+        """Identities of the bags marked stored under ``settings`` (``mark_bag``)."""
+        return {r["identity"] for r in self._query("SELECT identity FROM bags WHERE settings = ?", (settings,))}
+
+    def mark_bag(self, identity: str, settings: str, path: str, records: int) -> None:
+        """Note that every record of the bag ``identity`` assessed under ``settings`` is stored."""
+        self._commit("INSERT OR REPLACE INTO bags (identity, settings, path, records, stored_at) "
+                     "VALUES (?, ?, ?, ?, ?)", (identity, settings, str(path), int(records), _now()))
 
     def add_baseline(self, baseline) -> None:
         """Keep a baseline's threshold and healthy MACs (a learned one's), so the alarm can be recomputed."""
