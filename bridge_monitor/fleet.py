@@ -261,7 +261,7 @@ def _dask(paths: list[str], spec: FleetSpec, client) -> Iterator[tuple[int, BagR
     futures = client.map(assess_bag, paths, spec=shared, pure=False)
     index = {f.key: i for i, f in enumerate(futures)}
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             i = index[fut.key]
             try:
                 yield i, fut.result()

@@ -1,0 +1,149 @@
+"""``assess BAG... --jobs N`` and ``--dask``: the same records serially, in a process pool and on a dask
+LocalCluster; a corrupt bag fails alone; ``--store`` resumes, skipping the bags it holds."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from bridge_monitor import fleet
+from bridge_monitor.cli import main
+from bridge_monitor.history import HistoryReader
+from bridge_monitor.record import AssessmentRecord
+from bridge_monitor.rosbag_io import write_bag
+from bridge_monitor.scenario import load_scenario
+from bridge_monitor.simulation import simulate
+
+#: A short crossing (10 m bridge, no trucks): about 0.6 MB per bag.
+SMALL = ["bridge.length=10", "road.approach_length=5", "convoy.trucks.enabled=false", "bridge.modes=3",
+         "bridge.elements=100", "sensors.noise=0.001"]
+GOOD = 4
+CORRUPT = "bag_02_cut"
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory):
+    """A folder of GOOD bags (noise seeds 0..GOOD-1) and, third by name, one cut in half."""
+    root = tmp_path_factory.mktemp("fleet") / "archive"
+    sc = load_scenario("intact", overrides=SMALL)
+    res = simulate(sc)
+    names = [f"bag_{k:02d}" if k < 2 else f"bag_{k + 1:02d}" for k in range(GOOD)]
+    for k, name in enumerate(names):
+        write_bag(root / name, sc, [res.with_noise_seed(k)])
+    shutil.copytree(root / names[0], root / CORRUPT)
+    (mcap,) = (root / CORRUPT).glob("*.mcap")
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    return root
+
+
+@pytest.fixture(scope="module")
+def paths(archive):
+    return fleet.expand_bags([archive])
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return fleet.FleetSpec("paper", (fleet.BridgeSetup(None, None, 0.95),))
+
+
+@pytest.fixture(scope="module")
+def serial(paths, spec):
+    return list(fleet.assess_bags(paths, spec))
+
+
+def _cli(capsys, argv):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _records(doc: dict) -> list:
+    """Per bag: its status and its record dicts (timings and identities left out)."""
+    return [(b["bag"], b["status"], [a for g in b["bridges"] for a in g["assessments"]]) for b in doc["bags"]]
+
+
+def _mac_bits(entries) -> list[str]:
+    """Every MAC's exact bits (JSON floats round-trip exactly)."""
+    return [float(x).hex() for _, _, recs in entries for a in recs for x in (a["mac_mean"], *a["mac"])]
+
+
+def test_folder_expands_in_name_order_and_the_cut_bag_fails_alone(paths, serial):
+    assert [p.rsplit("/", 1)[1] for p in paths] == ["bag_00", "bag_01", CORRUPT, "bag_03", "bag_04"]
+    assert [r.ok for r in serial] == [True, True, False, True, True]
+    bad = serial[2]
+    assert "\n" not in bad.error and CORRUPT in bad.error and "no complete pass" in bad.error
+    assert all(len(r.records) == 1 and r.records[0].valid for r in serial if r.ok)
+    assert len({r.records[0].mac_mean for r in serial if r.ok}) == GOOD  # other noise, other MAC
+
+
+def test_serial_records_equal_the_single_bag_assess(paths, serial, capsys):
+    """The fleet core gives each bag the record the established ``assess BAG --json`` path gives it."""
+    for path, res in zip(paths, serial, strict=True):
+        if not res.ok:
+            continue
+        code, out, _ = _cli(capsys, ["assess", path, "--json", "--threshold", "0.95"])
+        assert code == 0
+        entry = json.loads(out)
+        fields = {k: entry[k] for k in AssessmentRecord.__dataclass_fields__} | {
+            "format": entry["format"], "stamp_ns": entry["stamp_ns"]}
+        assert fields == res.records[0].to_dict()
+
+
+def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, paths, serial, capsys):
+    from distributed import LocalCluster
+
+    code, out, err = _cli(capsys, ["assess", str(archive), "--jobs", "2", "--json", "--threshold", "0.95"])
+    assert code == 2 and err.count("\n") == 1 and "1 of 5 bags failed" in err
+    pooled = json.loads(out)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        code, out, _ = _cli(capsys, ["assess", str(archive), "--dask", cluster.scheduler_address, "--json",
+                                     "--threshold", "0.95"])
+    assert code == 2
+    dasked = json.loads(out)
+    expected = [(p, "assessed" if r.ok else "failed", [x.to_dict() for x in r.records])
+                for p, r in zip(paths, serial, strict=True)]
+    assert _records(pooled) == expected
+    assert _records(dasked) == expected
+    assert pooled["summary"]["assessed"] == dasked["summary"]["assessed"] == GOOD
+    assert pooled["bags"][2]["reason"] == dasked["bags"][2]["reason"]
+    assert _mac_bits(_records(pooled)) == _mac_bits(_records(dasked)) == _mac_bits(expected)
+
+
+def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
+    store, opts = tmp_path / "h.sqlite", ["--store", str(tmp_path / "h.sqlite"), "--threshold", "0.95"]
+    code, out, _ = _cli(capsys, ["assess", paths[0], paths[1], "--jobs", "1", "--json", *opts])
+    assert code == 0 and json.loads(out)["summary"]["assessed"] == 2  # as a run stopped after two bags
+    code, out, err = _cli(capsys, ["assess", str(archive), "--jobs", "1", *opts])
+    assert code == 2 and "1 of 5 bags failed" in err
+    assert f"bag {paths[0]}: skipped (its records are in {store})" in out
+    assert "5 bags: 2 assessed, 2 skipped (stored before), 1 failed; 2 passes" in out
+    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", *opts])
+    doc = json.loads(out)
+    assert code == 2  # the cut bag is tried again and fails again
+    assert (doc["summary"]["assessed"], doc["summary"]["skipped"], doc["summary"]["failed"]) == (0, GOOD, 1)
+    assert [b["status"] for b in doc["bags"]] == ["skipped", "skipped", "failed", "skipped", "skipped"]
+    with HistoryReader(store) as h:
+        stored = h.records()
+    assert sorted(stored, key=repr) == sorted((r.records[0] for r in serial if r.ok), key=repr)
+    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", "--store", str(store),
+                                 "--threshold", "0.9"])
+    assert json.loads(out)["summary"]["assessed"] == GOOD  # other settings: the bags are assessed again
+
+
+def test_a_copied_bag_keeps_its_identity(archive, tmp_path):
+    copy = shutil.copytree(archive / "bag_00", tmp_path / "elsewhere")
+    assert fleet.bag_identity(copy) == fleet.bag_identity(archive / "bag_00") is not None
+    assert fleet.bag_identity(archive / "bag_01") != fleet.bag_identity(archive / "bag_00")
+    assert fleet.bag_identity(tmp_path / "missing") is None
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--jobs", "0"], "--jobs must be a positive integer"),
+    (["--jobs", "2", "--dask", "tcp://127.0.0.1:1"], "either --jobs or --dask"),
+    (["--jobs", "2", "--plot", "x.png"], "--plot is not used with --jobs"),
+])
+def test_bad_options_give_one_line(archive, argv, message, capsys):
+    code, _, err = _cli(capsys, ["assess", str(archive), *argv])
+    assert code == 2 and err.count("\n") == 1 and message in err
