@@ -59,12 +59,15 @@ class FleetSpec:
     frames: tuple = ()  # (key, template) pairs
 
     def settings_key(self) -> str:
-        """16 hex digits naming what a bag's records depend on besides the bag: method, baselines,
-        thresholds, pairing, route, topics and frames (part of the resume key)."""
+        """16 hex digits naming what a bag's records depend on besides the bag: package version, method,
+        baselines, thresholds, pairing, route, topics and frames (part of the resume key)."""
         bridges = [{"id": b.bridge_id, "baseline": getattr(b.baseline, "source", None),
                     "baseline_id": getattr(b.baseline, "id", None), "threshold": b.threshold,
                     "pairing": b.pairing, "modes": b.modes} for b in self.bridges]
-        doc = {"method": self.method, "bridges": bridges, "default_bridge_id": self.default_bridge_id,
+        from bridge_monitor import __version__
+
+        doc = {"version": __version__, "method": self.method, "bridges": bridges,
+               "default_bridge_id": self.default_bridge_id,
                "route": asdict(self.route) if self.route is not None else None, "vehicles": self.vehicles,
                "topic_map": [list(k) + [t] for k, t in self.topic_map], "frames": list(self.frames)}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]

@@ -99,7 +99,7 @@ class _Run:
     def run(self, history) -> None:
         settings = self.spec.settings_key()
         stored = history.writer.stored_bags(settings) if history is not None else set()
-        todo = [p for p in self.paths if self.identity.get(p) not in stored or self.identity.get(p) is None]
+        todo = [p for p in self.paths if self.identity.get(p) not in stored]  # no identity: never skipped
         self.results = {p: None for p in self.paths}  # None: skipped
         self.totals.skipped = len(self.paths) - len(todo)
         client = _client(self.args.dask) if self.args.dask else None

@@ -5,6 +5,11 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -16,9 +21,9 @@ from bridge_monitor.rosbag_io import write_bag
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
 
-#: A short crossing (10 m bridge, no trucks): about 0.6 MB per bag.
+#: A short crossing (10 m bridge, no trucks, sensors at 500 Hz): about 0.33 MB per bag.
 SMALL = ["bridge.length=10", "road.approach_length=5", "convoy.trucks.enabled=false", "bridge.modes=3",
-         "bridge.elements=100", "sensors.noise=0.001"]
+         "bridge.elements=100", "sensors.noise=0.001", "sensors.rate=500"]
 GOOD = 4
 CORRUPT = "bag_02_cut"
 
@@ -64,6 +69,11 @@ def _records(doc: dict) -> list:
     return [(b["bag"], b["status"], [a for g in b["bridges"] for a in g["assessments"]]) for b in doc["bags"]]
 
 
+def _fields(entry: dict) -> dict:
+    """The record's fields of an ``assess --json`` entry (which adds the Assessment's diagnostics)."""
+    return {k: entry[k] for k in (*AssessmentRecord.__dataclass_fields__, "format", "stamp_ns")}
+
+
 def _mac_bits(entries) -> list[str]:
     """Every MAC's exact bits (JSON floats round-trip exactly)."""
     return [float(x).hex() for _, _, recs in entries for a in recs for x in (a["mac_mean"], *a["mac"])]
@@ -85,10 +95,7 @@ def test_serial_records_equal_the_single_bag_assess(paths, serial, capsys):
             continue
         code, out, _ = _cli(capsys, ["assess", path, "--json", "--threshold", "0.95"])
         assert code == 0
-        entry = json.loads(out)
-        fields = {k: entry[k] for k in AssessmentRecord.__dataclass_fields__} | {
-            "format": entry["format"], "stamp_ns": entry["stamp_ns"]}
-        assert fields == res.records[0].to_dict()
+        assert _fields(json.loads(out)) == res.records[0].to_dict()
 
 
 def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, paths, serial, capsys):
@@ -130,6 +137,57 @@ def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
     code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", "--store", str(store),
                                  "--threshold", "0.9"])
     assert json.loads(out)["summary"]["assessed"] == GOOD  # other settings: the bags are assessed again
+
+
+def test_route_records_equal_the_single_bag_route_assess(archive, paths, tmp_path, capsys):
+    """With --route the fleet gives each bag the records of ``assess BAG --route``, grouped per bridge."""
+    route = tmp_path / "route.yaml"
+    route.write_text("name: short\nframe: route\nbridges:\n  - {id: deck, start: 5.0, length: 10.0, modes: 3}\n"
+                     "  - {id: never, start: 400.0, length: 10.0, modes: 3}\n")
+    code, out, _ = _cli(capsys, ["assess", str(archive), "--route", str(route), "--jobs", "1", "--json"])
+    doc = json.loads(out)
+    assert code == 2 and [b["status"] for b in doc["bags"]] == ["assessed", "assessed", "failed", "assessed",
+                                                               "assessed"]
+    assert [g["id"] for g in doc["bags"][0]["bridges"]] == ["deck", "never"]
+    code, out, _ = _cli(capsys, ["assess", paths[0], "--route", str(route), "--json"])
+    single = json.loads(out)["bags"][0]["bridges"][0]["assessments"]
+    fields = [_fields(e) for e in single]
+    assert code == 0 and len(fields) == 1 and fields[0]["bridge_id"] == "deck"
+    assert doc["bags"][0]["bridges"][0]["assessments"] == fields
+    assert doc["bags"][0]["bridges"][1]["assessments"] == []
+
+
+def _marked(store) -> int:
+    try:
+        with sqlite3.connect(f"file:{store}?mode=ro", uri=True) as conn:
+            return conn.execute("SELECT COUNT(*) FROM bags").fetchone()[0]
+    except sqlite3.Error:  # not created yet
+        return 0
+
+
+def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path, capsys):
+    store = tmp_path / "h.sqlite"
+    proc = subprocess.Popen([sys.executable, "-m", "bridge_monitor.cli", "assess", str(archive), "--jobs", "1",
+                             "--threshold", "0.95", "--store", str(store)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while _marked(store) == 0 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(10)
+    assert proc.returncode == -signal.SIGKILL  # killed with bags left to do
+    before = _marked(store)
+    assert 1 <= before < GOOD
+    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--threshold", "0.95", "--store", str(store),
+                                 "--json"])
+    summary = json.loads(out)["summary"]
+    assert code == 2  # the cut bag
+    assert (summary["skipped"], summary["assessed"], summary["failed"]) == (before, GOOD - before, 1)
+    with HistoryReader(store) as h:
+        assert h.integrity() == "ok"
+        assert sorted(h.records(), key=repr) == sorted((r.records[0] for r in serial if r.ok), key=repr)
 
 
 def test_a_copied_bag_keeps_its_identity(archive, tmp_path):
