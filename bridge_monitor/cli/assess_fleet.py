@@ -80,10 +80,14 @@ def _client(address: str):
 
 
 def _bar(total: int):
+    """Finished bags on stderr when it is a terminal (sized by shutil: a bare pty reports no size)."""
+    import shutil
+
     from tqdm import tqdm
 
+    size = shutil.get_terminal_size()
     return tqdm(total=total, desc="bags", unit="bag", file=sys.stderr, leave=False,
-                disable=not sys.stderr.isatty())
+                disable=not sys.stderr.isatty(), ncols=size.columns, nrows=size.lines)
 
 
 class _Run:
