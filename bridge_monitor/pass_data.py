@@ -68,6 +68,9 @@ class PassData:
     #: epoch time, whose float seconds would not be exact): absolute = stamp_origin_ns + stamps * 1e9.
     stamp_origin_ns: int = 0
     bridge_id: str = ""
+    #: The sync node's run (chosen when its stream starts; empty offline): passes of one run are numbered
+    #: 1, 2, ... so (run_id, sequence) names a pass uniquely across restarts.
+    run_id: str = ""
 
     @property
     def vehicle_count(self) -> int:

@@ -22,9 +22,10 @@ epoch time (above 2**53 ns) are carried relative to the pass's ``stamp_origin_ns
 set by the sync node): when it is not 0, two values follow the body, ``origin_sec`` and
 ``origin_nanosec`` (each exact in float64); absolute stamp = origin + stamp_ns.
 A pass of a route's bridge (``PassData.bridge_id`` not empty) carries its id in a fourth, trailing
-dimension ``("bridge:<id>", 1, 1)``: a singleton dimension leaves every element's address as above,
-and a pass of the only bridge (empty id) is the three-dimension message of before, byte for byte.
-Older peers refuse a four-dimension message with a reason (not 3 dims); this decoder reads both.
+dimension ``("bridge:<id>", 1, 1)``, and a pass of a sync node's run (``PassData.run_id`` not empty) its
+run id in a trailing ``("run:<id>", 1, 1)`` after it: singleton dimensions leave every element's address
+as above, and a pass with neither is the three-dimension message of before, byte for byte. Older peers
+refuse a message with extra dimensions with a reason (not 3 dims); this decoder reads all of them.
 ``to_cdr``/``from_cdr`` give the message's CDR bytes via the rosbags typestore: the sync node
 publishes those bytes and the estimator decodes them without rclpy message conversion.
 
@@ -49,6 +50,7 @@ TOPIC = "bridge_monitor/pass"
 CHANNELS = ("stamp_ns", "specific_force", "laser_range", "distance", "speed")
 HEADER = ("sequence", "bridge_start", "bridge_length", "n_vehicles")  # then count_1..count_n
 BRIDGE_LABEL = "bridge:"  # label prefix of the bridge-id dimension
+RUN_LABEL = "run:"  # label prefix of the run-id dimension
 #: A bridge id (route files, PassData.bridge_id): 1..64 letters, digits, '_', '.', '-'.
 BRIDGE_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 _MAX_NS = 2**53
@@ -82,6 +84,8 @@ def encode(pass_data: PassData) -> tuple[list[tuple[str, int, int]], int, np.nda
     dims = [("vehicle", n, n * c * m), ("channel", c, c * m), ("sample", m, m)]
     if pass_data.bridge_id:
         dims.append((BRIDGE_LABEL + _bridge_id(pass_data.bridge_id), 1, 1))
+    if pass_data.run_id:
+        dims.append((RUN_LABEL + _id(pass_data.run_id, "run"), 1, 1))
     origin = int(pass_data.stamp_origin_ns)
     if origin:
         data = np.append(data, divmod(origin, _NS))
@@ -98,25 +102,33 @@ def _layout_fields(dims, data_offset, data):
         data_offset = operator.index(data_offset)
     except (TypeError, ValueError, IndexError, OverflowError) as exc:
         raise InputError(f"pass message: malformed layout ({type(exc).__name__})") from None
-    bridge = ""
-    if len(sizes) == 4 and labels[3].startswith(BRIDGE_LABEL) and (sizes[3], strides[3]) == (1, 1):
-        bridge = _bridge_id(labels[3][len(BRIDGE_LABEL):])
-        labels, sizes = labels[:3], sizes[:3]
+    ids = {BRIDGE_LABEL: "", RUN_LABEL: ""}
+    order = iter(ids)  # the optional dimensions, each at most once and in this order
+    while len(sizes) > 3 and (sizes[3], strides[3]) == (1, 1):
+        prefix = next((p for p in order if labels[3].startswith(p)), None)
+        if prefix is None:
+            break
+        ids[prefix] = _id(labels[3][len(prefix):], prefix[:-1])
+        labels, sizes, strides = labels[:3] + labels[4:], sizes[:3] + sizes[4:], strides[:3] + strides[4:]
     if data.ndim != 1 or len(sizes) != 3 or min(sizes + strides) < 0:
         raise InputError(f"pass message: layout {sizes} with data of shape {data.shape} is not 3 dims of 1-D data "
-                         f"(and an optional ('{BRIDGE_LABEL}<id>', 1, 1))")
-    return data, labels, sizes, data_offset, bridge
+                         f"(and optional ('{BRIDGE_LABEL}<id>', 1, 1), ('{RUN_LABEL}<id>', 1, 1))")
+    return data, labels, sizes, data_offset, ids[BRIDGE_LABEL], ids[RUN_LABEL]
+
+
+def _id(text, what: str) -> str:
+    if not isinstance(text, str) or not BRIDGE_ID.match(text):
+        raise InputError(f"pass message: {what} id {text!r} is not 1..64 letters, digits, '_', '.', '-'")
+    return text
 
 
 def _bridge_id(text) -> str:
-    if not isinstance(text, str) or not BRIDGE_ID.match(text):
-        raise InputError(f"pass message: bridge id {text!r} is not 1..64 letters, digits, '_', '.', '-'")
-    return text
+    return _id(text, "bridge")
 
 
 def decode(dims, data_offset: int, data) -> PassData:
     """The inverse of ``encode``; ``dims`` as (label, size, stride). Raises InputError on a bad layout."""
-    data, labels, (n, c, m), data_offset, bridge = _layout_fields(dims, data_offset, data)
+    data, labels, (n, c, m), data_offset, bridge, run = _layout_fields(dims, data_offset, data)
     if labels != ("vehicle", "channel", "sample"):
         raise InputError(f"pass message: dimensions {labels} are not ('vehicle', 'channel', 'sample')")
     if c != len(CHANNELS) or n < 1 or m < 1:
@@ -152,7 +164,7 @@ def decode(dims, data_offset: int, data) -> PassData:
         stamps = ns_to_seconds(b[0].astype(np.int64))
         recs.append(VehicleRecord(stamps, b[1].copy(), b[2].copy(), b[3].copy(), b[4].copy()))
     return PassData(tuple(recs), float(data[1]), float(data[2]), int(data[0]), stamp_origin_ns=origin,
-                    bridge_id=bridge)
+                    bridge_id=bridge, run_id=run)
 
 
 # --- validation of decoded messages: every value is checked before any use -------------------
@@ -227,8 +239,8 @@ def validate_decoded(pass_data: PassData) -> PassData:
     Geometry finite with L > 0; a sequence number that is a whole number in [0, 2**53); 1 to
     ``MAX_VEHICLES`` vehicles, each with at least one sample, the five arrays of equal length,
     stamps finite and strictly increasing, specific force and distance finite, laser range finite
-    or +-inf (REP-117), speed finite or NaN (not measured); a bridge id empty or 1..64 of
-    ``[A-Za-z0-9_.-]``. Physics (enough vehicles, a crossing that covers the
+    or +-inf (REP-117), speed finite or NaN (not measured); a bridge id and a run id each empty or
+    1..64 of ``[A-Za-z0-9_.-]``. Physics (enough vehicles, a crossing that covers the
     bridge) is the estimator's to judge: it gives an invalid Assessment with a reason.
     """
     n = len(pass_data.vehicles)
@@ -240,6 +252,8 @@ def validate_decoded(pass_data: PassData) -> PassData:
     check_header_values(np.array([seq, pass_data.bridge_start, pass_data.bridge_length], dtype=np.float64))
     if pass_data.bridge_id != "":
         _bridge_id(pass_data.bridge_id)
+    if pass_data.run_id != "":
+        _id(pass_data.run_id, "run")
     for i, rec in enumerate(pass_data.vehicles, start=1):
         _check_vehicle(i, rec)
     return pass_data

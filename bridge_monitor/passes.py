@@ -43,6 +43,7 @@ simulator restarts the route for every pass).
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import re
@@ -54,7 +55,7 @@ import numpy as np
 
 from bridge_monitor import messages
 from bridge_monitor.errors import InputError
-from bridge_monitor.estimation.pipeline import EstimatorConfig, needs_exit_extension
+from bridge_monitor.estimation.pipeline import EstimatorConfig, crop_bounds, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from bridge_monitor.resampling import INTERPOLATION, Aligner
@@ -74,6 +75,7 @@ _STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, no
 _PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
 _NS = 1_000_000_000
+_PENDING_GAPS = 16  # stamp gaps waiting for the rows of their vehicle (beyond: judged at once)
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
 
 
@@ -93,6 +95,8 @@ class VehicleStats:
     foreign: int = 0  # isolated stamps more than stamp_jump behind (another stream on the topic)
     restarts: int = 0  # confirmed stamp restarts of a channel (a new run, a bag loop, a clock jump back)
     gaps: int = 0  # IMU samples not resampled: another channel's samples around them too far apart
+    overflow: int = 0  # samples dropped at the ``buffer`` bound (a channel more than ``buffer`` s behind the others)
+    flood: int = 0  # samples dropped beyond ``max_rate`` per second of stream time
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -113,6 +117,7 @@ class PassOutcome:
     vehicle: int | None = None  # the vehicle named in ``reason``
     faults: list[str] = field(default_factory=list)
     bridge_id: str = ""  # the route's bridge ("" = the only bridge)
+    run_id: str = ""  # the assembler's run (PassData.run_id)
 
     @property
     def ok(self) -> bool:
@@ -125,7 +130,7 @@ class PassOutcome:
 
 
 class _Channel:
-    __slots__ = ("gaps", "held", "last", "period", "wall")
+    __slots__ = ("gaps", "held", "last", "period", "rate_n", "rate_sec", "wall")
 
     def __init__(self):
         self.last = None  # newest accepted stamp [ns]
@@ -133,11 +138,13 @@ class _Channel:
         self.period = None  # nominal period learnt from the stream [ns]
         self.gaps: list[tuple[int, int]] = []  # recent (lo, hi) gaps, exclusive
         self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
+        self.rate_sec = -1  # the second of stream time (newest accepted stamp // 1 s) being counted
+        self.rate_n = 0  # samples received in it
 
 
 class _Vehicle:
-    __slots__ = ("align", "ch", "done_seq", "end_ns", "frames", "index", "last_ns", "pre", "prev_dist", "state",
-                 "stats", "win")
+    __slots__ = ("align", "backlog", "ch", "deferring", "done_seq", "end_ns", "frames", "index", "last_ns",
+                 "pending_gaps", "pre", "prev_dist", "row_ns", "state", "stats", "tail_len", "win")
 
     def __init__(self, index: int, frames: dict[str, str], align: Aligner):
         self.index = index
@@ -149,6 +156,11 @@ class _Vehicle:
         self.pre: deque = deque()  # (stamp, row) before the window, for the extension
         self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
         self.last_ns = None  # newest stamp on any channel
+        self.row_ns = None  # stamp of the newest resampled row (rows lag the channels by the slowest one)
+        self.pending_gaps: list[tuple] = []  # stamp gaps judged once the rows reach them (kind, last, t, n)
+        self.backlog: deque = deque()  # rows of the next crossing held while the last one waits for a lagging vehicle
+        self.deferring = False
+        self.tail_len = None  # rows up to the crop end, while the exit extension waits for vehicle 1's rows
         self.stats = VehicleStats()
         self.win: list[list] = [[], [], [], [], []]  # stamps, sf, range, dist, speed
         self.frames = {k: f.format(i=index) for k, f in frames.items()}
@@ -157,8 +169,12 @@ class _Vehicle:
         """A new stream: forget the crossing in progress."""
         self.state = _APPROACH
         self.prev_dist = None
-        self.last_ns = None
+        self.last_ns = self.row_ns = None
         self.pre.clear()
+        self.pending_gaps.clear()
+        self.backlog.clear()
+        self.deferring = False
+        self.tail_len = None
         for w in self.win:
             w.clear()
 
@@ -174,6 +190,12 @@ def _frames(frames: dict[str, str] | None) -> dict[str, str]:
             raise InputError(f"frames.{k}: {f!r} is not a frame id template with {{i}}: {exc}") from None
         out[k] = f
     return out
+
+
+def _check_bounds(max_rate, max_window) -> None:
+    for name, val in (("max_rate", max_rate), ("max_window", max_window)):
+        if val is not None and not val > 0:
+            raise InputError(f"{name} must be > 0 (or None: no bound), got {val!r}")
 
 
 def _check_config(vehicle_count, bridge_length, margin, crop, extension, **positive) -> None:
@@ -213,6 +235,9 @@ class PassAssembler:
         convoy_id: str = "",
         laser_interpolation: str = "cubic",
         bridge_id: str = "",
+        run_id: str = "",
+        max_rate: float | None = None,
+        max_window: float | None = None,
     ):
         self.estimator_config = estimator_config or EstimatorConfig()
         _check_config(vehicle_count, bridge_length, margin, self.estimator_config.integration_margin_m, extension,
@@ -225,6 +250,12 @@ class PassAssembler:
         self.bridge_start = float(bridge_start)
         self.bridge_length = float(bridge_length)
         self.bridge_id = str(bridge_id)
+        self.run_id = str(run_id)  # carried by every pass (the sync node: one per start; offline: empty)
+        _check_bounds(max_rate, max_window)
+        # Bounds (None: none, offline, where the bag bounds the input): samples per channel per second of stream
+        # time, and a crossing's window in stream time; with ``buffer`` they bound every buffer in samples.
+        self.max_rate = None if max_rate is None else float(max_rate)
+        self._max_win_ns = 2**63 if max_window is None else round(max_window * _NS)
         self.margin = float(margin)
         self.timeout_ns = round(timeout * _NS)
         self.max_odom_step = float(max_odom_step)
@@ -240,6 +271,7 @@ class PassAssembler:
         if self.convoy_id:  # every frame id carries the convoy's prefix
             fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
         gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
+        self._gap_ns, self._buf_ns = gap_ns, buf_ns
         self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns, laser_interpolation))
                          for i in range(1, self.vehicle_count + 1)]
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()
@@ -255,6 +287,9 @@ class PassAssembler:
         self._stalled = 0
         self._now = None  # newest stamp from any vehicle
         self._checked = None
+        self._replaying = self._again = False
+        self._undecided = False  # some vehicle's exit extension waits for vehicle 1's rows
+        self._crop_lo = crop_bounds(self.estimator_config, self.bridge_start, self.bridge_length)[0]
 
     # --- input ------------------------------------------------------------------------------
     def add_imu(self, vehicle: int, stamp_ns: int, frame_id: str, specific_force: float) -> None:
@@ -337,9 +372,32 @@ class PassAssembler:
             return
         ch = v.ch[kind]
         last = ch.last
+        if self.max_rate is not None and self._flooded(v, kind, ch, last, t):
+            return
         if last is None or (not ch.held and -self._jump_ns <= t - last <= self._jump_ns) \
                 or self._screen(v, kind, ch, t, value, speed):
             self._accept(v, kind, ch, t, value, speed)
+
+    def _flooded(self, v: _Vehicle, kind: str, ch: _Channel, last: int | None, t: int) -> bool:
+        """More than ``max_rate`` samples received in one second of the channel's stream time (the second of the
+        newest stamp within ``stamp_jump`` of the stream; other stamps count to it, whatever they are): the rest
+        of that second is dropped and counted, with a notice, and the pass in progress is dropped; nothing of
+        it is kept, so memory stays bounded."""
+        sec = t // _NS
+        if last is None or (sec > ch.rate_sec and t - last <= self._jump_ns):
+            if ch.rate_n > self.max_rate or (ch.period is not None and ch.period * ch.rate_n < _NS // 2):
+                ch.period = None  # learnt from a flood (shorter than the last second's rate): learnt again
+            ch.rate_sec, ch.rate_n = sec, 0
+        ch.rate_n += 1
+        if ch.rate_n <= self.max_rate:
+            return False
+        v.stats.flood += 1
+        text = (f"flood on {kind}: more than max_rate {self.max_rate:g} samples in the second of stream time "
+                f"from t={_s(ch.rate_sec * _NS)} s; the rest of it is dropped")
+        if ch.rate_n == int(self.max_rate) + 1:
+            self.notices.append(f"vehicle_{v.index}: {text}")
+        self._event(v, text)  # drops the pass in progress (once: it is then closed)
+        return True
 
     def _screen(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> bool:
         """True for a sample within ``stamp_jump`` of its channel's newest. A sample beyond it is held:
@@ -423,16 +481,24 @@ class PassAssembler:
             ch.wall = w - self._stalled
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
+        newest = self._now is None or t > self._now
+        if newest:
+            self._now = t
         al = v.align
-        if al.add(kind, t, value, speed):
+        over = al.overflow
+        ready = al.add(kind, t, value, speed)
+        if al.overflow != over:
+            st.overflow += al.overflow - over
+            self._event(v, f"{al.overflow - over} {kind} sample(s) dropped at t={_s(t)} s: its other channels "
+                           f"are more than buffer {self._buf_ns / _NS:g} s behind")
+        if ready:
             rows, issues = al.rows()
             for text in issues:
                 st.gaps += 1
                 self._event(v, text)
             for tr, row in rows:
                 self._row(v, tr, row)
-        if self._now is None or t > self._now:
-            self._now = t
+        if newest and self._now == t:
             if self._open and (self._checked is None or t - self._checked >= 10_000_000):
                 self._checked = t
                 self._check_silence(t)
@@ -452,15 +518,38 @@ class PassAssembler:
         if p is None or d < p:
             ch.period = p = d if p is None or d > p // 2 else p
         if d > p + (p >> 1):
-            if v.state in (_DONE, _SKIP) or (d > self.timeout_ns and v.state == _APPROACH):
-                return  # a pause between crossings: nothing lost
-            n = max(1, round(d / p) - 1)
-            v.stats.lost += n
-            ch.gaps.append((last, t))
-            del ch.gaps[:-16]
-            self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
+            gap = (kind, last, t, max(1, round(d / p) - 1))
+            if v.row_ns is None or v.row_ns >= last:
+                self._judge_gap(v, *gap)
+                return
+            # The rows lag this channel (another channel of the vehicle lags): whether the gap is a pause
+            # between crossings depends on the vehicle's state at the gap, known once the rows reach it.
+            v.pending_gaps.append(gap)
+            if len(v.pending_gaps) > _PENDING_GAPS:
+                self._judge_gap(v, *v.pending_gaps.pop(0))
+
+    def _judge_gap(self, v: _Vehicle, kind: str, last: int, t: int, n: int) -> None:
+        if v.state in (_DONE, _SKIP) or (t - last > self.timeout_ns and v.state == _APPROACH):
+            return  # a pause between crossings: nothing lost
+        v.stats.lost += n
+        ch = v.ch[kind]
+        ch.gaps.append((last, t))
+        del ch.gaps[:-16]
+        self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
+
+    def _judge_pending(self, v: _Vehicle, t: int) -> None:
+        """Judge the stamp gaps that began before the row at ``t``, in the state the rows give there."""
+        pending = v.pending_gaps
+        while pending and pending[0][1] < t:
+            self._judge_gap(v, *pending.pop(0))
 
     def _row(self, v: _Vehicle, t: int, row: list) -> None:
+        if v.deferring:
+            self._defer(v, t, row)
+            return
+        if v.pending_gaps and t > v.pending_gaps[0][1]:
+            self._judge_pending(v, t)
+        v.row_ns = t
         dist = row[2]
         prev = v.prev_dist
         v.prev_dist = dist
@@ -469,7 +558,7 @@ class PassAssembler:
                 # A new crossing starts before the last one ended. Offline (topics merged by stamp) that ends
                 # it; live, a topic may lag, so the last one may still complete until this vehicle's window.
                 u = next(u for u in self.vehicles if u.done_seq != self.sequence)
-                self._fault(u, self._silence(u, t))
+                self._fault(u, self._unfinished(u))
             v.state = _APPROACH  # the route restarted: a new crossing
             v.pre.clear()
             v.pre.append((t, row))
@@ -495,8 +584,13 @@ class PassAssembler:
                 return
             else:
                 if self._open and v.done_seq == self.sequence:  # a new crossing before the last one ended
+                    if self._wall is not None:  # live: a vehicle may lag on a topic; the last crossing waits
+                        v.prev_dist = prev
+                        v.deferring = True
+                        self._defer(v, t, row)
+                        return
                     u = next(u for u in self.vehicles if u.done_seq != self.sequence)
-                    self._fault(u, self._silence(u, t))
+                    self._fault(u, self._unfinished(u))
                 v.state = _ON
                 for w in v.win:
                     w.clear()
@@ -510,25 +604,59 @@ class PassAssembler:
                 v.pre.clear()
         if jump is not None:
             self._event(v, jump)
-        if v.state == _TAIL and t - v.end_ns > self._ext_ns:
+        if v.state == _TAIL and t - v.end_ns > self._ext_ns and v.tail_len is None:
             self._done(v)
         elif v.state == _ON or v.state == _TAIL:
+            if t - v.win[0][0] > self._max_win_ns:
+                self._fault(v, f"window longer than max_window {self._max_win_ns / _NS:g} s at t={_s(t)} s "
+                               f"(the convoy stopped on the bridge?)")
+                return
             self._append(v.win, t, row)
             if v.state == _ON and dist > self._hi:
                 v.state = _TAIL
                 v.end_ns = t
-                if self.extension == 0 or not self._needs_tail(v):
+                if self.extension == 0:
+                    self._done(v)
+                elif not self._lead_ready():  # vehicle 1's rows lag: decide when they reach its crop start
+                    v.tail_len = len(v.win[0])
+                    self._undecided = True
+                elif not self._needs_tail(v, len(v.win[0])):
                     self._done(v)
         elif v.state == _SKIP and dist > self._hi:
             v.state = _DONE
+        if self._undecided and v.index == 1 and self._lead_ready():
+            self._decide_tails()
 
-    def _needs_tail(self, v: _Vehicle) -> bool:
+    def _lead_ready(self) -> bool:
+        """Vehicle 1's window reaches its crop start, which sets the estimator's clock (needs_exit_extension)."""
+        d = self.vehicles[0].win[3]
+        return bool(d) and d[-1] >= self._crop_lo
+
+    def _decide_tails(self) -> None:
+        """Vehicles that left their window before vehicle 1's rows reached its crop start: the exit
+        extension decided now on their rows up to the crop end, as it would have been then."""
+        self._undecided = False
+        for u in self.vehicles:
+            n = u.tail_len
+            if n is None:
+                continue
+            u.tail_len = None
+            w = u.win
+            if self._needs_tail(u, n):
+                n = bisect.bisect_right(w[0], u.end_ns + self._ext_ns)
+                if n == len(w[0]):
+                    continue  # the extension is not complete yet: the TAIL rule ends it
+            for x in w:
+                del x[n:]
+            self._done(u)
+
+    def _needs_tail(self, v: _Vehicle, n: int) -> bool:
         lead = self.vehicles[0]
         if not lead.win[0]:
             return True  # vehicle 1 has no window: the pass fails anyway
         try:
             return needs_exit_extension(self.estimator_config, self.bridge_start, self.bridge_length,
-                                        lead.win[0], lead.win[3], v.win[0], v.win[3])
+                                        lead.win[0], lead.win[3], v.win[0][:n], v.win[3][:n])
         except ValueError:  # e.g. too few samples for the spline: the estimator refuses the pass
             return True
 
@@ -546,9 +674,50 @@ class PassAssembler:
         w[3].append(row[2])
         w[4].append(row[3])
 
+    def _defer(self, v: _Vehicle, t: int, row) -> None:
+        """Hold a row of ``v``'s next crossing until the open pass ends; after ``buffer`` s of rows the
+        vehicle holding that pass up is at fault (its rows did not reach the end of its window)."""
+        v.backlog.append((t, row))
+        if t - v.backlog[0][0] <= self._buf_ns:
+            return
+        if not self._open:
+            self._replay()
+            return
+        u = next(u for u in self.vehicles if u.done_seq != self.sequence)
+        self._fault(u, f"the crossing did not end within buffer {self._buf_ns / _NS:g} s after vehicle_{v.index} "
+                       f"began the next one: {self._unfinished(u)}")
+
+    def _replay(self) -> None:
+        """The open pass ended: rows held by ``_defer`` go through ``_row`` again, in order per vehicle."""
+        if self._replaying:
+            self._again = True  # a pass ended during a replay: the outer loop goes round again
+            return
+        self._replaying = True
+        try:
+            self._again = True
+            while self._again:
+                self._again = False
+                for v in self.vehicles:
+                    if v.deferring:
+                        self._replay_vehicle(v)
+        finally:
+            self._replaying = False
+
+    def _replay_vehicle(self, v: _Vehicle) -> None:
+        rows = list(v.backlog)
+        v.backlog.clear()
+        v.deferring = False
+        for k, (t, row) in enumerate(rows):
+            self._row(v, t, row)
+            if v.deferring:  # held again (a newer pass opened meanwhile): the rest waits behind it
+                v.backlog.extend(rows[k + 1:])
+                return
+
     def _open_pass(self, t: int) -> None:
-        for u in self.vehicles:  # a vehicle that has not restarted its route must still cross
-            if u.state in (_DONE, _SKIP):
+        # A vehicle skipped before the window must cross in this pass; one beyond it (done, or skipped on the
+        # bridge) still sends its last crossing's rows and joins at its route's restart.
+        for u in self.vehicles:
+            if u.state == _SKIP and (u.prev_dist is None or u.prev_dist < self._lo):
                 u.state = _APPROACH
                 u.pre.clear()
         self.sequence += 1
@@ -558,10 +727,17 @@ class PassAssembler:
             self._open_wall = self._active_wall()
         self._checked = t
 
-    def _silence(self, v: _Vehicle, now: int) -> str:
-        if v.last_ns is None or v.last_ns < self._open_ns:
+    def _unfinished(self, v: _Vehicle) -> str:
+        """Why ``v`` has not finished the open pass: missing, silent (for how long, never negative: against
+        the newest stamp of the stream), or behind (it receives, but a lagging channel holds its rows back)."""
+        last, now = v.last_ns, self._now
+        if last is None or last < self._open_ns or now is None or last > now + self._jump_ns:
             return f"missing from the convoy (no message since the pass began at t={_s(self._open_ns)} s)"
-        return f"fell silent (no message for {(now - v.last_ns) / _NS:.3f} s after t={_s(v.last_ns)} s)"
+        if now - last > self._gap_ns:
+            return f"fell silent (no message for {(now - last) / _NS:.3f} s after t={_s(last)} s)"
+        kind = min(CHANNELS, key=lambda k: -1 if v.ch[k].last is None else v.ch[k].last)
+        return (f"behind the convoy: its rows reach t={_s(v.row_ns)} s, its newest message t={_s(last)} s "
+                f"(its {kind} topic lags)")
 
     def _silent_channels(self, v: _Vehicle, now: int) -> list[tuple[str, bool, int, float]]:
         """(kind, missing, last stamp, wall silence [ns]) of the channels silent for ``timeout`` of stream
@@ -589,7 +765,7 @@ class PassAssembler:
                 continue
             silent = self._silent_channels(v, now)
             if len(silent) == len(CHANNELS):
-                self._fault(v, self._silence(v, now))
+                self._fault(v, self._unfinished(v))
                 return
             # One channel silent while the vehicle's others go on: with a wall clock, only after
             # _PARTIAL_WALL_NS of wall time too, since a flooded node can lag on one topic for a second.
@@ -617,14 +793,16 @@ class PassAssembler:
         if not self._open:
             return
         reason = f"vehicle_{v.index}: {text}"
-        self.outcomes.append(PassOutcome(self.sequence, None, reason, v.index, [reason], self.bridge_id))
+        self.outcomes.append(PassOutcome(self.sequence, None, reason, v.index, [reason], self.bridge_id, self.run_id))
         self.passes_dropped += 1
         self._open = False
         for u in self.vehicles:  # skip the rest of this crossing (not the next one some have begun)
             if u.state != _DONE and u.done_seq != self.sequence:
                 u.state = _SKIP
+            u.tail_len = None
             for w in u.win:
                 w.clear()
+        self._replay()
 
     def _complete(self) -> None:
         ends = [v.win[0][-1] for v in self.vehicles if v.win[0]]
@@ -647,10 +825,11 @@ class PassAssembler:
             for x in w:
                 x.clear()
         pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence, stamp_origin_ns=origin,
-                      bridge_id=self.bridge_id)
-        self.outcomes.append(PassOutcome(self.sequence, pd, bridge_id=self.bridge_id))
+                      bridge_id=self.bridge_id, run_id=self.run_id)
+        self.outcomes.append(PassOutcome(self.sequence, pd, bridge_id=self.bridge_id, run_id=self.run_id))
         self.passes_ok += 1
         self._open = False
+        self._replay()
 
 
 def _s(ns) -> str:

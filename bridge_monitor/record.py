@@ -1,7 +1,9 @@
 """The assessment record: one plain, versioned, JSON-able record per pass (core, no rclpy).
 
 An ``Assessment`` says what Steps 1-4 found; the record adds where and when: the bridge, the pass
-sequence, the vehicles, the crossing's entry and exit times (integer ns), and the baseline's id.
+sequence and the sync node's run it belongs to (``run_id``: a restarted sync node numbers its passes
+from 1 again in a new run, so (run_id, sequence) names a pass; empty for passes assembled offline),
+the vehicles, the crossing's entry and exit times (integer ns), and the baseline's id.
 The estimator node publishes it (``record_message``), ``assess --json`` prints its fields for each
 pass, and the history store (``bridge_monitor.history``) keeps it. docs/history.md lists the fields.
 """
@@ -9,6 +11,7 @@ pass, and the history store (``bridge_monitor.history``) keeps it. docs/history.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
@@ -21,6 +24,7 @@ FORMAT = "bridge_monitor.assessment/1"
 #: The bridge id of a pass that names none (``PassData.bridge_id`` empty: the route's only bridge).
 DEFAULT_BRIDGE_ID = "bridge"
 STATES = ("consistent", "deviates", "invalid")
+RUN_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 #: Stamps from this on (2001-09-09) are epoch time; earlier ones are stream time (simulator, bags).
 EPOCH_STAMPS_NS = 10**18
 
@@ -34,6 +38,7 @@ class Crossing:
     vehicle_ids: tuple[str, ...]
     entry_ns: int  # vehicle 1 reaches the bridge start
     exit_ns: int  # the last vehicle reaches the bridge end (the record's stamp)
+    run_id: str = ""  # the sync node's run (PassData.run_id)
 
 
 def stamp_text(ns: int) -> str:
@@ -66,7 +71,7 @@ def crossing(pass_data, default_bridge_id: str = DEFAULT_BRIDGE_ID) -> Crossing:
     entry = _stamp_at(vs[0], origin, pass_data.bridge_start, 0) if vs else 0
     exit_ = _stamp_at(vs[-1], origin, pass_data.bridge_end, -1) if vs else 0
     bridge = pass_data.bridge_id or default_bridge_id
-    return Crossing(bridge, int(pass_data.sequence), vehicle_ids(len(vs)), entry, exit_)
+    return Crossing(bridge, int(pass_data.sequence), vehicle_ids(len(vs)), entry, exit_, pass_data.run_id)
 
 
 def noting_crossings(passes, out: list, default_bridge_id: str = DEFAULT_BRIDGE_ID):
@@ -98,6 +103,7 @@ class AssessmentRecord:
     mac: tuple[float, ...]
     positions_m: tuple[float, ...]
     mode_shapes: tuple[tuple[float, ...], ...]
+    run_id: str = ""  # the sync node's run; "" for a record of an offline pass or of an older node
 
     @property
     def stamp_ns(self) -> int:
@@ -129,7 +135,7 @@ def build_record(assessment, where: Crossing, baseline=None) -> AssessmentRecord
         baseline_id=baseline.id if baseline is not None else None, threshold=float(a["threshold"]),
         valid=valid, reason=a["reason"], state=a["state"], mac_mean=a["mac_mean"] if valid else None,
         mac=tuple(a["mac"]) if valid else (), positions_m=tuple(a["positions_m"]) if valid else (),
-        mode_shapes=tuple(tuple(s) for s in a["mode_shapes"]) if valid else (),
+        mode_shapes=tuple(tuple(s) for s in a["mode_shapes"]) if valid else (), run_id=where.run_id,
     )
 
 
@@ -153,6 +159,14 @@ def _str(d: dict, key: str, what: str, optional: bool = False) -> str | None:
         return None
     if not isinstance(v, str):
         raise _bad(what, key, f"must be a string, got {type(v).__name__}")
+    return v
+
+
+def _run_id(d: dict, what: str) -> str:
+    """Optional (records before run ids have none): empty, or 1..64 of [A-Za-z0-9_.-] as in the pass message."""
+    v = d.get("run_id", "")
+    if not isinstance(v, str) or (v and not RUN_ID.match(v)):
+        raise _bad(what, "run_id", f"must be empty or 1..64 letters, digits, '_', '.', '-', got {v!r}"[:200])
     return v
 
 
@@ -202,7 +216,7 @@ def _parse(d, what: str) -> AssessmentRecord:
         threshold=_number(d.get("threshold"), what, "threshold"), valid=valid,
         reason=_str(d, "reason", what, optional=True), state=state,
         mac_mean=None if mac_mean is None else _number(mac_mean, what, "mac_mean"), mac=_numbers(d, "mac", what),
-        positions_m=positions, mode_shapes=_shapes(d, what, len(positions)),
+        positions_m=positions, mode_shapes=_shapes(d, what, len(positions)), run_id=_run_id(d, what),
     )
     if valid and (rec.mac_mean is None or len(rec.mac) != len(rec.mode_shapes)):
         raise _bad(what, "mac", "must give mac_mean and one MAC per mode shape for a valid pass")

@@ -9,7 +9,8 @@ interface package (docs/ros.md says why and gives the mapping):
   ``threshold``, ``entry_sec`` / ``entry_nanosec``, ``mac_<mode>``, ``position_<point>`` [m],
   ``shape_<mode>_<point>`` (modes and points 1-based);
 - text fields are names of the form ``<key>=<value>`` with position NaN: ``method``, ``baseline``,
-  ``baseline_id`` (empty for the sines), ``reason`` (empty when valid) and ``vehicle_ids`` (a JSON list).
+  ``baseline_id`` (empty for the sines), ``reason`` (empty when valid) and ``vehicle_ids`` (a JSON list),
+  then ``run_id`` only when the record has one (a record without is the message of before, byte for byte).
 
 ``velocity`` and ``effort`` stay empty. Numbers are float64, so every value round-trips exactly.
 """
@@ -48,7 +49,7 @@ def _numbers(r: AssessmentRecord) -> list[tuple[str, float]]:
 def _texts(r: AssessmentRecord) -> list[str]:
     vals = {"method": r.method, "baseline": r.baseline, "baseline_id": r.baseline_id or "",
             "reason": r.reason or "", "vehicle_ids": json.dumps(list(r.vehicle_ids))}
-    return [f"{k}={vals[k]}" for k in TEXT_KEYS]
+    return [f"{k}={vals[k]}" for k in TEXT_KEYS] + ([f"run_id={r.run_id}"] if r.run_id else [])
 
 
 def _time(ns: int):
@@ -125,7 +126,7 @@ def from_message(msg) -> AssessmentRecord:
          "threshold": nums.get("threshold"), "valid": _whole(nums, "valid") == 1,
          "reason": texts["reason"] or None, "state": codes.get(nums.get("state_code")),
          "mac_mean": None if math.isnan(mac_mean) else mac_mean, "mac": mac,
-         "positions_m": _series(nums, "position_"), "mode_shapes": shapes}
+         "positions_m": _series(nums, "position_"), "mode_shapes": shapes, "run_id": texts.get("run_id", "")}
     return AssessmentRecord.from_dict(d, "assessment message")
 
 

@@ -12,7 +12,8 @@ and exactly ``v0`` when ``t0 == t`` (so a stream whose channels share stamps, th
 passes through bit for bit). A row is refused when the bracketing samples of a channel are more than
 ``max_gap_ns`` apart (a reason names the channel and the gap), and IMU samples before the first
 sample of another channel are skipped. Buffers are bounded: samples more than ``buffer_ns`` older
-than the channel's newest are dropped (a silent channel holds at most that much of the others).
+than the channel's newest are dropped (a silent channel holds at most that much of the others) and
+counted in ``overflow``, so that the caller can say so (rows are then missing).
 All stamps are integer nanoseconds.
 """
 
@@ -28,7 +29,7 @@ INTERPOLATION = ("cubic", "linear")
 class Aligner:
     """IMU-clocked rows of one vehicle: ``add`` samples, then take the ``rows`` that are ready."""
 
-    __slots__ = ("aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns")
+    __slots__ = ("aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns", "overflow")
 
     def __init__(self, max_gap_ns: int, buffer_ns: int, laser: str = "cubic"):
         if laser not in INTERPOLATION:
@@ -39,6 +40,7 @@ class Aligner:
         self.imu: deque = deque()  # (t, specific_force) waiting for both other channels to pass t
         self.aux = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
         self.dropped = 0  # IMU samples dropped unmatched (buffer overflow or before the other channels)
+        self.overflow = 0  # samples of any channel dropped at the buffer bound, never resampled
 
     def add(self, kind: str, t: int, value: float, speed: float | None = None) -> bool:
         """An imu (specific force), laser (range) or odom (distance, speed) sample; True when rows may be
@@ -75,6 +77,7 @@ class Aligner:
     def _bound(self, q: deque, newest: int, count: bool = False) -> None:
         while q[0][0] < newest - self.buffer_ns:
             q.popleft()
+            self.overflow += 1
             if count:
                 self.dropped += 1
 

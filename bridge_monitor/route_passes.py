@@ -36,6 +36,7 @@ class RouteAssembler:
         first = self.parts[0]
         self.vehicle_count = first.vehicle_count
         self.margin = first.margin
+        self.run_id = first.run_id
         self.outcomes: list[PassOutcome] = []
         self.notices: list[str] = []
 

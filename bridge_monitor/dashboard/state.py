@@ -59,7 +59,8 @@ def split_status_name(name: str) -> tuple[str, str, str]:
 
 def _key(r: AssessmentRecord) -> tuple:
     """The same assessment of the same crossing (as the history store's unique index)."""
-    return (r.bridge_id, r.sequence, r.entry_ns, r.exit_ns, r.method, r.baseline, r.baseline_id, r.mac_mean, r.reason)
+    return (r.run_id, r.bridge_id, r.sequence, r.entry_ns, r.exit_ns, r.method, r.baseline, r.baseline_id, r.mac_mean,
+            r.reason)
 
 
 def _span(positions) -> float:
@@ -185,9 +186,10 @@ class DashboardState:
         del b.refused[:-REFUSED_KEPT]
         return entry
 
-    def add_drop(self, bridge_id: str, node: str, sequence, reason: str) -> dict | None:
-        """A pass the sync node dropped (its /diagnostics ERROR status), shown once."""
-        key = (bridge_id, node, clean(sequence), clean(reason))
+    def add_drop(self, bridge_id: str, node: str, sequence, reason: str, run_id: str = "") -> dict | None:
+        """A pass the sync node dropped (its /diagnostics ERROR status), shown once (per run: a restarted
+        sync node numbers its passes from 1 again)."""
+        key = (clean(run_id), bridge_id, node, clean(sequence), clean(reason))
         if key in self._drops:
             return None
         self._drops.add(key)

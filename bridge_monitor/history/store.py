@@ -3,8 +3,10 @@
 WAL journal, ``synchronous=FULL``, one writer (an exclusive ``flock`` on the database file, held
 while the writer is open), and every record committed in its own transaction: a process killed
 at any instant leaves the database readable with every record committed before the kill.
-``PRAGMA user_version`` holds the schema version; a database of another version is refused.
-Readers open the file read-only (``mode=ro``). docs/history.md describes the tables.
+``PRAGMA user_version`` holds the schema version; a database of another version is refused, except
+version 1 (before run ids), which the writer upgrades in one transaction (a ``run_id`` column, '' for
+the records it has) and a reader reads as it is. Readers open the file read-only (``mode=ro``).
+docs/history.md describes the tables.
 """
 
 from __future__ import annotations
@@ -20,10 +22,17 @@ from urllib.parse import quote
 from bridge_monitor.errors import InputError
 from bridge_monitor.record import FORMAT, AssessmentRecord
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+_UPGRADABLE = 1  # version 1: no run_id column
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
-_SCHEMA = """
+_SAME_INDEX = """CREATE UNIQUE INDEX records_same ON records (run_id, bridge_id, entry_ns, exit_ns, sequence, method,
+    baseline, IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));"""
+#: Version 1 -> 2: the run id (every record stored before has none) and the uniqueness that includes it.
+_UPGRADE = f"""ALTER TABLE records ADD COLUMN run_id TEXT NOT NULL DEFAULT '';
+DROP INDEX records_same;
+{_SAME_INDEX}"""
+_SCHEMA = f"""
 CREATE TABLE records (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     bridge_id TEXT NOT NULL,
@@ -42,12 +51,12 @@ CREATE TABLE records (
     mac TEXT NOT NULL,
     positions_m TEXT NOT NULL,
     mode_shapes TEXT NOT NULL,
-    stored_at TEXT NOT NULL
+    stored_at TEXT NOT NULL,
+    run_id TEXT NOT NULL DEFAULT ''
 );
 CREATE INDEX records_bridge_time ON records (bridge_id, exit_ns);
 CREATE INDEX records_time ON records (exit_ns);
-CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, baseline,
-                                             IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));
+{_SAME_INDEX}
 CREATE TABLE baselines (
     id TEXT PRIMARY KEY,
     name TEXT NOT NULL,
@@ -68,7 +77,7 @@ CREATE INDEX alarms_bridge_time ON alarms (bridge_id, stamp_ns);
 #: Record fields stored as JSON text (lists); the others are columns of their own type.
 _JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
 _FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
-           "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes")
+           "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes", "run_id")
 
 
 def _error(path, what: str) -> InputError:
@@ -94,9 +103,9 @@ def _check_schema(conn: sqlite3.Connection, path) -> int:
     tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     if version == 0 and not tables:
         return 0
-    if version != SCHEMA_VERSION or not {"records", "baselines", "alarms"} <= tables:
+    if version not in (SCHEMA_VERSION, _UPGRADABLE) or not {"records", "baselines", "alarms"} <= tables:
         raise _error(path, f"schema version {version} with tables {sorted(tables)}: not a history database "
-                           f"of version {SCHEMA_VERSION}")
+                           f"of version {_UPGRADABLE} or {SCHEMA_VERSION}")
     return version
 
 
@@ -109,7 +118,7 @@ def _row(record: AssessmentRecord) -> tuple:
 
 
 def _record(row: sqlite3.Row, path) -> AssessmentRecord:
-    d = {k: row[k] for k in _FIELDS}
+    d = {k: row[k] for k in _FIELDS if k in row.keys()}  # a version-1 database has no run_id
     try:
         for k in _JSON_FIELDS:
             d[k] = json.loads(d[k])
@@ -178,8 +187,10 @@ class HistoryWriter(_Queries):
                 raise _error(self.path, "cannot use WAL mode")
             conn.execute("PRAGMA synchronous = FULL")
             conn.execute("PRAGMA busy_timeout = 5000")
-            if _check_schema(conn, self.path) == 0:
-                conn.executescript(f"BEGIN IMMEDIATE; {_SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+            version = _check_schema(conn, self.path)
+            if version in (0, _UPGRADABLE):
+                script = _SCHEMA if version == 0 else _UPGRADE
+                conn.executescript(f"BEGIN IMMEDIATE; {script} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
         except sqlite3.Error as exc:
             raise _db_error(self.path, exc) from None
         return conn
@@ -195,7 +206,7 @@ class HistoryWriter(_Queries):
 
     def append(self, record: AssessmentRecord) -> bool:
         """Store a record; False (nothing stored) when the same assessment of the same crossing is there
-        already: same bridge, times, sequence, method, baseline and result (a restarted estimator
+        already: same run, bridge, times, sequence, method, baseline and result (a restarted estimator
         re-estimates the latched passes; simulated passes that share stamps differ in their MAC)."""
         cols = ", ".join(_FIELDS + ("stored_at",))
         sql = f"INSERT OR IGNORE INTO records ({cols}) VALUES ({', '.join('?' * (len(_FIELDS) + 1))})"

@@ -189,7 +189,8 @@ class DashboardNode(Node):
             vals = values_of(st)
             with self.lock:
                 self.state.heard(f"{node}: {task}", level_of(st), st.message, now)
-                drop = (self.state.add_drop(self._drop_bridge(), node, vals["sequence"], vals["reason"])
+                drop = (self.state.add_drop(self._drop_bridge(), node, vals["sequence"], vals["reason"],
+                                            vals.get("run_id", ""))
                         if node == "sync" and task == "pass" and level_of(st) == level_of_error() and "reason" in vals
                         and "sequence" in vals else None)
             self._push(drop)

@@ -233,6 +233,8 @@ class EstimatorNode(Node):
         except Exception as exc:  # a bug in the record or the alarm must not end the node (the pass is latched)
             self.get_logger().error(f"pass {pd.sequence}: record not kept: internal error {type(exc).__name__}: {exc}")
         vals = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}
+        if pd.run_id:
+            vals["run_id"] = pd.run_id  # with the sequence, names the pass across sync restarts (watch)
         if not a.valid:
             self.invalid += 1
             vals |= {"state": a.state, "reason": a.reason, "invalid_passes": self.invalid}

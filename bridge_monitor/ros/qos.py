@@ -19,11 +19,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 SENSOR_DEPTH = 10000
 
 
-def sensor_qos(kind: str) -> QoSProfile:
+def sensor_qos(kind: str, depth: int = SENSOR_DEPTH) -> QoSProfile:
+    """``depth``: the reader queue bound (the sync node's and the recorder's ``queue_depth``)."""
     reliability = ReliabilityPolicy.RELIABLE if kind == "reliable" else ReliabilityPolicy.BEST_EFFORT
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=SENSOR_DEPTH,
+        depth=depth,
         reliability=reliability,
         durability=DurabilityPolicy.VOLATILE,
     )

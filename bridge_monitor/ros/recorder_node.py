@@ -43,13 +43,16 @@ SPECS = [
     Spec("vehicle_count", 4, "monitoring vehicles to record (vehicle_1 .. vehicle_<n>)", 1, 1000, read_only=True),
     Spec("clock", True, "record /clock too", read_only=True),
     qos_spec(),
+    Spec("queue_depth", graph_qos.SENSOR_DEPTH, "KEEP_LAST depth of each subscription (messages DDS holds for the "
+         "recorder while it writes)", 1, 1_000_000, read_only=True),
     Spec("scenario", "", "scenario name or YAML path stored in the bag's metadata (bridge geometry for assess)",
          read_only=True),
     Spec("bridge_start", -1.0, "bridge start [m] stored in the metadata; -1 = from scenario", -1.0, 1e6,
          read_only=True),
     Spec("bridge_length", -1.0, "bridge length [m] stored in the metadata; -1 = from scenario", -1.0, 1e6,
          read_only=True),
-    Spec("max_bag_size", 0, "split when the open file reaches this many bytes; 0 = never", 0, 2**62, read_only=True),
+    Spec("max_bag_size", 2**32, "split when the open file reaches this many bytes (bounds the file's in-memory "
+         "chunk index); 0 = never", 0, 2**62, read_only=True),
     Spec("max_bag_duration", 0.0, "split after this much message time [s]; 0 = never", 0.0, 1e9, read_only=True),
     Spec("timestamp", "header", "message log time: header (the message's stamp) or receive (node clock)",
          choices=("header", "receive"), read_only=True),
@@ -182,7 +185,7 @@ class Recorder:
         self.subs = []
         for topic, typ, _ in topics:
             # /clock too gets the sensors' deep reader queue: nothing is lost while a file is closed
-            qos = graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else p["qos"])
+            qos = graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else p["qos"], p["queue_depth"])
             self.subs.append(node.create_subscription(message_class(typ), topic, self._callback(topic), qos, raw=True))
         self.started = time.monotonic()
         node.create_timer(p["progress_period"], self._progress)

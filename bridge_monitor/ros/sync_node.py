@@ -10,6 +10,7 @@ fault for every dropped crossing).
 
 from __future__ import annotations
 
+import secrets
 import sys
 import time
 
@@ -27,7 +28,7 @@ from bridge_monitor.passes import FRAMES, PassAssembler
 from bridge_monitor.resampling import INTERPOLATION
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
-from bridge_monitor.ros.qos import pass_qos, sensor_qos
+from bridge_monitor.ros.qos import SENSOR_DEPTH, pass_qos, sensor_qos
 from bridge_monitor.route_passes import RouteAssembler
 
 CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
@@ -100,8 +101,14 @@ SPECS = [
     ),
     P.Spec("laser_interpolation", "cubic", "laser range at the IMU stamps: cubic (4 samples, Lagrange) or linear",
            choices=INTERPOLATION, read_only=True),
-    P.Spec("buffer", 10.0, "stream time buffered per channel while waiting for the others [s]", 0.1, 600.0,
-           read_only=True),
+    P.Spec("buffer", 10.0, "stream time buffered per channel while waiting for the others, and rows of a vehicle's "
+           "next crossing held while the last one waits for a lagging topic [s]", 0.1, 600.0, read_only=True),
+    P.Spec("max_rate", 5000.0, "most samples per channel in one second of stream time; the rest of that second "
+           "is dropped (counted as flood, the pass refused) [Hz]", 1.0, 1e6, read_only=True),
+    P.Spec("max_window", 120.0, "longest crossing window in stream time; a longer one is refused (the convoy "
+           "stopped on the bridge) [s]", 1.0, 86400.0, read_only=True),
+    P.Spec("queue_depth", SENSOR_DEPTH, "KEEP_LAST depth of each sensor subscription (messages DDS holds for "
+           "this node while it is busy)", 1, 1_000_000, read_only=True),
     P.Spec("convoy_id", "", "when set, every frame id must start with '<convoy_id>/'; other convoys' samples are "
            "counted as foreign", read_only=True, check=_no_slash),
     *[P.Spec(f"{k}_topic", f"vehicle_{{i}}/{k}", f"{k} topic of vehicle {{i}} (relative names follow the namespace)",
@@ -141,12 +148,16 @@ class SyncNode(Node):
                     "child": v["base_frame"]},
             convoy_id=v["convoy_id"],
             laser_interpolation=v["laser_interpolation"],
+            run_id=secrets.token_hex(8),  # this start's run: (run_id, sequence) names a pass across restarts
+            max_rate=v["max_rate"],
+            max_window=v["max_window"],
         )
+        self.run_id = self.asm.run_id
         P.guard(self, SPECS, self._apply)
         self.diag = Diagnostics(self)
         pass_message.warm_up()
         self.pass_pub = self.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
-        qos = sensor_qos(v["qos"])
+        qos = sensor_qos(v["qos"], v["queue_depth"])
         self.decode_errors = 0
         self.rx_count = self.rx_at_tick = self.idle_ticks = 0
         self.last_outcome = None
@@ -161,7 +172,7 @@ class SyncNode(Node):
         self.create_timer(v["diagnostics_period"], self._report, clock=steady)
         self.get_logger().info(
             f"assembling crossings of {self.asm.vehicle_count} vehicles over {_bridges_text(self.asm)} "
-            f"(margin {self.asm.margin} m, qos {v['qos']})"
+            f"(margin {self.asm.margin} m, qos {v['qos']}, run {self.run_id})"
         )
 
     def _apply(self, changes: dict) -> None:
@@ -216,6 +227,8 @@ class SyncNode(Node):
 
     def _pass_values(self, o) -> dict:
         vals = {"sequence": o.sequence, "passes_ok": self.asm.passes_ok, "passes_dropped": self.asm.passes_dropped}
+        if o.run_id:
+            vals["run_id"] = o.run_id
         if o.bridge_id:
             vals["bridge_id"] = o.bridge_id
         if not o.ok:
@@ -241,7 +254,7 @@ class SyncNode(Node):
             vals = s.as_dict()
             bad = s.faulty
             level = OK if bad == 0 else WARN
-            msg = "ok" if bad == 0 else f"{s.lost} lost, {s.late} late, {bad} faulty samples so far"
+            msg = "ok" if bad == 0 else f"{s.lost} lost, {s.late} late, {s.flood} flood, {bad} faulty samples so far"
             statuses.append(self.diag.status(f"vehicle_{i}", level, msg, vals))
         o = self.last_outcome
         if o is None:

@@ -81,6 +81,11 @@ def _unparsed(vals: dict, key, numbers: dict) -> dict[str, str]:
     return out
 
 
+def _run(vals: dict) -> str:
+    """The sync node's run named by a status ('' when it names none: nodes before run ids)."""
+    return clean_text(vals.get("run_id", ""))
+
+
 def missing_before(last: int | None, sequence) -> tuple[int, int] | None:
     """Pass sequences are consecutive, so a result for ``sequence`` after ``last`` (the highest seen)
     means ``last + 1 .. sequence - 1`` never arrived (lost on the link, or dropped where this dashboard
@@ -106,8 +111,10 @@ class WatchNode(Node):
         self.scenarios: dict = {}  # sequence key -> scenario name
         self.macs: list[float] = []  # values seen on bridge_monitor/mac
         self.lines = 0
-        self.last_sequence: int | None = None  # highest pass sequence printed (gaps are reported)
-        self._seen: dict = {}  # (kind, sequence key) -> None, oldest first
+        self.last_sequence: int | None = None  # highest pass sequence printed in the current run (gaps reported)
+        self.run_id: str | None = None  # the sync node's run of the last line ("" from nodes without run ids)
+        self._runs: dict = {}  # run id -> highest sequence printed in it
+        self._seen: dict = {}  # (kind, run id, sequence key) -> None, oldest first
         self._pending: list[tuple[float, str, object, dict]] = []  # lines waiting for their scenario name
         self.create_timer(0.2, self._flush)
         self.create_subscription(Float64, "bridge_monitor/mac", self._on_mac, result_qos())
@@ -132,8 +139,8 @@ class WatchNode(Node):
                 self._line("dropped", st, vals)
 
     def _line(self, kind: str, st, vals: dict) -> None:
-        key = (kind, _sequence_key(vals["sequence"]))
-        if key in self._seen:  # the nodes repeat their last status periodically
+        key = (kind, _run(vals), _sequence_key(vals["sequence"]))
+        if key in self._seen:  # the nodes repeat their last status periodically; a restarted sync starts a run
             return
         _remember(self._seen, key, None)
         if len(self._pending) < _MAX_REMEMBERED:
@@ -158,6 +165,7 @@ class WatchNode(Node):
         return {
             "kind": kind,
             "sequence": key if isinstance(key, int) else None,
+            "run_id": _run(vals),
             "scenario": self.scenarios.get(key, "?"),
             "state": clean_text(vals.get("state", "dropped")),
             "mac": [numbers[k] for k in mode_keys if k in numbers],
@@ -169,17 +177,22 @@ class WatchNode(Node):
             "unparsed": _unparsed(vals, key, numbers),
         }
 
-    def _report_gap(self, sequence) -> None:
-        """Print one ``missing`` line for the pass sequences skipped before ``sequence``."""
+    def _report_gap(self, sequence, run: str) -> None:
+        """Print one ``missing`` line for the pass sequences of ``run`` skipped before ``sequence``. Each run
+        numbers its passes from 1, so a new run after another one misses the passes before its first line."""
+        if run != self.run_id:
+            self.last_sequence = self._runs.get(run, None if self.run_id is None else 0)
+            self.run_id = run
         gap = missing_before(self.last_sequence, sequence)
         if isinstance(sequence, int):
             self.last_sequence = max(sequence, self.last_sequence if self.last_sequence is not None else sequence)
+            _remember(self._runs, run, self.last_sequence)
         if gap is None:
             return
         first, end = gap
         if self.as_json:
             line = json.dumps({"kind": "missing", "first": first, "last": end, "count": end - first + 1,
-                               "wall_time": time.time()})  # fmt: skip
+                               "run_id": run, "wall_time": time.time()})  # fmt: skip
         else:
             span = f"{first}" if first == end else f"{first}-{end}"
             line = f"pass {span}  MISSING  no result received ({end - first + 1} pass(es))"
@@ -187,7 +200,7 @@ class WatchNode(Node):
 
     def _print(self, kind: str, st, vals: dict) -> None:
         rec = self._record(kind, st, vals)
-        self._report_gap(rec["sequence"])
+        self._report_gap(rec["sequence"], rec["run_id"])
         seq = f"{rec['sequence']:3d}" if rec["sequence"] is not None else f"?{clean_text(vals['sequence'])!r}"
         scenario = rec["scenario"]
         self.lines += 1

@@ -43,3 +43,30 @@ def test_watch_prints_one_missing_line_per_gap(probe, as_json):
     else:
         assert [x for x in lines if "MISSING" in x] == ["pass 3-5  MISSING  no result received (3 pass(es))",
                                                          "pass 8  MISSING  no result received (1 pass(es))"]
+
+
+def _run_estimate(run: str, seq: int) -> DiagnosticArray:
+    arr = _estimate(seq)
+    arr.status[0].values.append(KeyValue(key="run_id", value=run))
+    return arr
+
+
+@pytest.mark.ros
+def test_watch_counts_missing_passes_per_run(probe):
+    """A restarted sync node numbers its passes from 1 in a new run: watch prints them (before, they were
+    hidden as seen, and a gap of thousands could be reported), and the passes missing at the start of the
+    new run are reported as that run's."""
+    out = io.StringIO()
+    node = WatchNode("/", as_json=True, out=out)
+    try:
+        for run, seq in (("aaaa", 1), ("aaaa", 2), ("aaaa", 3), ("bbbb", 1), ("bbbb", 2), ("bbbb", 2),
+                         ("cccc", 3), ("cccc", 4), ("aaaa", 3)):  # a repeated status of the first run
+            node._on_diag(_run_estimate(run, seq))
+            node.scenarios[seq] = "intact"
+            node._flush()
+    finally:
+        node.destroy_node()
+    recs = [json.loads(x) for x in out.getvalue().splitlines()]
+    got = [(r["run_id"], r.get("sequence", (r.get("first"), r.get("last")))) for r in recs]
+    assert got == [("aaaa", 1), ("aaaa", 2), ("aaaa", 3), ("bbbb", 1), ("bbbb", 2), ("cccc", (1, 2)), ("cccc", 3),
+                   ("cccc", 4)]
