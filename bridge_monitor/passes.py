@@ -39,6 +39,14 @@ dropped pass is reported at once with a reason naming the vehicle and the fault;
 remaining samples of that crossing are skipped and the next crossing is assembled normally. A new
 crossing starts when a vehicle's odometry falls back below ``bridge_start - margin`` (the
 simulator restarts the route for every pass).
+
+A vehicle's state (``State``) is decided on its rows, which lag its newest messages by its slowest
+channel: stamp gaps are therefore judged when the rows reach them, and live (with a wall clock) the
+rows of a vehicle that begins the next crossing while the last one still waits for a lagging vehicle
+are held (at most ``buffer`` s of stream time) and taken when the last one ends. Bounds, set by the
+sync node (None offline, where the bag bounds the input): ``max_rate`` samples per channel in one
+second of stream time (the rest of it is dropped and counted as ``flood``) and ``max_window`` s of
+stream time per window. Every pass carries the assembler's ``run_id``.
 """
 
 from __future__ import annotations
@@ -50,6 +58,7 @@ import re
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import IntEnum
 
 import numpy as np
 
@@ -58,7 +67,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation.pipeline import EstimatorConfig, crop_bounds, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
-from bridge_monitor.resampling import INTERPOLATION, Aligner
+from bridge_monitor.resampling import INTERPOLATION, Aligner, Row
 
 CHANNELS = ("imu", "laser", "odom")
 #: Default frame ids ({i} = vehicle number), as the simulator publishes them (``child``: odometry child frame).
@@ -73,7 +82,19 @@ _EXACT_NS = 2**53  # integer ns exact in float64 below this
 _CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
 _STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
 _PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
-_APPROACH, _ON, _DONE, _SKIP, _TAIL = 0, 1, 2, 3, 4
+
+
+class State(IntEnum):
+    """Where a vehicle is in a crossing (decided on its rows)."""
+
+    APPROACH = 0  # before its window: rows kept for the extension; enters at bridge_start - margin
+    ON = 1  # inside its window
+    DONE = 2  # finished its window (or past it from the last crossing): waits for its route's restart
+    SKIP = 3  # the rest of this crossing is not taken (the pass was dropped, or it joined inside the window)
+    TAIL = 4  # beyond the window's end, taking the exit extension
+
+
+_APPROACH, _ON, _DONE, _SKIP, _TAIL = State  # module names for the per-row comparisons
 _NS = 1_000_000_000
 _PENDING_GAPS = 16  # stamp gaps waiting for the rows of their vehicle (beyond: judged at once)
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
@@ -142,6 +163,46 @@ class _Channel:
         self.rate_n = 0  # samples received in it
 
 
+class _Window:
+    """A vehicle's rows of the crossing in progress, one list per channel (integer-ns stamps)."""
+
+    __slots__ = ("dist", "laser_range", "sf", "speed", "t")
+
+    def __init__(self):
+        self.t: list[int] = []
+        self.sf: list[float] = []
+        self.laser_range: list[float] = []
+        self.dist: list[float] = []
+        self.speed: list[float] = []
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def append(self, t: int, row: Row) -> None:
+        self.t.append(t)
+        self.sf.append(row.specific_force)
+        self.laser_range.append(row.laser_range)
+        self.dist.append(row.distance)
+        self.speed.append(row.speed)
+
+    def truncate(self, n: int) -> None:
+        for x in (self.t, self.sf, self.laser_range, self.dist, self.speed):
+            del x[n:]
+
+    def clear(self) -> None:
+        self.truncate(0)
+
+    def record(self, origin_ns: int) -> VehicleRecord:
+        """The rows as a VehicleRecord, stamps in seconds relative to ``origin_ns`` (exact float64)."""
+        return VehicleRecord(
+            stamps=ns_to_seconds(np.array(self.t, dtype=np.int64) - origin_ns),
+            specific_force=np.array(self.sf, dtype=np.float64),
+            laser_range=np.array(self.laser_range, dtype=np.float64),
+            distance=np.array(self.dist, dtype=np.float64),
+            speed=np.array(self.speed, dtype=np.float64),
+        )
+
+
 class _Vehicle:
     __slots__ = ("align", "backlog", "ch", "deferring", "done_seq", "end_ns", "frames", "index", "last_ns",
                  "pending_gaps", "pre", "prev_dist", "row_ns", "state", "stats", "tail_len", "win")
@@ -162,7 +223,7 @@ class _Vehicle:
         self.deferring = False
         self.tail_len = None  # rows up to the crop end, while the exit extension waits for vehicle 1's rows
         self.stats = VehicleStats()
-        self.win: list[list] = [[], [], [], [], []]  # stamps, sf, range, dist, speed
+        self.win = _Window()
         self.frames = {k: f.format(i=index) for k, f in frames.items()}
 
     def reset(self) -> None:
@@ -175,8 +236,7 @@ class _Vehicle:
         self.backlog.clear()
         self.deferring = False
         self.tail_len = None
-        for w in self.win:
-            w.clear()
+        self.win.clear()
 
 
 def _frames(frames: dict[str, str] | None) -> dict[str, str]:
@@ -380,11 +440,12 @@ class PassAssembler:
 
     def _flooded(self, v: _Vehicle, kind: str, ch: _Channel, last: int | None, t: int) -> bool:
         """More than ``max_rate`` samples received in one second of the channel's stream time (the second of the
-        newest stamp within ``stamp_jump`` of the stream; other stamps count to it, whatever they are): the rest
+        last stamp within ``stamp_jump`` of the stream, so a restart or a pause moves it; other stamps count to
+        it, whatever they are): the rest
         of that second is dropped and counted, with a notice, and the pass in progress is dropped; nothing of
         it is kept, so memory stays bounded."""
         sec = t // _NS
-        if last is None or (sec > ch.rate_sec and t - last <= self._jump_ns):
+        if last is None or (sec != ch.rate_sec and -self._jump_ns <= t - last <= self._jump_ns):
             if ch.rate_n > self.max_rate or (ch.period is not None and ch.period * ch.rate_n < _NS // 2):
                 ch.period = None  # learnt from a flood (shorter than the last second's rate): learnt again
             ch.rate_sec, ch.rate_n = sec, 0
@@ -543,14 +604,14 @@ class PassAssembler:
         while pending and pending[0][1] < t:
             self._judge_gap(v, *pending.pop(0))
 
-    def _row(self, v: _Vehicle, t: int, row: list) -> None:
+    def _row(self, v: _Vehicle, t: int, row: Row) -> None:
         if v.deferring:
             self._defer(v, t, row)
             return
         if v.pending_gaps and t > v.pending_gaps[0][1]:
             self._judge_pending(v, t)
         v.row_ns = t
-        dist = row[2]
+        dist = row.distance
         prev = v.prev_dist
         v.prev_dist = dist
         if (prev is None or dist < prev) and dist < self._lo and v.state in (_DONE, _SKIP, _APPROACH):
@@ -592,35 +653,34 @@ class PassAssembler:
                     u = next(u for u in self.vehicles if u.done_seq != self.sequence)
                     self._fault(u, self._unfinished(u))
                 v.state = _ON
-                for w in v.win:
-                    w.clear()
+                v.win.clear()
                 if not self._open:
                     self._open_pass(t)
                 if v.pre:  # the sample before the window and ``extension`` s before it
                     first = v.pre[-1][0] - self._ext_ns
                     for tp, rp in v.pre:
                         if tp >= first:
-                            self._append(v.win, tp, rp)
+                            v.win.append(tp, rp)
                 v.pre.clear()
         if jump is not None:
             self._event(v, jump)
         if v.state == _TAIL and t - v.end_ns > self._ext_ns and v.tail_len is None:
             self._done(v)
         elif v.state == _ON or v.state == _TAIL:
-            if t - v.win[0][0] > self._max_win_ns:
+            if t - v.win.t[0] > self._max_win_ns:
                 self._fault(v, f"window longer than max_window {self._max_win_ns / _NS:g} s at t={_s(t)} s "
                                f"(the convoy stopped on the bridge?)")
                 return
-            self._append(v.win, t, row)
+            v.win.append(t, row)
             if v.state == _ON and dist > self._hi:
                 v.state = _TAIL
                 v.end_ns = t
                 if self.extension == 0:
                     self._done(v)
                 elif not self._lead_ready():  # vehicle 1's rows lag: decide when they reach its crop start
-                    v.tail_len = len(v.win[0])
+                    v.tail_len = len(v.win)
                     self._undecided = True
-                elif not self._needs_tail(v, len(v.win[0])):
+                elif not self._needs_tail(v, len(v.win)):
                     self._done(v)
         elif v.state == _SKIP and dist > self._hi:
             v.state = _DONE
@@ -629,7 +689,7 @@ class PassAssembler:
 
     def _lead_ready(self) -> bool:
         """Vehicle 1's window reaches its crop start, which sets the estimator's clock (needs_exit_extension)."""
-        d = self.vehicles[0].win[3]
+        d = self.vehicles[0].win.dist
         return bool(d) and d[-1] >= self._crop_lo
 
     def _decide_tails(self) -> None:
@@ -641,22 +701,20 @@ class PassAssembler:
             if n is None:
                 continue
             u.tail_len = None
-            w = u.win
             if self._needs_tail(u, n):
-                n = bisect.bisect_right(w[0], u.end_ns + self._ext_ns)
-                if n == len(w[0]):
+                n = bisect.bisect_right(u.win.t, u.end_ns + self._ext_ns)
+                if n == len(u.win):
                     continue  # the extension is not complete yet: the TAIL rule ends it
-            for x in w:
-                del x[n:]
+            u.win.truncate(n)
             self._done(u)
 
     def _needs_tail(self, v: _Vehicle, n: int) -> bool:
         lead = self.vehicles[0]
-        if not lead.win[0]:
+        if not lead.win:
             return True  # vehicle 1 has no window: the pass fails anyway
         try:
             return needs_exit_extension(self.estimator_config, self.bridge_start, self.bridge_length,
-                                        lead.win[0], lead.win[3], v.win[0][:n], v.win[3][:n])
+                                        lead.win.t, lead.win.dist, v.win.t[:n], v.win.dist[:n])
         except ValueError:  # e.g. too few samples for the spline: the estimator refuses the pass
             return True
 
@@ -665,14 +723,6 @@ class PassAssembler:
         v.done_seq = self.sequence
         if self._open and all(u.done_seq == self.sequence for u in self.vehicles):
             self._complete()
-
-    @staticmethod
-    def _append(w: list, t: int, row: list) -> None:
-        w[0].append(t)
-        w[1].append(row[0])
-        w[2].append(row[1])
-        w[3].append(row[2])
-        w[4].append(row[3])
 
     def _defer(self, v: _Vehicle, t: int, row) -> None:
         """Hold a row of ``v``'s next crossing until the open pass ends; after ``buffer`` s of rows the
@@ -800,30 +850,19 @@ class PassAssembler:
             if u.state != _DONE and u.done_seq != self.sequence:
                 u.state = _SKIP
             u.tail_len = None
-            for w in u.win:
-                w.clear()
+            u.win.clear()
         self._replay()
 
     def _complete(self) -> None:
-        ends = [v.win[0][-1] for v in self.vehicles if v.win[0]]
-        lead = self.vehicles[0].win[0]
+        ends = [v.win.t[-1] for v in self.vehicles if v.win]
+        lead = self.vehicles[0].win.t
         # Stamps below 2**53 ns are exact as float seconds; larger ones (epoch time) are made relative to
         # a whole second before the pass, carried as the pass's stamp_origin_ns.
         origin = 0 if not ends or max(ends) < _EXACT_NS or not lead else lead[0] // _NS * _NS
         recs = []
         for v in self.vehicles:
-            w = v.win
-            recs.append(
-                VehicleRecord(
-                    stamps=ns_to_seconds(np.array(w[0], dtype=np.int64) - origin),
-                    specific_force=np.array(w[1], dtype=np.float64),
-                    laser_range=np.array(w[2], dtype=np.float64),
-                    distance=np.array(w[3], dtype=np.float64),
-                    speed=np.array(w[4], dtype=np.float64),
-                )
-            )
-            for x in w:
-                x.clear()
+            recs.append(v.win.record(origin))
+            v.win.clear()
         pd = PassData(tuple(recs), self.bridge_start, self.bridge_length, self.sequence, stamp_origin_ns=origin,
                       bridge_id=self.bridge_id, run_id=self.run_id)
         self.outcomes.append(PassOutcome(self.sequence, pd, bridge_id=self.bridge_id, run_id=self.run_id))

@@ -21,8 +21,18 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import NamedTuple
 
 AUX = ("laser", "odom")
+
+
+class Row(NamedTuple):
+    """One IMU sample of a vehicle with its other channels resampled at its stamp."""
+
+    specific_force: float  # m/s^2, +g at rest
+    laser_range: float  # m; +inf where the laser gave no return
+    distance: float  # m, tire-count distance in the route frame
+    speed: float  # m/s, odometry twist
 INTERPOLATION = ("cubic", "linear")
 
 
@@ -82,7 +92,7 @@ class Aligner:
                 self.dropped += 1
 
     def rows(self) -> tuple[list[tuple], list[str]]:
-        """Rows ``(t, (specific_force, range, distance, speed))`` ready now (every channel has a sample at
+        """Rows ``(t, Row)`` ready now (every channel has a sample at
         or after the IMU stamp), and the reasons of rows refused for a gap."""
         out, issues = [], []
         imu, laser, odom = self.imu, self.aux["laser"], self.aux["odom"]
@@ -92,7 +102,7 @@ class Aligner:
             t, sf = imu.popleft()
             if laser[-1][0] == t and odom[-1][0] == t:  # shared stamps: no interpolation
                 o = odom[-1]
-                out.append((t, (sf, laser[-1][1], o[1], o[2])))
+                out.append((t, Row(sf, laser[-1][1], o[1], o[2])))
                 while len(odom) > 1:
                     odom.popleft()
                 while len(laser) > keep:
@@ -109,7 +119,7 @@ class Aligner:
                 issues.append(f"{kind} gap of {gap / 1e6:.3f} ms around t={t / 1e9:.3f} s "
                               f"(max_gap {self.max_gap_ns / 1e6:g} ms): not resampled")
                 continue
-            out.append((t, (sf, r[0][0], o[0][0], o[0][1])))
+            out.append((t, Row(sf, r[0][0], o[0][0], o[0][1])))
         return out, issues
 
 

@@ -30,7 +30,11 @@
     stamp_jump: 1.0               # stamps this far behind/ahead: 4 in order = restart/pause, one alone refused [s]
     max_gap: 0.02                 # largest laser/odometry interval interpolated at an IMU stamp [s]
     laser_interpolation: cubic    # laser range at the IMU stamps: cubic | linear
-    buffer: 10.0                  # stream time buffered per channel while waiting for the others [s]
+    buffer: 10.0                  # stream time buffered per channel while waiting for the others, and rows of a
+                                  # vehicle's next crossing held while the last waits for a lagging topic [s]
+    max_rate: 5000.0              # most samples per channel in one second of stream time; the rest: flood [Hz]
+    max_window: 120.0             # longest crossing window (a convoy stopped on the bridge is refused) [s]
+    queue_depth: 10000            # KEEP_LAST depth of each sensor subscription
     convoy_id: ""                 # when set, frame ids must start with '<convoy_id>/'
     imu_topic: vehicle_{i}/imu    # per-vehicle topic and frame names, {i} = vehicle number
     laser_topic: vehicle_{i}/laser

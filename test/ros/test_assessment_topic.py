@@ -9,6 +9,7 @@ restarted one completes it without duplicates (the latched passes are re-estimat
 from __future__ import annotations
 
 import dataclasses
+import re
 import signal
 import sqlite3
 import time
@@ -58,7 +59,9 @@ def test_live_record_equals_offline_and_is_stored(probe, graph, offline, tmp_pat
         for s in subs:
             probe.destroy_subscription(s)
     pd, a = offline("support_fixed")
-    want = build_record(a, crossing(dataclasses.replace(pd, sequence=1), "b20"))
+    run = records[0].run_id  # the sync node's run (random at its start): the same for its three passes
+    assert re.fullmatch(r"[0-9a-f]{16}", run) and {r.run_id for r in records} == {run}, records
+    want = build_record(a, crossing(dataclasses.replace(pd, sequence=1, run_id=run), "b20"))
     assert records[0] == want  # every field, the exit stamp and the entry time included
     assert _stored(db) == records
     # passes 2 and 3 are the same simulated pass later in the stream: same result, shifted stamps

@@ -74,3 +74,14 @@ def test_a_window_longer_than_max_window_is_refused():
     assert [o.ok for o in out] == [False, False]
     assert all("window longer than max_window 2 s" in o.reason for o in out), [o.reason for o in out]
     assert [o.ok for o in PassAssembler(4, BS, BL, max_window=10.0).feed(s1 + s2)] == [True, True]
+
+
+def test_the_rate_bound_follows_restarts_and_pauses():
+    """A second run from stamp 0, then a pause of 30 s: the counted second follows the channel's stream, so
+    neither is taken for a flood (before the fix, every sample after the restart counted to the old second)."""
+    s1, s2 = _two_runs()
+    later = shift_stamps(synthetic_pass(seed=3), s2[-1][0] + 30 * 10**9)
+    asm = PassAssembler(4, BS, BL, max_rate=2000.0)
+    out = asm.feed(s1 + s1 + s2 + list(m.sensor_stream(later, clock=False)))
+    assert [o.ok for o in out] == [True, True, True, True], [o.reason for o in out]
+    assert all(s.flood == 0 for s in asm.stats())
