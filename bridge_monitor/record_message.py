@@ -10,7 +10,8 @@ interface package (docs/ros.md says why and gives the mapping):
   ``shape_<mode>_<point>`` (modes and points 1-based);
 - text fields are names of the form ``<key>=<value>`` with position NaN: ``method``, ``baseline``,
   ``baseline_id`` (empty for the sines), ``reason`` (empty when valid), ``vehicle_ids`` (a JSON list),
-  ``key_id`` and ``signature`` (empty when unsigned; optional when decoding: older messages lack them).
+  ``key_id`` and ``signature`` (empty when unsigned; optional when decoding: older messages lack them),
+  then ``run_id`` only when the record has one (optional when decoding).
 
 ``velocity`` and ``effort`` stay empty. Numbers are float64, so every value round-trips exactly.
 """
@@ -51,7 +52,7 @@ def _texts(r: AssessmentRecord) -> list[str]:
     vals = {"method": r.method, "baseline": r.baseline, "baseline_id": r.baseline_id or "",
             "reason": r.reason or "", "vehicle_ids": json.dumps(list(r.vehicle_ids)),
             "key_id": r.key_id or "", "signature": r.signature or ""}
-    return [f"{k}={vals[k]}" for k in TEXT_KEYS + SIGNATURE_KEYS]
+    return [f"{k}={vals[k]}" for k in TEXT_KEYS + SIGNATURE_KEYS] + ([f"run_id={r.run_id}"] if r.run_id else [])
 
 
 def _time(ns: int):
@@ -129,7 +130,8 @@ def from_message(msg) -> AssessmentRecord:
          "reason": texts["reason"] or None, "state": codes.get(nums.get("state_code")),
          "mac_mean": None if math.isnan(mac_mean) else mac_mean, "mac": mac,
          "positions_m": _series(nums, "position_"), "mode_shapes": shapes,
-         "key_id": texts.get("key_id") or None, "signature": texts.get("signature") or None}
+         "key_id": texts.get("key_id") or None, "signature": texts.get("signature") or None,
+         "run_id": texts.get("run_id", "")}
     return AssessmentRecord.from_dict(d, "assessment message")
 
 

@@ -12,7 +12,8 @@ and exactly ``v0`` when ``t0 == t`` (so a stream whose channels share stamps, th
 passes through bit for bit). A row is refused when the bracketing samples of a channel are more than
 ``max_gap_ns`` apart (a reason names the channel and the gap), and IMU samples before the first
 sample of another channel are skipped. Buffers are bounded: samples more than ``buffer_ns`` older
-than the channel's newest are dropped (a silent channel holds at most that much of the others).
+than the channel's newest are dropped (a silent channel holds at most that much of the others) and
+counted in ``overflow``, so that the caller can say so (rows are then missing).
 All stamps are integer nanoseconds.
 """
 
@@ -20,15 +21,25 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import NamedTuple
 
 AUX = ("laser", "odom")
+
+
+class Row(NamedTuple):
+    """One IMU sample of a vehicle with its other channels resampled at its stamp."""
+
+    specific_force: float  # m/s^2, +g at rest
+    laser_range: float  # m; +inf where the laser gave no return
+    distance: float  # m, tire-count distance in the route frame
+    speed: float  # m/s, odometry twist
 INTERPOLATION = ("cubic", "linear")
 
 
 class Aligner:
     """IMU-clocked rows of one vehicle: ``add`` samples, then take the ``rows`` that are ready."""
 
-    __slots__ = ("aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns")
+    __slots__ = ("aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns", "overflow")
 
     def __init__(self, max_gap_ns: int, buffer_ns: int, laser: str = "cubic"):
         if laser not in INTERPOLATION:
@@ -39,6 +50,7 @@ class Aligner:
         self.imu: deque = deque()  # (t, specific_force) waiting for both other channels to pass t
         self.aux = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
         self.dropped = 0  # IMU samples dropped unmatched (buffer overflow or before the other channels)
+        self.overflow = 0  # samples of any channel dropped at the buffer bound, never resampled
 
     def add(self, kind: str, t: int, value: float, speed: float | None = None) -> bool:
         """An imu (specific force), laser (range) or odom (distance, speed) sample; True when rows may be
@@ -75,11 +87,12 @@ class Aligner:
     def _bound(self, q: deque, newest: int, count: bool = False) -> None:
         while q[0][0] < newest - self.buffer_ns:
             q.popleft()
+            self.overflow += 1
             if count:
                 self.dropped += 1
 
     def rows(self) -> tuple[list[tuple], list[str]]:
-        """Rows ``(t, (specific_force, range, distance, speed))`` ready now (every channel has a sample at
+        """Rows ``(t, Row)`` ready now (every channel has a sample at
         or after the IMU stamp), and the reasons of rows refused for a gap."""
         out, issues = [], []
         imu, laser, odom = self.imu, self.aux["laser"], self.aux["odom"]
@@ -89,7 +102,7 @@ class Aligner:
             t, sf = imu.popleft()
             if laser[-1][0] == t and odom[-1][0] == t:  # shared stamps: no interpolation
                 o = odom[-1]
-                out.append((t, (sf, laser[-1][1], o[1], o[2])))
+                out.append((t, Row(sf, laser[-1][1], o[1], o[2])))
                 while len(odom) > 1:
                     odom.popleft()
                 while len(laser) > keep:
@@ -106,7 +119,7 @@ class Aligner:
                 issues.append(f"{kind} gap of {gap / 1e6:.3f} ms around t={t / 1e9:.3f} s "
                               f"(max_gap {self.max_gap_ns / 1e6:g} ms): not resampled")
                 continue
-            out.append((t, (sf, r[0][0], o[0][0], o[0][1])))
+            out.append((t, Row(sf, r[0][0], o[0][0], o[0][1])))
         return out, issues
 
 

@@ -3,10 +3,11 @@
 WAL journal, ``synchronous=FULL``, one writer (an exclusive ``flock`` on the database file, held
 while the writer is open), and every record committed in its own transaction: a process killed
 at any instant leaves the database readable with every record committed before the kill.
-``PRAGMA user_version`` holds the schema version; the writer upgrades a version 1 database (adds the
-signature columns), any other version is refused. Readers open the file read-only (``mode=ro``) and
-read versions 1 and 2. A writer given a ``Keyring`` refuses every record that does not verify under it
-(docs/security.md). docs/history.md describes the tables.
+``PRAGMA user_version`` holds the schema version; a database of another version is refused, except
+version 1 (before signatures and run ids), which the writer upgrades in one transaction (``key_id``,
+``signature`` and ``run_id`` columns: unsigned, '' for the records it has) and a reader reads as it
+is. Readers open the file read-only (``mode=ro``). A writer given a ``Keyring`` refuses every record
+that does not verify under it (docs/security.md). docs/history.md describes the tables.
 """
 
 from __future__ import annotations
@@ -23,11 +24,19 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.record import FORMAT, AssessmentRecord
 
 SCHEMA_VERSION = 2
-#: Older versions a reader reads and a writer upgrades.
-_UPGRADES = {1: "ALTER TABLE records ADD COLUMN key_id TEXT; ALTER TABLE records ADD COLUMN signature TEXT;"}
+_UPGRADABLE = 1  # version 1: no key_id, signature or run_id columns
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
-_SCHEMA = """
+_SAME_INDEX = """CREATE UNIQUE INDEX records_same ON records (run_id, bridge_id, entry_ns, exit_ns, sequence, method,
+    baseline, IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));"""
+#: Version 1 -> 2: signature columns and the run id (every record stored before has none: unsigned, ''), and
+#: the uniqueness that includes the run id.
+_UPGRADE = f"""ALTER TABLE records ADD COLUMN key_id TEXT;
+ALTER TABLE records ADD COLUMN signature TEXT;
+ALTER TABLE records ADD COLUMN run_id TEXT NOT NULL DEFAULT '';
+DROP INDEX records_same;
+{_SAME_INDEX}"""
+_SCHEMA = f"""
 CREATE TABLE records (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     bridge_id TEXT NOT NULL,
@@ -48,12 +57,12 @@ CREATE TABLE records (
     mode_shapes TEXT NOT NULL,
     stored_at TEXT NOT NULL,
     key_id TEXT,
-    signature TEXT
+    signature TEXT,
+    run_id TEXT NOT NULL DEFAULT ''
 );
 CREATE INDEX records_bridge_time ON records (bridge_id, exit_ns);
 CREATE INDEX records_time ON records (exit_ns);
-CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, baseline,
-                                             IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));
+{_SAME_INDEX}
 CREATE TABLE baselines (
     id TEXT PRIMARY KEY,
     name TEXT NOT NULL,
@@ -87,7 +96,7 @@ CREATE TABLE IF NOT EXISTS bags (
 _JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
 _FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
            "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes", "key_id",
-           "signature")
+           "signature", "run_id")
 
 
 def _error(path, what: str) -> InputError:
@@ -113,9 +122,9 @@ def _check_schema(conn: sqlite3.Connection, path) -> int:
     tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     if version == 0 and not tables:
         return 0
-    if (version != SCHEMA_VERSION and version not in _UPGRADES) or not {"records", "baselines", "alarms"} <= tables:
+    if version not in (SCHEMA_VERSION, _UPGRADABLE) or not {"records", "baselines", "alarms"} <= tables:
         raise _error(path, f"schema version {version} with tables {sorted(tables)}: not a history database "
-                           f"of version {' or '.join(map(str, [*_UPGRADES, SCHEMA_VERSION]))}")
+                           f"of version {_UPGRADABLE} or {SCHEMA_VERSION}")
     return version
 
 
@@ -132,7 +141,7 @@ def _now() -> str:
 
 
 def _record(row: sqlite3.Row, path) -> AssessmentRecord:
-    d = {k: row[k] if k in row.keys() else None for k in _FIELDS}  # a version 1 file has no signature columns
+    d = {k: row[k] for k in _FIELDS if k in row.keys()}  # a version-1 database has no key_id, signature, run_id
     try:
         for k in _JSON_FIELDS:
             d[k] = json.loads(d[k])
@@ -204,11 +213,9 @@ class HistoryWriter(_Queries):
             conn.execute("PRAGMA synchronous = FULL")
             conn.execute("PRAGMA busy_timeout = 5000")
             version = _check_schema(conn, self.path)
-            if version == 0:
-                conn.executescript(f"BEGIN IMMEDIATE; {_SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
-            elif version in _UPGRADES:
-                conn.executescript(f"BEGIN IMMEDIATE; {_UPGRADES[version]} PRAGMA user_version = {SCHEMA_VERSION}; "
-                                   "COMMIT;")
+            if version in (0, _UPGRADABLE):
+                script = _SCHEMA if version == 0 else _UPGRADE
+                conn.executescript(f"BEGIN IMMEDIATE; {script} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
             conn.executescript(f"BEGIN IMMEDIATE; {_BAGS_SCHEMA} COMMIT;")
         except sqlite3.Error as exc:
             raise _db_error(self.path, exc) from None
@@ -225,7 +232,7 @@ class HistoryWriter(_Queries):
 
     def append(self, record: AssessmentRecord) -> bool:
         """Store a record; False (nothing stored) when the same assessment of the same crossing is there
-        already: same bridge, times, sequence, method, baseline and result (a restarted estimator
+        already: same run, bridge, times, sequence, method, baseline and result (a restarted estimator
         re-estimates the latched passes; simulated passes that share stamps differ in their MAC)."""
         if self.keyring:
             v = self.keyring.verify(record)

@@ -45,13 +45,16 @@ SPECS = [
     Spec("clock", True, "record /clock too", read_only=True),
     Spec("results", True, "record bridge_monitor/assessment too (assess of the bag checks them)", read_only=True),
     qos_spec(),
+    Spec("queue_depth", graph_qos.SENSOR_DEPTH, "KEEP_LAST depth of each subscription (messages DDS holds for the "
+         "recorder while it writes)", 1, 1_000_000, read_only=True),
     Spec("scenario", "", "scenario name or YAML path stored in the bag's metadata (bridge geometry for assess)",
          read_only=True),
     Spec("bridge_start", -1.0, "bridge start [m] stored in the metadata; -1 = from scenario", -1.0, 1e6,
          read_only=True),
     Spec("bridge_length", -1.0, "bridge length [m] stored in the metadata; -1 = from scenario", -1.0, 1e6,
          read_only=True),
-    Spec("max_bag_size", 0, "split when the open file reaches this many bytes; 0 = never", 0, 2**62, read_only=True),
+    Spec("max_bag_size", 2**32, "split when the open file reaches this many bytes (bounds the file's in-memory "
+         "chunk index); 0 = never", 0, 2**62, read_only=True),
     Spec("max_bag_duration", 0.0, "split after this much message time [s]; 0 = never", 0.0, 1e9, read_only=True),
     Spec("timestamp", "header", "message log time: header (the message's stamp) or receive (node clock)",
          choices=("header", "receive"), read_only=True),
@@ -197,7 +200,8 @@ class Recorder:
         gets too: nothing is lost while a file is closed)."""
         if topic == record_message.TOPIC:
             return graph_qos.result_qos()
-        return graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else self.p["qos"])
+        return graph_qos.sensor_qos("reliable" if topic == messages.CLOCK_TOPIC else self.p["qos"],
+                                    self.p["queue_depth"])
 
     def _callback(self, topic: str):
         files = self.files
