@@ -75,7 +75,7 @@ def _flip_bit(value):
 
         return struct.unpack("<d", (struct.unpack("<Q", struct.pack("<d", value))[0] ^ 1).to_bytes(8, "little"))[0]
     if isinstance(value, str):
-        return value[:-1] + chr(ord(value[-1]) ^ 1)
+        return value[:-1] + chr(ord(value[-1]) ^ 1) if value else "0"  # an empty run id given one
     if isinstance(value, tuple):
         return (_flip_bit(value[0]), *value[1:])
     raise TypeError(value)
@@ -154,8 +154,11 @@ def test_version_1_database_is_read_and_upgraded(record, key, tmp_path):
     path = tmp_path / "v1.sqlite"
     with HistoryWriter(path) as w:
         w.append(record)
-    conn = sqlite3.connect(path)  # make it what a version 1 writer left: no signature columns
-    conn.executescript("ALTER TABLE records DROP COLUMN key_id; ALTER TABLE records DROP COLUMN signature; "
+    conn = sqlite3.connect(path)  # make it what a version 1 writer left: no signature or run id columns
+    conn.executescript("DROP INDEX records_same; ALTER TABLE records DROP COLUMN key_id; "
+                       "ALTER TABLE records DROP COLUMN signature; ALTER TABLE records DROP COLUMN run_id; "
+                       "CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, "
+                       "baseline, IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, '')); "
                        "PRAGMA user_version = 1;")
     conn.close()
     with HistoryReader(path) as db:

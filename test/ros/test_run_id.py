@@ -82,11 +82,12 @@ def test_history_keeps_the_same_sequence_of_two_runs(tmp_path):
 
 
 def _version_1_database(path, record: AssessmentRecord) -> None:
-    """A history database as version 1 wrote it: no run_id column, the old unique index."""
+    """A history database as version 1 wrote it: no key_id, signature or run_id column, the old unique index."""
     with HistoryWriter(path) as w:
         w.append(record)
     conn = sqlite3.connect(path)
     conn.executescript("""BEGIN; DROP INDEX records_same; ALTER TABLE records DROP COLUMN run_id;
+        ALTER TABLE records DROP COLUMN key_id; ALTER TABLE records DROP COLUMN signature;
         CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, baseline,
             IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));
         PRAGMA user_version = 1; COMMIT;""")
