@@ -75,11 +75,6 @@ def _align(pos: int, n: int) -> int:
     return ((pos - 4 + n - 1) & ~(n - 1)) + 4
 
 
-def _string_end(pos: int, s: str) -> int:
-    """Offset after a CDR string (uint32 length incl. NUL, bytes, NUL) starting at aligned ``pos``."""
-    return pos + 4 + len(s.encode()) + 1
-
-
 def _stamp(stamp_ns: int) -> bytes:
     sec, nsec = divmod(int(stamp_ns), _NS)
     if not -_INT32_MAX - 1 <= sec <= _INT32_MAX:

@@ -18,11 +18,6 @@ def ns_to_seconds(ns):
     return np.asarray(ns, dtype=np.int64) / 1e9
 
 
-def stamp_to_ns(sec: int, nanosec: int) -> int:
-    """A ROS ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return int(sec) * 1_000_000_000 + int(nanosec)
-
-
 @dataclass(frozen=True)
 class VehicleRecord:
     """What one monitoring vehicle's sensors give over a pass.

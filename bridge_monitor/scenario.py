@@ -576,14 +576,3 @@ def load_scenario(
         tree.setdefault("name", path.stem)
     _apply_overrides(tree, overrides)
     return Scenario(tree)
-
-
-def schema_table() -> list[tuple[str, str, str, str]]:
-    """(key, default, unit, description) rows for the README."""
-    rows = [("name", "'intact'", "-", "scenario name, carried into reports and bags")]
-    for k in SCHEMA:
-        rows.append((k.path, repr(k.default), k.unit, k.doc))
-    rows.append(("bridge.damage", "[]", "-", "list of damages, see below"))
-    rows.append(("road.profile", "'GD1'", "-", "EG1..ST3, smooth, {alpha, eta, xi, seed} or {amplitude, wavelength}"))
-    return rows
-

@@ -52,5 +52,4 @@
     threshold: 0.985              # mean MAC below this: state "deviates" (WARN diagnostic)
     bridge_id: bridge             # bridge id of passes that name none (the route's only bridge)
     history: ""                   # SQLite history database of every assessment record; "" = none (docs/history.md)
-    qos: reliable                 # declared for uniformity; the pass topic is always reliable
     use_sim_time: true

@@ -8,7 +8,7 @@ from bridge_monitor.errors import BridgeMonitorError
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "watch",
-        help="live view of a running graph's bridge_monitor/mac and /diagnostics",
+        help="live view of a running graph's passes (MAC per mode, dropped passes) from /diagnostics",
         description="Print one line per pass (scenario, MAC per mode, mean, state) or per dropped pass "
         "(vehicle, reason) for the graph in NAMESPACE. Uses ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE.",
     )

@@ -112,7 +112,7 @@ class EstimatorConfig:
 
     @classmethod
     def from_mapping(cls, values: dict | None) -> EstimatorConfig:
-        """From a plain dict (e.g. a scenario's ``estimation`` section); unknown keys are an error."""
+        """From a plain dict (e.g. parsed JSON or YAML); unknown keys are an error."""
         values = dict(values or {})
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)

@@ -10,7 +10,6 @@ says where it stopped and exits 2. Services ``~/pause``, ``~/resume``, ``~/toggl
 
 from __future__ import annotations
 
-import importlib
 import re
 import sys
 import threading
@@ -20,8 +19,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import Trigger
 
 from bridge_monitor import messages
+from bridge_monitor.pacing import Pacer
 from bridge_monitor.ros import qos as graph_qos
-from bridge_monitor.ros.params import Spec, StartupError, declare, guard, run_main, usage
+from bridge_monitor.ros.message_types import message_class
+from bridge_monitor.ros.params import Spec, StartupError, declare, guard, usage
+from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.rosbag_io import UnknownMessageTypeError, open_bag
 
 EXE = "bag_replay"
@@ -71,31 +73,6 @@ HELP = usage(
 )
 
 
-def message_class(msgtype: str):
-    """'pkg/msg/Name' -> the rclpy message class; UnknownMessageTypeError (one line) when it cannot be.
-
-    The name is looked up in the rosbags typestore of ROS 2 Jazzy (which holds the standard interfaces
-    and every type this project publishes) first; only a name found there selects an interface package
-    to take the class from, so a bag cannot make this process import a module of its choosing (a bag
-    whose type is ``this/msg/String`` used to import the installed module ``this``)."""
-    known = messages.TYPESTORE.types
-    parts = msgtype.split("/") if isinstance(msgtype, str) else []
-    if len(parts) != 3 or parts[1] != "msg" or msgtype not in known:
-        shown = msgtype if isinstance(msgtype, str) and len(msgtype) <= 200 else f"{str(msgtype)[:200]}..."
-        raise UnknownMessageTypeError(
-            f"message type {shown} is not installed here (not a ROS 2 Jazzy type of the typestore), "
-            "cannot replay it (leave its topic out with topics:=...)"
-        )
-    pkg, _, name = next(k for k in known if k == msgtype).split("/")  # the typestore's own string
-    try:
-        cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ImportError, AttributeError):
-        raise UnknownMessageTypeError(f"message type {msgtype} is not installed for rclpy, cannot replay it") from None
-    if not hasattr(cls, "_TYPE_SUPPORT"):  # rosidl-generated classes only
-        raise UnknownMessageTypeError(f"{pkg}.msg.{name} is not a ROS message class, cannot replay it")
-    return cls
-
-
 def _profile(q) -> QoSProfile:
     """rosbags Qos -> rclpy QoSProfile (reliability, durability, history, depth)."""
     rel = {1: ReliabilityPolicy.RELIABLE, 2: ReliabilityPolicy.BEST_EFFORT}.get(q.reliability.value)
@@ -126,7 +103,7 @@ class BagReplay:
         self.node = node = Node("bag_replay")
         p = declare(node, SPECS)
         self.p = p
-        self.rate = p["rate"]
+        self.pacer = Pacer(p["rate"])
         self.bag = open_bag(p["bag"])
         bag = self.bag
         if p["vehicle_count"]:
@@ -165,14 +142,13 @@ class BagReplay:
         self._cache = None  # preloaded messages (see _messages)
         self.started = None  # wall time of the round's first message
         self.runner = None  # set by main(): the playback loop hands it the time between messages
-        self.anchor = None  # (wall, bag ns) pair that maps bag time to wall time
         for name, fn in (("pause", self._pause), ("resume", self._resume), ("toggle_paused", self._toggle)):
             node.create_service(Trigger, f"~/{name}", fn)
         guard(node, SPECS, self._apply)
         self.published = 0
         node.get_logger().info(
             f"bag {bag.path}: {len(selected)} topics, {bag.message_count} messages, "
-            f"{(bag.end_ns - bag.start_ns) / 1e9:.3f} s, rate {self.rate:g}"
+            f"{(bag.end_ns - bag.start_ns) / 1e9:.3f} s, rate {self.pacer.rate:g}"
             + (", paused" if self.paused.is_set() else "")
         )
 
@@ -182,7 +158,7 @@ class BagReplay:
         if paused:
             self.paused.set()
         else:
-            self.anchor = None  # re-anchor timing at the next message
+            self.pacer.rebase()  # re-anchor timing at the next message
             self.paused.clear()
         state = "paused" if paused else "playing"
         if was != paused:
@@ -203,8 +179,7 @@ class BagReplay:
 
     def _apply(self, changes):
         if "rate" in changes:
-            self.rate = float(changes["rate"])
-            self.anchor = None
+            self.pacer.set_rate(changes["rate"])
         return None
 
     # --- playback -----------------------------------------------------------------------------
@@ -306,7 +281,8 @@ class BagReplay:
         period = self.p["progress_period"]
         next_log = time.monotonic() + period
         total = sum(self.bag.counts.get(t, 0) for t in self.selected)
-        self.anchor = self.started = None
+        self.started = None
+        self.pacer.rebase()
         log = self.node.get_logger()
         monotonic = time.monotonic
         stamps = 0
@@ -324,11 +300,8 @@ class BagReplay:
                         if self.runner.stopped:
                             return count, first, last
                         continue
-                    if self.anchor is None:
-                        self.anchor = (monotonic(), t)
-                    wall, origin = self.anchor
-                    delay = wall + (t - origin) / (self.rate * 1e9) - monotonic()
-                    if delay <= 0.0005:
+                    delay = self.pacer.delay(t)
+                    if delay <= 0.0:
                         break
                     self._wait(delay)
                 if clock_pub is not None and (last_clock is None or t - last_clock >= clock_step):
@@ -351,19 +324,13 @@ class BagReplay:
         return count, first, last
 
 
+def _play(replay: BagReplay, runner) -> int:
+    replay.runner = runner
+    return replay.play()
+
+
 def main(argv: list[str] | None = None) -> int:
-    holder = {}
-
-    def make():
-        holder["r"] = BagReplay()
-        return holder["r"].node
-
-    def spin(node, runner):
-        replay = holder["r"]
-        replay.runner = runner
-        return replay.play()
-
-    return run_main(EXE, make, HELP, argv, spin=spin)
+    return run_main(EXE, BagReplay, HELP, argv, spin=_play)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from bridge_monitor.record import DEFAULT_BRIDGE_ID
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import OK, Diagnostics, level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.ros.watch import level_of_error
 
 
@@ -217,7 +218,7 @@ HELP = P.usage("dashboard", "Serve a read-only web page of the MAC trend, shapes
 
 
 def main(argv: list[str] | None = None) -> int:
-    return P.run_main("dashboard", DashboardNode, HELP, argv)
+    return run_main("dashboard", DashboardNode, HELP, argv)
 
 
 if __name__ == "__main__":

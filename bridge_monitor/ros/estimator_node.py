@@ -26,6 +26,7 @@ from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
+from bridge_monitor.ros.runtime import run_main
 
 
 def _baseline_file(path: str) -> str | None:
@@ -76,7 +77,6 @@ SPECS = [
            read_only=True, check=_bridge_id),
     P.Spec("history", "", "history database (SQLite) to add every assessment record to; empty: none "
            "(docs/history.md)", read_only=True, check=_history_file),
-    P.qos_spec(),
 ]
 
 TOPICS = """  sub bridge_monitor/pass (std_msgs/Float64MultiArray)
@@ -264,7 +264,7 @@ HELP = P.usage("estimator", "Estimate mode shapes and MAC from each assembled co
 
 
 def main(argv: list[str] | None = None) -> int:
-    return P.run_main("estimator", EstimatorNode, HELP, argv)
+    return run_main("estimator", EstimatorNode, HELP, argv)
 
 
 if __name__ == "__main__":

@@ -1,16 +1,16 @@
-"""Declared parameters with descriptors, start-up validation and runtime set-parameter checks.
+"""Declared parameters: descriptors, start-up checks, runtime set-parameter checks, usage text.
 
 A node lists its parameters as ``Spec`` rows; ``declare`` declares them with a
-ParameterDescriptor (description, Integer/FloatingPointRange, read_only) and checks the
-start-up values, raising ``StartupError`` with a one-line message. ``guard`` installs a
-set-parameters callback that refuses invalid values with a reason. ``run_main`` is the common
-``main()``: --help, rclpy init, one-line errors with exit code 2, clean SIGINT/SIGTERM.
+ParameterDescriptor (description, Integer/FloatingPointRange, read_only), checks the start-up
+values and refuses parameters given to the node that it does not declare (a typo such as
+``bridge_lenght``), raising ``StartupError`` with a one-line message. ``guard`` installs a
+set-parameters callback that refuses invalid values with a reason. The process around the node
+(init, executor, signals, exit codes) is ``bridge_monitor.ros.runtime``.
 """
 
 from __future__ import annotations
 
-import os
-import sys
+import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -18,13 +18,11 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
-from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.ros.runtime import StartupError, constructing
+
+__all__ = ["QOS_CHOICES", "Spec", "StartupError", "declare", "guard", "qos_spec", "unknown_parameters", "usage"]
 
 QOS_CHOICES = ("reliable", "sensor_data")
-
-
-class StartupError(BridgeMonitorError):
-    """A parameter or input that makes the node unable to start (one line, exit code 2)."""
 
 
 @dataclass(frozen=True)
@@ -67,15 +65,18 @@ def qos_spec() -> Spec:
     )
 
 
-#: Nodes whose parameters were declared by a constructor that has not returned yet (run_main destroys
-#: them when the constructor raises, before rclpy shuts down, rather than leaving them to the garbage
-#: collector at interpreter exit).
-_UNDER_CONSTRUCTION: list = []
+#: Parameters rclpy reads from the overrides itself, which a node need not declare.
+RCLPY_PREFIXES = ("qos_overrides.",)
 
 
 def declare(node, specs: list[Spec]) -> dict[str, Any]:
-    """Declare every parameter and return the start-up values; StartupError when one is bad."""
-    _UNDER_CONSTRUCTION.append(node)
+    """Declare every parameter and return the start-up values; StartupError when one is bad or
+    when the node was given a parameter (``-p``, ``--params-file``) that is not in ``specs``."""
+    constructing(node)
+    given = node._parameter_overrides  # rclpy's -p/--params-file values meant for this node (no public getter)
+    why = unknown_parameters(given, [s.name for s in specs] + list(_declared_by_rclpy(node)), node.get_name())
+    if why:
+        raise StartupError(why)
     values = {}
     for s in specs:
         try:
@@ -112,18 +113,28 @@ def guard(node, specs: list[Spec], apply: Callable[[dict[str, Any]], str | None]
     node.add_on_set_parameters_callback(on_set)
 
 
+def _declared_by_rclpy(node) -> list[str]:
+    """Parameters the node's constructor declared (use_sim_time, start_type_description_service)."""
+    return [name for name in ("use_sim_time", "start_type_description_service") if node.has_parameter(name)]
+
+
+def unknown_parameters(given, declared: list[str], node_name: str) -> str | None:
+    """One line naming every given parameter that is not declared (with the close declared name), or None."""
+    unknown = sorted(n for n in given if n not in declared and not n.startswith(RCLPY_PREFIXES))
+    if not unknown:
+        return None
+    parts = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, declared, n=1)
+        parts.append(name + (f" (did you mean {close[0]}?)" if close else ""))
+    noun, it = ("parameter", "it") if len(unknown) == 1 else ("parameters", "them")
+    return f"unknown {noun} {', '.join(parts)}: {node_name} does not declare {it} (--help lists its parameters)"
+
+
 def _reason(exc: BaseException, name: str) -> str:
     text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
     text = text.split("Reason: ", 1)[-1]
     return text.removesuffix(f": {name}")
-
-
-def wants_help(argv: list[str]) -> bool:
-    """--help / -h given before any --ros-args section."""
-    args = argv[1:]
-    if "--ros-args" in args:
-        args = args[: args.index("--ros-args")]
-    return "-h" in args or "--help" in args
 
 
 def usage(exe: str, summary: str, specs: list[Spec], topics: str) -> str:
@@ -148,97 +159,3 @@ def usage(exe: str, summary: str, specs: list[Spec], topics: str) -> str:
         lines.append(f"  {s.name} (default {default}{extra}{ro}): {s.description}")
     lines.append("  use_sim_time (default False): follow /clock")
     return "\n".join(lines)
-
-
-class Runner:
-    """Stop flag set by SIGINT/SIGTERM, and event handling that returns to Python regularly.
-
-    rclpy's own signal handlers do not wake an EventsExecutor here, so the nodes install plain
-    Python handlers and spin in slices of ``slice_s`` (events are handled in C++ meanwhile).
-    """
-
-    def __init__(self, executor):
-        from rclpy.task import Future
-
-        self.executor = executor
-        self.stopped = False
-        self._never = Future()
-
-    def stop(self, *_):
-        self.stopped = True
-
-    def spin_for(self, seconds: float) -> None:
-        """Handle events for ``seconds`` (0: only what is ready)."""
-        if seconds <= 0:
-            self.executor.spin_once(timeout_sec=0)
-        else:
-            self.executor.spin_until_future_complete(self._never, timeout_sec=seconds)
-
-    def spin(self, slice_s: float = 0.25) -> None:
-        while not self.stopped:
-            self.spin_for(slice_s)
-
-
-def run_main(exe: str, make_node: Callable[[], Any], help_text: str, argv: list[str] | None = None, spin=None) -> int:
-    """Shared ``main``: --help, init, build the node, spin (EventsExecutor), clean shutdown.
-
-    ``make_node()`` raises StartupError/BridgeMonitorError for bad parameters or inputs: one
-    line on stderr, exit code 2. SIGINT and SIGTERM end the spin: exit 0.
-    ``spin(node, runner)`` replaces the default ``runner.spin()`` and returns the exit code.
-    """
-    import faulthandler
-    import signal
-
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    argv = list(sys.argv if argv is None else argv)
-    if wants_help(argv):
-        print(help_text)
-        return 0
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    # BRIDGE_MONITOR_EXECUTOR=single: rclpy's default executor, for the benchmark's comparison
-    if os.environ.get("BRIDGE_MONITOR_EXECUTOR", "events") == "single":
-        from rclpy.executors import SingleThreadedExecutor
-
-        executor = SingleThreadedExecutor()
-    else:
-        executor = EventsExecutor()
-    runner = Runner(executor)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, runner.stop)
-    node = None
-    code = 0
-    try:
-        try:
-            node = make_node()
-        finally:
-            unfinished, _UNDER_CONSTRUCTION[:] = list(_UNDER_CONSTRUCTION), []
-            if node is None:  # the constructor raised: destroy its node now, not at exit after rclpy's shutdown
-                for n in unfinished:
-                    try:
-                        n.destroy_node()
-                    except Exception:  # the start-up error is what the user must see
-                        pass
-        executor.add_node(node)
-        if spin is None:
-            runner.spin()
-        else:
-            code = int(spin(node, runner) or 0)
-    except KeyboardInterrupt:
-        code = 0
-    except BridgeMonitorError as exc:
-        print(f"{exe}: error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-        # A refused start has nothing to save: should DDS teardown ever hang (seen once in a CI run, not
-        # reproduced in 440 starts), dump the threads' stacks and exit after 20 s rather than never.
-        faulthandler.dump_traceback_later(20, exit=True)
-    finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):  # already stopping: a second signal must not kill us
-            signal.signal(sig, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-    return code

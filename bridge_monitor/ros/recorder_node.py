@@ -13,23 +13,20 @@ A crash of the publishers does nothing to the bag: the recorder keeps recording.
 
 from __future__ import annotations
 
-import shutil
 import struct
 import sys
 import time
 from pathlib import Path
 
-import yaml
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 
 from bridge_monitor import messages
 from bridge_monitor.ros import qos as graph_qos
-from bridge_monitor.ros.bag_replay_node import message_class
-from bridge_monitor.ros.params import Spec, StartupError, declare, qos_spec, run_main, usage
+from bridge_monitor.ros.message_types import message_class
+from bridge_monitor.ros.params import Spec, StartupError, declare, qos_spec, usage
+from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.rosbag_io import writer as bagw
-from bridge_monitor.rosbag_io.repair import write_custom_data
+from bridge_monitor.rosbag_io.split_writer import BagFiles
 
 EXE = "recorder"
 
@@ -64,81 +61,6 @@ HELP = usage(
 )
 
 _STAMP = struct.Struct("<iI")
-
-
-class BagFiles:
-    """A bag directory written file by file; ``metadata.yaml`` always lists the closed files."""
-
-    def __init__(self, path: Path, custom: dict[str, str], topics: list[tuple[str, str, object]]):
-        self.path, self.custom, self.topics = path, custom, topics
-        self.name = path.name
-        self.index = -1
-        self.closed: list[dict] = []  # metadata of the closed files
-        self.writer = None
-        self.conns = {}
-        self.first_ns = None
-        self.count = 0
-        path.mkdir(parents=True)
-        write_custom_data(path, custom)  # the geometry survives a kill before the first metadata.yaml
-
-    def open_next(self) -> None:
-        self.index += 1
-        w = Writer(self.path / f"{self.name}_{self.index}", version=9, storage_plugin=StoragePlugin.MCAP)
-        w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        for k, v in self.custom.items():
-            w.set_custom_data(k, v)
-        w.open()
-        self.conns = {
-            topic: w.add_connection(topic, typ, typestore=messages.TYPESTORE, offered_qos_profiles=[q])
-            for topic, typ, q in self.topics
-        }
-        self.writer, self.first_ns, self.count = w, None, 0
-
-    def write(self, topic: str, t: int, data: bytes) -> None:
-        if self.first_ns is None:
-            self.first_ns = t
-        self.writer.write(self.conns[topic], t, data)
-        self.count += 1
-
-    def size(self) -> int:
-        return self.writer.storage.bio.tell() if self.writer and self.writer.storage else 0
-
-    def close_current(self) -> None:
-        w, self.writer = self.writer, None
-        if w is None:
-            return
-        w.close()
-        sub = self.path / f"{self.name}_{self.index}"
-        bagw.add_crcs(sub / f"{sub.name}.mcap")  # rosbags writes every CRC as 0
-        meta = yaml.safe_load((sub / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        (sub / f"{sub.name}.mcap").replace(self.path / f"{sub.name}.mcap")
-        shutil.rmtree(sub)
-        self.closed.append(meta)
-        self._write_metadata()
-
-    def _write_metadata(self) -> None:
-        """One metadata.yaml for every closed file (rosbag2's multi-file layout)."""
-        if not self.closed:
-            return
-        info = dict(self.closed[0])
-        starts = [m["starting_time"]["nanoseconds_since_epoch"] for m in self.closed]
-        ends = [s + m["duration"]["nanoseconds"] for s, m in zip(starts, self.closed, strict=True)]
-        info["relative_file_paths"] = [m["relative_file_paths"][0] for m in self.closed]
-        info["files"] = [m["files"][0] for m in self.closed]
-        info["starting_time"] = {"nanoseconds_since_epoch": min(starts)}
-        info["duration"] = {"nanoseconds": max(ends) - min(starts)}
-        info["message_count"] = sum(m["message_count"] for m in self.closed)
-        counts: dict[str, int] = {}
-        for m in self.closed:
-            for t in m["topics_with_message_count"]:
-                counts[t["topic_metadata"]["name"]] = counts.get(t["topic_metadata"]["name"], 0) + t["message_count"]
-        topics = []
-        for t in self.closed[0]["topics_with_message_count"]:
-            topics.append({**t, "message_count": counts[t["topic_metadata"]["name"]]})
-        info["topics_with_message_count"] = topics
-        tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=True))
-        tmp.replace(self.path / "metadata.yaml")
 
 
 class Recorder:
@@ -222,28 +144,23 @@ class Recorder:
         )
 
 
+def _record(rec: Recorder, runner) -> int:
+    """Record until SIGINT/SIGTERM, take what DDS has delivered already (at most 2 s), close the bag."""
+    try:
+        runner.spin()
+        drain_until = time.monotonic() + 2.0
+        while time.monotonic() < drain_until:
+            before = rec.received
+            runner.spin_for(0.1)
+            if rec.received == before:
+                break
+    finally:
+        rec.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    holder = {}
-
-    def make():
-        holder["r"] = Recorder()
-        return holder["r"].node
-
-    def spin(node, runner):
-        rec = holder["r"]
-        try:
-            runner.spin()  # until SIGINT / SIGTERM
-            drain_until = time.monotonic() + 2.0  # take what DDS has delivered already, then close
-            while time.monotonic() < drain_until:
-                before = rec.received
-                runner.spin_for(0.1)
-                if rec.received == before:
-                    break
-        finally:
-            rec.close()
-        return 0
-
-    return run_main(EXE, make, HELP, argv, spin=spin)
+    return run_main(EXE, Recorder, HELP, argv, spin=_record)
 
 
 if __name__ == "__main__":

@@ -27,10 +27,12 @@ from sensor_msgs.msg import Imu, Range
 
 from bridge_monitor import messages
 from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.pacing import Pacer
 from bridge_monitor.passes import crossing_bounds_ns, shift_stamps
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import OK, Diagnostics
 from bridge_monitor.ros.qos import clock_qos, sensor_qos
+from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.sensor_timing import emulate, timed_stream
 
 SPECS = [
@@ -94,8 +96,7 @@ class SimulatorNode(Node):
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         P.guard(self, SPECS, self._apply)
-        self.rate = float(self.values["rate_factor"])
-        self._rebase = True
+        self.pacer = Pacer(self.values["rate_factor"])
         qos = sensor_qos(self.values["qos"])
         pd = self.runs[0][1]
         self.pubs = {}
@@ -112,7 +113,7 @@ class SimulatorNode(Node):
         names = ", ".join(n for n, _, _ in self.runs)
         self.get_logger().info(
             f"simulated {names}: {pd.vehicle_count} vehicles, bridge [{pd.bridge_start}, "
-            f"{pd.bridge_end}] m; rate_factor {self.rate}, passes {self.values['passes']}"
+            f"{pd.bridge_end}] m; rate_factor {self.pacer.rate}, passes {self.values['passes']}"
         )
 
     def _report(self) -> None:
@@ -121,14 +122,13 @@ class SimulatorNode(Node):
 
     def _apply(self, changes: dict) -> None:
         if "rate_factor" in changes:
-            self.rate = float(changes["rate_factor"])
-            self._rebase = True
+            self.pacer.set_rate(changes["rate_factor"])
         if "passes" in changes:
             self.values["passes"] = changes["passes"]
         if "pause_between_passes" in changes:
             self.values["pause_between_passes"] = changes["pause_between_passes"]
 
-    # --- publishing (main thread; the executor spins in another thread for parameter services) ---
+    # --- publishing (main thread; parameter services are served while it waits, through self.runner) ---
     def _wait_for_subscribers(self, ok) -> bool:
         need = self.values["min_subscribers"]
         if need <= 0:
@@ -142,13 +142,8 @@ class SimulatorNode(Node):
         return False
 
     def _pace(self, t: int) -> None:
-        if self._rebase:
-            self._rebase = False
-            self._w0, self._t0 = time.monotonic(), t
-        if self.rate > 0:
-            ahead = self._w0 + (t - self._t0) / 1e9 / self.rate - time.monotonic()
-            if ahead > 0.001:
-                self.runner.spin_for(ahead)  # serve parameter services while waiting
+        runner = self.runner
+        self.pacer.wait_until_due(t, runner.spin_for, lambda: runner.stopped)  # serves parameter services
 
     def _pass_stream(self, k: int, cursor: int):
         """(scenario name, pass, message stream, first and last stamp) of pass ``k`` starting at ``cursor``."""
@@ -190,7 +185,7 @@ class SimulatorNode(Node):
                 if not n & 1023:
                     if not ok():
                         return 0
-                    if self.rate == 0:
+                    if self.pacer.rate == 0:
                         self.runner.spin_for(0)
             dt = time.monotonic() - w_start
             rate = n / dt if dt > 0 else float("inf")
@@ -242,7 +237,7 @@ HELP = P.usage("simulator", "Publish simulated convoy crossings as the vehicles'
 
 
 def main(argv: list[str] | None = None) -> int:
-    return P.run_main("simulator", SimulatorNode, HELP, argv, spin=_spin)
+    return run_main("simulator", SimulatorNode, HELP, argv, spin=_spin)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from bridge_monitor.resampling import INTERPOLATION
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, sensor_qos
+from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.route_passes import RouteAssembler
 
 CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
@@ -287,7 +288,7 @@ HELP = P.usage("sync", "Assemble complete convoy crossings from the vehicles' se
 
 
 def main(argv: list[str] | None = None) -> int:
-    return P.run_main("sync", SyncNode, HELP, argv)
+    return run_main("sync", SyncNode, HELP, argv)
 
 
 if __name__ == "__main__":

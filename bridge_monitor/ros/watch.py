@@ -1,4 +1,4 @@
-"""A dashboard: subscribes to ``bridge_monitor/mac`` and ``/diagnostics`` of one graph and prints
+"""A terminal dashboard: subscribes to ``/diagnostics`` of one graph and prints
 one line per pass (scenario, MAC per mode, mean, state) or per dropped pass (vehicle, reason).
 
 Used by ``bridge-monitor watch`` and by the demo's fourth process. /diagnostics is shared by all
@@ -13,10 +13,9 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from std_msgs.msg import Float64
 
 from bridge_monitor.ros.diagnostics import ERROR, level_of, values_of
-from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+from bridge_monitor.ros.qos import diagnostics_qos
 
 
 def _node_namespace(status_name: str) -> tuple[str, str]:
@@ -104,18 +103,12 @@ class WatchNode(Node):
         self.as_json = as_json
         self.out = out or sys.stdout
         self.scenarios: dict = {}  # sequence key -> scenario name
-        self.macs: list[float] = []  # values seen on bridge_monitor/mac
         self.lines = 0
         self.last_sequence: int | None = None  # highest pass sequence printed (gaps are reported)
         self._seen: dict = {}  # (kind, sequence key) -> None, oldest first
         self._pending: list[tuple[float, str, object, dict]] = []  # lines waiting for their scenario name
         self.create_timer(0.2, self._flush)
-        self.create_subscription(Float64, "bridge_monitor/mac", self._on_mac, result_qos())
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
-
-    def _on_mac(self, msg: Float64) -> None:
-        self.macs.append(msg.data)
-        del self.macs[:-_MAX_REMEMBERED]
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -209,36 +202,25 @@ def level_of_error() -> int:
     return ERROR[0] if isinstance(ERROR, (bytes, bytearray)) else int(ERROR)
 
 
+def _until(count: int, timeout: float):
+    """The watch loop: until ``count`` pass lines (0 = forever), ``timeout`` s (0 = none) or a signal;
+    exit code 1 when the timeout expired first."""
+
+    def spin(node: WatchNode, runner) -> int:
+        end = time.monotonic() + timeout if timeout > 0 else None
+        while not runner.stopped and not (count and node.lines >= count):
+            if end is not None and time.monotonic() > end:
+                return 1
+            runner.spin_for(0.1)
+        return 0
+
+    return spin
+
+
 def run(namespace: str = "/", count: int = 0, timeout: float = 0.0, as_json: bool = False) -> int:
     """Watch until ``count`` pass lines (0 = forever), ``timeout`` s (0 = none), or SIGINT/SIGTERM.
     Returns 0, or 1 when the timeout expired before ``count`` lines."""
-    import signal
+    from bridge_monitor.ros.runtime import run_main
 
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from bridge_monitor.ros.params import Runner
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    executor = EventsExecutor()
-    runner = Runner(executor)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, runner.stop)
-    node = WatchNode(namespace, as_json)
-    executor.add_node(node)
-    end = time.monotonic() + timeout if timeout > 0 else None
-    code = 0
-    try:
-        while not runner.stopped and not (count and node.lines >= count):
-            if end is not None and time.monotonic() > end:
-                code = 1
-                break
-            runner.spin_for(0.1)
-    finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-        node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-    return code
+    exe = "bridge-monitor"
+    return run_main(exe, lambda: WatchNode(namespace, as_json), None, [exe], spin=_until(count, timeout))

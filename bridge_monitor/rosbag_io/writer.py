@@ -42,7 +42,6 @@ SENSOR_QOS_DEPTH = 10000
 #: History depth of /clock; equal to bridge_monitor.ros.qos.clock_qos().
 CLOCK_QOS_DEPTH = 10
 
-_ZERO = QosTime(0, 0)
 _INFINITE = QosTime(9223372036, 854775807)  # rmw's "infinite" duration as recorded by rosbag2
 
 

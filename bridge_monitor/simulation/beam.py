@@ -183,10 +183,3 @@ def modes_for(scenario) -> BridgeModes:
         scenario["bridge.flexural_rigidity"], scenario["bridge.modes"], scenario["bridge.damping_ratio"],
         tuple(scenario["bridge.damage"]),
     )
-
-
-def beam_for(scenario) -> BeamModel:
-    return assemble(
-        scenario["bridge.length"], scenario["bridge.elements"], scenario["bridge.mass_per_length"],
-        scenario["bridge.flexural_rigidity"], tuple(scenario["bridge.damage"]),
-    )

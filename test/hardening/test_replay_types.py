@@ -9,7 +9,7 @@ import pytest
 from rosbags.rosbag2 import Writer
 
 from bridge_monitor import messages
-from bridge_monitor.ros.bag_replay_node import message_class
+from bridge_monitor.ros.message_types import message_class
 from bridge_monitor.rosbag_io import UnknownMessageTypeError
 
 ZEN = "Beautiful is better than ugly"

@@ -1,0 +1,194 @@
+"""The process runtime every executable shares: rclpy init, executor, signals, refusal, teardown.
+
+``run_main(exe, make, help_text, argv, spin)`` is each console script's ``main``:
+
+1. ``--help``/``-h`` before ``--ros-args``: print ``help_text``, exit 0.
+2. ``rclpy.init`` with the arguments (a malformed ``--ros-args`` section is refused in one line).
+3. The executor: ``rclpy.experimental.EventsExecutor`` (``BRIDGE_MONITOR_EXECUTOR=single``: rclpy's
+   SingleThreadedExecutor, for the benchmark's comparison).
+4. Plain Python SIGINT/SIGTERM handlers that set ``Runner.stopped`` (rclpy's own handlers do not
+   wake an EventsExecutor); a second signal while stopping is ignored.
+5. ``make()`` builds the node, or an object holding it as ``.node``. A ``BridgeMonitorError``
+   (``StartupError`` for a parameter) is one line ``<exe>: error: ...`` on stderr and exit code 2;
+   the half-built node is destroyed before rclpy shuts down.
+6. ``spin(built, runner)`` (default: spin until a signal) returns the exit code.
+7. Teardown (destroy the node, shut the executor and rclpy down) is bounded: should DDS ever hang
+   there, the threads' stacks are dumped and the process exits after ``TEARDOWN_S``.
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import sys
+from collections.abc import Callable
+from contextlib import contextmanager
+from typing import Any
+
+from bridge_monitor.errors import BridgeMonitorError
+
+#: Longest teardown [s] before the process dumps its threads' stacks and exits (status 1). A hang
+#: was seen once in a CI run after a refused start and not reproduced in 440 starts.
+TEARDOWN_S = 20.0
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StartupError(BridgeMonitorError):
+    """A parameter or input that makes the node unable to start (one line, exit code 2)."""
+
+
+#: Nodes whose constructor has not returned yet (``params.declare`` adds them): run_main destroys
+#: them when the constructor raises, before rclpy shuts down, rather than leaving them to the
+#: garbage collector at interpreter exit.
+_CONSTRUCTING: list = []
+
+
+def constructing(node) -> None:
+    """Register a node under construction (destroyed by ``run_main`` if its constructor raises)."""
+    _CONSTRUCTING.append(node)
+
+
+def wants_help(argv: list[str]) -> bool:
+    """--help / -h given before any --ros-args section."""
+    args = argv[1:]
+    if "--ros-args" in args:
+        args = args[: args.index("--ros-args")]
+    return "-h" in args or "--help" in args
+
+
+class Runner:
+    """Stop flag set by SIGINT/SIGTERM, and event handling that returns to Python regularly.
+
+    The nodes spin in slices of ``slice_s`` (events are handled in C++ meanwhile), so the Python
+    signal handlers run between slices.
+    """
+
+    def __init__(self, executor):
+        from rclpy.task import Future
+
+        self.executor = executor
+        self.stopped = False
+        self._never = Future()
+
+    def stop(self, *_):
+        self.stopped = True
+
+    def spin_for(self, seconds: float) -> None:
+        """Handle events for ``seconds`` (0: only what is ready)."""
+        if seconds <= 0:
+            self.executor.spin_once(timeout_sec=0)
+        else:
+            self.executor.spin_until_future_complete(self._never, timeout_sec=seconds)
+
+    def spin(self, slice_s: float = 0.25) -> None:
+        while not self.stopped:
+            self.spin_for(slice_s)
+
+
+def _init(argv: list[str]) -> None:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's RCLError: a malformed --ros-args section
+        text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise StartupError(f"bad --ros-args: {text.split(', at ')[0]}") from None
+
+
+def _executor():
+    if os.environ.get("BRIDGE_MONITOR_EXECUTOR", "events") == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+@contextmanager
+def _stop_on_signals(runner: Runner):
+    for sig in _SIGNALS:
+        signal.signal(sig, runner.stop)
+    try:
+        yield
+    finally:
+        for sig in _SIGNALS:  # already stopping: a second signal must not kill us
+            signal.signal(sig, signal.SIG_IGN)
+
+
+def _build(make: Callable[[], Any]):
+    """``make()``, destroying the nodes of a constructor that raised."""
+    built = None
+    try:
+        built = make()
+        return built
+    finally:
+        unfinished, _CONSTRUCTING[:] = list(_CONSTRUCTING), []
+        if built is None:
+            for n in unfinished:
+                try:
+                    n.destroy_node()
+                except Exception:  # the start-up error is what the user must see
+                    pass
+
+
+def node_of(built):
+    """The rclpy node of what ``make()`` returned: the node itself or its ``.node``."""
+    from rclpy.node import Node
+
+    return built if isinstance(built, Node) else built.node
+
+
+def _default_spin(_built, runner: Runner) -> int:
+    runner.spin()
+    return 0
+
+
+def _teardown(node, executor) -> None:
+    import rclpy
+
+    faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
+    try:
+        if node is not None:
+            node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
+        rclpy.try_shutdown()
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def run_main(
+    exe: str,
+    make: Callable[[], Any],
+    help_text: str | None,
+    argv: list[str] | None = None,
+    spin: Callable[[Any, Runner], int | None] | None = None,
+) -> int:
+    """The shared ``main`` (module docstring); returns the exit code."""
+    argv = list(sys.argv if argv is None else argv)
+    if help_text is not None and wants_help(argv):
+        print(help_text)
+        return 0
+    node = executor = None
+    code = 0
+    try:
+        _init(argv)
+        executor = _executor()
+        runner = Runner(executor)
+        with _stop_on_signals(runner):
+            built = _build(make)
+            node = node_of(built)
+            executor.add_node(node)
+            code = int((spin or _default_spin)(built, runner) or 0)
+    except KeyboardInterrupt:
+        code = 0
+    except BridgeMonitorError as exc:
+        print(f"{exe}: error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        _teardown(node, executor)
+    return code
