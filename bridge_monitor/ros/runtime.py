@@ -22,6 +22,7 @@ import faulthandler
 import os
 import signal
 import sys
+import tempfile
 from collections.abc import Callable
 from contextlib import contextmanager
 from typing import Any
@@ -87,15 +88,35 @@ class Runner:
             self.spin_for(slice_s)
 
 
+@contextmanager
+def _stderr_into(file):
+    """fd 2 (where rcl's C code logs) written into ``file`` meanwhile."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    os.dup2(file.fileno(), 2)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def _init(argv: list[str]) -> None:
+    """rclpy.init; a malformed --ros-args section is one StartupError line (rcl's log of it is dropped)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # rcl's RCLError: a malformed --ros-args section
-        text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise StartupError(f"bad --ros-args: {text.split(', at ')[0]}") from None
+    error = None
+    with tempfile.TemporaryFile() as held:
+        with _stderr_into(held):
+            try:
+                rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+            except Exception as exc:  # rcl's RCLError
+                error = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        if error is not None:
+            raise StartupError(f"bad --ros-args: {error.split(', at ')[0]}")
+        held.seek(0)
+        sys.stderr.write(held.read().decode(errors="replace"))  # anything else rcl said at init
 
 
 def _executor():

@@ -4,7 +4,8 @@ runs (each simulation takes ~0.5 s, so they are shared per session)."""
 from __future__ import annotations
 
 import pytest
-from synthetic_pass import make_synthetic
+
+from test.estimation.synthetic_pass import make_synthetic
 
 
 @pytest.fixture(scope="session")

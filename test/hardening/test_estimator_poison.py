@@ -5,13 +5,8 @@ and because the pass topic is TRANSIENT_LOCAL every restarted estimator received
 Now each is refused with one ERROR diagnostic, the good pass published after them is assessed with the
 offline core's MAC, and a restarted estimator (which gets the whole latched history again) lives too."""
 
-import sys
-from pathlib import Path
-
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from poison import POISONED
-from rosutil import Probe
 from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_monitor import demo
@@ -20,9 +15,9 @@ from bridge_monitor.estimation import estimate
 from bridge_monitor.passes import shift_stamps
 from bridge_monitor.ros.diagnostics import ERROR, level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, pass_qos, result_qos
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ros"))
-from synth import synthetic_pass
+from test.hardening.poison import POISONED
+from test.hardening.rosutil import Probe
+from test.ros.synth import synthetic_pass
 
 pytestmark = pytest.mark.ros
 NS = "poison"

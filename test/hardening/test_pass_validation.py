@@ -4,23 +4,18 @@ InputError or decodes into a pass that the estimator turns into an Assessment; n
 Before validate_decoded, a vehicle of 0 samples raised IndexError in the estimator, a NaN sequence
 ValueError, an inf one OverflowError, and NaN stamps became -9223372036.85 s (a silently wrong value)."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from poison import POISONED, raw_cdr, tiny_pass
 
 from bridge_monitor import pass_message as pm
 from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import estimate
 from bridge_monitor.estimation.assessment import Assessment
 from bridge_monitor.pass_data import PassData, VehicleRecord
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ros"))
-from synth import synthetic_pass
+from test.hardening.poison import POISONED, raw_cdr, tiny_pass
+from test.ros.synth import synthetic_pass
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -14,7 +14,6 @@ import sqlite3
 import time
 
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
@@ -22,6 +21,7 @@ from bridge_monitor import alarm_message, demo, record_message
 from bridge_monitor.history import HistoryReader
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.ros.qos import result_qos
+from test.ros.conftest import spin_until
 
 pytestmark = pytest.mark.ros
 

@@ -18,13 +18,13 @@ import time
 
 import aiohttp
 import pytest
-from conftest import spin_until
-from dashboard_helpers import start_dashboard
 from sensor_msgs.msg import JointState
 
 from bridge_monitor import demo, record_message
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.ros.qos import result_qos
+from test.ros.conftest import spin_until
+from test.ros.dashboard_helpers import start_dashboard
 
 pytestmark = pytest.mark.ros
 TOKEN = "s3cret-token"

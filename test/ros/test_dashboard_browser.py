@@ -15,10 +15,10 @@ import re
 import signal
 
 import pytest
-from browser import launch, require_chromium
-from dashboard_helpers import start_dashboard
 
 from bridge_monitor.history import HistoryReader, alarm_series
+from test.ros.browser import launch, require_chromium
+from test.ros.dashboard_helpers import start_dashboard
 
 pytestmark = pytest.mark.ros
 PASSES = 3

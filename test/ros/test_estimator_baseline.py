@@ -5,7 +5,6 @@ import json
 import subprocess
 
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
@@ -16,6 +15,7 @@ from bridge_monitor.ros.diagnostics import values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
+from test.ros.conftest import spin_until
 
 pytestmark = pytest.mark.ros
 

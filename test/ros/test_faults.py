@@ -5,9 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
-from faults import FAULTS, ISSUE_FAULTS
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
@@ -17,6 +15,8 @@ from bridge_monitor.estimation import estimate
 from bridge_monitor.passes import PassAssembler, shift_stamps
 from bridge_monitor.ros.diagnostics import ERROR, level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos, sensor_qos
+from test.ros.conftest import spin_until
+from test.ros.faults import FAULTS, ISSUE_FAULTS
 
 pytestmark = pytest.mark.ros
 _TYPES = {m.IMU_TYPE: Imu, m.RANGE_TYPE: Range, m.ODOM_TYPE: Odometry}

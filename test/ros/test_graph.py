@@ -1,12 +1,12 @@
 """The node graph over real DDS: simulator, sync and estimator as subprocesses, a plain rclpy subscriber."""
 
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_monitor.ros.diagnostics import level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos
+from test.ros.conftest import spin_until
 
 pytestmark = pytest.mark.ros
 

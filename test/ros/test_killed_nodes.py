@@ -8,12 +8,12 @@ import signal
 import time
 
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 
 from bridge_monitor import demo
 from bridge_monitor.ros.diagnostics import values_of
 from bridge_monitor.ros.qos import diagnostics_qos
+from test.ros.conftest import spin_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PASSES = 6

@@ -4,21 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import spin_until
 from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_monitor import demo, pass_message
 from bridge_monitor.ros.qos import pass_qos, result_qos
+from test.ros.conftest import spin_until
 
 pytestmark = pytest.mark.ros
 
 
 def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).parents[1] / "estimation"))
-    from test_methods import plugin_env
+    from test.estimation.test_methods import plugin_env
 
     pd, paper = offline("intact")
     macs, shapes = [], []

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import spin_until
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 
 from bridge_monitor import demo
 from bridge_monitor.ros import dashboard_node, estimator_node, simulator_node, sync_node
+from test.ros.conftest import spin_until
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECS = {"simulator": simulator_node.SPECS, "sync": sync_node.SPECS, "estimator": estimator_node.SPECS,

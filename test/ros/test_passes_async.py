@@ -6,13 +6,13 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from synth import synthetic_pass
 
 from bridge_monitor import messages as m
 from bridge_monitor import pass_message as pm
 from bridge_monitor.estimation import estimate
 from bridge_monitor.passes import PassAssembler, crossing_bounds_ns, shift_stamps
 from bridge_monitor.resampling import Aligner
+from test.ros.synth import synthetic_pass
 
 BS, BL = 20.0, 30.0
 EPOCH_NS = 1_765_000_000_123_456_789  # Dec 2025 in epoch ns, > 2**53

@@ -5,19 +5,19 @@ import time
 
 import numpy as np
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
-from synth import synthetic_pass
-from test_passes_async import EPOCH_NS, _imu
 
 from bridge_monitor import messages as m
 from bridge_monitor.estimation import estimate
 from bridge_monitor.passes import PassAssembler, shift_stamps
 from bridge_monitor.ros.diagnostics import ERROR, WARN, level_of, values_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos, sensor_qos
+from test.ros.conftest import spin_until
+from test.ros.synth import synthetic_pass
+from test.ros.test_passes_async import EPOCH_NS, _imu
 
 pytestmark = pytest.mark.ros
 _TYPES = {"imu": Imu, "laser": Range, "odom": Odometry}

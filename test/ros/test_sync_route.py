@@ -6,11 +6,9 @@ import time
 import numpy as np
 import pytest
 import yaml
-from conftest import spin_until
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64, Float64MultiArray
-from synth import synthetic_pass
 
 from bridge_monitor import messages as m
 from bridge_monitor import pass_message as pm
@@ -20,6 +18,8 @@ from bridge_monitor.ros import sync_node
 from bridge_monitor.ros.qos import pass_qos, result_qos, sensor_qos
 from bridge_monitor.route import parse_route
 from bridge_monitor.route_passes import RouteAssembler
+from test.ros.conftest import spin_until
+from test.ros.synth import synthetic_pass
 
 pytestmark = pytest.mark.ros
 _TYPES = {"imu": Imu, "laser": Range, "odom": Odometry}

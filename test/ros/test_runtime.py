@@ -1,0 +1,80 @@
+"""The node runtime (bridge_monitor.ros.runtime) as the executables use it: a parameter a node does not
+declare (a typo, from -p or a params file) and a malformed --ros-args section are refused at start-up
+with one line and exit code 2; rclpy's own parameters are accepted."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+#: (module, executable name, typo, the declared parameter difflib should suggest)
+TYPOS = [
+    ("simulator_node", "simulator", "rate_facter", "rate_factor"),
+    ("sync_node", "sync", "bridge_lenght", "bridge_length"),
+    ("estimator_node", "estimator", "treshold", "threshold"),
+    ("bag_replay_node", "bag_replay", "start_ofset", "start_offset"),
+    ("recorder_node", "recorder", "vehicle_cont", "vehicle_count"),
+    ("dashboard_node", "dashboard", "prot", "port"),
+]
+
+
+def _node(module: str, *ros_args: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", f"bridge_monitor.ros.{module}", "--ros-args", *ros_args]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _refused(p: subprocess.Popen) -> str:
+    """The one stderr line of a process that must exit 2 without a traceback."""
+    _, err = p.communicate(timeout=90)
+    lines = err.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "Traceback" not in err, (p.args, p.returncode, err)
+    return lines[0]
+
+
+def test_every_node_refuses_a_misspelt_parameter_and_names_the_declared_one():
+    procs = [_node(module, "-p", f"{typo}:=1") for module, _, typo, _ in TYPOS]
+    for (_, exe, typo, right), p in zip(TYPOS, procs, strict=True):
+        line = _refused(p)
+        assert line.startswith(f"{exe}: error: unknown parameter {typo} (did you mean {right}?): "), line
+
+
+def test_a_parameter_like_no_declared_one_is_named_without_a_suggestion_and_several_are_listed():
+    one = _refused(_node("sync_node", "-p", "zzz:=1"))
+    assert one == "sync: error: unknown parameter zzz: sync does not declare it (--help lists its parameters)"
+    two = _refused(_node("sync_node", "-p", "zzz:=1", "-p", "margn:=2.0"))
+    assert two.startswith("sync: error: unknown parameters margn (did you mean margin?), zzz: ")
+
+
+def test_a_misspelt_parameter_in_a_params_file_is_refused(tmp_path):
+    cfg = tmp_path / "p.yaml"
+    cfg.write_text("/**/sync:\n  ros__parameters:\n    bridge_lenght: 40.0\n")
+    line = _refused(_node("sync_node", "--params-file", str(cfg)))
+    assert line.startswith("sync: error: unknown parameter bridge_lenght (did you mean bridge_length?)")
+
+
+def test_a_section_for_another_node_is_not_this_nodes_business(tmp_path):
+    """Only the overrides rcl matched to this node count: another node's section, or -p estimator:x."""
+    cfg = tmp_path / "p.yaml"
+    cfg.write_text("/**/estimator:\n  ros__parameters:\n    bridge_lenght: 40.0\n")
+    p = _node("sync_node", "--params-file", str(cfg), "-p", "estimator:margn:=1.0",
+              "-p", "use_sim_time:=true", "-p", "qos_overrides./clock.subscription.depth:=5")  # fmt: skip
+    try:
+        time.sleep(5)
+        assert p.poll() is None, p.communicate()
+    finally:
+        p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["-p"], "Couldn't parse trailing -p flag"),
+    (["--params-file", "/nonexistent/p.yaml"], "Couldn't parse params file"),
+])  # fmt: skip
+def test_a_malformed_ros_args_section_is_one_line(args, needle):
+    line = _refused(_node("sync_node", *args))
+    assert line.startswith("sync: error: bad --ros-args: ") and needle in line, line
