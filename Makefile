@@ -1,5 +1,5 @@
 # Set-up and checks for bridge_monitor. Needs only Python 3.10-3.13 with venv (no ROS install).
-#   make test   create/update .venv from requirements/lock.txt, then ruff and pytest
+#   make test   create/update .venv from requirements/lock.txt, then ruff, mypy and pytest
 #   make demo   same set-up, then the main job (python -m bridge_monitor.demo)
 PYTHON ?= python3
 VENV := .venv
@@ -11,7 +11,7 @@ LOCK := requirements/lock.txt
 LOCK_STAMP := $(VENV)/.lock-installed
 PROJECT_STAMP := $(VENV)/.project-installed
 
-.PHONY: all venv test lint demo bench lock clean
+.PHONY: all venv test lint typecheck demo bench lock clean
 all: test
 
 venv: $(PROJECT_STAMP)
@@ -34,11 +34,14 @@ $(PROJECT_STAMP): $(LOCK_STAMP) setup.py setup.cfg
 lint: venv
 	$(VENV)/bin/ruff check .
 
-# Runs pytest even when ruff fails, so one run reports both; fails if either fails (pytest's code first,
-# so 5, no tests collected, fails too).
+typecheck: venv
+	$(VENV)/bin/mypy
+
+# Runs pytest even when ruff or mypy (mypy.ini: the core packages) fails, so one run reports all three;
+# fails if any fails (pytest's code first, so 5, no tests collected, fails too).
 test: venv
-	$(VENV)/bin/ruff check .; lint=$$?; $(PY) -m pytest; tests=$$?; \
-	  [ $$tests -eq 0 ] || exit $$tests; exit $$lint
+	$(VENV)/bin/ruff check .; lint=$$?; $(VENV)/bin/mypy; types=$$?; $(PY) -m pytest; tests=$$?; \
+	  [ $$tests -eq 0 ] || exit $$tests; [ $$lint -eq 0 ] || exit $$lint; exit $$types
 
 demo: venv
 	$(PY) -m bridge_monitor.demo

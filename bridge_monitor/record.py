@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from datetime import datetime, timezone
+from typing import Literal, overload
 
 import numpy as np
 
@@ -147,6 +148,10 @@ def _int(d: dict, key: str, what: str) -> int:
     return v
 
 
+@overload
+def _str(d: dict, key: str, what: str, optional: Literal[False] = False) -> str: ...
+@overload
+def _str(d: dict, key: str, what: str, optional: bool) -> str | None: ...
 def _str(d: dict, key: str, what: str, optional: bool = False) -> str | None:
     v = d.get(key)
     if v is None and optional:

@@ -48,6 +48,7 @@ class Assessment:
     def state(self) -> str:
         if not self.valid:
             return "invalid"
+        assert self.mac_mean is not None, "a valid Assessment has a MAC"
         return "consistent" if self.mac_mean >= self.threshold else "deviates"
 
     @classmethod

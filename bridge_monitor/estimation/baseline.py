@@ -207,6 +207,9 @@ def save_baseline(assessment, path) -> None:
 
 def save_learned_baseline(baseline: Baseline, path) -> str:
     """Write a learned baseline as ``bridge_monitor.baseline/2`` JSON; returns its id (content hash)."""
+    if (baseline.healthy_macs is None or baseline.threshold is None or baseline.false_alarm is None
+            or baseline.bridge_length is None):
+        raise ValueError(f"baseline {baseline.source} is not a learned baseline (no healthy MACs, threshold or length)")
     doc = {
         "format": FORMAT_2,
         "positions_m": [float(v) for v in baseline.positions_m],

@@ -94,6 +94,7 @@ def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER
     p = float(res.pvalue)
     effect = 1.0 - float(res.statistic) / (n * m)
     pw = mwu_power(m, n, minimal_effect, alpha)
+    further: int | None
     if p < alpha:
         state, further = "deviates", 0
     else:

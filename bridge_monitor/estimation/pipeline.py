@@ -160,7 +160,7 @@ class _Vehicle:
     x: np.ndarray  # reconstructed position, bridge frame [m]
     t_in: float  # crossing of x = 0
     t_out: float  # crossing of x = L
-    eval_x: np.ndarray = None  # positions at which U_v is needed: [as leader..., as follower...]
+    eval_x: np.ndarray | None = None  # positions at which U_v is needed: [as leader..., as follower...]
 
 
 @dataclass
@@ -406,6 +406,7 @@ class Estimator:
             return ready
         pass_data, filled = ready
         pp = self._prepared
+        assert pp is not None, "ready() prepares the pass"
         n_mov = len(pp.vehicles) - 1
         m = len(pp.grid)
         values = []
@@ -428,6 +429,7 @@ class Estimator:
         if isinstance(inter, Assessment):
             return inter
         pp = self._prepared
+        assert pp is not None, "intermediates() prepares the pass"
         window = {**pp.window, "missing_samples_filled": inter.filled}
         return assess_d(inter.d, pp.baseline, self.config, inter.kappa, window, pass_data.sequence,
                         pass_data.vehicle_count)

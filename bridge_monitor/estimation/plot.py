@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation.assessment import Assessment
@@ -15,7 +16,7 @@ LEGEND_PASSES = 10
 PANEL_SIZE = (4.2, 3.8)  # inches per mode panel, at studies.output.DPI (100): 1260 x 380 px for 3 modes
 
 
-def aligned(shape: np.ndarray, reference: np.ndarray) -> np.ndarray:
+def aligned(shape: ArrayLike, reference: np.ndarray) -> np.ndarray:
     """``shape`` scaled to a peak magnitude of 1, its sign chosen so that it points like ``reference``
     (a mode shape's sign is arbitrary: Eq. 25 fixes the scale, not the sign)."""
     shape = np.asarray(shape, dtype=float)

@@ -51,7 +51,7 @@ def evaluate(records, healthy_macs=None) -> dict:
         return {"state": d.state, "test": MANN_WHITNEY, "n": d.n, "n_invalid": n_invalid, "mean": d.mean,
                 "p_value": d.p_value, "reference_n": d.reference_n}
     threshold = records[-1].threshold if records else None
-    s = summarise(macs, threshold) if records else None
+    s = summarise(macs, records[-1].threshold) if records else None
     return {"state": s.state if s else "undetermined", "test": T_TEST, "n": len(macs), "n_invalid": n_invalid,
             "mean": s.mean if s else None, "confidence": s.confidence if s else None, "threshold": threshold}
 

@@ -16,7 +16,7 @@ class History:
         baselines = list(baseline) if isinstance(baseline, (list, tuple)) else [baseline]
         self.writer = HistoryWriter(path)
         try:
-            healthy = {}
+            healthy: dict = {}
             for b in baselines:
                 self.writer.add_baseline(b)
                 healthy |= healthy_macs_of(b)

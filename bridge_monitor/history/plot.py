@@ -15,7 +15,9 @@ _ALARM_COLOURS = {"consistent": "tab:green", "deviates": "tab:red", "undetermine
 
 def _spans(times, states, state: str) -> list[tuple[float, float]]:
     """(first, last) times of each run of records after which the alarm state was ``state``."""
-    out, start, prev = [], None, None
+    out: list[tuple[float, float]] = []
+    start: float | None = None
+    prev = 0.0  # the previous record's time (set before a run can end)
     for t, s in zip(times, states, strict=True):
         if s == state and start is None:
             start = t

@@ -15,6 +15,8 @@ import os
 import sqlite3
 import stat
 from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
 from urllib.parse import quote
 
 from bridge_monitor.errors import InputError
@@ -121,6 +123,9 @@ def _record(row: sqlite3.Row, path) -> AssessmentRecord:
 
 class _Queries:
     """Reading a history database (``self._conn``, ``self.path``); shared by the writer and the reader."""
+
+    _conn: sqlite3.Connection | Any  # None once closed
+    path: Path
 
     def _query(self, sql: str, values=()) -> list:
         try:

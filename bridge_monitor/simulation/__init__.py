@@ -14,7 +14,7 @@ from bridge_monitor.simulation.beam import BridgeModes, bridge_modes, modes_for
 from bridge_monitor.simulation.interaction import Response, convoy_motion, integrate
 from bridge_monitor.simulation.road import make_profile
 from bridge_monitor.simulation.sensors import SensorModel, add_noise, vehicle_record
-from bridge_monitor.simulation.spans import road_modes
+from bridge_monitor.simulation.spans import RoadModes, road_modes
 from bridge_monitor.simulation.vehicles import Convoy, convoy_for
 
 __all__ = ["GroundTruth", "SimulationResult", "bridge_modes", "modes_for", "simulate"]
@@ -83,7 +83,7 @@ def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
 STABLE_OMEGA_DT = 0.9 * np.sqrt(12.0)
 
 
-def check_stability(modes: BridgeModes, dt: float) -> None:
+def check_stability(modes: BridgeModes | RoadModes, dt: float) -> None:
     """Refuse a time step for which the highest kept mode would make Newmark (beta = 1/6) diverge."""
     w = float(modes.omega.max())
     if w * dt > STABLE_OMEGA_DT:

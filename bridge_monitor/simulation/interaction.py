@@ -25,6 +25,7 @@ import numpy as np
 
 from bridge_monitor.simulation.beam import BridgeModes
 from bridge_monitor.simulation.road import RoadProfile
+from bridge_monitor.simulation.spans import RoadModes
 from bridge_monitor.simulation.vehicles import Convoy
 
 BETA = 1.0 / 6.0
@@ -62,7 +63,7 @@ class Response:
     axle_roughness: np.ndarray  # (nt, n_ax)
 
 
-def _system(modes: BridgeModes, convoy: Convoy, b, bp, r, rp, v):
+def _system(modes: BridgeModes | RoadModes, convoy: Convoy, b, bp, r, rp, v):
     """K, C (nb, n, n) and F (nb, n) for a block of steps."""
     nb, _, nm = b.shape
     n = nm + convoy.dof_count
@@ -105,7 +106,7 @@ def _inverse(a: np.ndarray, nm: int) -> np.ndarray:
 
 
 def integrate(
-    modes: BridgeModes, convoy: Convoy, road: RoadProfile, motion: Motion, bridge_start: float, dt: float
+    modes: BridgeModes | RoadModes, convoy: Convoy, road: RoadProfile, motion: Motion, bridge_start: float, dt: float
 ) -> Response:
     """Integrate Eq. 38 from rest in static equilibrium, with the bridge unloaded at t = 0."""
     nt, nm = len(motion.times), modes.count

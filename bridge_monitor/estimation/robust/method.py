@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -98,7 +99,7 @@ class RobustConfig:
     def from_mapping(cls, values: dict | None) -> RobustConfig:
         """From a plain dict (e.g. a YAML section); unknown keys are an InputError naming the key."""
         names = sorted(f.name for f in dataclasses.fields(cls))
-        kwargs = {}
+        kwargs: dict[str, Any] = {}
         for key, value in sorted((values or {}).items()):
             if key not in names:
                 raise InputError(f"robust config: unknown key {key!r} (known: {', '.join(names)})")
