@@ -45,11 +45,10 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
 def test_live_robust_method_equals_offline_on_datasheet_sensors(probe, graph):
     """simulator (realistic sensors: noise, dropouts, wheel error, +-2 % speed, 1 cm counts) -> sync ->
     estimator with method robust: the published MAC equals the offline core's to 1e-9."""
-    from test_graph import Collect
-
     from bridge_monitor.estimation import EstimatorConfig, estimate
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
+    from test.ros.test_graph import Collect
 
     offline = estimate(simulate(load_scenario("realistic")).pass_data, EstimatorConfig(method="robust"))
     assert offline.valid and offline.method == "robust"
