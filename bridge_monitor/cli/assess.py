@@ -63,9 +63,10 @@ def register(sub) -> None:
     p.add_argument("--signing-key", metavar="FILE", help="sign every record with this key file (HMAC-SHA256, "
                                                          "owner-only file; docs/security.md)")
     add_verify_key_argument(p, "the assessment records recorded in the bags")
-    from bridge_monitor.cli import assess_route
+    from bridge_monitor.cli import assess_fleet, assess_route
 
     assess_route.add_arguments(p)
+    assess_fleet.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -290,9 +291,11 @@ def _store(path, records, baseline, key=None) -> None:
 
 
 def run(args) -> int:
-    from bridge_monitor.cli import assess_route
+    from bridge_monitor.cli import assess_fleet, assess_route
 
     assess_route.check_args(args)
+    if assess_fleet.wanted(args):
+        return assess_fleet.run(args)
     if args.route:
         return assess_route.run(args)
     baseline = load_baseline(args.baseline) if args.baseline else None
