@@ -443,7 +443,8 @@ class PassAssembler:
         last stamp within ``stamp_jump`` of the stream, so a restart or a pause moves it; other stamps count to
         it, whatever they are): the rest
         of that second is dropped and counted, with a notice, and the pass in progress is dropped; nothing of
-        it is kept, so memory stays bounded."""
+        it is kept, so memory stays bounded. Only called with a ``max_rate``."""
+        assert self.max_rate is not None
         sec = t // _NS
         if last is None or (sec != ch.rate_sec and -self._jump_ns <= t - last <= self._jump_ns):
             if ch.rate_n > self.max_rate or (ch.period is not None and ch.period * ch.rate_n < _NS // 2):

@@ -9,7 +9,7 @@ from bridge_monitor.errors import BridgeMonitorError
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "watch",
-        help="live view of a running graph's bridge_monitor/mac, assessment records and /diagnostics",
+        help="live view of a running graph's passes and dropped passes (/diagnostics) and assessment records",
         description="Print one line per pass (scenario, MAC per mode, mean, state) or per dropped pass "
         "(vehicle, reason) for the graph in NAMESPACE, and one 'record' line per assessment record with its "
         "verification (signed, unsigned, FORGED). Uses ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE.",

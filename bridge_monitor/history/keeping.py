@@ -17,7 +17,7 @@ class History:
         baselines = list(baseline) if isinstance(baseline, (list, tuple)) else [baseline]
         self.writer = HistoryWriter(path, keyring)
         try:
-            healthy = {}
+            healthy: dict = {}
             for b in baselines:
                 self.writer.add_baseline(b)
                 healthy |= healthy_macs_of(b)

@@ -18,6 +18,8 @@ import os
 import sqlite3
 import stat
 from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
 from urllib.parse import quote
 
 from bridge_monitor.errors import InputError
@@ -141,7 +143,8 @@ def _now() -> str:
 
 
 def _record(row: sqlite3.Row, path) -> AssessmentRecord:
-    d = {k: row[k] for k in _FIELDS if k in row.keys()}  # a version-1 database has no key_id, signature, run_id
+    # a version-1 database has no key_id, signature or run_id (the record's defaults apply)
+    d: dict[str, Any] = {k: row[k] for k in _FIELDS if k in row.keys()}
     try:
         for k in _JSON_FIELDS:
             d[k] = json.loads(d[k])
@@ -153,6 +156,9 @@ def _record(row: sqlite3.Row, path) -> AssessmentRecord:
 
 class _Queries:
     """Reading a history database (``self._conn``, ``self.path``); shared by the writer and the reader."""
+
+    _conn: sqlite3.Connection | Any  # None once closed
+    path: Path
 
     def _query(self, sql: str, values=()) -> list:
         try:

@@ -27,6 +27,7 @@ from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
+from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.route_baselines import BridgeBaselines
 
 
@@ -95,7 +96,6 @@ SPECS = [
            "and must give the route's modes; empty: every pass against 'baseline'", read_only=True),
     P.Spec("alarm_window", ALARM_WINDOW, "passes per bridge the alarm decides over (the most recent ones; "
            "docs/history.md)", 2, 1000, read_only=True),
-    P.qos_spec(),
 ]
 
 TOPICS = """  sub bridge_monitor/pass (std_msgs/Float64MultiArray)
@@ -301,7 +301,7 @@ HELP = P.usage("estimator", "Estimate mode shapes and MAC from each assembled co
 
 
 def main(argv: list[str] | None = None) -> int:
-    return P.run_main("estimator", EstimatorNode, HELP, argv)
+    return run_main("estimator", EstimatorNode, HELP, argv)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""A dashboard: subscribes to ``bridge_monitor/mac`` and ``/diagnostics`` of one graph and prints
+"""A terminal dashboard: subscribes to ``/diagnostics`` of one graph and prints
 one line per pass (scenario, MAC per mode, mean, state) or per dropped pass (vehicle, reason).
 
 It also prints one ``record`` line per ``bridge_monitor/assessment`` record with its verification
@@ -19,7 +19,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
 
 from bridge_monitor import record_message
 from bridge_monitor.errors import BridgeMonitorError
@@ -131,7 +130,6 @@ class WatchNode(Node):
         self.as_json = as_json
         self.out = out or sys.stdout
         self.scenarios: dict = {}  # sequence key -> scenario name
-        self.macs: list[float] = []  # values seen on bridge_monitor/mac
         self.lines = 0
         self.last_sequence: int | None = None  # highest pass sequence printed in the current run (gaps reported)
         self.run_id: str | None = None  # the sync node's run of the last line ("" from nodes without run ids)
@@ -141,13 +139,8 @@ class WatchNode(Node):
         self.create_timer(0.2, self._flush)
         self.keyring = keyring if keyring is not None else Keyring()
         self.records: list = []  # (record, verification) of the last records, for tests and tools
-        self.create_subscription(Float64, "bridge_monitor/mac", self._on_mac, result_qos())
         self.create_subscription(JointState, record_message.TOPIC, self._on_record, result_qos(), raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
-
-    def _on_mac(self, msg: Float64) -> None:
-        self.macs.append(msg.data)
-        del self.macs[:-_MAX_REMEMBERED]
 
     def _on_record(self, raw: bytes) -> None:
         try:
@@ -260,36 +253,26 @@ def level_of_error() -> int:
     return ERROR[0] if isinstance(ERROR, (bytes, bytearray)) else int(ERROR)
 
 
+def _until(count: int, timeout: float):
+    """The watch loop: until ``count`` pass lines (0 = forever), ``timeout`` s (0 = none) or a signal;
+    exit code 1 when the timeout expired first."""
+
+    def spin(node: WatchNode, runner) -> int:
+        end = time.monotonic() + timeout if timeout > 0 else None
+        while not runner.stopped and not (count and node.lines >= count):
+            if end is not None and time.monotonic() > end:
+                return 1
+            runner.spin_for(0.1)
+        return 0
+
+    return spin
+
+
 def run(namespace: str = "/", count: int = 0, timeout: float = 0.0, as_json: bool = False, keyring=None) -> int:
     """Watch until ``count`` pass lines (0 = forever), ``timeout`` s (0 = none), or SIGINT/SIGTERM.
     Returns 0, or 1 when the timeout expired before ``count`` lines."""
-    import signal
+    from bridge_monitor.ros.runtime import run_main
 
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from bridge_monitor.ros.params import Runner
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    executor = EventsExecutor()
-    runner = Runner(executor)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, runner.stop)
-    node = WatchNode(namespace, as_json, keyring=keyring)
-    executor.add_node(node)
-    end = time.monotonic() + timeout if timeout > 0 else None
-    code = 0
-    try:
-        while not runner.stopped and not (count and node.lines >= count):
-            if end is not None and time.monotonic() > end:
-                code = 1
-                break
-            runner.spin_for(0.1)
-    finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-        node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-    return code
+    exe = "bridge-monitor"
+    make = lambda: WatchNode(namespace, as_json, keyring=keyring)  # noqa: E731
+    return run_main(exe, make, None, [exe], spin=_until(count, timeout))

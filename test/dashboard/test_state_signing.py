@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from test_state import _record
-
 from bridge_monitor import signing
 from bridge_monitor.dashboard.state import DashboardState
+from test.dashboard.test_state import _record
 
 KEY = signing.Key.from_secret(b"dashboard-state-key-0123456789")
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from test_signing import SECRET
-
 from bridge_monitor import signing
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.recorded import Recorded, check, problems
+from test.history.test_signing import SECRET
 
 KEY = signing.Key.from_secret(SECRET)
 

@@ -4,21 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import spin_until
 from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_monitor import demo, pass_message
 from bridge_monitor.ros.qos import pass_qos, result_qos
+from test.ros.conftest import spin_until
 
 pytestmark = pytest.mark.ros
 
 
 def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).parents[1] / "estimation"))
-    from test_methods import plugin_env
+    from test.estimation.test_methods import plugin_env
 
     pd, paper = offline("intact")
     macs, shapes = [], []
@@ -49,11 +45,10 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
 def test_live_robust_method_equals_offline_on_datasheet_sensors(probe, graph):
     """simulator (realistic sensors: noise, dropouts, wheel error, +-2 % speed, 1 cm counts) -> sync ->
     estimator with method robust: the published MAC equals the offline core's to 1e-9."""
-    from test_graph import Collect
-
     from bridge_monitor.estimation import EstimatorConfig, estimate
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
+    from test.ros.test_graph import Collect
 
     offline = estimate(simulate(load_scenario("realistic")).pass_data, EstimatorConfig(method="robust"))
     assert offline.valid and offline.method == "robust"

@@ -19,14 +19,14 @@ import sys
 import urllib.request
 
 import pytest
-from conftest import spin_until
-from dashboard_helpers import start_dashboard
 from sensor_msgs.msg import JointState
-from test_assessment_topic import _stored
 
 from bridge_monitor import demo, record_message, signing
 from bridge_monitor.record import build_record, crossing
 from bridge_monitor.ros.qos import result_qos
+from test.ros.conftest import spin_until
+from test.ros.dashboard_helpers import start_dashboard
+from test.ros.test_assessment_topic import _stored
 
 pytestmark = pytest.mark.ros
 SECRET = b"signed-records-test-key-0123456789"
