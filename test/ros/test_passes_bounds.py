@@ -4,10 +4,9 @@ that never ends are refused with a reason, and what is kept stays bounded."""
 import dataclasses
 import tracemalloc
 
-from synth import synthetic_pass
-
 from bridge_monitor import messages as m
 from bridge_monitor.passes import PassAssembler, crossing_bounds_ns, shift_stamps
+from test.ros.synth import synthetic_pass
 
 BS, BL = 20.0, 30.0
 

@@ -6,7 +6,6 @@ import sqlite3
 
 import numpy as np
 import pytest
-from synth import synthetic_pass
 
 from bridge_monitor import messages as m
 from bridge_monitor import pass_message as pm
@@ -16,6 +15,7 @@ from bridge_monitor.estimation import estimate
 from bridge_monitor.history.store import SCHEMA_VERSION, HistoryReader, HistoryWriter
 from bridge_monitor.passes import PassAssembler
 from bridge_monitor.record import AssessmentRecord, build_record, crossing
+from test.ros.synth import synthetic_pass
 
 RUN = "0123456789abcdef"
 
