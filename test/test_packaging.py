@@ -78,15 +78,19 @@ def test_setup_cfg_puts_scripts_where_ros2_run_looks():
 # --- the venv and its lock ----------------------------------------------------------------------------------------
 
 
-def _lock() -> dict[str, str]:
+def _lock(here_only: bool = False) -> dict[str, str]:
+    """Pins by normalised name; ``here_only``: without those whose environment marker is false here."""
+    from packaging.markers import Marker
+
     pins = {}
     for n, line in enumerate((REPO / "requirements" / "lock.txt").read_text().splitlines(), 1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
-        m = re.fullmatch(r"([A-Za-z0-9._-]+)==([A-Za-z0-9.+!-]+)", line)
+        m = re.fullmatch(r"([A-Za-z0-9._-]+)==([A-Za-z0-9.+!-]+)(?:\s*;\s*(.+))?", line)
         assert m, f"lock.txt line {n} is not an exact pin: {line!r}"
-        pins[re.sub(r"[-_.]+", "-", m[1]).lower()] = m[2]
+        if not (here_only and m[3] and not Marker(m[3]).evaluate()):
+            pins[re.sub(r"[-_.]+", "-", m[1]).lower()] = m[2]
     return pins
 
 
@@ -105,7 +109,7 @@ def test_venv_matches_the_lock():
     if Path(sys.prefix).resolve() != (REPO / ".venv").resolve():
         pytest.skip(f"not running from the project's .venv ({sys.prefix})")
     wrong = {}
-    for name, version in _lock().items():
+    for name, version in _lock(here_only=True).items():
         try:
             got = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:

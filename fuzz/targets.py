@@ -1,0 +1,153 @@
+"""Fuzz targets: one per decoder or loader, each a function of one byte string.
+
+The contract (``check``): any input gives a result or a BridgeMonitorError (the InputError family,
+ScenarioError) whose message is one line; never another exception. Hangs (over 5 s) and memory
+(over 1 GB) are watched from outside: by libFuzzer's ``-timeout``/``-rss_limit_mb`` in ``make fuzz``
+(fuzz/run.py) and by the corpus replay test (test/fuzz/test_corpus.py).
+
+Loaders that read files get the bytes as a file in a private temporary directory, so the real
+path is exercised: the size and type checks, the UTF-8 decoding, the parser, the validation.
+"""
+
+from __future__ import annotations
+
+import atexit
+import shutil
+import tempfile
+from pathlib import Path
+
+from bridge_monitor import messages, pass_message, record_message
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import estimate
+from bridge_monitor.estimation.baseline import load_baseline
+from bridge_monitor.rosbag_io import read_bag_passes
+from bridge_monitor.rosbag_io.reader import McapScan
+from bridge_monitor.route import load_route
+from bridge_monitor.scenario import load_scenario
+
+HERE = Path(__file__).resolve().parent
+CORPUS = HERE / "corpus"
+#: The bag the bag targets complete: a small real bag written by write_bag (fuzz/seed.py).
+SEED_BAG = HERE / "seed_bag"
+#: Longest accepted error message (paths are part of many).
+MAX_MESSAGE = 1000
+
+_work: Path | None = None
+
+
+class ContractViolation(AssertionError):
+    """An error that broke the one-line rule (the fuzzer reports it as a crash)."""
+
+
+def _scratch() -> Path:
+    """This process's temporary directory (in memory where /dev/shm exists), removed at exit."""
+    global _work
+    if _work is None:
+        shm = Path("/dev/shm")
+        _work = Path(tempfile.mkdtemp(prefix="bm-fuzz-", dir=shm if shm.is_dir() else None))
+        atexit.register(shutil.rmtree, _work, True)
+    return _work
+
+
+def _as_file(data: bytes, name: str) -> Path:
+    path = _scratch() / name
+    path.write_bytes(data)
+    return path
+
+
+def _bag_dir(mcap: bytes, metadata: bytes) -> Path:
+    """A bag directory holding ``metadata`` as metadata.yaml and ``mcap`` as the seed bag's storage file."""
+    d = _scratch() / "bag"
+    shutil.rmtree(d, ignore_errors=True)
+    d.mkdir()
+    (d / "metadata.yaml").write_bytes(metadata)
+    (d / _seed_storage().name).write_bytes(mcap)
+    return d
+
+
+def _seed_storage() -> Path:
+    return next(SEED_BAG.glob("*.mcap"))
+
+
+# --- the targets --------------------------------------------------------------------------------
+
+
+def pass_msg(data: bytes):
+    """bridge_monitor/pass CDR -> validated PassData -> the estimator (as the estimator node does)."""
+    return estimate(pass_message.from_cdr(data))
+
+
+def imu(data: bytes):
+    return messages.decode_imu(data)
+
+
+def range_(data: bytes):
+    return messages.decode_range(data)
+
+
+def odom(data: bytes):
+    return messages.decode_odom(data)
+
+
+def record(data: bytes):
+    """bridge_monitor/assessment CDR -> AssessmentRecord (watch, the dashboard, assess of a bag)."""
+    return record_message.from_cdr(data)
+
+
+def mcap_scan(data: bytes):
+    """The project's sequential MCAP scan (damaged or unclosed files) over any bytes."""
+    scan = McapScan(data, "fuzz.mcap")
+    return sum(1 for _ in scan.messages()), scan.stopped
+
+
+def bag(data: bytes):
+    """The bytes as the storage file of the seed bag: bounds check, rosbags/scan, pass assembly."""
+    res = read_bag_passes(_bag_dir(data, (SEED_BAG / "metadata.yaml").read_bytes()))
+    return len(res.passes), len(res.refused), res.stopped
+
+
+def bag_metadata(data: bytes):
+    """The bytes as the seed bag's metadata.yaml (storage files, custom data, geometry)."""
+    res = read_bag_passes(_bag_dir(_seed_storage().read_bytes(), data))
+    return len(res.passes), len(res.refused), res.stopped
+
+
+def scenario(data: bytes):
+    return load_scenario(_as_file(data, "scenario.yaml"))
+
+
+def route(data: bytes):
+    return load_route(_as_file(data, "route.yaml"))
+
+
+def baseline(data: bytes):
+    return load_baseline(_as_file(data, "baseline.json"))
+
+
+TARGETS = {
+    "pass": pass_msg,
+    "imu": imu,
+    "range": range_,
+    "odom": odom,
+    "record": record,
+    "mcap_scan": mcap_scan,
+    "bag": bag,
+    "bag_metadata": bag_metadata,
+    "scenario": scenario,
+    "route": route,
+    "baseline": baseline,
+}
+
+
+def check(name: str, data: bytes):
+    """Run target ``name`` on ``data`` under the contract: its result, or the one-line error text.
+
+    Any other exception propagates (a crash); a BridgeMonitorError whose message is empty, has a
+    line break or is longer than MAX_MESSAGE raises ContractViolation."""
+    try:
+        return TARGETS[name](data)
+    except BridgeMonitorError as exc:
+        text = str(exc)
+        if not text or "\n" in text or "\r" in text or len(text) > MAX_MESSAGE:
+            raise ContractViolation(f"{type(exc).__name__} message is not one line: {text[:300]!r}") from exc
+        return text
