@@ -1,6 +1,10 @@
 # Set-up and checks for bridge_monitor. Needs only Python 3.10-3.13 with venv (no ROS install).
 #   make test   create/update .venv from requirements/lock.txt, then ruff and pytest
 #   make demo   same set-up, then the main job (python -m bridge_monitor.demo)
+#   make fuzz   coverage-guided fuzzing (atheris, CPython 3.11-3.13) of every decoder and loader,
+#               FUZZ_SECONDS per target (default 60), FUZZ_TARGETS to choose some (default all);
+#               findings in build/fuzz/<target>/, see docs/reliability.md. Not part of make test,
+#               which replays the kept corpus (fuzz/corpus/) instead.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -11,7 +15,7 @@ LOCK := requirements/lock.txt
 LOCK_STAMP := $(VENV)/.lock-installed
 PROJECT_STAMP := $(VENV)/.project-installed
 
-.PHONY: all venv test lint demo bench lock clean
+.PHONY: all venv test lint demo bench fuzz lock clean
 all: test
 
 venv: $(PROJECT_STAMP)
@@ -47,6 +51,11 @@ bench: venv
 	@set -e; found=0; for f in bench/*.py; do \
 	  [ -e "$$f" ] || continue; found=1; echo "== $$f"; $(PY) "$$f"; done; \
 	[ $$found = 1 ] || { echo "no bench/*.py yet" >&2; exit 1; }
+
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS ?=
+fuzz: venv
+	$(PY) fuzz/run.py --seconds $(FUZZ_SECONDS) $(FUZZ_TARGETS)
 
 # Re-resolve the pins from requirements/dev.txt in a throw-away venv. Run it with the oldest supported
 # Python (e.g. make lock PYTHON=python3.10) so the lock installs on every supported version.
