@@ -61,10 +61,13 @@ fuzz: venv
 # Python (e.g. make lock PYTHON=python3.10) so the lock installs on every supported version.
 LOCK_HEADER1 := \# Exact versions of every dependency (runtime + dev, transitive included), minus pip and the project.
 LOCK_HEADER2 := \# Resolved on CPython 3.10 (the oldest supported) so one lock serves 3.10-3.13. Regenerate: make lock.
-# pip freeze minus pip and the egg-info records nested inside the ROS wheels (not installable by those names).
-FREEZE := import importlib.metadata as m; \
+# pip freeze minus pip and the egg-info records nested inside the ROS wheels (not installable by those names),
+# plus the old lock's pins with an environment marker (atheris: no wheel for 3.10, so not installed there).
+FREEZE := import importlib.metadata as m, pathlib; \
   d = {x.metadata['Name'].lower(): x.metadata['Name'] + '==' + x.version for x in m.distributions() \
        if x.read_text('INSTALLER') and x.metadata['Name'].lower() != 'pip'}; \
+  d |= {x.split('==')[0].lower(): x for x in pathlib.Path('$(LOCK)').read_text().splitlines() \
+        if ';' in x and x[:1].isalnum()}; \
   print(chr(10).join(d[k] for k in sorted(d)))
 
 lock:
