@@ -3,10 +3,13 @@
     .venv/bin/python fuzz/seed.py
 
 Seeds: the first pass of bags/intact (every 25th sample, so it stays small) as a pass message,
-with and without a bridge id and an epoch stamp origin; the first Imu/Range/Odometry messages of
-bags/intact; the record and the baseline (format 1, and format 2 learned from intact and
-intact_noise1) of the full pass's assessment; the seed bag (the decimated pass written by
-write_bag) for the MCAP and metadata targets; the shipped scenarios and config/route_example.yaml.
+with and without a bridge id and an epoch stamp origin, and of its first 3 vehicles; the first
+Imu/Range/Odometry messages of bags/intact; the record and the baseline (format 1, and format 2
+learned from intact and intact_noise1) of the full pass's assessment; the seed bag (the intact
+scenario's simulated run at 20 Hz, written by write_bag) for the MCAP and metadata targets, its
+metadata.yaml then cut to the fields the reader uses (topics and scenario dropped: parsing the
+full 10 kB file takes 0.1 s, which would leave the bag target no time for the MCAP); the shipped
+scenarios and config/route_example.yaml.
 Corpus files are named ``seed-<what>``; inputs the fuzzer found are named ``crash-<what>``.
 """
 
@@ -22,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 
 from bridge_monitor import messages, pass_message, record_message  # noqa: E402
 from bridge_monitor.estimation import estimate  # noqa: E402
@@ -34,11 +38,12 @@ from bridge_monitor.simulation import simulate  # noqa: E402
 from fuzz.targets import CORPUS, SEED_BAG  # noqa: E402
 
 EVERY = 25  # decimation of the real pass: 1 kHz -> 40 Hz
+EVERY_BAG = 50  # the seed bag's: 20 Hz (at 10 Hz the sync logic calls a 1 m odometry step a jump)
 EPOCH_NS = 1_765_000_000 * 10**9
 
 
-def _decimated(p: PassData) -> PassData:
-    recs = tuple(VehicleRecord(*(getattr(v, f)[::EVERY] for f in ("stamps", "specific_force", "laser_range",
+def _decimated(p: PassData, every: int = EVERY) -> PassData:
+    recs = tuple(VehicleRecord(*(getattr(v, f)[::every] for f in ("stamps", "specific_force", "laser_range",
                                                                      "distance", "speed"))) for v in p.vehicles)
     return dataclasses.replace(p, vehicles=recs)
 
@@ -93,12 +98,19 @@ def _bag_seeds() -> None:
     """The intact scenario's whole simulated run (beyond the crossing, so the sync logic completes it), decimated."""
     sc = load_scenario("intact")
     shutil.rmtree(SEED_BAG, ignore_errors=True)
-    write_bag(SEED_BAG, sc, [_decimated(simulate(sc).pass_data)])
+    write_bag(SEED_BAG, sc, [_decimated(simulate(sc).pass_data, EVERY_BAG)])
     mcap = next(SEED_BAG.glob("*.mcap")).read_bytes()
     _put("mcap_scan", "seed-bag", mcap)
     _put("bag", "seed-bag", mcap)
     _put("bag", "seed-bag-cut", mcap[: len(mcap) * 2 // 3])
-    _put("bag_metadata", "seed-bag", (SEED_BAG / "metadata.yaml").read_bytes())
+    full = (SEED_BAG / "metadata.yaml").read_bytes()
+    _put("bag_metadata", "seed-bag", full)
+    info = yaml.safe_load(full)["rosbag2_bagfile_information"]
+    info.pop("topics_with_message_count")
+    info["custom_data"].pop("bridge_monitor.scenario_yaml")
+    small = yaml.safe_dump({"rosbag2_bagfile_information": info}).encode()
+    (SEED_BAG / "metadata.yaml").write_bytes(small)
+    _put("bag_metadata", "seed-bag-minimal", small)
 
 
 def _yaml_seeds() -> None:

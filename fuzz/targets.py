@@ -27,7 +27,7 @@ from bridge_monitor.scenario import load_scenario
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "corpus"
-#: The bag the bag targets complete: a small real bag written by write_bag (fuzz/seed.py).
+#: The bag the bag targets complete: a small bag written by write_bag, metadata.yaml cut short (fuzz/seed.py).
 SEED_BAG = HERE / "seed_bag"
 #: Longest accepted error message (paths are part of many).
 MAX_MESSAGE = 1000
