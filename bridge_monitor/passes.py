@@ -176,11 +176,13 @@ def _frames(frames: dict[str, str] | None) -> dict[str, str]:
     return out
 
 
-def _check_config(vehicle_count, bridge_length, margin, crop, extension, **positive) -> None:
+def _check_config(vehicle_count, bridge_start, bridge_length, margin, crop, extension, **positive) -> None:
     if not isinstance(vehicle_count, (int, np.integer)) or vehicle_count < 1:
         raise InputError(f"vehicle_count must be an integer >= 1, got {vehicle_count!r}")
-    if not bridge_length > 0:
-        raise InputError(f"bridge_length must be > 0 m, got {bridge_length!r}")
+    if not math.isfinite(bridge_start):
+        raise InputError(f"bridge_start must be a finite position in m, got {bridge_start!r}")
+    if not (math.isfinite(bridge_length) and bridge_length > 0):
+        raise InputError(f"bridge_length must be finite and > 0 m, got {bridge_length!r}")
     if not margin >= crop:
         raise InputError(f"margin must be >= {crop:g} m (the estimator crops {crop:g} m beyond the bridge), "
                          f"got {margin!r}")
@@ -215,8 +217,8 @@ class PassAssembler:
         bridge_id: str = "",
     ):
         self.estimator_config = estimator_config or EstimatorConfig()
-        _check_config(vehicle_count, bridge_length, margin, self.estimator_config.integration_margin_m, extension,
-                      timeout=timeout, max_odom_step=max_odom_step, stamp_jump=stamp_jump, max_gap=max_gap,
+        _check_config(vehicle_count, bridge_start, bridge_length, margin, self.estimator_config.integration_margin_m,
+                      extension, timeout=timeout, max_odom_step=max_odom_step, stamp_jump=stamp_jump, max_gap=max_gap,
                       buffer=buffer)
         if laser_interpolation not in INTERPOLATION:
             raise InputError(f"laser_interpolation must be one of {', '.join(INTERPOLATION)}, "

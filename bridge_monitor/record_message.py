@@ -112,7 +112,7 @@ def from_message(msg) -> AssessmentRecord:
                          f"missing {', '.join(missing) or 'nothing'})")
     try:
         ids = json.loads(texts["vehicle_ids"])
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: nesting beyond the stack
         raise InputError("assessment message: vehicle_ids is not a JSON list") from None
     codes = {v: k for k, v in STATE_CODES.items()}
     mac_mean = nums.get("mac_mean", math.nan)

@@ -21,7 +21,13 @@ from typing import Any
 import yaml
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
-from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent, DocumentStartEvent
+from ruamel.yaml.events import (
+    AliasEvent,
+    CollectionEndEvent,
+    CollectionStartEvent,
+    DocumentStartEvent,
+    ScalarEvent,
+)
 
 from bridge_monitor.errors import ScenarioError
 
@@ -119,6 +125,8 @@ SPECIAL_KEYS = ("name", "bridge.damage", "road.profile", "road.bridges")
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
 MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
 MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
+#: Longest scalar (characters). Python refuses to convert integers of more than 4300 digits (ValueError).
+MAX_YAML_SCALAR = 1000
 MAX_DAMAGES = 100
 MAX_ROAD_BRIDGES = 10  # further bridges along the road (road.bridges)
 ROAD_BRIDGE_KEYS = {"id", "start", "length", "damage"}
@@ -470,8 +478,8 @@ def _yaml_12():
 
 
 def _check_events(loader, text: str, where: str) -> None:
-    """Refuse aliases (no anchor bomb can expand), other YAML versions, deep nesting and huge documents
-    before composing."""
+    """Refuse aliases (no anchor bomb can expand), other YAML versions, deep nesting, huge documents
+    and overlong scalars before composing."""
     depth = 0
     for count, event in enumerate(loader.parse(text)):
         if isinstance(event, AliasEvent):
@@ -485,6 +493,8 @@ def _check_events(loader, text: str, where: str) -> None:
                 raise ScenarioError(f"{where}: nested deeper than {MAX_YAML_DEPTH} levels")
         elif isinstance(event, CollectionEndEvent):
             depth -= 1
+        elif isinstance(event, ScalarEvent) and len(event.value) > MAX_YAML_SCALAR:
+            raise ScenarioError(f"{where}: a value of {len(event.value)} characters (at most {MAX_YAML_SCALAR})")
         if count > MAX_YAML_EVENTS:
             raise ScenarioError(f"{where}: more than {MAX_YAML_EVENTS} YAML nodes")
 

@@ -275,6 +275,9 @@ def load_baseline(path) -> Baseline:
         raise InputError(f"baseline {p} is not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"baseline {p} is not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    except (ValueError, RecursionError) as exc:  # an integer of more than 4300 digits; nesting beyond the stack
+        why = "nested too deeply" if isinstance(exc, RecursionError) else "a number with too many digits"
+        raise InputError(f"baseline {p} is not usable JSON ({why})") from None
     if not isinstance(doc, dict) or "positions_m" not in doc or "mode_shapes" not in doc:
         raise InputError(f"baseline {p} needs 'positions_m' and 'mode_shapes'")
     fmt = doc.get("format")

@@ -409,8 +409,14 @@ class Estimator:
         n_mov = len(pp.vehicles) - 1
         m = len(pp.grid)
         values = []
-        for rec, veh in zip(pass_data.vehicles, pp.vehicles, strict=True):
-            u = forced_displacement(veh.t, rec.specific_force[veh.sl], rec.laser_range[veh.sl], self.config.gravity)
+        for v, (rec, veh) in enumerate(zip(pass_data.vehicles, pp.vehicles, strict=True), start=1):
+            with np.errstate(over="ignore", invalid="ignore"):  # finite but absurd signals overflow: checked below
+                u = forced_displacement(veh.t, rec.specific_force[veh.sl], rec.laser_range[veh.sl],
+                                        self.config.gravity)
+            if not np.isfinite(u).all():
+                peak = float(np.max(np.abs(rec.specific_force[veh.sl])))
+                return self._invalid(pass_data, _Invalid(f"vehicle {v}: the forced displacement (Step 1) overflows; "
+                                                         f"specific force reaches {peak:.3g} m/s^2"))
             values.append(position_spline(veh.x, u)(veh.eval_x))  # U_v at [leader points, follower points]
         dy = np.empty((n_mov, m))
         for i in range(n_mov):

@@ -6,6 +6,7 @@ Offline and live see the same samples because both decode the same CDR bytes wit
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -43,6 +44,8 @@ def bag_geometry(bag: Bag, bridge_start: float | None = None, bridge_length: flo
         ) from None
     except ValueError as exc:
         raise BagError(f"{bag.path}: bad bridge geometry in the bag's metadata ({exc})") from None
+    if not (math.isfinite(bs) and math.isfinite(bl) and bl > 0):
+        raise BagError(f"{bag.path}: bridge geometry start {bs!r} m, length {bl!r} m is not finite with a length > 0")
     return bs, bl
 
 
@@ -66,7 +69,8 @@ def read_bag_passes(
     bag = open_bag(path)
     convoy = bag.convoy(vehicle_count, topic_map)
     meta_n = bag.custom.get(w.KEY_VEHICLES)
-    if meta_n is not None and meta_n.isdigit() and int(meta_n) != convoy.vehicle_count:
+    if meta_n is not None and meta_n.isascii() and meta_n.isdigit() and len(meta_n) <= 6 \
+            and int(meta_n) != convoy.vehicle_count:
         raise BagError(f"{bag.path}: metadata says {meta_n} vehicles, the topics have {convoy.vehicle_count}")
     opts = {k: v for k, v in (("margin", margin), ("timeout", timeout), ("frames", frames)) if v is not None}
     if route is not None:

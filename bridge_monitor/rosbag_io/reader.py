@@ -283,7 +283,8 @@ def _metadata_fields(meta: Path, text: str) -> tuple[list[str], str, dict[str, s
         storage = info["storage_identifier"]
         custom = info.get("custom_data") or {}
         compression = info.get("compression_mode") or ""
-    except (yaml.YAMLError, KeyError, TypeError, AttributeError, RecursionError) as exc:
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError, RecursionError, ValueError) as exc:
+        # ValueError: PyYAML's constructors (a date 2001-13-01, an integer of more than 4300 digits)
         why = f"no key {exc}" if isinstance(exc, KeyError) else _one_line(exc)
         raise CorruptBagError(f"{meta}: unreadable bag metadata ({why})") from None
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):

@@ -1,0 +1,67 @@
+"""Inputs that broke the fuzzing contract before their fix (docs/reliability.md, "Fuzzing"): each now
+gives a one-line error or an invalid Assessment naming the cause. The same inputs are in
+fuzz/corpus/<target>/crash-*, which test_corpus.py replays."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from bridge_monitor import record_message
+from bridge_monitor.estimation.assessment import Assessment
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+from fuzz.targets import CORPUS, SEED_BAG, check  # noqa: E402
+
+DIGITS = "9" * 4301  # one more than Python converts to int (sys.int_info.default_max_str_digits)
+META = (SEED_BAG / "metadata.yaml").read_text()
+
+
+def _record_with_vehicle_ids(text: str) -> bytes:
+    msg = record_message.to_message(record_message.from_cdr((CORPUS / "record" / "seed-intact").read_bytes()))
+    msg.name = [("vehicle_ids=" + text) if n.startswith("vehicle_ids=") else n for n in msg.name]
+    return bytes(record_message.TYPESTORE.serialize_cdr(msg, record_message.TYPE))
+
+
+def test_a_finite_but_absurd_specific_force_gives_an_invalid_assessment():
+    # found by make fuzz: one sample of 1.4e308 m/s^2 overflowed Step 1's integration to inf, and
+    # scipy's CubicSpline raised ValueError out of estimate()
+    out = check("pass", (CORPUS / "pass" / "crash-specific-force-1e308").read_bytes())
+    assert isinstance(out, Assessment) and not out.valid
+    assert out.reason.startswith("vehicle 3: the forced displacement (Step 1) overflows")
+
+
+FOUND = {  # target -> (input, expected start of the error text); before: the exception in the id
+    "baseline-RecursionError": ("baseline", b"[" * 3000, "is not usable JSON (nested too deeply)"),
+    "baseline-ValueError": ("baseline", DIGITS.encode(), "is not usable JSON (a number with too many digits)"),
+    "record-RecursionError": ("record", _record_with_vehicle_ids("[" * 3000), "vehicle_ids is not a JSON list"),
+    "scenario-ValueError": ("scenario", f"bridge:\n  length: {DIGITS}\n".encode(), "a value of 4301 characters"),
+    "route-ValueError": ("route", f"name: r\nbridges:\n- {{id: A, start: 0, length: 9, modes: {DIGITS}}}\n".encode(),
+                         "a value of 4301 characters"),
+    "bag_metadata-ValueError-date": ("bag_metadata", META.replace("nanoseconds_since_epoch: 0",
+                                     "nanoseconds_since_epoch: 2001-13-01", 1).encode(), "month must be in 1..12"),
+    "bag_metadata-ValueError-digits": ("bag_metadata", META.replace("version: 9", f"version: {DIGITS}").encode(),
+                                       "Exceeds the limit (4300 digits)"),
+    "bag_metadata-long-vehicle-count": ("bag_metadata", META.replace("vehicle_count: '4'", f"vehicle_count: '{DIGITS}'")
+                                        .encode(), None),
+    "bag_metadata-superscript-count": ("bag_metadata", META.replace("vehicle_count: '4'", "vehicle_count: '²'")
+                                       .encode(), None),
+    "bag_metadata-infinite-length": ("bag_metadata", META.replace("bridge_length: '30.0'", "bridge_length: 'inf'")
+                                     .encode(), "bridge geometry start 20.0 m, length inf m is not finite"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FOUND))
+def test_found_input_gives_one_line(name):
+    target, data, expected = FOUND[name]
+    out = check(target, data)
+    if expected is None:  # a vehicle count that is no count is ignored, as any other non-number there
+        assert out == (1, 0, None)
+    else:
+        assert isinstance(out, str) and expected in out, out
+
+
+def test_every_found_input_is_in_the_corpus():
+    for name, (target, data, _) in FOUND.items():
+        assert (CORPUS / target / f"crash-{name.split('-', 1)[1]}").read_bytes() == data, name
