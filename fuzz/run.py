@@ -21,6 +21,11 @@ ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build" / "fuzz"
 CORPUS = ROOT / "fuzz" / "corpus"
 LIMITS = ["-timeout=5", "-rss_limit_mb=1024"]
+#: Longest generated input of the text loaders (libFuzzer's default, 4096 bytes here, cannot hold the
+#: 4301-digit integer or the 1000-deep nesting that broke them); the binary targets keep the default.
+TEXT_MAX_LEN = {"scenario": 65536, "route": 65536, "baseline": 65536, "bag_metadata": 65536}
+#: libFuzzer dictionaries (tokens the mutator inserts) of the text loaders.
+DICTS = {"scenario": "yaml", "route": "yaml", "bag_metadata": "yaml", "baseline": "json"}
 #: Packages whose code is instrumented for coverage (numpy and scipy are not: slow, and not ours).
 INSTRUMENTED = ["bridge_monitor", "rosbags", "ruamel", "yaml", "fuzz"]
 _STATS = re.compile(r"#(\d+)\s+(?:DONE|pulse|NEW|REDUCE|INITED)\s+cov: (\d+) ft: (\d+) corp: (\d+)/\S+.*?"
@@ -49,7 +54,9 @@ def run_target(name: str, seconds: int) -> tuple[int, str]:
     """-> (libFuzzer's exit code, summary line) of one bounded run of target ``name``."""
     out = BUILD / name
     (out / "corpus").mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, __file__, "--one", name, f"-max_total_time={seconds}", *LIMITS,
+    extra = [f"-max_len={TEXT_MAX_LEN[name]}", f"-dict={ROOT / 'fuzz' / 'dict' / DICTS[name]}.dict"] \
+        if name in TEXT_MAX_LEN else []
+    cmd = [sys.executable, __file__, "--one", name, f"-max_total_time={seconds}", *LIMITS, *extra,
            f"-artifact_prefix={out}/", "-print_final_stats=1", str(out / "corpus"), str(CORPUS / name)]
     with open(out / "log.txt", "w") as log:
         rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT).returncode

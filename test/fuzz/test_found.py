@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from bridge_monitor import record_message
+from bridge_monitor.errors import MAX_MESSAGE
 from bridge_monitor.estimation.assessment import Assessment
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,9 +48,26 @@ FOUND = {  # target -> (input, expected start of the error text); before: the ex
                                         .encode(), None),
     "bag_metadata-superscript-count": ("bag_metadata", META.replace("vehicle_count: '4'", "vehicle_count: '²'")
                                        .encode(), None),
+    "route-long-key": ("route", ("name: r\nbridges:\n- {id: A, start: 0, length: 9, modes: 3, " + "k" * 999 + ": 1}\n")
+                       .encode(), "unknown key 'kkk"),
     "bag_metadata-infinite-length": ("bag_metadata", META.replace("bridge_length: '30.0'", "bridge_length: 'inf'")
                                      .encode(), "bridge geometry start 20.0 m, length inf m is not finite"),
 }
+
+
+#: Crash files of make fuzz -> what the one-line error says now. Before: a message quoting the
+#: input's long value (over 1000 characters), which BridgeMonitorError now cuts (errors.MAX_MESSAGE).
+FOUND_FILES = {
+    "scenario/crash-long-error-message": "cannot parse YAML: while constructing a mapping",
+    "baseline/crash-long-format": "unsupported format 'bridge_mo999",
+}
+
+
+@pytest.mark.parametrize("path", sorted(FOUND_FILES))
+def test_found_file_gives_one_short_line(path):
+    out = check(path.split("/")[0], (CORPUS / path).read_bytes())
+    assert isinstance(out, str) and FOUND_FILES[path] in out and len(out) <= MAX_MESSAGE, out
+    assert out.endswith(" characters)")  # cut, and says so
 
 
 @pytest.mark.parametrize("name", sorted(FOUND))
@@ -59,7 +77,7 @@ def test_found_input_gives_one_line(name):
     if expected is None:  # a vehicle count that is no count is ignored, as any other non-number there
         assert out == (1, 0, None)
     else:
-        assert isinstance(out, str) and expected in out, out
+        assert isinstance(out, str) and expected in out and len(out) <= MAX_MESSAGE, out
 
 
 def test_every_found_input_is_in_the_corpus():
