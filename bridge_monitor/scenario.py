@@ -125,8 +125,10 @@ SPECIAL_KEYS = ("name", "bridge.damage", "road.profile", "road.bridges")
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
 MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
 MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
-#: Longest scalar (characters). Python refuses to convert integers of more than 4300 digits (ValueError).
-MAX_YAML_SCALAR = 1000
+#: Longest scalar (characters). Python refuses to convert integers of more than 4300 digits (ValueError),
+#: and an integer beyond ~1.8e308 (309 digits, 0x + 256 hex digits) to float (OverflowError); 250
+#: characters keep every integer below 16**248 = 2**992, and the longest name (200) fits.
+MAX_YAML_SCALAR = 250
 MAX_DAMAGES = 100
 MAX_ROAD_BRIDGES = 10  # further bridges along the road (road.bridges)
 ROAD_BRIDGE_KEYS = {"id", "start", "length", "damage"}
@@ -508,6 +510,8 @@ def yaml_load(text: str, where: str):
     except YAMLError as exc:
         text = " ".join(str(exc).split()).split(" To suppress this check")[0]  # ruamel's duplicate-key advice
         raise ScenarioError(f"{where}: cannot parse YAML: {text}") from None
+    except (ValueError, OverflowError) as exc:  # ruamel's constructors, e.g. a date 2001-13-01
+        raise ScenarioError(f"{where}: cannot parse YAML: {exc}") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:

@@ -270,14 +270,13 @@ def load_baseline(path) -> Baseline:
     p = Path(path)
     data = read_bounded(p)
     try:
-        doc = json.loads(data.decode("utf-8"))
+        doc = json.loads(data.decode("utf-8"), parse_int=_json_int)
     except UnicodeDecodeError:
         raise InputError(f"baseline {p} is not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"baseline {p} is not valid JSON (line {exc.lineno}: {exc.msg})") from exc
-    except (ValueError, RecursionError) as exc:  # an integer of more than 4300 digits; nesting beyond the stack
-        why = "nested too deeply" if isinstance(exc, RecursionError) else "a number with too many digits"
-        raise InputError(f"baseline {p} is not usable JSON ({why})") from None
+    except RecursionError:  # nesting beyond the stack
+        raise InputError(f"baseline {p} is not usable JSON (nested too deeply)") from None
     if not isinstance(doc, dict) or "positions_m" not in doc or "mode_shapes" not in doc:
         raise InputError(f"baseline {p} needs 'positions_m' and 'mode_shapes'")
     fmt = doc.get("format")
@@ -288,6 +287,12 @@ def load_baseline(path) -> Baseline:
     if fmt == FORMAT_2:
         base = _learned_fields(doc, base, p)
     return base
+
+
+def _json_int(text: str) -> int | float:
+    """A JSON integer; one of more than 300 digits as a float (inf beyond ~1.8e308), which the finiteness
+    checks refuse, instead of an int that no float conversion accepts (OverflowError, ValueError)."""
+    return int(text) if len(text) <= 300 else float(text)
 
 
 def _shapes(doc: dict, p: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ sys.path.insert(0, str(ROOT))
 from fuzz.targets import CORPUS, SEED_BAG, check  # noqa: E402
 
 DIGITS = "9" * 4301  # one more than Python converts to int (sys.int_info.default_max_str_digits)
+HUGE = "1" + "0" * 400  # an int no float holds (OverflowError)
 META = (SEED_BAG / "metadata.yaml").read_text()
 
 
@@ -35,9 +36,15 @@ def test_a_finite_but_absurd_specific_force_gives_an_invalid_assessment():
 
 FOUND = {  # target -> (input, expected start of the error text); before: the exception in the id
     "baseline-RecursionError": ("baseline", b"[" * 3000, "is not usable JSON (nested too deeply)"),
-    "baseline-ValueError": ("baseline", DIGITS.encode(), "is not usable JSON (a number with too many digits)"),
+    "baseline-ValueError": ("baseline", f'{{"positions_m": [{DIGITS}], "mode_shapes": [[1]]}}'.encode(),
+                            "values must be finite"),
+    "baseline-OverflowError": ("baseline", f'{{"positions_m": [1], "mode_shapes": [[{HUGE}]]}}'.encode(),
+                               "values must be finite"),
     "record-RecursionError": ("record", _record_with_vehicle_ids("[" * 3000), "vehicle_ids is not a JSON list"),
     "scenario-ValueError": ("scenario", f"bridge:\n  length: {DIGITS}\n".encode(), "a value of 4301 characters"),
+    "scenario-OverflowError": ("scenario", f"road:\n  profile: {{amplitude: {HUGE}, wavelength: 1}}\n".encode(),
+                               "a value of 401 characters (at most 250)"),
+    "scenario-ValueError-date": ("scenario", b"name: 2001-13-01\n", "cannot parse YAML: month must be in 1..12"),
     "route-ValueError": ("route", f"name: r\nbridges:\n- {{id: A, start: 0, length: 9, modes: {DIGITS}}}\n".encode(),
                          "a value of 4301 characters"),
     "bag_metadata-ValueError-date": ("bag_metadata", META.replace("nanoseconds_since_epoch: 0",
@@ -48,8 +55,10 @@ FOUND = {  # target -> (input, expected start of the error text); before: the ex
                                         .encode(), None),
     "bag_metadata-superscript-count": ("bag_metadata", META.replace("vehicle_count: '4'", "vehicle_count: '²'")
                                        .encode(), None),
-    "route-long-key": ("route", ("name: r\nbridges:\n- {id: A, start: 0, length: 9, modes: 3, " + "k" * 999 + ": 1}\n")
+    "route-long-key": ("route", ("name: r\nbridges:\n- {id: A, start: 0, length: 9, modes: 3, " + "k" * 240 + ": 1}\n")
                        .encode(), "unknown key 'kkk"),
+    "route-OverflowError": ("route", f"name: r\nbridges:\n- {{id: A, start: {HUGE}, length: 9, modes: 3}}\n".encode(),
+                            "a value of 401 characters"),
     "bag_metadata-infinite-length": ("bag_metadata", META.replace("bridge_length: '30.0'", "bridge_length: 'inf'")
                                      .encode(), "bridge geometry start 20.0 m, length inf m is not finite"),
 }
@@ -58,8 +67,10 @@ FOUND = {  # target -> (input, expected start of the error text); before: the ex
 #: Crash files of make fuzz -> what the one-line error says now. Before: a message quoting the
 #: input's long value (over 1000 characters), which BridgeMonitorError now cuts (errors.MAX_MESSAGE).
 FOUND_FILES = {
-    "scenario/crash-long-error-message": "cannot parse YAML: while constructing a mapping",
+    "scenario/crash-long-error-message": "a value of",  # now refused before parsing (at most 250 characters)
     "baseline/crash-long-format": "unsupported format 'bridge_mo999",
+    "route/crash-fuzzer-date": "cannot parse YAML: month must be in 1..12",  # before: ValueError
+    "baseline/crash-fuzzer-huge-integer": "mode_shapes must be one list",  # before: OverflowError
 }
 
 
@@ -67,7 +78,8 @@ FOUND_FILES = {
 def test_found_file_gives_one_short_line(path):
     out = check(path.split("/")[0], (CORPUS / path).read_bytes())
     assert isinstance(out, str) and FOUND_FILES[path] in out and len(out) <= MAX_MESSAGE, out
-    assert out.endswith(" characters)")  # cut, and says so
+    if path == "baseline/crash-long-format":
+        assert out.endswith(" characters)")  # cut by BridgeMonitorError, and says so
 
 
 @pytest.mark.parametrize("name", sorted(FOUND))
