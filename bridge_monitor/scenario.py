@@ -480,8 +480,9 @@ def _yaml_12():
 
 
 def _check_events(loader, text: str, where: str) -> None:
-    """Refuse aliases (no anchor bomb can expand), other YAML versions, deep nesting, huge documents
-    and overlong scalars before composing."""
+    """Refuse aliases (no anchor bomb can expand), other YAML versions, explicit tags (``!!float``:
+    ruamel's tag constructors raise on odd values, e.g. IndexError for an empty ``!!float``), deep
+    nesting, huge documents and overlong scalars before composing."""
     depth = 0
     for count, event in enumerate(loader.parse(text)):
         if isinstance(event, AliasEvent):
@@ -489,6 +490,8 @@ def _check_events(loader, text: str, where: str) -> None:
         if isinstance(event, DocumentStartEvent) and event.version not in (None, (1, 2)):
             version = ".".join(map(str, event.version))
             raise ScenarioError(f"{where}: '%YAML {version}' is not supported (YAML 1.2 only)")
+        if isinstance(event, (ScalarEvent, CollectionStartEvent)) and event.tag is not None:
+            raise ScenarioError(f"{where}: cannot parse YAML: explicit tags ({event.tag}) are not supported")
         if isinstance(event, CollectionStartEvent):
             depth += 1
             if depth > MAX_YAML_DEPTH:

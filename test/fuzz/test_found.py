@@ -71,6 +71,7 @@ FOUND_FILES = {
     "baseline/crash-long-format": "unsupported format 'bridge_mo999",
     "route/crash-fuzzer-date": "cannot parse YAML: month must be in 1..12",  # before: ValueError
     "baseline/crash-fuzzer-huge-integer": "mode_shapes must be one list",  # before: OverflowError
+    "scenario/crash-fuzzer-empty-float-tag": "explicit tags (tag:yaml.org,2002:float) are not supported",  # IndexError
 }
 
 
