@@ -7,9 +7,9 @@ with and without a bridge id and an epoch stamp origin, and of its first 3 vehic
 Imu/Range/Odometry messages of bags/intact; the record and the baseline (format 1, and format 2
 learned from intact and intact_noise1) of the full pass's assessment; the seed bag (the intact
 scenario's simulated run at 20 Hz, written by write_bag) for the MCAP and metadata targets, its
-metadata.yaml then cut to the fields the reader uses (topics and scenario dropped: parsing the
-full 10 kB file takes 0.1 s, which would leave the bag target no time for the MCAP); the shipped
-scenarios and config/route_example.yaml.
+metadata.yaml then cut to the fields the reader uses (topics and scenario dropped: PyYAML takes
+23 ms for the full 10 kB file, 1.8 ms for the cut one, so the bag target spends its time in the
+MCAP); the shipped scenarios and config/route_example.yaml.
 Corpus files are named ``seed-<what>``; inputs the fuzzer found are named ``crash-<what>``.
 """
 
