@@ -21,7 +21,13 @@ from typing import Any
 import yaml
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
-from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent, DocumentStartEvent
+from ruamel.yaml.events import (
+    AliasEvent,
+    CollectionEndEvent,
+    CollectionStartEvent,
+    DocumentStartEvent,
+    ScalarEvent,
+)
 
 from bridge_monitor.errors import ScenarioError
 
@@ -119,6 +125,10 @@ SPECIAL_KEYS = ("name", "bridge.damage", "road.profile", "road.bridges")
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
 MAX_YAML_DEPTH = 16  # the schema nests 4 deep (damage items, profiles)
 MAX_YAML_EVENTS = 10_000  # a full scenario has ~100 nodes, 100 damages ~1000
+#: Longest scalar (characters). Python refuses to convert integers of more than 4300 digits (ValueError),
+#: and an integer beyond ~1.8e308 (309 digits, 0x + 256 hex digits) to float (OverflowError); 250
+#: characters keep every integer below 16**248 = 2**992, and the longest name (200) fits.
+MAX_YAML_SCALAR = 250
 MAX_DAMAGES = 100
 MAX_ROAD_BRIDGES = 10  # further bridges along the road (road.bridges)
 ROAD_BRIDGE_KEYS = {"id", "start", "length", "damage"}
@@ -470,8 +480,9 @@ def _yaml_12():
 
 
 def _check_events(loader, text: str, where: str) -> None:
-    """Refuse aliases (no anchor bomb can expand), other YAML versions, deep nesting and huge documents
-    before composing."""
+    """Refuse aliases (no anchor bomb can expand), other YAML versions, explicit tags (``!!float``:
+    ruamel's tag constructors raise on odd values, e.g. IndexError for an empty ``!!float``), deep
+    nesting, huge documents and overlong scalars before composing."""
     depth = 0
     for count, event in enumerate(loader.parse(text)):
         if isinstance(event, AliasEvent):
@@ -479,12 +490,16 @@ def _check_events(loader, text: str, where: str) -> None:
         if isinstance(event, DocumentStartEvent) and event.version not in (None, (1, 2)):
             version = ".".join(map(str, event.version))
             raise ScenarioError(f"{where}: '%YAML {version}' is not supported (YAML 1.2 only)")
+        if isinstance(event, (ScalarEvent, CollectionStartEvent)) and event.tag is not None:
+            raise ScenarioError(f"{where}: cannot parse YAML: explicit tags ({event.tag}) are not supported")
         if isinstance(event, CollectionStartEvent):
             depth += 1
             if depth > MAX_YAML_DEPTH:
                 raise ScenarioError(f"{where}: nested deeper than {MAX_YAML_DEPTH} levels")
         elif isinstance(event, CollectionEndEvent):
             depth -= 1
+        elif isinstance(event, ScalarEvent) and len(event.value) > MAX_YAML_SCALAR:
+            raise ScenarioError(f"{where}: a value of {len(event.value)} characters (at most {MAX_YAML_SCALAR})")
         if count > MAX_YAML_EVENTS:
             raise ScenarioError(f"{where}: more than {MAX_YAML_EVENTS} YAML nodes")
 
@@ -498,6 +513,8 @@ def yaml_load(text: str, where: str):
     except YAMLError as exc:
         text = " ".join(str(exc).split()).split(" To suppress this check")[0]  # ruamel's duplicate-key advice
         raise ScenarioError(f"{where}: cannot parse YAML: {text}") from None
+    except (ValueError, OverflowError) as exc:  # ruamel's constructors, e.g. a date 2001-13-01
+        raise ScenarioError(f"{where}: cannot parse YAML: {exc}") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:
