@@ -12,7 +12,7 @@ from bridge_monitor.estimation.baseline import Baseline, sine_baseline
 
 #: Passes up to this many get a colour and a legend entry each; more share a colour map.
 LEGEND_PASSES = 10
-PANEL_SIZE = (4.2, 3.8)  # inches per mode panel, at studies.output.DPI (100): 1260 x 380 px for 3 modes
+PANEL_SIZE = (4.2, 3.8)  # inches per mode panel, at figures.DPI (100): 1260 x 380 px for 3 modes
 
 
 def aligned(shape: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -53,7 +53,7 @@ def plot_mode_shapes(assessments: list[Assessment], path: str | Path, baseline: 
     when nothing is valid or the file cannot be written."""
     from matplotlib import colormaps
 
-    from bridge_monitor.studies.output import new_figure, save_figure  # matplotlib only when plotting
+    from bridge_monitor.figures import new_figure, save_figure  # matplotlib only when plotting
 
     valid = [a for a in assessments if a.valid]
     if not valid:

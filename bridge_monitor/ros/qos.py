@@ -1,4 +1,4 @@
-"""QoS profiles of the node graph (one place, shared by every node).
+"""QoS profiles of the node graph (one place, shared by every node; depths and durability from qos_table).
 
 - sensor topics (``vehicle_<i>/*``) with ``qos:=reliable`` (default): RELIABLE, VOLATILE,
   KEEP_LAST ``SENSOR_DEPTH``; the depth covers several seconds at 1 kHz, so a subscriber that
@@ -16,7 +16,9 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-SENSOR_DEPTH = 10000
+from bridge_monitor import qos_table as Q
+
+SENSOR_DEPTH = Q.SENSOR.depth
 
 
 def sensor_qos(kind: str) -> QoSProfile:
@@ -29,27 +31,27 @@ def sensor_qos(kind: str) -> QoSProfile:
     )
 
 
-def _reliable(depth: int, latched: bool = False) -> QoSProfile:
-    """RELIABLE, KEEP_LAST ``depth``; TRANSIENT_LOCAL when ``latched`` (late joiners get the last ones)."""
+def _reliable(q: Q.TopicQos) -> QoSProfile:
+    """RELIABLE, KEEP_LAST ``q.depth``; TRANSIENT_LOCAL when ``q.latched`` (late joiners get the last ones)."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
+        depth=q.depth,
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if q.latched else DurabilityPolicy.VOLATILE,
     )
 
 
 def pass_qos() -> QoSProfile:
-    return _reliable(10, latched=True)
+    return _reliable(Q.PASS)
 
 
 def result_qos() -> QoSProfile:
-    return _reliable(1, latched=True)
+    return _reliable(Q.RESULT)
 
 
 def clock_qos() -> QoSProfile:
-    return _reliable(10)
+    return _reliable(Q.CLOCK)
 
 
 def diagnostics_qos() -> QoSProfile:
-    return _reliable(10)
+    return _reliable(Q.DIAGNOSTICS)

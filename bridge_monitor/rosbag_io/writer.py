@@ -20,6 +20,7 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 
 from bridge_monitor import messages as msgs
+from bridge_monitor import qos_table
 from bridge_monitor.pass_data import PassData
 from bridge_monitor.passes import crossing_bounds_ns, shift_stamps
 from bridge_monitor.rosbag_io.errors import BagError, BagExistsError
@@ -37,10 +38,9 @@ FORMAT_VERSION = "1"
 
 #: Gap between consecutive passes when a later pass's stamps do not follow the previous one's.
 PASS_GAP_NS = 1_000_000_000
-#: History depth of the offered sensor QoS; equal to bridge_monitor.ros.qos.SENSOR_DEPTH.
-SENSOR_QOS_DEPTH = 10000
-#: History depth of /clock; equal to bridge_monitor.ros.qos.clock_qos().
-CLOCK_QOS_DEPTH = 10
+#: History depths of the offered sensor and /clock QoS (the graph's, bridge_monitor.qos_table).
+SENSOR_QOS_DEPTH = qos_table.SENSOR.depth
+CLOCK_QOS_DEPTH = qos_table.CLOCK.depth
 
 _ZERO = QosTime(0, 0)
 _INFINITE = QosTime(9223372036, 854775807)  # rmw's "infinite" duration as recorded by rosbag2
@@ -57,8 +57,10 @@ def offered_qos(profile: str = "reliable", depth: int = SENSOR_QOS_DEPTH) -> Qos
 
 def result_qos() -> Qos:
     """A result topic (``bridge_monitor/assessment``) as the estimator offers it: reliable, transient local,
-    keep last 1."""
-    return Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, _INFINITE,
+    keep last 1 (qos_table.RESULT)."""
+    q = qos_table.RESULT
+    durability = QosDurability.TRANSIENT_LOCAL if q.latched else QosDurability.VOLATILE
+    return Qos(QosHistory.KEEP_LAST, q.depth, QosReliability.RELIABLE, durability, _INFINITE,
                _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)  # fmt: skip
 
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from bridge_monitor.figures import new_figure, save_figure
 from bridge_monitor.studies.base import STATE_COLOURS, STATE_LABELS
-from bridge_monitor.studies.output import fmt, md_table, new_figure, save_figure
+from bridge_monitor.studies.output import fmt, md_table
 
 MARKERS = "os^Dv<>Ph*"
 

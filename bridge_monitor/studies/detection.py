@@ -24,10 +24,11 @@ import numpy as np
 from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import Assessment, methods
 from bridge_monitor.estimation.baseline import held_out_macs, learn_baseline
+from bridge_monitor.figures import new_figure, save_figure
 from bridge_monitor.studies import power
 from bridge_monitor.studies.base import Study
 from bridge_monitor.studies.cases import detection_case
-from bridge_monitor.studies.output import fmt, md_table, new_figure, save_figure
+from bridge_monitor.studies.output import fmt, md_table
 from bridge_monitor.studies.runner import Case, StudyError
 
 DAMAGES = ("support_fixed", "stiffness_loss")

@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from bridge_monitor.figures import new_figure, save_figure
 from bridge_monitor.studies import power
 from bridge_monitor.studies.base import STATE_COLOURS, STATE_LABELS, Study, overrides, pass_definition
 from bridge_monitor.studies.cases import noise_case
-from bridge_monitor.studies.output import fmt, md_table, new_figure, save_figure
+from bridge_monitor.studies.output import fmt, md_table
 from bridge_monitor.studies.runner import Case
 
 STATES = ("intact", "support_fixed")

@@ -7,13 +7,7 @@ import io
 import math
 from pathlib import Path
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-
 from bridge_monitor.studies.runner import atomic_write_text
-
-#: Every PNG is FIG_WIDTH x FIG_HEIGHT inches at DPI (no tight bbox), so its pixel size is known.
-DPI = 100
 
 
 def flatten(row: dict) -> dict:
@@ -55,20 +49,6 @@ def write_csv(path: Path, rows: list[dict]) -> None:
     for r in flat:
         writer.writerow([_cell(r.get(c)) for c in columns])
     atomic_write_text(path, buf.getvalue())
-
-
-def new_figure(width: float, height: float) -> Figure:
-    """A pyplot-free figure on an Agg canvas, width x height inches (no GUI, no global state)."""
-    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_figure(fig: Figure, path: Path) -> str:
-    """Save as PNG at DPI and return the file name (for the report's relative links)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png")
-    return path.name
 
 
 def fmt(value, digits: int = 4) -> str:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from bridge_monitor.figures import new_figure, save_figure
 from bridge_monitor.studies.base import STATE_COLOURS, STATE_LABELS, Study, pass_definition
 from bridge_monitor.studies.correlation import describe, mac_f_table, scatter_mac_f, spearman, state_means, trend_lines
-from bridge_monitor.studies.output import failures_note, fmt, new_figure, ok_rows, save_figure
+from bridge_monitor.studies.output import failures_note, fmt, ok_rows
 
 STATES = ("intact", "support_fixed")
 SPEEDS_FULL = tuple(range(5, 16))

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_monitor.figures import new_figure, save_figure
 from bridge_monitor.studies.base import STATE_COLOURS, STATE_LABELS, STATES, Study, pass_definition
 from bridge_monitor.studies.cases import sine_shapes
-from bridge_monitor.studies.output import failures_note, fmt, md_table, new_figure, ok_rows, save_figure
+from bridge_monitor.studies.output import failures_note, fmt, md_table, ok_rows
 
 COUNTS = (4, 5, 6)
 
