@@ -84,8 +84,10 @@ def test_estimator_signs_and_verifiers_accept(probe, graph, offline, tmp_path):
     finally:
         probe.destroy_subscription(sub)
     pd, a = offline("intact")
-    want = signing.sign(build_record(a, crossing(dataclasses.replace(pd, sequence=1))), key)
-    assert records == [want]  # live = offline, signature included
+    run = records[0].run_id  # the sync node's run, random per start
+    assert len(run) == 16
+    want = signing.sign(build_record(a, crossing(dataclasses.replace(pd, sequence=1, run_id=run))), key)
+    assert records == [want]  # live = offline, signature (over the run id too) included
     assert signing.Keyring([key]).verify(records[0]).text == f"signed ({key.key_id})"
     assert _stored(db) == [want]
     assert [(r["sequence"], r["verification"]["status"]) for r in seen] == [(1, "signed")], seen
