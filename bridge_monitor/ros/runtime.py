@@ -2,7 +2,8 @@
 
 ``run_main(exe, make, help_text, argv, spin)`` is each console script's ``main``:
 
-1. ``--help``/``-h`` before ``--ros-args``: print ``help_text``, exit 0.
+1. ``--help``/``-h`` before ``--ros-args``: print ``help_text``, exit 0; any other argument before
+   ``--ros-args`` (``sync -p x:=1``, which rcl would let pass unread) is refused in one line, exit 2.
 2. ``rclpy.init`` with the arguments (a malformed ``--ros-args`` section is refused in one line).
 3. The executor: ``rclpy.experimental.EventsExecutor`` (``BRIDGE_MONITOR_EXECUTOR=single``: rclpy's
    SingleThreadedExecutor, for the benchmark's comparison).
@@ -57,6 +58,12 @@ def wants_help(argv: list[str]) -> bool:
     if "--ros-args" in args:
         args = args[: args.index("--ros-args")]
     return "-h" in args or "--help" in args
+
+
+def stray_arguments(argv: list[str]) -> list[str]:
+    """Arguments before any --ros-args section (the executables take none of their own)."""
+    args = argv[1:]
+    return args[: args.index("--ros-args")] if "--ros-args" in args else args
 
 
 class Runner:
@@ -194,6 +201,11 @@ def run_main(
     if help_text is not None and wants_help(argv):
         print(help_text)
         return 0
+    stray = stray_arguments(argv)
+    if help_text is not None and stray:  # e.g. `sync -p x:=1`: rcl would pass it by unread, the node run without it
+        print(f"{exe}: error: unexpected argument {stray[0]!r}: parameters and remappings go after --ros-args "
+              f"(e.g. {exe} --ros-args -p name:=value); --help lists the parameters", file=sys.stderr, flush=True)
+        return 2
     node = executor = None
     code = 0
     try:

@@ -78,3 +78,13 @@ def test_a_section_for_another_node_is_not_this_nodes_business(tmp_path):
 def test_a_malformed_ros_args_section_is_one_line(args, needle):
     line = _refused(_node("sync_node", *args))
     assert line.startswith("sync: error: bad --ros-args: ") and needle in line, line
+
+
+@pytest.mark.parametrize("args", [["-p", "bridge_length:=40"], ["extra"], ["-p", "x:=1", "--ros-args", "-p", "y:=2"]])
+def test_arguments_before_ros_args_are_refused_not_ignored(args):
+    """rcl passes arguments outside --ros-args by unread: `sync -p bridge_length:=40` would run with 30 m."""
+    p = subprocess.Popen([sys.executable, "-m", "bridge_monitor.ros.sync_node", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    line = _refused(p)
+    assert line == (f"sync: error: unexpected argument {args[0]!r}: parameters and remappings go after --ros-args "
+                    "(e.g. sync --ros-args -p name:=value); --help lists the parameters"), line
