@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bridge_monitor.estimation import estimate, pipeline
+from bridge_monitor.estimation import estimate, stages
 from bridge_monitor.estimation import synchronisation as sync
 from bridge_monitor.scenario import load_scenario
 from bridge_monitor.simulation import simulate
@@ -78,11 +78,11 @@ def mac_with_exit_extension(pass_data, extension: bool) -> float:
                                     method)
         return x[sl.start - fsl.start:sl.stop - fsl.start], how
 
-    saved, pipeline.fit_crop = pipeline.fit_crop, fit_crop
+    saved, stages.fit_crop = stages.fit_crop, fit_crop
     try:
         return estimate(pass_data).mac_mean
     finally:
-        pipeline.fit_crop = saved
+        stages.fit_crop = saved
 
 
 def main() -> int:

@@ -1,16 +1,17 @@
-"""The robust method: the paper's Steps 1, 2 and 4 around a band-passed, global Step 3.
+"""The robust method: the paper's stages (stages.py) with its own Step 2 grid and Step 3.
 
 ``RobustEstimator`` has ``pipeline.Estimator``'s interface and returns the same ``Assessment``.
-Per pass it
-1. reuses the paper's validation, positions, crossings and drift model (``Estimator.prepare``);
-2. computes the Step-2 differences (Eqs. 5-7) on vehicle 1's clock over every sample where all
-   pairs have data (the crop +-1 m), not only the paper's window, and sets them to their true
-   value 0 where a pair's leader is off the bridge;
-3. band-passes them (``bandpass.py``), zero phase;
-4. converts them to the paper's fixed points by a penalised smooth (sine-series) fit at each
-   instant over the whole bridge (``smooth_conversion.py``) instead of N(t_k)^-1 (Eq. 21);
+Per pass it composes
+1. the paper's position synchronisation and Step 2 / 3 operators (``Estimator.prepare``), plus its
+   own Step 2 plan (``_sweep_geometry``): the paper's Eq. 7 fit points, on vehicle 1's clock over
+   every sample where all pairs have data (the crop +-1 m), not only the paper's window;
+2. the paper's Step 1 (``stages.step1``);
+3. Step 2: the paper's ``stages.step2`` on that plan, set to the true value 0 where a pair's
+   leader is off the bridge, band-passed (``bandpass.py``), zero phase;
+4. Step 3: a penalised smooth (sine-series) fit at each instant over the whole bridge
+   (``smooth_conversion.py``) instead of N(t_k)^-1 (Eq. 21), applied by the paper's ``stages.step3``;
    ``conversion='sweep'`` is the global reduced-rank fit (``sweep_fit.py``), measured worse;
-5. Step 4 (SVD, Eq. 25 normalisation, MAC) as the paper, on that D.
+5. the paper's Step 4 (``stages.step4``: SVD, Eq. 25 normalisation, MAC) on that D.
 ``RobustConfig`` switches each lever off for the ablation (``band_hz=None``;
 ``conversion='pointwise'`` is the paper's Step 3 on the paper's window); ``align=True`` adds the
 road-profile alignment (``alignment.py``) of the followers. Equations and measurements:
@@ -29,14 +30,12 @@ import numpy as np
 from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import PassData
 
+from .. import stages
 from ..assessment import Assessment
 from ..baseline import Baseline
-from ..pipeline import Estimator, EstimatorConfig, PreparedPass, assess_d
-from ..step1_forced_displacement import forced_displacement
-from ..step2_roughness_cancellation import drift_operator
-from ..step3_fixed_points import apply_operators
+from ..pipeline import Estimator, EstimatorConfig, PreparedPass
+from ..stages import ConversionPlan, DifferencePlan, Differences, FixedPointResponses, ForcedDisplacements, Unassessable
 from ..step4_mode_shapes import correlation_degree, generalised_coordinates
-from ..synchronisation import position_spline
 from .alignment import align_convoy
 from .bandpass import bandpass_rows, design
 from .smooth_conversion import smooth_operators
@@ -109,18 +108,15 @@ class RobustConfig:
 
 @dataclass
 class _Sweep:
-    """Noise-independent geometry of the extended Step 2 and of the sweep fit."""
+    """Noise-independent geometry of the extended Step 2 and of the robust Step 3."""
 
-    grid: np.ndarray  # (M,) vehicle 1's crop stamps where every pair has data [s, relative]
+    plan: DifferencePlan  # Step 2 on the extended grid plan.grid (M,): vehicle 1's crop stamps [s, relative]
     moving: np.ndarray  # (n_mov, M) leader positions x_i(t_k) [m]
-    eval_x: list  # per vehicle: positions where U_v is needed [as leader, as follower]
-    pair_len: list  # per pair: number of evaluation points (grid + drift-fit points)
-    drift: list  # per pair: DriftOperator on the extended grid
     off_bridge: np.ndarray  # (n_mov, M) leader off [0, L]: dy is 0 there
     paper: np.ndarray  # (M,) bool, the paper's window t_a..t_b
     sweep: np.ndarray  # (M,) bool, all moving points on [0, L]
     rate_hz: float
-    smooth_ops: np.ndarray | None = None  # (m, n_fix, n_mov) on the fit window, smooth conversion
+    smooth: ConversionPlan | None = None  # smooth conversion: operators (m', n_fix, n_mov) on the fit samples
     fit_idx: np.ndarray | None = None  # samples of the extended grid Step 3 uses (window, thinned)
     sos: np.ndarray | None = None  # band-pass sections
 
@@ -148,7 +144,17 @@ class RobustEstimator:
         self._aligned: RobustEstimator | None = None  # assesses the aligned passes (align=True)
 
     def prepare(self, pass_data: PassData) -> PreparedPass | Assessment:
-        """Validate and prepare a pass (the paper's prepare, plus the sweep geometry)."""
+        """Validate and prepare a pass: the paper's prepare, plus the extended Step 2 plan and Step 3 operators.
+
+        Parameters
+        ----------
+        pass_data : PassData
+
+        Returns
+        -------
+        PreparedPass or Assessment
+            An invalid Assessment when the pass (or this configuration on it) cannot be assessed.
+        """
         pp = self._paper.prepare(pass_data)
         if isinstance(pp, Assessment):
             self._sweep = None
@@ -168,12 +174,12 @@ class RobustEstimator:
                                       threshold=self.config.threshold, baseline=pp.baseline.source,
                                       method=self.config.method)
         if rc.conversion == "smooth":
-            sw.smooth_ops = smooth_operators(sw.moving[:, idx].T, pp.fixed, pp.length, self._terms(pp),
-                                             rc.smoothing)
+            ops = smooth_operators(sw.moving[:, idx].T, pp.sync.fixed, pp.length, self._terms(pp), rc.smoothing)
+            sw.smooth = ConversionPlan(ops, pp.conversion.kappa, pp.sync.fixed)  # kappa: the paper's, reported
         return pp
 
     def _terms(self, pp: PreparedPass) -> int:
-        return self.robust.sine_terms or len(pp.fixed) + 1
+        return self.robust.sine_terms or len(pp.sync.fixed) + 1
 
     def _unusable(self, pp: PreparedPass, samples: int) -> str | None:
         """Why this configuration cannot assess this pass (None when it can)."""
@@ -183,7 +189,7 @@ class RobustEstimator:
                     f"(need {self.config.min_window_samples})")
         if rc.conversion == "smooth" and rc.smoothing == 0 and self._terms(pp) > n_mov:
             return f"robust: sine_terms {self._terms(pp)} > {n_mov} moving points needs smoothing > 0"
-        if rc.conversion == "sweep" and (rc.rank or min(n_mov - 1, len(pp.fixed))) >= n_mov:
+        if rc.conversion == "sweep" and (rc.rank or min(n_mov - 1, len(pp.sync.fixed))) >= n_mov:
             return f"robust: the sweep fit needs rank < {n_mov} (the moving points)"
         return None
 
@@ -192,7 +198,8 @@ class RobustEstimator:
         return self._sweep.sweep if self.robust.window == "bridge" else self._sweep.paper
 
     def run(self, pass_data: PassData) -> Assessment:
-        """Assess a pass; reuses the prepared work when stamps and counts are the prepared pass's."""
+        """Assess a pass as ``Estimator.run`` does (the prepared work reused for the same stamps and counts):
+        the paper's Step 1, this method's Steps 2 and 3, the paper's Step 4; or align first (``align``)."""
         if self._sweep is None or not self._paper._same_pass(pass_data):
             pp = self.prepare(pass_data)
             if isinstance(pp, Assessment):
@@ -202,28 +209,22 @@ class RobustEstimator:
             return ready
         pass_data, filled = ready
         pp = self._paper._prepared
-        if self.robust.align:
-            return self._run_aligned(pass_data)
-        dy = self.differences(pass_data)
-        d, coords = self._convert(pp, dy)
-        rc = self.robust
-        window = {**pp.window, "method": "robust", "conversion": rc.conversion, "band_hz": rc.band_hz,
-                  "fit_samples": int(d.shape[1]), "missing_samples_filled": filled}
-        a = assess_d(d, pp.baseline, self.config, pp.kappa, window, pass_data.sequence, pass_data.vehicle_count)
-        if coords is not None:  # D has rank r < n_fix: F of the fitted modes' coordinates (Eq. 41)
-            q = generalised_coordinates(d, pp.baseline.shapes[:, :coords.shape[0]])
-            a = dataclasses.replace(a, correlation_degree=correlation_degree(q) if q.shape[0] > 1 else 0.0)
-        return a
+        try:
+            forced = self._paper.step1(pass_data, pp)  # the paper's Step 1
+            if self.robust.align:
+                return self._run_aligned(pass_data, forced)
+            responses, coords = self.step3(self.step2(forced, pp), pp)
+        except Unassessable as exc:
+            return self._paper._invalid(pass_data, exc)
+        return self.step4(responses, coords, pp, pass_data, filled)
 
-    def _run_aligned(self, pass_data: PassData) -> Assessment:
+    def _run_aligned(self, pass_data: PassData, forced: ForcedDisplacements) -> Assessment:
         """Lever 3: refine the followers' count positions by their road profiles (``align_convoy``), then
         assess the crop with those positions as sub-count 'counts'. The positions depend on the signals,
         so this prepares once per realisation (on a second estimator; the count fit stays prepared)."""
         pp = self._paper._prepared
-        us = [forced_displacement(v.t, rec.specific_force[v.sl], rec.laser_range[v.sl], self.config.gravity)
-              for rec, v in zip(pass_data.vehicles, pp.vehicles, strict=True)]
-        start = float(pp.bridge_start)
-        found = align_convoy([v.t for v in pp.vehicles], [v.x + start for v in pp.vehicles], us)
+        start = float(pp.sync.bridge_start)
+        found = align_convoy([v.t for v in pp.vehicles], [v.x + start for v in pp.vehicles], list(forced.u))
         xs = [pp.vehicles[0].x + start] + [al.x for al in found]
         records = tuple(dataclasses.replace(rec.slice(v.sl), distance=np.maximum.accumulate(x))
                         for rec, v, x in zip(pass_data.vehicles, pp.vehicles, xs, strict=True))
@@ -233,45 +234,92 @@ class RobustEstimator:
         used = [al.used for al in found]
         return dataclasses.replace(a, window={**a.window, "alignment_used": used})
 
-    def differences(self, pass_data: PassData) -> np.ndarray:
-        """Step 2 (Eqs. 5-7) on the extended grid, zero off the bridge, band-passed: (n_mov, M)."""
+    def step2(self, forced: ForcedDisplacements, pp: PreparedPass) -> Differences:
+        """Step 2: the paper's Eqs. 5-7 (``stages.step2``) on the extended grid, zero off the bridge, band-passed.
+
+        Parameters
+        ----------
+        forced : ForcedDisplacements
+            The paper's Step 1.
+        pp : PreparedPass
+            This estimator's prepared pass.
+
+        Returns
+        -------
+        Differences
+            dy (n_mov, M) [m] on the extended grid (M samples).
+        """
         sw = self._sweep
-        pp = self._paper._prepared
-        values = []
-        for rec, veh, ex in zip(pass_data.vehicles, pp.vehicles, sw.eval_x, strict=True):
-            u = forced_displacement(veh.t, rec.specific_force[veh.sl], rec.laser_range[veh.sl], self.config.gravity)
-            values.append(position_spline(veh.x, u)(ex))
-        n_mov, big_m = sw.moving.shape
-        dy = np.empty((n_mov, big_m))
-        for i in range(n_mov):
-            n_i = sw.pair_len[i]
-            e = values[i][:n_i] - values[i + 1][-n_i:]  # Eq. 6
-            dy[i] = sw.drift[i].remove(e[:big_m], e[big_m:])  # Eq. 7
+        dy = stages.step2(forced, pp.sync, sw.plan).dy
         band = self.robust.band_hz
         if band is not None:
             dy[sw.off_bridge] = 0.0
             dy = bandpass_rows(dy, sw.sos, round(self.robust.pad_s * sw.rate_hz))
-        return dy
+        return Differences(sw.plan.grid, dy)
 
-    def _convert(self, pp: PreparedPass, dy: np.ndarray):
-        """Step 3: D (n_fix, m) and the fitted coordinates (None for the pointwise conversion)."""
+    def step3(self, differences: Differences, pp: PreparedPass) -> tuple[FixedPointResponses, np.ndarray | None]:
+        """Step 3: D at the paper's fixed points, and the fitted coordinates (sweep conversion only).
+
+        Parameters
+        ----------
+        differences : Differences
+            dy (n_mov, M) on the extended grid.
+        pp : PreparedPass
+
+        Returns
+        -------
+        (responses, coords) : FixedPointResponses and ndarray of shape (r, m') or None
+            D (n_fix, m') on the samples the conversion uses; ``coords`` are the sweep fit's
+            generalised coordinates (D has rank r < n_fix).
+        """
         sw = self._sweep
         rc = self.robust
-        if rc.conversion == "pointwise":
-            return apply_operators(pp.ops, dy[:, sw.paper]), None  # Eq. 21 as the paper
+        dy = differences.dy
+        if rc.conversion == "pointwise":  # the paper's Step 3 on the paper's window (Eq. 21)
+            return stages.step3(Differences(differences.grid[sw.paper], dy[:, sw.paper]), pp.conversion), None
         idx = sw.fit_idx
         if rc.conversion == "smooth":
-            return apply_operators(sw.smooth_ops, dy[:, idx]), None
-        n_mov, n_fix = len(pp.vehicles) - 1, len(pp.fixed)
-        rank = rc.rank or min(n_mov - 1, n_fix)
+            return stages.step3(Differences(differences.grid[idx], dy[:, idx]), sw.smooth), None
+        n_mov, fixed = len(pp.vehicles) - 1, pp.sync.fixed
+        rank = rc.rank or min(n_mov - 1, len(fixed))
         fit = fit_sweep(dy[:, idx], sw.moving[:, idx], pp.length, rank, rc.basis_count, rc.curvature_penalty)
-        phi = sine_basis(pp.fixed, pp.length, rc.basis_count) @ fit.coef.T  # (n_fix, r)
-        return phi @ fit.coords, fit.coords
+        phi = sine_basis(fixed, pp.length, rc.basis_count) @ fit.coef.T  # (n_fix, r)
+        return FixedPointResponses(phi @ fit.coords, pp.conversion.kappa, fixed), fit.coords
+
+    def step4(self, responses: FixedPointResponses, coords: np.ndarray | None, pp: PreparedPass,
+              pass_data: PassData, filled: int) -> Assessment:
+        """Step 4: the paper's (``stages.step4``); with a reduced-rank D, F (Eq. 41) of the fitted modes.
+
+        Parameters
+        ----------
+        responses : FixedPointResponses
+        coords : ndarray of shape (r, m') or None
+            The sweep fit's coordinates (``step3``).
+        pp : PreparedPass
+        pass_data : PassData
+        filled : int
+            Missing samples filled.
+
+        Returns
+        -------
+        Assessment
+        """
+        rc = self.robust
+        d = responses.d
+        window = {**pp.window, "method": "robust", "conversion": rc.conversion, "band_hz": rc.band_hz,
+                  "fit_samples": int(d.shape[1]), "missing_samples_filled": filled}
+        a = stages.step4(responses, pp.baseline, self.config, window, pass_data.sequence, pass_data.vehicle_count)
+        if coords is not None:  # D has rank r < n_fix: F of the fitted modes' coordinates (Eq. 41)
+            q = generalised_coordinates(d, pp.baseline.shapes[:, :coords.shape[0]])
+            a = dataclasses.replace(a, correlation_degree=correlation_degree(q) if q.shape[0] > 1 else 0.0)
+        return a
 
 
 def _sweep_geometry(pp: PreparedPass, config: EstimatorConfig) -> _Sweep:
-    """Extended Step-2 grid, per-pair drift operators and the sweep window for a prepared pass."""
-    veh = pp.vehicles
+    """The extended Step 2 plan (the paper's drift-fit points, every sample where all pairs have data) and the
+    sweep window for a prepared pass."""
+    sync = pp.sync
+    veh = sync.vehicles
     n_mov = len(veh) - 1
     t1 = veh[0].t
     moving = np.stack([np.interp(t1, veh[i].t, veh[i].x, left=np.nan, right=np.nan) for i in range(n_mov)])
@@ -279,24 +327,18 @@ def _sweep_geometry(pp: PreparedPass, config: EstimatorConfig) -> _Sweep:
     for i in range(n_mov):  # the follower must have data where its leader is
         ok &= (moving[i] >= veh[i + 1].x[0]) & (moving[i] <= veh[i + 1].x[-1])
     grid, moving = t1[ok], moving[:, ok]
-    pair_x, drift = [], []
+    pairs = []
     for i in range(n_mov):
         lead, foll = veh[i], veh[i + 1]
-        fit_x = pp.pair_x[i][len(pp.grid):]  # the paper's drift-fit points (crossings, off-bridge samples)
+        fit_x = pp.differences.fit_x(i)  # the paper's drift-fit points (crossings, off-bridge samples)
         fit_t = np.interp(fit_x, lead.x, lead.t)
         fit_t[:2] = lead.t_in, lead.t_out
-        xs = np.concatenate([moving[i], fit_x])
-        drift.append(drift_operator(grid, np.interp(moving[i], foll.x, foll.t), fit_t,
-                                    np.interp(fit_x, foll.x, foll.t), lead.t_in, lead.t_out, config.drift_model))
-        pair_x.append(xs)
-    # vehicle v: its points as the leader of pair v first, then as the follower of pair v - 1
-    eval_x = [np.concatenate([pair_x[j] for j in (v, v - 1) if 0 <= j < n_mov]) for v in range(n_mov + 1)]
-    pair_len = [len(xs) for xs in pair_x]
-    length = pp.length
-    off = (moving < 0.0) | (moving > length)
-    paper = (grid >= pp.grid[0]) & (grid <= pp.grid[-1])
-    if int(paper.sum()) != len(pp.grid):
+        pairs.append(stages.pair_drift(grid, moving[i], lead, foll, fit_x, fit_t, config.drift_model))
+    plan = DifferencePlan.from_pairs(grid, [x for x, _ in pairs], [op for _, op in pairs])
+    off = (moving < 0.0) | (moving > sync.length)
+    paper = (grid >= sync.grid[0]) & (grid <= sync.grid[-1])
+    if int(paper.sum()) != len(sync.grid):
         raise AssertionError("the extended grid must contain the paper's window")
     sweep = np.all(~off, axis=0)
     rate = 1.0 / float(np.median(np.diff(grid)))
-    return _Sweep(grid, moving, eval_x, pair_len, drift, off, paper, sweep, rate)
+    return _Sweep(plan, moving, off, paper, sweep, rate)
