@@ -25,7 +25,29 @@ def _clean(value):
 
 @dataclass
 class Assessment:
-    """Steps 1-4 for one pass. When ``valid`` is False, ``reason`` says why and no MAC is given."""
+    """Steps 1-4 for one pass. When ``valid`` is False, ``reason`` says why and no MAC is given.
+
+    Attributes
+    ----------
+    mac_mean : float
+        Eq. 29, the MAC averaged over the modes, in [0, 1].
+    mac : list of float, length n_modes
+        Per baseline mode, against its paired estimated shape.
+    positions_m : list of float, length n_fix
+        The fixed points [m], bridge frame.
+    mode_shapes : list of list of float, n_modes x n_fix
+        Estimated shapes normalised by Eq. 25 (largest magnitude +1), in baseline mode order.
+    singular_values : list of float
+        Of D (Eq. 23) [m], decreasing.
+    condition_number : dict
+        ``max`` and ``median`` of kappa(N(t_k)) (Eq. 40) over the window.
+    correlation_degree : float or None
+        F of Eq. 41 (inf: singular covariance).
+    window : dict
+        The window on the leader clock (t_a, t_b [s], samples, tau [s], position fits, filled samples).
+
+    The other fields (valid, reason, baseline, threshold, pairing, sequence, vehicles, method) are as commented.
+    """
 
     valid: bool
     reason: str | None = None
@@ -46,6 +68,7 @@ class Assessment:
 
     @property
     def state(self) -> str:
+        """``invalid``, or ``consistent`` when mac_mean >= threshold, else ``deviates``."""
         if not self.valid:
             return "invalid"
         assert self.mac_mean is not None, "a valid Assessment has a MAC"
@@ -53,9 +76,11 @@ class Assessment:
 
     @classmethod
     def invalid(cls, reason: str, **kwargs) -> Assessment:
+        """An invalid Assessment with ``reason`` (one line naming vehicle and sample) and no MAC."""
         return cls(valid=False, reason=reason, **kwargs)
 
     def to_dict(self) -> dict:
+        """The JSON form: plain Python values, non-finite floats as None, and ``state``."""
         return _clean(
             {
                 "valid": self.valid,
@@ -79,4 +104,5 @@ class Assessment:
         )
 
     def to_json(self, indent: int | None = 2) -> str:
+        """``to_dict`` as JSON text."""
         return json.dumps(self.to_dict(), indent=indent)

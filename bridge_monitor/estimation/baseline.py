@@ -36,11 +36,28 @@ MAX_FILE_BYTES = 16 * 1024 * 1024
 
 @dataclass(frozen=True)
 class Baseline:
-    """positions_m (n,), shapes (n, n_modes) with shapes[:, l] the mode l+1, and where they came from.
+    """Reference mode shapes at the fixed points, and where they came from.
 
-    A learned baseline also carries ``healthy_macs`` (the out-of-sample averaged MACs of its healthy
-    passes), the ``threshold`` at ``false_alarm``, the ``bridge_length`` [m] and estimator ``method``
-    it was built with, an ``id`` (content hash of the file) and ``info`` (everything else stored).
+    Attributes
+    ----------
+    positions_m : ndarray, shape (n,)
+        The fixed points [m], bridge frame.
+    shapes : ndarray, shape (n, n_modes)
+        ``shapes[:, l]`` is mode l + 1 (any scale; the MAC is scale-invariant).
+    source : str
+        ``sine``, ``learned`` or the file it was read from.
+    healthy_macs : ndarray, shape (N,), optional
+        A learned baseline's out-of-sample averaged MACs of its healthy passes.
+    threshold, false_alarm : float, optional
+        The learned threshold on the averaged MAC at that false-alarm rate.
+    bridge_length : float, optional
+        [m] it was built for.
+    method : str, optional
+        The estimator method it was built with.
+    id : str, optional
+        Content hash of the file.
+    info : dict
+        Everything else stored.
     """
 
     positions_m: np.ndarray
@@ -56,10 +73,14 @@ class Baseline:
 
     @property
     def mode_count(self) -> int:
+        """n_modes."""
         return self.shapes.shape[1]
 
     def mismatch(self, positions_m: np.ndarray, mode_count: int) -> str | None:
-        """Why this baseline cannot be compared with shapes at positions_m (None when it can)."""
+        """Why this baseline cannot be compared with ``mode_count`` shapes at ``positions_m`` (n,) [m].
+
+        Returns None when it can, else the reason (the Assessment's reason).
+        """
         pos = np.asarray(positions_m, dtype=float)
         if len(pos) != len(self.positions_m) or np.max(np.abs(pos - self.positions_m)) > POSITION_TOLERANCE:
             return (
@@ -85,7 +106,22 @@ def _fmt(values) -> str:
 
 
 def sine_baseline(positions_m, length: float, mode_count: int | None = None) -> Baseline:
-    """Simply supported beam modes sin(l pi x / L), l = 1..mode_count, at positions_m."""
+    """Simply supported beam modes sin(l pi x / L), l = 1..mode_count, at positions_m.
+
+    Parameters
+    ----------
+    positions_m : array_like, shape (n,)
+        [m], bridge frame.
+    length : float
+        L [m].
+    mode_count : int, optional
+        Default n.
+
+    Returns
+    -------
+    Baseline
+        shapes (n, mode_count), source ``sine``.
+    """
     pos = np.asarray(positions_m, dtype=float)
     n = len(pos) if mode_count is None else int(mode_count)
     shapes = np.sin(np.outer(pos, np.arange(1, n + 1)) * math.pi / length)
@@ -96,7 +132,18 @@ def sine_baseline(positions_m, length: float, mode_count: int | None = None) -> 
 
 
 def aligned_shapes(shape_sets, reference) -> np.ndarray:
-    """Each pass's shapes (N, n, modes) normalised (Eq. 25), each column's sign turned towards ``reference``."""
+    """Each pass's shapes normalised (Eq. 25), each column's sign turned towards ``reference``.
+
+    Parameters
+    ----------
+    shape_sets : array_like, shape (N, n, n_modes)
+        N passes' shapes.
+    reference : array_like, shape (n, n_modes)
+
+    Returns
+    -------
+    ndarray, shape (N, n, n_modes)
+    """
     s = np.asarray(shape_sets, dtype=float)
     s = np.stack([normalise_columns(x) for x in s])
     dots = np.einsum("kpm,pm->km", s, np.asarray(reference, dtype=float))
@@ -110,10 +157,23 @@ def split_passes(count: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def held_out_macs(aligned: np.ndarray, mean_shapes: np.ndarray, pairing: str = "index") -> np.ndarray:
-    """Averaged MAC (Eq. 29) of each held-out pass's shapes (N, n, modes) against ``mean_shapes``.
+    """Averaged MAC (Eq. 29) of each held-out pass's shapes against ``mean_shapes``.
 
     Exactly what the estimator gives those passes against the stored baseline, and, given the stored
     shapes, distributed as a fresh healthy pass's MAC (the passes are independent of the mean).
+
+    Parameters
+    ----------
+    aligned : ndarray, shape (N, n, n_modes)
+        The held-out passes' shapes (``aligned_shapes``).
+    mean_shapes : ndarray, shape (n, n_modes)
+    pairing : str
+        ``index`` or ``best`` (step4_mode_shapes.pair_modes).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        MACs in [0, 1].
     """
     n_modes = mean_shapes.shape[1]
     out = np.empty(len(aligned))
@@ -133,11 +193,26 @@ def minimum_passes(false_alarm: float) -> int:
 
 
 def order_statistic_threshold(macs, false_alarm: float) -> tuple[float, int]:
-    """Threshold = the k-th smallest of N healthy MACs, k = floor(false_alarm (N + 1)); returns (threshold, k).
+    """Threshold = the k-th smallest of N healthy MACs, k = floor(false_alarm (N + 1)).
 
     For a fresh pass exchangeable with the N healthy ones, P(MAC < X_(k)) = k / (N + 1) <= false_alarm
-    exactly, whatever the MAC's distribution (bounded, skewed); with fewer than ``minimum_passes``
-    passes no such k exists and InputError is raised.
+    exactly, whatever the MAC's distribution (bounded, skewed).
+
+    Parameters
+    ----------
+    macs : array_like, shape (N,)
+        Healthy averaged MACs.
+    false_alarm : float
+        In (0, 1).
+
+    Returns
+    -------
+    (threshold, k) : float and int
+
+    Raises
+    ------
+    InputError
+        With fewer than ``minimum_passes`` passes (no such k).
     """
     x = np.sort(np.asarray(macs, dtype=float))
     if not 0.0 < false_alarm < 1.0:
@@ -156,6 +231,26 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
     The valid passes are split alternately (``split_passes``). Mean shapes: the even half's shapes
     sign-aligned to the sines, averaged and normalised (Eq. 25). Distribution: the odd half's MACs against
     those shapes (``held_out_macs``). Threshold: ``order_statistic_threshold`` of that distribution.
+
+    Parameters
+    ----------
+    assessments : iterable of Assessment
+        Healthy passes, all at the same fixed points with the same modes.
+    bridge_length : float
+        L [m].
+    false_alarm : float
+        Wanted false-alarm rate of the threshold, in (0, 1).
+    pairing : str
+        Mode pairing of the held-out MACs.
+    method : str
+        The estimator method that made the Assessments.
+    info : dict, optional
+        Stored with the baseline.
+
+    Returns
+    -------
+    Baseline
+        source ``learned``, with healthy_macs, threshold, false_alarm, bridge_length and method.
     """
     assessments = list(assessments)
     valid = [a for a in assessments if a.valid]
@@ -192,7 +287,7 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
 
 
 def save_baseline(assessment, path) -> None:
-    """Store a valid Assessment's positions and mode shapes as a baseline JSON file (format 1)."""
+    """Store a valid Assessment's positions [m] and mode shapes as a baseline JSON file (format 1) at ``path``."""
     if not assessment.valid:
         raise InputError(f"cannot save an invalid assessment as a baseline: {assessment.reason}")
     doc = {
@@ -269,7 +364,22 @@ def read_bounded(path, what: str = "baseline", limit: int = MAX_FILE_BYTES) -> b
 
 
 def load_baseline(path) -> Baseline:
-    """Read a baseline JSON (format 1 or 2, or any Assessment JSON). InputError when unusable."""
+    """Read a baseline JSON (format 1 or 2, or any Assessment JSON).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Baseline
+        positions (n,) [m], shapes (n, n_modes); the learned fields for format 2.
+
+    Raises
+    ------
+    InputError
+        When the file is unusable (one line naming the file and the key).
+    """
     p = Path(path)
     data = read_bounded(p)
     try:

@@ -39,6 +39,12 @@ TEST_NAME = "Mann-Whitney U, one-sided (new MACs stochastically smaller than the
 
 @dataclass(frozen=True)
 class Decision:
+    """The multi-pass state of ``decide`` and the test behind it (fields as in the module docstring).
+
+    MACs (``mean``) and the effect A are dimensionless; ``p_value`` is the one-sided test's; ``further_passes``
+    is how many more passes give power ``power`` at the current effect (None: unreachable).
+    """
+
     state: str  # consistent | deviates | undetermined
     p_value: float | None
     n: int  # valid new passes
@@ -54,11 +60,27 @@ class Decision:
     test: str = TEST_NAME
 
     def to_dict(self) -> dict:
+        """Every field, by name (JSON-ready)."""
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
 def mwu_power(m: int, n: int, effect: float, alpha: float = ALPHA) -> float:
-    """Noether's approximate power of the one-sided Mann-Whitney test, m healthy and n new passes."""
+    """Noether's approximate power of the one-sided Mann-Whitney test.
+
+    Parameters
+    ----------
+    m, n : int
+        Healthy and new passes.
+    effect : float
+        A = P(new MAC < healthy MAC), in [0, 1].
+    alpha : float
+        Significance level.
+
+    Returns
+    -------
+    float
+        Power in [0, 1] (0 when m or n is 0).
+    """
     if m < 1 or n < 1:
         return 0.0
     z = (effect - 0.5) * math.sqrt(12.0 * m * n / (m + n + 1.0)) - stats.norm.ppf(1.0 - alpha)
@@ -66,7 +88,21 @@ def mwu_power(m: int, n: int, effect: float, alpha: float = ALPHA) -> float:
 
 
 def passes_needed(m: int, effect: float, alpha: float = ALPHA, power: float = POWER) -> int | None:
-    """Fewest new passes n with mwu_power(m, n, effect) >= power; None if no n suffices (m too small)."""
+    """Fewest new passes n with mwu_power(m, n, effect) >= power.
+
+    Parameters
+    ----------
+    m : int
+        Healthy passes.
+    effect : float
+        A, in (0.5, 1] for a finite answer.
+    alpha, power : float
+
+    Returns
+    -------
+    int or None
+        None if no n suffices (m too small, or effect <= 0.5).
+    """
     if not effect > 0.5:
         return None
     c = stats.norm.ppf(1.0 - alpha) + stats.norm.ppf(power)
@@ -81,7 +117,23 @@ def passes_needed(m: int, effect: float, alpha: float = ALPHA, power: float = PO
 
 def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER,
            minimal_effect: float = MINIMAL_EFFECT) -> Decision:
-    """The multi-pass state of Assessments (or mean-MAC values) against the healthy MAC distribution."""
+    """The multi-pass state of Assessments (or mean-MAC values) against the healthy MAC distribution.
+
+    Parameters
+    ----------
+    assessments : iterable of Assessment or float
+        New passes (invalid ones are counted, not used).
+    healthy_macs : array_like, shape (m,)
+        The learned baseline's held-out MACs.
+    alpha, power : float
+        Significance level and wanted power, in (0, 1).
+    minimal_effect : float
+        A_min in (0.5, 1).
+
+    Returns
+    -------
+    Decision
+    """
     if not (0.0 < alpha < 1.0 and 0.0 < power < 1.0 and 0.5 < minimal_effect < 1.0):
         raise ValueError(f"need 0 < alpha, power < 1 and 0.5 < minimal_effect < 1, got {alpha}, {power}, "
                          f"{minimal_effect}")

@@ -24,13 +24,37 @@ class MissingSampleError(ValueError):
 
 
 def laser_missing(laser_range: np.ndarray, min_range: float, max_range: float) -> np.ndarray:
-    """Mask of laser samples that are not measurements: +-inf or outside [min_range, max_range] (NaN: not)."""
+    """Mask of laser samples that are not measurements: +-inf or outside [min_range, max_range] (NaN: not).
+
+    Parameters
+    ----------
+    laser_range : ndarray, shape (n,)
+        [m].
+    min_range, max_range : float
+        The sensor's band [m].
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+    """
     r = np.asarray(laser_range, dtype=float)
     return np.isinf(r) | (r < min_range) | (r > max_range)
 
 
 def accel_missing(specific_force: np.ndarray, full_scale: float) -> np.ndarray:
-    """Mask of accelerometer samples at or beyond +-full_scale (inf: none; NaN: not missing)."""
+    """Mask of accelerometer samples at or beyond +-full_scale (inf: none; NaN: not missing).
+
+    Parameters
+    ----------
+    specific_force : ndarray, shape (n,)
+        [m/s^2].
+    full_scale : float
+        [m/s^2]; inf: no clipping.
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+    """
     f = np.asarray(specific_force, dtype=float)
     if not np.isfinite(full_scale):
         return np.zeros(f.shape, dtype=bool)
@@ -96,12 +120,28 @@ def fill_gaps(stamps: np.ndarray, values: np.ndarray, missing: np.ndarray, max_g
 def fill_missing(pass_data: PassData, config, bounds: tuple[float, float] | None = None) -> tuple[PassData, int]:
     """The pass with every vehicle's missing laser and accelerometer samples filled, and their count.
 
-    ``config`` is an :class:`~bridge_monitor.estimation.EstimatorConfig` (``laser_min_range``,
-    ``laser_max_range``, ``accel_range``, ``max_gap_s``). ``bounds`` [m] are the route positions of
-    the estimator's crop (``crop_bounds``): only gaps among the samples Steps 1-4 use (``crop_slice``)
-    can refuse the pass, and only those are counted, so a full record and the sync node's window of
-    it give the same answer. None: every sample. A pass without missing samples is returned as the
-    same object, so the estimate of such a pass does not change in any bit.
+    Only gaps among the samples Steps 1-4 use (``crop_slice``) can refuse the pass, and only those are
+    counted, so a full record and the sync node's window of it give the same answer. A pass without
+    missing samples is returned as the same object, so the estimate of such a pass does not change in
+    any bit.
+
+    Parameters
+    ----------
+    pass_data : PassData
+    config : EstimatorConfig
+        Uses laser_min_range, laser_max_range [m], accel_range [m/s^2], max_gap_s [s].
+    bounds : (float, float), optional
+        Route positions [m] of the estimator's crop (``stages.crop_bounds``); None: every sample.
+
+    Returns
+    -------
+    (pass_data, count) : PassData and int
+        Samples filled within the crops.
+
+    Raises
+    ------
+    MissingSampleError
+        A gap longer than max_gap_s, naming vehicle, sample and gap.
     """
     vehicles, filled, count = [], False, 0
     for i, rec in enumerate(pass_data.vehicles, start=1):

@@ -163,18 +163,22 @@ class PreparedPass:
 
     @property
     def vehicles(self) -> tuple[VehicleTrack, ...]:
+        """``sync.vehicles``: the n_ve tracks."""
         return self.sync.vehicles
 
     @property
     def baseline(self) -> Baseline:
+        """``sync.baseline``."""
         return self.sync.baseline
 
     @property
     def length(self) -> float:
+        """``sync.length``: L [m]."""
         return self.sync.length
 
     @property
     def ref_s(self) -> float:
+        """``sync.ref_s``: stamp of relative time 0 [s]."""
         return self.sync.ref_s
 
 
@@ -321,7 +325,19 @@ class Estimator:
     def ready(self, pass_data: PassData, prepared=None) -> tuple[PassData, int] | Assessment:
         """The pass with missing samples filled and its signals validated, prepared (unless ``prepared``
         says it already is), and the number of filled samples; or an invalid Assessment. Every method's
-        per-realisation path starts here."""
+        per-realisation path starts here.
+
+        Parameters
+        ----------
+        pass_data : PassData
+        prepared : bool, optional
+            None: prepare unless the stamps and distances are the prepared pass's; True: do not prepare.
+
+        Returns
+        -------
+        (pass_data, filled) or Assessment
+            The filled pass and the samples filled in the crops, or an invalid Assessment.
+        """
         try:
             pass_data, filled = self._fill(pass_data)
         except MissingSampleError as exc:

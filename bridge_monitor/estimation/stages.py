@@ -455,7 +455,17 @@ def synchronise(pass_data: PassData, config: EstimatorConfig, baseline: Baseline
 
 
 def window_info(sync: SynchronisedPass) -> dict:
-    """The Assessment's ``window``: t_a, t_b [s] (absolute), samples m, clock, tau [s], position fits."""
+    """The Assessment's ``window`` for a synchronised pass.
+
+    Parameters
+    ----------
+    sync : SynchronisedPass
+
+    Returns
+    -------
+    dict
+        t_a, t_b [s] (the pass's own clock), samples m, clock, tau_s and tau_per_pair_s [s], position_fit.
+    """
     return {
         "t_a": float(sync.grid[0]) + sync.ref_s,
         "t_b": float(sync.grid[-1]) + sync.ref_s,
@@ -470,10 +480,26 @@ def window_info(sync: SynchronisedPass) -> dict:
 # -- Step 2 and Step 3 operators (noise-independent) -----------------------------------------------------------
 def drift_fit_points(lead: VehicleTrack, foll: VehicleTrack, length: float, margin: float,
                      model: str) -> tuple[np.ndarray, np.ndarray]:
-    """Leader positions [m] and times [s] where a pair's dy is truly 0 (Eq. 7's fit points).
+    """Leader positions and times where a pair's dy is truly 0 (Eq. 7's fit points).
 
     The exact crossings x = 0 and x = L; with ``vehicle_clocks`` also the leader's samples within ``margin``
-    [m] off the bridge where the follower has data (step2_roughness_cancellation.py).
+    off the bridge where the follower has data (step2_roughness_cancellation.py).
+
+    Parameters
+    ----------
+    lead, foll : VehicleTrack
+        The pair.
+    length : float
+        L [m].
+    margin : float
+        [m] (EstimatorConfig.integration_margin_m).
+    model : str
+        The drift model.
+
+    Returns
+    -------
+    (fit_x, fit_t) : ndarray of shape (p,) [m] and ndarray of shape (p,) [s]
+        The two crossings first.
     """
     fit_x, fit_t = np.array([0.0, length]), np.array([lead.t_in, lead.t_out])
     if model == "vehicle_clocks":

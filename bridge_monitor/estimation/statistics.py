@@ -21,6 +21,8 @@ from .assessment import DEFAULT_THRESHOLD
 
 @dataclass(frozen=True)
 class Summary:
+    """Statistics of the valid passes' averaged MACs (dimensionless) against a fixed threshold (``summarise``)."""
+
     n: int  # valid passes
     n_invalid: int
     mean: float | None
@@ -33,11 +35,21 @@ class Summary:
     confidence: float | None  # one-sided t-test confidence of the side of the threshold
 
     def to_dict(self) -> dict:
+        """Every field, by name (JSON-ready)."""
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
 def mac_values(assessments) -> tuple[np.ndarray, int]:
-    """The mean MACs of the valid Assessments (plain numbers are taken as they are), and the invalid count."""
+    """The mean MACs of the valid Assessments (plain numbers are taken as they are), and the invalid count.
+
+    Parameters
+    ----------
+    assessments : iterable of Assessment or float
+
+    Returns
+    -------
+    (values, n_invalid) : ndarray of shape (n,) and int
+    """
     values, n_invalid = [], 0
     for a in assessments:
         if isinstance(a, (int, float, np.floating)):
@@ -50,7 +62,22 @@ def mac_values(assessments) -> tuple[np.ndarray, int]:
 
 
 def summarise(assessments, threshold: float = DEFAULT_THRESHOLD, level: float = 0.95) -> Summary:
-    """Summarise Assessments (invalid ones are counted, not used) or plain mean-MAC values."""
+    """Summarise Assessments (invalid ones are counted, not used) or plain mean-MAC values.
+
+    Parameters
+    ----------
+    assessments : iterable of Assessment or float
+    threshold : float
+        On the averaged MAC, in [0, 1].
+    level : float
+        Confidence level of the interval and of the state, in (0, 1).
+
+    Returns
+    -------
+    Summary
+        Mean, sample std (ddof=1), two-sided t interval; state ``consistent`` / ``deviates`` when the
+        one-sided t confidence of the threshold's side reaches ``level``, else ``undetermined``.
+    """
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must lie in (0, 1), got {level}")
     x, n_invalid = mac_values(assessments)

@@ -17,7 +17,17 @@ import numpy as np
 def newmark_displacement(acceleration: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Integrate acceleration twice with Eqs. 1-2 (Newmark beta=1/6, gamma=1/2), zero initial values.
 
-    Works along the last axis; ``t`` may be non-uniform. Vectorised with cumulative sums.
+    Parameters
+    ----------
+    acceleration : array_like, shape (..., n)
+        zddot [m/s^2], integrated along the last axis.
+    t : array_like, shape (n,)
+        Sample times [s], increasing, possibly non-uniform.
+
+    Returns
+    -------
+    ndarray, shape (..., n)
+        Displacement z [m], z = zdot = 0 at the first sample. Vectorised with cumulative sums.
     """
     a = np.asarray(acceleration, dtype=float)
     dt = np.diff(np.asarray(t, dtype=float))
@@ -34,7 +44,24 @@ def newmark_displacement(acceleration: np.ndarray, t: np.ndarray) -> np.ndarray:
 def forced_displacement(
     t: np.ndarray, specific_force: np.ndarray, laser_range: np.ndarray, gravity: float
 ) -> np.ndarray:
-    """u(t_k) of Eq. 3 for one cropped vehicle record, up to an unknown a + b t."""
+    """u(t_k) of Eq. 3 for one cropped vehicle record, up to an unknown a + b t.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Stamps [s].
+    specific_force : ndarray, shape (n,)
+        Accelerometer, zddot + g [m/s^2] (+g at rest).
+    laser_range : ndarray, shape (n,)
+        Range to the road [m]; H is taken as the first sample.
+    gravity : float
+        g [m/s^2].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        u = delta + z [m], positive up, with delta = H - range (Eq. 3) and z by Eqs. 1-2.
+    """
     z = newmark_displacement(np.asarray(specific_force, dtype=float) - gravity, t)
     rng = np.asarray(laser_range, dtype=float)
     delta = rng[0] - rng  # H - range, H estimated as the first range sample

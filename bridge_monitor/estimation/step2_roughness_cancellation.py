@@ -30,18 +30,43 @@ TAU_TOLERANCE = 1e-5
 
 
 def redistribute(dy: np.ndarray, t: np.ndarray, t_in: float, t_out: float, e_in: float, e_out: float) -> np.ndarray:
-    """Eq. 7: subtract the line through (t_in, e_in) and (t_out, e_out) so that dy(t_in) = dy(t_out) = 0."""
+    """Eq. 7: subtract the line through (t_in, e_in) and (t_out, e_out) so that dy(t_in) = dy(t_out) = 0.
+
+    Parameters
+    ----------
+    dy : ndarray, shape (m,)
+        Differences [m] at leader times ``t`` [s], shape (m,).
+    t : array_like, shape (m,)
+    t_in, t_out : float
+        The leader's entry and exit crossings [s].
+    e_in, e_out : float
+        dy at those crossings [m].
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        dy with the line removed [m].
+    """
     return dy - (e_in + (e_out - e_in) * (np.asarray(t) - t_in) / (t_out - t_in))
 
 
 @dataclass(frozen=True)
 class DriftOperator:
-    """Maps dy at the fit points (where the truth is 0) to the drift on the grid: grid @ (coef @ e_fit)."""
+    """Maps dy at the fit points (where the truth is 0) to the drift on the grid: grid @ (coef @ e_fit).
 
-    grid: np.ndarray  # (m, p) drift basis on the grid
-    coef: np.ndarray  # (p, n_fit) least-squares solution operator
+    Attributes
+    ----------
+    grid : ndarray, shape (m, p)
+        The drift basis (1, t, and tau when fitted) on the grid, p = 2 or 3.
+    coef : ndarray, shape (p, n_fit)
+        The least-squares solution operator (pseudo-inverse of the basis at the fit points).
+    """
+
+    grid: np.ndarray
+    coef: np.ndarray
 
     def remove(self, dy_grid: np.ndarray, e_fit: np.ndarray) -> np.ndarray:
+        """dy on the grid (m,) [m] minus the drift fitted to ``e_fit`` (n_fit,) [m], the values at the fit points."""
         return dy_grid - self.grid @ (self.coef @ e_fit)
 
 
@@ -49,7 +74,23 @@ def drift_operator(
     t_grid: np.ndarray, tf_grid: np.ndarray, t_fit: np.ndarray, tf_fit: np.ndarray, t_in: float, t_out: float,
     model: str,
 ) -> DriftOperator:
-    """Build the drift removal for one pair. t_*: leader times; tf_*: follower times at the same positions."""
+    """Build the drift removal (Eq. 7) for one pair.
+
+    Parameters
+    ----------
+    t_grid, tf_grid : ndarray, shape (m,)
+        Leader times of dy [s], and the follower's times at the leader's positions then [s].
+    t_fit, tf_fit : ndarray, shape (n_fit,)
+        The same at the fit points, where the true dy is 0 [s].
+    t_in, t_out : float
+        The leader's crossings of x = 0 and x = L [s].
+    model : str
+        ``vehicle_clocks`` or ``leader_line`` (module docstring).
+
+    Returns
+    -------
+    DriftOperator
+    """
     if model not in DRIFT_MODELS:
         raise ValueError(f"unknown drift model {model!r} (use {' or '.join(DRIFT_MODELS)})")
     span = t_out - t_in

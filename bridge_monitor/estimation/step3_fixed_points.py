@@ -12,12 +12,38 @@ import numpy as np
 
 
 def fixed_points(length: float, count: int) -> np.ndarray:
-    """Equally spaced interior points j L / (count + 1), j = 1..count (the quarter points for 3)."""
+    """Equally spaced interior points j L / (count + 1), j = 1..count (the quarter points for 3).
+
+    Parameters
+    ----------
+    length : float
+        Bridge length L [m].
+    count : int
+        n_fix.
+
+    Returns
+    -------
+    ndarray, shape (count,)
+        Positions [m].
+    """
     return length * np.arange(1, count + 1) / (count + 1)
 
 
 def lagrange_matrix(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Eq. 15 for every x: array of shape x.shape + (len(nodes),) with [..., s] = N_s(x)."""
+    """Eq. 15: the Lagrange base functions on ``nodes`` at every x.
+
+    Parameters
+    ----------
+    x : array_like, any shape
+        Positions [m].
+    nodes : array_like, shape (n,)
+        Distinct node positions [m].
+
+    Returns
+    -------
+    ndarray, shape x.shape + (n,)
+        [..., s] = N_s(x), dimensionless.
+    """
     x = np.asarray(x, dtype=float)
     nodes = np.asarray(nodes, dtype=float)
     diffs = x[..., None] - nodes  # x - x_l
@@ -29,13 +55,29 @@ def lagrange_matrix(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
 
 
 def basis_nodes(fixed: np.ndarray, length: float, dummy_ends: bool) -> np.ndarray:
+    """The Lagrange nodes [m]: the fixed points (n_fix,), with 0 and L around them when ``dummy_ends``."""
     return np.concatenate([[0.0], fixed, [length]]) if dummy_ends else np.asarray(fixed, dtype=float)
 
 
 def n_matrices(moving: np.ndarray, fixed: np.ndarray, length: float, dummy_ends: bool) -> np.ndarray:
-    """N(t_k) of Eq. 19 for moving positions (m, n_mov): shape (m, rows, cols).
+    """N(t_k) of Eq. 19 for moving positions.
 
-    With dummy ends the first and last rows are the dummy observation points x = 0 and x = L.
+    Parameters
+    ----------
+    moving : array_like, shape (m, n_mov)
+        Moving observation points x_i(t_k) [m].
+    fixed : ndarray, shape (n_fix,)
+        Fixed points [m].
+    length : float
+        L [m].
+    dummy_ends : bool
+        Add the supports as dummy observation and node points.
+
+    Returns
+    -------
+    ndarray, shape (m, rows, cols)
+        rows = n_mov (+ 2), cols = n_fix (+ 2) with dummy ends, whose first and last rows are the dummy
+        observation points x = 0 and x = L.
     """
     moving = np.asarray(moving, dtype=float)
     if dummy_ends:
@@ -49,9 +91,25 @@ def conversion_operators(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Operators mapping dy(t_k) (n_mov,) to dy_hat(t_k) at the fixed points (Eq. 21), and kappa per k.
 
-    Returns (ops (m, n_fix, n_mov), kappa (m,)). Square N is inverted, otherwise its pseudo-inverse
-    (least squares) is used. With dummy ends only the block acting on the real observations and
-    giving the interior fixed points is kept (the dummy observations are 0).
+    Square N is inverted, otherwise its pseudo-inverse (least squares) is used. With dummy ends only
+    the block acting on the real observations and giving the interior fixed points is kept (the
+    dummy observations are 0).
+
+    Parameters
+    ----------
+    moving : ndarray, shape (m, n_mov)
+        x_i(t_k) [m].
+    fixed : ndarray, shape (n_fix,)
+        Fixed points [m].
+    length : float
+        L [m].
+    dummy_ends : bool
+        Supports as dummy points.
+
+    Returns
+    -------
+    (ops, kappa) : ndarray of shape (m, n_fix, n_mov) and ndarray of shape (m,)
+        N(t_k)^-1 blocks (dimensionless) and Eq. 40's condition number of N(t_k).
     """
     n = n_matrices(moving, fixed, length, dummy_ends)
     # Eq. 40: sigma_max / sigma_min; the squared singular values are the eigenvalues of N^T N
@@ -68,5 +126,18 @@ def conversion_operators(
 
 
 def apply_operators(ops: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """D of Eq. 22: columns ops[k] @ dy[:, k]; dy has shape (n_mov, m), the result (n_fix, m)."""
+    """D of Eq. 22: columns ops[k] @ dy[:, k].
+
+    Parameters
+    ----------
+    ops : ndarray, shape (m, n_fix, n_mov)
+        Per-instant conversion operators.
+    dy : ndarray, shape (n_mov, m)
+        Differences at the moving points [m].
+
+    Returns
+    -------
+    ndarray, shape (n_fix, m)
+        Differences at the fixed points [m].
+    """
     return np.einsum("kjs,sk->jk", ops, dy)

@@ -78,7 +78,20 @@ CENTRING_WINDOW = 10
 
 
 def lattice_step(distance: np.ndarray, tol: float = 1e-7) -> float:
-    """Counter resolution q such that every count is a multiple of q (0.0 if none is found)."""
+    """Counter resolution q such that every count is a multiple of q (0.0 if none is found).
+
+    Parameters
+    ----------
+    distance : ndarray, shape (n,)
+        Tire-count distances [m].
+    tol : float
+        Rounding tolerance [m].
+
+    Returns
+    -------
+    float
+        q [m], or 0.0 (continuous counts).
+    """
     values = np.unique(np.asarray(distance, dtype=float))
     if len(values) < 2:
         return 0.0
@@ -194,8 +207,26 @@ def _decide(t, d, knot_spacing, method):
 def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, method: str = "auto"):
     """Smooth position at the sample times from quantised counts (see the module docstring).
 
-    Returns (positions, method used: 'lsq', 'feasible' or 'lsq (feasible fit failed)').
-    Raises ValueError when the samples cannot support the spline (e.g. a long gap).
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Stamps [s].
+    distance : ndarray, shape (n,)
+        Tire-count distances [m], non-decreasing.
+    knot_spacing : float
+        Spline knot spacing [s].
+    method : str
+        ``auto``, ``lsq`` or ``feasible`` (POSITION_METHODS).
+
+    Returns
+    -------
+    (positions, how) : ndarray of shape (n,) [m] and str
+        ``how`` is the method used: 'lsq', 'feasible' or 'lsq (feasible fit failed)'.
+
+    Raises
+    ------
+    ValueError
+        When the samples cannot support the spline (e.g. a long gap).
     """
     t = np.asarray(t, dtype=float)
     d = np.asarray(distance, dtype=float)
@@ -210,11 +241,28 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
 
 def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "auto",
              extension: float = FIT_EXTENSION_S):
-    """Positions over the crop ``sl`` of a record: (positions at stamps[sl], method used).
+    """Positions over the crop ``sl`` of a record.
 
     The method is chosen on the crop plus ``extension`` s before it (exit_extension_needed). Least squares
     is fitted over that; the set-membership fit, whose end effects are tens of um over the last ~0.05 s
     (docs/estimation.md), over ``extension`` s after the crop as well.
+
+    Parameters
+    ----------
+    stamps, distance : array_like, shape (n,)
+        The whole record's stamps [s] and tire-count distances [m].
+    sl : slice
+        The crop (``crop_slice``).
+    knot_spacing : float
+        [s].
+    method : str
+        POSITION_METHODS.
+    extension : float
+        [s].
+
+    Returns
+    -------
+    (positions, how) : ndarray of shape (len(stamps[sl]),) [m] (route frame) and str
     """
     stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
     head = fit_slice(stamps, sl, extension, after=0.0)
@@ -230,14 +278,40 @@ def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "au
 def exit_extension_needed(stamps, distance, sl: slice, knot_spacing: float, method: str = "auto",
                           extension: float = FIT_EXTENSION_S) -> bool:
     """Whether fit_crop uses samples after the crop ``sl``: only the samples up to the crop's end decide,
-    so the sync node can close a vehicle's window at its crop end when this is False."""
+    so the sync node can close a vehicle's window at its crop end when this is False.
+
+    Parameters
+    ----------
+    stamps, distance : array_like, shape (n,)
+        Stamps [s] and distances [m], at least up to the crop's end.
+    sl : slice
+        The crop.
+    knot_spacing, method, extension
+        As for ``fit_crop``.
+
+    Returns
+    -------
+    bool
+    """
     stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
     head = fit_slice(stamps, sl, extension, after=0.0)
     return _decide(stamps[head], distance[head], knot_spacing, method)[0] == "feasible"
 
 
 def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
-    """Samples with distance in [lo, hi] plus one sample on each side (clipped to the record)."""
+    """Samples with distance in [lo, hi] plus one sample on each side (clipped to the record).
+
+    Parameters
+    ----------
+    distance : ndarray, shape (n,)
+        Non-decreasing distances [m].
+    lo, hi : float
+        Route positions [m] (``stages.crop_bounds``).
+
+    Returns
+    -------
+    slice
+    """
     d = np.asarray(distance)
     i0 = int(np.searchsorted(d, lo, side="left")) - 1
     i1 = int(np.searchsorted(d, hi, side="right")) + 1
@@ -247,7 +321,22 @@ def crop_slice(distance: np.ndarray, lo: float, hi: float) -> slice:
 def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S,
               after: float | None = None) -> slice:
     """The crop ``sl`` widened by ``extension`` seconds of samples before it and ``after`` (default:
-    ``extension``) seconds after it, clipped to the record."""
+    ``extension``) seconds after it, clipped to the record.
+
+    Parameters
+    ----------
+    stamps : ndarray, shape (n,)
+        [s]; compared in integer nanoseconds.
+    sl : slice
+    extension : float
+        [s] before the crop.
+    after : float, optional
+        [s] after it.
+
+    Returns
+    -------
+    slice
+    """
     # In integer nanoseconds, so that a sample exactly `extension` away is in or out on every path alike.
     t = np.round(np.asarray(stamps, dtype=float) * 1e9).astype(np.int64)
     ext = round(extension * 1e9)
@@ -258,10 +347,23 @@ def fit_slice(stamps: np.ndarray, sl: slice, extension: float = FIT_EXTENSION_S,
 
 
 def crossing_time(t: np.ndarray, x: np.ndarray, x0: float) -> float:
-    """Instant at which the increasing position x(t) passes x0 (linear between samples)."""
+    """Instant [s] at which the increasing position x(t) [m] (both shape (n,)) passes x0 [m], linear between samples."""
     return float(np.interp(x0, x, t))
 
 
 def position_spline(x: np.ndarray, values: np.ndarray) -> CubicSpline:
-    """Cubic spline of a vehicle's signal against its own position (linear leaves roughness: docs/measured_facts.md)."""
+    """Cubic spline of a vehicle's signal against its own position (linear leaves roughness: docs/measured_facts.md).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Increasing positions [m].
+    values : ndarray, shape (..., n)
+        The signal at them (e.g. u [m]).
+
+    Returns
+    -------
+    scipy.interpolate.CubicSpline
+        Called with positions [m].
+    """
     return CubicSpline(x, values, axis=-1)

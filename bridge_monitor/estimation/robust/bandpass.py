@@ -19,6 +19,15 @@ def design(low_hz: float, high_hz: float, rate_hz: float, order: int = 4) -> np.
 
     ``high_hz`` at or above the Nyquist frequency gives a high-pass; ``low_hz`` <= 0 a low-pass.
 
+    Parameters
+    ----------
+    low_hz, high_hz : float
+        Band edges [Hz].
+    rate_hz : float
+        Sample rate [Hz].
+    order : int
+        Butterworth order of the single pass.
+
     Returns
     -------
     numpy.ndarray
@@ -37,7 +46,21 @@ def design(low_hz: float, high_hz: float, rate_hz: float, order: int = 4) -> np.
 
 
 def zero_phase_magnitude(sos: np.ndarray, freqs_hz, rate_hz: float) -> np.ndarray:
-    """Magnitude response of the forward-backward filter, |H(f)|^2, at ``freqs_hz``."""
+    """Magnitude response of the forward-backward filter, |H(f)|^2, at ``freqs_hz``.
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+    freqs_hz : array_like, shape (k,)
+        [Hz].
+    rate_hz : float
+        [Hz].
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        Dimensionless gain.
+    """
     _, h = sosfreqz(sos, worN=np.asarray(freqs_hz, dtype=float), fs=rate_hz)
     return np.abs(h) ** 2
 
@@ -47,6 +70,19 @@ def bandpass_rows(y: np.ndarray, sos: np.ndarray, pad: int) -> np.ndarray:
 
     Zero padding (not the default odd extension) is used because the rows are Step-2 differences
     that are truly 0 off the bridge (w = 0 there, roughness cancels); the padding is cut off again.
+
+    Parameters
+    ----------
+    y : array_like, shape (n, m)
+        Rows sampled at the filter's rate (e.g. dy [m]).
+    sos : ndarray, shape (n_sections, 6)
+        From ``design``.
+    pad : int
+        Zeros on each side [samples].
+
+    Returns
+    -------
+    ndarray, shape (n, m)
     """
     y = np.atleast_2d(np.asarray(y, dtype=float))
     padded = np.pad(y, ((0, 0), (pad, pad)))

@@ -57,5 +57,15 @@ def smooth_operators(moving: np.ndarray, fixed: np.ndarray, length: float, terms
 
 
 def noise_gain(ops: np.ndarray) -> np.ndarray:
-    """Per instant, the rms amplification of white, unit-variance noise in dy: ||op_k||_F / sqrt(n_fix)."""
+    """Per instant, the rms amplification of white, unit-variance noise in dy: ||op_k||_F / sqrt(n_fix).
+
+    Parameters
+    ----------
+    ops : ndarray, shape (m, n_fix, n_mov)
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Dimensionless.
+    """
     return np.sqrt(np.einsum("kjs,kjs->k", ops, ops) / ops.shape[1])

@@ -31,7 +31,21 @@ import numpy as np
 
 
 def sine_basis(x, length: float, count: int) -> np.ndarray:
-    """sin(b pi x / L), b = 1..count, for every x: shape x.shape + (count,); 0 off [0, L]."""
+    """sin(b pi x / L), b = 1..count, for every x; 0 off [0, L].
+
+    Parameters
+    ----------
+    x : array_like, any shape
+        Positions [m].
+    length : float
+        L [m].
+    count : int
+        Terms B.
+
+    Returns
+    -------
+    ndarray, shape x.shape + (count,)
+    """
     x = np.asarray(x, dtype=float)
     b = np.arange(1, count + 1)
     s = np.sin(np.pi * x[..., None] * b / length)
@@ -40,7 +54,19 @@ def sine_basis(x, length: float, count: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SweepFit:
-    """Result of ``fit_sweep``: shape coefficients C (r, B) with orthonormal rows, coordinates H (r, m)."""
+    """Result of ``fit_sweep``.
+
+    Attributes
+    ----------
+    coef : ndarray, shape (r, B)
+        Shape coefficients C on the sine basis, orthonormal rows.
+    coords : ndarray, shape (r, m)
+        Coordinates H per instant [m].
+    iterations : int
+    residual : float
+        rms of dy - model [m].
+    converged : bool
+    """
 
     coef: np.ndarray
     coords: np.ndarray
@@ -49,7 +75,7 @@ class SweepFit:
     converged: bool
 
     def shapes_at(self, x, length: float) -> np.ndarray:
-        """The fitted shape functions at positions x: (len(x), r)."""
+        """The fitted shape functions at positions x (k,) [m] on a span ``length`` [m]: shape (k, r)."""
         return sine_basis(x, length, self.coef.shape[1]) @ self.coef.T
 
 
