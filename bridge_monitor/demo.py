@@ -177,7 +177,7 @@ def hold_dashboard(web: subprocess.Popen, url: str | None, hold: bool) -> bool:
     return True
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m bridge_monitor.demo", description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=2.0, help="simulator rate_factor (default 2 x real time)")
     ap.add_argument("--logs", default=None, help="directory for the nodes' logs (default: a temporary one)")
@@ -185,16 +185,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dashboard-port", type=int, default=0,
                     help="port of the dashboard's web page (default 0: a free one, printed)")
     ap.add_argument("--hold", action="store_true", help="keep the dashboard up after the check, until Ctrl-C")
-    args = ap.parse_args(argv)
-    if not 0 <= args.rate <= 100:
-        print(f"demo: error: --rate must lie in [0, 100], got {args.rate}", file=sys.stderr)
-        return 2
-    t0 = time.monotonic()
-    domain = claim_domain()
-    logs = Path(args.logs or tempfile.mkdtemp(prefix="bridge_monitor_demo_"))
-    logs.mkdir(parents=True, exist_ok=True)
-    print(f"demo: ROS_DOMAIN_ID={domain}, LOCALHOST discovery, logs in {logs}", flush=True)
-    history = fresh_history(logs)
+    return ap.parse_args(argv)
+
+
+def _start_graph(args, logs: Path, history: Path) -> tuple[list, subprocess.Popen, subprocess.Popen, subprocess.Popen]:
+    """sync, estimator, dashboard, a ``watch --json`` of the passes and the simulator (started last)."""
     nodes = [start(node_command("sync"), logs / "sync.log"),
              start(node_command("estimator", {"history": str(history)}), logs / "estimator.log")]
     web = start(node_command("dashboard", {"history": str(history), "port": args.dashboard_port}),
@@ -226,30 +221,31 @@ def main(argv: list[str] | None = None) -> int:
         ),
         logs / "simulator.log",
     )
-    print("demo: offline core (simulate + estimate) for comparison ...", flush=True)
-    offline = offline_macs()
-    url = dashboard_url(web, logs / "dashboard.log")  # started meanwhile
-    print(f"demo: dashboard at {url}" if url else f"demo: the dashboard did not start; see {logs / 'dashboard.log'}",
-          flush=True)
+    return nodes, web, dash, sim
+
+
+def _watch(dash: subprocess.Popen) -> list[dict]:
+    """The pass lines of ``watch --json`` (records' lines left out), each printed as it comes."""
     live = []
-    try:
-        for line in dash.stdout:
-            rec = json.loads(line)
-            if rec.get("kind") == "record":  # the assessment records' lines (docs/security.md)
-                continue
-            live.append(rec)
-            if rec["mac_mean"] is None:
-                print(f"pass {rec['sequence']}  {rec['scenario']:15s}  {rec['state']}: {rec['reason']}", flush=True)
-            else:
-                per = " ".join(f"{m:.6f}" for m in rec["mac"])
-                print(
-                    f"pass {rec['sequence']}  {rec['scenario']:15s}  MAC per mode [{per}]  mean "
-                    f"{rec['mac_mean']:.6f}  {rec['state']}",
-                    flush=True,
-                )
-        dash.wait(10)
-    finally:
-        codes = stop([sim, *nodes, dash])
+    for line in dash.stdout:
+        rec = json.loads(line)
+        if rec.get("kind") == "record":  # the assessment records' lines (docs/security.md)
+            continue
+        live.append(rec)
+        if rec["mac_mean"] is None:
+            print(f"pass {rec['sequence']}  {rec['scenario']:15s}  {rec['state']}: {rec['reason']}", flush=True)
+        else:
+            per = " ".join(f"{m:.6f}" for m in rec["mac"])
+            print(
+                f"pass {rec['sequence']}  {rec['scenario']:15s}  MAC per mode [{per}]  mean "
+                f"{rec['mac_mean']:.6f}  {rec['state']}",
+                flush=True,
+            )
+    return live
+
+
+def _compare(offline: list[dict], live: list[dict]) -> tuple[bool, float]:
+    """(every live pass equals its offline one to 1e-9, the largest MAC difference)."""
     ok = len(live) == len(SCENARIOS)
     worst = 0.0
     for off, rec in zip(offline, live, strict=False):
@@ -263,6 +259,33 @@ def main(argv: list[str] | None = None) -> int:
         ok &= same
         if not same:
             print(f"demo: MISMATCH {off['scenario']}: live {rec}, offline {off}", file=sys.stderr)
+    return ok, worst
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parse(argv)
+    if not 0 <= args.rate <= 100:
+        print(f"demo: error: --rate must lie in [0, 100], got {args.rate}", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    domain = claim_domain()
+    logs = Path(args.logs or tempfile.mkdtemp(prefix="bridge_monitor_demo_"))
+    logs.mkdir(parents=True, exist_ok=True)
+    print(f"demo: ROS_DOMAIN_ID={domain}, LOCALHOST discovery, logs in {logs}", flush=True)
+    history = fresh_history(logs)
+    nodes, web, dash, sim = _start_graph(args, logs, history)
+    print("demo: offline core (simulate + estimate) for comparison ...", flush=True)
+    offline = offline_macs()
+    url = dashboard_url(web, logs / "dashboard.log")  # started meanwhile
+    print(f"demo: dashboard at {url}" if url else f"demo: the dashboard did not start; see {logs / 'dashboard.log'}",
+          flush=True)
+    live: list[dict] = []
+    try:
+        live = _watch(dash)
+        dash.wait(10)
+    finally:
+        codes = stop([sim, *nodes, dash])
+    ok, worst = _compare(offline, live)
     if any(c != 0 for c in codes[:3]):
         ok = False
         print(f"demo: a node exited with status {codes[:3]} (simulator, sync, estimator); see {logs}", file=sys.stderr)

@@ -19,7 +19,7 @@ import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from bridge_monitor import safe_files
@@ -126,17 +126,19 @@ def _read(path: str, spec: FleetSpec):
     return res.passes, refused, warnings
 
 
-def _assess(p, spec: FleetSpec, estimators: dict, path: str) -> AssessmentRecord:
-    bridge_id = p.bridge_id if spec.route is not None else None
-    setup = next(b for b in spec.bridges if b.bridge_id == bridge_id)
+def _judges(spec: FleetSpec):
+    from bridge_monitor.route_baselines import BridgeBaselines, Judge
+
+    return BridgeBaselines.of({b.bridge_id: Judge(b.baseline, b.modes) for b in spec.bridges}, spec.route)
+
+
+def _assess(p, spec: FleetSpec, estimators: dict, judges) -> AssessmentRecord:
+    """One pass's record, judged as the estimator node judges it (route_baselines): a baseline built for
+    another bridge or method, or another mode count than the route's, gives an invalid record."""
+    key = p.bridge_id if spec.route is not None else None
+    setup = next(b for b in spec.bridges if b.bridge_id == key)
     where = crossing(p, spec.default_bridge_id)
-    why = setup.baseline.incompatibility(p.bridge_length, spec.method) if setup.baseline is not None else None
-    if why:
-        raise BridgeMonitorError(f"bridge {where.bridge_id}: {why}")
-    a = estimators[bridge_id].run(p)
-    if a.valid and setup.modes is not None and len(a.mac) != setup.modes:
-        raise BridgeMonitorError(f"bridge {where.bridge_id}: the route expects {setup.modes} modes, {path} pass "
-                                 f"{p.sequence} gives {len(a.mac)}")
+    _, a = judges.assess(p, where.bridge_id, spec.method, setup.threshold, lambda q, _: estimators[key].run(q))
     return build_record(a, where, setup.baseline)
 
 
@@ -150,8 +152,8 @@ def assess_bag(path: str, spec: FleetSpec) -> BagResult:
     t0 = time.perf_counter()
     try:
         passes, refused, warnings = _read(path, spec)
-        estimators = _estimators(spec)
-        records = tuple(_assess(p, spec, estimators, path) for p in passes)
+        estimators, judges = _estimators(spec), _judges(spec)
+        records = tuple(_assess(p, spec, estimators, judges) for p in passes)
     except BridgeMonitorError as exc:
         return BagResult(path, error=_one_line(exc), seconds=time.perf_counter() - t0)
     except Exception as exc:  # damage the readers did not foresee: this bag fails, the run goes on
@@ -305,26 +307,30 @@ def assess_bags(paths: list[str], spec: FleetSpec, *, jobs: int = 1, client=None
     return in_order(pairs, on_done)
 
 
-@dataclass
+@dataclass(frozen=True)
 class FleetTotals:
-    bags: int = 0
-    assessed: int = 0
-    skipped: int = 0
-    failed: int = 0
-    passes: int = 0
-    invalid: int = 0
-    refused: int = 0
-    seconds: float = 0.0
-    failures: list[str] = field(default_factory=list)
+    """A run's counts: bags, assessed, skipped (stored before), failed; their passes, the invalid and the
+    refused ones; the wall time [s] and each failed bag's reason."""
 
-    def add(self, r: BagResult) -> None:
-        self.assessed += r.ok
-        self.failed += not r.ok
-        self.passes += len(r.records)
-        self.invalid += sum(not x.valid for x in r.records)
-        self.refused += len(r.refused)
-        if not r.ok:
-            self.failures.append(r.error)
+    bags: int
+    assessed: int
+    skipped: int
+    failed: int
+    passes: int
+    invalid: int
+    refused: int
+    seconds: float
+    failures: tuple[str, ...]
+
+    @classmethod
+    def of(cls, results: Iterable[BagResult | None], seconds: float) -> FleetTotals:
+        """The totals of each bag's result (None: skipped) in a run of ``seconds``."""
+        every = list(results)
+        done = [r for r in every if r is not None]
+        records = [x for r in done for x in r.records]
+        return cls(len(every), sum(r.ok for r in done), len(every) - len(done), sum(not r.ok for r in done),
+                   len(records), sum(not x.valid for x in records), sum(len(r.refused) for r in done), seconds,
+                   tuple(r.error for r in done if r.error is not None))
 
     @property
     def passes_per_second(self) -> float | None:

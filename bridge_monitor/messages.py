@@ -228,26 +228,32 @@ def _frame(data, flen: int) -> str:
     return bytes(data[16 : 15 + flen]).decode()
 
 
-def decode_imu(data) -> tuple[int, str, float]:
-    """-> (stamp_ns, frame_id, specific_force) from an Imu's CDR bytes (bytes or memoryview)."""
-    try:
-        sec, nsec, flen = _STAMP.unpack_from(data, 4)
-        off = ((12 + flen + 7) & ~7) + 220  # _imu_offset inlined
-        return sec * _NS + nsec, _frame(data, flen), _F64.unpack_from(data, off)[0]
-    except (struct.error, UnicodeDecodeError, IndexError):
-        _check_le(data, IMU_TYPE)
-        raise InputError(f"{IMU_TYPE}: malformed CDR message ({len(data)} bytes)") from None
+def _scalar_decoder(typename: str, frame_end: int, align: int, skip: int, value: struct.Struct, name: str, doc: str):
+    """The decoder of a message with a stamp, a frame id and one scalar field read with ``value`` at
+    ``align(frame_end + frame_id length, align) + skip`` (``_imu_offset`` / ``_range_offset``): the offset
+    is computed in the decoder itself, no call per message (the sync node decodes ~20k messages/s)."""
+    pad, mask = frame_end + align - 1, ~(align - 1)
+
+    def decode(data):
+        try:
+            sec, nsec, flen = _STAMP.unpack_from(data, 4)
+            return sec * _NS + nsec, _frame(data, flen), value.unpack_from(data, ((pad + flen) & mask) + skip)[0]
+        except (struct.error, UnicodeDecodeError, IndexError):
+            _check_le(data, typename)
+            raise InputError(f"{typename}: malformed CDR message ({len(data)} bytes)") from None
+
+    decode.__name__ = decode.__qualname__ = name
+    decode.__doc__ = doc
+    return decode
 
 
-def decode_range(data) -> tuple[int, str, float]:
-    """-> (stamp_ns, frame_id, range) from a Range's CDR bytes; range is the float32 value as float."""
-    try:
-        sec, nsec, flen = _STAMP.unpack_from(data, 4)
-        off = ((13 + flen + 3) & ~3) + 16  # _range_offset inlined
-        return sec * _NS + nsec, _frame(data, flen), _F32.unpack_from(data, off)[0]
-    except (struct.error, UnicodeDecodeError, IndexError):
-        _check_le(data, RANGE_TYPE)
-        raise InputError(f"{RANGE_TYPE}: malformed CDR message ({len(data)} bytes)") from None
+# The frame id's bytes start at 16 (stamp 8, then its length at 12): Imu's acc z lies 220 bytes after the
+# 8-aligned end of the id, Range's range 16 after the 4-aligned end of the id and radiation_type.
+decode_imu = _scalar_decoder(IMU_TYPE, 12, 8, 220, _F64, "decode_imu",
+                             "-> (stamp_ns, frame_id, specific_force) from an Imu's CDR bytes (bytes or memoryview).")
+decode_range = _scalar_decoder(RANGE_TYPE, 13, 4, 16, _F32, "decode_range",
+                               "-> (stamp_ns, frame_id, range) from a Range's CDR bytes; range is the float32 value "
+                               "as float.")
 
 
 def decode_odom(data) -> tuple[int, str, str, float, float]:

@@ -3,7 +3,9 @@
 Without a route every pass is compared with one baseline (sines or a file). With a route each pass is
 compared with the baseline of the bridge it names (``PassData.bridge_id``); a pass of a bridge the
 route does not have, or one that gives another number of modes than the route expects, is refused
-with a reason rather than compared with the wrong shapes.
+with a reason rather than compared with the wrong shapes. ``assess`` applies these checks and a
+baseline's own (``Baseline.incompatibility``) the same way for the estimator node, the fleet and
+``assess --route``: a refused pass is an invalid assessment, the other passes of its bag still count.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from bridge_monitor.errors import InputError
-from bridge_monitor.estimation import load_baseline
+from bridge_monitor.estimation import Assessment, load_baseline
 from bridge_monitor.route import Route, load_route
 
 
@@ -54,6 +56,13 @@ class BridgeBaselines:
                 out.append(j.baseline)
         return out
 
+    @classmethod
+    def of(cls, judges: dict, route: Route | None = None) -> BridgeBaselines:
+        """Judges already built: ``{bridge id: Judge}`` on ``route``, or ``{None: Judge}`` without one."""
+        self = cls.__new__(cls)
+        self.route, self.judges = route, dict(judges)
+        return self
+
     def judge(self, bridge_id: str) -> tuple[Judge | None, str | None]:
         if self.route is None:
             return self.judges[None], None
@@ -69,3 +78,18 @@ class BridgeBaselines:
             return None
         return (f"bridge {bridge_id}: the route expects {judge.modes} modes, the pass gives {mode_count} "
                 "(the convoy's fixed points or the baseline decide it)")
+
+    def assess(self, p, bridge_id: str, method: str, threshold: float, run) -> tuple[Judge | None, Assessment]:
+        """Pass ``p`` (PassData) of ``bridge_id`` judged: ``run(p, judge)`` -> Assessment, unless the route
+        lacks the bridge or the baseline was built for another bridge length or method; then, or when the
+        estimate gives another mode count than the route's, an invalid assessment with the reason."""
+        judge, why = self.judge(bridge_id)
+        if why is None and judge.baseline is not None:
+            why = judge.baseline.incompatibility(p.bridge_length, method)
+        a = None if why else run(p, judge)
+        if a is not None and a.valid:
+            why = self.modes_problem(judge, bridge_id, len(a.mac))
+        if why:
+            a = Assessment.invalid(why, sequence=p.sequence, vehicles=p.vehicle_count, threshold=threshold,
+                                   method=method)
+        return judge, a

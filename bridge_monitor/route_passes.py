@@ -25,6 +25,20 @@ if TYPE_CHECKING:
     from bridge_monitor.route import Route
 
 
+class _EveryPart:
+    """A setting of every part: read from the first, set on all."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else getattr(obj.parts[0], self.name)
+
+    def __set__(self, obj, value) -> None:
+        for p in obj.parts:
+            setattr(p, self.name, value)
+
+
 class RouteAssembler:
     """Crossings of every bridge of ``route`` (see the module docstring); ``options`` as PassAssembler's."""
 
@@ -79,23 +93,8 @@ class RouteAssembler:
     def passes_dropped(self) -> int:
         return sum(p.passes_dropped for p in self.parts)
 
-    @property
-    def timeout_ns(self) -> int:
-        return self.parts[0].timeout_ns
-
-    @timeout_ns.setter
-    def timeout_ns(self, value: int) -> None:
-        for p in self.parts:
-            p.timeout_ns = value
-
-    @property
-    def max_odom_step(self) -> float:
-        return self.parts[0].max_odom_step
-
-    @max_odom_step.setter
-    def max_odom_step(self, value: float) -> None:
-        for p in self.parts:
-            p.max_odom_step = value
+    timeout_ns = _EveryPart()  # the sync node changes these at run time (parameters)
+    max_odom_step = _EveryPart()
 
     def stats(self) -> list[VehicleStats]:
         out = []

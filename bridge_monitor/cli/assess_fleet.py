@@ -100,7 +100,7 @@ class _Run:
         self.paths = fleet.expand_bags(args.bags)
         self.identity = {p: fleet.bag_identity(p) for p in self.paths} if args.store else {}
         self.results: dict[str, fleet.BagResult | None] = {}
-        self.totals = fleet.FleetTotals(bags=len(self.paths))
+        self.seconds = 0.0
         self.key = A.signing_key(args)  # None: records unsigned
 
     def run(self, history) -> None:
@@ -108,7 +108,6 @@ class _Run:
         stored = history.writer.stored_bags(settings) if history is not None else set()
         todo = [p for p in self.paths if self.identity.get(p) not in stored]  # no identity: never skipped
         self.results = {p: None for p in self.paths}  # None: skipped
-        self.totals.skipped = len(self.paths) - len(todo)
         client = _client(self.args.dask) if self.args.dask else None
         sent = [os.path.abspath(p) for p in todo] if client is not None else todo  # workers' cwd is not ours
         t0 = time.perf_counter()
@@ -121,13 +120,16 @@ class _Run:
         finally:
             if client is not None:
                 client.close()
-        self.totals.seconds = time.perf_counter() - t0
+        self.seconds = time.perf_counter() - t0
+
+    @property
+    def totals(self) -> fleet.FleetTotals:
+        return fleet.FleetTotals.of(self.results.values(), self.seconds)
 
     def _keep(self, path: str, r: fleet.BagResult, history, settings: str) -> None:
         if self.key is not None and r.ok:  # signed here, in the one process that holds the key
             r = dataclasses.replace(r, records=tuple(sign(x, self.key) for x in r.records))
         self.results[path] = r
-        self.totals.add(r)
         for w in r.warnings:
             A._warn(w)
         if history is None or not r.ok:

@@ -69,15 +69,11 @@ class _BridgeEstimator:
         self.method = config.method
         self.estimator = methods.create(config, self.baseline)
 
-    def assess(self, p, bag: str) -> dict:
-        why = self.baseline.incompatibility(p.bridge_length, self.method) if self.baseline is not None else None
-        if why:
-            raise BridgeMonitorError(f"bridge {self.bridge.id}: {why}")
-        a = self.estimator.run(p)
-        if a.valid and len(a.mac) != self.bridge.modes:
-            raise BridgeMonitorError(f"bridge {self.bridge.id}: the route expects {self.bridge.modes} modes, "
-                                     f"{bag} pass {p.sequence} gives {len(a.mac)} (the convoy's fixed points "
-                                     "or the baseline decide it)")
+    def assess(self, p, bag: str, judges) -> dict:
+        """One crossing judged as the estimator node judges it (route_baselines.BridgeBaselines.assess): a
+        baseline built for another bridge or method, or another mode count than the route's, gives an
+        invalid assessment with the reason; the bag's other crossings still count."""
+        _, a = judges.assess(p, self.bridge.id, self.method, self.threshold, lambda q, _: self.estimator.run(q))
         first, last = crossing_bounds_ns(p)
         where = {"bag": bag, "bridge_id": self.bridge.id, "crossing": p.sequence,
                  "crossing_start_ns": first, "crossing_end_ns": last}
@@ -102,6 +98,12 @@ def parse_frames(items) -> dict[str, str]:
     return out
 
 
+def _judges(route, est: dict):
+    from bridge_monitor.route_baselines import BridgeBaselines, Judge
+
+    return BridgeBaselines.of({b.id: Judge(est[b.id].baseline, b.modes) for b in route.bridges}, route)
+
+
 def _bag_group(path, route, est: dict, args, topic_map, frames, keyring) -> dict:
     from bridge_monitor.rosbag_io import read_bag_passes
 
@@ -109,9 +111,9 @@ def _bag_group(path, route, est: dict, args, topic_map, frames, keyring) -> dict
     bag = str(path)
     if res.stopped:
         _warn(f"{bag}: bag damaged, read what was readable: {res.stopped}")
-    bridges = []
+    bridges, judges = [], _judges(route, est)
     for b in route.bridges:
-        done = [est[b.id].assess(p, bag) for p in res.passes if p.bridge_id == b.id]
+        done = [est[b.id].assess(p, bag, judges) for p in res.passes if p.bridge_id == b.id]
         for d, c in zip(done, A.check_recorded([path], [d["record"] for d in done], keyring), strict=True):
             d["checked"] = c
             d["entry"] = A.with_recorded(d["entry"], c)

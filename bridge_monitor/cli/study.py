@@ -8,15 +8,18 @@ from pathlib import Path
 NAMES = ("vehicles", "roughness", "speed", "mass", "noise", "detection", "all")
 
 
+DESCRIPTION = (
+    "Run a parametric study of the paper's Section 3.2 in parallel, with an on-disk cache (an interrupted run "
+    "resumes). Writes <study>.csv, PNG plots and report.md into --out ('all': the paper's five studies). "
+    "'detection' (beyond the paper: ROC and detection rate per method, sensor grade and convoy) writes "
+    "detection.csv, detection_*.png and detection_report.md."
+)
+
+
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "study",
-        help="run a parametric study of the paper's Sec. 3.2, or the detection study (CSV, PNGs, report)",
-        description="Run a parametric study of the paper's Section 3.2 in parallel, with an on-disk cache "
-        "(an interrupted run resumes). Writes <study>.csv, PNG plots and report.md into --out ('all': the "
-        "paper's five studies). 'detection' (beyond the paper: ROC and detection rate per method, sensor grade "
-        "and convoy) writes detection.csv, detection_*.png and detection_report.md.",
-    )
+    p = subparsers.add_parser("study", description=DESCRIPTION,
+                              help="run a parametric study of the paper's Sec. 3.2, or the detection study (CSV, "
+                                   "PNGs, report)")
     # NAME and --jobs are validated by run_study, so bad values give one-line errors (exit 2).
     p.add_argument("name", metavar="NAME", help=f"one of: {', '.join(NAMES)}")
     p.add_argument(

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker, healthy_macs_of
-from .store import HistoryWriter
+from .store import Closing, HistoryWriter
 
 
-class History:
+class History(Closing):
     """A history database being written: each ``keep(record)`` stores the record, decides the alarm of its
     bridge over the recent records (those stored before count too) and stores a state change."""
 
@@ -42,8 +42,3 @@ class History:
     def close(self) -> None:
         self.writer.close()
 
-    def __enter__(self) -> History:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

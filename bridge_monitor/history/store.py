@@ -19,7 +19,7 @@ import sqlite3
 import stat
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 from urllib.parse import quote
 
 from bridge_monitor.errors import InputError
@@ -154,6 +154,22 @@ def _record(row: sqlite3.Row, path) -> AssessmentRecord:
     return AssessmentRecord.from_dict(d | {"format": FORMAT}, f"history {path}: record {row['id']}")
 
 
+_C = TypeVar("_C", bound="Closing")
+
+
+class Closing:
+    """A context manager whose ``with`` block ends in ``close()`` (the writer, the reader, ``History``)."""
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self: _C) -> _C:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 class _Queries:
     """Reading a history database (``self._conn``, ``self.path``); shared by the writer and the reader."""
 
@@ -185,7 +201,7 @@ class _Queries:
         return {r["id"]: json.loads(r["healthy_macs"]) for r in rows}
 
 
-class HistoryWriter(_Queries):
+class HistoryWriter(_Queries, Closing):
     """The one writer of a history database (created when missing). Use as a context manager."""
 
     def __init__(self, path, keyring=None):
@@ -279,14 +295,9 @@ class HistoryWriter(_Queries):
             self._conn = None
             os.close(self._lock)  # after the connection: closing a descriptor drops SQLite's POSIX locks
 
-    def __enter__(self) -> HistoryWriter:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
-class HistoryReader(_Queries):
+class HistoryReader(_Queries, Closing):
     """Read-only access to a history database; every error is one InputError line."""
 
     def __init__(self, path):
@@ -317,11 +328,6 @@ class HistoryReader(_Queries):
     def close(self) -> None:
         self._conn.close()
 
-    def __enter__(self) -> HistoryReader:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def _filters(bridge, since_ns, time_column: str) -> tuple[str, list]:

@@ -64,13 +64,10 @@ SPECS = [
     Spec("progress_period", 2.0, "wall time [s] between progress log lines", 0.1, 3600.0, read_only=True),
 ]  # fmt: skip
 
-HELP = usage(
-    EXE,
-    "Republish a rosbag2 bag (MCAP or sqlite3) with its original timing; exits 0 when done.",
-    SPECS,
-    "  every recorded topic (resolved in the node namespace, behind remap_prefix); /clock with clock:=true\n"
-    "services: ~/pause, ~/resume, ~/toggle_paused (std_srvs/Trigger)",
-)
+TOPICS = """  every recorded topic (resolved in the node namespace, behind remap_prefix); /clock with clock:=true
+services: ~/pause, ~/resume, ~/toggle_paused (std_srvs/Trigger)"""
+HELP = usage(EXE, "Republish a rosbag2 bag (MCAP or sqlite3) with its original timing; exits 0 when done.", SPECS,
+             TOPICS)
 
 
 def _profile(q) -> QoSProfile:

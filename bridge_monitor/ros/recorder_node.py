@@ -58,13 +58,10 @@ SPECS = [
     Spec("progress_period", 5.0, "wall time [s] between progress log lines", 0.1, 3600.0, read_only=True),
 ]  # fmt: skip
 
-HELP = usage(
-    EXE,
-    "Record a convoy's sensor topics (raw, no deserialisation) to a rosbag2 MCAP bag; Ctrl-C closes it.",
-    SPECS,
-    "  vehicle_<i>/imu, vehicle_<i>/laser, vehicle_<i>/odom for i = 1..vehicle_count; /clock; "
-    "bridge_monitor/assessment",
-)
+TOPICS = ("  vehicle_<i>/imu, vehicle_<i>/laser, vehicle_<i>/odom for i = 1..vehicle_count; /clock; "
+          "bridge_monitor/assessment")
+HELP = usage(EXE, "Record a convoy's sensor topics (raw, no deserialisation) to a rosbag2 MCAP bag; Ctrl-C closes it.",
+             SPECS, TOPICS)
 
 _STAMP = struct.Struct("<iI")
 

@@ -64,6 +64,14 @@ _TYPES = {messages.IMU_TYPE: Imu, messages.RANGE_TYPE: Range, messages.ODOM_TYPE
 
 
 def _load(names: str, overrides):
+    """[(scenario name, PassData, timed emulation)] of the comma-separated ``names``; a bad one: StartupError."""
+    try:
+        return _simulate_all(names, overrides)
+    except BridgeMonitorError as exc:
+        raise P.StartupError(str(exc)) from None
+
+
+def _simulate_all(names: str, overrides):
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
 
@@ -91,10 +99,7 @@ class SimulatorNode(Node):
     def __init__(self):
         super().__init__("simulator")
         self.values = P.declare(self, SPECS)
-        try:
-            self.runs = _load(self.values["scenario"], self.values["set"])
-        except BridgeMonitorError as exc:
-            raise P.StartupError(str(exc)) from None
+        self.runs = _load(self.values["scenario"], self.values["set"])
         P.guard(self, SPECS, self._apply)
         self.pacer = Pacer(self.values["rate_factor"])
         qos = sensor_qos(self.values["qos"])
@@ -155,71 +160,66 @@ class SimulatorNode(Node):
         return name, pd, timed_stream(timed, cursor, clock=True), first, last
 
     def run(self, ok) -> int:
+        """Publish the passes (``passes``; 0: without end) while ``ok()``; then let subscribers fetch the rest."""
         if not self._wait_for_subscribers(ok):
             return 0
         cursor = 0
         k = 0
-        clock_pub = self.pubs[messages.CLOCK_TOPIC]
         while ok() and (self.values["passes"] == 0 or k < self.values["passes"]):
-            name, pd, stream, first, last = self._pass_stream(k, cursor)
-            last_rec = pd.vehicles[-1]
-            off = int(np.searchsorted(last_rec.distance, pd.bridge_end, side="left"))
-            off_ns = int(messages.seconds_to_ns(last_rec.stamps[min(off, len(last_rec) - 1) :][:1])[0])
-            off_wall = None
-            self.current = self.diag.status(
-                "pass",
-                OK,
-                f"pass {k + 1} ({name}) publishing",
-                {"sequence": k + 1, "scenario": name, "first_stamp_ns": first, "last_stamp_ns": last},
-            )
-            self.diag.publish([self.current])
-            n = 0
-            w_start = time.monotonic()
-            pubs = self.pubs
-            for t, topic, _, data in stream:
-                self._pace(t)
-                pubs[topic].publish(data)
-                n += 1
-                if off_wall is None and t >= off_ns:
-                    off_wall = time.time()
-                if not n & 1023:
-                    if not ok():
-                        return 0
-                    if self.pacer.rate == 0:
-                        self.runner.spin_for(0)
-            dt = time.monotonic() - w_start
-            rate = n / dt if dt > 0 else float("inf")
-            self.get_logger().info(f"pass {k + 1} ({name}) published: {n} messages in {dt:.3f} s ({rate:.0f} msg/s)")
-            self.current = self.diag.status(
-                "pass",
-                OK,
-                f"pass {k + 1} ({name}) published",
-                {
-                    "sequence": k + 1,
-                    "scenario": name,
-                    "messages": n,
-                    "wall_s": dt,
-                    "msg_per_s": rate,
-                    "first_stamp_ns": first,
-                    "last_stamp_ns": last,
-                    "off_bridge_wall_time": off_wall or 0.0,
-                },
-            )
-            self.diag.publish([self.current])
+            last = self._publish_pass(k, cursor, ok)
+            if last is None:
+                return 0
             k += 1
             pause_ns = round(self.values["pause_between_passes"] * 1e9)
             cursor = last + self.period_ns + pause_ns
-            t = last + 10_000_000
-            while t < cursor and ok():  # sim time goes on during the pause
-                self._pace(t)
-                clock_pub.publish(messages.encode_clock(t))
-                t += 10_000_000
+            self._clock_until(last + 10_000_000, cursor, ok)
         deadline = time.monotonic() + 5.0  # let reliable subscribers fetch the last samples
         for p in self.pubs.values():
             left = deadline - time.monotonic()
             if ok() and left > 0:
                 p.wait_for_all_acked(_duration(left))
         return 0
+
+    def _clock_until(self, t: int, end: int, ok) -> None:
+        clock_pub = self.pubs[messages.CLOCK_TOPIC]
+        while t < end and ok():  # sim time goes on during the pause
+            self._pace(t)
+            clock_pub.publish(messages.encode_clock(t))
+            t += 10_000_000
+
+    def _publish_pass(self, k: int, cursor: int, ok) -> int | None:
+        """Pass ``k`` published from ``cursor`` on, with its diagnostics: its last stamp [ns], None if stopped."""
+        name, pd, stream, first, last = self._pass_stream(k, cursor)
+        last_rec = pd.vehicles[-1]
+        off = int(np.searchsorted(last_rec.distance, pd.bridge_end, side="left"))
+        off_ns = int(messages.seconds_to_ns(last_rec.stamps[min(off, len(last_rec) - 1) :][:1])[0])
+        off_wall = None
+        bounds = {"first_stamp_ns": first, "last_stamp_ns": last}
+        self.current = self.diag.status("pass", OK, f"pass {k + 1} ({name}) publishing",
+                                        {"sequence": k + 1, "scenario": name} | bounds)
+        self.diag.publish([self.current])
+        n = 0
+        w_start = time.monotonic()
+        pubs = self.pubs
+        for t, topic, _, data in stream:
+            self._pace(t)
+            pubs[topic].publish(data)
+            n += 1
+            if off_wall is None and t >= off_ns:
+                off_wall = time.time()
+            if not n & 1023:
+                if not ok():
+                    return None
+                if self.pacer.rate == 0:
+                    self.runner.spin_for(0)
+        dt = time.monotonic() - w_start
+        rate = n / dt if dt > 0 else float("inf")
+        self.get_logger().info(f"pass {k + 1} ({name}) published: {n} messages in {dt:.3f} s ({rate:.0f} msg/s)")
+        done = {"sequence": k + 1, "scenario": name, "messages": n, "wall_s": dt, "msg_per_s": rate} | bounds
+        self.current = self.diag.status("pass", OK, f"pass {k + 1} ({name}) published",
+                                        done | {"off_bridge_wall_time": off_wall or 0.0})
+        self.diag.publish([self.current])
+        return last
 
 
 def _duration(s: float):

@@ -21,17 +21,10 @@ import yaml
 from backports import zstd
 from rosbags.rosbag2 import Reader
 
+import bridge_monitor.rosbag_io.errors as bag_errors
 from bridge_monitor import messages as msgs
 from bridge_monitor import safe_files
 from bridge_monitor.errors import InputError
-from bridge_monitor.rosbag_io.errors import (
-    BagNotFoundError,
-    CorruptBagError,
-    MissingTopicsError,
-    NotABagError,
-    UnknownMessageTypeError,
-    VehicleCountError,
-)
 from bridge_monitor.rosbag_io.mcap_check import MAX_CHUNK_BYTES, check_mcap
 
 _STORAGE_SUFFIXES = (".mcap", ".db3")
@@ -123,7 +116,7 @@ class Bag:
         self.stopped = scan.stopped or f"{f.name}: no MCAP summary (writer did not close), read to the end"
 
     def convoy(self, vehicle_count: int | None = None, topic_map: dict | None = None) -> Convoy:
-        """The bag's convoy; MissingTopicsError / UnknownMessageTypeError / VehicleCountError.
+        """The bag's convoy; MissingTopicsError / UnknownMessageTypeError / VehicleCountError (rosbag_io.errors).
 
         ``topic_map`` ((vehicle, kind) -> recorded topic, from ``parse_topic_map``) names the topics
         of a bag recorded under other names; the channels it leaves out keep ``vehicle_<i>/<kind>``."""
@@ -136,23 +129,24 @@ class Bag:
                 continue
             kind = m["kind"]
             if typ != msgs.MSG_TYPES[kind]:
-                raise UnknownMessageTypeError(
+                raise bag_errors.UnknownMessageTypeError(
                     f"{self.path}: topic {topic} has type {typ}, expected {msgs.MSG_TYPES[kind]}"
                 )
             found.setdefault(m["ns"], {}).setdefault(int(m["i"]), {})[kind] = topic
         if not found:
-            raise MissingTopicsError(f"{self.path}: no vehicle_<i>/imu, laser or odom topics in the bag")
+            raise bag_errors.MissingTopicsError(f"{self.path}: no vehicle_<i>/imu, laser or odom topics in the bag")
         if len(found) > 1:
             names = ", ".join(sorted(ns.rstrip("/") or "(root)" for ns in found))
-            raise MissingTopicsError(f"{self.path}: topics of several convoys ({names}); expected one")
+            raise bag_errors.MissingTopicsError(f"{self.path}: topics of several convoys ({names}); expected one")
         ns, vehicles = next(iter(found.items()))
         n = max(vehicles)
         if vehicle_count is not None and n != vehicle_count:
-            raise VehicleCountError(f"{self.path}: the bag has {n} vehicles, the parameters say {vehicle_count}")
+            raise bag_errors.VehicleCountError(
+                f"{self.path}: the bag has {n} vehicles, the parameters say {vehicle_count}")
         missing = [f"{ns}vehicle_{i}/{k}" for i in range(1, n + 1) for k in msgs.SENSOR_KINDS
                    if k not in vehicles.get(i, {})]  # fmt: skip
         if missing:
-            raise MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)}")
+            raise bag_errors.MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)}")
         return Convoy(ns, n, [vehicles[i] for i in range(1, n + 1)])
 
 
@@ -160,7 +154,8 @@ class Bag:
         n = vehicle_count or max([*(i for i, _ in topic_map), *self._default_vehicles()])
         beyond = sorted(i for i, _ in topic_map if i > n)
         if beyond:
-            raise VehicleCountError(f"{self.path}: the topic map names vehicle {beyond[0]}, the convoy has {n}")
+            raise bag_errors.VehicleCountError(
+                f"{self.path}: the topic map names vehicle {beyond[0]}, the convoy has {n}")
         topics, missing = [], []
         for i in range(1, n + 1):
             per = {}
@@ -171,12 +166,13 @@ class Bag:
                     missing.append(want)
                     continue
                 if self.topics[found] != msgs.MSG_TYPES[kind]:
-                    raise UnknownMessageTypeError(f"{self.path}: topic {found} has type {self.topics[found]}, "
-                                                  f"expected {msgs.MSG_TYPES[kind]} for vehicle_{i}/{kind}")
+                    raise bag_errors.UnknownMessageTypeError(
+                        f"{self.path}: topic {found} has type {self.topics[found]}, "
+                        f"expected {msgs.MSG_TYPES[kind]} for vehicle_{i}/{kind}")
                 per[kind] = found
             topics.append(per)
         if missing:
-            raise MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)} "
+            raise bag_errors.MissingTopicsError(f"{self.path}: missing topics {', '.join(missing)} "
                                      f"(the bag has {', '.join(sorted(self.topics)) or 'none'})")
         return Convoy("", n, topics)
 
@@ -233,12 +229,12 @@ def _storage_files(path: Path) -> tuple[list[Path], str, dict[str, str]]:
     """-> storage files in order, storage id, custom metadata."""
     kind = safe_files.path_kind(path)
     if kind == "missing":
-        raise BagNotFoundError(f"{path} does not exist")
+        raise bag_errors.BagNotFoundError(f"{path} does not exist")
     if kind == "other":
-        raise NotABagError(f"cannot read bag {path}: not a regular file or directory")
+        raise bag_errors.NotABagError(f"cannot read bag {path}: not a regular file or directory")
     if kind == "file":
         if path.suffix not in _STORAGE_SUFFIXES:
-            raise NotABagError(f"{path} is not a bag (expected a bag directory, a .mcap or a .db3 file)")
+            raise bag_errors.NotABagError(f"{path} is not a bag (expected a bag directory, a .mcap or a .db3 file)")
         return [path], "mcap" if path.suffix == ".mcap" else "sqlite3", {}
     meta = path / "metadata.yaml"
     if safe_files.path_kind(meta) == "missing":
@@ -246,16 +242,16 @@ def _storage_files(path: Path) -> tuple[list[Path], str, dict[str, str]]:
     text = safe_files.read_text(meta, "bag metadata", safe_files.SMALL_FILE_MAX)
     names, storage, custom, compression = _metadata_fields(meta, text)
     if storage not in ("mcap", "sqlite3"):
-        raise NotABagError(f"{path}: storage {storage!r} is not supported (mcap or sqlite3)")
+        raise bag_errors.NotABagError(f"{path}: storage {storage!r} is not supported (mcap or sqlite3)")
     if compression == "file":
-        raise NotABagError(f"{path}: file-compressed bags are not supported; decompress it first")
+        raise bag_errors.NotABagError(f"{path}: file-compressed bags are not supported; decompress it first")
     files = [path / n for n in names]
     missing = [f.name for f in files if safe_files.path_kind(f) == "missing"]
     if missing:
-        raise CorruptBagError(f"{path}: storage files missing: {', '.join(missing)}")
+        raise bag_errors.CorruptBagError(f"{path}: storage files missing: {', '.join(missing)}")
     odd = [f.name for f in files if safe_files.path_kind(f) != "file"]
     if odd:
-        raise CorruptBagError(f"cannot read bag {path}: storage {', '.join(odd)} not a regular file")
+        raise bag_errors.CorruptBagError(f"cannot read bag {path}: storage {', '.join(odd)} not a regular file")
     return files, storage, custom
 
 
@@ -266,9 +262,9 @@ def _unlisted_files(path: Path) -> tuple[list[Path], str, dict[str, str]]:
     files += sorted(p for p in path.glob("*/*") if p.suffix in _STORAGE_SUFFIXES and p.stem == p.parent.name)
     files = [p for p in files if safe_files.path_kind(p) == "file"]  # a FIFO named x.mcap is not storage
     if not files:
-        raise NotABagError(f"{path} is not a bag (no metadata.yaml, .mcap or .db3 file)")
+        raise bag_errors.NotABagError(f"{path} is not a bag (no metadata.yaml, .mcap or .db3 file)")
     if len({p.suffix for p in files}) > 1:
-        raise NotABagError(f"{path} mixes .mcap and .db3 files and has no metadata.yaml")
+        raise bag_errors.NotABagError(f"{path} mixes .mcap and .db3 files and has no metadata.yaml")
     return files, "mcap" if files[0].suffix == ".mcap" else "sqlite3", {}
 
 
@@ -276,7 +272,7 @@ def _metadata_fields(meta: Path, text: str) -> tuple[list[str], str, dict[str, s
     """-> (storage file names, storage id, custom data, compression mode) of metadata.yaml's text.
 
     Every field is checked for its type (rosbag2 writes strings; a hostile file may hold lists,
-    numbers or deep structures): CorruptBagError naming the field otherwise."""
+    numbers or deep structures): bag_errors.CorruptBagError naming the field otherwise."""
     try:
         info = yaml.safe_load(text)["rosbag2_bagfile_information"]
         names = info["relative_file_paths"]
@@ -286,13 +282,13 @@ def _metadata_fields(meta: Path, text: str) -> tuple[list[str], str, dict[str, s
     except (yaml.YAMLError, KeyError, TypeError, AttributeError, RecursionError, ValueError) as exc:
         # ValueError: PyYAML's constructors (a date 2001-13-01, an integer of more than 4300 digits)
         why = f"no key {exc}" if isinstance(exc, KeyError) else _one_line(exc)
-        raise CorruptBagError(f"{meta}: unreadable bag metadata ({why})") from None
+        raise bag_errors.CorruptBagError(f"{meta}: unreadable bag metadata ({why})") from None
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise CorruptBagError(f"{meta}: relative_file_paths must be a list of file names")
+        raise bag_errors.CorruptBagError(f"{meta}: relative_file_paths must be a list of file names")
     if not isinstance(storage, str) or not isinstance(compression, str):
-        raise CorruptBagError(f"{meta}: storage_identifier and compression_mode must be strings")
+        raise bag_errors.CorruptBagError(f"{meta}: storage_identifier and compression_mode must be strings")
     if not isinstance(custom, dict) or not all(isinstance(v, (str, int, float)) for v in custom.values()):
-        raise CorruptBagError(f"{meta}: custom_data must be a mapping of keys to strings")
+        raise bag_errors.CorruptBagError(f"{meta}: custom_data must be a mapping of keys to strings")
     return [Path(n).name for n in names], storage, {str(k): str(v) for k, v in custom.items()}, compression.lower()
 
 
@@ -320,17 +316,18 @@ def open_bag(path) -> Bag:
             if f.suffix == ".mcap":
                 with f.open("rb") as fh:
                     if fh.read(8) != _MCAP_MAGIC:
-                        raise CorruptBagError(f"{f}: not an MCAP file (bad magic)")
+                        raise bag_errors.CorruptBagError(f"{f}: not an MCAP file (bad magic)")
             reader = _open_reader(f)
-        except CorruptBagError:
+        except bag_errors.CorruptBagError:
             raise
         except Exception as exc:  # rosbags raises many types on damaged files; lengths were bounds-checked
             if f.suffix != ".mcap":
-                raise CorruptBagError(f"{f}: unreadable sqlite3 storage ({_one_line(exc)})") from None
+                raise bag_errors.CorruptBagError(f"{f}: unreadable sqlite3 storage ({_one_line(exc)})") from None
             scan = McapScan(f.read_bytes(), f.name, index_only=True)
             if not scan.channels:
                 why = _one_line(exc)
-                raise CorruptBagError(f"{f}: truncated or corrupt MCAP with no readable channel ({why})") from None
+                raise bag_errors.CorruptBagError(
+                    f"{f}: truncated or corrupt MCAP with no readable channel ({why})") from None
             for topic, typ in scan.channels.values():
                 topics.setdefault(topic, typ)
                 counts.setdefault(topic, 0)

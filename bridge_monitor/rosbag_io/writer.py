@@ -94,6 +94,60 @@ def pass_offsets(passes: list[PassData]) -> list[int]:
     return offsets
 
 
+def _check_passes(passes: list[PassData]) -> int:
+    """The convoy size of ``passes``, which must all have it and be on the same bridge."""
+    if not passes:
+        raise BagError("no passes to write")
+    n = passes[0].vehicle_count
+    if n < 1:
+        raise BagError("a pass without vehicles cannot be written")
+    for k, p in enumerate(passes, start=1):
+        if p.vehicle_count != n:
+            raise BagError(f"pass {k} has {p.vehicle_count} vehicles, pass 1 has {n}")
+        if (p.bridge_start, p.bridge_length) != (passes[0].bridge_start, passes[0].bridge_length):
+            raise BagError(f"pass {k} is on another bridge than pass 1")
+    return n
+
+
+def _make_room(path: Path, overwrite: bool) -> None:
+    if path.exists():
+        if not overwrite:
+            raise BagExistsError(f"{path} exists already; not overwriting it")
+        if not (path / "metadata.yaml").is_file() and any(path.iterdir()):
+            raise BagExistsError(f"{path} exists and is not a bag; not overwriting it")
+        shutil.rmtree(path)
+
+
+def _set_metadata(writer: Writer, scenario, passes: list[PassData], offsets: list[int]) -> None:
+    writer.set_custom_data(KEY_FORMAT, FORMAT_VERSION)
+    writer.set_custom_data(KEY_SCENARIO, scenario_text(scenario))
+    writer.set_custom_data(KEY_VEHICLES, str(passes[0].vehicle_count))
+    writer.set_custom_data(KEY_PASSES, str(len(passes)))
+    writer.set_custom_data(KEY_BRIDGE_START, repr(float(passes[0].bridge_start)))
+    writer.set_custom_data(KEY_BRIDGE_LENGTH, repr(float(passes[0].bridge_length)))
+    starts = [crossing_bounds_ns(p)[0] + off for p, off in zip(passes, offsets, strict=True)]
+    writer.set_custom_data(KEY_PASS_STARTS, ",".join(map(str, starts)))
+
+
+def _write_messages(writer: Writer, passes: list[PassData], offsets: list[int], clock: bool,
+                    qos_profile: str) -> None:
+    """The connections (/clock first, then each vehicle's topics) and every pass's sensor stream."""
+    conns = {}
+    sensor = offered_qos(qos_profile)
+    if clock:
+        conns[msgs.CLOCK_TOPIC] = writer.add_connection(
+            msgs.CLOCK_TOPIC, msgs.CLOCK_TYPE, typestore=msgs.TYPESTORE, offered_qos_profiles=[clock_qos()]
+        )
+    for i in range(1, passes[0].vehicle_count + 1):
+        for kind, topic in msgs.vehicle_topics(i).items():
+            conns[topic] = writer.add_connection(
+                topic, msgs.MSG_TYPES[kind], typestore=msgs.TYPESTORE, offered_qos_profiles=[sensor]
+            )
+    for p, off in zip(passes, offsets, strict=True):
+        for stamp, topic, _typ, data in msgs.sensor_stream(shift_stamps(p, off) if off else p, clock=clock):
+            writer.write(conns[topic], stamp, data)
+
+
 def write_bag(
     path,
     scenario,
@@ -112,22 +166,8 @@ def write_bag(
     """
     path = Path(path)
     passes = list(passes)
-    if not passes:
-        raise BagError("no passes to write")
-    n = passes[0].vehicle_count
-    if n < 1:
-        raise BagError("a pass without vehicles cannot be written")
-    for k, p in enumerate(passes, start=1):
-        if p.vehicle_count != n:
-            raise BagError(f"pass {k} has {p.vehicle_count} vehicles, pass 1 has {n}")
-        if (p.bridge_start, p.bridge_length) != (passes[0].bridge_start, passes[0].bridge_length):
-            raise BagError(f"pass {k} is on another bridge than pass 1")
-    if path.exists():
-        if not overwrite:
-            raise BagExistsError(f"{path} exists already; not overwriting it")
-        if not (path / "metadata.yaml").is_file() and any(path.iterdir()):
-            raise BagExistsError(f"{path} exists and is not a bag; not overwriting it")
-        shutil.rmtree(path)
+    _check_passes(passes)
+    _make_room(path, overwrite)
     offsets = pass_offsets(passes)
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}.get(storage)
     if plugin is None:
@@ -136,33 +176,13 @@ def write_bag(
     writer = Writer(path, version=9, storage_plugin=plugin)
     if plugin == StoragePlugin.MCAP:
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    writer.set_custom_data(KEY_FORMAT, FORMAT_VERSION)
-    writer.set_custom_data(KEY_SCENARIO, scenario_text(scenario))
-    writer.set_custom_data(KEY_VEHICLES, str(n))
-    writer.set_custom_data(KEY_PASSES, str(len(passes)))
-    writer.set_custom_data(KEY_BRIDGE_START, repr(float(passes[0].bridge_start)))
-    writer.set_custom_data(KEY_BRIDGE_LENGTH, repr(float(passes[0].bridge_length)))
-    starts = [crossing_bounds_ns(p)[0] + off for p, off in zip(passes, offsets, strict=True)]
-    writer.set_custom_data(KEY_PASS_STARTS, ",".join(map(str, starts)))
+    _set_metadata(writer, scenario, passes, offsets)
     try:
         writer.open()
     except WriterError as exc:
         raise BagError(f"cannot write bag {path}: {exc}") from None
     try:
-        conns = {}
-        sensor = offered_qos(qos_profile)
-        if clock:
-            conns[msgs.CLOCK_TOPIC] = writer.add_connection(
-                msgs.CLOCK_TOPIC, msgs.CLOCK_TYPE, typestore=msgs.TYPESTORE, offered_qos_profiles=[clock_qos()]
-            )
-        for i in range(1, n + 1):
-            for kind, topic in msgs.vehicle_topics(i).items():
-                conns[topic] = writer.add_connection(
-                    topic, msgs.MSG_TYPES[kind], typestore=msgs.TYPESTORE, offered_qos_profiles=[sensor]
-                )
-        for p, off in zip(passes, offsets, strict=True):
-            for stamp, topic, _typ, data in msgs.sensor_stream(shift_stamps(p, off) if off else p, clock=clock):
-                writer.write(conns[topic], stamp, data)
+        _write_messages(writer, passes, offsets, clock, qos_profile)
     except BaseException:
         writer.abort()
         shutil.rmtree(path, ignore_errors=True)

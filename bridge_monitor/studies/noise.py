@@ -156,10 +156,9 @@ def _plot_onset(summary: dict, clean: dict, out: Path) -> str:
     return save_figure(fig, out / "noise_onset.png")
 
 
-def analyse(rows: list[dict], out: Path, quick: bool) -> str:
-    summary = summarise(rows)
+def _intro(quick: bool) -> list[str]:
     n = realisations(quick)
-    text = [
+    return [
         f"Scenario: GD1, 10 m/s, 4 monitoring vehicles, 10 t trucks. One noise-free pass per state; {n} noisy "
         f"realisations per state and level (levels {', '.join(f'{lv * 100:g} %' for lv in LEVELS)} of each "
         "signal's standard deviation, on acceleration and laser range). Seeds: intact 100000 + 10000 x level "
@@ -168,6 +167,10 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         f"{ONSET_REALISATIONS[quick]} realisations each (level index 3 to 6) show where the noise takes over.",
         "",
     ]
+
+
+def _fit_tables(summary: dict) -> list[str]:
+    """Per level and state: the valid count, mean, σ and lognormal fit; then the 1 % means beside the paper's."""
     table = []
     for level in LEVELS:
         for s in STATES:
@@ -185,12 +188,10 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
                     ("< 0.001" if e.get("ks_p", 1) < 0.001 else fmt(e.get("ks_p"), 3)),
                 ]
             )
-    text += [
+    e1 = {s: summary[0.01, s] for s in STATES}
+    return [
         md_table(["noise", "state", "valid", "invalid", "mean MAC", "σ", "lognormal fit", "KS p of the fit"], table),
         "",
-    ]
-    e1 = {s: summary[0.01, s] for s in STATES}
-    text += [
         md_table(
             ["1 % noise, mean MAC", "paper", "ours"],
             [[s, fmt(PAPER_MEANS_1PC[s], 2), fmt(e1[s].get("mean"), 3)] for s in STATES],
@@ -198,70 +199,66 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         "",
     ]
 
-    text += [
+
+def _power_row(level: float, summary: dict) -> list:
+    a, b = summary[level, "intact"], summary[level, "support_fixed"]
+    delta_p, n_paper = PAPER_NEEDED[level]
+    if "sigma" not in a or "sigma" not in b:
+        return [f"{level * 100:g} %", delta_p, n_paper, "-", "-", "-", "-", "-", "-"]
+    sigma = float(np.sqrt((a["sigma"] ** 2 + b["sigma"] ** 2) / 2))
+    observed = a["mean"] - b["mean"]
+    n_at_paper = power.samples_per_group(delta_p, sigma) if sigma > 0 else "-"
+    n_observed = power.samples_per_group(abs(observed), sigma) if sigma > 0 and observed != 0 else "-"
+    p_welch = float(stats.ttest_ind(a["mac"], b["mac"], equal_var=False).pvalue)
+    return [
+        f"{level * 100:g} %",
+        delta_p,
+        n_paper,
+        fmt(sigma),
+        n_at_paper,
+        fmt(observed),
+        n_observed,
+        f"{p_welch:.2g}",
+        fmt(power.implied_sigma(n_paper, delta_p)),
+    ]
+
+
+def _power_section(summary: dict) -> list[str]:
+    """The power analysis: how many passes per state tell the states apart, ours beside the paper's."""
+    header = [
+        "noise",
+        "Δ (paper)",
+        "n (paper)",
+        "our pooled σ",
+        "our n at the paper's Δ",
+        "our Δ (intact - damaged)",
+        "our n at our Δ",
+        "Welch t-test p, ours",
+        "σ implied by the paper's n",
+    ]
+    return [
         f"Power analysis: two-sided two-sample t-test, α = {power.ALPHA}, power = {power.POWER}, equal numbers of "
         "passes per state, pooled σ = sqrt((σ_intact² + σ_damaged²)/2). n is the smallest number per state with "
         "P(|T| > t_{1-α/2, 2n-2}) ≥ power for T noncentral t (df 2n-2, noncentrality (Δ/σ)·sqrt(n/2)); "
         "it is close to n ≈ 2 (z_{1-α/2} + z_{power})² σ²/Δ². The paper does not state its test or power; the "
         "last column gives the σ for which our formula reproduces the paper's n.",
         "",
-    ]
-    ptable = []
-    for level in LEVELS:
-        a, b = summary[level, "intact"], summary[level, "support_fixed"]
-        delta_p, n_paper = PAPER_NEEDED[level]
-        if "sigma" not in a or "sigma" not in b:
-            ptable.append([f"{level * 100:g} %", delta_p, n_paper, "-", "-", "-", "-", "-", "-"])
-            continue
-        sigma = float(np.sqrt((a["sigma"] ** 2 + b["sigma"] ** 2) / 2))
-        observed = a["mean"] - b["mean"]
-        n_at_paper = power.samples_per_group(delta_p, sigma) if sigma > 0 else "-"
-        n_observed = power.samples_per_group(abs(observed), sigma) if sigma > 0 and observed != 0 else "-"
-        p_welch = float(stats.ttest_ind(a["mac"], b["mac"], equal_var=False).pvalue)
-        ptable.append(
-            [
-                f"{level * 100:g} %",
-                delta_p,
-                n_paper,
-                fmt(sigma),
-                n_at_paper,
-                fmt(observed),
-                n_observed,
-                f"{p_welch:.2g}",
-                fmt(power.implied_sigma(n_paper, delta_p)),
-            ]
-        )
-    text += [
-        md_table(
-            [
-                "noise",
-                "Δ (paper)",
-                "n (paper)",
-                "our pooled σ",
-                "our n at the paper's Δ",
-                "our Δ (intact - damaged)",
-                "our n at our Δ",
-                "Welch t-test p, ours",
-                "σ implied by the paper's n",
-            ],
-            ptable,
-        ),
+        md_table(header, [_power_row(level, summary) for level in LEVELS]),
         "",
-    ]
-    text.append(
         "'Welch t-test p, ours' tests our two samples of this level against each other (two-sided). "
         "'our n at our Δ' is the number of passes per state a t-test needs to detect the difference we observe; "
         "when our Δ is negative (intact below damaged) the states are not told apart in the useful direction at "
         "any n. A small KS p means the lognormal is a poor description of the histogram (the paper fitted one "
-        "without a goodness-of-fit figure)."
-    )
-    text.append("")
-    text.append(
+        "without a goodness-of-fit figure).",
+        "",
         "Our σ and means differ from the paper's because the noise model and the integration chain differ in "
         "detail (docs/measured_facts.md; double integration turns white acceleration noise into a random walk "
-        "that Eq. 7 cannot remove), so the MAC distributions at the same nominal noise level are not the same."
-    )
-    clean = {r["state"]: r.get("mac_mean") for r in rows if r["level"] == 0 and r["status"] == "ok"}
+        "that Eq. 7 cannot remove), so the MAC distributions at the same nominal noise level are not the same.",
+    ]
+
+
+def _onset_section(summary: dict, clean: dict) -> list[str]:
+    """From the noise-free pass through the onset levels to the paper's: mean and σ per state."""
     onset = [["0 (the fixed pass)", 1, fmt(clean.get("intact")), "-", fmt(clean.get("support_fixed")), "-"]]
     for lv in sorted(ONSET_LEVELS + LEVELS):
         a, b = summary[lv, "intact"], summary[lv, "support_fixed"]
@@ -275,6 +272,7 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
                 fmt(b.get("sigma")),
             ]
         )
+    text = []
     lo, hi = summary[LEVELS[0], "intact"], summary[LEVELS[-1], "intact"]
     if "mean" in lo and "mean" in hi and clean.get("intact") is not None:
         text += [
@@ -284,7 +282,7 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
             "estimate is already noise-dominated at the lowest of them and the two states give the same "
             "distribution; the table below shows where that starts.",
         ]
-    text += [
+    return text + [
         "",
         "From low noise to the paper's levels:",
         "",
@@ -292,6 +290,12 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
             ["noise", "passes per state", "intact mean", "intact σ", "support_fixed mean", "support_fixed σ"], onset
         ),
     ]
+
+
+def analyse(rows: list[dict], out: Path, quick: bool) -> str:
+    summary = summarise(rows)
+    clean = {r["state"]: r.get("mac_mean") for r in rows if r["level"] == 0 and r["status"] == "ok"}
+    text = _intro(quick) + _fit_tables(summary) + _power_section(summary) + _onset_section(summary, clean)
     if any(summary[k]["n"] for k in summary):
         text += ["", f"![noise]({_plot(summary, out)})", "", f"![noise onset]({_plot_onset(summary, clean, out)})"]
     bad = sum(summary[k]["bad"] for k in summary)

@@ -63,13 +63,15 @@ class Case:
         return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
-@dataclass
+@dataclass(frozen=True)
 class RunStats:
-    total: int = 0
-    cached: int = 0
-    computed: int = 0
-    failed: int = 0
-    seconds: float = 0.0
+    """What ``run_cases`` did: distinct cases, how many came from the cache, were computed, failed; wall time [s]."""
+
+    total: int
+    cached: int
+    computed: int
+    failed: int
+    seconds: float
 
 
 def code_tag() -> str:
@@ -176,6 +178,45 @@ def _pool_context():
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
+def _cached(unique: dict[str, Case], cache_dir: Path | None) -> dict[str, dict]:
+    """The cached results of the cases of ``unique`` (case key -> result entry)."""
+    results: dict[str, dict] = {}
+    if cache_dir is not None:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        for k in unique:
+            entry = _read_cache(cache_dir / f"{k}.json")
+            if entry is not None:
+                results[k] = entry
+    return results
+
+
+def _compute(unique: dict[str, Case], todo: list[str], jobs: int, cache_dir: Path | None, results: dict,
+             bar) -> None:
+    """Each case of ``todo`` run (in this process, or a pool of ``jobs``) into ``results``."""
+
+    def path_for(k: str) -> str | None:
+        return None if cache_dir is None else str(cache_dir / f"{k}.json")
+
+    if jobs <= 1 or len(todo) <= 1:
+        for k in todo:
+            c = unique[k]
+            results[k] = _execute(c.func_ref, c.params, path_for(k))
+            bar.update(1)
+        return
+    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=_pool_context()) as pool:
+        pending = {pool.submit(_execute, unique[k].func_ref, unique[k].params, path_for(k)): k for k in todo}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    results[pending.pop(fut)] = fut.result()
+                except BrokenProcessPool:
+                    raise StudyError(
+                        "a worker process died (out of memory?); finished cases are cached, rerun to resume"
+                    ) from None
+                bar.update(1)
+
+
 def run_cases(
     cases: list[Case], *, jobs: int, cache_dir: Path | None, desc: str = "study", tag: str | None = None
 ) -> tuple[list[dict], RunStats]:
@@ -189,43 +230,12 @@ def run_cases(
     unique: dict[str, Case] = {}
     for k, c in zip(keys, cases, strict=True):
         unique.setdefault(k, c)
-    results: dict[str, dict] = {}
-    stats = RunStats(total=len(unique))
-    if cache_dir is not None:
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        for k in unique:
-            entry = _read_cache(cache_dir / f"{k}.json")
-            if entry is not None:
-                results[k] = entry
-    stats.cached = len(results)
+    results = _cached(unique, cache_dir)
+    cached = len(results)
     todo = [k for k in unique if k not in results]
-
-    def path_for(k: str) -> str | None:
-        return None if cache_dir is None else str(cache_dir / f"{k}.json")
-
     with _progress(len(unique), desc) as bar:
-        bar.update(stats.cached)
-        if jobs <= 1 or len(todo) <= 1:
-            for k in todo:
-                c = unique[k]
-                results[k] = _execute(c.func_ref, c.params, path_for(k))
-                bar.update(1)
-        else:
-            with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=_pool_context()) as pool:
-                pending = {pool.submit(_execute, unique[k].func_ref, unique[k].params, path_for(k)): k for k in todo}
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        try:
-                            results[pending.pop(fut)] = fut.result()
-                        except BrokenProcessPool:
-                            raise StudyError(
-                                "a worker process died (out of memory?); finished cases are cached, rerun to resume"
-                            ) from None
-                        bar.update(1)
-    stats.computed = len(todo)
-    stats.failed = sum(results[k]["status"] != "ok" for k in unique)
-
+        bar.update(cached)
+        _compute(unique, todo, jobs, cache_dir, results, bar)
     rows: list[dict] = []
     for k, c in zip(keys, cases, strict=True):
         entry = results[k]
@@ -240,5 +250,5 @@ def run_cases(
                     **r,
                 }
             )
-    stats.seconds = time.perf_counter() - t0
-    return rows, stats
+    failed = sum(results[k]["status"] != "ok" for k in unique)
+    return rows, RunStats(len(unique), cached, len(todo), failed, time.perf_counter() - t0)

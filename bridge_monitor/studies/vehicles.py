@@ -111,49 +111,48 @@ def _plot_fig11(rows: list[dict], out: Path) -> str:
     return save_figure(fig, out / "vehicles_fig11.png")
 
 
-def analyse(rows: list[dict], out: Path, quick: bool) -> str:
-    good = ok_rows(rows)
-    figs = []
-    if good:
-        figs.append(
-            _plot_shapes(
-                good,
-                out,
-                "intact",
-                "vehicles_fig10.png",
-                "Fig. 10: estimated mode shapes, intact, GD1, 10 m/s (scaled onto the sine)",
-            )
-        )
-        figs.append(
-            _plot_shapes(
-                good,
-                out,
-                "support_fixed",
-                "vehicles_shapes_support_fixed.png",
-                "Estimated mode shapes, support fixed (damage 1), GD1, 10 m/s",
-            )
-        )
-        figs.append(_plot_fig11(good, out))
-    table = []
-    for n in COUNTS:
-        for s in STATES:
-            r = _pick(good, s, n)
-            if r is None:
-                table.append([n, s, "-", "-", "-", "-", "-", "failed"])
-                continue
-            table.append(
-                [
-                    n,
-                    s,
-                    fmt(r["mac_mean"]),
-                    fmt(r.get("mac_mean_best")),
-                    fmt(r["exact_mac_mean"]),
-                    fmt(r["condition_max"], 1),
-                    fmt(r["condition_median"], 1),
-                    " ".join(f"{m:.3f}" for m in r["mac"]),
-                ]
-            )
-    text = [
+def _figures(good: list[dict], out: Path) -> list[str]:
+    if not good:
+        return []
+    return [
+        _plot_shapes(
+            good,
+            out,
+            "intact",
+            "vehicles_fig10.png",
+            "Fig. 10: estimated mode shapes, intact, GD1, 10 m/s (scaled onto the sine)",
+        ),
+        _plot_shapes(
+            good,
+            out,
+            "support_fixed",
+            "vehicles_shapes_support_fixed.png",
+            "Estimated mode shapes, support fixed (damage 1), GD1, 10 m/s",
+        ),
+        _plot_fig11(good, out),
+    ]
+
+
+def _table_row(good: list[dict], s: str, n: int) -> list:
+    r = _pick(good, s, n)
+    if r is None:
+        return [n, s, "-", "-", "-", "-", "-", "failed"]
+    return [
+        n,
+        s,
+        fmt(r["mac_mean"]),
+        fmt(r.get("mac_mean_best")),
+        fmt(r["exact_mac_mean"]),
+        fmt(r["condition_max"], 1),
+        fmt(r["condition_median"], 1),
+        " ".join(f"{m:.3f}" for m in r["mac"]),
+    ]
+
+
+def _results(good: list[dict]) -> list[str]:
+    """The scenario and the table of every vehicle count and state."""
+    table = [_table_row(good, s, n) for n in COUNTS for s in STATES]
+    return [
         "Scenario: GD1, 10 m/s, 10 t trucks, no noise, sine baseline; the estimator's default configuration "
         "(n_ve - 1 fixed points at L/n_ve spacing, modes compared in order). No random seeds beyond the "
         "named road profile.",
@@ -173,8 +172,11 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         ),
         "",
     ]
+
+
+def _against_paper(r4: dict) -> list[str]:
+    """The 4-vehicle values beside the paper's, and why they differ."""
     cmp_rows = []
-    r4 = {s: _pick(good, s, 4) for s in STATES}
     if r4["intact"]:
         cmp_rows.append(
             ["intact, estimated (4 vehicles)", fmt(PAPER_INTACT_ESTIMATE, 3), fmt(r4["intact"]["mac_mean"])]
@@ -183,7 +185,6 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
         if r4[s]:
             cmp_rows.append([f"{s}, exact (4 vehicles)", fmt(v), fmt(r4[s]["exact_mac_mean"])])
             cmp_rows.append([f"{s}, estimated (4 vehicles)", "(Fig. 11b, not tabulated)", fmt(r4[s]["mac_mean"])])
-    text += ["Paper against ours:", "", md_table(["quantity", "paper", "ours"], cmp_rows), ""]
     why = ["Where they differ:"]
     if r4["support_fixed"]:
         ours = r4["support_fixed"]["exact_mac_mean"]
@@ -198,26 +199,28 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
             "paper's: with ideal fixed-point data Step 4 returns the exact MAC, so the loss comes from Steps 1-3 "
             "(integration, resampling, and the Lagrange conversion with κ in the hundreds; docs/measured_facts.md)."
         )
-    text += [" ".join(why), ""]
+    return ["Paper against ours:", "", md_table(["quantity", "paper", "ours"], cmp_rows), "", " ".join(why), ""]
 
-    findings = []
+
+def _trend_findings(good: list[dict]) -> list[str]:
+    """How κ and the averaged MAC change with the vehicle count."""
     kappa = {s: [(_pick(good, s, n) or {}).get("condition_max") for n in COUNTS] for s in STATES}
     grows = [s for s, k in kappa.items() if None not in k and all(a < b for a, b in itertools.pairwise(k))]
-    findings.append(
-        f"The condition number grows with the vehicle count for {len(grows)} of {len(STATES)} states "
-        f"({', '.join(grows) or 'none'}). The paper's text says it 'decreases' but draws the conclusion of an "
-        "increase (a larger κ, lower accuracy); our result, and the issue, follow the conclusion."
-    )
     mac_n = {s: [(_pick(good, s, n) or {}).get("mac_mean") for n in COUNTS] for s in STATES}
     falls = [s for s, m in mac_n.items() if None not in m and m[0] >= m[-1]]
-    findings.append(
+    return [
+        f"The condition number grows with the vehicle count for {len(grows)} of {len(STATES)} states "
+        f"({', '.join(grows) or 'none'}). The paper's text says it 'decreases' but draws the conclusion of an "
+        "increase (a larger κ, lower accuracy); our result, and the issue, follow the conclusion.",
         f"The averaged MAC with 4 vehicles is at least that with 6 for {len(falls)} of {len(STATES)} states "
-        "(the paper: it decreases as the vehicle count increases, in every state)."
-    )
-    findings.append(
+        "(the paper: it decreases as the vehicle count increases, in every state).",
         "κ depends only on where the vehicles are relative to the fixed points (N(t_k) of Eq. 19), so it is the "
-        "same for the three states; the paper's Fig. 11(a) gives no values to compare with."
-    )
+        "same for the three states; the paper's Fig. 11(a) gives no values to compare with.",
+    ]
+
+
+def _findings(good: list[dict], r4: dict) -> list[str]:
+    findings = _trend_findings(good)
     for s in ("support_fixed", "stiffness_loss"):
         err = {n: abs(r["mac_mean"] - r["exact_mac_mean"]) for n in COUNTS if (r := _pick(good, s, n))}
         if len(err) == len(COUNTS):
@@ -245,7 +248,14 @@ def analyse(rows: list[dict], out: Path, quick: bool) -> str:
             f"With 4 vehicles, support_fixed is {gap:.4f} below intact and stiffness_loss within {gap2:.4f} of it "
             "(the paper: damage 2 is indistinguishable from intact, damage 1 is lower)."
         )
-    text += ["Findings:", ""] + [f"- {f}" for f in findings] + [""]
+    return ["Findings:", ""] + [f"- {f}" for f in findings] + [""]
+
+
+def analyse(rows: list[dict], out: Path, quick: bool) -> str:
+    good = ok_rows(rows)
+    figs = _figures(good, out)
+    r4 = {s: _pick(good, s, 4) for s in STATES}
+    text = _results(good) + _against_paper(r4) + _findings(good, r4)
     text += [f"![{f}]({f})" for f in figs]
     note = failures_note(rows)
     if note:

@@ -88,6 +88,21 @@ def test_folder_expands_in_name_order_and_the_cut_bag_fails_alone(paths, serial)
     assert len({r.records[0].mac_mean for r in serial if r.ok}) == GOOD  # other noise, other MAC
 
 
+def test_a_baseline_of_another_bridge_makes_invalid_records_not_failed_bags(paths, serial):
+    """As in the estimator node (route_baselines): a baseline built for a 30 m bridge, the bags' bridge is
+    10 m: each pass gives an invalid record with the reason, the bag itself is assessed."""
+    import numpy as np
+
+    from bridge_monitor.estimation.baseline import Baseline
+
+    other = Baseline(np.linspace(1, 29, 4), np.ones((4, 3)), "b30.json", bridge_length=30.0, method="paper")
+    spec = fleet.FleetSpec("paper", (fleet.BridgeSetup(None, other, 0.95),))
+    got = fleet.assess_bag(paths[0], spec)
+    assert got.ok and len(got.records) == 1 and not got.records[0].valid
+    assert got.records[0].reason == "baseline b30.json was built for a 30 m bridge, the pass is over a 10 m bridge"
+    assert got.records[0].sequence == serial[0].records[0].sequence
+
+
 def test_serial_records_equal_the_single_bag_assess(paths, serial, capsys):
     """The fleet core gives each bag the record the established ``assess BAG --json`` path gives it."""
     for path, res in zip(paths, serial, strict=True):

@@ -304,6 +304,34 @@ def test_assess_route_checks_the_expected_mode_count(tmp_path, capsys, intact):
     assert "bridge A: the route expects 2 modes" in err and "gives 3" in err
 
 
+def test_a_bad_crossing_is_invalid_and_the_bags_other_crossings_still_count(tmp_path, capsys, long_road):
+    """A crossing the route refuses (river: 2 modes expected, the pass gives 3) is an invalid assessment
+    with the reason, as the estimator node makes it; west's crossing of the same bag is assessed and
+    stored. ``assess --route`` and the fleet (``--jobs 1``) give the same records."""
+    from bridge_monitor.history import HistoryReader
+
+    bag = _record_like(tmp_path / "run", [long_road], _van)
+    route = _write_route(tmp_path / "bad.yaml", {"name": "two", "bridges": [
+        TWO["bridges"][0], TWO["bridges"][1] | {"modes": 2}]})
+    opts = ("--route", route, "--topic-map", *VAN_MAP)
+    code, doc, err = _assess_json(capsys, bag, *opts, "--store", tmp_path / "h.sqlite")
+    assert code == 2, err
+    single = {a["bridge_id"]: a for b in doc["bags"][0]["bridges"] for a in b["assessments"]}
+    assert single["west"]["valid"] and 0 < single["west"]["mac_mean"] <= 1
+    assert not single["river"]["valid"] and single["river"].get("mac_mean") is None
+    assert "bridge river: the route expects 2 modes, the pass gives 3" in single["river"]["reason"]
+    with HistoryReader(tmp_path / "h.sqlite") as history:
+        assert {r.bridge_id: r.valid for r in history.records()} == {"west": True, "river": False}
+    code, fleet_doc, err = _assess_json(capsys, bag, *opts, "--jobs", "1")
+    assert code == 2 and "1 of 2 passes invalid" in err and "the route expects 2 modes" in err
+    (res,) = fleet_doc["bags"]
+    assert res["status"] == "assessed"
+    pooled = {a["bridge_id"]: a for b in res["bridges"] for a in b["assessments"]}
+    assert set(pooled) == {"west", "river"}
+    for bridge, rec in pooled.items():
+        assert {k: single[bridge][k] for k in rec} == rec
+
+
 def test_assess_route_store_keeps_each_bridges_records(tmp_path, capsys, long_road):
     """--store with --route: every crossing's record goes into the history under its own bridge id, and the
     stored record is the one the JSON prints."""
