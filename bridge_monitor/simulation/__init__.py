@@ -24,9 +24,20 @@ __all__ = ["GroundTruth", "SimulationResult", "bridge_modes", "modes_for", "simu
 class GroundTruth:
     """What the sensors cannot see, at the sensor sample times, for tests and studies.
 
-    modal: q (nt, n_modes; with ``road.bridges`` every span's modes, in road order); position,
-    deflection (w = b q under the wheel, z up),
-    roughness (r under the wheel) and body (z) are (n_ve, nt), front to back.
+    Attributes
+    ----------
+    times : ndarray, shape (nt,)
+        Sample times [s].
+    modal : ndarray, shape (nt, n_modes)
+        Modal coordinates q [sqrt(kg) m] (with ``road.bridges`` every span's modes, in road order).
+    position : ndarray, shape (n_ve, nt)
+        Each monitoring vehicle's true distance from the start marker [m], front to back.
+    deflection : ndarray, shape (n_ve, nt)
+        Bridge deflection under each monitoring wheel, w = b q [m, up].
+    roughness : ndarray, shape (n_ve, nt)
+        Road elevation r under each monitoring wheel [m, up].
+    body : ndarray, shape (n_ve, nt)
+        Body displacement z from static equilibrium [m, up].
     """
 
     times: np.ndarray
@@ -38,12 +49,32 @@ class GroundTruth:
 
     @property
     def forced_displacement(self) -> np.ndarray:
-        """u = w + r under each monitoring wheel (Eq. 4, z up)."""
+        """u = w + r under each monitoring wheel (Eq. 4) [m, up], shape (n_ve, nt)."""
         return self.deflection + self.roughness
 
 
 @dataclass(frozen=True)
 class SimulationResult:
+    """One simulated pass.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        What was simulated.
+    pass_data : PassData
+        The sensor outputs (with the scenario's measurement noise).
+    truth : GroundTruth
+        The true motion at the sample times.
+    modes : BridgeModes
+        The scenario's bridge's modes.
+    convoy : Convoy
+        The vehicles.
+    response : Response
+        Every integration step, all DOFs.
+    clean_pass_data : PassData
+        The sensor outputs before measurement noise.
+    """
+
     scenario: Scenario
     pass_data: PassData
     truth: GroundTruth
@@ -58,6 +89,16 @@ class SimulationResult:
         First the paper's noise (``sensors.noise``, Sec. 3.2.3), then the datasheet models
         (:class:`~bridge_monitor.simulation.sensors.SensorModel`). Equals ``simulate()`` of the scenario
         with ``sensors.noise_seed = seed``. Vectorised: a few ms per pass (docs/simulation.md).
+
+        Parameters
+        ----------
+        seed : int
+            Noise seed (``sensors.noise_seed``).
+
+        Returns
+        -------
+        PassData
+            The noisy sensor outputs.
         """
         sc = self.scenario
         noisy = add_noise(self.clean_pass_data, sc["sensors.noise"], seed, sc["sensors.float32_range"])
@@ -70,7 +111,20 @@ class SimulationResult:
 
 
 def pass_steps(scenario: Scenario, convoy: Convoy) -> int:
-    """Steps until the last axle is ``road.exit_length`` past the bridge end (speed variation included)."""
+    """Steps until the last axle is ``road.exit_length`` past the bridge end (speed variation included).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        ``simulation.dt`` [s], ``convoy.speed`` [m/s] and its variation, the road's lengths [m].
+    convoy : Convoy
+        The vehicles (for the rear axle's offset).
+
+    Returns
+    -------
+    int
+        Number of integration steps nt.
+    """
     dt, v = scenario["simulation.dt"], scenario["convoy.speed"]
     a = scenario["convoy.speed_variation.amplitude"]
     travel = scenario.road_end + scenario["road.exit_length"] - convoy.rear_offset
@@ -84,7 +138,20 @@ STABLE_OMEGA_DT = 0.9 * np.sqrt(12.0)
 
 
 def check_stability(modes: BridgeModes | RoadModes, dt: float) -> None:
-    """Refuse a time step for which the highest kept mode would make Newmark (beta = 1/6) diverge."""
+    """Refuse a time step for which the highest kept mode would make Newmark (beta = 1/6) diverge.
+
+    Parameters
+    ----------
+    modes : BridgeModes or RoadModes
+        The kept modes (``omega`` [rad/s]).
+    dt : float
+        Time step [s].
+
+    Raises
+    ------
+    ScenarioError
+        When omega_max dt > STABLE_OMEGA_DT, naming ``simulation.dt``.
+    """
     w = float(modes.omega.max())
     if w * dt > STABLE_OMEGA_DT:
         raise ScenarioError(
@@ -95,7 +162,20 @@ def check_stability(modes: BridgeModes | RoadModes, dt: float) -> None:
 
 
 def simulate(scenario: Scenario, gravity: float = STANDARD_GRAVITY) -> SimulationResult:
-    """One convoy pass over the scenario's bridge: sensor outputs, ground truth and the full response."""
+    """One convoy pass over the scenario's bridge: sensor outputs, ground truth and the full response.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Bridge, road, convoy, sensors and time step (docs/simulation.md).
+    gravity : float, optional
+        g [m/s^2].
+
+    Returns
+    -------
+    SimulationResult
+        Sampled at ``sensors.rate``: every ``scenario.sample_stride``-th step of ``simulation.dt``.
+    """
     modes = modes_for(scenario)
     convoy = convoy_for(scenario, gravity)
     dt = scenario["simulation.dt"]

@@ -16,7 +16,23 @@ import scipy.sparse.linalg as spla
 
 @dataclass(frozen=True)
 class BeamModel:
-    """Assembled FE matrices with the support conditions applied (free DOFs only)."""
+    """Assembled FE matrices with the support conditions applied (free DOFs only).
+
+    Attributes
+    ----------
+    length : float
+        Span L [m].
+    elements : int
+        Number of Hermite elements ne.
+    mass_per_length : float
+        rho A [kg/m].
+    ei : ndarray, shape (ne,)
+        Flexural rigidity of each element [N m^2] (stiffness losses applied).
+    stiffness, mass : scipy.sparse.csc_matrix, shape (nf, nf)
+        Global stiffness [N/m, N, N m] and consistent mass [kg, kg m, kg m^2] over the free DOFs.
+    free : ndarray of int, shape (nf,)
+        Indices of the free DOFs among the 2 (ne + 1) nodal ones (w [m], theta [rad] per node).
+    """
 
     length: float
     elements: int
@@ -28,22 +44,64 @@ class BeamModel:
 
     @property
     def element_length(self) -> float:
+        """Element length h = L / ne [m]."""
         return self.length / self.elements
 
     def expand(self, free_vectors: np.ndarray) -> np.ndarray:
-        """Free-DOF vectors (nf, k) -> full nodal vectors (2 (ne + 1), k), zero at constrained DOFs."""
+        """Full nodal vectors from free-DOF ones.
+
+        Parameters
+        ----------
+        free_vectors : ndarray, shape (nf, k)
+            Values at the free DOFs.
+
+        Returns
+        -------
+        ndarray, shape (2 (ne + 1), k)
+            (w, theta) of every node, 0 at the constrained DOFs.
+        """
         full = np.zeros((2 * (self.elements + 1), free_vectors.shape[1]))
         full[self.free] = free_vectors
         return full
 
     def static_deflection(self, positions, forces) -> np.ndarray:
-        """Nodal deflections (elements + 1,) under downward point loads [N] at positions [m] (full FE)."""
+        """Static deflection under point loads (full FE solve, no modal truncation).
+
+        Parameters
+        ----------
+        positions : array_like, shape (k,)
+            Load positions from the left support [m].
+        forces : array_like, shape (k,)
+            Downward loads [N].
+
+        Returns
+        -------
+        ndarray, shape (ne + 1,)
+            Nodal deflection w [m], positive up (so negative under downward loads).
+        """
         w = spla.spsolve(self.stiffness, -_load_vector(self, positions, forces)[self.free])
         return self.expand(w[:, None])[0::2, 0]
 
 
 def element_matrices(h: float, ei: np.ndarray, rho_a: float) -> tuple[np.ndarray, np.ndarray]:
-    """Hermite beam element stiffness (ne, 4, 4) and consistent mass (4, 4); DOFs (w1, th1, w2, th2)."""
+    """Hermite beam element matrices; DOFs (w1, theta1, w2, theta2).
+
+    Parameters
+    ----------
+    h : float
+        Element length [m].
+    ei : ndarray, shape (ne,)
+        Flexural rigidity of each element [N m^2].
+    rho_a : float
+        Mass per length [kg/m].
+
+    Returns
+    -------
+    stiffness : ndarray, shape (ne, 4, 4)
+        Element stiffness of each element.
+    mass : ndarray, shape (4, 4)
+        Consistent mass matrix (the same for every element).
+    """
     k = np.array(
         [[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
          [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]]
@@ -56,7 +114,25 @@ def element_matrices(h: float, ei: np.ndarray, rho_a: float) -> tuple[np.ndarray
 
 
 def element_ei(length: float, elements: int, ei: float, damage: tuple) -> np.ndarray:
-    """EI per element. A stiffness loss scales EI by (1 - reduction * covered fraction of the element)."""
+    """Flexural rigidity per element with the stiffness losses applied.
+
+    Parameters
+    ----------
+    length : float
+        Span [m].
+    elements : int
+        Number of elements ne.
+    ei : float
+        Intact flexural rigidity [N m^2].
+    damage : tuple of dict
+        Scenario damage entries; ``stiffness_loss`` ones (``position``, ``length`` [m], ``reduction``
+        in [0, 1]) scale EI by (1 - reduction * covered fraction of the element), others are ignored.
+
+    Returns
+    -------
+    ndarray, shape (ne,)
+        EI of each element [N m^2].
+    """
     h = length / elements
     left = np.arange(elements) * h
     out = np.full(elements, float(ei))
@@ -70,7 +146,27 @@ def element_ei(length: float, elements: int, ei: float, damage: tuple) -> np.nda
 
 
 def assemble(length: float, elements: int, mass_per_length: float, ei: float, damage: tuple = ()) -> BeamModel:
-    """Global matrices of the pinned-roller beam, with support damage applied as extra constraints."""
+    """Global matrices of the pinned-roller beam, with damage applied.
+
+    Parameters
+    ----------
+    length : float
+        Span [m].
+    elements : int
+        Number of Hermite elements ne.
+    mass_per_length : float
+        rho A [kg/m].
+    ei : float
+        Intact flexural rigidity [N m^2].
+    damage : tuple of dict, optional
+        ``stiffness_loss`` (see ``element_ei``) and ``support_rotation_fixed`` (``support`` left or
+        right: that support's rotation becomes an extra constraint).
+
+    Returns
+    -------
+    BeamModel
+        Stiffness and mass over the free DOFs.
+    """
     h = length / elements
     eis = element_ei(length, elements, ei, damage)
     ke, me = element_matrices(h, eis, mass_per_length)
@@ -89,7 +185,26 @@ def assemble(length: float, elements: int, mass_per_length: float, ei: float, da
 
 
 def hermite(x: np.ndarray, length: float, elements: int, derivative: int = 0):
-    """Element index (..,) and Hermite shape values (.., 4) at x; zero outside [0, L]."""
+    """Hermite shape functions (or their x-derivatives) at positions on the beam.
+
+    Parameters
+    ----------
+    x : ndarray, any shape (..)
+        Positions from the left support [m].
+    length : float
+        Span [m].
+    elements : int
+        Number of elements.
+    derivative : {0, 1}
+        0: the shape functions, 1: d/dx [1/m for the w DOFs].
+
+    Returns
+    -------
+    element : ndarray of int, shape (..)
+        Element of each position.
+    values : ndarray, shape (.., 4)
+        Weights of the element's (w1, theta1, w2, theta2); zero outside [0, L].
+    """
     x = np.asarray(x, dtype=float)
     h = length / elements
     e = np.clip(np.floor(x / h).astype(np.int64), 0, elements - 1)
@@ -113,7 +228,21 @@ def _load_vector(beam: BeamModel, positions, forces) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BridgeModes:
-    """The first modes of the beam, mass-normalised (phi^T M phi = 1)."""
+    """The first modes of the beam, mass-normalised (phi^T M phi = 1): X of Eq. 33.
+
+    Attributes
+    ----------
+    length : float
+        Span [m].
+    elements : int
+        Number of FE elements.
+    omega : ndarray, shape (n_modes,)
+        Natural circular frequencies [rad/s], ascending.
+    nodal : ndarray, shape (2 (ne + 1), n_modes)
+        Nodal (w, theta) of each mode, positive correlation with sin(l pi x / L).
+    damping_ratio : float
+        Modal damping ratio xi of every mode [-].
+    """
 
     length: float
     elements: int
@@ -123,10 +252,12 @@ class BridgeModes:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies [Hz], shape (n_modes,)."""
         return self.omega / (2 * np.pi)
 
     @property
     def count(self) -> int:
+        """Number of modes n_modes."""
         return len(self.omega)
 
     def _eval(self, x, derivative: int) -> np.ndarray:
@@ -139,11 +270,22 @@ class BridgeModes:
         return out
 
     def shapes(self, x) -> np.ndarray:
-        """Mode shapes at x [m from the left support]: (.., n_modes); 0 outside the span."""
+        """Mode shapes at positions.
+
+        Parameters
+        ----------
+        x : array_like, any shape (..)
+            Positions from the left support [m].
+
+        Returns
+        -------
+        ndarray, shape (.., n_modes)
+            phi_l(x) [1/sqrt(kg)] (mass-normalised); 0 outside the span.
+        """
         return self._eval(x, 0)
 
     def slopes(self, x) -> np.ndarray:
-        """d(phi)/dx at x: (.., n_modes); 0 outside the span."""
+        """Mode slopes d(phi)/dx at positions ``x`` [m], shape (.., n_modes); 0 outside the span."""
         return self._eval(x, 1)
 
 
@@ -151,7 +293,30 @@ def bridge_modes(
     length: float, elements: int, mass_per_length: float, ei: float, n_modes: int, damping_ratio: float,
     damage: tuple = (),
 ) -> BridgeModes:
-    """Eigen-analysis of the undamped beam (the paper's X, Eq. 33). Cached per bridge."""
+    """Eigen-analysis of the undamped beam (the paper's X, Eq. 33). Cached per bridge.
+
+    Parameters
+    ----------
+    length : float
+        Span [m].
+    elements : int
+        Number of Hermite elements.
+    mass_per_length : float
+        rho A [kg/m].
+    ei : float
+        Intact flexural rigidity [N m^2].
+    n_modes : int
+        Number of lowest modes kept.
+    damping_ratio : float
+        Modal damping ratio [-] (carried along; the eigenproblem is undamped).
+    damage : tuple of dict, optional
+        Damage entries, as for ``assemble``.
+
+    Returns
+    -------
+    BridgeModes
+        The ``n_modes`` lowest modes, mass-normalised (read-only arrays).
+    """
     key = tuple(tuple(sorted(d.items())) for d in damage)
     return _bridge_modes(float(length), int(elements), float(mass_per_length), float(ei), int(n_modes),
                          float(damping_ratio), key)
@@ -177,7 +342,17 @@ def _bridge_modes(length, elements, mass_per_length, ei, n_modes, damping_ratio,
 
 
 def modes_for(scenario) -> BridgeModes:
-    """The modes of a scenario's bridge."""
+    """The modes of a scenario's bridge (``bridge.*`` keys; see ``bridge_modes``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    BridgeModes
+    """
     return bridge_modes(
         scenario["bridge.length"], scenario["bridge.elements"], scenario["bridge.mass_per_length"],
         scenario["bridge.flexural_rigidity"], scenario["bridge.modes"], scenario["bridge.damping_ratio"],

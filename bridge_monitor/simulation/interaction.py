@@ -35,7 +35,17 @@ BLOCK = 1024  # steps per batch: bounds memory at (BLOCK, 3n, 3n)
 
 @dataclass(frozen=True)
 class Motion:
-    """Convoy kinematics: reference position X(t) (the last monitoring vehicle) and speed v(t)."""
+    """Convoy kinematics: reference position X(t) (the last monitoring vehicle) and speed v(t).
+
+    Attributes
+    ----------
+    times : ndarray, shape (nt,)
+        Step times t_k = k dt [s].
+    position : ndarray, shape (nt,)
+        X(t_k) in the route frame [m].
+    speed : ndarray, shape (nt,)
+        v(t_k) [m/s].
+    """
 
     times: np.ndarray  # (nt,) s
     position: np.ndarray  # (nt,) m, route frame
@@ -43,7 +53,26 @@ class Motion:
 
 
 def convoy_motion(n_steps: int, dt: float, speed: float, amplitude: float = 0.0, period: float = 1.0) -> Motion:
-    """v(t) = v (1 + a sin(2 pi t / T)), X(0) = 0, integrated exactly."""
+    """v(t) = v (1 + a sin(2 pi t / T)), X(0) = 0, integrated exactly.
+
+    Parameters
+    ----------
+    n_steps : int
+        Number of time steps nt.
+    dt : float
+        Time step [s].
+    speed : float
+        Mean speed v [m/s].
+    amplitude : float, optional
+        Relative speed variation a [-] (0: constant speed).
+    period : float, optional
+        Period T of the variation [s].
+
+    Returns
+    -------
+    Motion
+        Times, positions and speeds, each shape (nt,).
+    """
     t = np.arange(n_steps) * dt
     w = 2 * np.pi / period
     v = speed * (1 + amplitude * np.sin(w * t))
@@ -53,7 +82,20 @@ def convoy_motion(n_steps: int, dt: float, speed: float, amplitude: float = 0.0,
 
 @dataclass(frozen=True)
 class Response:
-    """Every integration step: y, y', y'' (nt, n) plus what the axles saw."""
+    """Every integration step: y, y', y'' plus what the axles saw.
+
+    Attributes
+    ----------
+    displacement, velocity, acceleration : ndarray, shape (nt, n)
+        y = [q, z] and its time derivatives, n = n_modes + n_v: modal coordinates q [sqrt(kg) m],
+        then the vehicle DOFs z [m, rad], positive up.
+    axle_position : ndarray, shape (nt, n_ax)
+        Each axle's route position [m].
+    axle_shapes : ndarray, shape (nt, n_ax, n_modes)
+        b_j = phi(x_j - bridge_start) [1/sqrt(kg)], zero off the span.
+    axle_roughness : ndarray, shape (nt, n_ax)
+        r(x_j) under each axle [m, up].
+    """
 
     displacement: np.ndarray
     velocity: np.ndarray
@@ -105,20 +147,10 @@ def _inverse(a: np.ndarray, nm: int) -> np.ndarray:
     return out
 
 
-def integrate(
-    modes: BridgeModes | RoadModes, convoy: Convoy, road: RoadProfile, motion: Motion, bridge_start: float, dt: float
-) -> Response:
-    """Integrate Eq. 38 from rest in static equilibrium, with the bridge unloaded at t = 0."""
-    nt, nm = len(motion.times), modes.count
+def _initial_state(modes, convoy: Convoy, b, bp, r, rp, motion: Motion, mass: np.ndarray) -> np.ndarray:
+    """[y, y', y''] at t = 0: bridge at rest, each vehicle at rest in equilibrium on its road (E z = r)."""
+    nm = modes.count
     n = nm + convoy.dof_count
-    x_axle = motion.position[:, None] + convoy.axle_offset[None, :]
-    b = modes.shapes(x_axle - bridge_start)
-    bp = modes.slopes(x_axle - bridge_start)
-    r = road.elevation(x_axle)
-    rp = road.slope(x_axle)
-    mass = np.concatenate([np.ones(nm), convoy.dof_mass])
-
-    # Initial state: bridge at rest, each vehicle at rest in equilibrium on its road (E z = r).
     if np.any(b[0] != 0):
         raise ValueError("an axle is on the bridge at t = 0")
     d0 = np.zeros(n)
@@ -128,9 +160,44 @@ def integrate(
         d0[nm + dofs] = np.linalg.lstsq(convoy.axle_dofs[np.ix_(axles, dofs)], r[0, axles], rcond=None)[0]
     k0, _, f0 = _system(modes, convoy, b[:1], bp[:1], r[:1], rp[:1], motion.speed[:1])
     a0 = (f0[0] - k0[0] @ d0) / mass
+    return np.concatenate([d0, np.zeros(n), a0])
 
+
+def integrate(
+    modes: BridgeModes | RoadModes, convoy: Convoy, road: RoadProfile, motion: Motion, bridge_start: float, dt: float
+) -> Response:
+    """Integrate Eq. 38 from rest in static equilibrium, with the bridge unloaded at t = 0.
+
+    Parameters
+    ----------
+    modes : BridgeModes or RoadModes
+        The bridge's modes (n_modes), or every span's of a road with several bridges.
+    convoy : Convoy
+        The vehicles (n_v DOFs, n_ax axles).
+    road : RoadProfile
+        Roughness r(x) along the route.
+    motion : Motion
+        The convoy's kinematics at the nt steps.
+    bridge_start : float
+        Route position of the left support [m] (0 for RoadModes, whose positions are route ones).
+    dt : float
+        Time step [s] (``check_stability`` bounds it).
+
+    Returns
+    -------
+    Response
+        Every step's state and the axles' positions, mode values and roughness.
+    """
+    nt, nm = len(motion.times), modes.count
+    n = nm + convoy.dof_count
+    x_axle = motion.position[:, None] + convoy.axle_offset[None, :]
+    b = modes.shapes(x_axle - bridge_start)
+    bp = modes.slopes(x_axle - bridge_start)
+    r = road.elevation(x_axle)
+    rp = road.slope(x_axle)
+    mass = np.concatenate([np.ones(nm), convoy.dof_mass])
     states = np.empty((nt, 3 * n))
-    states[0] = np.concatenate([d0, np.zeros(n), a0])
+    states[0] = _initial_state(modes, convoy, b, bp, r, rp, motion, mass)
     eye = np.eye(n)
     # Newmark: a_k = A_k s_{k-1} + g_k, then s_k = L s_{k-1} + H a_k (predictors plus beta/gamma terms).
     lin = np.zeros((3 * n, 3 * n))

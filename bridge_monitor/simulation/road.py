@@ -29,19 +29,45 @@ ROAD_ORIGIN = -200.0  # m, route frame: the grid starts here
 
 
 def psd(omega, alpha: float, eta: float, xi: float) -> np.ndarray:
-    """One-sided displacement PSD of Eq. 39 in m^2/(cycle/m), i.e. m^3."""
+    """One-sided displacement PSD of Eq. 39.
+
+    Parameters
+    ----------
+    omega : array_like, any shape
+        Spatial frequency Omega [cycle/m].
+    alpha : float
+        Roughness coefficient [cm^2/(cycle/m)] (Table 4).
+    eta : float
+        Break frequency [cycle/m].
+    xi : float
+        Exponent [-].
+
+    Returns
+    -------
+    ndarray, shape of ``omega``
+        S(Omega) [m^2/(cycle/m)], i.e. m^3.
+    """
     omega = np.asarray(omega, dtype=float)
     return 1e-4 * alpha / (omega**xi + eta**xi)
 
 
 @dataclass(frozen=True)
 class RoadProfile:
-    """Road elevation r(x) [m, positive up] along the route, and its slope."""
+    """Road elevation r(x) [m, positive up] along the route, and its slope.
+
+    Attributes
+    ----------
+    spline : scipy.interpolate.CubicSpline or None
+        The C2 spline through the synthesised grid; None: a smooth road (r = 0).
+    sine : (float, float) or None
+        (amplitude [m], wavelength [m]) of a sinusoidal test road, used instead of ``spline``.
+    """
 
     spline: CubicSpline | None  # None: a smooth road
     sine: tuple[float, float] | None = None  # (amplitude, wavelength) for a sinusoidal test road
 
     def elevation(self, x) -> np.ndarray:
+        """r(x) [m, up] at route positions ``x`` [m] (any shape; the result has it)."""
         x = np.asarray(x, dtype=float)
         if self.sine is not None:
             a, lam = self.sine
@@ -51,6 +77,7 @@ class RoadProfile:
         return self.spline(x)
 
     def slope(self, x) -> np.ndarray:
+        """dr/dx [m/m] at route positions ``x`` [m] (any shape; the result has it)."""
         x = np.asarray(x, dtype=float)
         if self.sine is not None:
             a, lam = self.sine
@@ -78,7 +105,19 @@ def _grid_profile(alpha: float, eta: float, xi: float, seed: int) -> np.ndarray:
 
 
 def profile_parameters(profile) -> tuple[float, float, float, int] | None:
-    """(alpha, eta, xi, seed) of a named or custom PSD profile; None for smooth or sine roads."""
+    """The PSD parameters of a ``road.profile`` value.
+
+    Parameters
+    ----------
+    profile : str or dict
+        A name (``smooth``, ``EG1`` .. ``ST3``) or a mapping (``alpha``, ``eta``, ``xi``, ``seed``; or
+        ``amplitude``, ``wavelength`` for a sine road).
+
+    Returns
+    -------
+    (float, float, float, int) or None
+        (alpha [cm^2/(cycle/m)], eta [cycle/m], xi [-], seed); None for smooth or sine roads.
+    """
     if isinstance(profile, str):
         if profile == "smooth":
             return None
@@ -90,7 +129,20 @@ def profile_parameters(profile) -> tuple[float, float, float, int] | None:
 
 
 def make_profile(profile, x_min: float, x_max: float) -> RoadProfile:
-    """The road of a scenario's ``road.profile`` over [x_min, x_max] of the route."""
+    """The road of a scenario's ``road.profile`` over part of the route.
+
+    Parameters
+    ----------
+    profile : str or dict
+        The ``road.profile`` value (see ``profile_parameters``).
+    x_min, x_max : float
+        Route interval the road must cover [m] (the spline spans a few grid steps more).
+
+    Returns
+    -------
+    RoadProfile
+        The same road for the same profile wherever the interval lies (a fixed grid, ROAD_ORIGIN).
+    """
     if isinstance(profile, dict) and "wavelength" in profile:
         return RoadProfile(None, (float(profile["amplitude"]), float(profile["wavelength"])))
     params = profile_parameters(profile)

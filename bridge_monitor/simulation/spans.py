@@ -20,38 +20,63 @@ from bridge_monitor.simulation.beam import BridgeModes, bridge_modes
 
 @dataclass(frozen=True)
 class RoadModes:
+    """Every span's modes stacked, positions in the route frame (see the module docstring).
+
+    Attributes
+    ----------
+    spans : tuple of (float, BridgeModes)
+        (left support's route position [m], the span's modes), in road order.
+    """
+
     spans: tuple[tuple[float, BridgeModes], ...]  # (start [m, route frame], the span's modes), in road order
 
     @property
     def omega(self) -> np.ndarray:
+        """Circular frequencies [rad/s] of every span's modes, shape (count,), span by span."""
         return np.concatenate([m.omega for _, m in self.spans])
 
     @property
     def damping_ratio(self) -> np.ndarray:
+        """Modal damping ratio [-] of each stacked mode, shape (count,)."""
         return np.concatenate([np.full(m.count, m.damping_ratio) for _, m in self.spans])
 
     @property
     def count(self) -> int:
+        """Number of stacked modes (the sum over the spans)."""
         return sum(m.count for _, m in self.spans)
 
     def columns(self, k: int) -> slice:
-        """The modal coordinates of span ``k``."""
+        """The columns (modal coordinates) of span ``k`` (0-based, road order) in the stacked q."""
         first = sum(m.count for _, m in self.spans[:k])
         return slice(first, first + self.spans[k][1].count)
 
     def shapes(self, x) -> np.ndarray:
+        """Stacked mode shapes at route positions ``x`` [m]: shape (.., count), 0 off each span."""
         x = np.asarray(x, dtype=float)
         return np.concatenate([m.shapes(x - s) for s, m in self.spans], axis=-1)
 
     def slopes(self, x) -> np.ndarray:
+        """Stacked mode slopes at route positions ``x`` [m]: shape (.., count), 0 off each span."""
         x = np.asarray(x, dtype=float)
         return np.concatenate([m.slopes(x - s) for s, m in self.spans], axis=-1)
 
 
 def road_modes(scenario, main: BridgeModes) -> RoadModes:
-    """The scenario's bridge (``main``, at road.approach_length) and every one of ``road.bridges``; those
-    share ``bridge.*``'s mass, rigidity, element count, mode count and damping, with their own length and
-    damage."""
+    """The modes of every bridge of a scenario's road.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``road.bridges`` (start [m], length [m], damage) share ``bridge.*``'s mass, rigidity,
+        element count, mode count and damping, with their own length and damage.
+    main : BridgeModes
+        The scenario's own bridge, at ``road.approach_length``.
+
+    Returns
+    -------
+    RoadModes
+        ``main`` first, then the road's bridges in their order.
+    """
     spans = [(scenario.bridge_start, main)]
     for b in scenario.road_bridges:
         modes = bridge_modes(b["length"], scenario["bridge.elements"], scenario["bridge.mass_per_length"],

@@ -20,12 +20,30 @@ from bridge_monitor.pass_data import STANDARD_GRAVITY
 
 @dataclass(frozen=True)
 class Convoy:
-    """Vehicles as DOFs and axles. Positions are offsets from the last monitoring vehicle."""
+    """Vehicles as DOFs and axles. Positions are offsets from the last monitoring vehicle.
+
+    Attributes
+    ----------
+    dof_mass : ndarray, shape (n_v,)
+        Mass [kg] (bounce) or pitch inertia [kg m^2] of each rigid-body DOF.
+    axle_offset : ndarray, shape (n_ax,)
+        Axle position ahead of the last monitoring vehicle [m].
+    axle_stiffness, axle_damping : ndarray, shape (n_ax,)
+        Suspension spring [N/m] and damper [N s/m] of each axle.
+    axle_static_load : ndarray, shape (n_ax,)
+        Static axle load W_j [N].
+    axle_dofs : ndarray, shape (n_ax, n_v)
+        E: axle displacement = E @ z (z in m and rad).
+    monitoring_dofs, monitoring_axles : ndarray of int, shape (n_ve,)
+        DOF and axle of monitoring vehicle i, front to back.
+    vehicle_of_dof : ndarray of int, shape (n_v,)
+        The vehicle each DOF belongs to (for the initial equilibrium).
+    """
 
     dof_mass: np.ndarray  # (n_v,) mass or pitch inertia of each DOF
     axle_offset: np.ndarray  # (n_ax,) m, ahead of the last monitoring vehicle
-    axle_stiffness: np.ndarray  # (n_ax,)
-    axle_damping: np.ndarray  # (n_ax,)
+    axle_stiffness: np.ndarray  # (n_ax,) N/m
+    axle_damping: np.ndarray  # (n_ax,) N s/m
     axle_static_load: np.ndarray  # (n_ax,) N, W_j
     axle_dofs: np.ndarray  # (n_ax, n_v) E: axle displacement = E @ z
     monitoring_dofs: np.ndarray  # (n_ve,) DOF index of monitoring vehicle i (front to back)
@@ -34,14 +52,17 @@ class Convoy:
 
     @property
     def dof_count(self) -> int:
+        """Number of rigid-body DOFs n_v."""
         return len(self.dof_mass)
 
     @property
     def front_offset(self) -> float:
+        """Offset of the front axle (the front truck's, with trucks) [m]."""
         return float(self.axle_offset.max())
 
     @property
     def rear_offset(self) -> float:
+        """Offset of the rearmost axle [m] (negative with a rear truck)."""
         return float(self.axle_offset.min())
 
 
@@ -80,7 +101,22 @@ class _Builder:
 
 
 def convoy_for(scenario, gravity: float = STANDARD_GRAVITY) -> Convoy:
-    """Front truck, gap D, n monitoring vehicles at spacing d, gap D, rear truck (Fig. 1)."""
+    """The scenario's convoy: front truck, gap D, n monitoring vehicles at spacing d, gap D, rear truck (Fig. 1).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        ``convoy.monitoring.*`` (count, spacing [m], mass [kg], stiffness [N/m], damping [N s/m]) and
+        ``convoy.trucks.*`` (enabled, mass [kg], inertia [kg m^2], stiffness, damping, axle_offset and
+        gap [m]).
+    gravity : float, optional
+        g [m/s^2] for the static axle loads.
+
+    Returns
+    -------
+    Convoy
+        Monitoring vehicle 1 in front; the last one at offset 0.
+    """
     n = scenario["convoy.monitoring.count"]
     d = scenario["convoy.monitoring.spacing"]
     b = _Builder()
@@ -107,7 +143,26 @@ def convoy_for(scenario, gravity: float = STANDARD_GRAVITY) -> Convoy:
 
 
 def single_vehicles(offsets, mass, stiffness, damping, gravity: float = STANDARD_GRAVITY) -> Convoy:
-    """Sprung masses only, at the given offsets (front first): for tests and custom studies."""
+    """Sprung masses only, at the given offsets (front first): for tests and custom studies.
+
+    Parameters
+    ----------
+    offsets : sequence of float, length n_ve
+        Positions [m] relative to the reference (front first).
+    mass : float
+        Sprung mass [kg] of every vehicle.
+    stiffness : float
+        Suspension stiffness [N/m].
+    damping : float
+        Suspension damping [N s/m].
+    gravity : float, optional
+        g [m/s^2].
+
+    Returns
+    -------
+    Convoy
+        Every vehicle a monitoring one.
+    """
     b = _Builder()
     dofs, axles = zip(*(b.sprung_mass(o, mass, stiffness, damping, gravity) for o in offsets), strict=True)
     return b.build(list(dofs), list(axles))

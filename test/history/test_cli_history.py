@@ -108,3 +108,15 @@ def test_bad_input_is_one_line_exit_2(stored, capsys, tmp_path, argv, message):
     code, _, err = _run(capsys, argv)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("bridge-monitor: error: ") and message in lines[0], err
+
+
+def test_history_names_the_default_bridge_once(tmp_path, capsys):
+    """Records stored without a bridge id carry the default id "bridge": the text says so, not "bridge bridge"."""
+    path = tmp_path / "h.sqlite"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["assess", "--simulate", "--json", "--store", str(path)]) == 0
+    assert json.loads(buf.getvalue())["bridge_id"] == "bridge"
+    code, out, _ = _run(capsys, ["history", str(path)])
+    assert code == 0 and "bridge bridge" not in out
+    assert out.startswith("the bridge (id 'bridge'): 1 records, alarm ")
