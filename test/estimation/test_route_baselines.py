@@ -46,3 +46,37 @@ def test_route_and_baseline_together_are_refused(route_file):
         BridgeBaselines("paper", str(route_file.parent / "B.json"), str(route_file))
     with pytest.raises(BridgeMonitorError, match=r"cannot read|no such file"):
         BridgeBaselines("paper", route=str(route_file.parent / "missing.yaml"))
+
+
+def test_assess_makes_each_refusal_an_invalid_assessment(route_file):
+    """``assess`` (the fleet's and ``assess --route``'s judging, as the node's): a bridge the route lacks, a
+    baseline of another bridge length or method and another mode count each give an invalid assessment
+    with the reason; otherwise ``run``'s assessment."""
+    import dataclasses
+
+    from bridge_monitor.scenario import load_scenario
+    from bridge_monitor.simulation import simulate
+
+    p = simulate(load_scenario("support_fixed")).pass_data
+    judges = BridgeBaselines("paper", route=str(route_file))
+    own = judges.judge("B")[0].baseline
+    ran = []
+
+    def run(q, judge):
+        ran.append(judge)
+        return estimate(q, None, judge.baseline)
+
+    judge, a = judges.assess(p, "B", "paper", 0.9, run)
+    assert a.valid and a.mac_mean > 0.99 and ran == [judge]  # against its own shapes
+    other = BridgeBaselines.of({"B": Judge(dataclasses.replace(own, bridge_length=40.0, source="b40.json")),
+                                "M": Judge(dataclasses.replace(own, method="robust", source="rob.json")),
+                                "A": Judge(None, 2)}, judges.route)
+    for j, bridge, needle in ((judges, "C", "pass of bridge 'C', which route 'ab' does not have"),
+                              (other, "B", "baseline b40.json was built for a 40 m bridge, the pass is over a 30 m"),
+                              (other, "M", "baseline rob.json was built with estimator method 'robust', not 'paper'")):
+        ran.clear()
+        _, a = j.assess(p, bridge, "paper", 0.9, run)
+        assert not a.valid and needle in a.reason and ran == []  # refused before estimating
+        assert (a.sequence, a.vehicles, a.threshold, a.method) == (p.sequence, p.vehicle_count, 0.9, "paper")
+    _, a = other.assess(p, "A", "paper", 0.9, run)
+    assert not a.valid and a.reason.startswith("bridge A: the route expects 2 modes, the pass gives 3") and ran

@@ -79,7 +79,7 @@ def test_unsigned_store_says_unsigned(capsys, tmp_path):
     code, out, _ = _run(capsys, ["history", db])
     assert code == 0 and "  unsigned" in out
     code, out, _ = _run(capsys, ["history", db, "--verify-key", key])  # with a key, unsigned is not counted
-    assert "alarm not counted  unsigned" in out and "bridge bridge: 1 records, alarm none" in out
+    assert "alarm not counted  unsigned" in out and "the bridge (id 'bridge'): 1 records, alarm none" in out
 
 
 @pytest.mark.parametrize("make, message", [

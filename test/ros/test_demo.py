@@ -31,7 +31,7 @@ def test_demo_passes_and_matches_the_offline_core(tmp_path):
     assert [(r.sequence, r.state) for r in records] == [(1, "consistent"), (2, "deviates"), (3, "consistent")]
     assert [f"{r.mac_mean:.6f}" for r in records] == [x.split()[-2] for x in lines]
     assert f"bridge-monitor history {tmp_path / 'history.sqlite'}" in r.stdout
-    assert "bridge bridge: 3 records" in r.stdout
+    assert "the bridge (id 'bridge'): 3 records" in r.stdout
 
 
 @pytest.mark.parametrize(
