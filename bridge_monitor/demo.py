@@ -126,7 +126,8 @@ def offline_macs(scenarios=SCENARIOS) -> list[dict]:
 
     out = []
     for name in scenarios:
-        a = estimate(simulate(load_scenario(name)).pass_data)
+        sc = load_scenario(name)
+        a = estimate(simulate(sc).pass_data, sc.estimator_config())
         out.append(
             {"scenario": name, "mac": [float(m) for m in a.mac], "mac_mean": float(a.mac_mean), "state": a.state}
         )

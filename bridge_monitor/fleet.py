@@ -57,6 +57,7 @@ class FleetSpec:
     vehicles: int | None = None
     topic_map: tuple = ()  # ((vehicle, kind), topic) pairs
     frames: tuple = ()  # (key, template) pairs
+    estimation: tuple = ()  # (field, value) pairs of the other EstimatorConfig fields given (--estimation)
 
     def settings_key(self) -> str:
         """16 hex digits naming what a bag's records depend on besides the bag: package version, method,
@@ -70,6 +71,8 @@ class FleetSpec:
                "default_bridge_id": self.default_bridge_id,
                "route": asdict(self.route) if self.route is not None else None, "vehicles": self.vehicles,
                "topic_map": [list(k) + [t] for k, t in self.topic_map], "frames": list(self.frames)}
+        if self.estimation:  # absent when none is given: resume keys of earlier runs stay valid
+            doc["estimation"] = [list(pair) for pair in self.estimation]
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -108,7 +111,8 @@ def _estimators(spec: FleetSpec) -> dict:
 
         _ESTIMATORS.clear()  # one run's spec at a time
         _ESTIMATORS[key] = {b.bridge_id: methods.create(
-            EstimatorConfig(method=spec.method, pairing=b.pairing, threshold=b.threshold), b.baseline)
+            EstimatorConfig(**dict(spec.estimation), method=spec.method, pairing=b.pairing, threshold=b.threshold),
+            b.baseline)
             for b in spec.bridges}
     return _ESTIMATORS[key]
 

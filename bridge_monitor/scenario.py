@@ -13,7 +13,7 @@ import math
 import os
 import stat
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -29,27 +29,13 @@ from ruamel.yaml.events import (
     ScalarEvent,
 )
 
+from bridge_monitor.config_schema import Key, Refused, coerce, suggestion
 from bridge_monitor.errors import ScenarioError
+from bridge_monitor.estimation.config import SCHEMA as ESTIMATOR_SCHEMA
 
 NAMED_SCENARIOS = ("intact", "support_fixed", "stiffness_loss", "realistic", "realistic_support_fixed")
 ROAD_GRADES = ("EG", "GD", "ST")
 NAMED_PROFILES = tuple(f"{g}{i}" for g in ROAD_GRADES for i in (1, 2, 3)) + ("smooth",)
-
-
-@dataclass(frozen=True)
-class Key:
-    """One scalar scenario key: dotted path, type, default, unit, description and range."""
-
-    path: str
-    kind: type
-    default: Any
-    unit: str
-    doc: str
-    low: float | None = None  # exclusive unless low_inclusive
-    high: float | None = None  # inclusive unless high_exclusive
-    low_inclusive: bool = False
-    high_exclusive: bool = False
-    allow_inf: bool = False  # +inf means "off" (e.g. an unlimited full scale)
 
 
 def _k(path, kind, default, unit, doc, low=None, high=None, low_inclusive=False, **kw):
@@ -120,6 +106,10 @@ SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 #: Sections whose keys, when left at their "off" default, to_yaml omits (bags stay byte-identical).
 DATASHEET_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odometry.", "sensors.timing.")
 SPECIAL_KEYS = ("name", "bridge.damage", "road.profile", "road.bridges")
+#: The estimator's settings (estimation/config.py) as ``estimation.<field>`` keys. The tree keeps only those
+#: that differ from their defaults, so a scenario without the section has the tree, YAML and bags it had.
+ESTIMATION_KEYS: tuple[Key, ...] = tuple(replace(k, path=f"estimation.{k.path}") for k in ESTIMATOR_SCHEMA)
+ESTIMATION_BY_PATH = {k.path: k for k in ESTIMATION_KEYS}
 
 #: Input bounds: refused with a one-line error instead of exhausting time or memory.
 MAX_FILE_BYTES = 1 << 20  # a scenario file is a few hundred bytes
@@ -183,7 +173,7 @@ def _get_path(tree: Mapping, path: str):
 def _flatten(tree: Mapping, prefix: str = "") -> Iterable[tuple[str, Any]]:
     for name, value in tree.items():
         path = f"{prefix}{name}"
-        if path in SPECIAL_KEYS or path in SCHEMA_BY_PATH:
+        if path in SPECIAL_KEYS or path in SCHEMA_BY_PATH or path in ESTIMATION_BY_PATH:
             yield path, value
         elif isinstance(value, Mapping):
             yield from _flatten(value, path + ".")
@@ -200,38 +190,21 @@ def _merge(base: dict, update: Mapping, prefix: str = "") -> None:
 
 
 def _check_known(path: str) -> None:
-    if path in SCHEMA_BY_PATH or path in SPECIAL_KEYS:
+    known = (*SCHEMA_BY_PATH, *SPECIAL_KEYS, *ESTIMATION_BY_PATH)
+    if path in known:
         return
-    near = [k for k in (*SCHEMA_BY_PATH, *SPECIAL_KEYS) if k.startswith(path + ".")]
+    near = [k for k in known if k.startswith(path + ".")]
     if near:
         raise ScenarioError(f"{path}: expected a mapping with keys {', '.join(sorted(near))}")
-    raise ScenarioError(f"{path}: unknown key")
+    raise ScenarioError(f"{path}: unknown key{suggestion(path, known)}")
 
 
 def _coerce(key: Key, value):
-    """Type check with the usual YAML leniency: ints are accepted for floats, nothing else."""
-    if key.kind is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"{key.path}: expected true or false, got {value!r}")
-        return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{key.path}: expected a number ({key.unit}), got {value!r}")
-    if key.kind is int:
-        if isinstance(value, float) and not value.is_integer():
-            raise ScenarioError(f"{key.path}: expected a whole number, got {value!r}")
-        value = int(value)
-    else:
-        value = float(value)
-        if not (math.isfinite(value) or (key.allow_inf and value == math.inf)):
-            expected = "a finite number or .inf" if key.allow_inf else "a finite number"
-            raise ScenarioError(f"{key.path}: expected {expected}, got {value!r}")
-    if key.low is not None and (value < key.low or (value == key.low and not key.low_inclusive)):
-        op = ">=" if key.low_inclusive else ">"
-        raise ScenarioError(f"{key.path}: must be {op} {key.low:g} {key.unit}, got {value!r}")
-    if key.high is not None and (value > key.high or (value == key.high and key.high_exclusive)):
-        op = "<" if key.high_exclusive else "<="
-        raise ScenarioError(f"{key.path}: must be {op} {key.high:g} {key.unit}, got {value!r}")
-    return value
+    """Type check with the usual YAML leniency: ints are accepted for floats, nothing else (config_schema.coerce)."""
+    try:
+        return coerce(key, value)
+    except Refused as exc:
+        raise ScenarioError(f"{key.path}: {exc}") from None
 
 
 def _number(path: str, value, low=None, high=None, low_open=True, high_open=False) -> float:
@@ -355,7 +328,16 @@ class Scenario:
         self._tree = _validate(copy.deepcopy(dict(tree)))
 
     def __getitem__(self, path: str):
+        if path in ESTIMATION_BY_PATH and path.split(".")[1] not in self._tree.get("estimation", {}):
+            return ESTIMATION_BY_PATH[path].default  # the tree holds only the changed estimation keys
         return _get_path(self._tree, path)
+
+    def estimator_config(self):
+        """The :class:`~bridge_monitor.estimation.EstimatorConfig` of the scenario's ``estimation:`` section
+        (the defaults without one)."""
+        from bridge_monitor.estimation import EstimatorConfig
+
+        return EstimatorConfig(**self._tree.get("estimation", {}))
 
     @property
     def name(self) -> str:
@@ -412,6 +394,7 @@ def _validate(tree: dict) -> dict:
         _set_path(full, key.path, _coerce(key, _get_path(full, key.path)))
     if not isinstance(full["name"], str) or not full["name"]:
         raise ScenarioError(f"name: expected a non-empty string, got {full['name']!r}")
+    _check_estimation(full)
     full["bridge"]["damage"] = _check_damage(full["bridge"]["damage"], full["bridge"]["length"])
     full["road"]["profile"] = _check_profile(full["road"]["profile"])
     main_end = full["road"]["approach_length"] + full["bridge"]["length"]
@@ -438,6 +421,26 @@ def _validate(tree: dict) -> dict:
             f"start marker, beyond the bridge start at {approach:g} m (shorten the convoy or lengthen the approach)"
         )
     return full
+
+
+def _check_estimation(tree: dict) -> None:
+    """The ``estimation:`` section checked key by key, then as a whole (EstimatorConfig); default values dropped."""
+    section = tree.pop("estimation", None)
+    if not section:
+        return
+    for key in ESTIMATION_KEYS:
+        if key.name in section:
+            section[key.name] = _coerce(key, section[key.name])
+    from bridge_monitor.errors import InputError
+    from bridge_monitor.estimation import EstimatorConfig
+
+    try:
+        EstimatorConfig(**section)
+    except InputError as exc:  # a rule over several keys (laser_min_range < laser_max_range)
+        raise ScenarioError(str(exc)) from None
+    changed = {k.name: section[k.name] for k in ESTIMATION_KEYS if section.get(k.name, k.default) != k.default}
+    if changed:
+        tree["estimation"] = changed
 
 
 def _check_step_count(tree: Mapping) -> None:
@@ -526,7 +529,8 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not path:
         raise ScenarioError(f"--set {text!r}: empty key (expected KEY=VALUE)")
     value = yaml_load(raw, path) if raw.strip() else ""
-    if path in SCHEMA_BY_PATH and SCHEMA_BY_PATH[path].kind is float and value in ("inf", "+inf"):
+    key = SCHEMA_BY_PATH.get(path) or ESTIMATION_BY_PATH.get(path)
+    if key is not None and key.kind is float and value in ("inf", "+inf"):
         value = math.inf  # convenience for ``--set sensors.accelerometer.range=inf``
     return path, value
 

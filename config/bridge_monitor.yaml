@@ -1,6 +1,7 @@
 # Parameters of the bridge_monitor node graph (ROS 2 Jazzy), one section per node.
 # Use: ros2 run bridge_monitor <node> --ros-args --params-file config/bridge_monitor.yaml
-# The launch file passes this file to every node. Units are SI (REP-103).
+# The launch file passes this file to every node, and config/estimation.yaml (the estimator's settings,
+# shared by the sync and estimator nodes) to those two. Units are SI (REP-103).
 # "/**" would match every node; the sections below name each node so that a namespaced graph
 # (-r __ns:=/bridge_a) still matches them through the "/**/" wildcard prefix.
 /**/simulator:
@@ -21,7 +22,8 @@
                                   # empty: the one bridge below (set route, or bridge_start/bridge_length)
     bridge_start: 20.0            # route position of the bridge start [m] (road.approach_length)
     bridge_length: 30.0           # span [m]
-    margin: 1.0                   # window beyond each bridge end [m]; >= the estimator's 1 m crop; / speed = latency
+    margin: 1.0                   # window beyond each bridge end [m]; >= integration_margin_m (config/estimation.yaml,
+                                  # the estimator's crop); margin / speed = latency
     extension: 0.5                # window widened by this much before the entry, and after the exit when the
                                   # counts need the set-membership fit (varying speed) [s]; >= the estimator's
     timeout: 1.0                  # a vehicle silent this long (stream time) drops the pass [s]
@@ -48,12 +50,9 @@
 
 /**/estimator:
   ros__parameters:
-    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)
-    fixed_points: 0               # 0 = vehicle count - 1 (quarter points for 4 vehicles)
-    dummy_ends: true              # supports as dummy fixed points with zero mode shape
-    pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
+    # method, fixed_points, dummy_ends, pairing, threshold and every other estimator setting: config/estimation.yaml,
+    # one block shared with the sync node
     baseline: sine                # sine, or a baseline JSON file (e.g. from 'bridge-monitor baseline build')
-    threshold: 0.985              # mean MAC below this: state "deviates" (WARN diagnostic)
     bridge_id: bridge             # bridge id of passes that name none (the route's only bridge)
     history: ""                   # SQLite history database of every assessment record; "" = none (docs/history.md)
     route: ""                     # route file: each pass against its bridge's baseline (then baseline: sine)

@@ -1,5 +1,6 @@
 """Start the bridge_monitor node graph: simulator, sync, estimator and the web dashboard (127.0.0.1:8080,
-docs/dashboard.md), with config/bridge_monitor.yaml.
+docs/dashboard.md), with config/bridge_monitor.yaml, and config/estimation.yaml (the estimator's settings) given to
+both the sync and the estimator node, so that the sync node cuts the windows where the estimator crops.
 
     ros2 launch bridge_monitor bridge_monitor.launch.py namespace:=bridge_a scenario:=support_fixed
 
@@ -18,7 +19,9 @@ from launch import LaunchDescription
 
 
 def generate_launch_description():
-    params = os.path.join(get_package_share_directory("bridge_monitor"), "config", "bridge_monitor.yaml")
+    share = get_package_share_directory("bridge_monitor")
+    params = os.path.join(share, "config", "bridge_monitor.yaml")
+    estimation = os.path.join(share, "config", "estimation.yaml")  # one block, the same for sync and estimator
     namespace = LaunchConfiguration("namespace")
     scenario = LaunchConfiguration("scenario")
     rate_factor = LaunchConfiguration("rate_factor")
@@ -34,7 +37,7 @@ def generate_launch_description():
                 executable="sync",
                 name="sync",
                 namespace=namespace,
-                parameters=[params],
+                parameters=[params, estimation],
                 output="screen",
             ),
             Node(
@@ -42,7 +45,7 @@ def generate_launch_description():
                 executable="estimator",
                 name="estimator",
                 namespace=namespace,
-                parameters=[params],
+                parameters=[params, estimation],
                 output="screen",
             ),
             Node(

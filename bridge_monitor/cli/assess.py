@@ -19,10 +19,11 @@ from bridge_monitor.cli.common import (
     print_json,
     scenario_from_args,
 )
+from bridge_monitor.cli.estimation_args import add_estimation_arguments, resolve
+from bridge_monitor.cli.estimation_args import config as estimation_config
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import (
     DEFAULT_THRESHOLD,
-    EstimatorConfig,
     decide,
     load_baseline,
     methods,
@@ -49,8 +50,9 @@ def register(sub) -> None:
     p.add_argument("--pairing", choices=("index", "best"), default=None,
                    help="mode pairing with the baseline: index (the paper, default) or best (assignment); "
                         "a learned baseline's own pairing by default")
-    p.add_argument("--method", choices=methods.names(), default="paper",
-                   help="estimation method: " + "; ".join(f"{k}: {v}" for k, v in methods.describe().items()))
+    p.add_argument("--method", choices=methods.names(), default=None,
+                   help="estimation method (default paper): "
+                        + "; ".join(f"{k}: {v}" for k, v in methods.describe().items()))
     p.add_argument("--threshold", type=float, default=None,
                    help="mac_mean at or above this is 'consistent' (default: the learned baseline's threshold, "
                         f"else {DEFAULT_THRESHOLD})")
@@ -63,6 +65,7 @@ def register(sub) -> None:
     p.add_argument("--signing-key", metavar="FILE", help="sign every record with this key file (HMAC-SHA256, "
                                                          "owner-only file; docs/security.md)")
     add_verify_key_argument(p, "the assessment records recorded in the bags")
+    add_estimation_arguments(p)
     from bridge_monitor.cli import assess_fleet, assess_route
 
     assess_route.add_arguments(p)
@@ -294,6 +297,7 @@ def run(args) -> int:
     from bridge_monitor.cli import assess_fleet, assess_route
 
     assess_route.check_args(args)
+    resolve(args, scenario_from_args(args) if args.simulate else None)  # every estimator setting given
     if assess_fleet.wanted(args):
         return assess_fleet.run(args)
     if args.route:
@@ -301,7 +305,7 @@ def run(args) -> int:
     baseline = load_baseline(args.baseline) if args.baseline else None
     key, keyring = signing_key(args), keyring_from_args(args)
     threshold, source = _threshold(args, baseline)
-    config = EstimatorConfig(method=args.method, pairing=_pairing(args, baseline), threshold=threshold)
+    config = estimation_config(args, args.method, _pairing(args, baseline), threshold)
     passes, n = _passes(args, baseline)
     lengths, crossings = [], []
     checked = _checked(noting_crossings(passes, crossings, args.bridge_id), baseline, config.method, lengths)

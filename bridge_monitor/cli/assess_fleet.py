@@ -58,7 +58,8 @@ def _setup(args, bridge_id, baseline_path, modes=None) -> fleet.BridgeSetup:
 def build_spec(args) -> fleet.FleetSpec:
     """The FleetSpec of the options: the route's bridges with their baselines, or the bags' own bridge."""
     if not args.route:
-        return fleet.FleetSpec(args.method, (_setup(args, None, args.baseline),), args.bridge_id)
+        return fleet.FleetSpec(args.method, (_setup(args, None, args.baseline),), args.bridge_id,
+                               estimation=_estimation(args))
     from bridge_monitor.cli.assess_route import parse_frames
     from bridge_monitor.rosbag_io.reader import parse_topic_map
     from bridge_monitor.route import load_route
@@ -67,7 +68,12 @@ def build_spec(args) -> fleet.FleetSpec:
     bridges = tuple(_setup(args, b.id, b.baseline, b.modes) for b in route.bridges)
     return fleet.FleetSpec(args.method, bridges, args.bridge_id, route, args.vehicles,
                            tuple(sorted(parse_topic_map(args.topic_map).items())),
-                           tuple(sorted(parse_frames(args.frame).items())))
+                           tuple(sorted(parse_frames(args.frame).items())), estimation=_estimation(args))
+
+
+def _estimation(args) -> tuple:
+    """The other estimator settings given (--estimation, --estimation-file), as sorted (field, value) pairs."""
+    return tuple(sorted(getattr(args, "estimation_values", {}).items()))
 
 
 def _client(address: str):

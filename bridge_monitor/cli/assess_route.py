@@ -13,8 +13,9 @@ import sys
 
 from bridge_monitor.cli import assess as A
 from bridge_monitor.cli.common import print_json
+from bridge_monitor.cli.estimation_args import config as estimation_config
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import EstimatorConfig, load_baseline, methods
+from bridge_monitor.estimation import load_baseline, methods
 from bridge_monitor.pass_message import MAX_VEHICLES
 from bridge_monitor.passes import crossing_bounds_ns
 from bridge_monitor.record import build_record, crossing
@@ -64,8 +65,7 @@ class _BridgeEstimator:
         self.key = key
         self.baseline = load_baseline(bridge.baseline) if bridge.baseline else None
         self.threshold, self.source = A._threshold(args, self.baseline)
-        config = EstimatorConfig(method=args.method, pairing=A._pairing(args, self.baseline),
-                                 threshold=self.threshold)
+        config = estimation_config(args, args.method, A._pairing(args, self.baseline), self.threshold)
         self.method = config.method
         self.estimator = methods.create(config, self.baseline)
 

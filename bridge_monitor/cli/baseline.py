@@ -15,8 +15,10 @@ import numpy as np
 
 from bridge_monitor import __version__
 from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
+from bridge_monitor.cli.estimation_args import add_estimation_arguments, resolve
+from bridge_monitor.cli.estimation_args import config as estimation_config
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import EstimatorConfig, learn_baseline, methods, save_learned_baseline
+from bridge_monitor.estimation import learn_baseline, methods, save_learned_baseline
 
 #: A progress bar is drawn (on a terminal) from this many passes on.
 PROGRESS_FROM = 20
@@ -33,9 +35,10 @@ def register(sub) -> None:
     b.add_argument("--out", required=True, metavar="FILE.json", help="where to write the baseline")
     b.add_argument("--false-alarm", type=float, default=0.05, metavar="RATE",
                    help="false-alarm rate of the per-pass threshold (default 0.05)")
-    b.add_argument("--method", choices=methods.names(), default="paper",
+    b.add_argument("--method", choices=methods.names(), default=None,
                    help="estimation method (default paper): " + ", ".join(methods.names()))
-    b.add_argument("--pairing", choices=("index", "best"), default="index", help="mode pairing (default index)")
+    b.add_argument("--pairing", choices=("index", "best"), default=None, help="mode pairing (default index)")
+    add_estimation_arguments(b)
     b.add_argument("--json", action="store_true", help="print what was stored as JSON")
     b.set_defaults(func=run)
 
@@ -120,7 +123,11 @@ def run(args) -> int:
     if not 0.0 < args.false_alarm < 1.0:
         raise BridgeMonitorError(f"--false-alarm must lie in (0, 1), got {args.false_alarm}")
     t0 = time.perf_counter()
-    config = EstimatorConfig(method=args.method, pairing=args.pairing)
+    resolve(args, scenario_from_args(args) if args.simulate else None)  # every estimator setting given
+    if args.threshold is not None:
+        raise BridgeMonitorError("baseline build learns the threshold: do not give --estimation threshold")
+    args.pairing = args.pairing or "index"
+    config = estimation_config(args, args.method, args.pairing)
     passes, n, info, length = _inputs(args)
     results = estimate_all(methods.create(config), passes, n, "healthy passes")
     bad = [a for a in results if not a.valid]

@@ -3,8 +3,9 @@
 from . import methods
 from .assessment import DEFAULT_THRESHOLD, Assessment
 from .baseline import Baseline, learn_baseline, load_baseline, save_baseline, save_learned_baseline, sine_baseline
+from .config import EstimatorConfig
 from .decision import Decision, decide
-from .pipeline import Estimator, EstimatorConfig, Intermediates, assess_d, estimate
+from .pipeline import Estimator, Intermediates, assess_d, estimate
 from .statistics import Summary, summarise
 from .step4_mode_shapes import correlation_degree, mac, mac_matrix
 

@@ -15,19 +15,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_monitor.errors import InputError
-from bridge_monitor.pass_data import STANDARD_GRAVITY, PassData, ns_to_seconds
+from bridge_monitor.pass_data import PassData, ns_to_seconds
 
 from . import methods
-from .assessment import DEFAULT_THRESHOLD, Assessment
+from .assessment import Assessment
 from .baseline import Baseline, sine_baseline
+from .config import EstimatorConfig
 from .missing_samples import MissingSampleError, fill_missing
 from .step1_forced_displacement import forced_displacement
-from .step2_roughness_cancellation import DRIFT_MODELS, drift_operator
+from .step2_roughness_cancellation import drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
 from .step4_mode_shapes import correlation_degree, generalised_coordinates, mac_matrix, mode_shapes, pair_modes
 from .synchronisation import (
-    POSITION_METHODS,
     crop_slice,
     crossing_time,
     exit_extension_needed,
@@ -36,89 +35,6 @@ from .synchronisation import (
 )
 
 SIGNALS = ("stamps", "specific_force", "laser_range", "distance")
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Estimator settings (SI). fixed_point_count None means n_ve - 1 (the paper's n_fix = n_mov)."""
-
-    gravity: float = STANDARD_GRAVITY
-    integration_margin_m: float = 1.0
-    fixed_point_count: int | None = None
-    dummy_ends: bool = True
-    pairing: str = "index"
-    drift_model: str = "vehicle_clocks"
-    threshold: float = DEFAULT_THRESHOLD
-    knot_spacing_s: float = 0.1
-    position_method: str = "auto"
-    min_window_samples: int = 20
-    method: str = "paper"
-    # missing samples (missing_samples.py): out-of-band laser ranges, clipped accelerometer samples
-    laser_min_range: float = 0.0
-    laser_max_range: float = 5.0
-    accel_range: float = math.inf
-    max_gap_s: float = 0.0025  # one missing sample at 1 kHz; docs/estimation.md, "Missing samples"
-
-    def __post_init__(self):
-        def bad(key, why):
-            raise InputError(f"estimation config: {key} {why}")
-
-        for key in ("gravity", "threshold", "integration_margin_m", "knot_spacing_s"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                bad(key, f"must be a finite number, got {v!r}")
-        if self.integration_margin_m < 0:
-            bad("integration_margin_m", "must be >= 0")
-        if self.knot_spacing_s <= 0:
-            bad("knot_spacing_s", "must be > 0")
-        if not 0.0 <= self.threshold <= 1.0:
-            bad("threshold", f"must lie in [0, 1], got {self.threshold}")
-        if self.fixed_point_count is not None and (
-            isinstance(self.fixed_point_count, bool)
-            or not isinstance(self.fixed_point_count, int)
-            or self.fixed_point_count < 1
-        ):
-            bad("fixed_point_count", f"must be a positive integer or null, got {self.fixed_point_count!r}")
-        if not isinstance(self.dummy_ends, bool):
-            bad("dummy_ends", f"must be true or false, got {self.dummy_ends!r}")
-        if self.pairing not in ("index", "best"):
-            bad("pairing", f"must be 'index' or 'best', got {self.pairing!r}")
-        if self.position_method not in POSITION_METHODS:
-            bad("position_method", f"must be one of {', '.join(POSITION_METHODS)}, got {self.position_method!r}")
-        if self.drift_model not in DRIFT_MODELS:
-            bad("drift_model", f"must be one of {', '.join(DRIFT_MODELS)}, got {self.drift_model!r}")
-        if isinstance(self.min_window_samples, bool) or not isinstance(self.min_window_samples, int):
-            bad("min_window_samples", "must be an integer")
-        if self.min_window_samples < 3:
-            bad("min_window_samples", "must be >= 3")
-        if not isinstance(self.method, str):
-            bad("method", f"must be a method name, got {self.method!r}")
-        methods.get(self.method)  # InputError naming the known methods
-        self._check_missing_sample_fields(bad)
-
-    def _check_missing_sample_fields(self, bad) -> None:
-        for key in ("laser_min_range", "laser_max_range", "max_gap_s"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                bad(key, f"must be a finite number, got {v!r}")
-        if not 0 <= self.laser_min_range < self.laser_max_range:
-            bad("laser_min_range", f"must satisfy 0 <= laser_min_range < laser_max_range, got "
-                f"{self.laser_min_range!r} and {self.laser_max_range!r}")
-        if self.max_gap_s < 0:
-            bad("max_gap_s", f"must be >= 0, got {self.max_gap_s!r}")
-        a = self.accel_range
-        if isinstance(a, bool) or not isinstance(a, (int, float)) or math.isnan(a) or a <= 0:
-            bad("accel_range", f"must be > 0 (inf: off), got {a!r}")
-
-    @classmethod
-    def from_mapping(cls, values: dict | None) -> EstimatorConfig:
-        """From a plain dict (e.g. parsed JSON or YAML); unknown keys are an error."""
-        values = dict(values or {})
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise InputError(f"estimation config: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
-        return cls(**values)
 
 
 class _Invalid(Exception):

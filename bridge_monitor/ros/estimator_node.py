@@ -21,9 +21,10 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from bridge_monitor import alarm_message, pass_message, record_message, safe_files, signing
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import DEFAULT_THRESHOLD, Assessment, EstimatorConfig, estimate, methods
+from bridge_monitor.estimation import Assessment, EstimatorConfig, estimate
 from bridge_monitor.history.alarm import ALARM_WINDOW
 from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
+from bridge_monitor.ros import estimation_params as EP
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import pass_qos, result_qos
@@ -71,21 +72,17 @@ def _signing_key(path: str) -> str | None:
     return None
 
 
+#: Estimation parameters that may change at run time; the others decide what is reported as damage.
+RUNTIME = ("fixed_points", "dummy_ends", "pairing")
+
 SPECS = [
     # method, baseline and threshold decide what is reported as damage: read-only, so no peer on the domain can
     # hide damage (threshold:=0.0), swap the method, or stall the node (baseline:=/dev/zero or a FIFO) at run time.
-    P.Spec("method", "paper", "estimation method (Steps 1-4): " + ", ".join(methods.names()),
-           choices=methods.names(), read_only=True),
-    P.Spec(
-        "fixed_points", 0, "number of fixed points (0 = vehicle count - 1, the quarter points for 4 vehicles)", 0, 63
-    ),
-    P.Spec("dummy_ends", True, "add the supports as dummy fixed points with zero mode shape (Step 3)"),
-    P.Spec("pairing", "index", "pair estimated and baseline modes by index or by best MAC", choices=("index", "best")),
+    # Every EstimatorConfig field (ros/estimation_params.py, from its schema); only these three change at run time.
+    *EP.specs(runtime=RUNTIME),
     P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file "
            "(a learned baseline from 'bridge-monitor baseline build' brings its own threshold)",
            read_only=True, check=_baseline_file),
-    P.Spec("threshold", DEFAULT_THRESHOLD, "mean MAC below this marks the bridge as deviating (WARN); "
-           "unused with a learned baseline, whose threshold applies", 0.0, 1.0, read_only=True),
     P.Spec("bridge_id", DEFAULT_BRIDGE_ID, "bridge id of passes that name none (the route's only bridge)",
            read_only=True, check=_bridge_id),
     P.Spec("history", "", "history database (SQLite) to add every assessment record to; empty: none "
@@ -109,14 +106,9 @@ TOPICS = """  sub bridge_monitor/pass (std_msgs/Float64MultiArray)
 
 
 def _config(v: dict, baseline=None) -> EstimatorConfig:
+    """The parameters' EstimatorConfig; a learned baseline's threshold replaces the threshold parameter."""
     learned = baseline is not None and baseline.threshold is not None
-    return EstimatorConfig(
-        fixed_point_count=v["fixed_points"] or None,
-        dummy_ends=v["dummy_ends"],
-        pairing=v["pairing"],
-        threshold=baseline.threshold if learned else v["threshold"],
-        method=v["method"],
-    )
+    return EP.config(v, **({"threshold": baseline.threshold} if learned else {}))
 
 
 def _array(values, dims) -> Float64MultiArray:

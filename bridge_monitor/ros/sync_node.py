@@ -26,13 +26,14 @@ from bridge_monitor.estimation import EstimatorConfig
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
 from bridge_monitor.passes import FRAMES, PassAssembler
 from bridge_monitor.resampling import INTERPOLATION
+from bridge_monitor.ros import estimation_params as EP
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import ERROR, OK, WARN, Diagnostics
 from bridge_monitor.ros.qos import SENSOR_DEPTH, pass_qos, sensor_qos
 from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.route_passes import RouteAssembler
 
-CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's crop beyond each bridge end [m]
+CROP_MARGIN = EstimatorConfig.integration_margin_m  # the estimator's default crop beyond each bridge end [m]
 
 
 def _template(value: str) -> str | None:
@@ -59,8 +60,9 @@ SPECS = [
     P.Spec(
         "margin",
         CROP_MARGIN,
-        "window beyond each bridge end [m]; >= 1 m, the estimator's own crop (margin / speed: the MAC latency)",
-        CROP_MARGIN,
+        "window beyond each bridge end [m]; >= integration_margin_m, the estimator's own crop (margin / speed: "
+        "the MAC latency)",
+        0.0,
         100.0,
         read_only=True,
     ),
@@ -120,6 +122,9 @@ SPECS = [
            check=_template),
     P.Spec("base_frame", FRAMES["child"], "odometry child_frame_id of vehicle {i}", read_only=True, check=_template),
     P.qos_spec(),
+    # The estimator's parameters (one shared block, config/estimation.yaml): the same values decide where the
+    # estimator crops and which exit tail it fits, so the window ends where the estimator needs it to.
+    *EP.specs(used=EP.CROP_FIELDS),
 ]
 
 WATCHDOG_PERIOD = 0.1  # s of wall time
@@ -152,6 +157,7 @@ class SyncNode(Node):
             run_id=secrets.token_hex(8),  # this start's run: (run_id, sequence) names a pass across restarts
             max_rate=v["max_rate"],
             max_window=v["max_window"],
+            estimator_config=EP.config(v),
         )
         self.run_id = self.asm.run_id
         P.guard(self, SPECS, self._apply)
@@ -173,7 +179,8 @@ class SyncNode(Node):
         self.create_timer(v["diagnostics_period"], self._report, clock=steady)
         self.get_logger().info(
             f"assembling crossings of {self.asm.vehicle_count} vehicles over {_bridges_text(self.asm)} "
-            f"(margin {self.asm.margin} m, qos {v['qos']}, run {self.run_id})"
+            f"(margin {self.asm.margin} m, qos {v['qos']}, run {self.run_id}; estimator crop "
+            f"{v['integration_margin_m']} m, knots {v['knot_spacing_s']} s, position fit {v['position_method']})"
         )
 
     def _apply(self, changes: dict) -> None:

@@ -6,6 +6,8 @@ run by bridge_monitor.studies.runner in worker processes.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from bridge_monitor.errors import InputError
@@ -67,16 +69,18 @@ def pass_case(scenario: str, overrides: list[str]) -> list[dict]:
     the singular-value order can differ from the mode order (docs/measured_facts.md); ``mac_mean`` is the
     paper's l-with-l.
     """
-    from bridge_monitor.estimation import EstimatorConfig, correlation_degree, estimate
+    from bridge_monitor.estimation import correlation_degree, estimate
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
 
-    res = simulate(load_scenario(scenario, overrides=list(overrides)))
-    d = estimate(res.pass_data, EstimatorConfig()).to_dict()
+    sc = load_scenario(scenario, overrides=list(overrides))
+    res = simulate(sc)
+    config = sc.estimator_config()  # the scenario's estimation: section (defaults without one)
+    d = estimate(res.pass_data, config).to_dict()
     row = _assessment_fields(d)
     if not row["valid"]:
         return [row]
-    best = estimate(res.pass_data, EstimatorConfig(pairing="best")).to_dict()
+    best = estimate(res.pass_data, dataclasses.replace(config, pairing="best")).to_dict()
     positions = np.asarray(d["positions_m"], dtype=float)
     n_modes = len(row["mac"])
     length = float(res.pass_data.bridge_length)
@@ -101,15 +105,16 @@ def noise_case(scenario: str, overrides: list[str], level: float, seed0: int, co
     The noise is added to the simulated sensor outputs (Step 1's input), as in the paper's Sec. 3.2.3.
     The estimator's noise-independent work (positions, window, N(t_k)^-1) is done once per pass.
     """
-    from bridge_monitor.estimation import Estimator
+    from bridge_monitor.estimation import methods
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
     from bridge_monitor.simulation.sensors import add_noise
 
     if count < 1:
         raise InputError(f"noise_case needs count >= 1, got {count}")
-    base = simulate(load_scenario(scenario, overrides=list(overrides))).pass_data
-    estimator = Estimator()
+    sc = load_scenario(scenario, overrides=list(overrides))
+    base = simulate(sc).pass_data
+    estimator = methods.create(sc.estimator_config())
     rows = []
     for seed in range(seed0, seed0 + count):
         r = _assessment_fields(estimator.run(add_noise(base, level=level, seed=seed)).to_dict())
@@ -125,14 +130,15 @@ def detection_case(scenario: str | dict, overrides: list[str], method: str, seed
     Rows keep the estimated mode shapes, so that the analysis can compare them with a baseline learned
     from other (healthy) passes after the fact: Step 4's shapes do not depend on the baseline.
     """
-    from bridge_monitor.estimation import EstimatorConfig, methods
+    from bridge_monitor.estimation import methods
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
 
     if count < 1:
         raise InputError(f"detection_case needs count >= 1, got {count}")
-    res = simulate(load_scenario(scenario, overrides=list(overrides)))
-    estimator = methods.create(EstimatorConfig(method=method))
+    sc = load_scenario(scenario, overrides=list(overrides))
+    res = simulate(sc)
+    estimator = methods.create(dataclasses.replace(sc.estimator_config(), method=method))
     rows = []
     for seed in range(seed0, seed0 + count):
         d = estimator.run(res.with_noise_seed(seed)).to_dict()

@@ -5,8 +5,12 @@ A method is a class with the interface of :class:`~bridge_monitor.estimation.pip
 selected by ``EstimatorConfig.method``; everything that estimates (``estimate``, ``assess``,
 ``baseline build``, the estimator node, the studies) creates it through :func:`create`.
 
-Built-in methods are named here by import path, so that importing the registry stays cheap and
-free of import cycles; other code adds one with :func:`register`::
+Built-in methods are DISCOVERED: every module of this package (``paper.py``, ``robust.py``, ...)
+declares one method as ``METHOD = Method(name, description, "module:Class")``. The modules are
+tiny and name their class by import path, so listing the methods imports no estimation code;
+the class is imported on first use. Adding a built-in method is one module here (plus its
+implementation, its test file and its docs section); nothing else is edited. Other code adds a
+method with :func:`register`::
 
     from bridge_monitor.estimation import methods
     methods.register("toy", ToyEstimator, "the paper with another Step 4 normalisation")
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import pkgutil
 from dataclasses import dataclass
 
 from bridge_monitor.errors import InputError
@@ -41,12 +46,29 @@ class Method:
         return self.target
 
 
-_REGISTRY: dict[str, Method] = {
-    "paper": Method("paper", "the paper's Steps 1-4 as published (pointwise N(t_k)^-1, Eqs. 1-30)",
-                    "bridge_monitor.estimation.pipeline:Estimator"),
-    "robust": Method("robust", "band-passed Step 2 and a smooth, regularised Step 3 (docs/robust.md)",
-                     "bridge_monitor.estimation.robust.method:RobustEstimator"),
-}
+#: The method listed first (and the default of ``EstimatorConfig.method``).
+FIRST = "paper"
+_REGISTRY: dict[str, Method] = {}
+_discovered = False
+
+
+def _discover() -> None:
+    """The built-in methods: one ``METHOD`` per module of this package, ``paper`` first, then by module name."""
+    global _discovered
+    if _discovered:
+        return
+    _discovered = True
+    found = []
+    for info in pkgutil.iter_modules(__path__):
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        method = getattr(module, "METHOD", None)
+        if not isinstance(method, Method):
+            raise InputError(f"{__name__}.{info.name}: a method module must declare METHOD = Method(...)")
+        found.append(method)
+    found.sort(key=lambda m: (m.name != FIRST, m.name))
+    registered = dict(_REGISTRY)  # none: register() discovers first
+    _REGISTRY.clear()
+    _REGISTRY.update({m.name: m for m in found} | registered)
 
 
 PLUGINS_ENV = "BRIDGE_MONITOR_METHOD_PLUGINS"
@@ -55,6 +77,7 @@ _plugins_loaded = False
 
 def _load_plugins() -> None:
     global _plugins_loaded
+    _discover()
     if _plugins_loaded:
         return
     _plugins_loaded = True
@@ -69,11 +92,12 @@ def register(name: str, cls, description: str = "") -> None:
     """Add (or replace) a method; ``name`` must be a plain identifier, as it is a CLI and node value."""
     if not name.isidentifier():
         raise ValueError(f"method name must be an identifier, got {name!r}")
+    _discover()
     _REGISTRY[name] = Method(name, description, cls)
 
 
 def names() -> tuple[str, ...]:
-    """Registered method names, in registration order (``paper`` first)."""
+    """Registered method names: ``paper`` first, the other built-ins, then the registered ones."""
     _load_plugins()
     return tuple(_REGISTRY)
 
@@ -94,7 +118,7 @@ def get(name: str) -> Method:
 
 def create(config=None, baseline=None):
     """An estimator of the configured method (``paper`` when config is None)."""
-    from .pipeline import EstimatorConfig
+    from ..config import EstimatorConfig
 
     config = config or EstimatorConfig()
     return get(config.method).load()(config, baseline)

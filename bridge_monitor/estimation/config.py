@@ -1,0 +1,154 @@
+"""The estimator configuration: one schema (:data:`SCHEMA`) for its fields, checks, scenario keys and node parameters.
+
+Every field of :class:`EstimatorConfig` is declared once as a :class:`~bridge_monitor.config_schema.Key`
+(type, default, unit, range or choices, description). The dataclass takes its defaults from the
+keys and its checks from :func:`~bridge_monitor.config_schema.coerce`; the scenario's
+``estimation.<field>`` keys (``scenario.py``), the CLI's ``--estimation KEY=VALUE`` and the
+estimator and sync nodes' parameters (``ros/estimation_params.py``) are generated from the same
+keys. A new field is one line in :data:`SCHEMA` plus its annotated field in the dataclass.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from bridge_monitor.config_schema import Key, Refused, coerce, suggestion
+from bridge_monitor.errors import InputError
+from bridge_monitor.pass_data import STANDARD_GRAVITY
+
+from .assessment import DEFAULT_THRESHOLD
+from .step2_roughness_cancellation import DRIFT_MODELS
+from .synchronisation import POSITION_METHODS
+
+
+def _method_names() -> tuple[str, ...]:
+    from . import methods
+
+    return methods.names()
+
+
+#: One key per field, in field order. Node parameters take the field name unless ``param`` says otherwise.
+SCHEMA: tuple[Key, ...] = (
+    Key("gravity", float, STANDARD_GRAVITY, "m/s^2", "gravity removed from the specific force (Step 1)", 0, 100),
+    Key("integration_margin_m", float, 1.0, "m", "crop beyond each bridge end (the sync node's window must "
+        "cover it)", 0, 100, low_inclusive=True),
+    Key("fixed_point_count", int, None, "-", "fixed points n_fix (automatic: vehicle count - 1, the "
+        "paper's n_fix = n_mov; the quarter points for 4 vehicles)", 1, 63, low_inclusive=True, optional=True,
+        param="fixed_points", none_as=0),
+    Key("dummy_ends", bool, True, "-", "add the supports as dummy fixed points with zero mode shape (Step 3)"),
+    Key("pairing", str, "index", "-", "pair estimated and baseline modes by index or by best MAC",
+        choices=("index", "best")),
+    Key("drift_model", str, "vehicle_clocks", "-", "Step 2 drift removal (Eq. 7): per-vehicle clock "
+        "offsets or the leader's line", choices=DRIFT_MODELS),
+    Key("threshold", float, DEFAULT_THRESHOLD, "-", "mean MAC at or above this is 'consistent' (a learned "
+        "baseline brings its own)", 0, 1,
+        low_inclusive=True),
+    Key("knot_spacing_s", float, 0.1, "s", "knot spacing of the position fit to the tire counts", 0, 60),
+    Key("position_method", str, "auto", "-", "position fit: auto (lsq, feasible when the counts need it), "
+        "lsq or feasible (set-membership)", choices=POSITION_METHODS),
+    Key("min_window_samples", int, 20, "-", "fewest samples in the window t_a..t_b", 3, 10**9,
+        low_inclusive=True),
+    Key("method", str, "paper", "-", "estimation method (estimation/methods/)", choices=_method_names),
+    Key("laser_min_range", float, 0.0, "m", "laser ranges at or below this are missing samples", 0, 1000,
+        low_inclusive=True),
+    Key("laser_max_range", float, 5.0, "m", "laser ranges at or above this are missing samples", 0, 1000),
+    Key("accel_range", float, math.inf, "m/s^2", "accelerometer full scale: samples at +-this are clipped, "
+        "missing (inf: off)", 0, math.inf, allow_inf=True),
+    Key("max_gap_s", float, 0.0025, "s", "longest run of missing samples that is interpolated "
+        "(docs/estimation.md, 'Missing samples')", 0, 60, low_inclusive=True),
+)
+KEYS: dict[str, Key] = {k.path: k for k in SCHEMA}
+
+
+def _field(name: str) -> Any:
+    return field(default=KEYS[name].default, metadata={"key": KEYS[name]})
+
+
+def refusal(name: str, why: str) -> InputError:
+    """The one-line error ``estimation config: KEY why``."""
+    if why.startswith("expected "):
+        why = "must be " + why.removeprefix("expected ")
+    return InputError(f"estimation config: {name} {why}")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Estimator settings (SI), declared in :data:`SCHEMA`. fixed_point_count None means n_ve - 1 (the
+    paper's n_fix = n_mov). Values are checked and typed on construction (ints given for floats become
+    floats); a bad one raises InputError ``estimation config: KEY ...``."""
+
+    gravity: float = _field("gravity")
+    integration_margin_m: float = _field("integration_margin_m")
+    fixed_point_count: int | None = _field("fixed_point_count")
+    dummy_ends: bool = _field("dummy_ends")
+    pairing: str = _field("pairing")
+    drift_model: str = _field("drift_model")
+    threshold: float = _field("threshold")
+    knot_spacing_s: float = _field("knot_spacing_s")
+    position_method: str = _field("position_method")
+    min_window_samples: int = _field("min_window_samples")
+    method: str = _field("method")
+    # missing samples (missing_samples.py): out-of-band laser ranges, clipped accelerometer samples
+    laser_min_range: float = _field("laser_min_range")
+    laser_max_range: float = _field("laser_max_range")
+    accel_range: float = _field("accel_range")
+    max_gap_s: float = _field("max_gap_s")
+
+    def __post_init__(self):
+        for key in SCHEMA:
+            if key.path == "method":
+                continue
+            try:
+                object.__setattr__(self, key.path, coerce(key, getattr(self, key.path)))
+            except Refused as exc:
+                raise refusal(key.path, str(exc)) from None
+        if not isinstance(self.method, str):
+            raise refusal("method", f"must be a method name, got {self.method!r}")
+        from . import methods
+
+        methods.get(self.method)  # InputError naming the known methods
+        if not self.laser_min_range < self.laser_max_range:
+            raise refusal("laser_min_range", f"must satisfy 0 <= laser_min_range < laser_max_range, got "
+                          f"{self.laser_min_range!r} and {self.laser_max_range!r}")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping | None) -> EstimatorConfig:
+        """From a plain mapping (e.g. parsed JSON or YAML); unknown keys are an error naming the close one."""
+        values = dict(values or {})
+        unknown = sorted(set(values) - set(KEYS))
+        if unknown:
+            raise InputError(f"estimation config: unknown key {unknown[0]!r}{suggestion(unknown[0], KEYS)} "
+                             f"(known: {', '.join(sorted(KEYS))})")
+        return cls(**values)
+
+    def changed(self) -> dict[str, Any]:
+        """The fields that differ from their defaults (what a scenario's ``estimation:`` section holds)."""
+        return {k.path: getattr(self, k.path) for k in SCHEMA if getattr(self, k.path) != k.default}
+
+
+#: Node parameter name -> key (``fixed_points`` is ``fixed_point_count``, 0 standing for None).
+PARAMETERS: dict[str, Key] = {k.param_name: k for k in SCHEMA}
+
+
+def to_parameters(config: EstimatorConfig) -> dict[str, Any]:
+    """The node parameters of a config (None as the key's ``none_as``), by parameter name."""
+    out = {}
+    for key in SCHEMA:
+        value = getattr(config, key.path)
+        out[key.param_name] = key.none_as if value is None else value
+    return out
+
+
+def from_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The config fields of node parameters (a subset is fine); an unknown name is an InputError naming the
+    close one."""
+    out = {}
+    for name, value in values.items():
+        key = PARAMETERS.get(name)
+        if key is None:
+            raise InputError(f"unknown estimation parameter {name!r}{suggestion(name, PARAMETERS)}")
+        out[key.path] = None if key.optional and value == key.none_as else value
+    return out

@@ -1,0 +1,26 @@
+# The estimator's settings: ONE block for the estimator node AND the sync node (docs/ros.md, "Estimation
+# parameters"). The sync node cuts each vehicle's window where the estimator crops and fits
+# (integration_margin_m, knot_spacing_s, position_method), so both must get the same values: give this file to both.
+#   ros2 run bridge_monitor sync      --ros-args --params-file config/bridge_monitor.yaml --params-file config/estimation.yaml
+#   ros2 run bridge_monitor estimator --ros-args --params-file config/bridge_monitor.yaml --params-file config/estimation.yaml
+# The launch file passes it to both. Offline, 'bridge-monitor assess --estimation-file config/estimation.yaml'
+# reads the same file, so live and offline estimate alike. "/**" is right here because only these two nodes get
+# the file (the simulator and the dashboard would refuse these names). Generated from the schema in
+# bridge_monitor/estimation/config.py, whose defaults these are; test/ros/test_estimation_params.py keeps them equal.
+/**:
+  ros__parameters:
+    gravity: 9.80665              # gravity removed from the specific force (Step 1) [m/s^2], (0, 100]
+    integration_margin_m: 1.0     # crop beyond each bridge end [m], [0, 100]; the sync node's margin must be >= it
+    fixed_points: 0               # 0 = vehicle count - 1 (quarter points for 4 vehicles); else 1..63
+    dummy_ends: true              # supports as dummy fixed points with zero mode shape
+    pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
+    drift_model: vehicle_clocks   # Step 2 drift removal (Eq. 7): vehicle_clocks | leader_line
+    threshold: 0.985              # mean MAC below this: state "deviates" (a learned baseline brings its own)
+    knot_spacing_s: 0.1           # knot spacing of the position fit to the tire counts [s], (0, 60]
+    position_method: auto         # position fit: auto | lsq | feasible (set-membership)
+    min_window_samples: 20        # fewest samples in the window t_a..t_b, >= 3
+    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)
+    laser_min_range: 0.0          # laser ranges at or below this are missing samples [m]
+    laser_max_range: 5.0          # laser ranges at or above this are missing samples [m]
+    accel_range: .inf             # accelerometer full scale [m/s^2]: samples at +-this are clipped; .inf = off
+    max_gap_s: 0.0025             # longest run of missing samples that is interpolated [s]

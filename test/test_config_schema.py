@@ -1,0 +1,136 @@
+"""The one typed configuration: the shared Key schema, the estimator config generated from it, the
+scenario's estimation: section and --set, with YAML 1.2 values and one-line errors naming the key."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+import yaml
+
+from bridge_monitor.config_schema import Key, Refused, coerce
+from bridge_monitor.errors import InputError, ScenarioError
+from bridge_monitor.estimation import EstimatorConfig
+from bridge_monitor.estimation.config import KEYS, SCHEMA, from_parameters, to_parameters
+from bridge_monitor.scenario import ESTIMATION_BY_PATH, load_scenario, parse_override
+
+
+def test_every_field_is_declared_once_with_its_default():
+    fields = dataclasses.fields(EstimatorConfig)
+    assert [f.name for f in fields] == [k.path for k in SCHEMA]
+    for f in fields:
+        assert f.default == KEYS[f.name].default and f.metadata["key"] is KEYS[f.name]
+    # today's defaults, kept
+    c = EstimatorConfig()
+    assert (c.integration_margin_m, c.fixed_point_count, c.pairing, c.threshold, c.knot_spacing_s, c.method) == (
+        1.0, None, "index", 0.985, 0.1, "paper")
+    assert c.accel_range == math.inf and c.max_gap_s == 0.0025 and c.min_window_samples == 20
+
+
+@pytest.mark.parametrize(("field", "value", "words"), [
+    ("threshold", 1.5, "must be <= 1"),
+    ("knot_spacing_s", 0.0, "must be > 0 s"),
+    ("integration_margin_m", -0.1, "must be >= 0 m"),
+    ("fixed_point_count", 0, "must be >= 1"),
+    ("fixed_point_count", True, "must be a number"),
+    ("dummy_ends", 1, "must be true or false"),
+    ("pairing", "nearest", "must be one of index, best"),
+    ("drift_model", "x", "must be one of vehicle_clocks, leader_line"),
+    ("position_method", "spline", "must be one of auto, lsq, feasible"),
+    ("min_window_samples", 2, "must be >= 3"),
+    ("min_window_samples", 20.5, "must be a whole number"),
+    ("gravity", float("nan"), "must be a finite number"),
+    ("accel_range", -1.0, "must be > 0"),
+])
+def test_bad_values_name_the_key_in_one_line(field, value, words):
+    with pytest.raises(InputError, match=f"^estimation config: {field} {words}") as info:
+        EstimatorConfig(**{field: value})
+    assert "\n" not in str(info.value)
+
+
+def test_values_are_typed_and_infinity_is_off():
+    c = EstimatorConfig(integration_margin_m=2, fixed_point_count=2.0, accel_range=math.inf)
+    assert type(c.integration_margin_m) is float and c.fixed_point_count == 2 and type(c.fixed_point_count) is int
+    assert c.changed() == {"integration_margin_m": 2.0, "fixed_point_count": 2}
+
+
+def test_unknown_key_suggests_the_close_one():
+    with pytest.raises(InputError, match=r"unknown key 'knot_spacing' \(did you mean 'knot_spacing_s'\?\)"):
+        EstimatorConfig.from_mapping({"knot_spacing": 0.2})
+
+
+def test_key_checks_ranges_and_choices():
+    k = Key("a.b", float, 1.0, "m", "x", 0, 10, high_exclusive=True)
+    assert coerce(k, 3) == 3.0 and type(coerce(k, 3)) is float
+    for bad, why in ((0, "> 0 m"), (10, "< 10 m"), ("1", "expected a number"), (True, "expected a number")):
+        with pytest.raises(Refused, match=why):
+            coerce(k, bad)
+    assert Key("c", str, "x", "-", "", choices=lambda: ("x", "y")).choice_list() == ("x", "y")
+    assert Key("n", int, None, "-", "", 1, 5, low_inclusive=True, optional=True).range_text() == "[1, 5], null: auto"
+
+
+def test_node_parameters_round_trip_with_zero_for_automatic():
+    c = EstimatorConfig(fixed_point_count=3, knot_spacing_s=0.2)
+    params = to_parameters(c)
+    assert params["fixed_points"] == 3 and "fixed_point_count" not in params
+    assert EstimatorConfig(**from_parameters(params)) == c
+    assert from_parameters({"fixed_points": 0}) == {"fixed_point_count": None}
+    with pytest.raises(InputError, match=r"'fixed_point' \(did you mean 'fixed_points'\?\)"):
+        from_parameters({"fixed_point": 1})
+
+
+# -- the scenario's estimation: section ------------------------------------------------------------------
+
+def test_scenario_estimation_section_gives_the_config():
+    sc = load_scenario("intact", ["estimation.knot_spacing_s=0.2", "estimation.fixed_point_count=2"])
+    assert sc.estimator_config() == EstimatorConfig(knot_spacing_s=0.2, fixed_point_count=2)
+    assert sc["estimation.knot_spacing_s"] == 0.2 and sc["estimation.pairing"] == "index"
+    assert load_scenario("intact").estimator_config() == EstimatorConfig()
+    assert set(ESTIMATION_BY_PATH) == {f"estimation.{k.path}" for k in SCHEMA}
+
+
+def test_a_file_section_is_read(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("convoy:\n  speed: 12\nestimation:\n  integration_margin_m: 2\n  method: robust\n")
+    sc = load_scenario(f)
+    assert sc.estimator_config() == EstimatorConfig(integration_margin_m=2.0, method="robust")
+    assert "estimation:\n  integration_margin_m: 2.0\n  method: robust\n" in sc.to_yaml()
+
+
+def test_without_the_section_the_scenario_is_what_it_was():
+    """Bags embed to_yaml: no section (or only default values) gives the same tree and text."""
+    plain = load_scenario("intact")
+    same = load_scenario("intact", ["estimation.threshold=0.985", "estimation.fixed_point_count=null"])
+    assert "estimation" not in plain.to_dict() and same == plain and same.to_yaml() == plain.to_yaml()
+    assert "estimation" not in yaml.safe_load(plain.to_yaml())
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("estimation.knot_spacing=0.2", "estimation.knot_spacing: unknown key (did you mean 'estimation.knot_spacing_s'?)"),
+    ("estimation.threshold=2", "estimation.threshold: must be <= 1, got 2"),
+    ("estimation.dummy_ends=yes", "estimation.dummy_ends: expected true or false, got 'yes'"),
+    ("estimation.dummy_ends=on", "estimation.dummy_ends: expected true or false, got 'on'"),
+    ("estimation.pairing=best_mac", "estimation.pairing: must be one of index, best, got 'best_mac'"),
+    ("estimation.laser_min_range=6", "laser_min_range must satisfy 0 <= laser_min_range < laser_max_range"),
+])
+def test_bad_estimation_keys_are_one_line(override, message):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("intact", [override])
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_yaml_12_values():
+    """3.0e10, 1e2 and .5 are floats; yes/no/on are strings (refused for booleans)."""
+    assert parse_override("estimation.gravity=1e2") == ("estimation.gravity", 100.0)
+    assert parse_override("estimation.knot_spacing_s=.5") == ("estimation.knot_spacing_s", 0.5)
+    assert parse_override("bridge.flexural_rigidity=3.0e10") == ("bridge.flexural_rigidity", 3.0e10)
+    assert parse_override("estimation.accel_range=inf") == ("estimation.accel_range", math.inf)
+    assert load_scenario("intact", ["estimation.knot_spacing_s=.5"]).estimator_config().knot_spacing_s == 0.5
+    for word in ("yes", "no", "on", "off"):
+        assert parse_override(f"estimation.dummy_ends={word}")[1] == word
+
+
+def test_set_needs_key_equals_value():
+    with pytest.raises(ScenarioError, match=r"--set 'estimation.knot_spacing_s': expected KEY=VALUE"):
+        parse_override("estimation.knot_spacing_s")
