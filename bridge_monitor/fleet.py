@@ -118,10 +118,12 @@ def _estimators(spec: FleetSpec) -> dict:
 
 
 def _read(path: str, spec: FleetSpec):
+    from bridge_monitor.estimation import EstimatorConfig
     from bridge_monitor.rosbag_io import BagError, read_bag_passes
 
     res = read_bag_passes(path, spec.vehicles, route=spec.route, topic_map=dict(spec.topic_map) or None,
-                          frames=dict(spec.frames) or None)
+                          frames=dict(spec.frames) or None,
+                          estimator_config=EstimatorConfig(**dict(spec.estimation), method=spec.method))
     if not res.passes:
         why = res.refused[0].reason if res.refused else "no vehicle crossed the bridge"
         raise BagError(f"{path}: no complete pass ({why})")

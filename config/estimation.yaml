@@ -20,7 +20,7 @@
     position_method: auto         # position fit: auto | lsq | feasible (set-membership)
     min_window_samples: 20        # fewest samples in the window t_a..t_b, >= 3
     method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)
-    laser_min_range: 0.0          # laser ranges at or below this are missing samples [m]
-    laser_max_range: 5.0          # laser ranges at or above this are missing samples [m]
-    accel_range: .inf             # accelerometer full scale [m/s^2]: samples at +-this are clipped; .inf = off
+    laser_min_range: 0.0          # laser ranges below this are missing samples [m]
+    laser_max_range: 5.0          # laser ranges above this are missing samples [m]
+    accel_range: .inf             # accelerometer full scale [m/s^2]: samples with |f| >= it are clipped; .inf = off
     max_gap_s: 0.0025             # longest run of missing samples that is interpolated [s]

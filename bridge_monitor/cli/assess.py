@@ -111,7 +111,7 @@ def _check_fresh(sc, n: int, baseline) -> None:
               "fresh healthy passes (set sensors.noise_seed)")
 
 
-def _passes(args, baseline):
+def _passes(args, baseline, config=None):
     """(passes iterable, count)."""
     if args.simulate and args.bags:
         raise BridgeMonitorError("give either --simulate or BAG paths, not both")
@@ -126,7 +126,7 @@ def _passes(args, baseline):
         return _numbered(simulated_passes(simulate(sc), n)), n
     if not args.bags:
         raise BridgeMonitorError("nothing to assess: give --simulate or one or more BAG paths")
-    passes = bag_passes(args.bags)
+    passes = bag_passes(args.bags, config)
     return passes, len(passes)
 
 
@@ -306,7 +306,7 @@ def run(args) -> int:
     key, keyring = signing_key(args), keyring_from_args(args)
     threshold, source = _threshold(args, baseline)
     config = estimation_config(args, args.method, _pairing(args, baseline), threshold)
-    passes, n = _passes(args, baseline)
+    passes, n = _passes(args, baseline, config)
     lengths, crossings = [], []
     checked = _checked(noting_crossings(passes, crossings, args.bridge_id), baseline, config.method, lengths)
     results = estimate_all(methods.create(config, baseline), checked, n)

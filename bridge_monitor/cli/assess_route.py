@@ -105,7 +105,8 @@ def parse_frames(items) -> dict[str, str]:
 def _bag_group(path, route, est: dict, args, topic_map, frames, keyring) -> dict:
     from bridge_monitor.rosbag_io import read_bag_passes
 
-    res = read_bag_passes(path, args.vehicles, route=route, topic_map=topic_map, frames=frames)
+    res = read_bag_passes(path, args.vehicles, route=route, topic_map=topic_map, frames=frames,
+                          estimator_config=estimation_config(args, args.method, "index"))
     bag = str(path)
     if res.stopped:
         _warn(f"{bag}: bag damaged, read what was readable: {res.stopped}")

@@ -65,13 +65,15 @@ def simulated_passes(result, n: int):
         yield dataclasses.replace(result.pass_data if k == 0 else result.with_noise_seed(seed + k), sequence=k)
 
 
-def bag_passes(paths) -> list:
-    """Every complete pass of the bags; refused crossings are warned about on stderr."""
+def bag_passes(paths, config=None) -> list:
+    """Every complete pass of the bags, cut as the sync node with the estimator's ``config`` (None: defaults)
+    would; refused crossings are warned about on stderr."""
     from bridge_monitor.rosbag_io import read_passes
 
     passes = []
     for path in paths:
-        passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr)))
+        passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr),
+                                  estimator_config=config))
     return passes
 
 
@@ -97,7 +99,7 @@ def _bag_sources(paths) -> list[dict]:
     return out
 
 
-def _inputs(args):
+def _inputs(args, config=None):
     """(passes iterable, count, description dict) for --simulate or BAGs."""
     if args.simulate == bool(args.bags):
         raise BridgeMonitorError("give either --simulate --passes N or BAG paths")
@@ -112,7 +114,7 @@ def _inputs(args):
         return simulated_passes(result, n), n, info, sc["bridge.length"]
     if args.passes is not None:
         raise BridgeMonitorError("--passes is for --simulate; bags give their recorded passes")
-    passes = bag_passes(args.bags)
+    passes = bag_passes(args.bags, config)
     lengths = {p.bridge_length for p in passes}
     if len(lengths) > 1:
         raise BridgeMonitorError(f"the bags' passes are over bridges of different lengths: {sorted(lengths)} m")
@@ -128,7 +130,7 @@ def run(args) -> int:
         raise BridgeMonitorError("baseline build learns the threshold: do not give --estimation threshold")
     args.pairing = args.pairing or "index"
     config = estimation_config(args, args.method, args.pairing)
-    passes, n, info, length = _inputs(args)
+    passes, n, info, length = _inputs(args, config)
     results = estimate_all(methods.create(config), passes, n, "healthy passes")
     bad = [a for a in results if not a.valid]
     for a in bad[:5]:

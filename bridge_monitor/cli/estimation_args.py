@@ -48,7 +48,8 @@ def _parse(text: str) -> tuple[str, object]:
     name, raw = (part.strip() for part in text.split("=", 1))
     name = name.removeprefix("estimation.")
     if name not in KEYS:
-        raise InputError(f"--estimation {text!r}: unknown estimator setting {name!r}{suggestion(name, KEYS)} "
+        hint = suggestion(name, KEYS) or (" (scenario keys go to --set)" if "." in name else "")
+        raise InputError(f"--estimation {text!r}: unknown estimator setting {name!r}{hint} "
                          f"(known: {', '.join(KEYS)})")
     value = yaml_load(raw, f"--estimation {name}") if raw else ""
     if KEYS[name].kind is float and value in ("inf", "+inf"):

@@ -33,8 +33,8 @@ def _method_names() -> tuple[str, ...]:
 #: One key per field, in field order. Node parameters take the field name unless ``param`` says otherwise.
 SCHEMA: tuple[Key, ...] = (
     Key("gravity", float, STANDARD_GRAVITY, "m/s^2", "gravity removed from the specific force (Step 1)", 0, 100),
-    Key("integration_margin_m", float, 1.0, "m", "crop beyond each bridge end (the sync node's window must "
-        "cover it)", 0, 100, low_inclusive=True),
+    Key("integration_margin_m", float, 1.0, "m", "crop beyond each bridge end, also the off-bridge drift-fit "
+        "zone (Eq. 7); the sync node's margin must be >= it", 0, 100, low_inclusive=True),
     Key("fixed_point_count", int, None, "-", "fixed points n_fix (automatic: vehicle count - 1, the "
         "paper's n_fix = n_mov; the quarter points for 4 vehicles)", 1, 63, low_inclusive=True, optional=True,
         param="fixed_points", none_as=0),
@@ -47,17 +47,18 @@ SCHEMA: tuple[Key, ...] = (
         "baseline brings its own)", 0, 1,
         low_inclusive=True),
     Key("knot_spacing_s", float, 0.1, "s", "knot spacing of the position fit to the tire counts", 0, 60),
-    Key("position_method", str, "auto", "-", "position fit: auto (lsq, feasible when the counts need it), "
-        "lsq or feasible (set-membership)", choices=POSITION_METHODS),
+    Key("position_method", str, "auto", "-", "position fit to the tire counts: lsq, feasible (set "
+        "membership) or auto (set membership for dithering counts >= 10 um that least squares does not "
+        "fit)", choices=POSITION_METHODS),
     Key("min_window_samples", int, 20, "-", "fewest samples in the window t_a..t_b", 3, 10**9,
         low_inclusive=True),
     Key("method", str, "paper", "-", "estimation method (estimation/methods/)", choices=_method_names),
-    Key("laser_min_range", float, 0.0, "m", "laser ranges at or below this are missing samples", 0, 1000,
+    Key("laser_min_range", float, 0.0, "m", "laser ranges below this are missing samples", 0, 1000,
         low_inclusive=True),
-    Key("laser_max_range", float, 5.0, "m", "laser ranges at or above this are missing samples", 0, 1000),
-    Key("accel_range", float, math.inf, "m/s^2", "accelerometer full scale: samples at +-this are clipped, "
-        "missing (inf: off)", 0, math.inf, allow_inf=True),
-    Key("max_gap_s", float, 0.0025, "s", "longest run of missing samples that is interpolated "
+    Key("laser_max_range", float, 5.0, "m", "laser ranges above this are missing samples", 0, 1000),
+    Key("accel_range", float, math.inf, "m/s^2", "accelerometer full scale: samples with |f| >= this are "
+        "clipped, missing (inf: off)", 0, math.inf, allow_inf=True),
+    Key("max_gap_s", float, 0.0025, "s", "longest time without a measurement a fill may bridge "
         "(docs/estimation.md, 'Missing samples')", 0, 60, low_inclusive=True),
 )
 KEYS: dict[str, Key] = {k.path: k for k in SCHEMA}

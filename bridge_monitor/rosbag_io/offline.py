@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+from bridge_monitor.estimation.config import EstimatorConfig
 from bridge_monitor.pass_data import PassData
 from bridge_monitor.passes import PassAssembler, PassOutcome
 from bridge_monitor.rosbag_io import writer as w
@@ -48,6 +49,8 @@ def bag_geometry(bag: Bag, bridge_start: float | None = None, bridge_length: flo
         raise BagError(f"{bag.path}: bridge geometry start {bs!r} m, length {bl!r} m is not finite with a length > 0")
     return bs, bl
 
+_DEFAULT_MARGIN = EstimatorConfig.integration_margin_m  # PassAssembler's (= the sync node's) default margin [m]
+
 
 def read_bag_passes(
     path,
@@ -60,19 +63,25 @@ def read_bag_passes(
     route: Route | None = None,
     topic_map: dict | None = None,
     frames: dict | None = None,
+    estimator_config=None,
 ) -> BagPasses:
     """Every crossing in the bag at ``path``; refused ones carry the PassAssembler's reason.
 
     ``margin`` and ``timeout`` default to the PassAssembler's (= the sync node's) defaults. With a
     ``route``, every crossing of each of its bridges (``RouteAssembler``, passes carry the bridge id)
-    and no project metadata is needed; ``topic_map`` as ``Bag.convoy``'s; ``frames`` as PassAssembler's."""
+    and no project metadata is needed; ``topic_map`` as ``Bag.convoy``'s; ``frames`` as PassAssembler's.
+    ``estimator_config`` (an EstimatorConfig, None: the defaults) decides the crop and exit tails as the sync
+    node's estimation parameters do; the margin defaults to at least its ``integration_margin_m``."""
     bag = open_bag(path)
     convoy = bag.convoy(vehicle_count, topic_map)
     meta_n = bag.custom.get(w.KEY_VEHICLES)
     if meta_n is not None and meta_n.isascii() and meta_n.isdigit() and len(meta_n) <= 6 \
             and int(meta_n) != convoy.vehicle_count:
         raise BagError(f"{bag.path}: metadata says {meta_n} vehicles, the topics have {convoy.vehicle_count}")
-    opts = {k: v for k, v in (("margin", margin), ("timeout", timeout), ("frames", frames)) if v is not None}
+    if estimator_config is not None and margin is None:
+        margin = max(estimator_config.integration_margin_m, _DEFAULT_MARGIN)
+    opts = {k: v for k, v in (("margin", margin), ("timeout", timeout), ("frames", frames),
+                              ("estimator_config", estimator_config)) if v is not None}
     if route is not None:
         asm = RouteAssembler(convoy.vehicle_count, route, **opts)
     else:
@@ -98,13 +107,14 @@ def read_bag_passes(
     return out
 
 
-def read_passes(path, vehicle_count: int | None = None, warn: Callable[[str], None] | None = None) -> list[PassData]:
+def read_passes(path, vehicle_count: int | None = None, warn: Callable[[str], None] | None = None,
+                estimator_config=None) -> list[PassData]:
     """Complete passes of a bag, front-to-back vehicles, as the sync node would publish them.
 
     Refused crossings and storage damage are reported through ``warn`` (one line each);
     a bag without any complete pass raises BagError with the first reason.
     """
-    res = read_bag_passes(path, vehicle_count)
+    res = read_bag_passes(path, vehicle_count, estimator_config=estimator_config)
     if warn is not None:
         if res.stopped:
             warn(f"{path}: bag damaged, read what was readable: {res.stopped}")

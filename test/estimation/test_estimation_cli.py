@@ -67,7 +67,7 @@ def test_estimation_file_forms(tmp_path, clean_pass):
 
 @pytest.mark.parametrize(("argv", "words"), [
     (["--estimation", "knot_spacing_s", "0.2"], "--estimation 'knot_spacing_s': expected KEY=VALUE"),
-    (["--estimation", "convoy.speed=12"], "--estimation 'convoy.speed=12': unknown estimator setting"),
+    (["--estimation", "convoy.speed=12"], "unknown estimator setting 'convoy.speed' (scenario keys go to --set)"),
     (["--estimation", "knot_spacing=0.2"], "(did you mean 'knot_spacing_s'?)"),
     (["--estimation", "dummy_ends=yes"], "--estimation dummy_ends: expected true or false, got 'yes'"),
     (["--estimation", "threshold=3.0e10"], "--estimation threshold: must be <= 1, got 30000000000.0"),
@@ -107,3 +107,24 @@ def test_baseline_build_records_the_settings(tmp_path):
 def test_help_lists_the_flags():
     code, out, _ = _run("assess", "--help")
     assert code == 0 and "--estimation KEY=VALUE" in out and "--estimation-file" in out and "knot_spacing_s" in out
+
+
+def test_bag_passes_are_cut_for_the_given_settings():
+    """assess BAG: the passes are assembled as a sync node given the same settings would cut them, so a
+    crop of 2 m and the set-membership fit (whose exit tail the default settings leave out) give the full
+    simulated record's result (to the bag's own 1e-11, as the golden MACs), not the default cut's."""
+    from bridge_monitor.rosbag_io import open_bag, read_bag_passes
+    from bridge_monitor.rosbag_io.writer import KEY_SCENARIO
+    from bridge_monitor.scenario import load_scenario, yaml_load
+    from bridge_monitor.simulation import simulate
+
+    bag = ROOT / "bags" / "intact"
+    full = simulate(load_scenario(yaml_load(open_bag(bag).custom[KEY_SCENARIO], "bag"))).pass_data
+    config = EstimatorConfig(integration_margin_m=2.0, knot_spacing_s=0.2, position_method="feasible")
+    code, out, err = _run("assess", str(bag), "--json", "--estimation", "integration_margin_m=2",
+                          "--estimation", "knot_spacing_s=0.2", "--estimation", "position_method=feasible")
+    assert code == 0, err
+    want = estimate(full, config).mac_mean
+    assert abs(json.loads(out)["mac_mean"] - want) <= 1e-10
+    default_cut = read_bag_passes(bag).passes[0]
+    assert abs(estimate(default_cut, config).mac_mean - want) > 1e-7  # what the bag gave before
