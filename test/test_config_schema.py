@@ -106,18 +106,28 @@ def test_without_the_section_the_scenario_is_what_it_was():
     assert "estimation" not in yaml.safe_load(plain.to_yaml())
 
 
-@pytest.mark.parametrize(("override", "message"), [
-    ("estimation.knot_spacing=0.2", "estimation.knot_spacing: unknown key (did you mean 'estimation.knot_spacing_s'?)"),
-    ("estimation.threshold=2", "estimation.threshold: must be <= 1, got 2"),
-    ("estimation.dummy_ends=yes", "estimation.dummy_ends: expected true or false, got 'yes'"),
-    ("estimation.dummy_ends=on", "estimation.dummy_ends: expected true or false, got 'on'"),
-    ("estimation.pairing=best_mac", "estimation.pairing: must be one of index, best, got 'best_mac'"),
-    ("estimation.laser_min_range=6", "laser_min_range must satisfy 0 <= laser_min_range < laser_max_range"),
-])
-def test_bad_estimation_keys_are_one_line(override, message):
-    with pytest.raises(ScenarioError) as info:
+BAD_SECTION = {
+    "estimation.knot_spacing=0.2": "estimation.knot_spacing: unknown key (did you mean 'estimation.knot_spacing_s'?)",
+    "estimation.threshold=2": "estimation.threshold: must be <= 1, got 2",
+    "estimation.dummy_ends=yes": "estimation.dummy_ends: expected true or false, got 'yes'",
+    "estimation.dummy_ends=on": "estimation.dummy_ends: expected true or false, got 'on'",
+    "estimation.pairing=best_mac": "estimation.pairing: must be one of index, best, got 'best_mac'",
+    "estimation.laser_min_range=6": "laser_min_range must satisfy 0 <= laser_min_range < laser_max_range",
+}
+
+
+def _refusal(override: str) -> str:
+    try:
         load_scenario("intact", [override])
-    assert message in str(info.value) and "\n" not in str(info.value)
+    except ScenarioError as exc:
+        return str(exc)
+    raise AssertionError(f"{override} was accepted")
+
+
+def test_bad_estimation_keys_are_one_line():
+    for override, message in BAD_SECTION.items():
+        text = _refusal(override)
+        assert message in text and "\n" not in text, (override, text)
 
 
 def test_yaml_12_values():

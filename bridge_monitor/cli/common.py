@@ -8,13 +8,20 @@ import json
 from bridge_monitor.scenario import NAMED_SCENARIOS, Scenario, load_scenario
 
 
-class _SetAction(argparse.Action):
-    """``--set KEY=VALUE``; ``--set KEY VALUE`` is refused here, before argparse's "unrecognized arguments"."""
+def key_value_action(flag: str, example: str) -> type[argparse.Action]:
+    """A repeatable ``FLAG KEY=VALUE`` option; ``FLAG KEY VALUE`` is refused with one line naming the flag and
+    the form, before argparse's "unrecognized arguments" (or VALUE taken for a positional)."""
 
-    def __call__(self, parser, namespace, value, option_string=None):
-        if "=" not in value:
-            parser.exit(2, f"bridge-monitor: error: --set {value!r}: expected KEY=VALUE, e.g. --set convoy.speed=12\n")
-        getattr(namespace, self.dest).append(value)
+    class KeyValue(argparse.Action):
+        def __call__(self, parser, namespace, value, option_string=None):
+            if "=" not in value:
+                parser.exit(2, f"bridge-monitor: error: {flag} {value!r}: expected KEY=VALUE, e.g. {example}\n")
+            getattr(namespace, self.dest).append(value)
+
+    return KeyValue
+
+
+_SetAction = key_value_action("--set", "--set convoy.speed=12")
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:

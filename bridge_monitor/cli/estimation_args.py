@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from bridge_monitor.cli.common import key_value_action
 from bridge_monitor.config_schema import Refused, coerce, suggestion
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation.config import KEYS, EstimatorConfig, from_parameters
@@ -22,13 +23,7 @@ FLAGGED = ("method", "pairing", "threshold")
 EXAMPLE = "--estimation knot_spacing_s=0.2"
 
 
-class _EstimationAction(argparse.Action):
-    """``--estimation KEY=VALUE``; ``--estimation KEY VALUE`` is refused here, naming the flag and the form."""
-
-    def __call__(self, parser, namespace, value, option_string=None):
-        if "=" not in value:
-            parser.exit(2, f"bridge-monitor: error: --estimation {value!r}: expected KEY=VALUE, e.g. {EXAMPLE}\n")
-        getattr(namespace, self.dest).append(value)
+_EstimationAction = key_value_action("--estimation", EXAMPLE)
 
 
 def add_estimation_arguments(parser: argparse.ArgumentParser) -> None:

@@ -5,11 +5,12 @@ Every field of :class:`EstimatorConfig` is declared once as a :class:`~bridge_mo
 keys and its checks from :func:`~bridge_monitor.config_schema.coerce`; the scenario's
 ``estimation.<field>`` keys (``scenario.py``), the CLI's ``--estimation KEY=VALUE`` and the
 estimator and sync nodes' parameters (``ros/estimation_params.py``) are generated from the same
-keys. A new field is one line in :data:`SCHEMA` plus its annotated field in the dataclass.
+keys. A new field is one annotated field in the dataclass whose default is ``_field(Key(...))``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -30,42 +31,9 @@ def _method_names() -> tuple[str, ...]:
     return methods.names()
 
 
-#: One key per field, in field order. Node parameters take the field name unless ``param`` says otherwise.
-SCHEMA: tuple[Key, ...] = (
-    Key("gravity", float, STANDARD_GRAVITY, "m/s^2", "gravity removed from the specific force (Step 1)", 0, 100),
-    Key("integration_margin_m", float, 1.0, "m", "crop beyond each bridge end, also the off-bridge drift-fit "
-        "zone (Eq. 7); the sync node's margin must be >= it", 0, 100, low_inclusive=True),
-    Key("fixed_point_count", int, None, "-", "fixed points n_fix (automatic: vehicle count - 1, the "
-        "paper's n_fix = n_mov; the quarter points for 4 vehicles)", 1, 63, low_inclusive=True, optional=True,
-        param="fixed_points", none_as=0),
-    Key("dummy_ends", bool, True, "-", "add the supports as dummy fixed points with zero mode shape (Step 3)"),
-    Key("pairing", str, "index", "-", "pair estimated and baseline modes by index or by best MAC",
-        choices=("index", "best")),
-    Key("drift_model", str, "vehicle_clocks", "-", "Step 2 drift removal (Eq. 7): per-vehicle clock "
-        "offsets or the leader's line", choices=DRIFT_MODELS),
-    Key("threshold", float, DEFAULT_THRESHOLD, "-", "mean MAC at or above this is 'consistent' (a learned "
-        "baseline brings its own)", 0, 1,
-        low_inclusive=True),
-    Key("knot_spacing_s", float, 0.1, "s", "knot spacing of the position fit to the tire counts", 0, 60),
-    Key("position_method", str, "auto", "-", "position fit to the tire counts: lsq, feasible (set "
-        "membership) or auto (set membership for dithering counts >= 10 um that least squares does not "
-        "fit)", choices=POSITION_METHODS),
-    Key("min_window_samples", int, 20, "-", "fewest samples in the window t_a..t_b", 3, 10**9,
-        low_inclusive=True),
-    Key("method", str, "paper", "-", "estimation method (estimation/methods/)", choices=_method_names),
-    Key("laser_min_range", float, 0.0, "m", "laser ranges below this are missing samples", 0, 1000,
-        low_inclusive=True),
-    Key("laser_max_range", float, 5.0, "m", "laser ranges above this are missing samples", 0, 1000),
-    Key("accel_range", float, math.inf, "m/s^2", "accelerometer full scale: samples with |f| >= this are "
-        "clipped, missing (inf: off)", 0, math.inf, allow_inf=True),
-    Key("max_gap_s", float, 0.0025, "s", "longest time without a measurement a fill may bridge "
-        "(docs/estimation.md, 'Missing samples')", 0, 60, low_inclusive=True),
-)
-KEYS: dict[str, Key] = {k.path: k for k in SCHEMA}
-
-
-def _field(name: str) -> Any:
-    return field(default=KEYS[name].default, metadata={"key": KEYS[name]})
+def _field(key: Key) -> Any:
+    """A dataclass field declared by its key: the default, and the key as the field's metadata."""
+    return field(default=key.default, metadata={"key": key})
 
 
 def refusal(name: str, why: str) -> InputError:
@@ -77,26 +45,55 @@ def refusal(name: str, why: str) -> InputError:
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """Estimator settings (SI), declared in :data:`SCHEMA`. fixed_point_count None means n_ve - 1 (the
-    paper's n_fix = n_mov). Values are checked and typed on construction (ints given for floats become
-    floats); a bad one raises InputError ``estimation config: KEY ...``."""
+    """Estimator settings (SI), each field declared by its :class:`Key` (:data:`SCHEMA`). fixed_point_count
+    None means n_ve - 1 (the paper's n_fix = n_mov). Values are checked and typed on construction (ints
+    given for floats become floats); a bad one raises InputError ``estimation config: KEY ...``."""
 
-    gravity: float = _field("gravity")
-    integration_margin_m: float = _field("integration_margin_m")
-    fixed_point_count: int | None = _field("fixed_point_count")
-    dummy_ends: bool = _field("dummy_ends")
-    pairing: str = _field("pairing")
-    drift_model: str = _field("drift_model")
-    threshold: float = _field("threshold")
-    knot_spacing_s: float = _field("knot_spacing_s")
-    position_method: str = _field("position_method")
-    min_window_samples: int = _field("min_window_samples")
-    method: str = _field("method")
+    # Step 1 and the crop
+    gravity: float = _field(Key(
+        "gravity", float, STANDARD_GRAVITY, "m/s^2", "gravity removed from the specific force (Step 1)", 0, 100))
+    integration_margin_m: float = _field(Key(
+        "integration_margin_m", float, 1.0, "m", "crop beyond each bridge end, also the off-bridge drift-fit zone "
+        "(Eq. 7); the sync node's margin must be >= it", 0, 100, low_inclusive=True))
+    # Steps 2-4 (Eqs. 6-30)
+    fixed_point_count: int | None = _field(Key(
+        "fixed_point_count", int, None, "-", "fixed points n_fix (automatic: vehicle count - 1, the paper's "
+        "n_fix = n_mov; the quarter points for 4 vehicles)", 1, 63, low_inclusive=True, optional=True,
+        param="fixed_points", none_as=0))
+    dummy_ends: bool = _field(Key(
+        "dummy_ends", bool, True, "-", "add the supports as dummy fixed points with zero mode shape (Step 3)"))
+    pairing: str = _field(Key(
+        "pairing", str, "index", "-", "pair estimated and baseline modes by index or by best MAC",
+        choices=("index", "best")))
+    drift_model: str = _field(Key(
+        "drift_model", str, "vehicle_clocks", "-", "Step 2 drift removal (Eq. 7): per-vehicle clock offsets "
+        "or the leader's line", choices=DRIFT_MODELS))
+    threshold: float = _field(Key(
+        "threshold", float, DEFAULT_THRESHOLD, "-", "mean MAC at or above this is 'consistent' (a learned "
+        "baseline brings its own)", 0, 1, low_inclusive=True))
+    # positions from the tire counts (synchronisation.py), the window, the method
+    knot_spacing_s: float = _field(Key(
+        "knot_spacing_s", float, 0.1, "s", "knot spacing of the position fit to the tire counts", 0, 60))
+    position_method: str = _field(Key(
+        "position_method", str, "auto", "-", "position fit to the tire counts: lsq, feasible (set membership) "
+        "or auto (set membership for dithering counts >= 10 um that least squares does not fit)",
+        choices=POSITION_METHODS))
+    min_window_samples: int = _field(Key(
+        "min_window_samples", int, 20, "-", "fewest samples in the window t_a..t_b", 3, 10**9, low_inclusive=True))
+    method: str = _field(Key(
+        "method", str, "paper", "-", "estimation method (estimation/methods/)", choices=_method_names))
     # missing samples (missing_samples.py): out-of-band laser ranges, clipped accelerometer samples
-    laser_min_range: float = _field("laser_min_range")
-    laser_max_range: float = _field("laser_max_range")
-    accel_range: float = _field("accel_range")
-    max_gap_s: float = _field("max_gap_s")
+    laser_min_range: float = _field(Key(
+        "laser_min_range", float, 0.0, "m", "laser ranges below this are missing samples", 0, 1000,
+        low_inclusive=True))
+    laser_max_range: float = _field(Key(
+        "laser_max_range", float, 5.0, "m", "laser ranges above this are missing samples", 0, 1000))
+    accel_range: float = _field(Key(
+        "accel_range", float, math.inf, "m/s^2", "accelerometer full scale: samples with |f| >= this are "
+        "clipped, missing (inf: off)", 0, math.inf, allow_inf=True))
+    max_gap_s: float = _field(Key(
+        "max_gap_s", float, 0.0025, "s", "longest time without a measurement a fill may bridge "
+        "(docs/estimation.md, 'Missing samples')", 0, 60, low_inclusive=True))
 
     def __post_init__(self):
         for key in SCHEMA:
@@ -129,6 +126,11 @@ class EstimatorConfig:
         """The fields that differ from their defaults (what a scenario's ``estimation:`` section holds)."""
         return {k.path: getattr(self, k.path) for k in SCHEMA if getattr(self, k.path) != k.default}
 
+
+#: One key per field, in field order (the dataclass above declares them). Node parameters take the field name
+#: unless ``param`` says otherwise.
+SCHEMA: tuple[Key, ...] = tuple(f.metadata["key"] for f in dataclasses.fields(EstimatorConfig))
+KEYS: dict[str, Key] = {k.path: k for k in SCHEMA}
 
 #: Node parameter name -> key (``fixed_points`` is ``fixed_point_count``, 0 standing for None).
 PARAMETERS: dict[str, Key] = {k.param_name: k for k in SCHEMA}
