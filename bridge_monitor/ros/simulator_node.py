@@ -63,7 +63,7 @@ TOPICS = """  pub vehicle_<i>/imu (sensor_msgs/Imu), vehicle_<i>/laser (sensor_m
 _TYPES = {messages.IMU_TYPE: Imu, messages.RANGE_TYPE: Range, messages.ODOM_TYPE: Odometry}
 
 
-def _load(names: str, overrides):
+def _load(names: str, overrides, notes: list | None = None):
     from bridge_monitor.scenario import load_scenario
     from bridge_monitor.simulation import simulate
 
@@ -73,6 +73,11 @@ def _load(names: str, overrides):
     runs, shapes = [], []
     for name in items:
         sc = load_scenario(name, overrides=list(overrides or []))
+        changed = sc.estimator_config().changed()
+        if changed and notes is not None:  # the nodes do not see it: say so rather than estimate otherwise
+            given = ", ".join(f"{k}={v}" for k, v in changed.items())
+            notes.append(f"scenario {sc.name}: its estimation: section ({given}) is not published; give the "
+                         "sync and estimator nodes the same parameters (config/estimation.yaml)")
         res = simulate(sc)
         runs.append((sc.name, res.pass_data, emulate(res)))
         pd = res.pass_data
@@ -91,8 +96,9 @@ class SimulatorNode(Node):
     def __init__(self):
         super().__init__("simulator")
         self.values = P.declare(self, SPECS)
+        notes: list[str] = []
         try:
-            self.runs = _load(self.values["scenario"], self.values["set"])
+            self.runs = _load(self.values["scenario"], self.values["set"], notes)
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         P.guard(self, SPECS, self._apply)
@@ -111,6 +117,8 @@ class SimulatorNode(Node):
             messages.seconds_to_ns(pd.vehicles[0].stamps[1:2])[0] - messages.seconds_to_ns(pd.vehicles[0].stamps[:1])[0]
         )
         names = ", ".join(n for n, _, _ in self.runs)
+        for note in notes:
+            self.get_logger().warning(note)
         self.get_logger().info(
             f"simulated {names}: {pd.vehicle_count} vehicles, bridge [{pd.bridge_start}, "
             f"{pd.bridge_end}] m; rate_factor {self.pacer.rate}, passes {self.values['passes']}"
