@@ -15,8 +15,10 @@ import numpy as np
 
 from bridge_monitor import __version__
 from bridge_monitor.cli.common import add_scenario_arguments, print_json, scenario_from_args
+from bridge_monitor.cli.estimation_args import add_estimation_arguments, resolve
+from bridge_monitor.cli.estimation_args import config as estimation_config
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import EstimatorConfig, learn_baseline, methods, save_learned_baseline
+from bridge_monitor.estimation import learn_baseline, methods, save_learned_baseline
 
 #: A progress bar is drawn (on a terminal) from this many passes on.
 PROGRESS_FROM = 20
@@ -33,9 +35,10 @@ def register(sub) -> None:
     b.add_argument("--out", required=True, metavar="FILE.json", help="where to write the baseline")
     b.add_argument("--false-alarm", type=float, default=0.05, metavar="RATE",
                    help="false-alarm rate of the per-pass threshold (default 0.05)")
-    b.add_argument("--method", choices=methods.names(), default="paper",
+    b.add_argument("--method", choices=methods.names(), default=None,
                    help="estimation method (default paper): " + ", ".join(methods.names()))
-    b.add_argument("--pairing", choices=("index", "best"), default="index", help="mode pairing (default index)")
+    b.add_argument("--pairing", choices=("index", "best"), default=None, help="mode pairing (default index)")
+    add_estimation_arguments(b)
     b.add_argument("--json", action="store_true", help="print what was stored as JSON")
     b.set_defaults(func=run)
 
@@ -62,13 +65,15 @@ def simulated_passes(result, n: int):
         yield dataclasses.replace(result.pass_data if k == 0 else result.with_noise_seed(seed + k), sequence=k)
 
 
-def bag_passes(paths) -> list:
-    """Every complete pass of the bags; refused crossings are warned about on stderr."""
+def bag_passes(paths, config=None) -> list:
+    """Every complete pass of the bags, cut as the sync node with the estimator's ``config`` (None: defaults)
+    would; refused crossings are warned about on stderr."""
     from bridge_monitor.rosbag_io import read_passes
 
     passes = []
     for path in paths:
-        passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr)))
+        passes.extend(read_passes(path, warn=lambda msg: print(f"bridge-monitor: warning: {msg}", file=sys.stderr),
+                                  estimator_config=config))
     return passes
 
 
@@ -94,7 +99,7 @@ def _bag_sources(paths) -> list[dict]:
     return out
 
 
-def _inputs(args):
+def _inputs(args, config=None):
     """(passes iterable, count, description dict) for --simulate or BAGs."""
     if args.simulate == bool(args.bags):
         raise BridgeMonitorError("give either --simulate --passes N or BAG paths")
@@ -109,7 +114,7 @@ def _inputs(args):
         return simulated_passes(result, n), n, info, sc["bridge.length"]
     if args.passes is not None:
         raise BridgeMonitorError("--passes is for --simulate; bags give their recorded passes")
-    passes = bag_passes(args.bags)
+    passes = bag_passes(args.bags, config)
     lengths = {p.bridge_length for p in passes}
     if len(lengths) > 1:
         raise BridgeMonitorError(f"the bags' passes are over bridges of different lengths: {sorted(lengths)} m")
@@ -120,8 +125,12 @@ def run(args) -> int:
     if not 0.0 < args.false_alarm < 1.0:
         raise BridgeMonitorError(f"--false-alarm must lie in (0, 1), got {args.false_alarm}")
     t0 = time.perf_counter()
-    config = EstimatorConfig(method=args.method, pairing=args.pairing)
-    passes, n, info, length = _inputs(args)
+    resolve(args, scenario_from_args(args) if args.simulate else None)  # every estimator setting given
+    if args.threshold is not None:
+        raise BridgeMonitorError("baseline build learns the threshold: do not give --estimation threshold")
+    args.pairing = args.pairing or "index"
+    config = estimation_config(args, args.method, args.pairing)
+    passes, n, info, length = _inputs(args, config)
     results = estimate_all(methods.create(config), passes, n, "healthy passes")
     bad = [a for a in results if not a.valid]
     for a in bad[:5]:

@@ -39,7 +39,7 @@ from .step4_mode_shapes import correlation_degree, generalised_coordinates, mac_
 from .synchronisation import crop_slice, crossing_time, fit_crop, position_spline
 
 if TYPE_CHECKING:
-    from .pipeline import EstimatorConfig
+    from .config import EstimatorConfig
 
 SIGNALS = ("stamps", "specific_force", "laser_range", "distance")
 

@@ -33,7 +33,8 @@ from bridge_monitor.pass_data import PassData
 from .. import stages
 from ..assessment import Assessment
 from ..baseline import Baseline
-from ..pipeline import Estimator, EstimatorConfig, PreparedPass
+from ..config import EstimatorConfig
+from ..pipeline import Estimator, PreparedPass
 from ..stages import ConversionPlan, DifferencePlan, Differences, FixedPointResponses, ForcedDisplacements, Unassessable
 from ..step4_mode_shapes import correlation_degree, generalised_coordinates
 from .alignment import align_convoy
