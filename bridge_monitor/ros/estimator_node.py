@@ -21,7 +21,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from bridge_monitor import alarm_message, pass_message, record_message, safe_files, signing
 from bridge_monitor.errors import BridgeMonitorError
-from bridge_monitor.estimation import Assessment, EstimatorConfig, estimate
+from bridge_monitor.estimation import EstimatorConfig, estimate
 from bridge_monitor.history.alarm import ALARM_WINDOW
 from bridge_monitor.record import DEFAULT_BRIDGE_ID, build_record, crossing
 from bridge_monitor.ros import estimation_params as EP
@@ -239,18 +239,12 @@ class EstimatorNode(Node):
             self._refuse_message(str(exc))
             return
         bridge = pd.bridge_id or self.values["bridge_id"]
-        judge, why = self.judges.judge(bridge)
-        baseline = judge.baseline if judge is not None else None
+        judge, _ = self.judges.judge(bridge)
         config = self.configs[None if self.judges.route is None else bridge] if judge is not None else self.config
-        if why is None and baseline is not None:
-            why = baseline.incompatibility(pd.bridge_length, config.method)
-        try:
-            a = None if why else estimate(pd, config, baseline)
-            if a is not None and a.valid:
-                why = self.judges.modes_problem(judge, bridge, len(a.mac))
-            if why:
-                a = Assessment.invalid(why, sequence=pd.sequence, vehicles=pd.vehicle_count,
-                                       threshold=config.threshold, method=config.method)
+        baseline = judge.baseline if judge is not None else None
+        try:  # the same judgement as assess --route and the fleet (route_baselines.BridgeBaselines.assess)
+            _, a = self.judges.assess(pd, bridge, config.method, config.threshold,
+                                      lambda p, j: estimate(p, config, j.baseline))
         except Exception as exc:  # a bug must not let one (latched) message kill every estimator started
             self._refuse_message(f"pass {pd.sequence}: internal error {type(exc).__name__}: {exc}")
             return
