@@ -17,6 +17,7 @@ from bridge_monitor.cli import assess as A
 from bridge_monitor.cli.common import print_json
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import load_baseline
+from bridge_monitor.record import bridge_name
 from bridge_monitor.signing import sign
 
 #: Options that make no sense over many bags.
@@ -182,7 +183,7 @@ def _print_bag(path: str, r, run: _Run) -> None:
     n = len(r.records)
     print(f"bag {path}: {n} pass{'' if n == 1 else 'es'}")
     for b in _bridge_ids(run.spec, r):
-        print(f"  bridge {b}")
+        print(f"  {bridge_name(b)}")
         for x in (x for x in r.records if x.bridge_id == b):
             print(f"    {_record_line(x)}")
         for x in (x for x in r.refused if x.bridge_id == b):

@@ -8,7 +8,7 @@ from datetime import datetime, timezone
 from bridge_monitor.cli.common import add_verify_key_argument, keyring_from_args, print_json
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.history.alarm import ALARM_WINDOW, MAX_WINDOW
-from bridge_monitor.record import DEFAULT_BRIDGE_ID, stamp_text
+from bridge_monitor.record import bridge_name, stamp_text
 
 
 def register(sub) -> None:
@@ -116,17 +116,12 @@ def run(args) -> int:
         mine = [(r, s) for r, s in zip(rs, states, strict=True) if keep(r)]
         flagged = sum(s == NOT_COUNTED for s in states)
         extra = f"; {flagged} not verified, not counted" if flagged else ""
-        print(f"{_bridge_name(bridge)}: {len(mine)} records, alarm {last} ({len(rs)} passes in the database{extra})")
+        print(f"{bridge_name(bridge)}: {len(mine)} records, alarm {last} ({len(rs)} passes in the database{extra})")
         for r, s in mine:
             print("  " + _line(r, s, checked[id(r)]))
     if not groups:
         print(f"history {args.file}: no records")
     return 0
-
-
-def _bridge_name(bridge: str) -> str:
-    """``bridge b1``; the default id (a bridge without a route or bridge_id) as ``the bridge (id 'bridge')``."""
-    return f"the bridge (id {bridge!r})" if bridge == DEFAULT_BRIDGE_ID else f"bridge {bridge}"
 
 
 def _json(groups, keep, logged, checked) -> dict:

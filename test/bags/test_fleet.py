@@ -141,6 +141,7 @@ def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
     assert code == 2 and "1 of 5 bags failed" in err
     assert f"bag {paths[0]}: skipped (its records are in {store})" in out
     assert "5 bags: 2 assessed, 2 skipped (stored before), 1 failed; 2 passes" in out
+    assert "  the bridge (id 'bridge')\n" in out and "bridge bridge" not in out  # bags without a route
     code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", *opts])
     doc = json.loads(out)
     assert code == 2  # the cut bag is tried again and fails again
