@@ -128,3 +128,17 @@ def test_bag_passes_are_cut_for_the_given_settings():
     assert abs(json.loads(out)["mac_mean"] - want) <= 1e-10
     default_cut = read_bag_passes(bag).passes[0]
     assert abs(estimate(default_cut, config).mac_mean - want) > 1e-7  # what the bag gave before
+
+
+def test_fleet_spec_carries_the_settings():
+    """assess --jobs: the workers' estimators get the settings, and the resume key names them (only when given,
+    so the keys of earlier runs stay valid)."""
+    from bridge_monitor import fleet
+
+    bridges = (fleet.BridgeSetup(None, None, 0.985),)
+    plain = fleet.FleetSpec("paper", bridges)
+    given = fleet.FleetSpec("paper", bridges, estimation=(("knot_spacing_s", 0.2),))
+    assert plain.settings_key() != given.settings_key()
+    assert plain.settings_key() == fleet.FleetSpec("paper", bridges, estimation=()).settings_key()
+    (estimator,) = fleet._estimators(given).values()
+    assert estimator.config == EstimatorConfig(knot_spacing_s=0.2)
