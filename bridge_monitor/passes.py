@@ -97,6 +97,9 @@ class State(IntEnum):
 _APPROACH, _ON, _DONE, _SKIP, _TAIL = State  # module names for the per-row comparisons
 _NS = 1_000_000_000
 _PENDING_GAPS = 16  # stamp gaps waiting for the rows of their vehicle (beyond: judged at once)
+_BEFORE = -(2**62)  # crossing_ns of a stream's first crossing (it began before the stream)
+_NEVER = -(2**63)  # prev_crossing_ns before a vehicle's second crossing
+_OLDER, _SAME, _NEWER = -1, 0, 1  # a vehicle's crossing against the last pass's (_crossing_of)
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
 
 
@@ -204,8 +207,9 @@ class _Window:
 
 
 class _Vehicle:
-    __slots__ = ("align", "backlog", "ch", "deferring", "done_seq", "end_ns", "frames", "index", "last_ns",
-                 "pending_gaps", "pre", "prev_dist", "row_ns", "state", "stats", "tail_len", "win")
+    __slots__ = ("align", "backlog", "ch", "crossing_ns", "deferring", "done_seq", "end_ns", "frames", "index",
+                 "joined", "last_ns", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist", "reached", "row_ns",
+                 "state", "stats", "tail_len", "win")
 
     def __init__(self, index: int, frames: dict[str, str], align: Aligner):
         self.index = index
@@ -225,9 +229,14 @@ class _Vehicle:
         self.stats = VehicleStats()
         self.win = _Window()
         self.frames = {k: f.format(i=index) for k, f in frames.items()}
+        self.reset()
 
     def reset(self) -> None:
         """A new stream: forget the crossing in progress."""
+        self.crossing_ns = _BEFORE  # stamp [ns] of the route restart that began its crossing
+        self.prev_crossing_ns = _NEVER  # the same for its crossing before
+        self.reached = False  # a row at or past its window's start since its crossing began
+        self.joined = None  # distance [m] of its first row when its stream began past the window's start
         self.state = _APPROACH
         self.prev_dist = None
         self.last_ns = self.row_ns = None
@@ -343,6 +352,7 @@ class PassAssembler:
         self.passes_dropped = 0
         self._open = False
         self._open_ns = 0
+        self._crossing: tuple[int, _Vehicle] | None = None  # the last pass's (crossing_ns, opener)
         self._wall = wall_clock
         self._open_wall = 0
         self._wall_prev = wall_clock() if wall_clock is not None else 0
@@ -509,7 +519,7 @@ class PassAssembler:
         ch.gaps.clear()
         v.align.reset(kind)
         v.reset()
-        self._now = self._checked = None
+        self._now = self._checked = self._crossing = None
 
     def _accept(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> None:
         st = v.stats
@@ -608,6 +618,7 @@ class PassAssembler:
             self._judge_gap(v, *pending.pop(0))
 
     def _row(self, v: _Vehicle, t: int, row: Row) -> None:
+        """One resampled row of ``v`` (stamp ``t`` [ns]): its state in the crossing, its window."""
         if v.deferring:
             self._defer(v, t, row)
             return
@@ -618,55 +629,120 @@ class PassAssembler:
         prev = v.prev_dist
         v.prev_dist = dist
         if (prev is None or dist < prev) and dist < self._lo and v.state in (_DONE, _SKIP, _APPROACH):
-            if self._open and v.done_seq == self.sequence and self._wall is None:
-                # A new crossing starts before the last one ended. Offline (topics merged by stamp) that ends
-                # it; live, a topic may lag, so the last one may still complete until this vehicle's window.
-                u = next(u for u in self.vehicles if u.done_seq != self.sequence)
-                self._fault(u, self._unfinished(u))
-            v.state = _APPROACH  # the route restarted: a new crossing
-            v.pre.clear()
-            v.pre.append((t, row))
+            self._route_restart(v, t, row)
             return
+        if dist >= self._lo:
+            v.reached = True
         jump = None
         if prev is not None:
             step = dist - prev
             if step > self.max_odom_step or step < 0:
                 v.stats.odom_jumps += 1
                 jump = f"odometry jump {step:+.3f} m ({prev:.3f} -> {dist:.3f} m) at t={_s(t)} s"
-        if v.state == _APPROACH:
-            if dist < self._lo:
-                pre = v.pre
-                pre.append((t, row))
-                while pre[0][0] < t - self._keep_ns:
-                    pre.popleft()
-            elif not v.pre and dist > self._hi:
-                return  # still past the bridge from the last crossing (a lagging topic): wait for its restart
-            elif not v.pre:  # the stream starts inside the window: no sample before it
-                v.state = _SKIP
-                self._fault(v, f"joined the crossing at {dist:.3f} m, inside the window [{self._lo:.3f}, "
-                               f"{self._hi:.3f}] m (no sample before it)")
-                return
-            else:
-                if self._open and v.done_seq == self.sequence:  # a new crossing before the last one ended
-                    if self._wall is not None:  # live: a vehicle may lag on a topic; the last crossing waits
-                        v.prev_dist = prev
-                        v.deferring = True
-                        self._defer(v, t, row)
-                        return
-                    u = next(u for u in self.vehicles if u.done_seq != self.sequence)
-                    self._fault(u, self._unfinished(u))
-                v.state = _ON
-                v.win.clear()
-                if not self._open:
-                    self._open_pass(t)
-                if v.pre:  # the sample before the window and ``extension`` s before it
-                    first = v.pre[-1][0] - self._ext_ns
-                    for tp, rp in v.pre:
-                        if tp >= first:
-                            v.win.append(tp, rp)
-                v.pre.clear()
+        if v.state == _APPROACH and not self._approach(v, t, row, prev):
+            return
         if jump is not None:
             self._event(v, jump)
+        self._window_row(v, t, row)
+        if self._undecided and v.index == 1 and self._lead_ready():
+            self._decide_tails()
+
+    def _route_restart(self, v: _Vehicle, t: int, row: Row) -> None:
+        """``v``'s odometry fell back below the window: a new crossing (once it had reached the window)."""
+        if self._open and v.done_seq == self.sequence and self._wall is None:
+            # A new crossing starts before the last one ended. Offline (topics merged by stamp) that ends
+            # it; live, a topic may lag, so the last one may still complete until this vehicle's window.
+            u = next(u for u in self.vehicles if u.done_seq != self.sequence)
+            self._fault(u, self._unfinished(u))
+        if v.reached:
+            v.prev_crossing_ns, v.crossing_ns = v.crossing_ns, t
+            v.reached = False
+            v.joined = None
+        v.state = _APPROACH  # the route restarted: a new crossing
+        v.pre.clear()
+        v.pre.append((t, row))
+
+    def _approach(self, v: _Vehicle, t: int, row: Row, prev: float | None) -> bool:
+        """A row before ``v``'s window: kept for the extension, or the window entered. False: the row is
+        not taken (``v`` joined this crossing past its window's start, or holds the next crossing back)."""
+        dist = row.distance
+        if dist < self._lo:
+            pre = v.pre
+            pre.append((t, row))
+            while pre[0][0] < t - self._keep_ns:
+                pre.popleft()
+            return True
+        if not v.pre:  # the stream starts past the window's start: no sample before it
+            if v.joined is None:
+                v.joined = dist
+            if dist > self._hi:
+                return False  # past the bridge: it takes part from its route's restart on
+            v.state = _SKIP
+            self._fault(v, self._joined_text(dist))
+            return False
+        return self._enter(v, t, row, prev)
+
+    def _joined_text(self, dist: float) -> str:
+        where = "inside" if dist <= self._hi else "beyond"
+        return (f"joined the crossing at {dist:.3f} m, {where} the window [{self._lo:.3f}, {self._hi:.3f}] m "
+                f"(no sample before it)")
+
+    def _enter(self, v: _Vehicle, t: int, row: Row, prev: float | None) -> bool:
+        """``v`` enters its window: it joins the open pass when it is in that pass's crossing, opens a new
+        one when it is in a later crossing, and skips a crossing whose pass is over."""
+        rel = self._crossing_of(v, t)
+        if rel != _NEWER and not (self._open and rel == _SAME):
+            v.state = _SKIP  # an earlier crossing (its rows lag), or one whose pass was dropped
+            return False
+        if self._open and rel == _NEWER:  # a new crossing before the last one ended
+            if self._wall is not None:  # live: a vehicle may lag on a topic; the last crossing waits
+                v.prev_dist = prev
+                v.deferring = True
+                self._defer(v, t, row)
+                return False
+            u = next(u for u in self.vehicles if u.done_seq != self.sequence)
+            self._fault(u, self._unfinished(u))
+        v.state = _ON
+        v.win.clear()
+        opened = not self._open
+        if opened:
+            self._open_pass(t, v)
+        if v.pre:  # the sample before the window and ``extension`` s before it
+            first = v.pre[-1][0] - self._ext_ns
+            for tp, rp in v.pre:
+                if tp >= first:
+                    v.win.append(tp, rp)
+        v.pre.clear()
+        if opened:
+            self._refuse_partial(v)
+        return True
+
+    def _crossing_of(self, v: _Vehicle, t: int) -> int:
+        """``v``'s crossing against the last pass opened: _OLDER (``v`` was in its window at ``t`` [ns], before
+        the pass's crossing began), _SAME or _NEWER. Crossings are told apart by their route restarts' stamps:
+        a pass's crossing is, for each vehicle, the one it is in after the opener's restart (or, in the
+        stream's first crossing, its first), until the opener restarts again."""
+        if self._crossing is None:
+            return _NEWER
+        begun, opener = self._crossing
+        c = v.crossing_ns
+        if t < begun:
+            return _OLDER
+        if v.prev_crossing_ns < begun and (opener.crossing_ns == begun or c < opener.crossing_ns):
+            return _SAME
+        return _NEWER
+
+    def _refuse_partial(self, opener: _Vehicle) -> None:
+        """A vehicle that joined the new pass's crossing past its window's start (a node started mid-crossing)
+        cannot complete it: the pass is refused at once, naming it."""
+        for u in self.vehicles:
+            if u is not opener and u.joined is not None and self._crossing_of(u, u.crossing_ns) == _SAME:
+                self._fault(u, self._joined_text(u.joined))
+                return
+
+    def _window_row(self, v: _Vehicle, t: int, row: Row) -> None:
+        """A row of ``v`` in (or past) its window: appended, the window's end and exit extension decided."""
+        dist = row.distance
         if v.state == _TAIL and t - v.end_ns > self._ext_ns and v.tail_len is None:
             self._done(v)
         elif v.state == _ON or v.state == _TAIL:
@@ -676,19 +752,21 @@ class PassAssembler:
                 return
             v.win.append(t, row)
             if v.state == _ON and dist > self._hi:
-                v.state = _TAIL
-                v.end_ns = t
-                if self.extension == 0:
-                    self._done(v)
-                elif not self._lead_ready():  # vehicle 1's rows lag: decide when they reach its crop start
-                    v.tail_len = len(v.win)
-                    self._undecided = True
-                elif not self._needs_tail(v, len(v.win)):
-                    self._done(v)
+                self._leave(v, t)
         elif v.state == _SKIP and dist > self._hi:
             v.state = _DONE
-        if self._undecided and v.index == 1 and self._lead_ready():
-            self._decide_tails()
+
+    def _leave(self, v: _Vehicle, t: int) -> None:
+        """``v``'s first row beyond its window: done, or the exit extension taken (TAIL) when needed."""
+        v.state = _TAIL
+        v.end_ns = t
+        if self.extension == 0:
+            self._done(v)
+        elif not self._lead_ready():  # vehicle 1's rows lag: decide when they reach its crop start
+            v.tail_len = len(v.win)
+            self._undecided = True
+        elif not self._needs_tail(v, len(v.win)):
+            self._done(v)
 
     def _lead_ready(self) -> bool:
         """Vehicle 1's window reaches its crop start, which sets the estimator's clock (needs_exit_extension)."""
@@ -766,7 +844,7 @@ class PassAssembler:
                 v.backlog.extend(rows[k + 1:])
                 return
 
-    def _open_pass(self, t: int) -> None:
+    def _open_pass(self, t: int, opener: _Vehicle) -> None:
         # A vehicle skipped before the window must cross in this pass; one beyond it (done, or skipped on the
         # bridge) still sends its last crossing's rows and joins at its route's restart.
         for u in self.vehicles:
@@ -776,6 +854,7 @@ class PassAssembler:
         self.sequence += 1
         self._open = True
         self._open_ns = t
+        self._crossing = (opener.crossing_ns, opener)
         if self._wall is not None:
             self._open_wall = self._active_wall()
         self._checked = t
