@@ -66,10 +66,11 @@ from bridge_monitor import messages
 from bridge_monitor.errors import InputError
 from bridge_monitor.estimation.pipeline import EstimatorConfig, crop_bounds, needs_exit_extension
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S
+from bridge_monitor.faults import CHANNELS, Channel, Found, PassFaults, VehicleStats, WallClock, bad_value, refused_text
+from bridge_monitor.faults import s as _s
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from bridge_monitor.resampling import INTERPOLATION, Aligner, Row
 
-CHANNELS = ("imu", "laser", "odom")
 #: Default frame ids ({i} = vehicle number), as the simulator publishes them (``child``: odometry child frame).
 FRAMES = {
     "imu": "vehicle_{i}/imu_link",
@@ -77,11 +78,7 @@ FRAMES = {
     "odom": messages.ROUTE_FRAME,
     "child": "vehicle_{i}/base_link",
 }
-_NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
 _EXACT_NS = 2**53  # integer ns exact in float64 below this
-_CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
-_STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
-_PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
 
 
 class State(IntEnum):
@@ -101,34 +98,6 @@ _BEFORE = -(2**62)  # crossing_ns of a stream's first crossing (it began before 
 _NEVER = -(2**63)  # prev_crossing_ns before a vehicle's second crossing
 _OLDER, _SAME, _NEWER = -1, 0, 1  # a vehicle's crossing against the last pass's (_crossing_of)
 _TOPIC_RE = re.compile(r"(?:^|/)vehicle_(\d+)/(imu|laser|odom)$")
-
-
-@dataclass
-class VehicleStats:
-    """Cumulative counters of one vehicle (all channels), as reported on /diagnostics."""
-
-    received: int = 0
-    lost: int = 0
-    late: int = 0
-    duplicate: int = 0
-    backwards: int = 0
-    nan: int = 0  # NaN or infinite values
-    odom_jumps: int = 0
-    bad_frame: int = 0
-    future: int = 0  # isolated stamps more than stamp_jump ahead of their channel: refused
-    foreign: int = 0  # isolated stamps more than stamp_jump behind (another stream on the topic)
-    restarts: int = 0  # confirmed stamp restarts of a channel (a new run, a bag loop, a clock jump back)
-    gaps: int = 0  # IMU samples not resampled: another channel's samples around them too far apart
-    overflow: int = 0  # samples dropped at the ``buffer`` bound (a channel more than ``buffer`` s behind the others)
-    flood: int = 0  # samples dropped beyond ``max_rate`` per second of stream time
-
-    def as_dict(self) -> dict[str, int]:
-        return dict(self.__dict__)
-
-    @property
-    def faulty(self) -> int:
-        """Samples counted as faulty (restarts are events, not faulty samples)."""
-        return sum(v for k, v in self.__dict__.items() if k not in ("received", "restarts"))
 
 
 @dataclass
@@ -153,25 +122,12 @@ class PassOutcome:
         return f"bridge {self.bridge_id} pass {self.sequence}" if self.bridge_id else f"pass {self.sequence}"
 
 
-class _Channel:
-    __slots__ = ("gaps", "held", "last", "period", "rate_n", "rate_sec", "wall")
-
-    def __init__(self):
-        self.last = None  # newest accepted stamp [ns]
-        self.wall = None  # wall_clock() when it arrived
-        self.period = None  # nominal period learnt from the stream [ns]
-        self.gaps: list[tuple[int, int]] = []  # recent (lo, hi) gaps, exclusive
-        self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
-        self.rate_sec = -1  # the second of stream time (newest accepted stamp // 1 s) being counted
-        self.rate_n = 0  # samples received in it
-
-
 class _Window:
     """A vehicle's rows of the crossing in progress, one list per channel (integer-ns stamps)."""
 
     __slots__ = ("dist", "laser_range", "sf", "speed", "t")
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.t: list[int] = []
         self.sf: list[float] = []
         self.laser_range: list[float] = []
@@ -211,9 +167,9 @@ class _Vehicle:
                  "joined", "last_ns", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist", "reached", "row_ns",
                  "state", "stats", "tail_len", "win")
 
-    def __init__(self, index: int, frames: dict[str, str], align: Aligner):
+    def __init__(self, index: int, frames: dict[str, str], align: Aligner) -> None:
         self.index = index
-        self.ch = {c: _Channel() for c in CHANNELS}
+        self.ch = {c: Channel() for c in CHANNELS}
         self.align = align
         self.state = _APPROACH
         self.done_seq = -1  # the pass in which this vehicle last completed its window
@@ -317,34 +273,44 @@ class PassAssembler:
         if laser_interpolation not in INTERPOLATION:
             raise InputError(f"laser_interpolation must be one of {', '.join(INTERPOLATION)}, "
                              f"got {laser_interpolation!r}")
+        _check_bounds(max_rate, max_window)
         self.vehicle_count = int(vehicle_count)
         self.bridge_start = float(bridge_start)
         self.bridge_length = float(bridge_length)
         self.bridge_id = str(bridge_id)
         self.run_id = str(run_id)  # carried by every pass (the sync node: one per start; offline: empty)
-        _check_bounds(max_rate, max_window)
-        # Bounds (None: none, offline, where the bag bounds the input): samples per channel per second of stream
-        # time, and a crossing's window in stream time; with ``buffer`` they bound every buffer in samples.
+        self._set_window(margin, extension, max_odom_step, max_window)
         self.max_rate = None if max_rate is None else float(max_rate)
-        self._max_win_ns = 2**63 if max_window is None else round(max_window * _NS)
-        self.margin = float(margin)
         self.timeout_ns = round(timeout * _NS)
+        self._jump_ns = round(stamp_jump * _NS)
+        self._gap_ns, self._buf_ns = round(max_gap * _NS), round(buffer * _NS)
+        self._wall = None if wall_clock is None else WallClock(wall_clock)
+        self.faults = PassFaults(self.timeout_ns, self._jump_ns, self._gap_ns, self._wall)
+        self.convoy_id = str(convoy_id)
+        fr = _frames(frames)
+        if self.convoy_id:  # every frame id carries the convoy's prefix
+            fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
+        self.vehicles = [_Vehicle(i, fr, Aligner(self._gap_ns, self._buf_ns, laser_interpolation))
+                         for i in range(1, self.vehicle_count + 1)]
+        self._set_state()
+
+    def _set_window(self, margin: float, extension: float, max_odom_step: float, max_window: float | None) -> None:
+        """The windowing's geometry and bounds, in m and integer ns."""
+        self.margin = float(margin)
         self.max_odom_step = float(max_odom_step)
         self.extension = float(extension)
-        self._jump_ns = round(stamp_jump * _NS)
+        # Bounds (None: none, offline, where the bag bounds the input): samples per channel per second of stream
+        # time (max_rate), and a crossing's window in stream time; with ``buffer`` they bound every buffer.
+        self._max_win_ns = 2**63 if max_window is None else round(max_window * _NS)
         # In integer ns, like the estimator's fit_slice: a row exactly ``extension`` away is in on every path.
         self._ext_ns = round(self.extension * _NS)
         self._keep_ns = self._ext_ns + _NS  # pre-window rows kept
         self._lo = self.bridge_start - self.margin
         self._hi = self.bridge_start + self.bridge_length + self.margin
-        fr = _frames(frames)
-        self.convoy_id = str(convoy_id)
-        if self.convoy_id:  # every frame id carries the convoy's prefix
-            fr = {k: f"{self.convoy_id}/{f}" for k, f in fr.items()}
-        gap_ns, buf_ns = round(max_gap * _NS), round(buffer * _NS)
-        self._gap_ns, self._buf_ns = gap_ns, buf_ns
-        self.vehicles = [_Vehicle(i, fr, Aligner(gap_ns, buf_ns, laser_interpolation))
-                         for i in range(1, self.vehicle_count + 1)]
+        self._crop_lo = crop_bounds(self.estimator_config, self.bridge_start, self.bridge_length)[0]
+
+    def _set_state(self) -> None:
+        """No pass yet."""
         self.outcomes: list[PassOutcome] = []  # appended as crossings end; see pop_outcomes()
         self.notices: list[str] = []  # stream events worth a warning (restarts); see pop_notices()
         self.sequence = 0  # crossings opened so far
@@ -352,16 +318,12 @@ class PassAssembler:
         self.passes_dropped = 0
         self._open = False
         self._open_ns = 0
-        self._crossing: tuple[int, _Vehicle] | None = None  # the last pass's (crossing_ns, opener)
-        self._wall = wall_clock
         self._open_wall = 0
-        self._wall_prev = wall_clock() if wall_clock is not None else 0
-        self._stalled = 0
-        self._now = None  # newest stamp from any vehicle
-        self._checked = None
+        self._crossing: tuple[int, _Vehicle] | None = None  # the last pass's (crossing_ns, opener)
+        self._now: int | None = None  # newest stamp from any vehicle
+        self._checked: int | None = None
         self._replaying = self._again = False
         self._undecided = False  # some vehicle's exit extension waits for vehicle 1's rows
-        self._crop_lo = crop_bounds(self.estimator_config, self.bridge_start, self.bridge_length)[0]
 
     # --- input ------------------------------------------------------------------------------
     def add_imu(self, vehicle: int, stamp_ns: int, frame_id: str, specific_force: float) -> None:
@@ -444,172 +406,115 @@ class PassAssembler:
             return
         ch = v.ch[kind]
         last = ch.last
-        if self.max_rate is not None and self._flooded(v, kind, ch, last, t):
+        if self.max_rate is not None and self._flooded(v, kind, ch, t):
             return
         if last is None or (not ch.held and -self._jump_ns <= t - last <= self._jump_ns) \
                 or self._screen(v, kind, ch, t, value, speed):
             self._accept(v, kind, ch, t, value, speed)
 
-    def _flooded(self, v: _Vehicle, kind: str, ch: _Channel, last: int | None, t: int) -> bool:
-        """More than ``max_rate`` samples received in one second of the channel's stream time (the second of the
-        last stamp within ``stamp_jump`` of the stream, so a restart or a pause moves it; other stamps count to
-        it, whatever they are): the rest
-        of that second is dropped and counted, with a notice, and the pass in progress is dropped; nothing of
-        it is kept, so memory stays bounded. Only called with a ``max_rate``."""
+    def _found(self, v: _Vehicle, found: Found) -> None:
+        v.stats.add(found)
+        self._event(v, found.text)
+
+    def _flooded(self, v: _Vehicle, kind: str, ch: Channel, t: int) -> bool:
+        """More than ``max_rate`` samples received in one second of the channel's stream time
+        (``Channel.flooded``): the rest of that second is dropped and counted, with a notice, and the pass in
+        progress is dropped; nothing of it is kept, so memory stays bounded. Only called with a ``max_rate``."""
         assert self.max_rate is not None
-        sec = t // _NS
-        if last is None or (sec != ch.rate_sec and -self._jump_ns <= t - last <= self._jump_ns):
-            if ch.rate_n > self.max_rate or (ch.period is not None and ch.period * ch.rate_n < _NS // 2):
-                ch.period = None  # learnt from a flood (shorter than the last second's rate): learnt again
-            ch.rate_sec, ch.rate_n = sec, 0
-        ch.rate_n += 1
-        if ch.rate_n <= self.max_rate:
+        if not ch.flooded(t, self._jump_ns, self.max_rate):
             return False
-        v.stats.flood += 1
         text = (f"flood on {kind}: more than max_rate {self.max_rate:g} samples in the second of stream time "
                 f"from t={_s(ch.rate_sec * _NS)} s; the rest of it is dropped")
         if ch.rate_n == int(self.max_rate) + 1:
             self.notices.append(f"vehicle_{v.index}: {text}")
-        self._event(v, text)  # drops the pass in progress (once: it is then closed)
+        self._found(v, Found("flood", text))  # drops the pass in progress (once: it is then closed)
         return True
 
-    def _screen(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> bool:
-        """True for a sample within ``stamp_jump`` of its channel's newest. A sample beyond it is held:
-        ``_CONFIRM`` consecutive such samples in order are a new stream time (a restart when backwards,
-        a pause when forwards) and are then added; a held sample followed by any other is refused."""
-        d = t - ch.last
-        j = self._jump_ns
-        held = ch.held
-        if -j <= d <= j:
-            if held:
-                self._refuse_held(v, kind, ch)
-            return True
-        if held and ((held[-1][0] > ch.last) != (d > 0) or not 0 < t - held[-1][0] <= j):
-            self._refuse_held(v, kind, ch)
-            held = ch.held
-        held.append((t, value, speed))
-        if len(held) >= _CONFIRM:
-            ch.held = []
-            if d < 0:
-                self._restart(v, kind, ch, held[0][0])
-            for x in held:
+    def _screen(self, v: _Vehicle, kind: str, ch: Channel, t: int, value, speed) -> bool:
+        """True for a sample within ``stamp_jump`` of its channel's newest (``Channel.screen``); samples held
+        beyond it are refused, or added once confirmed as a new stream time (a restart when backwards)."""
+        last = ch.last
+        assert last is not None  # only called past the channel's first sample
+        take, refused, confirmed = ch.screen(t, (value, speed), self._jump_ns)
+        for held in refused:
+            self._found(v, refused_text(kind, held[0], last))
+        if confirmed:
+            if t < last:
+                self._restart(v, kind, ch, confirmed[0][0])
+            for x in confirmed:
                 self._accept(v, kind, ch, *x)
-        return False
+        return take
 
-    def _refuse_held(self, v: _Vehicle, kind: str, ch: _Channel) -> None:
-        held, ch.held = ch.held, []
-        for t, _, _ in held:
-            if t > ch.last:
-                v.stats.future += 1
-                self._event(v, f"stamp t={_s(t)} s on {kind} is {(t - ch.last) / _NS:.3f} s ahead of the "
-                               f"stream (newest {_s(ch.last)} s): refused")
-            else:
-                v.stats.foreign += 1
-                self._event(v, f"foreign sample on {kind}: t={_s(t)} s is {(ch.last - t) / _NS:.3f} s behind "
-                               f"the stream (another stream on the topic?)")
-
-    def _restart(self, v: _Vehicle, kind: str, ch: _Channel, t: int) -> None:
+    def _restart(self, v: _Vehicle, kind: str, ch: Channel, t: int) -> None:
         v.stats.restarts += 1
         text = (f"stamps restarted on {kind}: t={_s(t)} s after {_s(ch.last)} s (a new run, a bag loop or a "
                 f"clock jump back); a new stream begins")
         self.notices.append(f"vehicle_{v.index}: {text}")
         if self._open:
             self._fault(v, text)
-        ch.last = ch.wall = ch.period = None
-        ch.gaps.clear()
+        ch.forget()
         v.align.reset(kind)
         v.reset()
         self._now = self._checked = self._crossing = None
 
-    def _accept(self, v: _Vehicle, kind: str, ch: _Channel, t: int, value, speed) -> None:
-        st = v.stats
-        last = ch.last
-        if last is not None and t <= last:
-            if t == last:
-                st.duplicate += 1
-                self._event(v, f"duplicate stamp t={_s(t)} s on {kind}")
-            elif any(lo < t < hi for lo, hi in ch.gaps):
-                st.late += 1
-                self._event(v, f"late sample t={_s(t)} s on {kind} (newest {_s(last)} s)")
-            else:
-                st.backwards += 1
-                self._event(v, f"stamp went backwards on {kind}: t={_s(t)} s after {_s(last)} s")
+    def _accept(self, v: _Vehicle, kind: str, ch: Channel, t: int, value, speed) -> None:
+        found = ch.order(t, kind)
+        if found is not None:
+            self._found(v, found)
             return
-        finite = math.isfinite(value) or (kind == "laser" and math.isinf(value))  # REP-117: +-inf = no return
-        if not (finite and (speed is None or math.isfinite(speed))):
-            st.nan += 1
-            what = "NaN" if value != value or speed != speed else "infinite"
-            self._event(v, f"{what} {_NAMES[kind]} at t={_s(t)} s")
+        found = bad_value(kind, t, value, speed)
+        if found is not None:
+            self._found(v, found)
             ch.last = t
             return
-        if last is not None:
-            d, p = t - last, ch.period
-            if p is None or d < p or d > p + (p >> 1):
-                self._check_gap(v, kind, ch, d, last, t)
+        gap = ch.gap(t)
+        if gap is not None:
+            self._check_gap(v, kind, *gap)
         ch.last = t
         if self._wall is not None:
-            w = self._wall()
-            if w - self._wall_prev > _STALL_NS:
-                self._stalled += w - self._wall_prev
-            self._wall_prev = w
-            ch.wall = w - self._stalled
+            ch.wall = self._wall.now()
         if v.last_ns is None or t > v.last_ns:
             v.last_ns = t
         newest = self._now is None or t > self._now
         if newest:
             self._now = t
-        al = v.align
-        over = al.overflow
-        ready = al.add(kind, t, value, speed)
-        if al.overflow != over:
-            st.overflow += al.overflow - over
-            self._event(v, f"{al.overflow - over} {kind} sample(s) dropped at t={_s(t)} s: its other channels "
-                           f"are more than buffer {self._buf_ns / _NS:g} s behind")
-        if ready:
-            rows, issues = al.rows()
-            for text in issues:
-                st.gaps += 1
-                self._event(v, text)
-            for tr, row in rows:
-                self._row(v, tr, row)
+        self._align(v, kind, t, value, speed)
         if newest and self._now == t:
             if self._open and (self._checked is None or t - self._checked >= 10_000_000):
                 self._checked = t
                 self._check_silence(t)
 
-    def _active_wall(self) -> int:
-        """The wall clock [ns] less the time this process received nothing at all for over _STALL_NS (a stall
-        of the process or of the whole stream is not a channel falling silent; the node's watchdog sees
-        a stream that stops)."""
-        w = self._wall()
-        if w - self._wall_prev > _STALL_NS:
-            self._stalled += w - self._wall_prev
-        self._wall_prev = w
-        return w - self._stalled
+    def _align(self, v: _Vehicle, kind: str, t: int, value, speed) -> None:
+        """Resample at the IMU stamps; the rows ready go through the windowing (``_row``)."""
+        al = v.align
+        over = al.overflow
+        ready = al.add(kind, t, value, speed)
+        if al.overflow != over:
+            self._found(v, Found("overflow", f"{al.overflow - over} {kind} sample(s) dropped at t={_s(t)} s: its "
+                                 f"other channels are more than buffer {self._buf_ns / _NS:g} s behind",
+                                 al.overflow - over))
+        if ready:
+            rows, issues = al.rows()
+            for text in issues:
+                self._found(v, Found("gaps", text))
+            for tr, row in rows:
+                self._row(v, tr, row)
 
-    def _check_gap(self, v: _Vehicle, kind: str, ch: _Channel, d: int, last: int, t: int) -> None:
-        p = ch.period
-        if p is None or d < p:
-            ch.period = p = d if p is None or d > p // 2 else p
-        if d > p + (p >> 1):
-            gap = (kind, last, t, max(1, round(d / p) - 1))
-            if v.row_ns is None or v.row_ns >= last:
-                self._judge_gap(v, *gap)
-                return
-            # The rows lag this channel (another channel of the vehicle lags): whether the gap is a pause
-            # between crossings depends on the vehicle's state at the gap, known once the rows reach it.
-            v.pending_gaps.append(gap)
-            if len(v.pending_gaps) > _PENDING_GAPS:
-                self._judge_gap(v, *v.pending_gaps.pop(0))
+    def _check_gap(self, v: _Vehicle, kind: str, last: int, t: int, n: int) -> None:
+        gap = (kind, last, t, n)
+        if v.row_ns is None or v.row_ns >= last:
+            self._judge_gap(v, *gap)
+            return
+        # The rows lag this channel (another channel of the vehicle lags): whether the gap is a pause
+        # between crossings depends on the vehicle's state at the gap, known once the rows reach it.
+        v.pending_gaps.append(gap)
+        if len(v.pending_gaps) > _PENDING_GAPS:
+            self._judge_gap(v, *v.pending_gaps.pop(0))
 
     def _judge_gap(self, v: _Vehicle, kind: str, last: int, t: int, n: int) -> None:
         if v.state in (_DONE, _SKIP) or (t - last > self.timeout_ns and v.state == _APPROACH):
             return  # a pause between crossings: nothing lost
-        v.stats.lost += n
-        ch = v.ch[kind]
-        ch.gaps.append((last, t))
-        del ch.gaps[:-16]
-        self._event(v, f"{n} {kind} sample(s) lost between t={_s(last)} s and {_s(t)} s")
+        self._found(v, v.ch[kind].lost(kind, last, t, n))
 
     def _judge_pending(self, v: _Vehicle, t: int) -> None:
         """Judge the stamp gaps that began before the row at ``t``, in the state the rows give there."""
@@ -856,57 +761,20 @@ class PassAssembler:
         self._open_ns = t
         self._crossing = (opener.crossing_ns, opener)
         if self._wall is not None:
-            self._open_wall = self._active_wall()
+            self._open_wall = self._wall.now()
         self._checked = t
 
     def _unfinished(self, v: _Vehicle) -> str:
-        """Why ``v`` has not finished the open pass: missing, silent (for how long, never negative: against
-        the newest stamp of the stream), or behind (it receives, but a lagging channel holds its rows back)."""
-        last, now = v.last_ns, self._now
-        if last is None or last < self._open_ns or now is None or last > now + self._jump_ns:
-            return f"missing from the convoy (no message since the pass began at t={_s(self._open_ns)} s)"
-        if now - last > self._gap_ns:
-            return f"fell silent (no message for {(now - last) / _NS:.3f} s after t={_s(last)} s)"
-        kind = min(CHANNELS, key=lambda k: -1 if v.ch[k].last is None else v.ch[k].last)
-        return (f"behind the convoy: its rows reach t={_s(v.row_ns)} s, its newest message t={_s(last)} s "
-                f"(its {kind} topic lags)")
-
-    def _silent_channels(self, v: _Vehicle, now: int) -> list[tuple[str, bool, int, float]]:
-        """(kind, missing, last stamp, wall silence [ns]) of the channels silent for ``timeout`` of stream
-        time (and of wall time, with a wall clock). A channel whose newest stamp is ahead of ``now`` by more
-        than a stamp jump belongs to a stream that ended (the others restarted): missing."""
-        out = []
-        for kind, ch in v.ch.items():
-            last = ch.last
-            missing = last is None or last < self._open_ns or last > now + self._jump_ns
-            if missing:
-                last = self._open_ns
-            if now - last <= self.timeout_ns:
-                continue
-            quiet = 0.0
-            if self._wall is not None:
-                quiet = self._active_wall() - (self._open_wall if missing else ch.wall)
-                if quiet <= self.timeout_ns:
-                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
-            out.append((kind, missing, last, quiet))
-        return out
+        return self.faults.unfinished(v.ch, v.last_ns, v.row_ns, self._now, self._open_ns)
 
     def _check_silence(self, now: int) -> None:
+        """Drop the open pass for the first vehicle that has not finished it and fell silent (``PassFaults``)."""
         for v in self.vehicles:
             if v.done_seq == self.sequence:
                 continue
-            silent = self._silent_channels(v, now)
-            if len(silent) == len(CHANNELS):
-                self._fault(v, self._unfinished(v))
-                return
-            # One channel silent while the vehicle's others go on: with a wall clock, only after
-            # _PARTIAL_WALL_NS of wall time too, since a flooded node can lag on one topic for a second.
-            silent = [x for x in silent if self._wall is None or x[3] > max(self.timeout_ns, _PARTIAL_WALL_NS)]
-            if silent:
-                kind, missing, last, _ = silent[0]
-                self._fault(v, f"{kind} missing (no {kind} message since the pass began at t={_s(last)} s)"
-                            if missing else f"fell silent on {kind} (no {kind} message for "
-                            f"{(now - last) / _NS:.3f} s after t={_s(last)} s)")
+            why = self.faults.silence(v.ch, now, self._open_ns, self._open_wall)
+            if why is not None:
+                self._fault(v, why or self._unfinished(v))
                 return
 
     def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str) -> None:
@@ -951,10 +819,6 @@ class PassAssembler:
         self.passes_ok += 1
         self._open = False
         self._replay()
-
-
-def _s(ns) -> str:
-    return "?" if ns is None else f"{ns / _NS:.3f}"
 
 
 def shift_stamps(pass_data: PassData, offset_ns: int, sequence: int | None = None) -> PassData:

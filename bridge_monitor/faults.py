@@ -1,0 +1,254 @@
+"""Fault detection for the PassAssembler (``passes.py``), apart from its windowing.
+
+Per channel (``Channel``): the stamp screen (a stamp more than ``stamp_jump`` from the newest is held;
+``_CONFIRM`` in order are a new stream time, a single one is refused), the rate bound (``max_rate``
+samples per second of stream time), the order of stamps (duplicate, late: inside an earlier gap,
+backwards), NaN and infinite values and stamp gaps against the period learnt from the stream. Per
+vehicle (``PassFaults``): silence (no message for ``timeout`` of stream time, and of wall time with a wall
+clock) and why a vehicle has not finished a pass (missing, silent, or behind the convoy). Each check
+returns what it found (a counter name and a text); the assembler counts it and drops the pass in
+progress when the vehicle takes part in it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+CHANNELS = ("imu", "laser", "odom")
+_NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
+_NS = 1_000_000_000
+_CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
+_STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
+_PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
+_GAPS_KEPT = 16  # recent stamp gaps per channel, for telling late samples from backwards ones
+
+def _counter(doc: str) -> Any:
+    return field(default=0, metadata={"doc": doc})
+
+
+@dataclass
+class VehicleStats:
+    """Cumulative counters of one vehicle (all channels), as reported on /diagnostics."""
+
+    received: int = _counter("messages received")
+    lost: int = _counter("samples missing from a gap in the stamps (> 1.5 periods)")
+    late: int = _counter("samples whose stamp falls in an earlier gap")
+    duplicate: int = _counter("stamps equal to the newest")
+    backwards: int = _counter("stamps before the newest, in no earlier gap")
+    nan: int = _counter("NaN or infinite values")
+    odom_jumps: int = _counter("odometry steps > max_odom_step or backwards inside the window")
+    bad_frame: int = _counter("messages on an unexpected frame_id")
+    future: int = _counter("isolated stamps more than stamp_jump ahead of their channel: refused")
+    foreign: int = _counter("isolated stamps more than stamp_jump behind (another stream on the topic)")
+    restarts: int = _counter("confirmed stamp restarts of a channel (a new run, a bag loop, a clock jump back)")
+    gaps: int = _counter("IMU samples not resampled: another channel's samples around them too far apart")
+    overflow: int = _counter("samples dropped at the buffer bound (a channel more than buffer s behind)")
+    flood: int = _counter("samples dropped beyond max_rate per second of stream time")
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+    @property
+    def faulty(self) -> int:
+        """Samples counted as faulty (restarts are events, not faulty samples)."""
+        return sum(v for k, v in self.__dict__.items() if k not in ("received", "restarts"))
+
+    def add(self, found: Found) -> None:
+        if found.counter:
+            setattr(self, found.counter, getattr(self, found.counter) + found.n)
+
+
+def s(ns) -> str:
+    """A stamp [ns] as seconds for a reason text ('?' when unknown)."""
+    return "?" if ns is None else f"{ns / _NS:.3f}"
+
+
+@dataclass
+class Found:
+    """A fault found by a check: the VehicleStats counter to add ``n`` to (or "") and the reason text."""
+
+    counter: str
+    text: str
+    n: int = 1
+
+
+class Channel:
+    """One channel's stamp state: newest stamp, learnt period, recent gaps, samples held at a stamp jump."""
+
+    __slots__ = ("gaps", "held", "last", "period", "rate_n", "rate_sec", "wall")
+
+    def __init__(self) -> None:
+        self.last = None  # newest accepted stamp [ns]
+        self.wall = None  # active wall time [ns] when it arrived
+        self.period = None  # nominal period learnt from the stream [ns]
+        self.gaps: list[tuple[int, int]] = []  # recent (lo, hi) gaps, exclusive
+        self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
+        self.rate_sec = -1  # the second of stream time (newest accepted stamp // 1 s) being counted
+        self.rate_n = 0  # samples received in it
+
+    def forget(self) -> None:
+        """A new stream on this channel (a confirmed restart)."""
+        self.last = self.wall = self.period = None
+        self.gaps.clear()
+
+    def flooded(self, t: int, jump_ns: int, max_rate: float) -> bool:
+        """Count ``t`` in its second of stream time (the second of the last stamp within ``jump_ns`` of the
+        stream, so a restart or a pause moves it; other stamps count to it): True beyond ``max_rate``."""
+        sec, last = t // _NS, self.last
+        if last is None or (sec != self.rate_sec and -jump_ns <= t - last <= jump_ns):
+            if self.rate_n > max_rate or (self.period is not None and self.period * self.rate_n < _NS // 2):
+                self.period = None  # learnt from a flood (shorter than the last second's rate): learnt again
+            self.rate_sec, self.rate_n = sec, 0
+        self.rate_n += 1
+        return self.rate_n > max_rate
+
+    def screen(self, t: int, sample: tuple, jump_ns: int) -> tuple[bool, list[tuple], list[tuple]]:
+        """(take ``t`` now, samples refused, samples confirmed as a new stream time). A sample within
+        ``jump_ns`` of the newest is taken; one beyond it is held: ``_CONFIRM`` consecutive such samples in
+        order are a new stream time (a restart when backwards, a pause when forwards); a held sample
+        followed by any other is refused. Confirmed samples are returned for the caller to add in order."""
+        d = t - self.last
+        refused: list[tuple] = []
+        if -jump_ns <= d <= jump_ns:
+            refused, self.held = self.held, []
+            return True, refused, []
+        held = self.held
+        if held and ((held[-1][0] > self.last) != (d > 0) or not 0 < t - held[-1][0] <= jump_ns):
+            refused, held = held, []
+        held.append((t, *sample))
+        self.held = held
+        if len(held) < _CONFIRM:
+            return False, refused, []
+        self.held = []
+        return False, refused, held
+
+    def order(self, t: int, kind: str) -> Found | None:
+        """A stamp not after the newest: duplicate, late (inside an earlier gap) or backwards."""
+        last = self.last
+        if last is None or t > last:
+            return None
+        if t == last:
+            return Found("duplicate", f"duplicate stamp t={s(t)} s on {kind}")
+        if any(lo < t < hi for lo, hi in self.gaps):
+            return Found("late", f"late sample t={s(t)} s on {kind} (newest {s(last)} s)")
+        return Found("backwards", f"stamp went backwards on {kind}: t={s(t)} s after {s(last)} s")
+
+    def gap(self, t: int) -> tuple[int, int, int] | None:
+        """Learn the period from the stamp step to ``t`` (after the newest); a step beyond 1.5 periods is a
+        gap: (newest stamp, ``t``, samples missing), for the caller to judge in the vehicle's state."""
+        last, p = self.last, self.period
+        if last is None:
+            return None
+        d = t - last
+        if p is not None and p <= d <= p + (p >> 1):
+            return None
+        if p is None or d < p:
+            self.period = p = d if p is None or d > p // 2 else p
+        if d > p + (p >> 1):
+            return last, t, max(1, round(d / p) - 1)
+        return None
+
+    def lost(self, kind: str, last: int, t: int, n: int) -> Found:
+        """A gap judged inside a crossing: its samples are lost (and a later stamp inside it is late)."""
+        self.gaps.append((last, t))
+        del self.gaps[:-_GAPS_KEPT]
+        return Found("lost", f"{n} {kind} sample(s) lost between t={s(last)} s and {s(t)} s", n)
+
+
+def refused_text(kind: str, t: int, last: int) -> Found:
+    """A held sample refused: ahead of the stream (future) or behind it (foreign)."""
+    if t > last:
+        return Found("future", f"stamp t={s(t)} s on {kind} is {(t - last) / _NS:.3f} s ahead of the "
+                               f"stream (newest {s(last)} s): refused")
+    return Found("foreign", f"foreign sample on {kind}: t={s(t)} s is {(last - t) / _NS:.3f} s behind "
+                            f"the stream (another stream on the topic?)")
+
+
+def bad_value(kind: str, t: int, value: float, speed: float | None) -> Found | None:
+    """NaN or infinite values (a laser's +-inf is REP-117's no return: carried as a missing sample)."""
+    finite = math.isfinite(value) or (kind == "laser" and math.isinf(value))
+    if finite and (speed is None or math.isfinite(speed)):
+        return None
+    what = "NaN" if value != value or speed != speed else "infinite"
+    return Found("nan", f"{what} {_NAMES[kind]} at t={s(t)} s")
+
+
+class WallClock:
+    """The wall clock [ns] less the time this process received nothing at all for over _STALL_NS (a stall
+    of the process or of the whole stream is not a channel falling silent; the node's watchdog sees a
+    stream that stops)."""
+
+    def __init__(self, clock: Callable[[], int]):
+        self._clock = clock
+        self._prev = clock()
+        self._stalled = 0
+
+    def now(self) -> int:
+        w = self._clock()
+        if w - self._prev > _STALL_NS:
+            self._stalled += w - self._prev
+        self._prev = w
+        return w - self._stalled
+
+
+class PassFaults:
+    """Per-vehicle silence and unfinished-pass reasons of one assembler (stamps in ns; see the module)."""
+
+    def __init__(self, timeout_ns: int, jump_ns: int, gap_ns: int, wall: WallClock | None):
+        self.timeout_ns = timeout_ns
+        self.jump_ns = jump_ns
+        self.gap_ns = gap_ns
+        self.wall = wall
+
+    def silent_channels(self, ch: dict[str, Channel], now: int, open_ns: int,
+                        open_wall: int) -> list[tuple[str, bool, int, float]]:
+        """(kind, missing, last stamp, wall silence [ns]) of the channels silent for ``timeout`` of stream
+        time (and of wall time, with a wall clock) in the pass opened at ``open_ns``. A channel whose newest
+        stamp is ahead of ``now`` by more than a stamp jump belongs to a stream that ended (the others
+        restarted): missing."""
+        out = []
+        for kind, c in ch.items():
+            last = c.last
+            missing = last is None or last < open_ns or last > now + self.jump_ns
+            if missing:
+                last = open_ns
+            if now - last <= self.timeout_ns:
+                continue
+            quiet = 0.0
+            if self.wall is not None:
+                quiet = self.wall.now() - (open_wall if missing else c.wall)
+                if quiet <= self.timeout_ns:
+                    continue  # behind in stream time, not in wall time: a lagging topic (fast replay)
+            out.append((kind, missing, last, quiet))
+        return out
+
+    def silence(self, ch: dict[str, Channel], now: int, open_ns: int, open_wall: int) -> str | None:
+        """"" when every channel is silent (the caller says why with ``unfinished``), the reason when one
+        channel is (with a wall clock only after _PARTIAL_WALL_NS of wall time too, since a flooded node can
+        lag on one topic for a second), None when none is."""
+        silent = self.silent_channels(ch, now, open_ns, open_wall)
+        if len(silent) == len(ch):
+            return ""
+        silent = [x for x in silent if self.wall is None or x[3] > max(self.timeout_ns, _PARTIAL_WALL_NS)]
+        if not silent:
+            return None
+        kind, missing, last, _ = silent[0]
+        if missing:
+            return f"{kind} missing (no {kind} message since the pass began at t={s(last)} s)"
+        return f"fell silent on {kind} (no {kind} message for {(now - last) / _NS:.3f} s after t={s(last)} s)"
+
+    def unfinished(self, ch: dict[str, Channel], last: int | None, row_ns: int | None, now: int | None,
+                   open_ns: int) -> str:
+        """Why a vehicle (newest message ``last``, newest row ``row_ns``) has not finished the pass opened
+        at ``open_ns``: missing, silent (for how long, never negative: against ``now``, the newest stamp of
+        the stream), or behind (it receives, but a lagging channel holds its rows back)."""
+        if last is None or last < open_ns or now is None or last > now + self.jump_ns:
+            return f"missing from the convoy (no message since the pass began at t={s(open_ns)} s)"
+        if now - last > self.gap_ns:
+            return f"fell silent (no message for {(now - last) / _NS:.3f} s after t={s(last)} s)"
+        kind = min(ch, key=lambda k: -1 if ch[k].last is None else ch[k].last)
+        return (f"behind the convoy: its rows reach t={s(row_ns)} s, its newest message t={s(last)} s "
+                f"(its {kind} topic lags)")
