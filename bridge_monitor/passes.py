@@ -23,22 +23,26 @@ that plus ``FIT_EXTENSION_S`` before it (and after it, when needed), so margin >
 from the full record (live and offline MACs agree). Both set the latency: the pass is complete
 ``margin / speed`` after the last vehicle leaves the bridge (plus ``extension`` when it is needed).
 
-Faults (counted per vehicle always; they drop the open pass when they hit a vehicle that takes
-part in it): lost samples (a gap in stamps > 1.5 x the nominal period learnt from each channel),
-late samples (a stamp that falls in an earlier gap), duplicate stamps, stamps going backwards, NaN
-values, odometry jumps (a step > ``max_odom_step`` or backwards inside the window), a vehicle
-falling silent (no message for ``timeout`` s of stream time while the others go on; with a
-``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time, so that a topic
-lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
+Faults (detected by ``faults.py``, apart from the windowing; counted per vehicle always; they drop the
+open pass when they hit a vehicle that takes part in it): lost samples (a gap in stamps > 1.5 x the
+nominal period learnt from each channel), late samples (a stamp that falls in an earlier gap), duplicate
+stamps, stamps going backwards, NaN values, odometry jumps (a step > ``max_odom_step`` or backwards
+inside the window), a vehicle falling silent (no message for ``timeout`` s of stream time while the
+others go on; with a ``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time,
+so that a topic lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
 missing from the convoy (no message since the pass opened), one channel silent while the others go on
 (with a wall clock after 5 s of wall time too), messages on an unexpected frame_id, infinite values
 (except a laser's +-inf, REP-117's no return, which is carried to the estimator as a missing sample),
-stamp jumps and resampling gaps. Passes whose stamps reach 2**53 ns (epoch time) carry them relative
-to ``PassData.stamp_origin_ns``, so their float seconds stay exact. A
-dropped pass is reported at once with a reason naming the vehicle and the fault; the convoy's
-remaining samples of that crossing are skipped and the next crossing is assembled normally. A new
-crossing starts when a vehicle's odometry falls back below ``bridge_start - margin`` (the
-simulator restarts the route for every pass).
+stamp jumps and resampling gaps. Passes whose stamps reach 2**53 ns (epoch time) carry them relative to
+``PassData.stamp_origin_ns``, so their float seconds stay exact. A dropped pass is reported at once with
+a reason naming the vehicle and the fault; the convoy's remaining samples of that crossing are skipped
+and the next crossing is assembled normally. A new crossing starts when a vehicle's odometry falls back
+below ``bridge_start - margin`` (the simulator restarts the route for every pass). A pass holds one
+crossing of every vehicle: for each, the one it is in after the restart of the vehicle that opened the
+pass (in the stream's first crossing, its first), until that vehicle restarts again (``_crossing_of``).
+A vehicle reaching its window in an earlier crossing, or in one whose pass was dropped, skips it; a
+stream that begins past a vehicle's window start (a node started mid-crossing) makes the pass of that
+crossing refused at once.
 
 A vehicle's state (``State``) is decided on its rows, which lag its newest messages by its slowest
 channel: stamp gaps are therefore judged when the rows reach them, and live (with a wall clock) the

@@ -76,8 +76,14 @@ def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
         finally:
             rc, err = _finish(probe, proc)
         assert rc == 0, err
-    ratio = walls[1.0] / walls[2.0]
-    assert 2.0 * 0.9 < ratio < 2.0 * 1.1, walls
+    # The replay paces by wall time, so no load can make it faster than its rate: each wall duration is at
+    # least the bag's span / rate (10% off for the probe's receipt of the first and last messages). Load
+    # only adds time, to both runs alike (before: a ratio within 2 +- 10%, which 0.1 s of delay in the 1 s
+    # run broke); rate 2 must still take clearly less (a ratio above 1.54: rate 1.5 would fail).
+    span = (N - 1) / 1000.0  # s of bag time from the first message to the last
+    for rate, wall in walls.items():
+        assert wall > 0.9 * span / rate, walls
+    assert walls[2.0] < 0.65 * walls[1.0], walls
 
 
 def test_replays_sqlite3_bags(tmp_path):

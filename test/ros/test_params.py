@@ -129,16 +129,20 @@ def test_yaml_file_accepted_by_the_nodes(tmp_path):
     assert "    margin: 1.0 " in shipped
     cfg = tmp_path / "bridge_monitor.yaml"  # the shipped file with one value changed, to see that it is applied
     cfg.write_text(shipped.replace("    margin: 1.0 ", "    margin: 1.25 "))
-    procs = [
-        demo.start(demo.node_command(exe, namespace="cfg", params_file=cfg), tmp_path / f"{exe}.log")
-        for exe in ("sync", "estimator")
-    ]
-    time.sleep(6)
+    logs = {exe: tmp_path / f"{exe}.log" for exe in ("sync", "estimator")}
+    procs = [demo.start(demo.node_command(exe, namespace="cfg", params_file=cfg), log) for exe, log in logs.items()]
+    # Running once each has logged its start-up line (before: a fixed 6 s, which a loaded machine could spend
+    # importing, so that SIGTERM came before the handlers were installed).
+    started = {"sync": "margin 1.25 m", "estimator": "estimating with"}
+    end = time.monotonic() + 90
+    while time.monotonic() < end and not all(started[e] in log.read_text() for e, log in logs.items()):
+        assert all(p.poll() is None for p in procs), {e: log.read_text()[-2000:] for e, log in logs.items()}
+        time.sleep(0.1)
+    assert all(started[e] in log.read_text() for e, log in logs.items()), {e: x.read_text() for e, x in logs.items()}
     for p in procs:
         assert p.poll() is None
         p.send_signal(signal.SIGTERM)
     assert [p.wait(20) for p in procs] == [0, 0]
-    assert "margin 1.25 m" in (tmp_path / "sync.log").read_text()
 
 
 def test_launch_file_names_existing_executables_and_parameters():

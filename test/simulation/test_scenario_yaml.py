@@ -21,10 +21,12 @@ def _file(tmp_path, text, name="s.yaml"):
 
 
 def _refused(source, match, overrides=None, within_s=2.0):
-    start = time.perf_counter()
+    """Refused in one line within ``within_s`` of this process's CPU time (not wall time, which a loaded
+    machine stretches; expanding an anchor bomb or a 100,000-deep nesting would take minutes of CPU)."""
+    start = time.process_time()
     with pytest.raises(ScenarioError, match=match) as exc:
         load_scenario(source, overrides)
-    assert time.perf_counter() - start < within_s
+    assert time.process_time() - start < within_s
     assert "\n" not in str(exc.value)
     return str(exc.value)
 
