@@ -45,7 +45,7 @@ stream that begins past a vehicle's window start (a node started mid-crossing) m
 crossing refused at once.
 
 A vehicle's state (``State``) is decided on its rows, which lag its newest messages by its slowest
-channel: stamp gaps are therefore judged when the rows reach them, and live (with a wall clock) the
+channel: stamp gaps and faulty samples are therefore judged when the rows reach them, and live (with a wall clock) the
 rows of a vehicle that begins the next crossing while the last one still waits for a lagging vehicle
 are held (at most ``buffer`` s of stream time) and taken when the last one ends. Bounds, set by the
 sync node (None offline, where the bag bounds the input): ``max_rate`` samples per channel in one
@@ -168,8 +168,8 @@ class _Window:
 
 class _Vehicle:
     __slots__ = ("align", "backlog", "ch", "crossing_ns", "deferring", "done_seq", "end_ns", "frames", "index",
-                 "joined", "last_ns", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist", "reached", "row_ns",
-                 "state", "stats", "tail_len", "win")
+                 "joined", "last_ns", "pending_events", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist",
+                 "reached", "row_ns", "state", "stats", "tail_len", "win")
 
     def __init__(self, index: int, frames: dict[str, str], align: Aligner) -> None:
         self.index = index
@@ -183,6 +183,7 @@ class _Vehicle:
         self.last_ns = None  # newest stamp on any channel
         self.row_ns = None  # stamp of the newest resampled row (rows lag the channels by the slowest one)
         self.pending_gaps: list[tuple] = []  # stamp gaps judged once the rows reach them (kind, last, t, n)
+        self.pending_events: list[tuple[int, str]] = []  # (stamp, reason) of faulty samples, judged likewise
         self.backlog: deque = deque()  # rows of the next crossing held while the last one waits for a lagging vehicle
         self.deferring = False
         self.tail_len = None  # rows up to the crop end, while the exit extension waits for vehicle 1's rows
@@ -202,6 +203,7 @@ class _Vehicle:
         self.last_ns = self.row_ns = None
         self.pre.clear()
         self.pending_gaps.clear()
+        self.pending_events.clear()
         self.backlog.clear()
         self.deferring = False
         self.tail_len = None
@@ -342,7 +344,7 @@ class PassAssembler:
         v = self._vehicle(vehicle)
         if child_frame_id != v.frames["child"]:
             v.stats.received += 1
-            self._bad_frame(v, "odom", f"child_frame_id {child_frame_id!r}", v.frames["child"])
+            self._bad_frame(v, "odom", f"child_frame_id {child_frame_id!r}", v.frames["child"], stamp_ns)
             return
         self._add(vehicle, "odom", stamp_ns, frame_id, distance, speed)
 
@@ -406,7 +408,7 @@ class PassAssembler:
         v = self.vehicles[vehicle - 1] if 1 <= vehicle <= self.vehicle_count else self._vehicle(vehicle)
         v.stats.received += 1
         if frame_id != v.frames[kind]:
-            self._bad_frame(v, kind, f"frame_id {frame_id!r}", v.frames[kind])
+            self._bad_frame(v, kind, f"frame_id {frame_id!r}", v.frames[kind], t)
             return
         ch = v.ch[kind]
         last = ch.last
@@ -419,6 +421,18 @@ class PassAssembler:
     def _found(self, v: _Vehicle, found: Found) -> None:
         v.stats.add(found)
         self._event(v, found.text)
+
+    def _found_at(self, v: _Vehicle, t: int, found: Found) -> None:
+        """A faulty sample at ``t``: counted now, judged once ``v``'s rows reach ``t`` (in the state they give
+        there, as stamp gaps are), so that a lagging channel or rows held for the next crossing do not put
+        it on another crossing's pass. Beyond ``_PENDING_GAPS`` waiting, the oldest is judged at once."""
+        v.stats.add(found)
+        if not v.deferring and (v.row_ns is None or v.row_ns >= t):
+            self._event(v, found.text)
+            return
+        v.pending_events.append((t, found.text))
+        if len(v.pending_events) > _PENDING_GAPS:
+            self._event(v, v.pending_events.pop(0)[1])
 
     def _flooded(self, v: _Vehicle, kind: str, ch: Channel, t: int) -> bool:
         """More than ``max_rate`` samples received in one second of the channel's stream time
@@ -464,11 +478,11 @@ class PassAssembler:
     def _accept(self, v: _Vehicle, kind: str, ch: Channel, t: int, value, speed) -> None:
         found = ch.order(t, kind)
         if found is not None:
-            self._found(v, found)
+            self._found_at(v, t, found)
             return
         found = bad_value(kind, t, value, speed)
         if found is not None:
-            self._found(v, found)
+            self._found_at(v, t, found)
             ch.last = t
             return
         gap = ch.gap(t)
@@ -507,6 +521,7 @@ class PassAssembler:
     def _check_gap(self, v: _Vehicle, kind: str, last: int, t: int, n: int) -> None:
         gap = (kind, last, t, n)
         if v.row_ns is None or v.row_ns >= last:
+            self._judge_events(v, t)  # a faulty sample in the gap explains it
             self._judge_gap(v, *gap)
             return
         # The rows lag this channel (another channel of the vehicle lags): whether the gap is a pause
@@ -520,6 +535,12 @@ class PassAssembler:
             return  # a pause between crossings: nothing lost
         self._found(v, v.ch[kind].lost(kind, last, t, n))
 
+    def _judge_events(self, v: _Vehicle, t: int) -> None:
+        """Judge the faulty samples up to ``t`` (``_found_at``)."""
+        pending = v.pending_events
+        while pending and pending[0][0] <= t:
+            self._event(v, pending.pop(0)[1])
+
     def _judge_pending(self, v: _Vehicle, t: int) -> None:
         """Judge the stamp gaps that began before the row at ``t``, in the state the rows give there."""
         pending = v.pending_gaps
@@ -531,6 +552,7 @@ class PassAssembler:
         if v.deferring:
             self._defer(v, t, row)
             return
+        self._judge_events(v, t)  # a faulty sample first: it may explain a gap
         if v.pending_gaps and t > v.pending_gaps[0][1]:
             self._judge_pending(v, t)
         v.row_ns = t
@@ -781,13 +803,15 @@ class PassAssembler:
                 self._fault(v, why or self._unfinished(v))
                 return
 
-    def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str) -> None:
+    def _bad_frame(self, v: _Vehicle, kind: str, got: str, expected: str, t: int) -> None:
         if self.convoy_id and got.endswith(expected[len(self.convoy_id):] + "'"):
-            v.stats.foreign += 1  # the right frame of another convoy
-            self._event(v, f"foreign sample on {kind}: {got} is not convoy {self.convoy_id!r}'s")
-            return
-        v.stats.bad_frame += 1
-        self._event(v, f"unexpected {got} on {kind} (expected {expected!r})")
+            found = Found("foreign", f"foreign sample on {kind}: {got} is not convoy {self.convoy_id!r}'s")
+        else:
+            found = Found("bad_frame", f"unexpected {got} on {kind} (expected {expected!r})")
+        if v.last_ns is not None and abs(t - v.last_ns) <= self._jump_ns:
+            self._found_at(v, t, found)  # judged at its stamp, as a faulty sample of the stream
+        else:
+            self._found(v, found)
 
     def _event(self, v: _Vehicle, text: str) -> None:
         if self._in_pass(v):

@@ -90,7 +90,7 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
         for seq, name in enumerate(ISSUE_FAULTS, start=2):
             _, vehicle, text, _ = FAULTS[name]
             v = errors[seq]
-            assert v["vehicle"] == f"vehicle_{vehicle}" and text in v["reason"], (seq, v)
+            assert v["vehicle"] == f"vehicle_{vehicle}" and text in v["reason"], (seq, name, reasons())
         assert sorted(errors) == list(range(2, 2 + len(ISSUE_FAULTS)))
         assert all(p.poll() is None for p in procs)  # no crash
     finally:

@@ -117,3 +117,20 @@ def test_a_crossing_joined_mid_window_is_refused_and_the_next_one_assembled(live
     want = PassAssembler(4, BS, BL).feed(m.sensor_stream(p2, clock=False))[0].pass_data
     for x, y in zip(out[1].pass_data.vehicles, want.vehicles, strict=True):
         assert np.array_equal(x.stamps, y.stamps) and np.array_equal(x.distance, y.distance)
+
+
+@pytest.mark.parametrize("lag", [{"vehicle_3/laser": 0.9}, {"vehicle_1/odom": 0.9}, {"vehicle_4/": 0.6}])
+def test_a_faulty_sample_is_judged_on_its_own_crossing_when_a_topic_lags(lag):
+    """A faulty sample is judged when its vehicle's rows reach its stamp (as stamp gaps are). Before, it was
+    judged on arrival: with vehicle 3's laser a crossing late, its rows were still in the crossing before
+    when its backwards IMU stamp came, so the crossing it belongs to was published as complete; with
+    vehicle 1's odometry late, so was the crossing of its duplicate laser stamp, and its frame_id fault
+    was reported as the IMU sample it left missing. (All of vehicle 4 late: the control.)"""
+    names = ["nan", "backwards", "duplicate", "frame"]
+    segments = [_segment(0)] + [_segment(k, n) for k, n in enumerate(names, start=1)] + [_segment(len(names) + 1)]
+    out = _live(_published(segments, lag))
+    want = [(1, True, None)] + [(k, False, FAULTS[n][1]) for k, n in enumerate(names, start=2)]
+    assert [(o.sequence, o.ok, o.vehicle) for o in out] == want + [(len(names) + 2, True, None)], \
+        [(o.sequence, o.reason) for o in out]
+    for o, n in zip(out[1:-1], names, strict=True):
+        assert FAULTS[n][2] in o.reason, (n, o.reason)
