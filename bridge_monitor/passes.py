@@ -470,10 +470,14 @@ class PassAssembler:
         self.notices.append(f"vehicle_{v.index}: {text}")
         if self._open:
             self._fault(v, text)
+        last = self._crossing[1].last_ns if self._crossing else None
+        if last is None or self._crossing[1] is v or abs(last - t) > self._buf_ns:
+            self._crossing = None  # the last pass's crossing was in the stream that ended (else: its opener restarted
+            # first, and this vehicle's next crossing may still be that one)
         ch.forget()
         v.align.reset(kind)
         v.reset()
-        self._now = self._checked = self._crossing = None
+        self._now = self._checked = None
 
     def _accept(self, v: _Vehicle, kind: str, ch: Channel, t: int, value, speed) -> None:
         found = ch.order(t, kind)

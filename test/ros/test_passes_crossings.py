@@ -134,3 +134,29 @@ def test_a_faulty_sample_is_judged_on_its_own_crossing_when_a_topic_lags(lag):
         [(o.sequence, o.reason) for o in out]
     for o, n in zip(out[1:-1], names, strict=True):
         assert FAULTS[n][2] in o.reason, (n, o.reason)
+
+
+def test_a_stamp_restart_reaching_a_lagging_vehicle_last_keeps_its_crossing():
+    """A new run from stamp 0 (test_sync_real_vans.py's streams) with vehicle 2's topics 0.3 s late: vehicle 1
+    opens a pass in the new run, which vehicle 2's restart drops; vehicle 2 then skips that crossing (its pass
+    is over), and the next two are complete and equal to the offline ones."""
+    from test.ros.test_passes_async import EPOCH_NS
+    from test.ros.test_sync_real_vans import _trimmed
+
+    p, q = synthetic_pass(seed=31), synthetic_pass(seed=32)
+    cut = _trimmed(p, 20 * 10**9)
+    streams = [cut[: len(cut) // 2], _trimmed(p, 0), _trimmed(q, 10 * 10**9), _trimmed(p, EPOCH_NS)]
+    offline = PassAssembler(4, BS, BL, frames={"imu": "imu_link"}).feed([x for s in streams for x in s])
+    wall = _Wall()
+    asm = PassAssembler(4, BS, BL, frames={"imu": "imu_link"}, wall_clock=wall)
+    out = []
+    for w, x in _published(streams, {"vehicle_2/": 0.3}):
+        wall.ns = w
+        out += asm.feed([x])
+    assert [(o.ok, o.vehicle) for o in out] == [(False, 1), (False, 2), (True, None), (True, None)], \
+        [o.reason for o in out]
+    assert "stamps restarted" in out[1].reason
+    for a, b in zip(out[2:], offline[2:], strict=True):
+        assert a.pass_data.stamp_origin_ns == b.pass_data.stamp_origin_ns
+        for x, y in zip(a.pass_data.vehicles, b.pass_data.vehicles, strict=True):
+            assert np.array_equal(x.stamps, y.stamps) and np.array_equal(x.specific_force, y.specific_force)
