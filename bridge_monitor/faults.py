@@ -151,11 +151,16 @@ class Channel:
             return last, t, max(1, round(d / p) - 1)
         return None
 
-    def lost(self, kind: str, last: int, t: int, n: int) -> Found:
-        """A gap judged inside a crossing: its samples are lost (and a later stamp inside it is late)."""
+    def lost(self, kind: str, last: int, t: int, n: int, timeout_ns: int | None = None) -> Found:
+        """A gap judged inside a crossing: its samples are lost (and a later stamp inside it is late). A gap
+        longer than ``timeout_ns`` is a silence, so named (as the silence rule would, had its wall time come
+        before the channel's next message)."""
         self.gaps.append((last, t))
         del self.gaps[:-_GAPS_KEPT]
-        return Found("lost", f"{n} {kind} sample(s) lost between t={s(last)} s and {s(t)} s", n)
+        text = f"{n} {kind} sample(s) lost between t={s(last)} s and {s(t)} s"
+        if timeout_ns is not None and t - last > timeout_ns:
+            text = f"fell silent on {kind}: {text}"
+        return Found("lost", text, n)
 
 
 def refused_text(kind: str, t: int, last: int) -> Found:

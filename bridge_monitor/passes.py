@@ -537,7 +537,7 @@ class PassAssembler:
     def _judge_gap(self, v: _Vehicle, kind: str, last: int, t: int, n: int) -> None:
         if v.state in (_DONE, _SKIP) or (t - last > self.timeout_ns and v.state == _APPROACH):
             return  # a pause between crossings: nothing lost
-        self._found(v, v.ch[kind].lost(kind, last, t, n))
+        self._found(v, v.ch[kind].lost(kind, last, t, n, self.timeout_ns))
 
     def _judge_events(self, v: _Vehicle, t: int) -> None:
         """Judge the faulty samples up to ``t`` (``_found_at``)."""

@@ -31,6 +31,8 @@ def test_stamp_order_duplicate_late_backwards():
     back = ch.order(9 * MS, "imu")  # not after the newest and in no gap... 9 ms is in (2, 10): late too
     assert back.counter == "late"
     assert ch.order(MS, "imu").text == "stamp went backwards on imu: t=0.001 s after 0.010 s"
+    assert ch.lost("imu", 10 * MS, 2 * S, 1989, S).text == ("fell silent on imu: 1989 imu sample(s) lost between "
+                                                          "t=0.010 s and 2.000 s")  # longer than the timeout
 
 
 def test_the_period_is_learnt_and_jitter_within_half_a_period_is_no_gap():
