@@ -48,7 +48,7 @@ class Aligner:
         self.max_gap_ns = int(max_gap_ns)
         self.buffer_ns = int(buffer_ns)
         self.imu: deque = deque()  # (t, specific_force) waiting for both other channels to pass t
-        self.aux = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
+        self.aux: dict[str, deque] = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
         self.dropped = 0  # IMU samples dropped unmatched (buffer overflow or before the other channels)
         self.overflow = 0  # samples of any channel dropped at the buffer bound, never resampled
 

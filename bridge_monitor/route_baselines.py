@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import Assessment, load_baseline
+from bridge_monitor.estimation.baseline import Baseline
 from bridge_monitor.route import Route, load_route
 
 
@@ -29,7 +30,7 @@ def baseline_file(path: str, method: str):
 class Judge:
     """A bridge's baseline (None: sines) and the number of modes its passes must give (None: any)."""
 
-    baseline: object
+    baseline: Baseline | None
     modes: int | None = None
 
 
@@ -38,6 +39,7 @@ class BridgeBaselines:
 
     def __init__(self, method: str, baseline: str = "sine", route: str = ""):
         self.route: Route | None = None
+        self.judges: dict[str | None, Judge]
         if route:
             if baseline != "sine":
                 raise InputError("give either a route (each bridge's baseline) or baseline, not both")
@@ -50,7 +52,7 @@ class BridgeBaselines:
     @property
     def baselines(self) -> list:
         """Every distinct baseline (None for the sines), in route order."""
-        out = []
+        out: list[Baseline | None] = []
         for j in self.judges.values():
             if all(j.baseline is not b for b in out):
                 out.append(j.baseline)
@@ -69,7 +71,7 @@ class BridgeBaselines:
         j = self.judges.get(bridge_id)
         if j is None:
             return None, (f"pass of bridge {bridge_id!r}, which route {self.route.name!r} does not have "
-                          f"(bridges: {', '.join(self.judges)})")
+                          f"(bridges: {', '.join(str(b) for b in self.judges)})")
         return j, None
 
     @staticmethod
@@ -84,12 +86,12 @@ class BridgeBaselines:
         lacks the bridge or the baseline was built for another bridge length or method; then, or when the
         estimate gives another mode count than the route's, an invalid assessment with the reason."""
         judge, why = self.judge(bridge_id)
-        if why is None and judge.baseline is not None:
+        if judge is not None and judge.baseline is not None:
             why = judge.baseline.incompatibility(p.bridge_length, method)
-        a = None if why else run(p, judge)
-        if a is not None and a.valid:
+        a: Assessment | None = run(p, judge) if judge is not None and not why else None
+        if judge is not None and a is not None and a.valid:
             why = self.modes_problem(judge, bridge_id, len(a.mac))
-        if why:
-            a = Assessment.invalid(why, sequence=p.sequence, vehicles=p.vehicle_count, threshold=threshold,
+        if why or a is None:
+            a = Assessment.invalid(why or "", sequence=p.sequence, vehicles=p.vehicle_count, threshold=threshold,
                                    method=method)
         return judge, a
