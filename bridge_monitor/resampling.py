@@ -11,9 +11,12 @@ linearly interpolated in time between the two samples that bracket ``t``:
 and exactly ``v0`` when ``t0 == t`` (so a stream whose channels share stamps, the simulator's default,
 passes through bit for bit). A row is refused when the bracketing samples of a channel are more than
 ``max_gap_ns`` apart (a reason names the channel and the gap), and IMU samples before the first
-sample of another channel are skipped. Buffers are bounded: samples more than ``buffer_ns`` older
-than the channel's newest are dropped (a silent channel holds at most that much of the others) and
-counted in ``overflow``, so that the caller can say so (rows are then missing).
+sample of another channel are skipped. Buffers are bounded: samples more than ``buffer_ns`` of
+stream time older than the channel's newest are dropped (a silent channel holds at most that much of
+the others) and counted in ``overflow``, so that the caller can say so (rows are then missing). A
+pause (a step between a channel's samples longer than ``max_gap_ns``: the van stopped, the clock
+jumped) counts as ``max_gap_ns`` only, so a lagging channel still finds the samples it needs from
+before a long pause; the bound holds the same number of samples as without the pause.
 All stamps are integer nanoseconds.
 """
 
@@ -39,7 +42,7 @@ INTERPOLATION = ("cubic", "linear")
 class Aligner:
     """IMU-clocked rows of one vehicle: ``add`` samples, then take the ``rows`` that are ready."""
 
-    __slots__ = ("aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns", "overflow")
+    __slots__ = ("_pauses", "aux", "buffer_ns", "cubic", "dropped", "imu", "max_gap_ns", "overflow")
 
     def __init__(self, max_gap_ns: int, buffer_ns: int, laser: str = "cubic"):
         if laser not in INTERPOLATION:
@@ -51,10 +54,13 @@ class Aligner:
         self.aux: dict[str, deque] = {k: deque() for k in AUX}  # laser: (t, range); odom: (t, distance, speed)
         self.dropped = 0  # IMU samples dropped unmatched (buffer overflow or before the other channels)
         self.overflow = 0  # samples of any channel dropped at the buffer bound, never resampled
+        self._pauses = {k: _Pauses() for k in ("imu", *AUX)}
 
     def add(self, kind: str, t: int, value: float, speed: float | None = None) -> bool:
         """An imu (specific force), laser (range) or odom (distance, speed) sample; True when rows may be
         ready (call ``rows``)."""
+        pauses = self._pauses[kind]
+        pauses.note(t, self.max_gap_ns)
         if kind == "imu":
             q = self.imu
             q.append((t, value))
@@ -62,7 +68,7 @@ class Aligner:
             q = self.aux[kind]
             q.append((t, value) if speed is None else (t, value, speed))
         if q[0][0] < t - self.buffer_ns:
-            self._bound(q, t, q is self.imu)
+            self._bound(q, t, pauses, q is self.imu)
         return self._ready()
 
     def _ready(self) -> bool:
@@ -83,9 +89,10 @@ class Aligner:
             self.imu.clear()
         else:
             self.aux[kind].clear()
+        self._pauses[kind] = _Pauses()
 
-    def _bound(self, q: deque, newest: int, count: bool = False) -> None:
-        while q[0][0] < newest - self.buffer_ns:
+    def _bound(self, q: deque, newest: int, pauses: _Pauses, count: bool = False) -> None:
+        while q and q[0][0] < newest - self.buffer_ns - pauses.after(q[0][0]):
             q.popleft()
             self.overflow += 1
             if count:
@@ -121,6 +128,32 @@ class Aligner:
                 continue
             out.append((t, Row(sf, r[0][0], o[0][0], o[0][1])))
         return out, issues
+
+
+class _Pauses:
+    """A channel's pauses (steps longer than ``max_gap_ns``) as their time beyond ``max_gap_ns`` [ns]:
+    ``after(t0)`` is the pause time between stamp ``t0`` and the newest sample, which the buffer bound
+    does not count. Cumulative sums, so each query costs O(1) amortised; stamps only increase."""
+
+    __slots__ = ("base", "last", "marks", "total")
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+        self.total = 0  # pause time noted so far
+        self.base = 0  # pause time up to the oldest stamp asked about
+        self.marks: deque = deque()  # (stamp after a pause, total up to and including it)
+
+    def note(self, t: int, max_gap_ns: int) -> None:
+        if self.last is not None and t - self.last > max_gap_ns:
+            self.total += t - self.last - max_gap_ns
+            self.marks.append((t, self.total))
+        self.last = t
+
+    def after(self, t0: int) -> int:
+        marks = self.marks
+        while marks and marks[0][0] <= t0:
+            self.base = marks.popleft()[1]
+        return self.total - self.base
 
 
 def _at(q: deque, t: int, max_gap_ns: int = 0):

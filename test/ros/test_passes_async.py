@@ -227,6 +227,39 @@ def test_aligner_interpolates_linearly_and_refuses_gaps():
     assert len(issues) == 29 and all("odom gap of 30.000 ms" in i for i in issues)
 
 
+def test_aligner_keeps_what_a_lagging_imu_needs_across_a_long_pause():
+    """A 15 s pause (the van stopped) with the IMU's messages delivered after the others': before, the
+    laser and odometry samples from before the pause were dropped at the 10 s buffer bound the moment
+    their first sample after it arrived, and every IMU row before the pause was lost."""
+    a = Aligner(max_gap_ns=20_000_000, buffer_ns=10**10)
+    before, after = range(0, 2_000_000_000, 1_000_000), range(17_000_000_000, 19_000_000_000, 1_000_000)
+    for seg in (before, after):
+        for t in seg:  # laser and odometry first: the IMU topic lags
+            a.add("laser", t, 0.3)
+            a.add("odom", t, 1e-9 * t, 1.0)
+    for t in [*before, *after]:
+        a.add("imu", t, 9.8)
+    rows, issues = a.rows()
+    assert a.overflow == 0 and a.dropped == 0
+    assert [r[0] for r in rows] == [*before, *after][: len(rows)] and len(rows) >= len(before) + len(after) - 2
+    assert all("gap" in i for i in issues)  # rows bracketing the pause itself are refused, named
+
+
+def test_aligner_bound_holds_as_many_samples_with_pauses_as_without():
+    """A silent IMU: the laser, with a 5 s pause every 100 samples, is held to no more samples than a
+    steady laser (buffer 2 s at 1 kHz), so pauses open no way round the memory bound; each pause counts
+    as max_gap (20 ms), not 5 s (which would leave at most the 100 samples since the last pause)."""
+    counts = []
+    for pause in (0, 5_000_000_000):
+        a = Aligner(max_gap_ns=20_000_000, buffer_ns=2 * 10**9)
+        t = 0
+        for k in range(20_000):
+            t += 1_000_000 + (pause if k % 100 == 99 else 0)
+            a.add("laser", t, 0.3)
+        counts.append(len(a.aux["laser"]))
+    assert counts[0] == 2001 and 1500 < counts[1] <= counts[0], counts
+
+
 @pytest.mark.parametrize("method", ["cubic", "linear"])
 def test_aligner_laser_interpolation_order(method):
     """The cubic (4-sample Lagrange) reproduces a cubic polynomial exactly on uneven stamps; linear does
