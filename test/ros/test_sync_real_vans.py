@@ -80,8 +80,8 @@ def test_restart_and_epoch_stamps_live(probe, graph):
             w0, t0 = time.monotonic(), s[0][0]
             for n, (t, topic, _, data) in enumerate(s):
                 pubs[topic].publish(data)
-                if not n & 255:  # ~3 x real time
-                    probe.executor_.spin_once(timeout_sec=max((t - t0) / 3e9 - (time.monotonic() - w0), 0.0))
+                if not n & 255:  # ~1.5 x real time (at 3x a loaded machine lost or mis-cut the pass after the restart)
+                    probe.executor_.spin_once(timeout_sec=max((t - t0) / 1.5e9 - (time.monotonic() - w0), 0.0))
         assert spin_until(probe, lambda: len(macs) >= 3 and errors, 30, procs), (macs, errors, graph.log_text())
         assert macs == expected[1:]  # bit for bit: the epoch pass too
         assert "stamps restarted" in errors[1]
