@@ -110,6 +110,14 @@ def coerce(key: Key, value):
     return value
 
 
+def typed_inf(key: Key | None, value):
+    """``inf``/``+inf`` typed on a command line (``--set``, ``--estimation``) as the float it means for a float
+    key (YAML 1.2 reads only ``.inf``); any other value unchanged."""
+    if key is not None and key.kind is float and value in ("inf", "+inf"):
+        return math.inf
+    return value
+
+
 def suggestion(name: str, known: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` for a close known name, else an empty string."""
     close = difflib.get_close_matches(name, list(known), n=1)

@@ -29,7 +29,7 @@ from ruamel.yaml.events import (
     ScalarEvent,
 )
 
-from bridge_monitor.config_schema import Key, Refused, coerce, suggestion
+from bridge_monitor.config_schema import Key, Refused, coerce, suggestion, typed_inf
 from bridge_monitor.errors import ScenarioError
 from bridge_monitor.estimation.config import SCHEMA as ESTIMATOR_SCHEMA
 
@@ -530,9 +530,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ScenarioError(f"--set {text!r}: empty key (expected KEY=VALUE)")
     value = yaml_load(raw, path) if raw.strip() else ""
     key = SCHEMA_BY_PATH.get(path) or ESTIMATION_BY_PATH.get(path)
-    if key is not None and key.kind is float and value in ("inf", "+inf"):
-        value = math.inf  # convenience for ``--set sensors.accelerometer.range=inf``
-    return path, value
+    return path, typed_inf(key, value)  # ``--set sensors.accelerometer.range=inf``
 
 
 def read_text_file(path: Path, what: str, limit: int = MAX_FILE_BYTES) -> str:

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from bridge_monitor.cli.common import key_value_action
-from bridge_monitor.config_schema import Refused, coerce, suggestion
+from bridge_monitor.config_schema import Refused, coerce, suggestion, typed_inf
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation.config import KEYS, EstimatorConfig, from_parameters
 
@@ -46,9 +46,7 @@ def _parse(text: str) -> tuple[str, object]:
         hint = suggestion(name, KEYS) or (" (scenario keys go to --set)" if "." in name else "")
         raise InputError(f"--estimation {text!r}: unknown estimator setting {name!r}{hint} "
                          f"(known: {', '.join(KEYS)})")
-    value = yaml_load(raw, f"--estimation {name}") if raw else ""
-    if KEYS[name].kind is float and value in ("inf", "+inf"):
-        value = float("inf")
+    value = typed_inf(KEYS[name], yaml_load(raw, f"--estimation {name}") if raw else "")
     try:
         return name, coerce(KEYS[name], value)
     except Refused as exc:
