@@ -11,6 +11,11 @@ The distribution holds for passes like the training passes: a learned baseline a
 the conditions they were driven under (``conditions``: speed, temperature, truck mass), and a pass
 outside them is not judged against it (``conditions.judge``). A file without that key (written before
 it existed) loads with no conditions: its passes are not checked, and their records say so.
+
+Each held-out MAC's own conditions are stored too (``healthy_conditions``, same order as
+``healthy_macs``), so that new passes are judged against the healthy MACs of passes at a similar speed
+(``comparable``). A file without them loads as before: its healthy MACs are pooled, and the decision's
+summary says so.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ import numpy as np
 from bridge_monitor.errors import InputError
 from bridge_monitor.safe_input import read_bytes
 
-from .conditions import Coverage, coverage_of
+from . import comparable
+from .conditions import TOLERANCES, Conditions, Coverage, coverage_of
 from .step4_mode_shapes import mac_matrix, normalise_columns, pair_modes
 
 #: Fixed points of a baseline and of a pass must agree to this [m].
@@ -66,6 +72,9 @@ class Baseline:
         Everything else stored.
     conditions : Coverage, optional
         The conditions of a learned baseline's training passes (None: not recorded, nothing is checked).
+    healthy_conditions : tuple of Conditions, optional
+        The conditions of each held-out pass, in the order of ``healthy_macs`` (None: not recorded, the
+        healthy MACs are pooled).
     """
 
     positions_m: np.ndarray
@@ -79,6 +88,38 @@ class Baseline:
     id: str | None = None
     info: dict = field(default_factory=dict)
     conditions: Coverage | None = None
+    healthy_conditions: tuple[Conditions, ...] | None = None
+
+    @property
+    def healthy_speeds(self) -> np.ndarray | None:
+        """The measured speed [m/s] of each healthy MAC, shape (N,); None when not recorded for every one."""
+        hc = self.healthy_conditions
+        if hc is None or self.healthy_macs is None or any(c.speed is None for c in hc):
+            return None
+        return np.array([c.speed for c in hc], dtype=float)
+
+    def threshold_at(self, speed: float) -> tuple[float, dict, str | None]:
+        """The learned threshold for a pass at ``speed`` [m/s]: the order statistic of the healthy MACs at speeds
+        within ``comparable.SPEED_WINDOW`` of it (needs ``healthy_speeds`` and ``false_alarm``).
+
+        Returns
+        -------
+        (threshold, reference, reason) : float, dict and str or None
+            ``reference`` says which healthy MACs (speed range, count); ``reason`` is None, or why there is no
+            threshold at that speed (too few comparable healthy MACs; the threshold is then the pooled one,
+            unused: the pass is ``undetermined``).
+        """
+        speeds = self.healthy_speeds
+        assert speeds is not None and self.healthy_macs is not None and self.false_alarm is not None
+        ref = comparable.threshold_reference(speeds, speed)
+        doc = {"healthy_macs": len(ref.index), "of": len(speeds), "speed_min_mps": ref.low, "speed_max_mps": ref.high}
+        need = minimum_passes(self.false_alarm)
+        if len(ref.index) < need:
+            return float(self.threshold or 0.0), doc, (
+                f"only {len(ref.index)} healthy MACs {ref.label} ({ref.low:.2f}-{ref.high:.2f} m/s); a "
+                f"{self.false_alarm:g} false-alarm threshold needs {need}")
+        threshold, k = order_statistic_threshold(self.healthy_macs[ref.index], self.false_alarm)
+        return threshold, doc | {"threshold": threshold, "order_statistic_k": k}, None
 
     @property
     def mode_count(self) -> int:
@@ -257,7 +298,8 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
         Stored with the baseline.
     conditions : sequence of Conditions, optional
         Each Assessment's pass conditions (same order); the valid passes' range is stored
-        (``conditions.coverage_of``). None: no conditions recorded.
+        (``conditions.coverage_of``), and each held-out pass's own (``healthy_conditions``). None: no
+        conditions recorded.
 
     Returns
     -------
@@ -269,7 +311,8 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
         conditions = list(conditions)
         if len(conditions) != len(assessments):
             raise ValueError(f"{len(conditions)} conditions for {len(assessments)} assessments")
-        coverage = coverage_of(c for a, c in zip(assessments, conditions, strict=True) if a.valid)
+        valid_conditions = [c for a, c in zip(assessments, conditions, strict=True) if a.valid]
+        coverage = coverage_of(valid_conditions)
     valid = [a for a in assessments if a.valid]
     if len(valid) < 2:
         raise InputError(f"a learned baseline needs at least 2 valid passes, got {len(valid)}")
@@ -297,8 +340,10 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
              "pairing": pairing,
              "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid),
                         "shapes_from": len(shape_half), "macs_from": len(mac_half)} | meta.get("passes", {})}
+    if conditions is None:
+        return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta)
     return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
-                    coverage if conditions is not None else None)
+                    coverage, tuple(valid_conditions[i] for i in mac_half))
 
 
 # -- files ---------------------------------------------------------------------------------------
@@ -335,6 +380,8 @@ def save_learned_baseline(baseline: Baseline, path) -> str:
     }
     if baseline.conditions is not None:
         doc["conditions"] = baseline.conditions.to_dict()
+    if baseline.healthy_conditions is not None:
+        doc["healthy_conditions"] = [c.to_dict() for c in baseline.healthy_conditions]
     doc |= {k: json_numbers(v) for k, v in baseline.info.items() if k not in doc}
     data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
     p = Path(path)
@@ -453,8 +500,30 @@ def _learned_fields(doc: dict, base: Baseline, p: Path) -> Baseline:
     if macs.ndim != 1 or len(macs) < 2 or not np.all(np.isfinite(macs)) or np.any((macs < 0) | (macs > 1)):
         raise InputError(f"baseline {p}: healthy_macs must be a list of at least 2 numbers in [0, 1]")
     coverage = Coverage.from_dict(doc["conditions"], f"baseline {p}") if "conditions" in doc else None
+    each = _healthy_conditions(doc["healthy_conditions"], len(macs), p) if "healthy_conditions" in doc else None
     known = {"format", "positions_m", "mode_shapes", "bridge_length_m", "threshold", "false_alarm", "method",
-             "healthy_macs", "conditions"}
+             "healthy_macs", "conditions", "healthy_conditions"}
     info = {k: v for k, v in doc.items() if k not in known}
     return Baseline(base.positions_m, base.shapes, base.source, macs, threshold, false_alarm, length, method,
-                    base.id, info, coverage)
+                    base.id, info, coverage, each)
+
+
+def _healthy_conditions(items, count: int, p: Path) -> tuple[Conditions, ...]:
+    """``healthy_conditions``: one {condition key: number or null} per healthy MAC, checked."""
+    if not isinstance(items, list) or len(items) != count:
+        raise InputError(f"baseline {p}: healthy_conditions must be a list of {count} entries, one per healthy MAC")
+    keys = {TOLERANCES[n][0]: n for n in TOLERANCES}
+    out = []
+    for i, item in enumerate(items):
+        if not isinstance(item, dict) or set(item) - set(keys):
+            raise InputError(f"baseline {p}: healthy_conditions[{i}] must be a mapping of {', '.join(keys)}, "
+                             f"got {item!r}")
+        values = {}
+        for key, v in item.items():
+            ok = v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
+            if not ok:
+                raise InputError(f"baseline {p}: healthy_conditions[{i}].{key} must be a finite number or null, "
+                                 f"got {v!r}")
+            values[keys[key]] = None if v is None else float(v)
+        out.append(Conditions(**values))
+    return tuple(out)

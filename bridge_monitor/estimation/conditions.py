@@ -29,9 +29,11 @@ import numpy as np
 
 from bridge_monitor.errors import InputError
 
+from .comparable import SAME_SPEED
+
 #: Condition name -> (JSON key, unit, tolerance, tolerance kind: "relative" of the range's ends or "absolute").
 TOLERANCES: dict[str, tuple[str, str, float, str]] = {
-    "speed": ("speed_mps", "m/s", 0.02, "relative"),
+    "speed": ("speed_mps", "m/s", SAME_SPEED, "relative"),
     "temperature": ("temperature_c", "degC", 2.0, "absolute"),
     "truck_mass": ("truck_mass_kg", "kg", 0.05, "relative"),
 }
@@ -227,7 +229,10 @@ def judge(assessment, baseline, conditions: Conditions):
     Every place that gives a verdict on a pass calls this (``route_baselines.BridgeBaselines.assess``, through
     ``assessing.assessor.Assessor`` for ``assess``, the estimator node, the fleet and ``assess --route``).
     A valid pass outside the baseline's conditions becomes ``undetermined`` with the reason; its MAC is kept.
-    An invalid pass is returned as is.
+    When the baseline stores each healthy MAC's speed and the pass is judged by the baseline's learned
+    threshold, that threshold becomes the one of the healthy MACs at a similar speed
+    (``Baseline.threshold_at``, recorded as ``conditions["reference"]``); with too few of them the pass is
+    ``undetermined`` with that reason. An invalid pass is returned as is.
 
     Parameters
     ----------
@@ -239,13 +244,20 @@ def judge(assessment, baseline, conditions: Conditions):
     Returns
     -------
     Assessment
-        A copy with ``conditions`` (``check``'s dict) and, when outside, ``reason``.
+        A copy with ``conditions`` (``check``'s dict, plus ``reference`` when judged by speed), ``threshold``
+        and, when outside, ``reason``.
     """
     if not assessment.valid:
         return assessment
     found = check(getattr(baseline, "conditions", None), conditions)
+    threshold = assessment.threshold
+    if (not found["outside"] and conditions.speed is not None and baseline is not None
+            and getattr(baseline, "healthy_speeds", None) is not None and threshold == baseline.threshold):
+        threshold, found["reference"], why = baseline.threshold_at(conditions.speed)
+        if why:
+            found["outside"].append(why)
     reason = "; ".join(found["outside"]) or assessment.reason
-    return dataclasses.replace(assessment, conditions=found, reason=reason)
+    return dataclasses.replace(assessment, conditions=found, reason=reason, threshold=threshold)
 
 
 def evidence(items) -> tuple[list, list[str]]:

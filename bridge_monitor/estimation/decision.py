@@ -22,6 +22,12 @@ States (alpha = 0.05, power 0.8 by default):
 Passes driven outside the conditions the baseline was learned under (``conditions.judge``: state
 ``undetermined``) are not evidence: they are left out and counted (``n_outside``, ``reason``); when
 none remain the decision is ``undetermined`` with that reason.
+
+Reference. When the baseline stores each healthy MAC's speed, the new passes are tested against the healthy
+MACs of comparable speed (``comparable.decision_sides``): a slower and a faster side, each needing
+``comparable.MIN_REFERENCE`` MACs (else ``undetermined`` with that reason), and ``deviates`` only when the
+test against each side says so (intersection-union: p is the larger of the two). ``reference`` says which
+MACs were used; a baseline without speeds is pooled, and ``reference`` says that too.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from . import comparable
 from .conditions import evidence, excluded_reason
 from .statistics import mac_values
 
@@ -64,7 +71,8 @@ class Decision:
     power: float
     test: str = TEST_NAME
     n_outside: int = 0  # valid passes left out: outside the baseline's conditions
-    reason: str | None = None  # why passes were left out (None: none were)
+    reason: str | None = None  # why passes were left out, or why no reference could be used (None: neither)
+    reference: str | None = None  # which healthy MACs the passes were tested against (comparable.py)
 
     def to_dict(self) -> dict:
         """Every field, by name (JSON-ready)."""
@@ -123,8 +131,13 @@ def passes_needed(m: int, effect: float, alpha: float = ALPHA, power: float = PO
 
 
 def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER,
-           minimal_effect: float = MINIMAL_EFFECT) -> Decision:
+           minimal_effect: float = MINIMAL_EFFECT, healthy_speeds=None, speeds=None) -> Decision:
     """The multi-pass state of Assessments (or mean-MAC values) against the healthy MAC distribution.
+
+    With ``healthy_speeds`` the new passes are tested against the healthy MACs of comparable speed only
+    (``comparable.decision_sides``: a slower and a faster side, ``deviates`` only when both say so; the
+    larger p-value is reported). Without it every healthy MAC is the reference (pooled), and the Decision's
+    ``reference`` says so.
 
     Parameters
     ----------
@@ -136,6 +149,11 @@ def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER
         Significance level and wanted power, in (0, 1).
     minimal_effect : float
         A_min in (0.5, 1).
+    healthy_speeds : array_like, shape (m,), optional
+        The measured speed [m/s] of each healthy MAC (``Baseline.healthy_speeds``); None: pooled.
+    speeds : array_like, shape (n,), optional
+        The valid new passes' speeds [m/s], in order; default: each Assessment's measured speed
+        (``conditions["pass"]["speed_mps"]``, set by ``conditions.judge``).
 
     Returns
     -------
@@ -152,16 +170,61 @@ def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER
     if n == 0 or m == 0:
         return Decision("undetermined", None, n, n_invalid, m, None, None, minimal_effect, None, None, alpha, power,
                         n_outside=n_out, reason=why)
-    res = stats.mannwhitneyu(x, ref, alternative="less")
-    p = float(res.pvalue)
-    effect = 1.0 - float(res.statistic) / (n * m)
-    pw = mwu_power(m, n, minimal_effect, alpha)
+    if speeds is None:
+        speeds = [_speed(a) for a in kept if isinstance(a, (int, float, np.floating)) or a.valid]
+    sides, note, problem = _references(m, healthy_speeds, speeds)
+    if problem:
+        return Decision("undetermined", None, n, n_invalid, m, float(np.mean(x)), None, minimal_effect, None, None,
+                        alpha, power, n_outside=n_out, reason="; ".join(r for r in (why, problem) if r),
+                        reference=note)
+    tests = [_test(x, ref[index], alpha, power, minimal_effect) for index in sides]
+    chosen = max(range(len(tests)), key=lambda i: tests[i][0])  # the least favourable side: the larger p
+    p, effect = tests[chosen][0], tests[chosen][1]
+    pw = min(t[2] for t in tests)  # the sides share the new passes: the IUT's power is near the smaller one
     further: int | None
     if p < alpha:
         state, further = "deviates", 0
     else:
         state = "consistent" if pw >= power else "undetermined"
-        need = passes_needed(m, effect, alpha, power)
-        further = None if need is None else max(need - n, 0)
-    return Decision(state, p, n, n_invalid, m, float(np.mean(x)), effect, minimal_effect, pw, further, alpha, power,
-                    n_outside=n_out, reason=why)
+        needs = [t[3] for t in tests]
+        further = None if any(v is None for v in needs) else max(max(v - n, 0) for v in needs if v is not None)
+    return Decision(state, p, n, n_invalid, len(sides[chosen]), float(np.mean(x)), effect, minimal_effect, pw, further,
+                    alpha, power, n_outside=n_out, reason=why, reference=note)
+
+
+def _speed(item) -> float | None:
+    """A new pass's measured speed [m/s] (``conditions.judge`` stored it), or None (a number, a record)."""
+    c = getattr(item, "conditions", None)
+    v = (c.get("pass") or {}).get("speed_mps") if isinstance(c, dict) else None
+    return None if v is None else float(v)
+
+
+def _references(m: int, healthy_speeds, speeds) -> tuple[list[np.ndarray], str, str | None]:
+    """(index arrays of the healthy MACs to test against, what they are, why none can be used or None)."""
+    everything = [np.arange(m)]
+    if healthy_speeds is None:
+        return everything, f"pooled: all {m} healthy MACs (the baseline records no speed per healthy MAC)", None
+    hs = np.asarray(healthy_speeds, dtype=float)
+    span = f"{hs.min():.2f}-{hs.max():.2f} m/s"
+    if any(v is None for v in speeds):
+        if comparable.one_speed(hs):
+            return everything, f"all {m} healthy MACs, at one speed ({span}): the passes' speeds are not needed", None
+        return everything, "", (f"the passes' speeds are not known and the baseline's healthy MACs span {span}: "
+                                "no comparable reference")
+    sides = comparable.decision_sides(hs, np.asarray(speeds, dtype=float))
+    note = "; ".join(r.describe(m) for r in sides)
+    for r in sides:
+        if len(r.index) < comparable.MIN_REFERENCE:
+            lo, hi = float(np.min(speeds)), float(np.max(speeds))
+            return everything, note, (f"only {len(r.index)} healthy MACs on the {r.label} ({r.low:.2f}-{r.high:.2f} "
+                                      f"m/s) of passes at {lo:.2f}-{hi:.2f} m/s; the decision needs "
+                                      f"{comparable.MIN_REFERENCE}")
+    return [r.index for r in sides], note, None
+
+
+def _test(x: np.ndarray, ref: np.ndarray, alpha: float, power: float, minimal_effect: float):
+    """(p, effect A, power at the minimal effect, passes needed or None) of the one-sided test of x against ref."""
+    n, m = len(x), len(ref)
+    res = stats.mannwhitneyu(x, ref, alternative="less")
+    effect = 1.0 - float(res.statistic) / (n * m)
+    return float(res.pvalue), effect, mwu_power(m, n, minimal_effect, alpha), passes_needed(m, effect, alpha, power)
