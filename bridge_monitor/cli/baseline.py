@@ -299,7 +299,16 @@ def _summary(base, out, ident: str, valid: int, invalid: int, t0: float) -> dict
             "healthy_mac": {"median": float(np.median(macs)), "p05": float(np.quantile(macs, 0.05)),
                             "p95": float(np.quantile(macs, 0.95))},
             "conditions": base.conditions.to_dict() if base.conditions else {},
+            "speed_bands": _bands(base),
             "wall_time_s": time.perf_counter() - t0}
+
+
+def _bands(base) -> list[dict]:
+    """``comparable.band_report`` of a baseline that stores each healthy MAC's speed; [] otherwise."""
+    from bridge_monitor.estimation import comparable
+
+    speeds = base.healthy_speeds
+    return [] if speeds is None else comparable.band_report(base.healthy_macs, speeds, base.threshold_at)
 
 
 def _print_summary(doc: dict, base) -> None:
@@ -315,6 +324,14 @@ def _print_summary(doc: dict, base) -> None:
     print("  covers (a pass outside is 'undetermined'):")
     for line in base.conditions.lines() if base.conditions else []:
         print(f"    {line}")
+    if doc["speed_bands"]:
+        print("  per speed band (held-out MACs; a pass at the band's median speed is judged by):")
+    for band in doc["speed_bands"]:
+        t = f"threshold {band['threshold']:.4f}" if band["threshold"] is not None else band["threshold_reason"]
+        sides = " and ".join(str(k) for k in band["decision_sides"])
+        print(f"    {band['speed_min_mps']:.2f}-{band['speed_max_mps']:.2f} m/s: {band['healthy_macs']} MACs, median "
+              f"{band['median_mac']:.5f}; {t}; decision against {sides} healthy MACs "
+              f"({'slower and faster side' if len(band['decision_sides']) == 2 else 'both sides'})")
 
 
 def _run_route(args, config, t0: float) -> int:

@@ -13,7 +13,8 @@ MAC's speed (``Baseline.healthy_speeds``). Two references, both in relative spee
   v_lo (1 - ``SAME_SPEED``)..v_hi (1 + ``SPEED_WINDOW``), and says ``deviates`` only when the new MACs
   are lower than both (an intersection-union test: its level is alpha when the healthy MAC between two
   training speeds lies within the range of the two, whichever way it depends on speed). A side with
-  fewer than ``MIN_REFERENCE`` healthy MACs makes the decision ``undetermined`` with that reason.
+  fewer than ``MIN_REFERENCE`` healthy MACs makes the decision ``undetermined`` with that reason (unless it
+  holds every healthy MAC: that is the pooled reference, judged as before).
 
 ``SAME_SPEED`` is also the speed tolerance of the conditions check (``conditions.TOLERANCES``): speeds that close
 count as the same speed. With every healthy MAC at one speed (a baseline of one convoy speed) both sides
@@ -111,3 +112,60 @@ def one_speed(healthy_speeds) -> bool:
     known (records) but which the conditions check accepted are then compared with all of them."""
     s = np.asarray(healthy_speeds, dtype=float)
     return bool(len(s)) and float(np.max(s)) <= float(np.min(s)) * (1.0 + SAME_SPEED)
+
+
+def speed_bands(healthy_speeds, width: float = 2.0 * SAME_SPEED) -> list[np.ndarray]:
+    """The healthy MACs grouped by speed for a report: from the slowest, each band holds the speeds up to
+    (1 + ``width``) times its first one.
+
+    Parameters
+    ----------
+    healthy_speeds : array_like, shape (N,)
+        [m/s].
+    width : float
+        Relative width of a band.
+
+    Returns
+    -------
+    list of ndarray of int
+        Indices of each band's healthy MACs, slowest band first.
+    """
+    s = np.asarray(healthy_speeds, dtype=float)
+    order = np.argsort(s, kind="stable")
+    bands: list[list[int]] = []
+    start = -np.inf
+    for i in order:
+        if s[i] > start * (1.0 + width):
+            bands.append([])
+            start = s[i]
+        bands[-1].append(int(i))
+    return [np.array(b, dtype=int) for b in bands]
+
+
+def band_report(healthy_macs, healthy_speeds, threshold_at) -> list[dict]:
+    """Per speed band (``speed_bands``) what a pass at its median speed is judged against.
+
+    Parameters
+    ----------
+    healthy_macs, healthy_speeds : array_like, shape (N,)
+        Healthy MACs and their speeds [m/s].
+    threshold_at : callable
+        ``Baseline.threshold_at``: speed -> (threshold, reference dict, reason or None).
+
+    Returns
+    -------
+    list of dict
+        ``speed_min_mps``, ``speed_max_mps``, ``healthy_macs`` (count), ``median_mac``, ``threshold`` (None:
+        none at that speed), ``threshold_reason``, and ``decision_sides`` (count of each side of
+        ``decision_sides`` for passes at the band's median speed).
+    """
+    macs, speeds = np.asarray(healthy_macs, dtype=float), np.asarray(healthy_speeds, dtype=float)
+    out = []
+    for band in speed_bands(speeds):
+        v = float(np.median(speeds[band]))
+        threshold, _, why = threshold_at(v)
+        out.append({"speed_min_mps": float(speeds[band].min()), "speed_max_mps": float(speeds[band].max()),
+                    "healthy_macs": len(band), "median_mac": float(np.median(macs[band])),
+                    "threshold": None if why else threshold, "threshold_reason": why,
+                    "decision_sides": [len(r.index) for r in decision_sides(speeds, [v])]})
+    return out

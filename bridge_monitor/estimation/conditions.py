@@ -290,3 +290,11 @@ def excluded_reason(reasons: list[str], remaining: int) -> str | None:
     head = (f"all {len(reasons)} passes are outside the baseline's conditions" if remaining == 0
             else f"{len(reasons)} passes outside the baseline's conditions left out")
     return f"{head} ({reasons[0]}{'; ...' if len(reasons) > 1 else ''})"
+
+
+def measured_speed(item) -> float | None:
+    """The measured speed [m/s] ``judge`` stored in an Assessment (``conditions["pass"]["speed_mps"]``), or None
+    (not checked, a plain number, a record)."""
+    c = getattr(item, "conditions", None)
+    v = (c.get("pass") or {}).get("speed_mps") if isinstance(c, dict) else None
+    return None if v is None else float(v)

@@ -39,7 +39,7 @@ import numpy as np
 from scipy import stats
 
 from . import comparable
-from .conditions import evidence, excluded_reason
+from .conditions import evidence, excluded_reason, measured_speed
 from .statistics import mac_values
 
 ALPHA = 0.05
@@ -171,7 +171,7 @@ def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER
         return Decision("undetermined", None, n, n_invalid, m, None, None, minimal_effect, None, None, alpha, power,
                         n_outside=n_out, reason=why)
     if speeds is None:
-        speeds = [_speed(a) for a in kept if isinstance(a, (int, float, np.floating)) or a.valid]
+        speeds = [measured_speed(a) for a in kept if isinstance(a, (int, float, np.floating)) or a.valid]
     sides, note, problem = _references(m, healthy_speeds, speeds)
     if problem:
         return Decision("undetermined", None, n, n_invalid, m, float(np.mean(x)), None, minimal_effect, None, None,
@@ -192,13 +192,6 @@ def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER
                     alpha, power, n_outside=n_out, reason=why, reference=note)
 
 
-def _speed(item) -> float | None:
-    """A new pass's measured speed [m/s] (``conditions.judge`` stored it), or None (a number, a record)."""
-    c = getattr(item, "conditions", None)
-    v = (c.get("pass") or {}).get("speed_mps") if isinstance(c, dict) else None
-    return None if v is None else float(v)
-
-
 def _references(m: int, healthy_speeds, speeds) -> tuple[list[np.ndarray], str, str | None]:
     """(index arrays of the healthy MACs to test against, what they are, why none can be used or None)."""
     everything = [np.arange(m)]
@@ -213,11 +206,11 @@ def _references(m: int, healthy_speeds, speeds) -> tuple[list[np.ndarray], str, 
                                 "no comparable reference")
     sides = comparable.decision_sides(hs, np.asarray(speeds, dtype=float))
     note = "; ".join(r.describe(m) for r in sides)
-    for r in sides:
-        if len(r.index) < comparable.MIN_REFERENCE:
+    for r in sides:  # a side of every healthy MAC is the pooled reference, with no minimum as before
+        if len(r.index) < min(comparable.MIN_REFERENCE, m):
             lo, hi = float(np.min(speeds)), float(np.max(speeds))
-            return everything, note, (f"only {len(r.index)} healthy MACs on the {r.label} ({r.low:.2f}-{r.high:.2f} "
-                                      f"m/s) of passes at {lo:.2f}-{hi:.2f} m/s; the decision needs "
+            return everything, note, (f"only {len(r.index)} healthy MACs at {r.low:.2f}-{r.high:.2f} m/s ({r.label}) "
+                                      f"for passes at {lo:.2f}-{hi:.2f} m/s; the decision needs "
                                       f"{comparable.MIN_REFERENCE}")
     return [r.index for r in sides], note, None
 

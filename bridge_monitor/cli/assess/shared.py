@@ -97,7 +97,7 @@ def summarise(results, baseline, threshold: float) -> dict:
     from bridge_monitor.estimation.statistics import summarise
 
     if baseline is not None and baseline.healthy_macs is not None:
-        return decide(results, baseline.healthy_macs).to_dict() | {
+        return decide(results, baseline.healthy_macs, healthy_speeds=baseline.healthy_speeds).to_dict() | {
             "threshold": threshold, "baseline": baseline.source, "baseline_id": baseline.id}
     return summarise(results, threshold).to_dict()
 
@@ -109,15 +109,17 @@ def summary_line(s: dict) -> str:
         conf = "n/a" if s["confidence"] is None else f"{s['confidence']:.3f}"
         return f"{head} (confidence {conf})"
     outside = f"\n  {s['reason']}" if s.get("reason") else ""
+    reference = f"\n  reference: {s['reference']}" if s.get("reference") else ""
     if s["p_value"] is None:
-        return f"{head} ({'no pass to judge' if outside else 'no valid pass'}){outside}"
+        why = "no valid pass" if not outside else "no pass to judge" if s["n"] == 0 else "no comparable reference"
+        return f"{head} ({why}){outside}{reference}"
     further = str(s["further_passes"])
     if s["further_passes"] is None:
         further = ("none: no MAC shortfall to detect" if s["effect"] <= 0.5
                    else "unreachable against this many healthy passes")
     return (f"{head}\n  {s['test']}: p = {s['p_value']:.4g} against {s['reference_n']} healthy passes, "
             f"effect P(new < healthy) = {s['effect']:.3f}; power {s['power_at_minimal_effect']:.2f} against "
-            f"{s['minimal_effect']:g}; further passes for power {s['power']:g}: {further}{outside}")
+            f"{s['minimal_effect']:g}; further passes for power {s['power']:g}: {further}{outside}{reference}")
 
 
 def pass_dict(a, baseline, source: str, record) -> dict:
@@ -192,10 +194,12 @@ def fail_on_recorded(checks: list, as_json: bool) -> int:
     raise BridgeMonitorError(f"{len(bad)} recorded record(s) not genuine or not the recomputed result: {bad[0]}")
 
 
-def store(path, records, baseline, key=None) -> None:
+def store(path, records, baseline, key=None, speeds=None) -> None:
+    """Keep ``records`` in the history at ``path``; ``speeds``: each pass's measured speed [m/s] (for the alarm
+    of a baseline judged by speed), None: not known."""
     from bridge_monitor.history import History
     from bridge_monitor.records.signing import Keyring
 
     with History(path, baseline, keyring=Keyring([key] if key is not None else [])) as history:
-        for r in records:
-            history.keep(r)
+        for r, v in zip(records, speeds if speeds is not None else [None] * len(records), strict=True):
+            history.keep(r, v)
