@@ -205,8 +205,10 @@ def test_cli_build_prints_covered_conditions_and_assess_says_undetermined(tmp_pa
     assert main(["baseline", "build", "--simulate", "--set", noise, "--passes", "6", "--false-alarm", "0.25",
                  "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    covers = [line.strip() for line in text.splitlines() if line.startswith("    ")]
+    head, bands = text.split("  per speed band")  # the covered conditions, then the report per speed band
+    covers = [line.strip() for line in head.splitlines() if line.startswith("    ")]
     assert [c.split(":")[0] for c in covers] == ["speed", "temperature", "truck_mass"], text
+    assert bands.splitlines()[1].strip().startswith("10.00-10.00 m/s: 3 MACs"), text  # one band, 3 held out
     assert covers[1].startswith("temperature: 20.0..20.0 degC learned")  # the intact scenario's bridge at 20 degC
     speed = load_baseline(out).conditions.ranges["speed"]
     assert speed[0] == pytest.approx(10.0, rel=1e-3) and speed[1] == pytest.approx(10.0, rel=1e-3)
