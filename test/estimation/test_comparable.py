@@ -174,3 +174,20 @@ def test_a_bad_healthy_conditions_entry_is_one_line_naming_it(tmp_path, bad, key
 def test_speed_bands_group_the_training_speeds():
     bands = speed_bands([11.01, 9.02, 10.03, 9.03, 11.0, 10.04])
     assert [sorted(b.tolist()) for b in bands] == [[1, 3], [2, 5], [0, 4]]
+
+
+def test_learn_baseline_keeps_each_held_out_pass_conditions_in_order():
+    from bridge_monitor.estimation import learn_baseline
+    from bridge_monitor.estimation.baseline import sine_baseline
+
+    rng = np.random.default_rng(1)
+    sines = sine_baseline(POS, 30.0).shapes
+    passes = [Assessment(valid=True, mac_mean=0.99, mac=[0.99] * 3, positions_m=list(POS), sequence=k,
+                         mode_shapes=[list((sines + 0.01 * rng.standard_normal(sines.shape))[:, j]) for j in range(3)])
+              for k in range(41)]
+    passes[5] = Assessment.invalid("vehicle 2: gap", sequence=5)  # skipped: the valid ones are split in turn
+    speeds = [9.0 + 0.05 * k for k in range(41)]
+    base = learn_baseline(passes, 30.0, 0.05, conditions=[Conditions(v, 20.0) for v in speeds])
+    valid_speeds = [v for k, v in enumerate(speeds) if k != 5]
+    assert list(base.healthy_speeds) == valid_speeds[1::2]  # the odd (held-out) half, in order
+    assert all(c.temperature == 20.0 and c.truck_mass is None for c in base.healthy_conditions)
