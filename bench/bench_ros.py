@@ -28,19 +28,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bridge_monitor.ros import demo
 
-#: (monitoring vehicles, rate factor, speed variation): the last case varies the speed +-2 %, for which the
-#: estimator's set-membership position fit needs 0.5 s of samples after each vehicle's crop (latency + 0.5 s).
-CASES = [(4, 1.0, 0.0), (4, 2.0, 0.0), (4, 4.0, 0.0), (6, 1.0, 0.0), (4, 1.0, 0.02)]
+#: (monitoring vehicles, rate factor, speed variation, estimator settings given to the sync and estimator nodes):
+#: the last two cases vary the speed +-2 %, for which the estimator's set-membership position fit needs by default
+#: 0.5 s of samples after each vehicle's crop (latency + 0.5 s); the last one fits none (position_tail_s 0) and
+#: solves the fit's LP by its active set.
+FAST_FIT = {"position_tail_s": 0.0, "position_solver": "active_set"}
+CASES = [(4, 1.0, 0.0, {}), (4, 2.0, 0.0, {}), (4, 4.0, 0.0, {}), (6, 1.0, 0.0, {}), (4, 1.0, 0.02, {}),
+         (4, 1.0, 0.02, FAST_FIT)]
 
 
-def run_case(node, vehicles: int, rate: float, variation: float, executor: str, qos: str, logs: Path) -> dict:
+def run_case(node, vehicles: int, rate: float, variation: float, est: dict, executor: str, qos: str,
+             logs: Path) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64
 
     from bridge_monitor.ros.diagnostics import values_of
     from bridge_monitor.ros.qos import diagnostics_qos, result_qos
 
-    ns = f"bench_{executor}_{vehicles}_{int(rate)}" + ("_var" if variation else "")
+    ns = f"bench_{executor}_{vehicles}_{int(rate)}" + ("_var" if variation else "") + ("_fast" if est else "")
     state = {"mac_t": None, "off": None, "msg_per_s": None, "vehicles": {}, "dropped": None}
 
     def on_mac(_):
@@ -67,9 +72,10 @@ def run_case(node, vehicles: int, rate: float, variation: float, executor: str, 
     over = [f"convoy.monitoring.count={vehicles}", f"convoy.speed_variation.amplitude={variation}"]
     procs = [
         demo.start(
-            demo.node_command("sync", {"vehicle_count": vehicles, "qos": qos}, ns), logs / f"{ns}_sync.log", env=env
+            demo.node_command("sync", {"vehicle_count": vehicles, "qos": qos, **est}, ns), logs / f"{ns}_sync.log",
+            env=env,
         ),
-        demo.start(demo.node_command("estimator", {"pairing": "best"}, ns), logs / f"{ns}_est.log"),
+        demo.start(demo.node_command("estimator", {"pairing": "best", **est}, ns), logs / f"{ns}_est.log"),
     ]
     procs.append(
         demo.start(
@@ -110,6 +116,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--qos", default="reliable", choices=("reliable", "sensor_data"))
     ap.add_argument("--executors", default="events,single")
+    ap.add_argument("--cases", default="", help="comma-separated case numbers (1-based, default all): "
+                    + "; ".join(f"{i} = {v} vehicles {r:g}x +-{a:.0%} {e or ''}" for i, (v, r, a, e) in
+                                enumerate(CASES, 1)))
     args = ap.parse_args()
     demo.claim_domain()
     import rclpy
@@ -126,14 +135,16 @@ def main() -> int:
         f"{'MAC':>4s} {'latency ms':>10s}  speed"
     )
     for executor in args.executors.split(","):
-        for vehicles, rate, variation in CASES:
-            r = run_case(node, vehicles, rate, variation, executor, args.qos, logs)
+        chosen = [CASES[int(i) - 1] for i in args.cases.split(",")] if args.cases else CASES
+        for vehicles, rate, variation, est in chosen:
+            r = run_case(node, vehicles, rate, variation, est, executor, args.qos, logs)
             lat = f"{r['latency_ms']:.0f}" if r["latency_ms"] is not None else "-"
             offered = f"{r['offered']:.0f}" if r["offered"] else "-"
             print(
                 f"{executor:7s} {vehicles:3d} {rate:4.0f} {offered:>13s} {r['received']:9d} {r['lost']:6d} "
                 f"{r['late']:5d} {'yes' if r['estimated'] else 'no':>4s} {lat:>10s}  "
                 + (f"+-{variation:.0%}" if variation else "constant")
+                + "".join(f" {k}={v}" for k, v in est.items())
                 + (f"  dropped: {r['dropped']}" if r["dropped"] else ""),
                 flush=True,
             )

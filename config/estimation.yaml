@@ -1,6 +1,6 @@
 # The estimator's settings: ONE block for the estimator node AND the sync node (docs/ros.md, "Estimation
 # parameters"). The sync node cuts each vehicle's window where the estimator crops and fits
-# (integration_margin_m, knot_spacing_s, position_method), so both must get the same values: give this file to both.
+# (integration_margin_m, knot_spacing_s, position_method, position_tail_s), so both must get the same values: give this file to both.
 #   ros2 run bridge_monitor sync      --ros-args --params-file config/bridge_monitor.yaml --params-file config/estimation.yaml
 #   ros2 run bridge_monitor estimator --ros-args --params-file config/bridge_monitor.yaml --params-file config/estimation.yaml
 # The launch file passes it to both. Offline, 'bridge-monitor assess --estimation-file config/estimation.yaml'
@@ -19,6 +19,8 @@
     threshold: 0.985              # mean MAC below this: state "deviates" (a learned baseline brings its own)
     knot_spacing_s: 0.1           # knot spacing of the position fit to the tire counts [s], (0, 60]
     position_method: auto         # position fit: auto | lsq | feasible (set-membership)
+    position_tail_s: 0.5          # samples after the crop for the set-membership fit [s]; 0 = none (MAC 0.5 s sooner)
+    position_solver: full         # set-membership LP: full | active_set (same optimum, less CPU)
     vehicle_spacing_m: 0.0        # convoy spacing d [m]: each pass's clock offsets checked (docs/vehicles.md, Clocks); 0 = unknown, no check
     min_window_samples: 20        # fewest samples in the window t_a..t_b, >= 3
     method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)

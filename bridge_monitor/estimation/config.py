@@ -22,7 +22,7 @@ from bridge_monitor.pass_data import STANDARD_GRAVITY
 
 from .assessment import DEFAULT_THRESHOLD
 from .step2_roughness_cancellation import DRIFT_MODELS
-from .synchronisation import POSITION_METHODS
+from .synchronisation import FIT_EXTENSION_S, POSITION_METHODS, POSITION_SOLVERS
 
 #: The field method's position frames (``field_frame``).
 FIELD_FRAMES = ("convoy", "leader")
@@ -85,6 +85,15 @@ class EstimatorConfig:
         "position_method", str, "auto", "-", "position fit to the tire counts: lsq, feasible (set membership) "
         "or auto (set membership for dithering counts >= 10 um that least squares does not fit)",
         choices=POSITION_METHODS))
+    position_tail_s: float = _field(Key(
+        "position_tail_s", float, FIT_EXTENSION_S, "s", "samples after each vehicle's crop that the set-membership "
+        "position fit uses, so that its end effects fall outside the crop; 0: none, the sync node closes the "
+        "window at the crop end and the MAC comes that much sooner (docs/estimation.md, 'Position-fit tail')",
+        0, 60, low_inclusive=True))
+    position_solver: str = _field(Key(
+        "position_solver", str, "full", "-", "how the set-membership position fit solves its linear programme: "
+        "full (one LP over every sample) or active_set (LPs over a growing subset of the samples, the same "
+        "optimum to ~1e-12 m, 2-3x less CPU)", choices=POSITION_SOLVERS))
     vehicle_spacing_m: float | None = _field(Key(
         "vehicle_spacing_m", float, None, "m", "the convoy's spacing d between consecutive vehicles: with it each "
         "pass estimates every vehicle's clock offset and refuses one beyond the method's tolerance (automatic: "

@@ -359,7 +359,8 @@ def needs_exit_extension(config: EstimatorConfig, bridge_start: float, bridge_le
     ref = int(lead_ns[crop_slice(lead_distance, lo, hi).start])
     t = ns_to_seconds(np.asarray(stamps_ns, dtype=np.int64) - ref)
     d = np.asarray(distance, dtype=float)
-    return exit_extension_needed(t, d, crop_slice(d, lo, hi), config.knot_spacing_s, config.position_method)
+    return exit_extension_needed(t, d, crop_slice(d, lo, hi), config.knot_spacing_s, config.position_method,
+                                 tail=config.position_tail_s)
 
 
 def estimate(

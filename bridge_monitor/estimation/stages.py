@@ -397,7 +397,8 @@ def _track(v: int, stamps: np.ndarray, distance: np.ndarray, sl: slice, start: f
     """Vehicle ``v``'s positions over its crop ``sl`` (tire counts -> x(t)) and crossings; the fit used."""
     t = np.asarray(stamps[sl], dtype=float)
     try:
-        x, how = fit_crop(stamps, distance, sl, config.knot_spacing_s, config.position_method)
+        x, how = fit_crop(stamps, distance, sl, config.knot_spacing_s, config.position_method,
+                          tail=config.position_tail_s, solver=config.position_solver)
         x = x - start
     except ValueError as exc:
         raise Unassessable(f"vehicle {v}: cannot fit a position to the tire counts ({exc})") from exc

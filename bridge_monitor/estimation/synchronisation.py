@@ -78,6 +78,21 @@ CENTRING_LIMIT = 0.1
 #: Window of the centring room, in knot spacings.
 CENTRING_WINDOW = 10
 
+#: How the set-membership LP is solved: one LP over every count interval, or the active-set loop (_active_set_lp).
+POSITION_SOLVERS = ("full", "active_set")
+
+#: The active-set loop starts with every this many-th sample (besides those near a bound).
+ACTIVE_SET_STRIDE = 50
+
+#: ... and the samples whose least-squares position is within this many count steps of a bound.
+ACTIVE_SET_NEAR = 0.05
+
+#: A position beyond its count interval by more than this [m] adds its sample to the active set.
+ACTIVE_SET_TOL = 1e-9
+
+#: Rounds of the active-set loop before it solves the whole LP instead.
+ACTIVE_SET_ROUNDS = 20
+
 
 def lattice_step(distance: np.ndarray, tol: float = 1e-7) -> float:
     """Counter resolution q such that every count is a multiple of q (0.0 if none is found).
@@ -150,11 +165,70 @@ def _lsq_positions(t, d, q, j, w, n_coef):
     return x + float(np.clip(np.max(d - x), 0.0, q))
 
 
-def _feasible_positions(t, d, q, j, w, n_coef):
-    """Least-|change of jerk| cubic spline inside the count intervals (LP), or None if infeasible."""
+def _interval_lp(diff, basis, lo, hi):
+    """Coefficients c minimising sum |diff c| with lo <= basis c <= hi (HiGHS), or None if infeasible."""
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    rows, n_coef = diff.shape
+    eye = sparse.eye_array(rows)
+    zero = sparse.csr_array((basis.shape[0], rows))
+    # variables [c, s]: minimise sum s with |diff c| <= s and lo <= basis c <= hi
+    a_ub = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
+                          sparse.hstack([basis, zero]), sparse.hstack([-basis, zero])]).tocsr()
+    b_ub = np.concatenate([np.zeros(2 * rows), hi, -lo])
+    cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * n_coef + [(0, None)] * rows, method="highs")
+    return res.x[:n_coef] if res.status == 0 else None
+
+
+def _active_set_lp(diff, basis, lo, hi, start, q):
+    """The LP of _interval_lp solved over a growing subset of the intervals (a cutting-plane loop).
+
+    It starts with every ACTIVE_SET_STRIDE-th sample and the samples whose positions ``start`` (the least-squares
+    fit) come within ACTIVE_SET_NEAR * q of a bound, and adds the samples the subset's optimum violates by more
+    than ACTIVE_SET_TOL until none does. That optimum satisfies every interval, so it is an optimum of the whole
+    LP; where the optimum is unique it is the same one (positions within 1.5e-12 m of the full LP's on 12
+    fits: docs/estimation.md, 'Position-fit tail and solver'). An infeasible subset means an infeasible whole.
+    """
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    rows, n_coef = diff.shape
+    eye = sparse.eye_array(rows)
+    top = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye])], format="csr")
+    cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
+    bounds = [(None, None)] * n_coef + [(0, None)] * rows
+    n = basis.shape[0]
+    act = np.zeros(n, dtype=bool)
+    act[::ACTIVE_SET_STRIDE] = True
+    act[-1] = True
+    act |= (start < lo + ACTIVE_SET_NEAR * q) | (start > hi - ACTIVE_SET_NEAR * q)
+    for _ in range(ACTIVE_SET_ROUNDS):
+        idx = np.flatnonzero(act)
+        sub = basis[idx]  # the same LP as _interval_lp's on these rows, assembled without the general stacking
+        sub = sparse.csr_array((sub.data, sub.indices, sub.indptr), shape=(len(idx), n_coef + rows))
+        a_ub = sparse.vstack([top, sub, -sub], format="csr")
+        b_ub = np.concatenate([np.zeros(2 * rows), hi[idx], -lo[idx]])
+        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+        if res.status != 0:
+            return None
+        coef = res.x[:n_coef]
+        x = basis @ coef
+        violated = ((x < lo - ACTIVE_SET_TOL) | (x > hi + ACTIVE_SET_TOL)) & ~act
+        if not violated.any():
+            return coef
+        act |= violated
+    return _interval_lp(diff, basis, lo, hi)
+
+
+def _feasible_positions(t, d, q, j, w, n_coef, start=None):
+    """Least-|change of jerk| cubic spline inside the count intervals (LP), or None if infeasible.
+
+    ``start`` (shape (n,) [m], e.g. the least-squares positions) selects the active-set solver
+    (_active_set_lp); None solves one LP over every sample."""
     from scipy import sparse
     from scipy.ndimage import minimum_filter1d
-    from scipy.optimize import linprog
 
     n = len(t)
     basis = sparse.csr_array((w.ravel(), (np.repeat(np.arange(n), 4), (j[:, None] + np.arange(4)).ravel())),
@@ -165,18 +239,15 @@ def _feasible_positions(t, d, q, j, w, n_coef):
         return None
     stencil = [(-1.0) ** (order - k) * math.comb(order, k) for k in range(order + 1)]
     diff = sparse.diags_array(stencil, offsets=list(range(order + 1)), shape=(rows, n_coef))
-    eye = sparse.eye_array(rows)
-    zero = sparse.csr_array((n, rows))
-    # variables [c, s]: minimise sum s with |diff c| <= s and d <= basis c <= d + q (offset by d0)
-    a_ub = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
-                          sparse.hstack([basis, zero]), sparse.hstack([-basis, zero])]).tocsr()
-    d0 = d[0]
-    b_ub = np.concatenate([np.zeros(2 * rows), d - d0 + q, -(d - d0)])
-    cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
-    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * n_coef + [(0, None)] * rows, method="highs")
-    if res.status != 0:
+    d0 = d[0]  # the LP in offsets from the first count
+    lo = d - d0
+    if start is None:
+        coef = _interval_lp(diff, basis, lo, lo + q)
+    else:
+        coef = _active_set_lp(diff, basis, lo, lo + q, np.asarray(start) - d0, q)
+    if coef is None:
         return None
-    x = basis @ res.x[:n_coef] + d0
+    x = basis @ coef + d0
     # An LP optimum sits on an edge of the feasible band. Where the band is narrow (the counts pin the position),
     # centre it within the room a uniform shift has (running minima, over CENTRING_WINDOW knot spacings, of the
     # slack to the lower and upper count bounds); where it is wide (counts barely changing their phase) keep the
@@ -212,7 +283,8 @@ def _decide(t, d, knot_spacing, method):
     return "feasible", q, basis, lsq
 
 
-def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, method: str = "auto"):
+def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, method: str = "auto",
+                  solver: str = "full"):
     """Smooth position at the sample times from quantised counts (see the module docstring).
 
     Parameters
@@ -225,6 +297,8 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
         Spline knot spacing [s].
     method : str
         ``auto``, ``lsq`` or ``feasible`` (POSITION_METHODS).
+    solver : str
+        How the set-membership LP is solved (POSITION_SOLVERS): ``full`` or ``active_set``.
 
     Returns
     -------
@@ -238,22 +312,24 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
     """
     t = np.asarray(t, dtype=float)
     d = np.asarray(distance, dtype=float)
+    if solver not in POSITION_SOLVERS:
+        raise ValueError(f"unknown position solver {solver!r}")
     how, q, basis, lsq = _decide(t, d, knot_spacing, method)
     if how == "lsq":
         return lsq, "lsq"
-    x = _feasible_positions(t, d, q, *basis)
+    x = _feasible_positions(t, d, q, *basis, start=lsq if solver == "active_set" else None)
     if x is not None:
         return x, "feasible"
     return lsq, "lsq (feasible fit failed)"
 
 
 def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "auto",
-             extension: float = FIT_EXTENSION_S):
+             extension: float = FIT_EXTENSION_S, tail: float | None = None, solver: str = "full"):
     """Positions over the crop ``sl`` of a record.
 
     The method is chosen on the crop plus ``extension`` s before it (exit_extension_needed). Least squares
     is fitted over that; the set-membership fit, whose end effects are tens of um over the last ~0.05 s
-    (docs/estimation.md), over ``extension`` s after the crop as well.
+    (docs/estimation.md), over ``tail`` s after the crop as well.
 
     Parameters
     ----------
@@ -267,6 +343,10 @@ def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "au
         POSITION_METHODS.
     extension : float
         [s].
+    tail : float, optional
+        [s] after the crop for the set-membership fit (default: ``extension``).
+    solver : str
+        POSITION_SOLVERS.
 
     Returns
     -------
@@ -278,13 +358,13 @@ def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "au
     if how == "lsq":
         x, fsl = lsq, head
     else:
-        fsl = fit_slice(stamps, sl, extension)
-        x, how = fit_positions(stamps[fsl], distance[fsl], knot_spacing, "feasible")
+        fsl = fit_slice(stamps, sl, extension, after=tail)
+        x, how = fit_positions(stamps[fsl], distance[fsl], knot_spacing, "feasible", solver)
     return x[sl.start - fsl.start:sl.stop - fsl.start], how
 
 
 def exit_extension_needed(stamps, distance, sl: slice, knot_spacing: float, method: str = "auto",
-                          extension: float = FIT_EXTENSION_S) -> bool:
+                          extension: float = FIT_EXTENSION_S, tail: float | None = None) -> bool:
     """Whether fit_crop uses samples after the crop ``sl``: only the samples up to the crop's end decide,
     so the sync node can close a vehicle's window at its crop end when this is False.
 
@@ -294,13 +374,15 @@ def exit_extension_needed(stamps, distance, sl: slice, knot_spacing: float, meth
         Stamps [s] and distances [m], at least up to the crop's end.
     sl : slice
         The crop.
-    knot_spacing, method, extension
+    knot_spacing, method, extension, tail
         As for ``fit_crop``.
 
     Returns
     -------
     bool
     """
+    if tail == 0:
+        return False
     stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
     head = fit_slice(stamps, sl, extension, after=0.0)
     return _decide(stamps[head], distance[head], knot_spacing, method)[0] == "feasible"

@@ -18,7 +18,7 @@ from bridge_monitor.estimation.config import SCHEMA, EstimatorConfig, from_param
 from bridge_monitor.ros import params as P
 
 #: The fields that decide the sync node's window tail (crop_bounds, needs_exit_extension).
-CROP_FIELDS = ("integration_margin_m", "knot_spacing_s", "position_method")
+CROP_FIELDS = ("integration_margin_m", "knot_spacing_s", "position_method", "position_tail_s")
 
 
 def _bounds(key: Key) -> tuple[Any, Any]:
