@@ -3,6 +3,7 @@
 #               TEST_WORKERS pytest-xdist workers, default 2; TEST_WORKERS=0 runs them in one process)
 #   make check  the quick tier for everyday work: ruff, mypy and the tests without DDS, a browser or
 #               the `slow` marker, in parallel the same way (make test before a merge)
+#   make bench  the benchmarks behind docs/measured_figures.md (quick; BENCH_FULL=1 full), written into it
 #   make demo   same set-up, then the main job (python -m bridge_monitor.ros.demo; DEMO_ARGS=--hold keeps it up)
 #   make fuzz   coverage-guided fuzzing (atheris, CPython 3.11-3.13) of every decoder and loader,
 #               FUZZ_SECONDS per target (default 60), FUZZ_TARGETS to choose some (default all);
@@ -67,12 +68,11 @@ docs: venv  # the generated docs: docs/scenario.md's key table, docs/architectur
 demo: venv
 	$(PY) -m bridge_monitor.ros.demo $(DEMO_ARGS)
 
+# The benchmarks behind docs/measured_figures.md, quick settings (a few minutes on 2 cores; BENCH_FULL=1: the
+# full ones, live DDS included), their output written into its generated section (bench/run_all.py).
 # bench/live_under_load.py is a test of the tests (five runs of the live suite under load), run by hand.
 bench: venv
-	@set -e; found=0; for f in bench/*.py; do \
-	  [ -e "$$f" ] || continue; [ "$$f" != bench/live_under_load.py ] || continue; \
-	  found=1; echo "== $$f"; $(PY) "$$f"; done; \
-	[ $$found = 1 ] || { echo "no bench/*.py yet" >&2; exit 1; }
+	$(PY) bench/run_all.py $(if $(filter-out 0,$(BENCH_FULL)),--full)
 
 FUZZ_SECONDS ?= 60
 FUZZ_TARGETS ?=

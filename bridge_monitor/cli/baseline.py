@@ -56,6 +56,8 @@ def register(sub) -> None:
     add_estimation_arguments(b)
     route_bags.add_arguments(b, "route file: learn from every crossing of its bridge(s) in BAGs recorded by any "
                                 "rosbag2 writer (no metadata needed; see --topic-map, --frame)")
+    b.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="estimate the passes in N worker processes (default 1; the baseline is the same)")
     b.add_argument("--json", action="store_true", help="print what was stored as JSON")
     b.set_defaults(func=run)
 
@@ -177,9 +179,43 @@ def bag_passes(paths, config=None, conditions: list | None = None) -> list:
     return passes
 
 
-def estimate_all(estimator, passes, total: int, desc: str = "estimating") -> list:
-    """Assessments of every pass (the noise-independent work is shared by passes with equal stamps)."""
-    return [estimator.run(p) for p in progress(passes, total, desc)]
+def estimate_all(estimator, passes, total: int, desc: str = "estimating", jobs: int = 1) -> list:
+    """Assessments of every pass, in order (the noise-independent work is shared by passes with equal stamps).
+
+    ``jobs`` > 1 estimates them in that many worker processes, each with its own copy of ``estimator`` (its
+    state is only that shared work, so the results are the same as in one process). The passes are produced
+    here, at most 2 x jobs ahead of the results."""
+    if jobs <= 1 or total < 2:
+        return [estimator.run(p) for p in progress(passes, total, desc)]
+    import multiprocessing
+    from collections import deque
+    from concurrent.futures import ProcessPoolExecutor
+
+    # fork: a worker starts in milliseconds with the estimator (and the imported methods) already in place
+    ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx, initializer=_set_worker_estimator,
+                             initargs=(estimator,)) as pool:
+        pending: deque = deque()
+        results = []
+        for p in progress(passes, total, desc):
+            pending.append(pool.submit(_worker_run, p))
+            if len(pending) >= 2 * jobs:
+                results.append(pending.popleft().result())
+        results += [f.result() for f in pending]
+    return results
+
+
+_worker_estimator = None  # the estimator of an estimate_all worker process
+
+
+def _set_worker_estimator(estimator) -> None:
+    global _worker_estimator
+    _worker_estimator = estimator
+
+
+def _worker_run(pass_data):
+    assert _worker_estimator is not None
+    return _worker_estimator.run(pass_data)
 
 
 def _bag_sources(paths) -> list[dict]:
@@ -273,7 +309,7 @@ def _learn(args, config, passes, n: int, info: dict, length: float, modes: int |
     --truck-mass."""
     from bridge_monitor.estimation.baseline import learn_baseline
 
-    results = estimate_all(methods.create(config), passes, n, f"healthy passes{what}")
+    results = estimate_all(methods.create(config), passes, n, f"healthy passes{what}", args.jobs)
     bad = [a for a in results if not a.valid]
     for a in bad[:5]:
         print(f"bridge-monitor: warning:{what} pass {a.sequence} skipped: {a.reason}", file=sys.stderr)
@@ -358,6 +394,8 @@ def run(args) -> int:
 
     if not 0.0 < args.false_alarm < 1.0:
         raise BridgeMonitorError(f"--false-alarm must lie in (0, 1), got {args.false_alarm}")
+    if args.jobs < 1:
+        raise BridgeMonitorError(f"--jobs must be a positive integer, got {args.jobs}")
     _check_outputs(args)
     t0 = time.perf_counter()
     resolve(args, scenario_from_args(args) if args.simulate else None)  # every estimator setting given
