@@ -317,7 +317,8 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
     how, q, basis, lsq = _decide(t, d, knot_spacing, method)
     if how == "lsq":
         return lsq, "lsq"
-    x = _feasible_positions(t, d, q, *basis, start=lsq if solver == "active_set" else None)
+    j, w, n_coef = basis
+    x = _feasible_positions(t, d, q, j, w, n_coef, start=lsq if solver == "active_set" else None)
     if x is not None:
         return x, "feasible"
     return lsq, "lsq (feasible fit failed)"
