@@ -34,9 +34,11 @@ from pathlib import Path
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
-from bridge_monitor.simulation import convoy_for, interaction, modes_for, pass_steps, simulate  # noqa: E402
+from bridge_monitor.simulation import interaction, modes_for, simulate  # noqa: E402
 from bridge_monitor.simulation.road import make_profile  # noqa: E402
 from bridge_monitor.simulation.scenario import NAMED_PROFILES, load_scenario  # noqa: E402
+from bridge_monitor.simulation.simulator import pass_steps  # noqa: E402
+from bridge_monitor.simulation.vehicles import convoy_for  # noqa: E402
 
 KERNELS = ("numba", "numpy")
 
