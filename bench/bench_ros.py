@@ -3,7 +3,8 @@
     .venv/bin/python bench/bench_ros.py [--qos reliable|sensor_data] [--executors events,single]
 
 For each case (4 vehicles at 1x, 2x, 4x real time; 6 vehicles at 1x; 4 vehicles at 1x with the
-speed varying +-2 %) and each sync-node
+speed varying +-2 %, with the defaults and with position_tail_s 0 and position_solver active_set;
+``--cases`` picks some) and each sync-node
 executor (``events`` = rclpy.experimental.EventsExecutor, ``single`` = rclpy's default
 SingleThreadedExecutor; both with raw subscriptions), one pass of the default scenario runs
 through simulator -> sync -> estimator as three processes. Printed per run: offered msg/s
