@@ -4,7 +4,9 @@ Channels (JSON-encoded, each with a JSON schema, so Foxglove and Lichtblick plot
 install): ``/bridge_monitor/mac`` (one message per valid pass: bridge, pass, averaged MAC, state,
 threshold), ``/bridge_monitor/assessment`` (every record, the fields of docs/history.md),
 ``/bridge_monitor/alarm`` (each bridge's alarm state) and ``/diagnostics`` (the graph's statuses).
-The SDK's server speaks the ``foxglove.sdk.v1`` subprotocol and has no access control.
+The SDK's server speaks the ``foxglove.sdk.v1`` subprotocol; beside it, on a port of its own,
+``foxglove_v1.FoxgloveV1Server`` serves the same channels in the older ``foxglove.websocket.v1`` (what
+Foxglove's published client library and Lichtblick offer). Neither has access control.
 """
 
 from __future__ import annotations
@@ -41,25 +43,42 @@ def alarm_message(alarms: dict[str, dict]) -> dict:
 
 
 class FoxgloveBridge:
-    """A foxglove-sdk WebSocket server on ``host``:``port`` (0: a free one) with the channels above."""
+    """A foxglove-sdk WebSocket server on ``host``:``port`` (0: a free one) with the channels above, and the
+    ``foxglove.websocket.v1`` server on ``host``:``v1_port`` (0: a free one; None: none) with the same."""
 
-    def __init__(self, host: str, port: int):
+    def __init__(self, host: str, port: int, v1_port: int | None = None):
         import foxglove  # only when the Foxglove server is on
 
-        self.server = foxglove.start_server(name="bridge_monitor", host=host, port=port)
+        from bridge_monitor.dashboard.foxglove_v1 import FoxgloveV1Server
+
+        self.v1 = None if v1_port is None else FoxgloveV1Server(host, v1_port, SCHEMAS)
+        self.v1_port = None if self.v1 is None else self.v1.start()
+        try:
+            self.server = foxglove.start_server(name="bridge_monitor", host=host, port=port)
+        except BaseException:
+            if self.v1 is not None:
+                self.v1.stop()
+            raise
         self.port = self.server.port
         self.channels = {topic: foxglove.Channel(topic, schema=schema) for topic, schema in SCHEMAS.items()}
 
+    def _log(self, topic: str, message: dict) -> None:
+        self.channels[topic].log(message)
+        if self.v1 is not None:
+            self.v1.log(topic, message)
+
     def record(self, r: AssessmentRecord) -> None:
-        self.channels["/bridge_monitor/assessment"].log(r.to_dict())
+        self._log("/bridge_monitor/assessment", r.to_dict())
         if r.valid:
-            self.channels["/bridge_monitor/mac"].log(mac_message(r))
+            self._log("/bridge_monitor/mac", mac_message(r))
 
     def alarms(self, alarms: dict[str, dict]) -> None:
-        self.channels["/bridge_monitor/alarm"].log(alarm_message(alarms))
+        self._log("/bridge_monitor/alarm", alarm_message(alarms))
 
     def diagnostics(self, statuses: list[dict]) -> None:
-        self.channels["/diagnostics"].log({"status": statuses})
+        self._log("/diagnostics", {"status": statuses})
 
     def stop(self) -> None:
         self.server.stop()
+        if self.v1 is not None:
+            self.v1.stop()

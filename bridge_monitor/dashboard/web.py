@@ -37,25 +37,23 @@ def _given_token(request: web.Request) -> str:
     return request.query.get("token", "") or request.cookies.get(COOKIE, "")
 
 
-class WebServer:
-    """``snapshot()`` and ``health()`` return the state as dicts (called in the server's thread, so they
-    must lock what they read); ``log(text)`` reports refusals and errors."""
+class LoopServer:
+    """An aiohttp server in an asyncio loop of its own thread: ``start()`` binds (``_bind``, in the loop) and
+    serves; ``stop()`` closes it (``_close``) and ends the thread; ``call(fn, *args)`` runs ``fn`` in the loop
+    from any thread."""
 
-    def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
-                 token: str = "", log: Callable[[str], None] = print):
-        self.snapshot, self.health, self.log = snapshot, health, log
-        self.host, self.port, self.token = host, port, token
-        self.clients: set[web.WebSocketResponse] = set()
+    name = "server"
+
+    def __init__(self, host: str, port: int):
+        self.host, self.port = host, port
         self.loop = asyncio.new_event_loop()
         self._runner: web.AppRunner | None = None
         self._thread: threading.Thread | None = None
 
-    # -- life cycle (called from the node's thread) --------------------------------------------------
-
     def start(self) -> int:
         """Bind and serve in a thread; returns the bound port. OSError when the address is taken."""
         self.loop.run_until_complete(self._bind())
-        self._thread = threading.Thread(target=self.loop.run_forever, name="dashboard-web", daemon=True)
+        self._thread = threading.Thread(target=self.loop.run_forever, name=self.name, daemon=True)
         self._thread.start()
         return self.port
 
@@ -67,10 +65,42 @@ class WebServer:
         self._thread.join(5)
         self._thread = None
 
+    def call(self, fn: Callable, *args) -> None:
+        """Run ``fn(*args)`` in the server's loop (thread-safe)."""
+        self.loop.call_soon_threadsafe(fn, *args)
+
+    async def _serve(self, app: web.Application) -> None:
+        """Serve ``app`` on host:port; ``self.port`` becomes the bound one (when port was 0)."""
+        self._runner = web.AppRunner(app, access_log=None)
+        await self._runner.setup()
+        await web.TCPSite(self._runner, self.host, self.port).start()
+        self.port = self._runner.addresses[0][1]
+
+    async def _bind(self) -> None:
+        raise NotImplementedError
+
+    async def _close(self) -> None:
+        if self._runner is not None:
+            await self._runner.cleanup()
+
+
+class WebServer(LoopServer):
+    """``snapshot()`` and ``health()`` return the state as dicts (called in the server's thread, so they
+    must lock what they read); ``log(text)`` reports refusals and errors."""
+
+    def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
+                 token: str = "", log: Callable[[str], None] = print):
+        super().__init__(host, port)
+        self.snapshot, self.health, self.log = snapshot, health, log
+        self.token = token
+        self.clients: set[web.WebSocketResponse] = set()
+
+    name = "dashboard-web"
+
     def push(self, event: dict) -> None:
         """Send an event to every open page (thread-safe)."""
         text = json.dumps(event, allow_nan=False)
-        self.loop.call_soon_threadsafe(self._send_all, text)
+        self.call(self._send_all, text)
 
     # -- inside the loop -------------------------------------------------------------------------------
 
@@ -80,18 +110,13 @@ class WebServer:
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/api/snapshot", self._snapshot)
         app.router.add_get("/ws", self._websocket)
-        self._runner = web.AppRunner(app, access_log=None)
-        await self._runner.setup()
-        site = web.TCPSite(self._runner, self.host, self.port)
-        await site.start()
-        self.port = self._runner.addresses[0][1]  # the bound one when port was 0
+        await self._serve(app)
         self.loop.create_task(self._health_loop())
 
     async def _close(self) -> None:
         for ws in list(self.clients):
             await ws.close()
-        if self._runner is not None:
-            await self._runner.cleanup()
+        await super()._close()
 
     @web.middleware
     async def _auth(self, request: web.Request, handler):

@@ -51,6 +51,11 @@ def _history(path: str) -> str | None:
     return f"history {path}: not a regular file"
 
 
+def _bind_error(exc: OSError) -> str:
+    """Why a port could not be bound, without the address asyncio repeats before the reason."""
+    return str(exc.strerror or exc).rsplit(": ", 1)[-1]
+
+
 def _token(value: str) -> str | None:
     if value == "" or (value.isprintable() and " " not in value):
         return None
@@ -77,6 +82,9 @@ SPECS = [
            "(it has no access token: not with token)", read_only=True),
     P.Spec("foxglove_port", 8765, "TCP port of the Foxglove server on host (0: any free one, logged)", 0, 65535,
            read_only=True),
+    P.Spec("foxglove_v1_port", 8766, "TCP port on host of the Foxglove server of the older subprotocol "
+           "foxglove.websocket.v1 (Foxglove's client library, Lichtblick), beside the SDK's (0: any free one, logged)",
+           0, 65535, read_only=True),
     P.Spec("trend_points", 2000, "MAC trend points sent per bridge; a longer history is decimated "
            "(minimum and maximum per bucket)", 10, 100000, read_only=True),
     P.Spec("stale_after", 5.0, "a node silent on /diagnostics for longer than this is shown stale [s]",
@@ -89,8 +97,8 @@ TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assess
   sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)
   serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)
-  with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) channels /bridge_monitor/mac, /bridge_monitor/assessment,
-  /bridge_monitor/alarm, /diagnostics (JSON)"""
+  with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) and ws://HOST:FOXGLOVE_V1_PORT (foxglove.websocket.v1),
+  channels /bridge_monitor/mac, /bridge_monitor/assessment, /bridge_monitor/alarm, /diagnostics (JSON)"""
 
 
 class DashboardNode(Node):
@@ -113,8 +121,7 @@ class DashboardNode(Node):
         try:
             port = self.web.start()
         except OSError as exc:
-            why = str(exc.strerror or exc).rsplit(": ", 1)[-1]  # asyncio repeats the address before the reason
-            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {why}") from None
+            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {_bind_error(exc)}") from None
         self.url = f"http://{v['host']}:{port}/"
         self.fox = self._start_foxglove()
         q = result_qos()
@@ -132,10 +139,14 @@ class DashboardNode(Node):
         from bridge_monitor.dashboard.foxglove_bridge import FoxgloveBridge
 
         try:
-            fox = FoxgloveBridge(v["host"], v["foxglove_port"])
+            fox = FoxgloveBridge(v["host"], v["foxglove_port"], v["foxglove_v1_port"])
+        except OSError as exc:  # the foxglove.websocket.v1 server's port
+            raise P.StartupError(f"foxglove: cannot serve foxglove.websocket.v1 on {v['host']}:"
+                                 f"{v['foxglove_v1_port']}: {_bind_error(exc)}") from None
         except Exception as exc:  # the SDK raises its own error types (a taken port, ...)
             raise P.StartupError(f"foxglove: cannot serve on {v['host']}:{v['foxglove_port']}: {exc}") from None
         self.get_logger().info(f"foxglove at ws://{v['host']}:{fox.port}")
+        self.get_logger().info(f"foxglove (foxglove.websocket.v1) at ws://{v['host']}:{fox.v1_port}")
         return fox
 
     def destroy_node(self):
