@@ -13,16 +13,17 @@ Without keys (the default) every record is shown, unsigned ones as "unsigned". d
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation.baseline import load_baseline, sine_baseline
 from bridge_monitor.estimation.plot import aligned, sine_curve
 from bridge_monitor.msgs.alarm_message import admitted_states
-from bridge_monitor.records.record import AssessmentRecord, stamp_text
+from bridge_monitor.records.record import DEFAULT_BRIDGE_ID, EPOCH_STAMPS_NS, AssessmentRecord, stamp_text
 from bridge_monitor.records.signing import Keyring, admitted
 
 #: Trend points sent to a page per bridge; beyond it the history is decimated (min and max per bucket).
@@ -116,28 +117,61 @@ def shapes_view(r: AssessmentRecord, base: np.ndarray | None) -> dict:
     return {"positions_m": pos, "span_m": span, "supports_m": [0.0, span], "modes": modes}
 
 
+def display_name(bridge_id: str, route_name: str = "") -> str:
+    """What the page calls a bridge: its name on the route, else its id; the default id of a pass without a
+    route (``DEFAULT_BRIDGE_ID``) reads as "Bridge", not "bridge bridge"."""
+    if route_name:
+        return route_name
+    return "Bridge" if bridge_id == DEFAULT_BRIDGE_ID else bridge_id
+
+
+def seconds(exit_ns: int) -> float:
+    """A record's exit time as the trend's x value: seconds since the epoch (what the page's time axis takes)."""
+    return exit_ns / 1e9
+
+
 @dataclass
 class BridgeState:
     bridge_id: str
+    name: str = ""  # the route's name of the bridge ('' when none)
+    on_route: bool = False  # listed in the dashboard's route
     count: int = 0  # records seen (valid or not)
-    x: list[int] = field(default_factory=list)  # record number (1-based) of each valid pass
+    exit_ns: list[int] = field(default_factory=list)  # exit time of each valid pass, ascending
     mac: list[float] = field(default_factory=list)
     sequence: list[int] = field(default_factory=list)
     threshold: float | None = None
-    latest: dict | None = None  # the last record's summary
-    shapes: dict | None = None  # the last valid record's shapes
+    latest: dict | None = None  # the newest record's summary (by exit time)
+    latest_ns: int | None = None  # its exit time
+    shapes: dict | None = None  # the newest valid record's shapes
+    shapes_ns: int | None = None  # its exit time
     alarm: dict | None = None
     refused: list[dict] = field(default_factory=list)
     not_genuine: int = 0  # records that did not verify (listed among the refused)
 
+    @property
+    def name_shown(self) -> str:
+        return display_name(self.bridge_id, self.name)
+
+    def insert(self, exit_ns: int, mac: float, sequence: int) -> int:
+        """Add a valid pass in time order (an older page of the history comes after newer records); its index."""
+        i = bisect.bisect_right(self.exit_ns, exit_ns)
+        self.exit_ns.insert(i, exit_ns)
+        self.mac.insert(i, mac)
+        self.sequence.insert(i, sequence)
+        return i
+
     def trend(self, budget: int) -> dict:
+        """The MAC of every valid pass against its exit time [s since the epoch], decimated to ``budget``."""
         idx = decimate(len(self.mac), self.mac, budget)
-        return {"x": [self.x[i] for i in idx], "mac": [self.mac[i] for i in idx],
+        return {"x": [seconds(self.exit_ns[i]) for i in idx], "mac": [self.mac[i] for i in idx],
                 "sequence": [self.sequence[i] for i in idx], "valid_passes": len(self.mac),
-                "records": self.count, "decimated": len(idx) < len(self.mac)}
+                "records": self.count, "decimated": len(idx) < len(self.mac),
+                # dates (UTC) when every stamp is a wall-clock one, else stream seconds (simulated time)
+                "epoch": bool(self.exit_ns) and self.exit_ns[0] >= EPOCH_STAMPS_NS}
 
     def view(self, budget: int) -> dict:
-        return {"bridge_id": self.bridge_id, "threshold": self.threshold, "latest": self.latest,
+        return {"bridge_id": self.bridge_id, "name": self.name_shown,
+                "on_route": self.on_route, "threshold": self.threshold, "latest": self.latest,
                 "shapes": self.shapes, "alarm": self.alarm, "refused": self.refused, "trend": self.trend(budget),
                 "not_genuine": self.not_genuine}
 
@@ -163,8 +197,11 @@ def _refusal(sequence, reason: str, source: str, stamp: str = "") -> dict:
 class DashboardState:
     """Everything the page shows. ``trend_points`` bounds the trend sent per bridge."""
 
-    def __init__(self, trend_points: int = TREND_POINTS, stale_after: float = 5.0, keyring: Keyring | None = None):
+    def __init__(self, trend_points: int = TREND_POINTS, stale_after: float = 5.0, keyring: Keyring | None = None,
+                 route=None):
+        """``route`` (``route.Route``): its bridges are listed (in its order, with their names) before any record."""
         self.keyring = keyring if keyring is not None else Keyring()
+        self.route = route
         self.trend_points = trend_points
         self.stale_after = stale_after
         self.bridges: dict[str, BridgeState] = {}
@@ -172,6 +209,8 @@ class DashboardState:
         self._seen: set = set()
         self._drops: set = set()
         self._baselines = Baselines()
+        for b in route.bridges if route is not None else ():
+            self.bridges[b.id] = BridgeState(b.id, name=b.name, on_route=True)
 
     def bridge(self, bridge_id: str) -> BridgeState:
         if bridge_id not in self.bridges:
@@ -192,17 +231,17 @@ class DashboardState:
             return self._not_genuine(r, v)
         b = self.bridge(r.bridge_id)
         b.count += 1
-        b.threshold = r.threshold
-        b.latest = _summary(r, v)
-        event = {"type": "record", "bridge_id": r.bridge_id, "latest": b.latest, "threshold": r.threshold,
-                 "records": b.count}
+        if b.latest_ns is None or r.exit_ns >= b.latest_ns:  # an older page of the history leaves the newest
+            b.threshold = r.threshold
+            b.latest, b.latest_ns = _summary(r, v), r.exit_ns
+        event: dict = {"type": "record", "bridge_id": r.bridge_id, "name": b.name_shown, "latest": b.latest,
+                       "threshold": b.threshold, "records": b.count}
         if r.valid:
             assert r.mac_mean is not None, "AssessmentRecord refuses a valid record without mac_mean"
-            b.x.append(b.count)
-            b.mac.append(float(r.mac_mean))
-            b.sequence.append(r.sequence)
-            b.shapes = shapes_view(r, self._baselines.shapes(r))
-            event |= {"point": [b.count, float(r.mac_mean), r.sequence], "shapes": b.shapes}
+            b.insert(r.exit_ns, float(r.mac_mean), r.sequence)
+            if b.shapes_ns is None or r.exit_ns >= b.shapes_ns:  # shapes only of the newest: not of every page
+                b.shapes, b.shapes_ns = shapes_view(r, self._baselines.shapes(r)), r.exit_ns
+            event |= {"point": [seconds(r.exit_ns), float(r.mac_mean), r.sequence], "shapes": b.shapes}
         else:
             event["refused"] = self._refuse(b, _refusal(r.sequence, r.reason or "", "estimator",
                                                          stamp_text(r.exit_ns)))
@@ -215,7 +254,8 @@ class DashboardState:
         b.not_genuine += 1
         entry = self._refuse(b, _refusal(r.sequence, f"{v.text}: claims {r.state}, MAC {mac}", "verifier",
                                          stamp_text(r.exit_ns)))
-        return {"type": "refused", "bridge_id": b.bridge_id, "refused": entry, "not_genuine": b.not_genuine}
+        return {"type": "refused", "bridge_id": b.bridge_id, "name": b.name_shown, "refused": entry,
+                "not_genuine": b.not_genuine}
 
     def _refuse(self, b: BridgeState, entry: dict) -> dict:
         b.refused.append(entry)
@@ -229,8 +269,9 @@ class DashboardState:
         if key in self._drops:
             return None
         self._drops.add(key)
-        entry = self._refuse(self.bridge(bridge_id), _refusal(clean(sequence), reason, node))
-        return {"type": "refused", "bridge_id": bridge_id, "refused": entry}
+        b = self.bridge(bridge_id)
+        entry = self._refuse(b, _refusal(clean(sequence), reason, node))
+        return {"type": "refused", "bridge_id": bridge_id, "name": b.name_shown, "refused": entry}
 
     def receive_alarms(self, alarms: dict[str, dict]) -> tuple[list[dict], dict[str, dict]]:
         """An alarm message's states (``alarm_message.from_cdr``) from the topic: with ``verify_keys`` only the
@@ -254,7 +295,8 @@ class DashboardState:
         b.not_genuine += 1
         entry = self._refuse(b, _refusal(clean(a.get("sequence", "")), f"alarm {why}: claims {clean(a.get('state'))}",
                                          "verifier"))
-        return {"type": "refused", "bridge_id": b.bridge_id, "refused": entry, "not_genuine": b.not_genuine}
+        return {"type": "refused", "bridge_id": b.bridge_id, "name": b.name_shown, "refused": entry,
+                "not_genuine": b.not_genuine}
 
     def set_alarms(self, alarms: dict[str, dict]) -> dict | None:
         """The states to show ({bridge: {"state", "sequence", ...}}); None when nothing changed."""
@@ -284,7 +326,21 @@ class DashboardState:
                   "stale": now - s["at"] > self.stale_after} for name, s in sorted(self.nodes.items())]
         return {"type": "health", "stale_after_s": self.stale_after, "nodes": nodes}
 
+    def order(self) -> list[str]:
+        """The bridges as listed: the route's in its order, then any other (records of bridges not on it) by id."""
+        on_route = [b for b, v in self.bridges.items() if v.on_route]  # entered first, in the route's order
+        return on_route + sorted(b for b, v in self.bridges.items() if not v.on_route)
+
     def snapshot(self, now: float) -> dict:
         return {"type": "snapshot", "trend_points": self.trend_points,
-                "bridges": [self.bridges[b].view(self.trend_points) for b in sorted(self.bridges)],
+                "route": None if self.route is None else self.route.name,
+                "bridges": [self.bridges[b].view(self.trend_points) for b in self.order()],
                 "health": self.health(now)}
+
+    def bridge_view(self, bridge_id: str) -> dict:
+        """One bridge's view; InputError (one line) when it is neither on the route nor has any record."""
+        if bridge_id not in self.bridges:
+            if self.route is not None:
+                self.route.bridge(bridge_id)  # raises: the route's one line with its ids
+            raise InputError(f"no bridge with id {bridge_id!r} (known: {', '.join(self.order()) or 'none'})")
+        return self.bridges[bridge_id].view(self.trend_points)

@@ -18,6 +18,8 @@ from pathlib import Path
 
 from aiohttp import WSMsgType, web
 
+from bridge_monitor.errors import BridgeMonitorError
+
 STATIC = Path(__file__).with_name("static")
 #: The only files served under /static/ (the page and the vendored uPlot).
 STATIC_FILES = {"dashboard.js": "text/javascript", "dashboard.css": "text/css",
@@ -85,14 +87,17 @@ class LoopServer:
 
 
 class WebServer(LoopServer):
-    """``snapshot()`` and ``health()`` return the state as dicts (called in the server's thread, so they
-    must lock what they read); ``log(text)`` reports refusals and errors."""
+    """``snapshot()``, ``health()`` and ``bridge_view(id)`` (BridgeMonitorError: 404) return the state as dicts
+    (called in the server's thread, so they must lock what they read); ``log(text)`` reports refusals and
+    errors."""
 
     def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
-                 token: str = "", log: Callable[[str], None] = print):
+                 token: str = "", log: Callable[[str], None] = print,
+                 bridge_view: Callable[[str], dict] | None = None):
         super().__init__(host, port)
         self.snapshot, self.health, self.log = snapshot, health, log
         self.token = token
+        self.bridge_view = bridge_view
         self.clients: set[web.WebSocketResponse] = set()
 
     name = "dashboard-web"
@@ -109,6 +114,7 @@ class WebServer(LoopServer):
         app.router.add_get("/", self._index)
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/api/snapshot", self._snapshot)
+        app.router.add_get("/api/bridge/{bridge_id}", self._bridge)
         app.router.add_get("/ws", self._websocket)
         await self._serve(app)
         self.loop.create_task(self._health_loop())
@@ -140,6 +146,16 @@ class WebServer(LoopServer):
 
     async def _snapshot(self, request: web.Request) -> web.Response:
         return web.json_response(self.snapshot(), dumps=lambda d: json.dumps(d, allow_nan=False))
+
+    async def _bridge(self, request: web.Request) -> web.Response:
+        """One bridge's view; 404 with the one line of a bridge that is not on the route (nor in any record)."""
+        if self.bridge_view is None:
+            raise web.HTTPNotFound()
+        try:
+            view = self.bridge_view(request.match_info["bridge_id"])
+        except BridgeMonitorError as exc:
+            return web.Response(status=404, text=f"404: {exc}\n")
+        return web.json_response(view, dumps=lambda d: json.dumps(d, allow_nan=False))
 
     async def _websocket(self, request: web.Request) -> web.WebSocketResponse:
         ws = web.WebSocketResponse(heartbeat=20.0)

@@ -56,6 +56,18 @@ def _bind_error(exc: OSError) -> str:
     return str(exc.strerror or exc).rsplit(": ", 1)[-1]
 
 
+def _route(path: str) -> str | None:
+    """Empty, or a route file that loads (``route.load_route``: its one line when not)."""
+    from bridge_monitor.route import load_route
+
+    try:
+        if path:
+            load_route(path)
+    except BridgeMonitorError as exc:
+        return str(exc)
+    return None
+
+
 def _token(value: str) -> str | None:
     if value == "" or (value.isprintable() and " " not in value):
         return None
@@ -78,6 +90,8 @@ SPECS = [
     P.Spec("history", "", "history database to read the passes before the start from, read-only: an SQLite file "
            "or a PostgreSQL URL (postgresql://user@host:port/db); empty: none; a missing file is waited for",
            read_only=True, check=_history),
+    P.Spec("route", "", "route file (YAML, docs/vehicles.md): the first page lists its bridges by name, in its order, "
+           "also those without passes yet; empty: the bridges the records name", read_only=True, check=_route),
     P.Spec("foxglove", False, "also run a Foxglove WebSocket server (foxglove-sdk) with the results as channels "
            "(it has no access token: not with token)", read_only=True),
     P.Spec("foxglove_port", 8765, "TCP port of the Foxglove server on host (0: any free one, logged)", 0, 65535,
@@ -96,7 +110,8 @@ TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assess
   sub bridge_monitor/alarm (diagnostic_msgs/DiagnosticArray): each bridge's multi-pass alarm
   sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)
-  serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)
+  serves http://HOST:PORT/ (the route's bridges; #bridge=ID one bridge's view), /ws (WebSocket of live events),
+  /api/snapshot (JSON), /api/bridge/ID (one bridge, JSON; 404 with one line for a bridge not on the route)
   with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) and ws://HOST:FOXGLOVE_V1_PORT (foxglove.websocket.v1),
   channels /bridge_monitor/mac, /bridge_monitor/assessment, /bridge_monitor/alarm, /diagnostics (JSON)"""
 
@@ -108,7 +123,10 @@ class DashboardNode(Node):
         if v["foxglove"] and v["token"]:
             raise P.StartupError("foxglove: the Foxglove server has no access control; leave token empty or "
                                  "foxglove off")
-        self.state = DashboardState(v["trend_points"], v["stale_after"], signing.Keyring.load(v["verify_keys"] or []))
+        from bridge_monitor.route import load_route
+
+        self.state = DashboardState(v["trend_points"], v["stale_after"], signing.Keyring.load(v["verify_keys"] or []),
+                                    load_route(v["route"]) if v["route"] else None)
         self.lock = threading.Lock()
         self.ns = "/" + self.get_namespace().strip("/")
         self.diag = Diagnostics(self)
@@ -117,7 +135,7 @@ class DashboardNode(Node):
         from bridge_monitor.dashboard.web import WebServer  # aiohttp only where the dashboard runs
 
         self.web = WebServer(self._snapshot, self._health, v["host"], v["port"], v["token"],
-                             self.get_logger().warning)
+                             self.get_logger().warning, self._bridge_view)
         try:
             port = self.web.start()
         except OSError as exc:
@@ -178,6 +196,10 @@ class DashboardNode(Node):
     def _snapshot(self) -> dict:
         with self.lock:
             return self.state.snapshot(time.monotonic())
+
+    def _bridge_view(self, bridge_id: str) -> dict:
+        with self.lock:
+            return self.state.bridge_view(bridge_id)
 
     def _health(self) -> dict:
         with self.lock:

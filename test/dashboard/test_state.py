@@ -26,13 +26,15 @@ def test_decimate_keeps_every_point_that_fits_and_the_extremes_beyond():
 
 def test_records_make_the_trend_once_each_and_invalid_ones_are_refused():
     s = DashboardState()
-    assert s.add_record(make_record(1, 0.99))["point"] == [1, 0.99, 1]
+    # the trend's x is the record's exit time in seconds since the epoch (make_record: seq s + 5 ns)
+    assert s.add_record(make_record(1, 0.99))["point"] == [1.000000005, 0.99, 1]
     assert s.add_record(make_record(1, 0.99)) is None  # the latched topic repeats what the history gave
     ev = s.add_record(make_record(2, valid=False))
     assert "point" not in ev and ev["refused"]["reason"] == "vehicle_2: gap" and ev["refused"]["sequence"] == 2
     s.add_record(make_record(3, 0.97))
     view = s.snapshot(0.0)["bridges"][0]
-    assert view["trend"]["x"] == [1, 3] and view["trend"]["mac"] == [0.99, 0.97] and view["trend"]["records"] == 3
+    assert view["trend"]["x"] == [1.000000005, 3.000000005] and view["trend"]["mac"] == [0.99, 0.97]
+    assert view["trend"]["records"] == 3
     assert view["latest"]["state"] == "deviates" and view["threshold"] == 0.985
     assert [r["sequence"] for r in view["refused"]] == [2]
 
@@ -43,7 +45,7 @@ def test_ten_thousand_records_give_a_bounded_snapshot_with_the_lowest_pass():
         s.add_record(make_record(k, 0.5 if k == 6000 else 0.99 + (k % 7) * 1e-4))
     view = s.snapshot(0.0)["bridges"][0]["trend"]
     assert view["records"] == 10_000 and view["decimated"] and len(view["x"]) <= 2000
-    assert 6001 in view["x"] and min(view["mac"]) == 0.5
+    assert 6000.000000005 in view["x"] and min(view["mac"]) == 0.5
     json.dumps(s.snapshot(0.0), allow_nan=False)
 
 
@@ -84,3 +86,51 @@ def test_a_record_of_another_bridge_gets_its_own_panel():
     s.add_record(make_record(1, bridge="north"))
     s.add_record(dataclasses.replace(make_record(1), bridge_id="south"))
     assert [b["bridge_id"] for b in s.snapshot(0.0)["bridges"]] == ["north", "south"]
+
+
+def test_an_older_page_of_the_history_goes_before_and_leaves_the_newest_pass_latest():
+    s = DashboardState()
+    for seq in (5, 6):  # the first page: the newest records
+        s.add_record(make_record(seq, 0.99))
+    s.add_record(make_record(2, 0.97))  # then an older page
+    view = s.snapshot(0.0)["bridges"][0]
+    assert view["trend"]["sequence"] == [2, 5, 6] and view["trend"]["x"] == sorted(view["trend"]["x"])
+    assert view["latest"]["sequence"] == 6 and view["latest"]["state"] == "consistent"
+    assert view["trend"]["records"] == 3
+
+
+class _Route:
+    """A route as ``route.load_route`` gives it, reduced to what the state reads."""
+
+    def __init__(self, *bridges):
+        from bridge_monitor.route import Bridge, Route
+
+        self.route = Route("ring", "route", tuple(Bridge(i, n, 100.0 * k, 30.0, 3) for k, (i, n) in enumerate(bridges)))
+
+
+def test_the_route_lists_its_bridges_by_name_in_its_order_before_any_record():
+    route = _Route(("south", "South viaduct"), ("A", "River crossing")).route
+    s = DashboardState(route=route)
+    s.add_record(make_record(1, bridge="other"))
+    views = s.snapshot(0.0)["bridges"]
+    assert [(v["bridge_id"], v["name"], v["on_route"]) for v in views] == [
+        ("south", "South viaduct", True), ("A", "River crossing", True), ("other", "other", False)]
+    assert views[0]["latest"] is None and views[0]["trend"]["records"] == 0
+    assert s.snapshot(0.0)["route"] == "ring"
+
+
+def test_the_default_bridge_reads_as_a_name():
+    s = DashboardState()
+    s.add_record(make_record(1, bridge="bridge"))  # records.DEFAULT_BRIDGE_ID: a pass without a route
+    assert s.snapshot(0.0)["bridges"][0]["name"] == "Bridge"
+
+
+def test_a_bridge_not_on_the_route_is_one_line():
+    from bridge_monitor.errors import InputError
+
+    s = DashboardState(route=_Route(("A", "River crossing"), ("B", "Canal")).route)
+    assert s.bridge_view("B")["name"] == "Canal"
+    with pytest.raises(InputError, match=r"^route 'ring': no bridge with id 'C' \(ids: A, B\)$"):
+        s.bridge_view("C")
+    with pytest.raises(InputError, match=r"^no bridge with id 'C' \(known: none\)$"):
+        DashboardState().bridge_view("C")

@@ -132,7 +132,7 @@ def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
     assert events[0]["type"] == "snapshot" and events[0]["bridges"] == []
     live = next(e for e in events if e["type"] == "record")
     assert live["bridge_id"] == "probe_bridge" and live["latest"]["mac_mean"] == rec.mac_mean
-    assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [1, rec.mac_mean, rec.sequence]
+    assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [rec.exit_ns / 1e9, rec.mac_mean, rec.sequence]
     assert [m["mac"] for m in live["shapes"]["modes"]] == list(rec.mac)
 
 
@@ -168,7 +168,7 @@ async def _foxglove_mac(port: int, publish) -> tuple[list[str], dict]:
 def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     pd, a = offline("intact")
     rec = build_record(a, crossing(pd, "fox_bridge"))
-    graph.start("dashboard", {"port": 0, "foxglove": True, "foxglove_port": 0})
+    graph.start("dashboard", {"port": 0, "foxglove": True, "foxglove_port": 0, "foxglove_v1_port": 0})
     url = demo.dashboard_url(graph.procs[-1], graph.logs[-1])
     assert url, graph.log_text()
     port = int(re.search(r"foxglove at ws://127\.0\.0\.1:(\d+)", graph.log_text()).group(1))

@@ -59,7 +59,7 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
         page.on("console", lambda m: console.append(m.text))
         page.on("pageerror", lambda e: console.append(f"page error: {e} {e.stack}"))
         page.on("response", lambda r: console.append(f"{r.status} {r.url}") if r.status != 200 else None)
-        page.goto(url + f"?token={TOKEN}")  # the page's files and WebSocket then carry the token too
+        page.goto(url + f"?token={TOKEN}#bridge=bridge")  # its files and WebSocket then carry the token too
         panel = page.locator('section.bridge[data-bridge="bridge"]')
         try:
             page.wait_for_selector(f'section.bridge .trend[data-points="{PASSES}"]', timeout=90_000)

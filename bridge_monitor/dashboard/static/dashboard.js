@@ -1,4 +1,5 @@
 // bridge_monitor dashboard: renders the snapshot and live events of /ws (read-only; sends nothing).
+// The first page lists every bridge of the route (#overview); #bridge=ID shows one bridge's view.
 "use strict";
 const params = new URLSearchParams(location.search);
 const token = params.get("token");
@@ -22,11 +23,15 @@ function badge(e, state) {  // keeps the element's first class (its role: alarm-
 
 function fmt(v, d) { return v === null || v === undefined ? "–" : Number(v).toFixed(d); }
 
-function panel(id) {
+function panel(id, name) {
   const p = el("section", "panel bridge");
   p.dataset.bridge = id;
+  p.hidden = true;
   const h = el("h2");
-  h.append(el("span", "", "bridge " + id), el("span", "note", "alarm"), el("span", "alarm-badge"),
+  const back = el("a", "back", "all bridges");
+  back.href = "#";
+  h.append(back, el("span", "bridge-name", name), el("span", "note", name === id ? "" : `id ${id}`),
+           el("span", "note", "alarm"), el("span", "alarm-badge"),
            el("span", "note", "last pass"),
            el("span", "pass-badge"), el("span", "sig-badge"));
   const figures = el("div", "figures");
@@ -45,22 +50,101 @@ function panel(id) {
            el("h3", "", "Refused passes"), refused);
   document.getElementById("bridges").append(p);
   badge(p.querySelector(".alarm-badge"), "none");
-  return {el: p, threshold: null, trend: {x: [], mac: [], seq: []}, chart: null, shapeCharts: []};
+  return {el: p, row: overviewRow(id, name), threshold: null, trend: {x: [], mac: [], seq: [], epoch: false},
+          chart: null, shapeCharts: []};
 }
 
-function bridge(id) { return bridges[id] || (bridges[id] = panel(id)); }
+function overviewRow(id, name) {  // the bridge's line on the first page
+  const tr = el("tr");
+  tr.dataset.bridge = id;
+  const link = el("a", "bridge-link", name);
+  link.href = `#bridge=${encodeURIComponent(id)}`;
+  const cells = [link, el("span", "row-alarm"), el("span", "row-pass"), el("span", "row-time", "no pass yet"),
+                 el("span", "row-mac", "–"), document.createElementNS("http://www.w3.org/2000/svg", "svg")];
+  cells[5].setAttribute("class", "spark");
+  cells.forEach(c => { const td = el("td"); td.append(c); tr.append(td); });
+  document.querySelector("#route-table tbody").append(tr);
+  badge(cells[1], "none");
+  badge(cells[2], "none");
+  return tr;
+}
+
+function bridge(id, name) { return bridges[id] || (bridges[id] = panel(id, name || id)); }
+
+const SPARK = {w: 180, h: 36};
+function drawSpark(b) {  // a small MAC trend: time along x, the threshold dashed
+  const svg = b.row.querySelector(".spark"), t = b.trend;
+  svg.setAttribute("viewBox", `0 0 ${SPARK.w} ${SPARK.h}`);
+  svg.setAttribute("width", SPARK.w); svg.setAttribute("height", SPARK.h);
+  svg.dataset.points = t.x.length;
+  if (!t.x.length) { svg.replaceChildren(); return; }
+  const ys = b.threshold === null ? t.mac : [...t.mac, b.threshold];
+  const x0 = t.x[0], x1 = t.x[t.x.length - 1], lo = Math.min(...ys), hi = Math.max(...ys);
+  const px = x => x1 === x0 ? SPARK.w / 2 : 2 + (SPARK.w - 4) * (x - x0) / (x1 - x0);
+  const py = y => hi === lo ? SPARK.h / 2 : SPARK.h - 2 - (SPARK.h - 4) * (y - lo) / (hi - lo);
+  const pts = t.x.map((x, i) => `${px(x).toFixed(1)},${py(t.mac[i]).toFixed(1)}`).join(" ");
+  const ns = "http://www.w3.org/2000/svg";
+  const line = document.createElementNS(ns, "polyline");
+  line.setAttribute("points", pts); line.setAttribute("class", "spark-mac");
+  const parts = [line];
+  if (b.threshold !== null) {
+    const thr = document.createElementNS(ns, "line");
+    const y = py(b.threshold).toFixed(1);
+    Object.entries({x1: 0, x2: SPARK.w, y1: y, y2: y, class: "spark-threshold"}).forEach(([k, v]) => thr.setAttribute(k, v));
+    parts.push(thr);
+  }
+  svg.replaceChildren(...parts);
+}
+
+function showRow(b, latest) {
+  if (!latest) return;
+  badge(b.row.querySelector(".row-pass"), latest.state);
+  b.row.querySelector(".row-time").textContent = latest.stamp;
+  if (latest.valid) b.row.querySelector(".row-mac").textContent = fmt(latest.mac_mean, 4);
+}
+
+function showAlarm(b, state) {
+  badge(b.el.querySelector(".alarm-badge"), state);
+  badge(b.row.querySelector(".row-alarm"), state);
+  b.row.dataset.alarm = state;
+}
+
+function route() {  // which view the location's #bridge=ID asks for
+  const m = /^#bridge=(.*)$/.exec(location.hash);
+  const id = m ? decodeURIComponent(m[1]) : null;
+  const missing = document.getElementById("no-bridge");
+  document.getElementById("overview").hidden = id !== null;
+  Object.entries(bridges).forEach(([k, b]) => { b.el.hidden = k !== id; });
+  missing.hidden = id === null || id in bridges;
+  if (!missing.hidden) {
+    missing.textContent = `no bridge with id '${id}' on this route (ids: ${Object.keys(bridges).join(", ") || "none"})`;
+  }
+  document.body.dataset.view = id === null ? "overview" : id in bridges ? "bridge" : "missing";
+}
+window.addEventListener("hashchange", route);
+
+function isoTick(seconds) {  // "2026-03-02\n08:00" (UTC)
+  const t = new Date(seconds * 1e3).toISOString();
+  return `${t.slice(0, 10)}\n${t.slice(11, 16)}`;
+}
 
 function trendOpts(b) {
+  const epoch = b.trend.epoch;
   return {
     width: 760, height: 260, title: "averaged MAC per pass",
-    scales: {x: {time: false}, y: {range: (u, lo, hi) => {
+    tzDate: ts => uPlot.tzDate(new Date(ts * 1e3), "Etc/UTC"),
+    scales: {x: {time: epoch}, y: {range: (u, lo, hi) => {
       const t = b.threshold === null ? lo : b.threshold;
       return [Math.min(lo, t) - 0.005, Math.max(hi, t, 1.0) + 0.001];
     }}},
-    series: [{label: "record"}, {label: "MAC", stroke: "#1f5fa8", width: 1, points: {show: true, size: 5}},
+    series: [{label: epoch ? "exit time (UTC)" : "exit [s]"}, {label: "MAC", stroke: "#1f5fa8", width: 1, points: {show: true, size: 5}},
              {label: "threshold", stroke: "#c62828", dash: [6, 4], width: 1.5, points: {show: false}}],
-    axes: [{label: "record number (history)", incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000]},
-           {label: "MAC"}],
+    axes: [{label: epoch ? "pass exit time (UTC)" : "pass exit, stream time [s] (simulated clock)",
+            values: (u, splits) => {  // dates as ISO text (UTC); kept on the element for tests
+              const texts = splits.map(s => epoch ? isoTick(s) : String(s));
+              u.root.parentElement.dataset.ticks = texts.join("|");
+              return texts;
+            }}, {label: "MAC"}],
     hooks: {drawClear: [u => {  // the alarm band: everything below the threshold
       if (b.threshold === null) return;
       const y = u.valToPos(b.threshold, "y", true), {left, top, width, height} = u.bbox;
@@ -73,9 +157,13 @@ function trendOpts(b) {
 function drawTrend(b) {
   const t = b.trend, thr = t.x.map(() => b.threshold);
   const data = [t.x, t.mac, thr];
-  if (!b.chart) b.chart = new uPlot(trendOpts(b), data, b.el.querySelector(".trend"));
+  if (b.chart && b.chartEpoch !== t.epoch) { b.chart.destroy(); b.chart = null; }  // the axis kind changed
+  if (!b.chart) { b.chart = new uPlot(trendOpts(b), data, b.el.querySelector(".trend")); b.chartEpoch = t.epoch; }
   else b.chart.setData(data);
-  b.el.querySelector(".trend").dataset.points = t.x.length;
+  const box = b.el.querySelector(".trend");
+  box.dataset.points = t.x.length;
+  box.dataset.axis = t.epoch ? "time" : "stream";
+  drawSpark(b);
 }
 
 function shapeChart(m, target) {
@@ -134,11 +222,14 @@ function countText(b, records, decimated) {
 }
 
 function onSnapshot(s) {
+  document.getElementById("route-name").textContent = s.route ? `Route ${s.route}` : "Bridges";
+  document.getElementById("route-note").textContent = `${s.bridges.length} bridge${s.bridges.length === 1 ? "" : "s"}`;
   for (const v of s.bridges) {
-    const b = bridge(v.bridge_id);
-    b.trend = {x: v.trend.x, mac: v.trend.mac, seq: v.trend.sequence};
+    const b = bridge(v.bridge_id, v.name);
+    b.trend = {x: v.trend.x, mac: v.trend.mac, seq: v.trend.sequence, epoch: v.trend.epoch};
     showLatest(b, v.latest, v.threshold);
-    if (v.alarm) badge(b.el.querySelector(".alarm-badge"), v.alarm.state);
+    showRow(b, v.latest);
+    if (v.alarm) showAlarm(b, v.alarm.state);
     b.el.querySelector(".refused tbody").replaceChildren();
     v.refused.forEach(r => addRefused(b, r));
     drawTrend(b);
@@ -146,13 +237,23 @@ function onSnapshot(s) {
     countText(b, v.trend.records, v.trend.decimated);
   }
   onHealth(s.health);
+  route();
+}
+
+function insertPoint(t, p) {  // in time order: a live pass is the newest, but keep the order whatever comes
+  let i = t.x.length;
+  while (i > 0 && t.x[i - 1] > p[0]) i--;
+  t.x.splice(i, 0, p[0]); t.mac.splice(i, 0, p[1]); t.seq.splice(i, 0, p[2]);
+  t.epoch = t.x[0] >= 1e9;  // records.EPOCH_STAMPS_NS in seconds
 }
 
 function onRecord(e) {
-  const b = bridge(e.bridge_id);
+  const fresh = !(e.bridge_id in bridges);
+  const b = bridge(e.bridge_id, e.name);
   showLatest(b, e.latest, e.threshold);
+  showRow(b, e.latest);
   if (e.point) {
-    b.trend.x.push(e.point[0]); b.trend.mac.push(e.point[1]); b.trend.seq.push(e.point[2]);
+    insertPoint(b.trend, e.point);
     drawShapes(b, e.shapes);
   }
   if (e.refused) addRefused(b, e.refused);
@@ -160,6 +261,7 @@ function onRecord(e) {
   countText(b, e.records, false);
   document.body.dataset.lastRecord = `${e.bridge_id} ${e.latest.sequence}`;  // for tests and the latency bench
   document.body.dataset.lastRecordMs = Date.now();
+  if (fresh) route();
 }
 
 function onHealth(h) {
@@ -177,8 +279,8 @@ function onHealth(h) {
 
 const handlers = {
   snapshot: onSnapshot, record: onRecord, health: onHealth,
-  alarm: e => Object.entries(e.alarms).forEach(([id, a]) => badge(bridge(id).el.querySelector(".alarm-badge"), a.state)),
-  refused: e => addRefused(bridge(e.bridge_id), e.refused),
+  alarm: e => Object.entries(e.alarms).forEach(([id, a]) => showAlarm(bridge(id, a.name), a.state)),
+  refused: e => { const fresh = !(e.bridge_id in bridges); addRefused(bridge(e.bridge_id, e.name), e.refused); if (fresh) route(); },
 };
 
 function connect() {

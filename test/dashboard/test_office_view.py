@@ -1,0 +1,127 @@
+"""The office view of a route in Debian's chromium: the dashboard's web server (in-process, no ROS) over a
+state with a route of two bridges, one in alarm. The first page lists both by name in the route's order
+with their alarm, last pass state and time and a small MAC trend; each opens its own view, whose trend
+has a time axis in dates; a bridge not on the route is one line, on the page and at /api/bridge/ID."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import urllib.error
+import urllib.request
+from datetime import datetime, timezone
+
+import pytest
+from support.browser import launch, require_chromium
+from support.records import make_record
+
+from bridge_monitor.dashboard.state import DashboardState
+from bridge_monitor.dashboard.web import WebServer
+from bridge_monitor.route import Bridge, Route
+
+pytestmark = pytest.mark.browser
+DAY_NS = 86_400 * 10**9
+START_NS = int(datetime(2026, 3, 2, 8, 0, tzinfo=timezone.utc).timestamp()) * 10**9  # a wall-clock stamp
+
+
+def _record(bridge: str, k: int, mac: float):
+    r = make_record(k + 1, mac, bridge=bridge)
+    return dataclasses.replace(r, entry_ns=START_NS + k * DAY_NS, exit_ns=START_NS + k * DAY_NS + 5 * 10**9)
+
+
+@pytest.fixture
+def served():
+    route = Route("ring_road", "route", (Bridge("B", "Canal bridge", 10.0, 30.0, 3),
+                                         Bridge("A", "River crossing", 100.0, 30.0, 3)))
+    state = DashboardState(route=route)
+    for k in range(6):  # six days: A healthy, B falling below the threshold (0.985) from day 4 on
+        state.add_record(_record("A", k, 0.995))
+        state.add_record(_record("B", k, 0.995 if k < 3 else 0.95))
+    state.set_alarms({"A": {"state": "consistent", "sequence": "6"}, "B": {"state": "deviates", "sequence": "6"}})
+    web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
+                    bridge_view=state.bridge_view)
+    port = web.start()
+    yield f"http://127.0.0.1:{port}/"
+    web.stop()
+
+
+def test_a_bridge_not_on_the_route_is_a_404_of_one_line(served):
+    with urllib.request.urlopen(served + "api/bridge/A") as r:
+        assert r.status == 200
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(served + "api/bridge/C")
+    assert err.value.code == 404
+    assert err.value.read().decode() == "404: route 'ring_road': no bridge with id 'C' (ids: B, A)\n"
+
+
+def test_the_first_page_lists_the_route_and_each_bridge_opens_its_view(served, tmp_path):
+    require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = launch(p)
+        page = browser.new_page(viewport={"width": 1300, "height": 900})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(served)
+        page.wait_for_selector('body[data-ready="1"]')
+        rows = page.locator("#route-table tbody tr")
+        assert rows.count() == 2
+        assert page.locator("#route-name").inner_text() == "Route ring_road"
+        names = [rows.nth(i).locator(".bridge-link").inner_text() for i in range(2)]
+        assert names == ["Canal bridge", "River crossing"]
+        canal, river = rows.nth(0), rows.nth(1)
+        assert canal.locator(".row-alarm").inner_text() == "deviates" and river.locator(".row-alarm").inner_text() \
+            == "consistent"
+        assert canal.locator(".row-pass").inner_text() == "deviates" and river.locator(".row-pass").inner_text() \
+            == "consistent"
+        assert canal.locator(".row-time").inner_text() == "2026-03-07T08:00:05Z"  # the sixth day's exit
+        assert canal.locator(".row-mac").inner_text() == "0.9500"
+        assert canal.locator(".spark").get_attribute("data-points") == "6"
+        assert page.locator("section.bridge:visible").count() == 0
+        page.screenshot(path=os.environ.get("OFFICE_SCREENSHOT", str(tmp_path / "office.png")), full_page=True)
+
+        canal.locator(".bridge-link").click()
+        view = page.locator('section.bridge[data-bridge="B"]')
+        view.wait_for(state="visible")
+        assert page.locator("#overview").is_hidden() and page.locator("section.bridge:visible").count() == 1
+        assert view.locator(".bridge-name").inner_text() == "Canal bridge"
+        assert view.locator(".alarm-badge").inner_text() == "deviates"
+        trend = view.locator(".trend")
+        assert trend.get_attribute("data-points") == "6" and trend.get_attribute("data-axis") == "time"
+        # the x axis' tick labels (drawn on the canvas; the page keeps their texts) are dates within the six days
+        ticks = trend.get_attribute("data-ticks").split("|")
+        days = {t.split("\n")[0] for t in ticks}
+        assert len(ticks) >= 3 and days <= {f"2026-03-0{d}" for d in range(2, 8)} and len(days) >= 3, ticks
+        page.screenshot(path=os.environ.get("BRIDGE_SCREENSHOT", str(tmp_path / "bridge.png")), full_page=True)
+
+        page.goto(served + "#bridge=C")
+        page.wait_for_selector('body[data-view="missing"]')
+        assert page.locator("#no-bridge").inner_text() == "no bridge with id 'C' on this route (ids: B, A)"
+        page.goto(served + "#")
+        page.wait_for_selector('body[data-view="overview"]')
+        browser.close()
+    assert errors == []
+
+
+def test_the_default_bridge_reads_as_a_name(tmp_path):
+    require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    state = DashboardState()
+    state.add_record(make_record(1, 0.99, bridge="bridge"))
+    web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0)
+    url = f"http://127.0.0.1:{web.start()}/"
+    try:
+        with sync_playwright() as p:
+            browser = launch(p)
+            page = browser.new_page()
+            page.goto(url + "#bridge=bridge")
+            page.wait_for_selector('body[data-view="bridge"]')
+            assert page.locator("section.bridge .bridge-name").inner_text() == "Bridge"
+            assert page.locator(".bridge-link").inner_text() == "Bridge"
+            # a simulated pass's stream stamp is not a date: the axis says stream time
+            assert page.locator("section.bridge .trend").get_attribute("data-axis") == "stream"
+            browser.close()
+    finally:
+        web.stop()
