@@ -207,6 +207,22 @@ class Queries:
         rows = self._query(f"SELECT * FROM records{where} ORDER BY exit_ns, id", values)
         return [from_row(r, self.path) for r in rows]
 
+    def count(self) -> int:
+        """How many records the history holds."""
+        return int(self._query("SELECT COUNT(*) AS n FROM records")[0]["n"])
+
+    def records_page(self, limit: int, before: tuple[int, int] | None = None) -> tuple[list[AssessmentRecord],
+                                                                                       tuple[int, int] | None]:
+        """At most ``limit`` records, newest first (exit time, then storage order, descending), older than the
+        cursor ``before`` (None: from the newest); and the cursor of the next page (None: no more). A bounded
+        query on the exit-time index, so a long history is read one page at a time."""
+        where, values = ("", []) if before is None else (
+            " WHERE exit_ns < ? OR (exit_ns = ? AND id < ?)", [int(before[0]), int(before[0]), int(before[1])])
+        rows = self._query(f"SELECT * FROM records{where} ORDER BY exit_ns DESC, id DESC LIMIT ?",
+                           (*values, int(limit)))
+        cursor = (int(rows[-1]["exit_ns"]), int(rows[-1]["id"])) if len(rows) == limit else None
+        return [from_row(r, self.path) for r in rows], cursor
+
     def alarms(self, bridge: str | None = None, since_ns: int | None = None) -> list[dict]:
         where, values = filters(bridge, since_ns, "stamp_ns")
         rows = self._query(f"SELECT * FROM alarms{where} ORDER BY stamp_ns, id", values)

@@ -90,6 +90,8 @@ SPECS = [
     P.Spec("history", "", "history database to read the passes before the start from, read-only: an SQLite file "
            "or a PostgreSQL URL (postgresql://user@host:port/db); empty: none; a missing file is waited for",
            read_only=True, check=_history),
+    P.Spec("history_page", 2000, "records read from the history before the page is served (the newest; one bounded "
+           "query); the older ones follow in pages of this size in the background", 100, 100000, read_only=True),
     P.Spec("route", "", "route file (YAML, docs/vehicles.md): the first page lists its bridges by name, in its order, "
            "also those without passes yet; empty: the bridges the records name", read_only=True, check=_route),
     P.Spec("foxglove", False, "also run a Foxglove WebSocket server (foxglove-sdk) with the results as channels "
@@ -131,6 +133,9 @@ class DashboardNode(Node):
         self.ns = "/" + self.get_namespace().strip("/")
         self.diag = Diagnostics(self)
         self._history_loaded = False
+        self._rest: tuple[int, int] | None = None  # cursor of the history's next page (None: all read)
+        self._stopping = threading.Event()
+        self._pager: threading.Thread | None = None
         self._load_history()
         from bridge_monitor.dashboard.web import WebServer  # aiohttp only where the dashboard runs
 
@@ -141,6 +146,7 @@ class DashboardNode(Node):
         except OSError as exc:
             raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {_bind_error(exc)}") from None
         self.url = f"http://{v['host']}:{port}/"
+        self._page_rest()
         self.fox = self._start_foxglove()
         q = result_qos()
         self.create_subscription(JointState, record_message.TOPIC, self._on_record, q, raw=True)
@@ -168,6 +174,10 @@ class DashboardNode(Node):
         return fox
 
     def destroy_node(self):
+        pager = getattr(self, "_pager", None)
+        if pager is not None:
+            self._stopping.set()
+            pager.join(10)
         if getattr(self, "fox", None) is not None:
             self.fox.stop()
         if getattr(self, "web", None) is not None:
@@ -175,7 +185,8 @@ class DashboardNode(Node):
         return super().destroy_node()
 
     def _load_history(self) -> None:
-        """The passes and alarms already stored (once the file exists)."""
+        """The newest page of the passes stored (once the file exists) and every stored alarm change; the older
+        pages are read by ``_page_rest`` once the page is served."""
         from bridge_monitor.history.location import is_url, open_reader, redact
 
         path = self.values["history"]
@@ -183,7 +194,8 @@ class DashboardNode(Node):
             return
         try:
             with open_reader(path) as db:
-                records, alarms = db.records(), db.alarms()
+                records, self._rest = db.records_page(self.values["history_page"])
+                alarms, total = db.alarms(), db.count()
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         with self.lock:
@@ -191,7 +203,39 @@ class DashboardNode(Node):
                 self.state.add_record(r)
             self.state.add_stored_alarms(alarms)
         self._history_loaded = True
-        self.get_logger().info(f"history {redact(path)}: {len(records)} records")
+        rest = f" (the newest {len(records)} read; the older ones follow in the background)" if self._rest else ""
+        self.get_logger().info(f"history {redact(path)}: {total} records{rest}")
+
+    def _page_rest(self) -> None:
+        """Read the history's older pages in a thread of their own (when there are any and it is not running)."""
+        if self._rest is not None and self._pager is None:
+            self._pager = threading.Thread(target=self._read_pages, args=(self._rest,), name="history-pages",
+                                           daemon=True)
+            self._pager.start()
+
+    def _read_pages(self, cursor) -> None:
+        """Page by page, each a bounded query, into the state; the open pages get a new snapshot at most once a
+        second and at the end."""
+        from bridge_monitor.history.location import open_reader, redact
+
+        path, start, read, pushed = self.values["history"], time.monotonic(), 0, time.monotonic()
+        try:
+            with open_reader(path) as db:
+                while cursor is not None and not self._stopping.is_set():
+                    records, cursor = db.records_page(self.values["history_page"], cursor)
+                    with self.lock:
+                        for r in records:
+                            self.state.add_record(r)
+                    read += len(records)
+                    if cursor is None or time.monotonic() - pushed > 1.0:
+                        self.web.push(self._snapshot())
+                        pushed = time.monotonic()
+        except BridgeMonitorError as exc:
+            self.get_logger().error(f"{exc} (after {read} older records)")
+            return
+        if cursor is None:
+            self.get_logger().info(f"history {redact(path)}: every record read ({read} older ones in "
+                                   f"{time.monotonic() - start:.1f} s)")
 
     def _snapshot(self) -> dict:
         with self.lock:
@@ -271,6 +315,7 @@ class DashboardNode(Node):
         if not self._history_loaded:
             try:
                 self._load_history()
+                self._page_rest()
             except BridgeMonitorError as exc:
                 self.get_logger().error(str(exc))
         clients = len(self.web.clients)

@@ -15,6 +15,7 @@ import socket
 import struct
 import subprocess
 import time
+import urllib.request
 
 import aiohttp
 import pytest
@@ -75,7 +76,6 @@ def test_dashboard_reads_a_postgresql_history_at_start(graph, offline, pg_url):
     """The dashboard's history parameter takes a URL: the passes stored there are on the page from the start,
     and the log names the URL."""
     import dataclasses
-    import urllib.request
 
     from bridge_monitor.history import History
 
@@ -181,3 +181,27 @@ def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     assert topics == ["/bridge_monitor/alarm", "/bridge_monitor/assessment", "/bridge_monitor/mac", "/diagnostics"]
     assert got == {"bridge_id": "fox_bridge", "sequence": rec.sequence, "mac_mean": rec.mac_mean, "state": rec.state,
                    "threshold": rec.threshold, "mac": list(rec.mac)}
+
+
+def test_a_long_history_is_served_from_its_newest_page_and_read_to_the_end(graph, tmp_path):
+    """history_page 100 of 250 stored records: the page is served after the newest 100 (one bounded query),
+    the older 150 follow in the background, and the snapshot ends with all 250, the newest as the latest."""
+    from support.records import make_record
+
+    from bridge_monitor.history import HistoryWriter
+
+    db = tmp_path / "h.sqlite"
+    with HistoryWriter(db) as w:
+        for k in range(1, 251):
+            w.append(make_record(k, 0.99 if k != 7 else 0.95))
+    url = start_dashboard(graph, {"history": str(db), "history_page": 100})
+    end = time.monotonic() + 60
+    while "every record read" not in graph.log_text() and time.monotonic() < end:
+        time.sleep(0.2)
+    assert "history " + str(db) + ": 250 records (the newest 100 read; the older ones follow in the background)" \
+        in graph.log_text()
+    assert "every record read (150 older ones in" in graph.log_text(), graph.log_text()
+    with urllib.request.urlopen(url + "api/snapshot", timeout=30) as r:
+        (bridge,) = json.loads(r.read())["bridges"]
+    assert bridge["trend"]["records"] == 250 and bridge["latest"]["sequence"] == 250
+    assert bridge["trend"]["sequence"] == list(range(1, 251)) and min(bridge["trend"]["mac"]) == 0.95
