@@ -108,7 +108,7 @@ def _loads(url: str, count: int) -> list[float]:
             page.goto(url)
             page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
             times.append(time.perf_counter() - t)
-            points = page.locator(".trend").get_attribute("data-points")
+            points = page.locator(".trend").first.get_attribute("data-points") if page.locator(".trend").count() else 0
             page.close()
         browser.close()
     print(f"trend points drawn: {points}")

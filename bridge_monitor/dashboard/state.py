@@ -182,6 +182,36 @@ def _summary(r: AssessmentRecord, verification) -> dict:
             "baseline": r.baseline, "signature": verification.text, "signature_status": verification.status}
 
 
+#: Most records one on-demand page of a bridge's records may hold.
+MAX_RECORDS_PAGE = 500
+
+
+def cursor_text(cursor: tuple[int, int] | None) -> str | None:
+    """A history page cursor (exit time [ns], storage id) as the page passes it back ("EXIT_NS:ID")."""
+    return None if cursor is None else f"{cursor[0]}:{cursor[1]}"
+
+
+def parse_cursor(text: str) -> tuple[int, int] | None:
+    """The cursor of ``cursor_text`` ('' : the newest page); InputError (one line) for anything else."""
+    if not text:
+        return None
+    ns, _, rid = text.partition(":")
+    if not (ns.isdigit() and rid.isdigit()):
+        raise InputError(f"before={clean(text)[:80]!r}: not a page cursor EXIT_NS:ID")
+    return int(ns), int(rid)
+
+
+def read_page(location, bridge_id: str, before: str, limit: int) -> tuple[list[AssessmentRecord],
+                                                                         tuple[int, int] | None]:
+    """One page of a bridge's stored records from the history at ``location`` (newest first, older than the
+    cursor text ``before``; '' = the newest) and the next page's cursor: one bounded query."""
+    from bridge_monitor.history.location import open_reader
+
+    cursor = parse_cursor(before)
+    with open_reader(location) as db:
+        return db.records_page(limit, cursor, bridge_id)
+
+
 def _stamp(text) -> int:
     """An alarm's ``stamp_ns`` key-value as an integer (-1 when it is not one: a peer may send anything)."""
     try:
@@ -336,6 +366,12 @@ class DashboardState:
                 "route": None if self.route is None else self.route.name,
                 "bridges": [self.bridges[b].view(self.trend_points) for b in self.order()],
                 "health": self.health(now)}
+
+    def records_page(self, bridge_id: str, records: list[AssessmentRecord], cursor: tuple[int, int] | None) -> dict:
+        """An on-demand page of a bridge's stored records (newest first) as the page lists them, each with its
+        signature status; ``next``: the cursor of the older page (None: none)."""
+        return {"bridge_id": bridge_id, "records": [_summary(r, self.keyring.verify(r)) for r in records],
+                "next": cursor_text(cursor)}
 
     def bridge_view(self, bridge_id: str) -> dict:
         """One bridge's view; InputError (one line) when it is neither on the route nor has any record."""

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from aiohttp import WSMsgType, web
 
+from bridge_monitor.dashboard.state import MAX_RECORDS_PAGE
 from bridge_monitor.errors import BridgeMonitorError
 
 STATIC = Path(__file__).with_name("static")
@@ -93,11 +94,13 @@ class WebServer(LoopServer):
 
     def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
                  token: str = "", log: Callable[[str], None] = print,
-                 bridge_view: Callable[[str], dict] | None = None):
+                 bridge_view: Callable[[str], dict] | None = None,
+                 records_page: Callable[[str, str, int], dict] | None = None):
         super().__init__(host, port)
         self.snapshot, self.health, self.log = snapshot, health, log
         self.token = token
         self.bridge_view = bridge_view
+        self.records_page = records_page  # (bridge id, cursor text, limit) -> a page; blocking: run in a thread
         self.clients: set[web.WebSocketResponse] = set()
 
     name = "dashboard-web"
@@ -115,6 +118,7 @@ class WebServer(LoopServer):
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/api/snapshot", self._snapshot)
         app.router.add_get("/api/bridge/{bridge_id}", self._bridge)
+        app.router.add_get("/api/records/{bridge_id}", self._records)
         app.router.add_get("/ws", self._websocket)
         await self._serve(app)
         self.loop.create_task(self._health_loop())
@@ -156,6 +160,21 @@ class WebServer(LoopServer):
         except BridgeMonitorError as exc:
             return web.Response(status=404, text=f"404: {exc}\n")
         return web.json_response(view, dumps=lambda d: json.dumps(d, allow_nan=False))
+
+    async def _records(self, request: web.Request) -> web.Response:
+        """A page of a bridge's stored records, read from the history on demand (``?before=CURSOR&limit=N``);
+        404 without a history, 400 with one line for a bad cursor or limit."""
+        if self.records_page is None:
+            return web.Response(status=404, text="404: this dashboard reads no history\n")
+        limit = request.query.get("limit", "50")
+        if not (limit.isdigit() and 1 <= int(limit) <= MAX_RECORDS_PAGE):
+            return web.Response(status=400, text=f"400: limit must be 1..{MAX_RECORDS_PAGE}\n")
+        try:
+            page = await self.loop.run_in_executor(None, self.records_page, request.match_info["bridge_id"],
+                                                   request.query.get("before", ""), int(limit))
+        except BridgeMonitorError as exc:
+            return web.Response(status=400, text=f"400: {exc}\n")
+        return web.json_response(page, dumps=lambda d: json.dumps(d, allow_nan=False))
 
     async def _websocket(self, request: web.Request) -> web.WebSocketResponse:
         ws = web.WebSocketResponse(heartbeat=20.0)

@@ -211,13 +211,17 @@ class Queries:
         """How many records the history holds."""
         return int(self._query("SELECT COUNT(*) AS n FROM records")[0]["n"])
 
-    def records_page(self, limit: int, before: tuple[int, int] | None = None) -> tuple[list[AssessmentRecord],
-                                                                                       tuple[int, int] | None]:
-        """At most ``limit`` records, newest first (exit time, then storage order, descending), older than the
-        cursor ``before`` (None: from the newest); and the cursor of the next page (None: no more). A bounded
-        query on the exit-time index, so a long history is read one page at a time."""
-        where, values = ("", []) if before is None else (
-            " WHERE exit_ns < ? OR (exit_ns = ? AND id < ?)", [int(before[0]), int(before[0]), int(before[1])])
+    def records_page(self, limit: int, before: tuple[int, int] | None = None, bridge: str | None = None
+                     ) -> tuple[list[AssessmentRecord], tuple[int, int] | None]:
+        """At most ``limit`` records (of ``bridge``, or all), newest first (exit time, then storage order,
+        descending), older than the cursor ``before`` (None: from the newest); and the cursor of the next page
+        (None: no more). A bounded query on the exit-time indexes, so a long history is read a page at a time."""
+        clauses: list[str] = [] if bridge is None else ["bridge_id = ?"]
+        values: list[Any] = [] if bridge is None else [bridge]
+        if before is not None:
+            clauses.append("(exit_ns < ? OR (exit_ns = ? AND id < ?))")
+            values += [int(before[0]), int(before[0]), int(before[1])]
+        where = " WHERE " + " AND ".join(clauses) if clauses else ""
         rows = self._query(f"SELECT * FROM records{where} ORDER BY exit_ns DESC, id DESC LIMIT ?",
                            (*values, int(limit)))
         cursor = (int(rows[-1]["exit_ns"]), int(rows[-1]["id"])) if len(rows) == limit else None

@@ -113,7 +113,8 @@ TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assess
   sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)
   serves http://HOST:PORT/ (the route's bridges; #bridge=ID one bridge's view), /ws (WebSocket of live events),
-  /api/snapshot (JSON), /api/bridge/ID (one bridge, JSON; 404 with one line for a bridge not on the route)
+  /api/snapshot (JSON), /api/bridge/ID (one bridge, JSON; 404 with one line for a bridge not on the route),
+  /api/records/ID?before=CURSOR&limit=N (a page of its stored records, newest first, read on demand)
   with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) and ws://HOST:FOXGLOVE_V1_PORT (foxglove.websocket.v1),
   channels /bridge_monitor/mac, /bridge_monitor/assessment, /bridge_monitor/alarm, /diagnostics (JSON)"""
 
@@ -140,7 +141,8 @@ class DashboardNode(Node):
         from bridge_monitor.dashboard.web import WebServer  # aiohttp only where the dashboard runs
 
         self.web = WebServer(self._snapshot, self._health, v["host"], v["port"], v["token"],
-                             self.get_logger().warning, self._bridge_view)
+                             self.get_logger().warning, self._bridge_view,
+                             self._records_page if v["history"] else None)
         try:
             port = self.web.start()
         except OSError as exc:
@@ -244,6 +246,14 @@ class DashboardNode(Node):
     def _bridge_view(self, bridge_id: str) -> dict:
         with self.lock:
             return self.state.bridge_view(bridge_id)
+
+    def _records_page(self, bridge_id: str, before: str, limit: int) -> dict:
+        """A page of a bridge's stored records from the history, on demand (the web server's thread pool)."""
+        from bridge_monitor.dashboard.state import read_page
+
+        records, cursor = read_page(self.values["history"], bridge_id, before, limit)
+        with self.lock:
+            return self.state.records_page(bridge_id, records, cursor)
 
     def _health(self) -> dict:
         with self.lock:

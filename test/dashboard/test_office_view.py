@@ -15,8 +15,9 @@ import pytest
 from support.browser import launch, require_chromium
 from support.records import make_record
 
-from bridge_monitor.dashboard.state import DashboardState
+from bridge_monitor.dashboard.state import DashboardState, read_page
 from bridge_monitor.dashboard.web import WebServer
+from bridge_monitor.history import HistoryWriter
 from bridge_monitor.route import Bridge, Route
 
 pytestmark = pytest.mark.browser
@@ -30,19 +31,46 @@ def _record(bridge: str, k: int, mac: float):
 
 
 @pytest.fixture
-def served():
+def served(tmp_path):
     route = Route("ring_road", "route", (Bridge("B", "Canal bridge", 10.0, 30.0, 3),
                                          Bridge("A", "River crossing", 100.0, 30.0, 3)))
     state = DashboardState(route=route)
-    for k in range(6):  # six days: A healthy, B falling below the threshold (0.985) from day 4 on
-        state.add_record(_record("A", k, 0.995))
-        state.add_record(_record("B", k, 0.995 if k < 3 else 0.95))
+    db = tmp_path / "history.sqlite"
+    with HistoryWriter(db) as w:
+        for k in range(6):  # six days: A healthy, B falling below the threshold (0.985) from day 4 on
+            for r in (_record("A", k, 0.995), _record("B", k, 0.995 if k < 3 else 0.95)):
+                state.add_record(r)
+                w.append(r)
+        for k in range(6, 60):  # older passes of B in the store only (the dashboard's state has the newest)
+            w.append(dataclasses.replace(_record("B", -k, 0.99), sequence=100 + k))
     state.set_alarms({"A": {"state": "consistent", "sequence": "6"}, "B": {"state": "deviates", "sequence": "6"}})
+
+    def page(bridge_id, before, limit):  # as the node serves /api/records (read_page, then the state's rows)
+        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
+
     web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
-                    bridge_view=state.bridge_view)
+                    bridge_view=state.bridge_view, records_page=page)
     port = web.start()
     yield f"http://127.0.0.1:{port}/"
     web.stop()
+
+
+def test_stored_records_are_paged_on_demand_and_a_bad_cursor_is_one_line(served):
+    import json
+
+    with urllib.request.urlopen(served + "api/records/B?limit=40") as r:
+        first = json.loads(r.read())
+    assert len(first["records"]) == 40 and first["records"][0]["sequence"] == 6
+    with urllib.request.urlopen(served + f"api/records/B?limit=40&before={first['next']}") as r:
+        rest = json.loads(r.read())
+    assert len(rest["records"]) == 20 and rest["next"] is None
+    times = [x["stamp"] for x in first["records"] + rest["records"]]
+    assert times == sorted(times, reverse=True)
+    for query, status, text in (("before=12x", 400, "400: before='12x': not a page cursor EXIT_NS:ID\n"),
+                                ("limit=0", 400, "400: limit must be 1..500\n")):
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(served + "api/records/B?" + query)
+        assert err.value.code == status and err.value.read().decode() == text
 
 
 def test_a_bridge_not_on_the_route_is_a_404_of_one_line(served):
@@ -93,6 +121,15 @@ def test_the_first_page_lists_the_route_and_each_bridge_opens_its_view(served, t
         ticks = trend.get_attribute("data-ticks").split("|")
         days = {t.split("\n")[0] for t in ticks}
         assert len(ticks) >= 3 and days <= {f"2026-03-0{d}" for d in range(2, 8)} and len(days) >= 3, ticks
+        # the stored records, a page of 50 at a time on demand: 6 + 54 of B in the store
+        older = view.locator("button.older")
+        older.click()
+        page.wait_for_selector('section.bridge[data-bridge="B"] .stored[data-rows="50"]')
+        first = view.locator(".stored tbody tr").first.locator("td").all_inner_texts()
+        assert first[:4] == ["6", "2026-03-07T08:00:05Z", "deviates", "0.9500"]
+        older.click()
+        page.wait_for_selector('section.bridge[data-bridge="B"] .stored[data-rows="60"]')
+        assert older.inner_text() == "no older records" and older.is_disabled()
         page.screenshot(path=os.environ.get("BRIDGE_SCREENSHOT", str(tmp_path / "bridge.png")), full_page=True)
 
         page.goto(served + "#bridge=C")

@@ -50,3 +50,14 @@ def test_pages_give_every_record_once_newest_first(location, size):
     assert [r.exit_ns for r in got] == sorted((r.exit_ns for r in stored), reverse=True)
     # a full last page needs one more (empty) query to know it was the last
     assert pages == 23 // size + 1
+
+
+def test_pages_of_one_bridge(location):
+    stored = _stored(location)
+    with open_reader(location) as db:
+        first, cursor = db.records_page(4, bridge="C")
+        assert [r.sequence for r in first] == [15, 9, 4] and cursor is None  # a short page: the last
+        page, cursor = db.records_page(3, bridge="A")
+        older, _ = db.records_page(3, cursor, bridge="A")
+    a = sorted((r for r in stored if r.bridge_id == "A"), key=lambda r: r.exit_ns, reverse=True)
+    assert page == a[:3] and older == a[3:6]

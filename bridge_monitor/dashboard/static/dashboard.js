@@ -46,8 +46,14 @@ function panel(id, name) {
   const shapes = el("div", "shapes");
   const refused = el("table", "refused");
   refused.innerHTML = "<thead><tr><th>pass</th><th>by</th><th>when</th><th>why refused</th></tr></thead><tbody></tbody>";
+  const stored = el("table", "stored");
+  stored.innerHTML = "<thead><tr><th>pass</th><th>exit time</th><th>state</th><th>MAC</th><th>signature</th></tr>" +
+    "</thead><tbody></tbody>";
+  const older = el("button", "older", "show stored records");
+  older.addEventListener("click", () => loadStored(id));
   p.append(h, figures, row, el("h3", "", "Latest mode shapes against the baseline"), shapes,
-           el("h3", "", "Refused passes"), refused);
+           el("h3", "", "Refused passes"), refused,
+           el("h3", "", "Stored records (newest first, read from the history a page at a time)"), stored, older);
   document.getElementById("bridges").append(p);
   badge(p.querySelector(".alarm-badge"), "none");
   return {el: p, row: overviewRow(id, name), threshold: null, trend: {x: [], mac: [], seq: [], epoch: false},
@@ -207,6 +213,29 @@ function showLatest(b, latest, threshold) {
     modes.innerHTML = "<tr><th>mode</th><th>MAC</th></tr>" +
       latest.mac.map((v, k) => `<tr><td>${k + 1}</td><td class="mode-mac">${fmt(v, 4)}</td></tr>`).join("");
   }
+}
+
+async function loadStored(id) {  // the next page of the bridge's stored records, on demand
+  const b = bridges[id], button = b.el.querySelector(".older");
+  if (b.storedDone) return;
+  const url = new URL(`api/records/${encodeURIComponent(id)}`, location.href);
+  url.searchParams.set("limit", "50");
+  if (b.storedNext) url.searchParams.set("before", b.storedNext);
+  if (token) url.searchParams.set("token", token);
+  const r = await fetch(url);
+  if (!r.ok) { button.textContent = (await r.text()).trim(); button.disabled = true; return; }
+  const page = await r.json();
+  const body = b.el.querySelector(".stored tbody");
+  page.records.forEach(x => {
+    const tr = el("tr");
+    [x.sequence, x.stamp, x.state, x.valid ? fmt(x.mac_mean, 4) : "–", x.signature].forEach(v => tr.append(el("td", "", String(v))));
+    body.append(tr);
+  });
+  b.storedNext = page.next;
+  b.storedDone = page.next === null;
+  button.textContent = b.storedDone ? "no older records" : "older records";
+  button.disabled = b.storedDone;
+  b.el.querySelector(".stored").dataset.rows = body.children.length;
 }
 
 function addRefused(b, r) {
