@@ -176,7 +176,7 @@ def test_office_dashboard_starts_with_the_launch_parameters(tmp_path):
     log = tmp_path / "dashboard.log"
     params = tmp_path / "office.yaml"  # the launch's defaults (an empty string cannot be given with -p)
     params.write_text(yaml.safe_dump({"/**/dashboard": {"ros__parameters": {
-        "use_sim_time": False, "history": "", "host": "127.0.0.1", "port": 0}}}))
+        "use_sim_time": False, "history": "", "route": "", "host": "127.0.0.1", "port": 0}}}))
     proc = demo.start(_command("dashboard", [params], {}), log)
     try:
         assert demo.dashboard_url(proc, log, timeout=60), log.read_text()[-2000:]
