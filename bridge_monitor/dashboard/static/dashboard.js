@@ -129,9 +129,9 @@ function route() {  // which view the location's #bridge=ID asks for
 }
 window.addEventListener("hashchange", route);
 
-function isoTick(seconds) {  // "2026-03-02\n08:00" (UTC)
-  const t = new Date(seconds * 1e3).toISOString();
-  return `${t.slice(0, 10)}\n${t.slice(11, 16)}`;
+function isoTick(seconds) {  // "2026-03-02" at midnight, else "2026-03-02\n08:00" (UTC)
+  const t = new Date(seconds * 1e3).toISOString(), hm = t.slice(11, 16);
+  return hm === "00:00" ? t.slice(0, 10) : `${t.slice(0, 10)}\n${hm}`;
 }
 
 function trendOpts(b) {
@@ -146,6 +146,7 @@ function trendOpts(b) {
     series: [{label: epoch ? "exit time (UTC)" : "exit [s]"}, {label: "MAC", stroke: "#1f5fa8", width: 1, points: {show: true, size: 5}},
              {label: "threshold", stroke: "#c62828", dash: [6, 4], width: 1.5, points: {show: false}}],
     axes: [{label: epoch ? "pass exit time (UTC)" : "pass exit, stream time [s] (simulated clock)",
+            space: epoch ? 90 : 50,  // px between ticks: room for a date
             values: (u, splits) => {  // dates as ISO text (UTC); kept on the element for tests
               const texts = splits.map(s => epoch ? isoTick(s) : String(s));
               u.root.parentElement.dataset.ticks = texts.join("|");
