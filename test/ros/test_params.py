@@ -53,7 +53,7 @@ BAD = [
     ("dashboard", {"token": "two words"}, "token"),
     ("dashboard", {"foxglove": True, "token": "t0ken"}, "foxglove: the Foxglove server has no access control"),
     ("dashboard", {"history": "/dev/null"}, "history /dev/null: not a regular file"),
-    ("dashboard", {"route": "/nonexistent/route.yaml"}, "route '/nonexistent/route.yaml'"),
+    ("dashboard", {"route": "/nonexistent/route.yaml"}, "cannot read route /nonexistent/route.yaml: no such file"),
     ("dashboard", {"history": str(Path(__file__).resolve())}, "not an SQLite database"),
     ("dashboard", {"history": "postgresql://bm:s3cret@127.0.0.1:1/db"}, "history postgresql://bm:***@127.0.0.1:1/db: "
                                                                           "cannot connect"),
