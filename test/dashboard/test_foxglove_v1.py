@@ -7,14 +7,12 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 import struct
-import subprocess
 import time
 
 import aiohttp
 import pytest
-from support.foxglove_npm import CLIENT_JS, client_dir
+from support.foxglove_npm import line, start_client
 from support.records import make_record
 
 from bridge_monitor.dashboard.foxglove_bridge import SCHEMAS, FoxgloveBridge
@@ -57,28 +55,19 @@ def bridge():
     b.stop()
 
 
-def _line(proc) -> dict:
-    line = proc.stdout.readline()
-    assert line, f"the client ended: {proc.stderr.read()}"
-    return json.loads(line)
-
-
 def test_foxglove_client_library_gets_channels_and_an_assessment(bridge):
-    where = client_dir()
     rec = make_record(seq=4, mac=0.97, bridge="A")
-    command = ["node", str(CLIENT_JS), f"ws://127.0.0.1:{bridge.v1_port}", "/bridge_monitor/assessment", "1"]
-    with subprocess.Popen(command, env=os.environ | {"NODE_PATH": str(where / "node_modules")}, text=True,
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+    with start_client(f"ws://127.0.0.1:{bridge.v1_port}", "/bridge_monitor/assessment") as proc:
         try:
-            assert _line(proc) == {"serverInfo": "bridge_monitor"}
-            advertised = _line(proc)
-            assert _line(proc) == {"subscribed": "/bridge_monitor/assessment"}
+            assert line(proc) == {"serverInfo": "bridge_monitor"}
+            advertised = line(proc)
+            assert line(proc) == {"subscribed": "/bridge_monitor/assessment"}
             # the subscribe request is in flight: log until it has arrived (the server drops what no one takes)
             deadline = time.monotonic() + 10
             while not any(s.by_id for s in list(bridge.v1.clients.values())) and time.monotonic() < deadline:
                 time.sleep(0.02)
             bridge.record(rec)
-            got = _line(proc)
+            got = line(proc)
             assert proc.wait(timeout=10) == 0
         finally:
             proc.kill()

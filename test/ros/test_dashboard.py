@@ -14,6 +14,7 @@ import re
 import socket
 import struct
 import subprocess
+import threading
 import time
 import urllib.request
 
@@ -165,6 +166,29 @@ async def _foxglove_mac(port: int, publish) -> tuple[list[str], dict]:
         return sorted(channels), json.loads(frame.data[13:])  # after opcode, subscription id, log time
 
 
+def _npm_client_assessment(port: int, probe, publish) -> dict:
+    """``@foxglove/ws-protocol`` (node) on the foxglove.websocket.v1 server: subscribed to the assessments, the
+    record published (again every 0.5 s: the subscription may still be on its way) until one arrives."""
+    from support.foxglove_npm import line, start_client
+
+    with start_client(f"ws://127.0.0.1:{port}", "/bridge_monitor/assessment") as proc:
+        try:
+            assert line(proc) == {"serverInfo": "bridge_monitor"}
+            assert {c["topic"] for c in line(proc)["channels"]} >= {"/bridge_monitor/assessment"}
+            assert line(proc) == {"subscribed": "/bridge_monitor/assessment"}
+            got: list = []
+            reader = threading.Thread(target=lambda: got.append(line(proc)), daemon=True)
+            reader.start()
+            end = time.monotonic() + 30
+            while reader.is_alive() and time.monotonic() < end:
+                publish()
+                spin_until(probe, lambda: False, 0.5)
+            assert got and got[0]["ours"], (got, proc.stderr.read() if proc.poll() is not None else "")
+            return got[0]["message"]
+        finally:
+            proc.kill()
+
+
 def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     pd, a = offline("intact")
     rec = build_record(a, crossing(pd, "fox_bridge"))
@@ -172,12 +196,18 @@ def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     url = demo.dashboard_url(graph.procs[-1], graph.logs[-1])
     assert url, graph.log_text()
     port = int(re.search(r"foxglove at ws://127\.0\.0\.1:(\d+)", graph.log_text()).group(1))
+    v1_port = int(re.search(r"foxglove \(foxglove\.websocket\.v1\) at ws://127\.0\.0\.1:(\d+)",
+                            graph.log_text()).group(1))
     pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
     try:
         assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
         topics, got = asyncio.run(_foxglove_mac(port, lambda: pub.publish(record_message.to_cdr(rec))))
+        from_library = _npm_client_assessment(v1_port, probe, lambda: pub.publish(record_message.to_cdr(rec)))
     finally:
         probe.destroy_publisher(pub)
+    # Foxglove's own client library (npm, foxglove.websocket.v1) gets the same record over DDS
+    assert from_library["bridge_id"] == "fox_bridge" and from_library["mac"] == list(rec.mac)
+    assert from_library["sequence"] == rec.sequence and from_library["mac_mean"] == rec.mac_mean
     assert topics == ["/bridge_monitor/alarm", "/bridge_monitor/assessment", "/bridge_monitor/mac", "/diagnostics"]
     assert got == {"bridge_id": "fox_bridge", "sequence": rec.sequence, "mac_mean": rec.mac_mean, "state": rec.state,
                    "threshold": rec.threshold, "mac": list(rec.mac)}

@@ -45,3 +45,22 @@ def client_dir() -> Path:
     except OSError:  # another session installed it meanwhile
         shutil.rmtree(part, ignore_errors=True)
     return target
+
+
+def start_client(url: str, topic: str, count: int = 1) -> subprocess.Popen:
+    """The client script against ``url``, subscribing to ``topic`` until ``count`` messages came (its output:
+    one JSON line per event, read with :func:`line`)."""
+    where = client_dir()
+    return subprocess.Popen(["node", str(CLIENT_JS), url, topic, str(count)], text=True,
+                            env=os.environ | {"NODE_PATH": str(where / "node_modules")},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def line(proc: subprocess.Popen) -> dict:
+    """The client's next JSON line (AssertionError with its stderr when it ended)."""
+    import json
+
+    assert proc.stdout is not None and proc.stderr is not None
+    text = proc.stdout.readline()
+    assert text, f"the Foxglove client ended: {proc.stderr.read()}"
+    return json.loads(text)
