@@ -13,7 +13,6 @@ Without keys (the default) every record is shown, unsigned ones as "unsigned". d
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -152,16 +151,28 @@ class BridgeState:
     def name_shown(self) -> str:
         return display_name(self.bridge_id, self.name)
 
-    def insert(self, exit_ns: int, mac: float, sequence: int) -> int:
-        """Add a valid pass in time order (an older page of the history comes after newer records); its index."""
-        i = bisect.bisect_right(self.exit_ns, exit_ns)
-        self.exit_ns.insert(i, exit_ns)
-        self.mac.insert(i, mac)
-        self.sequence.insert(i, sequence)
-        return i
+    unsorted: bool = False  # a pass older than the last one came (an older page of the history)
+
+    def insert(self, exit_ns: int, mac: float, sequence: int) -> None:
+        """Add a valid pass; the passes are put in time order when the trend is next asked for (once, not at
+        each of 100 000 inserts at the front)."""
+        self.unsorted = self.unsorted or (bool(self.exit_ns) and exit_ns < self.exit_ns[-1])
+        self.exit_ns.append(exit_ns)
+        self.mac.append(mac)
+        self.sequence.append(sequence)
+
+    def _in_time_order(self) -> None:
+        """Sort the passes by exit time; passes of the same exit time stay in the order they came."""
+        if self.unsorted:
+            order = sorted(range(len(self.exit_ns)), key=self.exit_ns.__getitem__)
+            self.exit_ns = [self.exit_ns[i] for i in order]
+            self.mac = [self.mac[i] for i in order]
+            self.sequence = [self.sequence[i] for i in order]
+            self.unsorted = False
 
     def trend(self, budget: int) -> dict:
         """The MAC of every valid pass against its exit time [s since the epoch], decimated to ``budget``."""
+        self._in_time_order()
         idx = decimate(len(self.mac), self.mac, budget)
         return {"x": [seconds(self.exit_ns[i]) for i in idx], "mac": [self.mac[i] for i in idx],
                 "sequence": [self.sequence[i] for i in idx], "valid_passes": len(self.mac),
