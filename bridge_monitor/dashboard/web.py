@@ -18,6 +18,9 @@ from pathlib import Path
 
 from aiohttp import WSMsgType, web
 
+from bridge_monitor.dashboard.state import MAX_RECORDS_PAGE
+from bridge_monitor.errors import BridgeMonitorError
+
 STATIC = Path(__file__).with_name("static")
 #: The only files served under /static/ (the page and the vendored uPlot).
 STATIC_FILES = {"dashboard.js": "text/javascript", "dashboard.css": "text/css",
@@ -37,25 +40,23 @@ def _given_token(request: web.Request) -> str:
     return request.query.get("token", "") or request.cookies.get(COOKIE, "")
 
 
-class WebServer:
-    """``snapshot()`` and ``health()`` return the state as dicts (called in the server's thread, so they
-    must lock what they read); ``log(text)`` reports refusals and errors."""
+class LoopServer:
+    """An aiohttp server in an asyncio loop of its own thread: ``start()`` binds (``_bind``, in the loop) and
+    serves; ``stop()`` closes it (``_close``) and ends the thread; ``call(fn, *args)`` runs ``fn`` in the loop
+    from any thread."""
 
-    def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
-                 token: str = "", log: Callable[[str], None] = print):
-        self.snapshot, self.health, self.log = snapshot, health, log
-        self.host, self.port, self.token = host, port, token
-        self.clients: set[web.WebSocketResponse] = set()
+    name = "server"
+
+    def __init__(self, host: str, port: int):
+        self.host, self.port = host, port
         self.loop = asyncio.new_event_loop()
         self._runner: web.AppRunner | None = None
         self._thread: threading.Thread | None = None
 
-    # -- life cycle (called from the node's thread) --------------------------------------------------
-
     def start(self) -> int:
         """Bind and serve in a thread; returns the bound port. OSError when the address is taken."""
         self.loop.run_until_complete(self._bind())
-        self._thread = threading.Thread(target=self.loop.run_forever, name="dashboard-web", daemon=True)
+        self._thread = threading.Thread(target=self.loop.run_forever, name=self.name, daemon=True)
         self._thread.start()
         return self.port
 
@@ -67,10 +68,47 @@ class WebServer:
         self._thread.join(5)
         self._thread = None
 
+    def call(self, fn: Callable, *args) -> None:
+        """Run ``fn(*args)`` in the server's loop (thread-safe)."""
+        self.loop.call_soon_threadsafe(fn, *args)
+
+    async def _serve(self, app: web.Application) -> None:
+        """Serve ``app`` on host:port; ``self.port`` becomes the bound one (when port was 0)."""
+        self._runner = web.AppRunner(app, access_log=None)
+        await self._runner.setup()
+        await web.TCPSite(self._runner, self.host, self.port).start()
+        self.port = self._runner.addresses[0][1]
+
+    async def _bind(self) -> None:
+        raise NotImplementedError
+
+    async def _close(self) -> None:
+        if self._runner is not None:
+            await self._runner.cleanup()
+
+
+class WebServer(LoopServer):
+    """``snapshot()``, ``health()`` and ``bridge_view(id)`` (BridgeMonitorError: 404) return the state as dicts
+    (called in the server's thread, so they must lock what they read); ``log(text)`` reports refusals and
+    errors."""
+
+    def __init__(self, snapshot: Callable[[], dict], health: Callable[[], dict], host: str, port: int,
+                 token: str = "", log: Callable[[str], None] = print,
+                 bridge_view: Callable[[str], dict] | None = None,
+                 records_page: Callable[[str, str, int], dict] | None = None):
+        super().__init__(host, port)
+        self.snapshot, self.health, self.log = snapshot, health, log
+        self.token = token
+        self.bridge_view = bridge_view
+        self.records_page = records_page  # (bridge id, cursor text, limit) -> a page; blocking: run in a thread
+        self.clients: set[web.WebSocketResponse] = set()
+
+    name = "dashboard-web"
+
     def push(self, event: dict) -> None:
         """Send an event to every open page (thread-safe)."""
         text = json.dumps(event, allow_nan=False)
-        self.loop.call_soon_threadsafe(self._send_all, text)
+        self.call(self._send_all, text)
 
     # -- inside the loop -------------------------------------------------------------------------------
 
@@ -79,19 +117,16 @@ class WebServer:
         app.router.add_get("/", self._index)
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/api/snapshot", self._snapshot)
+        app.router.add_get("/api/bridge/{bridge_id}", self._bridge)
+        app.router.add_get("/api/records/{bridge_id}", self._records)
         app.router.add_get("/ws", self._websocket)
-        self._runner = web.AppRunner(app, access_log=None)
-        await self._runner.setup()
-        site = web.TCPSite(self._runner, self.host, self.port)
-        await site.start()
-        self.port = self._runner.addresses[0][1]  # the bound one when port was 0
+        await self._serve(app)
         self.loop.create_task(self._health_loop())
 
     async def _close(self) -> None:
         for ws in list(self.clients):
             await ws.close()
-        if self._runner is not None:
-            await self._runner.cleanup()
+        await super()._close()
 
     @web.middleware
     async def _auth(self, request: web.Request, handler):
@@ -115,6 +150,31 @@ class WebServer:
 
     async def _snapshot(self, request: web.Request) -> web.Response:
         return web.json_response(self.snapshot(), dumps=lambda d: json.dumps(d, allow_nan=False))
+
+    async def _bridge(self, request: web.Request) -> web.Response:
+        """One bridge's view; 404 with the one line of a bridge that is not on the route (nor in any record)."""
+        if self.bridge_view is None:
+            raise web.HTTPNotFound()
+        try:
+            view = self.bridge_view(request.match_info["bridge_id"])
+        except BridgeMonitorError as exc:
+            return web.Response(status=404, text=f"404: {exc}\n")
+        return web.json_response(view, dumps=lambda d: json.dumps(d, allow_nan=False))
+
+    async def _records(self, request: web.Request) -> web.Response:
+        """A page of a bridge's stored records, read from the history on demand (``?before=CURSOR&limit=N``);
+        404 without a history, 400 with one line for a bad cursor or limit."""
+        if self.records_page is None:
+            return web.Response(status=404, text="404: this dashboard reads no history\n")
+        limit = request.query.get("limit", "50")
+        if not (limit.isdigit() and 1 <= int(limit) <= MAX_RECORDS_PAGE):
+            return web.Response(status=400, text=f"400: limit must be 1..{MAX_RECORDS_PAGE}\n")
+        try:
+            page = await self.loop.run_in_executor(None, self.records_page, request.match_info["bridge_id"],
+                                                   request.query.get("before", ""), int(limit))
+        except BridgeMonitorError as exc:
+            return web.Response(status=400, text=f"400: {exc}\n")
+        return web.json_response(page, dumps=lambda d: json.dumps(d, allow_nan=False))
 
     async def _websocket(self, request: web.Request) -> web.WebSocketResponse:
         ws = web.WebSocketResponse(heartbeat=20.0)

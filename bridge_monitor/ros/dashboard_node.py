@@ -51,6 +51,23 @@ def _history(path: str) -> str | None:
     return f"history {path}: not a regular file"
 
 
+def _bind_error(exc: OSError) -> str:
+    """Why a port could not be bound, without the address asyncio repeats before the reason."""
+    return str(exc.strerror or exc).rsplit(": ", 1)[-1]
+
+
+def _route(path: str) -> str | None:
+    """Empty, or a route file that loads (``route.load_route``: its one line when not)."""
+    from bridge_monitor.route import load_route
+
+    try:
+        if path:
+            load_route(path)
+    except BridgeMonitorError as exc:
+        return str(exc)
+    return None
+
+
 def _token(value: str) -> str | None:
     if value == "" or (value.isprintable() and " " not in value):
         return None
@@ -73,10 +90,17 @@ SPECS = [
     P.Spec("history", "", "history database to read the passes before the start from, read-only: an SQLite file "
            "or a PostgreSQL URL (postgresql://user@host:port/db); empty: none; a missing file is waited for",
            read_only=True, check=_history),
+    P.Spec("history_page", 2000, "records read from the history before the page is served (the newest; one bounded "
+           "query); the older ones follow in pages of this size in the background", 100, 100000, read_only=True),
+    P.Spec("route", "", "route file (YAML, docs/vehicles.md): the first page lists its bridges by name, in its order, "
+           "also those without passes yet; empty: the bridges the records name", read_only=True, check=_route),
     P.Spec("foxglove", False, "also run a Foxglove WebSocket server (foxglove-sdk) with the results as channels "
            "(it has no access token: not with token)", read_only=True),
     P.Spec("foxglove_port", 8765, "TCP port of the Foxglove server on host (0: any free one, logged)", 0, 65535,
            read_only=True),
+    P.Spec("foxglove_v1_port", 8766, "TCP port on host of the Foxglove server of the older subprotocol "
+           "foxglove.websocket.v1 (Foxglove's client library, Lichtblick), beside the SDK's (0: any free one, logged)",
+           0, 65535, read_only=True),
     P.Spec("trend_points", 2000, "MAC trend points sent per bridge; a longer history is decimated "
            "(minimum and maximum per bucket)", 10, 100000, read_only=True),
     P.Spec("stale_after", 5.0, "a node silent on /diagnostics for longer than this is shown stale [s]",
@@ -88,9 +112,11 @@ TOPICS = """  sub bridge_monitor/assessment (sensor_msgs/JointState): the assess
   sub bridge_monitor/alarm (diagnostic_msgs/DiagnosticArray): each bridge's multi-pass alarm
   sub /diagnostics (diagnostic_msgs/DiagnosticArray): node health, the passes the sync node dropped
   pub /diagnostics (diagnostic_msgs/DiagnosticArray)
-  serves http://HOST:PORT/ (page), /ws (WebSocket of live events), /api/snapshot (JSON)
-  with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) channels /bridge_monitor/mac, /bridge_monitor/assessment,
-  /bridge_monitor/alarm, /diagnostics (JSON)"""
+  serves http://HOST:PORT/ (the route's bridges; #bridge=ID one bridge's view), /ws (WebSocket of live events),
+  /api/snapshot (JSON), /api/bridge/ID (one bridge, JSON; 404 with one line for a bridge not on the route),
+  /api/records/ID?before=CURSOR&limit=N (a page of its stored records, newest first, read on demand)
+  with foxglove: ws://HOST:FOXGLOVE_PORT (foxglove.sdk.v1) and ws://HOST:FOXGLOVE_V1_PORT (foxglove.websocket.v1),
+  channels /bridge_monitor/mac, /bridge_monitor/assessment, /bridge_monitor/alarm, /diagnostics (JSON)"""
 
 
 class DashboardNode(Node):
@@ -100,22 +126,29 @@ class DashboardNode(Node):
         if v["foxglove"] and v["token"]:
             raise P.StartupError("foxglove: the Foxglove server has no access control; leave token empty or "
                                  "foxglove off")
-        self.state = DashboardState(v["trend_points"], v["stale_after"], signing.Keyring.load(v["verify_keys"] or []))
+        from bridge_monitor.route import load_route
+
+        self.state = DashboardState(v["trend_points"], v["stale_after"], signing.Keyring.load(v["verify_keys"] or []),
+                                    load_route(v["route"]) if v["route"] else None)
         self.lock = threading.Lock()
         self.ns = "/" + self.get_namespace().strip("/")
         self.diag = Diagnostics(self)
         self._history_loaded = False
+        self._rest: tuple[int, int] | None = None  # cursor of the history's next page (None: all read)
+        self._stopping = threading.Event()
+        self._pager: threading.Thread | None = None
         self._load_history()
         from bridge_monitor.dashboard.web import WebServer  # aiohttp only where the dashboard runs
 
         self.web = WebServer(self._snapshot, self._health, v["host"], v["port"], v["token"],
-                             self.get_logger().warning)
+                             self.get_logger().warning, self._bridge_view,
+                             self._records_page if v["history"] else None)
         try:
             port = self.web.start()
         except OSError as exc:
-            why = str(exc.strerror or exc).rsplit(": ", 1)[-1]  # asyncio repeats the address before the reason
-            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {why}") from None
+            raise P.StartupError(f"cannot serve on {v['host']}:{v['port']}: {_bind_error(exc)}") from None
         self.url = f"http://{v['host']}:{port}/"
+        self._page_rest()
         self.fox = self._start_foxglove()
         q = result_qos()
         self.create_subscription(JointState, record_message.TOPIC, self._on_record, q, raw=True)
@@ -132,13 +165,21 @@ class DashboardNode(Node):
         from bridge_monitor.dashboard.foxglove_bridge import FoxgloveBridge
 
         try:
-            fox = FoxgloveBridge(v["host"], v["foxglove_port"])
+            fox = FoxgloveBridge(v["host"], v["foxglove_port"], v["foxglove_v1_port"])
+        except OSError as exc:  # the foxglove.websocket.v1 server's port
+            raise P.StartupError(f"foxglove: cannot serve foxglove.websocket.v1 on {v['host']}:"
+                                 f"{v['foxglove_v1_port']}: {_bind_error(exc)}") from None
         except Exception as exc:  # the SDK raises its own error types (a taken port, ...)
             raise P.StartupError(f"foxglove: cannot serve on {v['host']}:{v['foxglove_port']}: {exc}") from None
         self.get_logger().info(f"foxglove at ws://{v['host']}:{fox.port}")
+        self.get_logger().info(f"foxglove (foxglove.websocket.v1) at ws://{v['host']}:{fox.v1_port}")
         return fox
 
     def destroy_node(self):
+        pager = getattr(self, "_pager", None)
+        if pager is not None:
+            self._stopping.set()
+            pager.join(10)
         if getattr(self, "fox", None) is not None:
             self.fox.stop()
         if getattr(self, "web", None) is not None:
@@ -146,7 +187,8 @@ class DashboardNode(Node):
         return super().destroy_node()
 
     def _load_history(self) -> None:
-        """The passes and alarms already stored (once the file exists)."""
+        """The newest page of the passes stored (once the file exists) and every stored alarm change; the older
+        pages are read by ``_page_rest`` once the page is served."""
         from bridge_monitor.history.location import is_url, open_reader, redact
 
         path = self.values["history"]
@@ -154,7 +196,8 @@ class DashboardNode(Node):
             return
         try:
             with open_reader(path) as db:
-                records, alarms = db.records(), db.alarms()
+                records, self._rest = db.records_page(self.values["history_page"])
+                alarms, total = db.alarms(), db.count()
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         with self.lock:
@@ -162,11 +205,55 @@ class DashboardNode(Node):
                 self.state.add_record(r)
             self.state.add_stored_alarms(alarms)
         self._history_loaded = True
-        self.get_logger().info(f"history {redact(path)}: {len(records)} records")
+        rest = f" (the newest {len(records)} read; the older ones follow in the background)" if self._rest else ""
+        self.get_logger().info(f"history {redact(path)}: {total} records{rest}")
+
+    def _page_rest(self) -> None:
+        """Read the history's older pages in a thread of their own (when there are any and it is not running)."""
+        if self._rest is not None and self._pager is None:
+            self._pager = threading.Thread(target=self._read_pages, args=(self._rest,), name="history-pages",
+                                           daemon=True)
+            self._pager.start()
+
+    def _read_pages(self, cursor) -> None:
+        """Page by page, each a bounded query, into the state; the open pages get a new snapshot at most once a
+        second and at the end."""
+        from bridge_monitor.history.location import open_reader, redact
+
+        path, start, read, pushed = self.values["history"], time.monotonic(), 0, time.monotonic()
+        try:
+            with open_reader(path) as db:
+                while cursor is not None and not self._stopping.is_set():
+                    records, cursor = db.records_page(self.values["history_page"], cursor)
+                    with self.lock:
+                        for r in records:
+                            self.state.add_record(r)
+                    read += len(records)
+                    if cursor is None or time.monotonic() - pushed > 1.0:
+                        self.web.push(self._snapshot())
+                        pushed = time.monotonic()
+        except BridgeMonitorError as exc:
+            self.get_logger().error(f"{exc} (after {read} older records)")
+            return
+        if cursor is None:
+            self.get_logger().info(f"history {redact(path)}: every record read ({read} older ones in "
+                                   f"{time.monotonic() - start:.1f} s)")
 
     def _snapshot(self) -> dict:
         with self.lock:
             return self.state.snapshot(time.monotonic())
+
+    def _bridge_view(self, bridge_id: str) -> dict:
+        with self.lock:
+            return self.state.bridge_view(bridge_id)
+
+    def _records_page(self, bridge_id: str, before: str, limit: int) -> dict:
+        """A page of a bridge's stored records from the history, on demand (the web server's thread pool)."""
+        from bridge_monitor.dashboard.state import read_page
+
+        records, cursor = read_page(self.values["history"], bridge_id, before, limit)
+        with self.lock:
+            return self.state.records_page(bridge_id, records, cursor)
 
     def _health(self) -> dict:
         with self.lock:
@@ -238,6 +325,7 @@ class DashboardNode(Node):
         if not self._history_loaded:
             try:
                 self._load_history()
+                self._page_rest()
             except BridgeMonitorError as exc:
                 self.get_logger().error(str(exc))
         clients = len(self.web.clients)

@@ -14,7 +14,9 @@ import re
 import socket
 import struct
 import subprocess
+import threading
 import time
+import urllib.request
 
 import aiohttp
 import pytest
@@ -75,7 +77,6 @@ def test_dashboard_reads_a_postgresql_history_at_start(graph, offline, pg_url):
     """The dashboard's history parameter takes a URL: the passes stored there are on the page from the start,
     and the log names the URL."""
     import dataclasses
-    import urllib.request
 
     from bridge_monitor.history import History
 
@@ -132,7 +133,7 @@ def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
     assert events[0]["type"] == "snapshot" and events[0]["bridges"] == []
     live = next(e for e in events if e["type"] == "record")
     assert live["bridge_id"] == "probe_bridge" and live["latest"]["mac_mean"] == rec.mac_mean
-    assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [1, rec.mac_mean, rec.sequence]
+    assert live["latest"]["mac"] == list(rec.mac) and live["point"] == [rec.exit_ns / 1e9, rec.mac_mean, rec.sequence]
     assert [m["mac"] for m in live["shapes"]["modes"]] == list(rec.mac)
 
 
@@ -165,19 +166,72 @@ async def _foxglove_mac(port: int, publish) -> tuple[list[str], dict]:
         return sorted(channels), json.loads(frame.data[13:])  # after opcode, subscription id, log time
 
 
+def _npm_client_assessment(port: int, probe, publish) -> dict:
+    """``@foxglove/ws-protocol`` (node) on the foxglove.websocket.v1 server: subscribed to the assessments, the
+    record published (again every 0.5 s: the subscription may still be on its way) until one arrives."""
+    from support.foxglove_npm import line, start_client
+
+    with start_client(f"ws://127.0.0.1:{port}", "/bridge_monitor/assessment") as proc:
+        try:
+            assert line(proc) == {"serverInfo": "bridge_monitor"}
+            assert {c["topic"] for c in line(proc)["channels"]} >= {"/bridge_monitor/assessment"}
+            assert line(proc) == {"subscribed": "/bridge_monitor/assessment"}
+            got: list = []
+            reader = threading.Thread(target=lambda: got.append(line(proc)), daemon=True)
+            reader.start()
+            end = time.monotonic() + 30
+            while reader.is_alive() and time.monotonic() < end:
+                publish()
+                spin_until(probe, lambda: False, 0.5)
+            assert got and got[0]["ours"], (got, proc.stderr.read() if proc.poll() is not None else "")
+            return got[0]["message"]
+        finally:
+            proc.kill()
+
+
 def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     pd, a = offline("intact")
     rec = build_record(a, crossing(pd, "fox_bridge"))
-    graph.start("dashboard", {"port": 0, "foxglove": True, "foxglove_port": 0})
+    graph.start("dashboard", {"port": 0, "foxglove": True, "foxglove_port": 0, "foxglove_v1_port": 0})
     url = demo.dashboard_url(graph.procs[-1], graph.logs[-1])
     assert url, graph.log_text()
     port = int(re.search(r"foxglove at ws://127\.0\.0\.1:(\d+)", graph.log_text()).group(1))
+    v1_port = int(re.search(r"foxglove \(foxglove\.websocket\.v1\) at ws://127\.0\.0\.1:(\d+)",
+                            graph.log_text()).group(1))
     pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
     try:
         assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
         topics, got = asyncio.run(_foxglove_mac(port, lambda: pub.publish(record_message.to_cdr(rec))))
+        from_library = _npm_client_assessment(v1_port, probe, lambda: pub.publish(record_message.to_cdr(rec)))
     finally:
         probe.destroy_publisher(pub)
+    # Foxglove's own client library (npm, foxglove.websocket.v1) gets the same record over DDS
+    assert from_library["bridge_id"] == "fox_bridge" and from_library["mac"] == list(rec.mac)
+    assert from_library["sequence"] == rec.sequence and from_library["mac_mean"] == rec.mac_mean
     assert topics == ["/bridge_monitor/alarm", "/bridge_monitor/assessment", "/bridge_monitor/mac", "/diagnostics"]
     assert got == {"bridge_id": "fox_bridge", "sequence": rec.sequence, "mac_mean": rec.mac_mean, "state": rec.state,
                    "threshold": rec.threshold, "mac": list(rec.mac)}
+
+
+def test_a_long_history_is_served_from_its_newest_page_and_read_to_the_end(graph, tmp_path):
+    """history_page 100 of 250 stored records: the page is served after the newest 100 (one bounded query),
+    the older 150 follow in the background, and the snapshot ends with all 250, the newest as the latest."""
+    from support.records import make_record
+
+    from bridge_monitor.history import HistoryWriter
+
+    db = tmp_path / "h.sqlite"
+    with HistoryWriter(db) as w:
+        for k in range(1, 251):
+            w.append(make_record(k, 0.99 if k != 7 else 0.95))
+    url = start_dashboard(graph, {"history": str(db), "history_page": 100})
+    end = time.monotonic() + 60
+    while "every record read" not in graph.log_text() and time.monotonic() < end:
+        time.sleep(0.2)
+    assert "history " + str(db) + ": 250 records (the newest 100 read; the older ones follow in the background)" \
+        in graph.log_text()
+    assert "every record read (150 older ones in" in graph.log_text(), graph.log_text()
+    with urllib.request.urlopen(url + "api/snapshot", timeout=30) as r:
+        (bridge,) = json.loads(r.read())["bridges"]
+    assert bridge["trend"]["records"] == 250 and bridge["latest"]["sequence"] == 250
+    assert bridge["trend"]["sequence"] == list(range(1, 251)) and min(bridge["trend"]["mac"]) == 0.95
