@@ -60,8 +60,9 @@ check: venv
 	$(VENV)/bin/ruff check .; lint=$$?; $(VENV)/bin/mypy; types=$$?; $(PY) -m pytest $(PARALLEL) -m "$(QUICK)"; \
 	  tests=$$?; [ $$tests -eq 0 ] || exit $$tests; [ $$lint -eq 0 ] || exit $$lint; exit $$types
 
-docs: venv  # the generated docs: docs/scenario.md's key table, docs/architecture.md's module tree
+docs: venv  # the generated docs: docs/scenario.md's key table, docs/cli.md's reference, docs/architecture.md's module tree
 	$(PY) test/support/scenario_doc.py --write
+	$(PY) test/support/cli_doc.py --write
 	$(PY) test/support/layout.py --write
 
 demo: venv
