@@ -10,6 +10,9 @@ check here opens the path with ``O_NONBLOCK`` (a FIFO then neither blocks the ca
 for a writer), looks at the open descriptor's ``fstat`` (no race between the check and the
 read), and refuses anything that is not a regular file of at most ``max_bytes`` bytes.
 
+YAML out: :func:`yaml_dump` is the project's one writer (scenario texts, bag metadata), ruamel.yaml like the
+reader, its text the same as PyYAML's ``safe_dump`` wrote for the project's trees.
+
 Errors are one line, ``cannot read <what> <path>: <reason>``, where the reason is one of a few
 fixed phrases (``no such file``, ``permission denied``, ``not a regular file``, ``larger than
 ...``): never the file's contents.
@@ -18,9 +21,12 @@ fixed phrases (``no such file``, ``permission denied``, ``not a regular file``, 
 from __future__ import annotations
 
 import errno
+import io
+import math
 import os
 import stat
 from pathlib import Path
+from typing import Any
 
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
@@ -31,6 +37,9 @@ from ruamel.yaml.events import (
     DocumentStartEvent,
     ScalarEvent,
 )
+from ruamel.yaml.nodes import ScalarNode
+from ruamel.yaml.representer import SafeRepresenter
+from ruamel.yaml.resolver import VersionedResolver
 
 from bridge_monitor.errors import InputError, ScenarioError
 
@@ -181,7 +190,8 @@ def _yaml_12():
     return loader
 
 
-def _check_events(loader, text: str, where: str) -> None:
+def _check_events(loader, text: str, where: str, max_scalar: int | None = MAX_YAML_SCALAR,
+                  max_events: int | None = MAX_YAML_EVENTS) -> None:
     """Refuse aliases (no anchor bomb can expand), other YAML versions, explicit tags (``!!float``:
     ruamel's tag constructors raise on odd values, e.g. IndexError for an empty ``!!float``), deep
     nesting, huge documents and overlong scalars before composing."""
@@ -200,17 +210,24 @@ def _check_events(loader, text: str, where: str) -> None:
                 raise ScenarioError(f"{where}: nested deeper than {MAX_YAML_DEPTH} levels")
         elif isinstance(event, CollectionEndEvent):
             depth -= 1
-        elif isinstance(event, ScalarEvent) and len(event.value) > MAX_YAML_SCALAR:
-            raise ScenarioError(f"{where}: a value of {len(event.value)} characters (at most {MAX_YAML_SCALAR})")
-        if count > MAX_YAML_EVENTS:
+        elif isinstance(event, ScalarEvent) and max_scalar is not None and len(event.value) > max_scalar:
+            raise ScenarioError(f"{where}: a value of {len(event.value)} characters (at most {max_scalar})")
+        if max_events is not None and count > max_events:
             raise ScenarioError(f"{where}: more than {MAX_YAML_EVENTS} YAML nodes")
 
 
-def yaml_load(text: str, where: str):
-    """YAML 1.2 (safe) of a scenario file or ``--set`` value; any problem is a one-line ScenarioError."""
+def yaml_load(text: str, where: str, bounded: bool = True):
+    """YAML 1.2 (safe) of a scenario file or ``--set`` value; any problem is a one-line ScenarioError.
+
+    ``bounded=False`` (a bag's metadata.yaml, whose size the file read bounds: it carries the scenario as one
+    long string and one entry per storage file) keeps the refusal of aliases, tags and deep nesting but not the
+    bounds on scalars and node count."""
     loader = _yaml_12()
     try:
-        _check_events(loader, text, where)
+        if bounded:
+            _check_events(loader, text, where)
+        else:
+            _check_events(loader, text, where, max_scalar=None, max_events=None)
         return loader.load(text)
     except YAMLError as exc:
         text = " ".join(str(exc).split()).split(" To suppress this check")[0]  # ruamel's duplicate-key advice
@@ -225,3 +242,70 @@ def read_text_file(path: Path, what: str, limit: int = MAX_TEXT_BYTES) -> str:
         return read_text(path, what, limit)
     except InputError as exc:
         raise ScenarioError(str(exc)) from None
+
+
+class _Representer(SafeRepresenter):
+    """Floats always with a dot or an exponent after one (``1.0e-05``, not ``1e-05``, which YAML 1.1 reads as a
+    string), as PyYAML writes them."""
+
+    def represent_float(self, data: float) -> Any:
+        if math.isnan(data):
+            text = ".nan"
+        elif math.isinf(data):
+            text = ".inf" if data > 0 else "-.inf"
+        else:
+            text = repr(data).lower()
+            if "." not in text and "e" in text:
+                text = text.replace("e", ".0e", 1)
+        return self.represent_scalar("tag:yaml.org,2002:float", text)
+
+
+_Representer.add_representer(float, _Representer.represent_float)
+
+
+class _BothVersions(VersionedResolver):
+    """A string is written plain only when YAML 1.1 (PyYAML, yaml-cpp's rosbag2) and YAML 1.2 (ruamel,
+    rosbags, :func:`yaml_load`) both read it back as a string: ``'yes'`` (1.1: a bool) and ``'1e5'`` (1.2: a
+    float) are quoted."""
+
+    _version: tuple[int, int] = (1, 2)
+
+    @property
+    def processing_version(self) -> Any:
+        return self._version
+
+    def resolve(self, kind: Any, value: Any, implicit: Any) -> Any:
+        if kind is not ScalarNode or not implicit[0]:
+            return super().resolve(kind, value, implicit)
+        tags = []
+        for self._version in ((1, 1), (1, 2)):
+            tags.append(super().resolve(kind, value, implicit))
+        del self._version
+        return next((t for t in tags if t != self.DEFAULT_SCALAR_TAG), tags[0])
+
+
+def yaml_dump(tree: Any, sort_keys: bool = False) -> str:
+    """YAML block text of a plain tree (dicts, lists, str, int, float, bool, None): the project's one YAML writer.
+
+    Parameters
+    ----------
+    tree : Any
+        The data; mappings keep their order unless ``sort_keys``.
+    sort_keys : bool
+        Sort every mapping's keys (bag metadata, as rosbag2 and the project's bags have them).
+
+    Returns
+    -------
+    str
+        The text, ASCII only (other characters escaped), lines of at most 80 characters where they can be
+        broken: what PyYAML's ``safe_dump(tree, sort_keys=sort_keys)`` gives for the project's trees.
+    """
+    dumper = YAML(typ="safe", pure=True)
+    dumper.Representer = _Representer
+    dumper.Resolver = _BothVersions
+    dumper.default_flow_style = False
+    dumper.allow_unicode = False
+    dumper.sort_base_mapping_type_on_output = sort_keys  # type: ignore[assignment]
+    out = io.StringIO()
+    dumper.dump(tree, out)
+    return out.getvalue()

@@ -29,7 +29,7 @@ EXECUTABLES = {
 }
 EXEC_DEPENDS = {
     "rclpy", "std_msgs", "sensor_msgs", "nav_msgs", "diagnostic_msgs", "rosgraph_msgs", "std_srvs",
-    "python3-numpy", "python3-scipy", "python3-yaml",
+    "python3-numpy", "python3-scipy", "python3-ruamel.yaml",
 }
 HELP_TIMEOUT_S = 60
 

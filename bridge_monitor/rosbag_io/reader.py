@@ -17,13 +17,12 @@ from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
 
-import yaml
 from backports import zstd
 from rosbags.rosbag2 import Reader
 
 import bridge_monitor.rosbag_io.errors as bag_errors
 from bridge_monitor import safe_input
-from bridge_monitor.errors import InputError
+from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.msgs import sensors as msgs
 from bridge_monitor.rosbag_io.mcap_check import MAX_CHUNK_BYTES, check_mcap
 
@@ -274,14 +273,14 @@ def _metadata_fields(meta: Path, text: str) -> tuple[list[str], str, dict[str, s
     Every field is checked for its type (rosbag2 writes strings; a hostile file may hold lists,
     numbers or deep structures): bag_errors.CorruptBagError naming the field otherwise."""
     try:
-        info = yaml.safe_load(text)["rosbag2_bagfile_information"]
+        info = safe_input.yaml_load(text, "metadata", bounded=False)["rosbag2_bagfile_information"]
         names = info["relative_file_paths"]
         storage = info["storage_identifier"]
         custom = info.get("custom_data") or {}
         compression = info.get("compression_mode") or ""
-    except (yaml.YAMLError, KeyError, TypeError, AttributeError, RecursionError, ValueError) as exc:
-        # ValueError: PyYAML's constructors (a date 2001-13-01, an integer of more than 4300 digits)
-        why = f"no key {exc}" if isinstance(exc, KeyError) else _one_line(exc)
+    except (BridgeMonitorError, KeyError, TypeError, AttributeError, RecursionError, ValueError) as exc:
+        # BridgeMonitorError: safe_input's one line (bad YAML, an alias, deep nesting, a date 2001-13-01)
+        why = f"no key {exc}" if isinstance(exc, KeyError) else _one_line(exc).removeprefix("metadata: ")
         raise bag_errors.CorruptBagError(f"{meta}: unreadable bag metadata ({why})") from None
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise bag_errors.CorruptBagError(f"{meta}: relative_file_paths must be a list of file names")

@@ -13,12 +13,12 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 
 from bridge_monitor import safe_input
+from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.msgs import sensors as msgs
 from bridge_monitor.rosbag_io.errors import BagError, BagExistsError
 from bridge_monitor.rosbag_io.reader import Bag, open_bag
@@ -58,9 +58,10 @@ def read_custom_data(path: Path) -> dict[str, str]:
     if not path.is_dir() or safe_input.path_kind(f) == "missing":
         return {}
     try:
-        data = yaml.safe_load(safe_input.read_text(f, "bag custom data"))
-    except (yaml.YAMLError, RecursionError) as exc:
-        raise BagError(f"{f}: unreadable custom data ({str(exc).splitlines()[0]})") from None
+        data = safe_input.yaml_load(safe_input.read_text(f, "bag custom data"), "custom data", bounded=False)
+    except (BridgeMonitorError, RecursionError) as exc:
+        raise BagError(f"{f}: unreadable custom data ({str(exc).splitlines()[0].removeprefix('custom data: ')})") \
+            from None
     if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
         raise BagError(f"{f}: custom data must be a mapping of keys to strings")
     return {str(k): v for k, v in data.items()}
@@ -68,7 +69,7 @@ def read_custom_data(path: Path) -> dict[str, str]:
 
 def write_custom_data(path: Path, custom: dict[str, str]) -> None:
     tmp = path / f"{CUSTOM_DATA_FILE}.tmp"
-    tmp.write_text(yaml.safe_dump(dict(custom), sort_keys=True))
+    tmp.write_text(safe_input.yaml_dump(dict(custom), sort_keys=True))
     tmp.replace(path / CUSTOM_DATA_FILE)
 
 

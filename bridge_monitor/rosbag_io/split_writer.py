@@ -12,12 +12,12 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import yaml
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter
 
+from bridge_monitor import safe_input
 from bridge_monitor.msgs import sensors as messages
 from bridge_monitor.rosbag_io import writer as bagw
 from bridge_monitor.rosbag_io.repair import write_custom_data
@@ -69,7 +69,8 @@ class BagFiles:
         w.close()
         sub = self.path / f"{self.name}_{self.index}"
         bagw.add_crcs(sub / f"{sub.name}.mcap")  # rosbags writes every CRC as 0
-        meta = yaml.safe_load((sub / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        meta = safe_input.yaml_load((sub / "metadata.yaml").read_text(), "metadata", bounded=False)[
+            "rosbag2_bagfile_information"]
         (sub / f"{sub.name}.mcap").replace(self.path / f"{sub.name}.mcap")
         shutil.rmtree(sub)
         self.closed.append(meta)
@@ -96,5 +97,5 @@ class BagFiles:
             topics.append({**t, "message_count": counts[t["topic_metadata"]["name"]]})
         info["topics_with_message_count"] = topics
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=True))
+        tmp.write_text(safe_input.yaml_dump({"rosbag2_bagfile_information": info}, sort_keys=True))
         tmp.replace(self.path / "metadata.yaml")

@@ -19,6 +19,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 
+from bridge_monitor import safe_input
 from bridge_monitor.msgs import qos_table
 from bridge_monitor.msgs import sensors as msgs
 from bridge_monitor.pass_data import PassData
@@ -77,9 +78,7 @@ def scenario_text(scenario) -> str:
     if hasattr(scenario, "to_yaml"):
         return scenario.to_yaml()
     if isinstance(scenario, dict):
-        import yaml
-
-        return yaml.safe_dump(scenario, sort_keys=True)
+        return safe_input.yaml_dump(scenario, sort_keys=True)
     raise BagError(f"cannot store a scenario of type {type(scenario).__name__} in a bag")
 
 

@@ -16,12 +16,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from bridge_monitor.config_schema import Key, Refused, coerce, suggestion, typed_inf
 from bridge_monitor.errors import ScenarioError
 from bridge_monitor.estimation.config import SCHEMA as ESTIMATOR_SCHEMA
-from bridge_monitor.safe_input import read_text_file, yaml_load
+from bridge_monitor.safe_input import read_text_file, yaml_dump, yaml_load
 
 NAMED_SCENARIOS = ("intact", "support_fixed", "stiffness_loss", "realistic", "realistic_support_fixed", "field",
                    "field_support_fixed")
@@ -443,7 +441,7 @@ class Scenario:
         for key in SCHEMA:
             if key.path.startswith(DATASHEET_SECTIONS) and _get_path(tree, key.path) == key.default:
                 _drop_path(tree, key.path)
-        return yaml.safe_dump(tree, sort_keys=False)
+        return yaml_dump(tree)
 
     def with_overrides(self, overrides: Iterable[str] | Mapping) -> Scenario:
         tree = self.to_dict()
