@@ -23,6 +23,11 @@ class Refused(ValueError):
     """A value the key does not accept; ``str()`` is the reason, without the key."""
 
 
+def deprecation(old: str, new: str) -> str:
+    """The one line said when a former parameter name (a :attr:`Key.old_names` entry) is used."""
+    return f"parameter {old} is deprecated: it is now {new} (same meaning and values; the old name will go)"
+
+
 @dataclass(frozen=True)
 class Key:
     """One scalar setting: dotted path, type, default, unit, description, range and choices."""
@@ -39,7 +44,7 @@ class Key:
     allow_inf: bool = False  # +inf means "off" (e.g. an unlimited full scale)
     choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None  # a callable: known at run time
     optional: bool = False  # None (YAML null) is accepted and means "automatic"
-    param: str = ""  # ROS parameter name when it is not the last part of the path
+    old_names: tuple[str, ...] = ()  # former ROS parameter names, still accepted with a deprecation line
     none_as: Any = None  # the ROS parameter value that stands for None (parameters cannot be null)
 
     @property
@@ -48,7 +53,9 @@ class Key:
 
     @property
     def param_name(self) -> str:
-        return self.param or self.name
+        """The ROS parameter name: the last part of the path, as the CLI's ``--estimation`` and the scenario
+        spell it (one name per setting)."""
+        return self.name
 
     def choice_list(self) -> tuple[str, ...] | None:
         return self.choices() if callable(self.choices) else self.choices

@@ -51,7 +51,7 @@
 
 /**/estimator:
   ros__parameters:
-    # method, fixed_points, dummy_ends, pairing, threshold and every other estimator setting: config/estimation.yaml,
+    # method, fixed_point_count, dummy_ends, pairing, threshold and every other estimator setting: config/estimation.yaml,
     # one block shared with the sync node
     baseline: sine                # sine, or a baseline JSON file (e.g. from 'bridge-monitor baseline build')
     bridge_id: bridge             # bridge id of passes that name none (the route's only bridge)

@@ -11,7 +11,7 @@
   ros__parameters:
     gravity: 9.80665              # gravity removed from the specific force (Step 1) [m/s^2], (0, 100]
     integration_margin_m: 1.0     # crop beyond each bridge end [m], [0, 100]; the sync node's margin must be >= it
-    fixed_points: 0               # 0 = vehicle count - 1 (quarter points for 4 vehicles); else 1..63
+    fixed_point_count: 0          # 0 = vehicle count - 1 (quarter points for 4 vehicles); else 1..63 (was fixed_points)
     dummy_ends: true              # supports as dummy fixed points with zero mode shape
     pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
     drift_model: vehicle_clocks   # Step 2 drift removal (Eq. 7): vehicle_clocks | leader_line

@@ -73,11 +73,28 @@ def test_key_checks_ranges_and_choices():
 def test_node_parameters_round_trip_with_zero_for_automatic():
     c = EstimatorConfig(fixed_point_count=3, knot_spacing_s=0.2)
     params = to_parameters(c)
-    assert params["fixed_points"] == 3 and "fixed_point_count" not in params
+    assert params["fixed_point_count"] == 3 and "fixed_points" not in params  # one name per setting
     assert EstimatorConfig(**from_parameters(params)) == c
-    assert from_parameters({"fixed_points": 0}) == {"fixed_point_count": None}
-    with pytest.raises(InputError, match=r"'fixed_point' \(did you mean 'fixed_points'\?\)"):
+    assert from_parameters({"fixed_point_count": 0}) == {"fixed_point_count": None}
+    with pytest.raises(InputError, match=r"'fixed_point' \(did you mean 'fixed_point_count'\?\)"):
         from_parameters({"fixed_point": 1})
+
+
+def test_the_former_parameter_name_is_taken_with_a_deprecation_line(tmp_path, capsys):
+    said = []
+    assert from_parameters({"fixed_points": 2}, warn=said.append) == {"fixed_point_count": 2}
+    assert said == ["parameter fixed_points is deprecated: it is now fixed_point_count (same meaning and values; "
+                    "the old name will go)"]
+    with pytest.raises(InputError, match=r"^give fixed_point_count or its former name fixed_points, not both$"):
+        from_parameters({"fixed_points": 2, "fixed_point_count": 3})
+    from bridge_monitor.cli.estimation_args import load_file  # a ROS parameters file written before the rename
+
+    f = tmp_path / "old.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    fixed_points: 2\n    pairing: best\n")
+    assert load_file(f) == {"fixed_point_count": 2, "pairing": "best"}
+    assert capsys.readouterr().err == (f"bridge-monitor: warning: --estimation-file '{f}': parameter fixed_points is "
+                                       "deprecated: it is now fixed_point_count (same meaning and values; the old "
+                                       "name will go)\n")
 
 
 # -- the scenario's estimation: section ------------------------------------------------------------------

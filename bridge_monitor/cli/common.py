@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from bridge_monitor.simulation.scenario import NAMED_SCENARIOS, Scenario, load_scenario
 
@@ -37,6 +38,11 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return load_scenario(args.scenario, args.overrides)
+
+
+def warn(msg: str) -> None:
+    """One ``bridge-monitor: warning: ...`` line on stderr (the run goes on)."""
+    print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
 
 
 def print_json(obj) -> None:

@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from bridge_monitor.cli.common import key_value_action
+from bridge_monitor.cli.common import key_value_action, warn
 from bridge_monitor.config_schema import Refused, coerce, suggestion, typed_inf
 from bridge_monitor.errors import BridgeMonitorError, InputError
 from bridge_monitor.estimation.config import KEYS, EstimatorConfig, from_parameters
@@ -73,7 +73,7 @@ def load_file(path: str | Path) -> dict:
     if len(doc) == 1 and len(ros) == 1 and isinstance(ros[0]["ros__parameters"], dict):
         params = {k: v for k, v in ros[0]["ros__parameters"].items() if k != "use_sim_time"}
         try:
-            return from_parameters(params)
+            return from_parameters(params, warn=lambda line: warn(f"{where}: {line}"))
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
     raise InputError(f"{where}: no 'estimation:' section (or one ROS parameters section)")

@@ -9,8 +9,7 @@ the passes a live sync node with the same route would have published.
 
 from __future__ import annotations
 
-import sys
-
+from bridge_monitor.cli.common import warn
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.msgs.pass_message import MAX_VEHICLES
 
@@ -50,8 +49,6 @@ def parse_frames(items) -> dict[str, str]:
     return out
 
 
-def warn(msg: str) -> None:
-    print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
 
 
 class RouteBags:

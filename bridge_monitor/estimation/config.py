@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge_monitor.config_schema import Key, Refused, coerce, suggestion
+from bridge_monitor.config_schema import Key, Refused, coerce, deprecation, suggestion
 from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import STANDARD_GRAVITY
 
@@ -62,7 +62,7 @@ class EstimatorConfig:
     fixed_point_count: int | None = _field(Key(
         "fixed_point_count", int, None, "-", "fixed points n_fix (automatic: vehicle count - 1, the paper's "
         "n_fix = n_mov; the quarter points for 4 vehicles)", 1, 63, low_inclusive=True, optional=True,
-        param="fixed_points", none_as=0))
+        old_names=("fixed_points",), none_as=0))
     dummy_ends: bool = _field(Key(
         "dummy_ends", bool, True, "-", "add the supports as dummy fixed points with zero mode shape (Step 3)"))
     pairing: str = _field(Key(
@@ -161,8 +161,10 @@ class EstimatorConfig:
 SCHEMA: tuple[Key, ...] = tuple(f.metadata["key"] for f in dataclasses.fields(EstimatorConfig))
 KEYS: dict[str, Key] = {k.path: k for k in SCHEMA}
 
-#: Node parameter name -> key (``fixed_points`` is ``fixed_point_count``, 0 standing for None).
+#: Node parameter name -> key (the field's name; an optional field's None is its ``none_as``, e.g. 0).
 PARAMETERS: dict[str, Key] = {k.param_name: k for k in SCHEMA}
+#: Former parameter name -> key: still accepted, with a deprecation line (``fixed_points``: ``fixed_point_count``).
+OLD_PARAMETERS: dict[str, Key] = {old: k for k in SCHEMA for old in k.old_names}
 
 
 def to_parameters(config: EstimatorConfig) -> dict[str, Any]:
@@ -174,12 +176,19 @@ def to_parameters(config: EstimatorConfig) -> dict[str, Any]:
     return out
 
 
-def from_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
+def from_parameters(values: Mapping[str, Any], warn: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The config fields of node parameters (a subset is fine); an unknown name is an InputError naming the
-    close one."""
+    close one. A former name (:data:`OLD_PARAMETERS`) is taken with ``warn(deprecation line)``; given with its
+    new name too, it is an InputError."""
     out = {}
     for name, value in values.items():
         key = PARAMETERS.get(name)
+        if key is None and name in OLD_PARAMETERS:
+            key = OLD_PARAMETERS[name]
+            if key.param_name in values:
+                raise InputError(f"give {key.param_name} or its former name {name}, not both")
+            if warn is not None:
+                warn(deprecation(name, key.param_name))
         if key is None:
             raise InputError(f"unknown estimation parameter {name!r}{suggestion(name, PARAMETERS)}")
         out[key.path] = None if key.optional and value == key.none_as else value

@@ -1,7 +1,8 @@
 """The estimator settings as node parameters, generated from their schema (``estimation/config.py``).
 
 Every :class:`~bridge_monitor.estimation.EstimatorConfig` field is one parameter of the same name
-(``fixed_point_count`` is ``fixed_points``, 0 = automatic) with the field's default, its range as
+(an optional field's "automatic" is its ``none_as``, e.g. ``fixed_point_count`` 0; a former name,
+``Key.old_names``, is still taken at start-up with a warning) with the field's default, its range as
 the descriptor's Integer/FloatingPointRange and its choices in the description. The estimator
 node and the sync node declare the same parameters, so one shared block (``config/estimation.yaml``)
 gives both the same values: the sync node uses the fields that decide where the estimator crops and
@@ -59,7 +60,7 @@ def specs(runtime: Iterable[str] = (), used: Iterable[str] | None = None) -> lis
         default = key.none_as if key.default is None else key.default
         out.append(P.Spec(key.param_name, default, _description(key, used is None or key.param_name in used),
                           low, high, choices=key.choice_list(),
-                          read_only=key.param_name not in runtime, check=_check(key)))
+                          read_only=key.param_name not in runtime, check=_check(key), old_names=key.old_names))
     return out
 
 

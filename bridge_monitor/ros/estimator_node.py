@@ -78,7 +78,7 @@ RUNTIME: tuple[str, ...] = ()
 
 SPECS = [
     # Every setting decides what is reported as damage: read-only, so no peer on the domain can hide damage
-    # (threshold:=0.0, fixed_points, pairing), swap the method, or stall the node (baseline:=/dev/zero or a FIFO)
+    # (threshold:=0.0, fixed_point_count, pairing), swap the method, or stall the node (baseline:=/dev/zero or a FIFO)
     # at run time. Every EstimatorConfig field (ros/estimation_params.py, from its schema).
     *EP.specs(runtime=RUNTIME),
     P.Spec("baseline", "sine", "baseline mode shapes: 'sine' or the path of a baseline JSON file "

@@ -18,6 +18,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
+from bridge_monitor.config_schema import deprecation
 from bridge_monitor.ros.runtime import StartupError, constructing
 
 __all__ = ["QOS_CHOICES", "SUBSCRIBER_QOS_CHOICES", "Spec", "StartupError", "declare", "guard", "key_file_check",
@@ -39,6 +40,7 @@ class Spec:
     choices: tuple[str, ...] | None = None
     read_only: bool = False
     check: Callable[[Any], str | None] | None = None  # returns a reason when the value is bad
+    old_names: tuple[str, ...] = ()  # former names, taken at start-up with a deprecation warning
 
     def __post_init__(self):
         if (self.lo is None) != (self.hi is None):
@@ -133,6 +135,7 @@ def declare(node, specs: list[Spec]) -> dict[str, Any]:
     when the node was given a parameter (``-p``, ``--params-file``) that is not in ``specs``."""
     constructing(node)
     given = node._parameter_overrides  # rclpy's -p/--params-file values meant for this node (no public getter)
+    _rename_old(node, given, specs)
     why = unknown_parameters(given, [s.name for s in specs] + list(_declared_by_rclpy(node)), node.get_name())
     if why:
         raise StartupError(why)
@@ -147,6 +150,18 @@ def declare(node, specs: list[Spec]) -> dict[str, Any]:
             raise StartupError(f"parameter {why}")
         values[s.name] = p.value
     return values
+
+
+def _rename_old(node, given: dict, specs: list[Spec]) -> None:
+    """A former parameter name given to the node becomes its new name (in rclpy's overrides, from which
+    ``declare_parameter`` takes start-up values), with one deprecation warning; StartupError when both are
+    given."""
+    for s in specs:
+        for old in (o for o in s.old_names if o in given):
+            if s.name in given:
+                raise StartupError(f"give parameter {s.name} or its former name {old}, not both")
+            given[s.name] = Parameter(s.name, value=given.pop(old).value)
+            node.get_logger().warning(deprecation(old, s.name))
 
 
 #: rclpy's parameters that the nodes fix at start-up: switching the time source mid-stream would re-stamp samples.

@@ -30,9 +30,9 @@ def test_both_nodes_declare_every_field_with_the_same_default():
         by_name = {s.name: s for s in specs}
         for name, default in want.items():
             assert by_name[name].default == default and type(by_name[name].default) is type(default), name
-    # today's names and defaults are kept; only fixed_points, dummy_ends and pairing change at run time
+    # one name per setting: the field's (fixed_point_count, 0 = automatic)
     est = {s.name: s for s in estimator_node.SPECS}
-    assert (est["fixed_points"].default, est["method"].default, est["threshold"].default) == (0, "paper", 0.985)
+    assert (est["fixed_point_count"].default, est["method"].default, est["threshold"].default) == (0, "paper", 0.985)
     assert all(est[n].read_only for n in want)  # no estimator setting changes at run time (a peer could call it)
     assert all(s.read_only for s in sync_node.SPECS if s.name in want)
 
@@ -55,18 +55,54 @@ def test_declared_descriptors_carry_the_ranges_and_choices(probe):
                 assert d.additional_constraints == "one of: " + ", ".join(key.choice_list()), key.path
             assert d.read_only
         assert node.describe_parameter("accel_range").floating_point_range[0].to_value == math.inf
-        assert "0 = automatic" in node.describe_parameter("fixed_points").description
+        assert "0 = automatic" in node.describe_parameter("fixed_point_count").description
         assert "paper" in node.describe_parameter("method").additional_constraints
     finally:
         node.destroy_node()
 
 
+class _Log:
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, text, **_):
+        self.lines.append(text)
+
+
+def test_the_former_name_fixed_points_is_taken_with_a_deprecation_warning(probe):
+    """A parameters file or ``-p`` with ``fixed_points`` (the name before fixed_point_count) still sets it,
+    with one warning; both names at once are refused in one line."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    node = rclpy.create_node("old_name_probe", parameter_overrides=[Parameter("fixed_points", value=2)])
+    log = _Log()
+    node.get_logger = lambda: log
+    try:
+        values = P.declare(node, EP.specs())
+        assert values["fixed_point_count"] == 2 and node.get_parameter("fixed_point_count").value == 2
+        assert not node.has_parameter("fixed_points")
+        assert log.lines == ["parameter fixed_points is deprecated: it is now fixed_point_count (same meaning and "
+                             "values; the old name will go)"]
+    finally:
+        node.destroy_node()
+    both = rclpy.create_node("both_names_probe", parameter_overrides=[Parameter("fixed_points", value=2),
+                                                                      Parameter("fixed_point_count", value=3)])
+    try:
+        with pytest.raises(P.StartupError, match=r"^give parameter fixed_point_count or its former name "
+                                                 r"fixed_points, not both$"):
+            P.declare(both, EP.specs())
+    finally:
+        both.destroy_node()
+
+
 def test_parameter_checks_refuse_what_the_config_refuses():
     by_name = {s.name: s for s in EP.specs()}
     assert "must be > 0 s" in by_name["knot_spacing_s"].problem(0.0)
-    assert by_name["fixed_points"].problem(0) is None and by_name["fixed_points"].problem(2) is None
+    assert by_name["fixed_point_count"].problem(0) is None and by_name["fixed_point_count"].problem(2) is None
     assert "must be one of" in by_name["position_method"].problem("spline")
-    assert EP.config({"fixed_points": 0, "knot_spacing_s": 0.2, "route": ""}) == EstimatorConfig(knot_spacing_s=0.2)
+    assert EP.config({"fixed_point_count": 0, "knot_spacing_s": 0.2, "route": ""}) == EstimatorConfig(
+        knot_spacing_s=0.2)
 
 
 def test_shared_block_is_every_field_at_its_default_and_both_nodes_get_it():

@@ -109,7 +109,7 @@ def test_runtime_changes_validated(probe, graph):
     assert not r[0].successful and "baseline" in r[0].reason
     # every estimator setting, and the sync node's jump detection, is read-only: no peer may change a result
     for target, name, value in (("estimator", "pairing", "best"), ("estimator", "threshold", 0.9),
-                                ("estimator", "fixed_points", 2), ("estimator", "dummy_ends", False),
+                                ("estimator", "fixed_point_count", 2), ("estimator", "dummy_ends", False),
                                 ("sync", "max_odom_step", 50.0)):
         r = _set(probe, f"rt/{target}", procs, **{name: value})
         assert not r[0].successful and "read-only" in r[0].reason, (name, r[0].reason)

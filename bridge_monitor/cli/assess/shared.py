@@ -3,18 +3,13 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from bridge_monitor.cli.common import (
-    print_json,
-)
+from bridge_monitor.cli.common import print_json, warn
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation.assessment import DEFAULT_THRESHOLD
 
 # The estimation code (scipy.optimize, scipy.stats) is imported where it is used, not to print --help.
-
-
 
 
 def threshold(args, baseline) -> tuple[float, str]:
@@ -35,8 +30,6 @@ def pairing(args, baseline) -> str:
     return args.pairing or learned or "index"
 
 
-def warn(msg: str) -> None:
-    print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
 
 
 def report(a) -> str:
