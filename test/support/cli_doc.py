@@ -115,16 +115,8 @@ def reference() -> str:
     return "\n\n".join(section(*c) for c in commands())
 
 
-def block() -> str:
-    return f"{BEGIN}\n{reference()}\n{END}"
-
-
-def documented() -> str:
-    return generated.documented(DOC, BEGIN, END)
-
+SECTION = generated.Section(DOC, BEGIN, END, reference)
+block, documented = SECTION.block, SECTION.documented
 
 if __name__ == "__main__":
-    if "--write" in sys.argv:
-        generated.write(DOC, BEGIN, END, block())
-    else:
-        print(reference())
+    SECTION.main(sys.argv)

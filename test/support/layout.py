@@ -95,16 +95,8 @@ def tree(width: int = 118) -> str:
     return "\n".join(lines)
 
 
-def block() -> str:
-    return f"{BEGIN}\n```\n{tree()}\n```\n{END}"
-
-
-def documented() -> str:
-    return generated.documented(DOC, BEGIN, END)
-
+SECTION = generated.Section(DOC, BEGIN, END, lambda: f"```\n{tree()}\n```")
+block, documented = SECTION.block, SECTION.documented
 
 if __name__ == "__main__":
-    if "--write" in sys.argv:
-        generated.write(DOC, BEGIN, END, block())
-    else:
-        print(tree())
+    SECTION.main(sys.argv)

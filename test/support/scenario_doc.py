@@ -40,16 +40,8 @@ def table() -> str:
     return "\n".join(rows)
 
 
-def block() -> str:
-    return f"{BEGIN}\n{table()}\n{END}"
-
-
-def documented() -> str:
-    return generated.documented(DOC, BEGIN, END)
-
+SECTION = generated.Section(DOC, BEGIN, END, table)
+block, documented = SECTION.block, SECTION.documented
 
 if __name__ == "__main__":
-    if "--write" in sys.argv:
-        generated.write(DOC, BEGIN, END, block())
-    else:
-        print(table())
+    SECTION.main(sys.argv)
