@@ -5,7 +5,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET on both sides) and shows the history databa
     ros2 launch bridge_monitor office.launch.py history:=/srv/bridge_monitor/history.sqlite host:=0.0.0.0
 
 There is no history writer node: the estimator writes the history where it runs (the vehicle); copy that file
-to the office, or assess the recorded bags there (``bridge-monitor assess BAG --route FILE --store FILE``).
+to the office, or assess the recorded bags there (``bridge-monitor assess BAG --route FILE --history FILE``).
 launch and launch_ros are not installable from PyPI here; the tests parse this file and start its node with
 the same parameters (test/ros/test_launch_kit.py).
 """

@@ -45,6 +45,19 @@ def warn(msg: str) -> None:
     print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
 
 
+def renamed_option(old: str, new: str) -> type[argparse.Action]:
+    """The action of an option renamed from ``old`` to ``new``: both store the value, ``old`` with one deprecation
+    warning (one name per setting: the option takes the node parameter's name)."""
+
+    class Renamed(argparse.Action):
+        def __call__(self, parser, namespace, value, option_string=None):
+            if option_string == old:
+                warn(f"{old} is deprecated: it is now {new} (same meaning; the old name will go)")
+            setattr(namespace, self.dest, value)
+
+    return Renamed
+
+
 def print_json(obj) -> None:
     print(json.dumps(obj, indent=2, allow_nan=False))
 

@@ -14,7 +14,7 @@ from bridge_monitor.records.record import bridge_name, stamp_text
 def register(sub) -> None:
     p = sub.add_parser("history", help="list stored assessments and the alarm state per bridge; plot the MAC trend",
                        description="Reads a history database written by the estimator node (history parameter) "
-                                   "or by 'assess --store'. docs/history.md.")
+                                   "or by 'assess --history'. docs/history.md.")
     p.add_argument("file", metavar="FILE|URL", help="history database: an SQLite file or a PostgreSQL URL "
                                                     "(postgresql://user@host:port/db)")
     p.add_argument("--bridge", metavar="ID", help="only this bridge")

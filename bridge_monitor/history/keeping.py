@@ -1,4 +1,4 @@
-"""Keeping records: the writer plus the alarm tracker, as the estimator node and ``assess --store`` use them."""
+"""Keeping records: the writer plus the alarm tracker, as the estimator node and ``assess --history`` use them."""
 
 from __future__ import annotations
 

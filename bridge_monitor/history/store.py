@@ -84,7 +84,7 @@ CREATE TABLE alarms (
 );
 CREATE INDEX alarms_bridge_time ON alarms (bridge_id, stamp_ns);
 """
-#: Bags whose records are all stored (``assess --jobs/--dask --store``: resume skips them). Added to any
+#: Bags whose records are all stored (``assess --jobs/--dask --history``: resume skips them). Added to any
 #: version-1 database by its writer; readers and older writers ignore it.
 BAGS_SQL = """
 CREATE TABLE IF NOT EXISTS bags (

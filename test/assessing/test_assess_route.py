@@ -319,7 +319,7 @@ def test_a_bad_crossing_is_invalid_and_the_bags_other_crossings_still_count(tmp_
     route = _write_route(tmp_path / "bad.yaml", {"name": "two", "bridges": [
         TWO["bridges"][0], TWO["bridges"][1] | {"modes": 2}]})
     opts = ("--route", route, "--topic-map", *VAN_MAP)
-    code, doc, err = _assess_json(capsys, bag, *opts, "--store", tmp_path / "h.sqlite")
+    code, doc, err = _assess_json(capsys, bag, *opts, "--history", tmp_path / "h.sqlite")
     assert code == 2, err
     single = {a["bridge_id"]: a for b in doc["bags"][0]["bridges"] for a in b["assessments"]}
     assert single["west"]["valid"] and 0 < single["west"]["mac_mean"] <= 1
@@ -338,7 +338,7 @@ def test_a_bad_crossing_is_invalid_and_the_bags_other_crossings_still_count(tmp_
 
 
 def test_assess_route_store_keeps_each_bridges_records(tmp_path, capsys, long_road):
-    """--store with --route: every crossing's record goes into the history under its own bridge id, and the
+    """--history with --route: every crossing's record goes into the history under its own bridge id, and the
     stored record is the one the JSON prints."""
     from bridge_monitor.history import HistoryReader
     from bridge_monitor.records.record import FORMAT
@@ -346,7 +346,7 @@ def test_assess_route_store_keeps_each_bridges_records(tmp_path, capsys, long_ro
     bag = _record_like(tmp_path / "run", [long_road], _van)
     route = _write_route(tmp_path / "two.yaml", TWO)
     store = tmp_path / "history.sqlite"
-    code, doc, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP, "--store", store)
+    code, doc, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP, "--history", store)
     assert code == 0, err
     printed = {a["bridge_id"]: a for b in doc["bags"][0]["bridges"] for a in b["assessments"]}
     assert set(printed) == {"west", "river"}

@@ -1,5 +1,5 @@
 """``assess BAG... --jobs N`` and ``--dask``: the same records serially, in a process pool and on a dask
-LocalCluster; a corrupt bag fails alone; ``--store`` resumes, skipping the bags it holds."""
+LocalCluster; a corrupt bag fails alone; ``--history`` resumes, skipping the bags it holds."""
 
 from __future__ import annotations
 
@@ -135,7 +135,7 @@ def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, pat
 
 
 def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
-    store, opts = tmp_path / "h.sqlite", ["--store", str(tmp_path / "h.sqlite"), "--threshold", "0.95"]
+    store, opts = tmp_path / "h.sqlite", ["--history", str(tmp_path / "h.sqlite"), "--threshold", "0.95"]
     code, out, _ = _cli(capsys, ["assess", paths[0], paths[1], "--jobs", "1", "--json", *opts])
     assert code == 0 and json.loads(out)["summary"]["assessed"] == 2  # as a run stopped after two bags
     code, out, err = _cli(capsys, ["assess", str(archive), "--jobs", "1", *opts])
@@ -151,7 +151,7 @@ def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
     with HistoryReader(store) as h:
         stored = h.records()
     assert sorted(stored, key=repr) == sorted((r.records[0] for r in serial if r.ok), key=repr)
-    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", "--store", str(store),
+    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", "--history", str(store),
                                  "--threshold", "0.9"])
     assert json.loads(out)["summary"]["assessed"] == GOOD  # other settings: the bags are assessed again
 
@@ -186,7 +186,7 @@ def _marked(store) -> int:
 def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path, capsys):
     store = tmp_path / "h.sqlite"
     proc = subprocess.Popen([sys.executable, "-m", "bridge_monitor.cli", "assess", str(archive), "--jobs", "1",
-                             "--threshold", "0.95", "--store", str(store)], stdout=subprocess.DEVNULL,
+                             "--threshold", "0.95", "--history", str(store)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60
@@ -198,7 +198,7 @@ def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path, capsys
     assert proc.returncode == -signal.SIGKILL  # killed with bags left to do
     before = _marked(store)
     assert 1 <= before < GOOD
-    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--threshold", "0.95", "--store", str(store),
+    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--threshold", "0.95", "--history", str(store),
                                  "--json"])
     summary = json.loads(out)["summary"]
     assert code == 2  # the cut bag
@@ -210,12 +210,12 @@ def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path, capsys
 
 @pytest.mark.slow
 def test_two_office_imports_into_one_postgresql_history_at_once(archive, serial, postgres, pg_url):
-    """Two ``assess --jobs --store URL`` runs of the same archive at the same time: every record once, every bag
+    """Two ``assess --jobs --history URL`` runs of the same archive at the same time: every record once, every bag
     marked once, and a third run skips every bag (resume works on the shared database too)."""
     from bridge_monitor.history import open_reader
 
     argv = [sys.executable, "-m", "bridge_monitor.cli", "assess", str(archive), "--jobs", "1", "--threshold", "0.95",
-            "--store", pg_url]
+            "--history", pg_url]
     procs = [subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(2)]
     assert [p.wait(timeout=300) for p in procs] == [2, 2]  # the cut bag fails in each
     with open_reader(pg_url) as h:
@@ -251,7 +251,7 @@ def test_signing_key_signs_every_record_as_the_single_bag_assess_does(archive, p
     key.chmod(0o600)
     store = tmp_path / "h.sqlite"
     code, out, _ = _cli(capsys, ["assess", paths[0], paths[1], "--jobs", "2", "--json", "--threshold", "0.95",
-                                 "--signing-key", str(key), "--store", str(store)])
+                                 "--signing-key", str(key), "--history", str(store)])
     assert code == 0
     pooled = [a for _, _, recs in _records(json.loads(out)) for a in recs]
     single = []

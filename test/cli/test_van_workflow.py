@@ -1,6 +1,6 @@
 """From a van's recordings to the office's alarm, on bags that carry no project metadata (docs/vehicles.md,
 "From recordings to an alarm"): a route file, healthy runs recorded with the van drivers' topic names, frames
-and rates, ``baseline build --route --out-dir``, ``route --update --set-baselines``, ``assess --route --store``
+and rates, ``baseline build --route --out-dir``, ``route --update --set-baselines``, ``assess --route --history``
 of new runs, ``history`` and its alarm. Also every refusal on the way is one line that writes nothing."""
 
 import json
@@ -101,7 +101,7 @@ def test_from_healthy_recordings_to_the_alarm(world, built, capsys):
     assert [b.baseline for b in route.bridges] == [d / "baselines" / "A.json", d / "baselines" / "B.json"]
     # 3. new runs assessed against them, kept in the history
     code, out, err = _run(capsys, "assess", d / "new", "--route", d / "route.yaml", *BAG_OPTS,
-                          "--store", d / "history.sqlite", "--json")
+                          "--history", d / "history.sqlite", "--json")
     assert code == 0, err
     (grp,) = json.loads(out)["bags"]
     got = {b["id"]: b["assessments"] for b in grp["bridges"]}

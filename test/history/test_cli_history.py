@@ -1,4 +1,4 @@
-"""``assess --store`` and ``bridge-monitor history``: the stored records are the assess JSON; bad input exits 2."""
+"""``assess --history`` and ``bridge-monitor history``: the stored records are the assess JSON; bad input exits 2."""
 
 from __future__ import annotations
 
@@ -21,14 +21,14 @@ def _run(capsys, argv) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def stored(tmp_path_factory):
-    """Two assess --store runs into one database: intact (3 passes, noise) and support_fixed (1 pass)."""
+    """Two assess --history runs into one database: intact (3 passes, noise) and support_fixed (1 pass)."""
     path = tmp_path_factory.mktemp("h") / "history.sqlite"
     outputs = []
     for argv in (["--passes", "3", "--set", "sensors.noise=0.002", "--bridge-id", "b1"],
                  ["--scenario", "support_fixed", "--bridge-id", "b2"]):
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
-            assert main(["assess", "--simulate", "--json", "--store", str(path), *argv]) == 0
+            assert main(["assess", "--simulate", "--json", "--history", str(path), *argv]) == 0
         outputs.append(json.loads(buf.getvalue()))
     return path, outputs
 
@@ -88,7 +88,7 @@ def test_store_twice_adds_nothing(stored, capsys):
     path, _ = stored
     before = len(HistoryReader(path).records())
     code, _, _ = _run(capsys, ["assess", "--simulate", "--scenario", "support_fixed", "--bridge-id", "b2",
-                               "--store", str(path)])
+                               "--history", str(path)])
     assert code == 0 and len(HistoryReader(path).records()) == before
 
 
@@ -98,8 +98,8 @@ def test_store_twice_adds_nothing(stored, capsys):
     (["history", "{tmp}/corrupt.sqlite"], "not a readable history database"),
     (["history", "{db}", "--since", "yesterday-ish"], "--since 'yesterday-ish' is neither"),
     (["history", "{db}", "--since", "-3"], "--since '-3'"),
-    (["assess", "--simulate", "--store", "{tmp}/text.sqlite"], "not an SQLite database"),
-    (["assess", "--simulate", "--store", "{tmp}/nodir/h.sqlite"], "cannot open for writing"),
+    (["assess", "--simulate", "--history", "{tmp}/text.sqlite"], "not an SQLite database"),
+    (["assess", "--simulate", "--history", "{tmp}/nodir/h.sqlite"], "cannot open for writing"),
 ])
 def test_bad_input_is_one_line_exit_2(stored, capsys, tmp_path, argv, message):
     (tmp_path / "text.sqlite").write_text("bridge,mac\nb1,0.99\n")
@@ -115,7 +115,7 @@ def test_history_names_the_default_bridge_once(tmp_path, capsys):
     path = tmp_path / "h.sqlite"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert main(["assess", "--simulate", "--json", "--store", str(path)]) == 0
+        assert main(["assess", "--simulate", "--json", "--history", str(path)]) == 0
     assert json.loads(buf.getvalue())["bridge_id"] == "bridge"
     code, out, _ = _run(capsys, ["history", str(path)])
     assert code == 0 and "bridge bridge" not in out

@@ -1,4 +1,4 @@
-"""``assess --signing-key`` / ``--store`` and ``history --verify-key`` on real SQLite files; key errors exit 2."""
+"""``assess --signing-key`` / ``--history`` and ``history --verify-key`` on real SQLite files; key errors exit 2."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def signed_db(tmp_path_factory):
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         assert main(["assess", "--simulate", "--passes", "3", "--set", "sensors.noise=0.002", "--json",
-                     "--signing-key", str(key), "--store", str(db)]) == 0
+                     "--signing-key", str(key), "--history", str(db)]) == 0
     return key, db, json.loads(buf.getvalue())["passes"]
 
 
@@ -74,7 +74,7 @@ def test_history_flags_a_tampered_row_and_leaves_it_out_of_the_alarm(signed_db, 
 
 def test_unsigned_store_says_unsigned(capsys, tmp_path):
     db = tmp_path / "u.sqlite"
-    assert _run(capsys, ["assess", "--simulate", "--store", db])[0] == 0
+    assert _run(capsys, ["assess", "--simulate", "--history", db])[0] == 0
     key = key_file(tmp_path / "k")
     code, out, _ = _run(capsys, ["history", db])
     assert code == 0 and "  unsigned" in out

@@ -237,7 +237,7 @@ def test_refused_connection_is_one_line_without_the_password(postgres):
 def test_cli_stores_and_lists_a_postgresql_history(pg_url, capsys):
     from bridge_monitor.cli import main
 
-    assert main(["assess", "--simulate", "--store", pg_url, "--bridge-id", "b1"]) == 0
+    assert main(["assess", "--simulate", "--history", pg_url, "--bridge-id", "b1"]) == 0
     capsys.readouterr()
     assert main(["history", pg_url]) == 0
     out = capsys.readouterr().out

@@ -80,8 +80,8 @@ def usage(prog: str, parser: argparse.ArgumentParser) -> str:
         if not a.option_strings:
             parts.append(_argument(a))
             continue
-        flag = " ".join(x for x in (a.option_strings[-1] if a.option_strings[-1].startswith("--")
-                                    else a.option_strings[0], _argument(a)) if x)
+        name = next((o for o in a.option_strings if o.startswith("--")), a.option_strings[0])
+        flag = " ".join(x for x in (name, _argument(a)) if x)
         parts.append(flag if a.required else f"[{flag}]")
     return _wrap(prog, parts)
 

@@ -8,7 +8,12 @@ from __future__ import annotations
 
 from bridge_monitor.cli.assess import fleet, route, single
 from bridge_monitor.cli.baseline import add_condition_arguments
-from bridge_monitor.cli.common import add_scenario_arguments, add_verify_key_argument, scenario_from_args
+from bridge_monitor.cli.common import (
+    add_scenario_arguments,
+    add_verify_key_argument,
+    renamed_option,
+    scenario_from_args,
+)
 from bridge_monitor.cli.estimation_args import add_estimation_arguments, resolve
 from bridge_monitor.estimation import methods
 from bridge_monitor.estimation.assessment import DEFAULT_THRESHOLD
@@ -43,9 +48,11 @@ def register(sub) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw the estimated mode shapes against the baseline")
     p.add_argument("--bridge-id", default=DEFAULT_BRIDGE_ID, metavar="ID",
                    help=f"bridge id of passes that name none (default {DEFAULT_BRIDGE_ID!r})")
-    p.add_argument("--store", metavar="FILE|URL", help="add the assessment records to this history database: an "
-                                                       "SQLite file or a PostgreSQL URL (postgresql://user@host:"
-                                                       "port/db; docs/history.md)")
+    p.add_argument("--history", "--store", dest="store", metavar="FILE|URL",
+                   action=renamed_option("--store", "--history"),
+                   help="add the assessment records to this history database: an SQLite file or a PostgreSQL URL "
+                        "(postgresql://user@host:port/db; docs/history.md), as the nodes' history parameter "
+                        "(--store: its former name)")
     p.add_argument("--signing-key", metavar="FILE", help="sign every record with this key file (HMAC-SHA256, "
                                                          "owner-only file; docs/security.md)")
     add_verify_key_argument(p, "the assessment records recorded in the bags")

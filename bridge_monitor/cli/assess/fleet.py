@@ -1,7 +1,7 @@
 """``bridge-monitor assess BAG... --jobs N | --dask ADDRESS``: many bags, in a process pool or on a dask cluster.
 
 The work is ``bridge_monitor.assessing.fleet``'s; this shell builds its spec from the options, skips the bags a
-``--store`` history holds already (resume), writes the history (the run's only writer; other runs may write a
+``--history`` history holds already (resume), writes the history (the run's only writer; other runs may write a
 PostgreSQL history at the same time), draws
 a progress bar on a terminal and prints the results per bag and bridge. docs/fleet.md.
 """
@@ -33,7 +33,7 @@ _NOT_WITH_FLEET = (("simulate", "--simulate"), ("passes", "--passes"), ("save_ba
 
 def add_arguments(p) -> None:
     p.add_argument("--jobs", type=int, metavar="N",
-                   help="assess the bags in N worker processes (1: in this process); with --store, bags stored "
+                   help="assess the bags in N worker processes (1: in this process); with --history, bags stored "
                         "before are skipped (docs/fleet.md)")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="assess the bags on the dask.distributed cluster whose scheduler is at ADDRESS "
