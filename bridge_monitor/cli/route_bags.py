@@ -1,15 +1,15 @@
-"""Passes of any rosbag2 bag along a route: the ``--route``/``--vehicles``/``--topic-map``/``--frame`` options
+"""Passes of any rosbag2 bag along a route: the ``--route``/``--vehicle-count``/``--topic-map``/``--frame`` options
 and the one reader that ``assess BAG --route`` and ``baseline build BAG --route`` share.
 
 No project metadata is needed: the route places the bridges, ``--topic-map`` names the recorded topics,
-``--frame`` the recorded frame ids and ``--vehicles`` the convoy size. The passes are cut by the sync
+``--frame`` the recorded frame ids and ``--vehicle-count`` the convoy size. The passes are cut by the sync
 node's core (``sync.route_passes.RouteAssembler`` through ``rosbag_io.read_bag_passes``), so a bag gives
 the passes a live sync node with the same route would have published.
 """
 
 from __future__ import annotations
 
-from bridge_monitor.cli.common import warn
+from bridge_monitor.cli.common import renamed_option, warn
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.msgs.pass_message import MAX_VEHICLES
 
@@ -17,8 +17,10 @@ from bridge_monitor.msgs.pass_message import MAX_VEHICLES
 def add_arguments(p, route_help: str) -> None:
     """The four options; ``route_help`` says what the command does with the route."""
     p.add_argument("--route", metavar="FILE", help=route_help)
-    p.add_argument("--vehicles", type=int, metavar="N", help="with --route: vehicles in the convoy (default: "
-                                                                "the largest vehicle number of the topics)")
+    p.add_argument("--vehicle-count", "--vehicles", dest="vehicles", type=int, metavar="N",
+                   action=renamed_option("--vehicles", "--vehicle-count"),
+                   help="with --route: vehicles in the convoy, as the sync node's vehicle_count (default: the largest "
+                        "vehicle number of the topics; --vehicles: its former name)")
     p.add_argument("--topic-map", nargs="+", action="extend", default=[], metavar="vehicle_I/KIND=TOPIC",
                    help="with --route: the recorded topic of a channel, e.g. vehicle_1/imu=/van1/imu "
                         "(KIND imu, laser or odom; unmapped channels keep vehicle_I/KIND)")
@@ -28,13 +30,13 @@ def add_arguments(p, route_help: str) -> None:
 
 
 def check_arguments(args) -> None:
-    """--vehicles, --topic-map and --frame belong to --route; --vehicles within the message's bounds."""
+    """--vehicle-count, --topic-map and --frame belong to --route; --vehicle-count within the message's bounds."""
     if not args.route:
         if args.vehicles is not None or args.topic_map or args.frame:
-            raise BridgeMonitorError("--vehicles, --topic-map and --frame need --route")
+            raise BridgeMonitorError("--vehicle-count, --topic-map and --frame need --route")
         return
     if args.vehicles is not None and not 1 <= args.vehicles <= MAX_VEHICLES:
-        raise BridgeMonitorError(f"--vehicles must be in 1..{MAX_VEHICLES}, got {args.vehicles}")
+        raise BridgeMonitorError(f"--vehicle-count must be in 1..{MAX_VEHICLES}, got {args.vehicles}")
 
 
 def parse_frames(items) -> dict[str, str]:

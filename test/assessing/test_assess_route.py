@@ -242,7 +242,7 @@ def test_assess_a_folder_of_bags_grouped_per_bag_and_bridge(tmp_path, capsys, lo
     # run_a keeps the default names: the map names only run_b's topics, which run_a lacks
     code, _, err = _assess_json(capsys, folder, "--route", route, "--topic-map", *VAN_MAP)
     assert code == 2 and "missing topics /van1/imu" in err and err.count("\n") == 1
-    code, doc, err = _assess_json(capsys, folder / "run_a", "--route", route, "--vehicles", "4")
+    code, doc, err = _assess_json(capsys, folder / "run_a", "--route", route, "--vehicle-count", "4")
     assert code == 0, err
     per = {b["id"]: [a["mac_mean"] for a in b["assessments"]] for b in doc["bags"][0]["bridges"]}
     expected = {b.id: [estimate(p).mac_mean for p in read_bag_passes(folder / "run_a", route=parse_route(TWO, "t"))
@@ -277,16 +277,17 @@ def test_assess_folder_lists_each_bag(tmp_path, capsys, intact):
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--topic-map", "vehicle_1/imu=/x"], "--vehicles, --topic-map and --frame need --route"),
+    (["--topic-map", "vehicle_1/imu=/x"], "--vehicle-count, --topic-map and --frame need --route"),
     (["--route", "R", "--frame", "gps=x"], "expected imu|laser|base=TEMPLATE"),
     (["--route", "R", "--frame", "imu={j}", "--topic-map", *VAN_MAP], "frames.imu: '{j}' is not a frame id template"),
     (["--route", "R", "--topic-map", "imu=/x"], "expected vehicle_<i>/<imu|laser|odom>=TOPIC"),
     (["--route", "R", "--topic-map", "vehicle_1/imu=/x", "vehicle_1/imu=/y"], "mapped twice"),
-    (["--route", "R", "--vehicles", "0"], "--vehicles must be in 1..64"),
+    (["--route", "R", "--vehicle-count", "0"], "--vehicle-count must be in 1..64"),
     (["--route", "R", "--plot", "x.png"], "--plot is not used with --route"),
     (["--route", "R", "--baseline", "b.json"], "the route gives each bridge's baseline"),
-    (["--route", "R", "--vehicles", "4", "--topic-map", "vehicle_5/imu=/van1/imu"], "vehicle 5, the convoy has 4"),
-    (["--route", "R", "--vehicles", "1", "--topic-map", "vehicle_1/imu=/van1/imu"], "missing topics vehicle_1/laser"),
+    (["--route", "R", "--vehicle-count", "4", "--topic-map", "vehicle_5/imu=/van1/imu"], "vehicle 5, the convoy has 4"),
+    (["--route", "R", "--vehicle-count", "1", "--topic-map", "vehicle_1/imu=/van1/imu"],
+     "missing topics vehicle_1/laser"),
     (["--route", "R"], "no vehicle_<i>/imu, laser or odom topics"),
 ])
 def test_assess_route_bad_input_one_line(tmp_path, capsys, van_bag, argv, needle):

@@ -1,7 +1,7 @@
 """``bridge-monitor assess BAG --route FILE``: any rosbag2 bag, every crossing of every bridge of a route.
 
 No project metadata is needed: the route places the bridges, ``--topic-map`` names the recorded
-topics and ``--vehicles`` the convoy size. Passes are cut by the sync node's core
+topics and ``--vehicle-count`` the convoy size. Passes are cut by the sync node's core
 (``route_passes.RouteAssembler``), so a bag gives the passes a live sync node with the same route
 would have published. Results are grouped per bag, then per bridge; each names its bag, bridge and
 crossing (the bridge's pass sequence in that bag, with its first and last stamp).
@@ -28,7 +28,7 @@ def add_arguments(p) -> None:
 
 
 def check_args(args) -> None:
-    """--vehicles and --topic-map belong to --route; --route refuses what it would not use."""
+    """--vehicle-count and --topic-map belong to --route; --route refuses what it would not use."""
     route_bags.check_arguments(args)
     if not args.route:
         return
