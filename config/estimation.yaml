@@ -21,7 +21,7 @@
     position_method: auto         # position fit: auto | lsq | feasible (set-membership)
     vehicle_spacing_m: 0.0        # convoy spacing d [m]: each pass's clock offsets checked (docs/vehicles.md, Clocks); 0 = unknown, no check
     min_window_samples: 20        # fewest samples in the window t_a..t_b, >= 3
-    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)
+    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3) | field (robust + per-vehicle distance scale)
     laser_min_range: 0.0          # laser ranges below this are missing samples [m]
     laser_max_range: 5.0          # laser ranges above this are missing samples [m]
     accel_range: 39.2266          # accelerometer full scale [m/s^2] (4 g): samples with |f| >= it are missing; .inf = off
