@@ -11,7 +11,7 @@
   ros__parameters:
     gravity: 9.80665              # gravity removed from the specific force (Step 1) [m/s^2], (0, 100]
     integration_margin_m: 1.0     # crop beyond each bridge end [m], [0, 100]; the sync node's margin must be >= it
-    fixed_points: 0               # 0 = vehicle count - 1 (quarter points for 4 vehicles); else 1..63
+    fixed_point_count: 0          # 0 = vehicle count - 1 (quarter points for 4 vehicles); else 1..63 (was fixed_points)
     dummy_ends: true              # supports as dummy fixed points with zero mode shape
     pairing: index                # index | best (pair modes by best MAC, for 5 or 6 vehicles)
     drift_model: vehicle_clocks   # Step 2 drift removal (Eq. 7): vehicle_clocks | leader_line
@@ -23,7 +23,7 @@
     position_solver: full         # set-membership LP: full | active_set (same optimum, less CPU)
     vehicle_spacing_m: 0.0        # convoy spacing d [m]: each pass's clock offsets checked (docs/vehicles.md, Clocks); 0 = unknown, no check
     min_window_samples: 20        # fewest samples in the window t_a..t_b, >= 3
-    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3, road-profile alignment)
+    method: paper                 # paper | robust (band-passed Step 2, smooth Step 3) | field (robust + per-vehicle distance scale)
     laser_min_range: 0.0          # laser ranges below this are missing samples [m]
     laser_max_range: 5.0          # laser ranges above this are missing samples [m]
     accel_range: 39.2266          # accelerometer full scale [m/s^2] (4 g): samples with |f| >= it are missing; .inf = off

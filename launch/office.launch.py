@@ -6,7 +6,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET on both sides) and shows the history databa
         route:=/srv/bridge_monitor/route.yaml
 
 There is no history writer node: the estimator writes the history where it runs (the vehicle); copy that file
-to the office, or assess the recorded bags there (``bridge-monitor assess BAG --route FILE --store FILE``).
+to the office, or assess the recorded bags there (``bridge-monitor assess BAG --route FILE --history FILE``).
 launch and launch_ros are not installable from PyPI here; the tests parse this file and start its node with
 the same parameters (test/ros/test_launch_kit.py).
 """

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from bridge_monitor.simulation.scenario import NAMED_SCENARIOS, Scenario, load_scenario
 
@@ -37,6 +38,24 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return load_scenario(args.scenario, args.overrides)
+
+
+def warn(msg: str) -> None:
+    """One ``bridge-monitor: warning: ...`` line on stderr (the run goes on)."""
+    print(f"bridge-monitor: warning: {msg}", file=sys.stderr)
+
+
+def renamed_option(old: str, new: str) -> type[argparse.Action]:
+    """The action of an option renamed from ``old`` to ``new``: both store the value, ``old`` with one deprecation
+    warning (one name per setting: the option takes the node parameter's name)."""
+
+    class Renamed(argparse.Action):
+        def __call__(self, parser, namespace, value, option_string=None):
+            if option_string == old:
+                warn(f"{old} is deprecated: it is now {new} (same meaning; the old name will go)")
+            setattr(namespace, self.dest, value)
+
+    return Renamed
 
 
 def print_json(obj) -> None:

@@ -242,7 +242,7 @@ def test_assess_a_folder_of_bags_grouped_per_bag_and_bridge(tmp_path, capsys, lo
     # run_a keeps the default names: the map names only run_b's topics, which run_a lacks
     code, _, err = _assess_json(capsys, folder, "--route", route, "--topic-map", *VAN_MAP)
     assert code == 2 and "missing topics /van1/imu" in err and err.count("\n") == 1
-    code, doc, err = _assess_json(capsys, folder / "run_a", "--route", route, "--vehicles", "4")
+    code, doc, err = _assess_json(capsys, folder / "run_a", "--route", route, "--vehicle-count", "4")
     assert code == 0, err
     per = {b["id"]: [a["mac_mean"] for a in b["assessments"]] for b in doc["bags"][0]["bridges"]}
     expected = {b.id: [estimate(p).mac_mean for p in read_bag_passes(folder / "run_a", route=parse_route(TWO, "t"))
@@ -277,16 +277,17 @@ def test_assess_folder_lists_each_bag(tmp_path, capsys, intact):
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--topic-map", "vehicle_1/imu=/x"], "--vehicles, --topic-map and --frame need --route"),
+    (["--topic-map", "vehicle_1/imu=/x"], "--vehicle-count, --topic-map and --frame need --route"),
     (["--route", "R", "--frame", "gps=x"], "expected imu|laser|base=TEMPLATE"),
     (["--route", "R", "--frame", "imu={j}", "--topic-map", *VAN_MAP], "frames.imu: '{j}' is not a frame id template"),
     (["--route", "R", "--topic-map", "imu=/x"], "expected vehicle_<i>/<imu|laser|odom>=TOPIC"),
     (["--route", "R", "--topic-map", "vehicle_1/imu=/x", "vehicle_1/imu=/y"], "mapped twice"),
-    (["--route", "R", "--vehicles", "0"], "--vehicles must be in 1..64"),
+    (["--route", "R", "--vehicle-count", "0"], "--vehicle-count must be in 1..64"),
     (["--route", "R", "--plot", "x.png"], "--plot is not used with --route"),
     (["--route", "R", "--baseline", "b.json"], "the route gives each bridge's baseline"),
-    (["--route", "R", "--vehicles", "4", "--topic-map", "vehicle_5/imu=/van1/imu"], "vehicle 5, the convoy has 4"),
-    (["--route", "R", "--vehicles", "1", "--topic-map", "vehicle_1/imu=/van1/imu"], "missing topics vehicle_1/laser"),
+    (["--route", "R", "--vehicle-count", "4", "--topic-map", "vehicle_5/imu=/van1/imu"], "vehicle 5, the convoy has 4"),
+    (["--route", "R", "--vehicle-count", "1", "--topic-map", "vehicle_1/imu=/van1/imu"],
+     "missing topics vehicle_1/laser"),
     (["--route", "R"], "no vehicle_<i>/imu, laser or odom topics"),
 ])
 def test_assess_route_bad_input_one_line(tmp_path, capsys, van_bag, argv, needle):
@@ -319,7 +320,7 @@ def test_a_bad_crossing_is_invalid_and_the_bags_other_crossings_still_count(tmp_
     route = _write_route(tmp_path / "bad.yaml", {"name": "two", "bridges": [
         TWO["bridges"][0], TWO["bridges"][1] | {"modes": 2}]})
     opts = ("--route", route, "--topic-map", *VAN_MAP)
-    code, doc, err = _assess_json(capsys, bag, *opts, "--store", tmp_path / "h.sqlite")
+    code, doc, err = _assess_json(capsys, bag, *opts, "--history", tmp_path / "h.sqlite")
     assert code == 2, err
     single = {a["bridge_id"]: a for b in doc["bags"][0]["bridges"] for a in b["assessments"]}
     assert single["west"]["valid"] and 0 < single["west"]["mac_mean"] <= 1
@@ -338,7 +339,7 @@ def test_a_bad_crossing_is_invalid_and_the_bags_other_crossings_still_count(tmp_
 
 
 def test_assess_route_store_keeps_each_bridges_records(tmp_path, capsys, long_road):
-    """--store with --route: every crossing's record goes into the history under its own bridge id, and the
+    """--history with --route: every crossing's record goes into the history under its own bridge id, and the
     stored record is the one the JSON prints."""
     from bridge_monitor.history import HistoryReader
     from bridge_monitor.records.record import FORMAT
@@ -346,7 +347,7 @@ def test_assess_route_store_keeps_each_bridges_records(tmp_path, capsys, long_ro
     bag = _record_like(tmp_path / "run", [long_road], _van)
     route = _write_route(tmp_path / "two.yaml", TWO)
     store = tmp_path / "history.sqlite"
-    code, doc, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP, "--store", store)
+    code, doc, err = _assess_json(capsys, bag, "--route", route, "--topic-map", *VAN_MAP, "--history", store)
     assert code == 0, err
     printed = {a["bridge_id"]: a for b in doc["bags"][0]["bridges"] for a in b["assessments"]}
     assert set(printed) == {"west", "river"}
