@@ -18,7 +18,8 @@ CONSOLE_SCRIPTS = [
 ]
 
 #: Estimation methods (bridge_monitor.estimation.methods): name = the module declaring its METHOD.
-METHODS = [f"{name} = bridge_monitor.estimation.methods.{name}:METHOD" for name in ("paper", "robust", "field")]
+METHODS = [f"{name} = bridge_monitor.estimation.methods.{name}:METHOD"
+           for name in ("paper", "robust", "field", "frequency")]
 
 setup(
     name=PACKAGE,

@@ -49,6 +49,12 @@ class Assessment:
     conditions : dict or None
         The pass's conditions checked against the baseline's (``conditions.judge``; None: not checked). A
         valid pass outside them is ``undetermined``, and ``reason`` says which condition.
+    frequencies_hz : list of float
+        [f1] [Hz] read from D's spectrum (``modal_frequency.pass_frequencies``, beyond the paper); empty when
+        D's instants are unknown.
+    frequency : dict or None
+        The ``frequency`` method's verdict (``modal_frequency.judge``): with ``used`` True it decides the
+        state instead of the MAC; None for the other methods.
 
     The other fields (valid, reason, baseline, threshold, pairing, sequence, vehicles, method) are as commented.
     """
@@ -70,6 +76,8 @@ class Assessment:
     vehicles: int = 0
     method: str = "paper"  # estimation method (EstimatorConfig.method)
     conditions: dict | None = None  # conditions.check's result; None: not checked
+    frequencies_hz: list[float] = field(default_factory=list)
+    frequency: dict | None = None  # the frequency method's verdict; None: the MAC decides
 
     @property
     def outside_conditions(self) -> bool:
@@ -78,12 +86,14 @@ class Assessment:
 
     @property
     def state(self) -> str:
-        """``invalid``; ``undetermined`` outside the baseline's conditions; else ``consistent`` when
-        mac_mean >= threshold, else ``deviates``."""
+        """``invalid``; ``undetermined`` outside the baseline's conditions; with a used frequency verdict its
+        ``deviates``; else ``consistent`` when mac_mean >= threshold, else ``deviates``."""
         if not self.valid:
             return "invalid"
         if self.outside_conditions:
             return "undetermined"
+        if self.frequency and self.frequency.get("used"):
+            return "deviates" if self.frequency["deviates"] else "consistent"
         assert self.mac_mean is not None, "a valid Assessment has a MAC"
         return "consistent" if self.mac_mean >= self.threshold else "deviates"
 
@@ -95,6 +105,8 @@ class Assessment:
     def to_dict(self) -> dict:
         """The JSON form: plain Python values, non-finite floats as None, and ``state``."""
         extra = {} if self.conditions is None else {"conditions": self.conditions}  # as before when not checked
+        if self.frequency is not None:
+            extra["frequency"] = self.frequency
         return _clean(
             {
                 "valid": self.valid,
@@ -114,6 +126,7 @@ class Assessment:
                 "sequence": self.sequence,
                 "vehicles": self.vehicles,
                 "method": self.method,
+                "frequencies_hz": self.frequencies_hz,
             }
             | extra
         )

@@ -28,6 +28,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.safe_input import read_bytes
 
 from .conditions import Coverage, coverage_of
+from .modal_frequency import FrequencyReference
 from .step4_mode_shapes import mac_matrix, normalise_columns, pair_modes
 
 #: Fixed points of a baseline and of a pass must agree to this [m].
@@ -66,6 +67,9 @@ class Baseline:
         Everything else stored.
     conditions : Coverage, optional
         The conditions of a learned baseline's training passes (None: not recorded, nothing is checked).
+    frequency : FrequencyReference, optional
+        A learned baseline's healthy f1 distribution (``modal_frequency``; None: not recorded, the frequency
+        statistic is not used).
     """
 
     positions_m: np.ndarray
@@ -79,6 +83,7 @@ class Baseline:
     id: str | None = None
     info: dict = field(default_factory=dict)
     conditions: Coverage | None = None
+    frequency: FrequencyReference | None = None
 
     @property
     def mode_count(self) -> int:
@@ -297,11 +302,40 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
              "pairing": pairing,
              "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid),
                         "shapes_from": len(shape_half), "macs_from": len(mac_half)} | meta.get("passes", {})}
+    freqs = [a.frequencies_hz[0] if a.frequencies_hz else math.nan for a in valid]
     return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
-                    coverage if conditions is not None else None)
+                    coverage if conditions is not None else None, learn_frequency_reference(freqs, false_alarm))
 
 
 # -- files ---------------------------------------------------------------------------------------
+
+
+def learn_frequency_reference(frequencies_hz, false_alarm: float) -> FrequencyReference | None:
+    """The healthy f1 distribution of a learned baseline (beyond the paper), split as the MACs are (``split_passes``).
+
+    Parameters
+    ----------
+    frequencies_hz : array_like, shape (N,)
+        f1 of each valid healthy pass [Hz], NaN where it has none.
+    false_alarm : float
+        Wanted single-pass false-alarm rate, in (0, 1).
+
+    Returns
+    -------
+    FrequencyReference or None
+        None when a pass has no frequency or the held-out half is too small for the order statistic.
+    """
+    f = np.asarray(frequencies_hz, dtype=float)
+    if f.size < 2 or not np.all(np.isfinite(f)):
+        return None
+    center_half, held_half = split_passes(f.size)
+    center = float(np.median(f[center_half]))
+    dev = np.abs(f[held_half] - center)
+    try:
+        neg, _ = order_statistic_threshold(-dev, false_alarm)  # the k-th largest deviation
+    except InputError:
+        return None
+    return FrequencyReference(center, dev, float(-neg), float(false_alarm), f)
 
 
 def save_baseline(assessment, path) -> None:
@@ -335,6 +369,8 @@ def save_learned_baseline(baseline: Baseline, path) -> str:
     }
     if baseline.conditions is not None:
         doc["conditions"] = baseline.conditions.to_dict()
+    if baseline.frequency is not None:
+        doc["frequency"] = baseline.frequency.to_dict()
     doc |= {k: json_numbers(v) for k, v in baseline.info.items() if k not in doc}
     data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
     p = Path(path)
@@ -453,8 +489,9 @@ def _learned_fields(doc: dict, base: Baseline, p: Path) -> Baseline:
     if macs.ndim != 1 or len(macs) < 2 or not np.all(np.isfinite(macs)) or np.any((macs < 0) | (macs > 1)):
         raise InputError(f"baseline {p}: healthy_macs must be a list of at least 2 numbers in [0, 1]")
     coverage = Coverage.from_dict(doc["conditions"], f"baseline {p}") if "conditions" in doc else None
+    freq = FrequencyReference.from_dict(doc["frequency"], f"baseline {p}") if "frequency" in doc else None
     known = {"format", "positions_m", "mode_shapes", "bridge_length_m", "threshold", "false_alarm", "method",
-             "healthy_macs", "conditions"}
+             "healthy_macs", "conditions", "frequency"}
     info = {k: v for k, v in doc.items() if k not in known}
     return Baseline(base.positions_m, base.shapes, base.source, macs, threshold, false_alarm, length, method,
-                    base.id, info, coverage)
+                    base.id, info, coverage, freq)

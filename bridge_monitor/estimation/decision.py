@@ -165,3 +165,41 @@ def decide(assessments, healthy_macs, alpha: float = ALPHA, power: float = POWER
         further = None if need is None else max(need - n, 0)
     return Decision(state, p, n, n_invalid, m, float(np.mean(x)), effect, minimal_effect, pw, further, alpha, power,
                     n_outside=n_out, reason=why)
+
+
+def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = POWER,
+                   minimal_effect: float = MINIMAL_EFFECT) -> Decision:
+    """``decide`` on the statistic that judged the passes: the frequency or the MAC (beyond the paper).
+
+    When every valid pass carries a used frequency verdict (the ``frequency`` method against a baseline with
+    a healthy f1 distribution), the same one-sided Mann-Whitney test runs on -|f1 - healthy median| against
+    the baseline's held-out healthy -deviations (a larger deviation is worse, as a lower MAC is); ``mean``
+    is then the mean of -deviation [Hz] and ``test`` says so. Otherwise ``decide`` on the MACs.
+
+    Parameters
+    ----------
+    assessments : iterable of Assessment
+    baseline : Baseline
+        A learned baseline (``healthy_macs`` set).
+    alpha, power, minimal_effect : float
+        As for ``decide``.
+
+    Returns
+    -------
+    Decision
+    """
+    import dataclasses
+
+    items = list(assessments)
+    valid = [a for a in items if not isinstance(a, (int, float, np.floating)) and a.valid]
+    ref = getattr(baseline, "frequency", None)
+    if ref is None or not valid or not all(a.frequency and a.frequency.get("used") for a in valid):
+        return decide(items, baseline.healthy_macs, alpha, power, minimal_effect)
+    ids = {id(a) for a in valid}
+    as_scores = [dataclasses.replace(a, mac_mean=-a.frequency["deviation_hz"]) if id(a) in ids else a for a in items]
+    d = decide(as_scores, -np.asarray(ref.deviations_hz, dtype=float), alpha, power, minimal_effect)
+    return dataclasses.replace(d, test=FREQUENCY_TEST_NAME)
+
+
+FREQUENCY_TEST_NAME = ("Mann-Whitney U, one-sided (new passes' |f1 - healthy median| stochastically larger than "
+                       "the healthy ones)")

@@ -33,6 +33,7 @@ from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from . import clocks
 from .assessment import Assessment
 from .baseline import Baseline, sine_baseline
+from .modal_frequency import pass_frequencies
 from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DriftOperator, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
@@ -223,11 +224,14 @@ class FixedPointResponses:
         The condition number of N(t_k) (Eq. 40) reported with the Assessment.
     fixed : ndarray, shape (n_fix,)
         The fixed points [m].
+    times : ndarray, shape (m',) or None
+        The instants of D's columns [s] (relative leader clock); None when not known (then no frequency).
     """
 
     d: np.ndarray
     kappa: np.ndarray
     fixed: np.ndarray
+    times: np.ndarray | None = None
 
 
 # -- position synchronisation ----------------------------------------------------------------------------------
@@ -683,7 +687,8 @@ def step3(differences: Differences, conversion: ConversionPlan) -> FixedPointRes
     FixedPointResponses
         d (n_fix, m) [m].
     """
-    return FixedPointResponses(apply_operators(conversion.ops, differences.dy), conversion.kappa, conversion.fixed)
+    return FixedPointResponses(apply_operators(conversion.ops, differences.dy), conversion.kappa, conversion.fixed,
+                               differences.grid)
 
 
 def step4(responses: FixedPointResponses, baseline: Baseline, config: EstimatorConfig, window: dict | None = None,
@@ -708,11 +713,11 @@ def step4(responses: FixedPointResponses, baseline: Baseline, config: EstimatorC
     Assessment
         Valid, with mac_mean (Eq. 29) and the shapes normalised by Eq. 25.
     """
-    return assess_d(responses.d, baseline, config, responses.kappa, window, sequence, vehicles)
+    return assess_d(responses.d, baseline, config, responses.kappa, window, sequence, vehicles, responses.times)
 
 
 def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=None, sequence=0,
-             vehicles=0) -> Assessment:
+             vehicles=0, times=None) -> Assessment:
     """Step 4 (Eqs. 22-30, 41) on a D matrix against a baseline.
 
     Parameters
@@ -727,6 +732,8 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
         Eq. 40's condition numbers, reported as max and median (NaN when None).
     window : dict, optional
     sequence, vehicles : int
+    times : array_like, shape (m,), optional
+        The instants of D's columns [s]; given, the Assessment reports f1 (``modal_frequency``).
 
     Returns
     -------
@@ -755,4 +762,5 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
         sequence=int(sequence),
         vehicles=int(vehicles),
         method=config.method,
+        frequencies_hz=pass_frequencies(d, times),
     )

@@ -14,7 +14,7 @@ from bridge_monitor.estimation import EstimatorConfig, methods
 
 
 def test_built_ins_come_from_the_entry_points_paper_first():
-    assert methods.names()[:3] == ("paper", "field", "robust")  # paper, then by name
+    assert methods.names()[:4] == ("paper", "field", "frequency", "robust")  # paper, then by name
     assert methods.get("robust").target == "bridge_monitor.estimation.robust.method:RobustEstimator"
     from bridge_monitor.estimation.robust.method import RobustEstimator
 
@@ -27,7 +27,7 @@ def test_listing_imports_no_method_code():
             "print(any(m in sys.modules for m in ('bridge_monitor.estimation.robust.method', "
             "'bridge_monitor.estimation.field.method')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.split("\n")[:2] == ["('paper', 'field', 'robust')", "False"]
+    assert out.split("\n")[:2] == ["('paper', 'field', 'frequency', 'robust')", "False"]
 
 
 @pytest.fixture
@@ -54,7 +54,7 @@ def test_an_installed_distribution_adds_a_method(installed):
               "from bridge_monitor.estimation.methods import Method\n"
               "METHOD = Method('extra', 'the paper under another name', "
               "'bridge_monitor.estimation.pipeline:Estimator')\n")
-    assert methods.names()[:4] == ("paper", "extra", "field", "robust")
+    assert methods.names()[:5] == ("paper", "extra", "field", "frequency", "robust")
     assert methods.describe()["extra"] == "the paper under another name"
     assert EstimatorConfig(method="extra").method == "extra"
 

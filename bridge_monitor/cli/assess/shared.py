@@ -93,11 +93,11 @@ def baseline_line(baseline, threshold: float, source: str) -> str:
 
 def summarise(results, baseline, threshold: float) -> dict:
     """The decision over passes: Mann-Whitney against a learned baseline's healthy MACs, else summarise()."""
-    from bridge_monitor.estimation.decision import decide
+    from bridge_monitor.estimation.decision import decide_against
     from bridge_monitor.estimation.statistics import summarise
 
     if baseline is not None and baseline.healthy_macs is not None:
-        return decide(results, baseline.healthy_macs).to_dict() | {
+        return decide_against(results, baseline).to_dict() | {
             "threshold": threshold, "baseline": baseline.source, "baseline_id": baseline.id}
     return summarise(results, threshold).to_dict()
 

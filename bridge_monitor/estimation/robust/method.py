@@ -301,7 +301,7 @@ class RobustEstimator:
         rank = rc.rank or min(n_mov - 1, len(fixed))
         fit = fit_sweep(dy[:, idx], sw.moving[:, idx], pp.length, rank, rc.basis_count, rc.curvature_penalty)
         phi = sine_basis(fixed, pp.length, rc.basis_count) @ fit.coef.T  # (n_fix, r)
-        return FixedPointResponses(phi @ fit.coords, pp.conversion.kappa, fixed), fit.coords
+        return FixedPointResponses(phi @ fit.coords, pp.conversion.kappa, fixed, differences.grid[idx]), fit.coords
 
     def step4(self, responses: FixedPointResponses, coords: np.ndarray | None, pp: PreparedPass,
               pass_data: PassData, filled: int) -> Assessment:

@@ -1,0 +1,182 @@
+"""Bench: does the first natural frequency separate a seized support where the MAC does not?
+
+Target-1 world (issue 21): the paper's convoy, isotropic road, lateral offset sigma per monitoring vehicle,
+datasheet sensors (the ``realistic`` scenario's sensor keys), wheel-scale error 2e-3, speed +-10 % between
+passes. Per pass: the robust method's Assessment (its MAC against a baseline learned from healthy passes) and
+its D (Step 3, Eq. 22) with the instants of its columns, from which several f1 estimators read a frequency:
+
+- ``svd_peak``: periodogram peak (Hann, zero-padded, parabolic) of the first modal coordinate history
+  (right singular vector x singular value, Step 4);
+- ``sum_peak``: the peak of the periodograms of D's rows summed (no SVD);
+- ``esprit``: an ESPRIT fit of the first history (decimated to 50 Hz, band-limited, model order 6): the
+  frequency of the damped sinusoid in the band with the largest amplitude.
+
+The statistic per pass is |f - median of the healthy training passes|, its 5 % threshold the 95 % quantile of
+the training passes'. Printed per sigma: AUC and detection at that threshold (and the false alarm it gives on
+fresh intact passes) for the MAC and each frequency estimator; the simulated bridge's f1 (the simulator's modal
+model, intact and seized) and the closed form of the simply supported Euler-Bernoulli beam.
+
+    .venv/bin/python bench/frequency_statistic.py [--sigmas 0.02,0.1] [--passes 30,20,20] [--set k=v ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bridge_monitor.estimation import methods, modal_frequency, stages
+from bridge_monitor.estimation.baseline import aligned_shapes, held_out_macs, sine_baseline, split_passes
+from bridge_monitor.estimation.step4_mode_shapes import normalise_columns
+from bridge_monitor.simulation import simulate
+from bridge_monitor.simulation.scenario import load_scenario
+from bridge_monitor.studies.bound import lateral_overrides
+from bridge_monitor.studies.detection import auc, grade_overrides
+
+SEEDS = {"train": 8_100_000, "intact": 8_200_000, "support_fixed": 8_300_000}
+TARGET1 = (*grade_overrides("realistic"), "sensors.odometry.wheel_circumference_error=2e-3",
+           "passes.speed_spread=0.1")
+
+
+def esprit_frequency(x: np.ndarray, dt: float, band=modal_frequency.DEFAULT_BAND_HZ, rate: float = 50.0,
+                     order: int = 6) -> float:
+    """ESPRIT on a record decimated to about ``rate`` Hz: the in-band pole with the largest amplitude [Hz]."""
+    from scipy.signal import decimate
+
+    q = max(1, round(1 / (dt * rate)))
+    y = decimate(x - x.mean(), q, zero_phase=True) if q > 1 else x - x.mean()
+    ts = dt * q
+    n = y.size
+    rows = n // 2
+    h = np.lib.stride_tricks.sliding_window_view(y, n - rows + 1)[:rows]  # Hankel (rows, n - rows + 1)
+    u, _, _ = np.linalg.svd(h, full_matrices=False)
+    us = u[:, :order]
+    phi = np.linalg.lstsq(us[:-1], us[1:], rcond=None)[0]
+    z = np.linalg.eigvals(phi)
+    f = np.abs(np.angle(z)) / (2 * np.pi * ts)
+    vander = z[None, :] ** np.arange(n)[:, None]
+    amp = np.abs(np.linalg.lstsq(vander, y.astype(complex), rcond=None)[0])
+    ok = (f >= band[0]) & (f <= band[1]) & (np.abs(z) < 1.2)
+    return float(f[ok][np.argmax(amp[ok])]) if ok.any() else float("nan")
+
+
+def sum_peak(d: np.ndarray, dt: float, band=modal_frequency.DEFAULT_BAND_HZ, pad: int = 16) -> float:
+    """Peak of the summed periodograms of D's rows (parabolic refinement) [Hz]."""
+    n = d.shape[1]
+    nfft = 1 << int(np.ceil(np.log2(pad * n)))
+    p = np.sum(np.abs(np.fft.rfft((d - d.mean(axis=1, keepdims=True)) * np.hanning(n), nfft, axis=1)) ** 2, axis=0)
+    f = np.fft.rfftfreq(nfft, dt)
+    inside = np.flatnonzero((f >= band[0]) & (f <= band[1]))
+    k = int(inside[np.argmax(p[inside])])
+    a, b, c = np.log(p[k - 1:k + 2])
+    return float(f[k] + 0.5 * (a - c) / (a - 2 * b + c) * (f[1] - f[0]))
+
+
+def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust"):
+    """(assessment, D, times) of ``count`` passes of one role."""
+    over = lateral_overrides(sigma, (*TARGET1, *extra))
+    sc = load_scenario("intact" if role != "support_fixed" else "support_fixed", over)
+    res = simulate(sc.with_overrides({"sensors.noise_seed": SEEDS[role]}))
+    est = methods.create(dataclasses.replace(sc.estimator_config(), method=method))
+    captured = {}
+    original = stages.assess_d
+
+    def capture(d, *args, **kwargs):
+        captured["d"], captured["times"] = np.asarray(d), kwargs.get("times", args[6] if len(args) > 6 else None)
+        return original(d, *args, **kwargs)
+
+    stages.assess_d = capture
+    try:
+        out = []
+        for seed in range(SEEDS[role], SEEDS[role] + count):
+            one = res.result_for_seed(seed)
+            a = est.run(one.pass_data)
+            if a.valid:
+                out.append((a, captured["d"], captured["times"], one.conditions))
+    finally:
+        stages.assess_d = original
+    return out, res
+
+
+def frequencies(d, times) -> dict[str, float]:
+    """Every estimator's f1 [Hz] of one pass."""
+    dt = float(np.median(np.diff(times)))
+    h = modal_frequency.modal_histories(d, 1)[0]
+    return {"svd_peak": modal_frequency.peak_frequency(h, dt), "sum_peak": sum_peak(d, dt),
+            "esprit": esprit_frequency(h, dt)}
+
+
+def closed_form_f1(sc) -> float:
+    """f1 = pi / (2 L^2) sqrt(EI / m) of the simply supported Euler-Bernoulli beam [Hz]."""
+    length, ei, m = sc["bridge.length"], sc["bridge.flexural_rigidity"], sc["bridge.mass_per_length"]
+    return float(np.pi / (2 * length ** 2) * np.sqrt(ei / m))
+
+
+def detection(train: np.ndarray, intact: np.ndarray, damaged: np.ndarray, lower_is_damage: bool):
+    """(AUC, detection, fresh false alarm) at the training passes' 5 % threshold."""
+    if lower_is_damage:
+        train, intact, damaged = -train, -intact, -damaged
+    thr = np.quantile(train, 0.95)
+    return auc(-intact, -damaged), float(np.mean(damaged > thr)), float(np.mean(intact > thr))
+
+
+def held_out(got: dict, length: float) -> dict[str, np.ndarray]:
+    """Per role, the passes' averaged MACs against the mean shapes of the even training passes (the odd
+    training passes are the held-out healthy distribution, as ``learn_baseline`` splits them)."""
+    def shapes(role):
+        return [np.asarray(a.mode_shapes, float).T for a, *_ in got[role]]
+
+    train = shapes("train")
+    ref = sine_baseline(got["train"][0][0].positions_m, length, train[0].shape[1]).shapes
+    even, odd = split_passes(len(train))
+    mean = normalise_columns(aligned_shapes(train, ref)[even].mean(axis=0))
+    out = {"train": held_out_macs(aligned_shapes(train, ref)[odd], mean)}
+    return out | {r: held_out_macs(aligned_shapes(shapes(r), mean), mean) for r in ("intact", "support_fixed")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sigmas", default="0.02,0.1")
+    ap.add_argument("--passes", default="30,20,20", help="train,intact,support_fixed")
+    ap.add_argument("--method", default="robust")
+    ap.add_argument("--set", action="append", default=[], help="extra scenario override k=v")
+    ap.add_argument("--dump", help="write every pass's MAC and frequencies to this JSON file")
+    args = ap.parse_args()
+    counts = [int(c) for c in args.passes.split(",")]
+    dump = {}
+    for sigma in (float(s) for s in args.sigmas.split(",")):
+        t0 = time.time()
+        got = {}
+        for role, n in zip(SEEDS, counts, strict=True):
+            got[role], res = passes(sigma, role, n, args.set, args.method)
+            if role != "intact":
+                print(f"simulator f1 ({'intact' if role == 'train' else role}): {res.modes.frequencies_hz[0]:.3f} Hz",
+                      end="; ")
+        print(f"closed form (simply supported): {closed_form_f1(res.scenario):.3f} Hz")
+        mac = held_out(got, float(res.pass_data.bridge_length))
+        print(f"sigma {sigma:g} m, {args.method}, passes {[len(v) for v in got.values()]} ({time.time() - t0:.0f} s)")
+        a_, det, fa = detection(mac["train"], mac["intact"], mac["support_fixed"], lower_is_damage=True)
+        print(f"  {'MAC':10s} AUC {a_:.3f}  detection {det:.2f}  FA fresh {fa:.2f}  "
+              f"mean intact {mac['intact'].mean():.4f} sf {mac['support_fixed'].mean():.4f}")
+        freq = {r: [frequencies(d, t) for _, d, t, _ in got[r]] for r in got}
+        dump[f"{sigma:g}"] = {r: {"mac": mac[r].tolist(), "freq": freq[r],
+                                  "speed": [c.speed if c is not None else None for *_, c in got[r]]} for r in got}
+        for name in freq["train"][0]:
+            f = {r: np.array([x[name] for x in freq[r]]) for r in freq}
+            med = np.nanmedian(f["train"])
+            dev = {r: np.abs(np.nan_to_num(v, nan=0.0) - med) for r, v in f.items()}
+            a_, det, fa = detection(dev["train"], dev["intact"], dev["support_fixed"], lower_is_damage=False)
+            print(f"  {name:10s} AUC {a_:.3f}  detection {det:.2f}  FA fresh {fa:.2f}  f1 intact "
+                  f"{np.nanmedian(f['intact']):.3f} (IQR {np.subtract(*np.nanpercentile(f['intact'], [75, 25])):.3f})"
+                  f" sf {np.nanmedian(f['support_fixed']):.3f} Hz")
+
+    if args.dump:
+        Path(args.dump).write_text(json.dumps(dump, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,280 @@
+"""Natural frequencies from the modal coordinate histories of Step 4 (beyond the paper).
+
+The paper (Step 4, Eqs. 23-28) reads mode *shapes* from the SVD of D, the Step-3 fixed-point responses
+(Eq. 22); its right singular vectors times the singular values are the modal coordinate histories. Their
+frequency is not in the paper: this module estimates it. D is the difference of the bridge's deflection at
+the same point, spacing / v apart (Step 2, Eq. 6), so the trucks' and vehicles' quasi-static deflection is
+mostly cancelled and what remains is the bridge's free vibration plus the residual roughness, which is
+broadband. A narrow spectral peak is much less hurt by a broadband residual than a shape is.
+
+The window is short (the convoy on the bridge, T of about 2.7 s on 30 m at 10 m/s), so the Fourier bin
+1 / T is about 0.37 Hz. A peak is located far more finely than a bin: the spectrum is zero-padded (which
+interpolates the windowed spectrum, it adds no resolution) and the peak refined by a parabola through the
+log-magnitudes of its three highest bins. Two modes closer than about 2 / T are not resolved; one mode's
+frequency is found to a small fraction of a bin when it dominates the band.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_monitor.errors import InputError
+
+#: Default search band [Hz] for the first natural frequency: above the quasi-static crossing content
+#: (v / 2L, 0.17 Hz on 30 m at 10 m/s, and its first harmonics; the robust method's band-pass starts at 2 Hz
+#: too) and below the paper bridge's second mode (15.9 Hz).
+DEFAULT_BAND_HZ = (2.0, 12.0)
+#: Zero padding: the FFT length is at least this many times the record (and a power of two).
+PAD = 16
+
+
+def _uniform_step(times: np.ndarray) -> float:
+    """The sampling step [s] of uniformly spaced instants; InputError when they are not."""
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1 or t.size < 8:
+        raise InputError(f"modal frequency: needs at least 8 instants, got {t.size}")
+    step = np.diff(t)
+    dt = float(np.median(step))
+    if not dt > 0 or np.max(np.abs(step - dt)) > 1e-3 * dt + 1e-9:
+        raise InputError("modal frequency: the instants are not uniformly spaced")
+    return dt
+
+
+def peak_frequency(x: np.ndarray, dt: float, band: tuple[float, float] = DEFAULT_BAND_HZ,
+                   pad: int = PAD) -> float:
+    """Frequency of the highest spectral peak of a record within a band.
+
+    Hann window, mean removed, zero-padded FFT, parabolic refinement on the log magnitude.
+
+    Parameters
+    ----------
+    x : ndarray, shape (m,)
+        Record, uniformly sampled.
+    dt : float
+        Sampling step [s].
+    band : (float, float)
+        Search band [Hz], low < high.
+    pad : int
+        The FFT length is the next power of two of ``pad * m``.
+
+    Returns
+    -------
+    float
+        [Hz]; NaN when the band holds no bin or the record is zero.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    nfft = 1 << int(np.ceil(np.log2(max(pad, 1) * n)))
+    return _refined_peak(np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n), nfft)), np.fft.rfftfreq(nfft, dt), band)
+
+
+def summed_peak_frequency(d: np.ndarray, dt: float, band: tuple[float, float] = DEFAULT_BAND_HZ,
+                          pad: int = PAD) -> float:
+    """Frequency of the highest peak of the periodograms of D's rows summed, within a band.
+
+    Needs no SVD: whichever fixed points carry the mode, their powers add (Hann window, each row's mean
+    removed, zero-padded FFT, parabolic refinement on the log power).
+
+    Parameters
+    ----------
+    d : ndarray, shape (n_fix, m)
+        D of Eq. 22 [m], uniformly sampled in time.
+    dt : float
+        Sampling step [s].
+    band : (float, float)
+        Search band [Hz].
+    pad : int
+        As for ``peak_frequency``.
+
+    Returns
+    -------
+    float
+        [Hz]; NaN when the band holds no bin or D is zero.
+    """
+    d = np.atleast_2d(np.asarray(d, dtype=float))
+    n = d.shape[1]
+    nfft = 1 << int(np.ceil(np.log2(max(pad, 1) * n)))
+    spec = np.sum(np.abs(np.fft.rfft((d - d.mean(axis=1, keepdims=True)) * np.hanning(n), nfft, axis=1)) ** 2,
+                  axis=0)
+    return _refined_peak(np.sqrt(spec), np.fft.rfftfreq(nfft, dt), band)
+
+
+def _refined_peak(spec: np.ndarray, f: np.ndarray, band: tuple[float, float]) -> float:
+    """The highest bin of a magnitude spectrum within a band, refined by a parabola through log magnitudes."""
+    inside = np.flatnonzero((f >= band[0]) & (f <= band[1]))
+    if inside.size < 3 or not np.any(spec[inside] > 0):
+        return float("nan")
+    k = int(inside[np.argmax(spec[inside])])
+    if k in (inside[0], inside[-1]):  # at the band's edge: no parabola
+        return float(f[k])
+    a, b, c = np.log(spec[k - 1:k + 2] + 1e-300)
+    den = a - 2 * b + c
+    shift = 0.5 * (a - c) / den if den < 0 else 0.0
+    return float(f[k] + shift * (f[1] - f[0]))
+
+
+def modal_histories(d: np.ndarray, n_modes: int) -> np.ndarray:
+    """Modal coordinate histories of D: right singular vectors times singular values (Step 4, Eq. 23).
+
+    Parameters
+    ----------
+    d : ndarray, shape (n_fix, m)
+        D of Eq. 22 [m].
+    n_modes : int
+        How many (the largest singular values first).
+
+    Returns
+    -------
+    ndarray, shape (n_modes, m)
+        [m].
+    """
+    _, s, vt = np.linalg.svd(np.asarray(d, dtype=float), full_matrices=False)
+    k = min(n_modes, s.size)
+    return s[:k, None] * vt[:k]
+
+
+def modal_frequencies(d: np.ndarray, times: np.ndarray, n_modes: int = 1,
+                      band: tuple[float, float] = DEFAULT_BAND_HZ) -> list[float]:
+    """Peak frequency of each of the first ``n_modes`` modal coordinate histories of D, in the band.
+
+    Parameters
+    ----------
+    d : ndarray, shape (n_fix, m)
+        D of Eq. 22 [m].
+    times : ndarray, shape (m,)
+        The instants of D's columns [s], uniformly spaced.
+    n_modes : int
+        Histories to read (the first is the strongest: mode 1 for a bridge like the paper's).
+    band : (float, float)
+        Search band [Hz].
+
+    Returns
+    -------
+    list of float, length n_modes
+        [Hz] (NaN where the band holds nothing).
+    """
+    dt = _uniform_step(times)
+    return [peak_frequency(h, dt, band) for h in modal_histories(d, n_modes)]
+
+
+def check_band(band) -> tuple[float, float]:
+    """A valid search band [Hz] from user input; InputError naming the problem otherwise."""
+    try:
+        lo, hi = (float(v) for v in band)
+    except (TypeError, ValueError):
+        raise InputError(f"frequency band: expected [low, high] in Hz, got {band!r}") from None
+    if not (0 <= lo < hi and np.isfinite(hi)):
+        raise InputError(f"frequency band: expected 0 <= low < high in Hz, got {band!r}")
+    return lo, hi
+
+
+def pass_frequencies(d: np.ndarray, times: np.ndarray | None,
+                     band: tuple[float, float] = DEFAULT_BAND_HZ) -> list[float]:
+    """The frequencies an Assessment reports: [f1] from D's summed periodograms (``summed_peak_frequency``).
+
+    Parameters
+    ----------
+    d : ndarray, shape (n_fix, m)
+        D of Eq. 22 [m].
+    times : ndarray, shape (m,) or None
+        The instants of D's columns [s]; None or not uniform: no frequency (an empty list).
+    band : (float, float)
+        Search band [Hz].
+
+    Returns
+    -------
+    list of float
+        [f1] in Hz, or [] when D's instants are unknown, too few or not uniformly spaced.
+    """
+    if times is None:
+        return []
+    try:
+        dt = _uniform_step(times)
+    except InputError:
+        return []
+    f = summed_peak_frequency(d, dt, band)
+    return [f] if np.isfinite(f) else []
+
+
+@dataclass(frozen=True)
+class FrequencyReference:
+    """The healthy distribution of f1 a learned baseline stores (the statistic beyond the paper).
+
+    Attributes
+    ----------
+    center_hz : float
+        Median f1 of the shape half of the healthy passes [Hz].
+    deviations_hz : ndarray, shape (N,)
+        |f1 - center| of the other half [Hz]: the held-out healthy distribution of the statistic.
+    threshold_hz : float
+        Order-statistic threshold of the deviations at ``false_alarm`` [Hz]: a pass deviates when its
+        deviation exceeds it.
+    false_alarm : float
+        The requested single-pass false-alarm rate, in (0, 1).
+    frequencies_hz : ndarray, shape (N_all,)
+        Every valid healthy pass's f1 [Hz] (reported by ``baseline build``).
+    """
+
+    center_hz: float
+    deviations_hz: np.ndarray
+    threshold_hz: float
+    false_alarm: float
+    frequencies_hz: np.ndarray
+
+    def to_dict(self) -> dict:
+        """JSON form (plain floats)."""
+        return {"center_hz": self.center_hz, "deviations_hz": [float(v) for v in self.deviations_hz],
+                "threshold_hz": self.threshold_hz, "false_alarm": self.false_alarm,
+                "frequencies_hz": [float(v) for v in self.frequencies_hz]}
+
+    @classmethod
+    def from_dict(cls, doc, where: str) -> FrequencyReference:
+        """From ``to_dict``'s form; InputError naming ``where`` and the key otherwise."""
+        if not isinstance(doc, dict):
+            raise InputError(f"{where}: frequency must be a mapping, got {type(doc).__name__}")
+        out = {}
+        for key in ("center_hz", "threshold_hz", "false_alarm"):
+            v = doc.get(key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise InputError(f"{where}: frequency.{key} must be a finite number >= 0, got {v!r}")
+            out[key] = float(v)
+        if not 0 < out["false_alarm"] < 1:
+            raise InputError(f"{where}: frequency.false_alarm must lie in (0, 1), got {out['false_alarm']!r}")
+        for key in ("deviations_hz", "frequencies_hz"):
+            try:
+                arr = np.asarray(doc.get(key), dtype=float)
+            except (TypeError, ValueError):
+                arr = np.empty((0, 0))
+            if arr.ndim != 1 or len(arr) < 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise InputError(f"{where}: frequency.{key} must be a non-empty list of finite numbers >= 0")
+            out[key] = arr
+        return cls(out["center_hz"], out["deviations_hz"], out["threshold_hz"], out["false_alarm"],
+                   out["frequencies_hz"])
+
+
+def judge(frequencies_hz, reference: FrequencyReference | None) -> dict:
+    """A pass's frequency verdict against a healthy reference (the Assessment's ``frequency`` field).
+
+    Parameters
+    ----------
+    frequencies_hz : list of float
+        The pass's [f1] [Hz] (``pass_frequencies``; may be empty).
+    reference : FrequencyReference or None
+
+    Returns
+    -------
+    dict
+        ``used`` (bool); when used: ``f1_hz``, ``center_hz``, ``deviation_hz``, ``threshold_hz`` [Hz] and
+        ``deviates`` (deviation > threshold); otherwise ``reason``.
+    """
+    if reference is None:
+        return {"used": False, "reason": "the baseline stores no healthy frequency distribution (not learned, or "
+                                         "learned before frequencies were recorded): the MAC decides"}
+    if not frequencies_hz:
+        return {"used": False, "reason": "no frequency could be read from this pass's D: the MAC decides"}
+    f1 = float(frequencies_hz[0])
+    dev = abs(f1 - reference.center_hz)
+    return {"used": True, "f1_hz": f1, "center_hz": reference.center_hz, "deviation_hz": dev,
+            "threshold_hz": reference.threshold_hz, "deviates": bool(dev > reference.threshold_hz)}

@@ -1,0 +1,151 @@
+"""The first natural frequency read from D (``modal_frequency``), its healthy reference, the ``frequency`` method."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from bridge_monitor.errors import InputError
+from bridge_monitor.estimation import EstimatorConfig, learn_baseline, load_baseline, methods
+from bridge_monitor.estimation import modal_frequency as mf
+from bridge_monitor.estimation.assessment import Assessment
+from bridge_monitor.estimation.baseline import learn_frequency_reference, save_learned_baseline
+from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME, decide_against
+
+#: A convoy crossing: 2.7 s at 250 Hz (the robust method's thinned Step 3).
+DT, T = 0.004, 2.7
+
+
+def _record(f, phase=0.3, quasi=0.3, noise=0.0, seed=0):
+    """A 2 % damped sinusoid at f [Hz] plus a quasi-static half-sine over the crossing and white noise."""
+    t = np.arange(0, T, DT)
+    x = np.sin(2 * np.pi * f * t + phase) * np.exp(-0.02 * 2 * np.pi * f * t) + quasi * np.sin(np.pi * t / T)
+    return t, x + noise * np.random.default_rng(seed).normal(size=t.size)
+
+
+@pytest.mark.parametrize("f", [3.0, 3.98, 6.22, 9.5])
+def test_a_known_sinusoid_is_found_to_a_small_fraction_of_a_bin(f):
+    # the Fourier bin is 1 / T = 0.37 Hz; Hann + zero padding + a parabola on the log magnitude locate one
+    # dominant peak to a few hundredths of a bin (the tolerance: a tenth of a bin, 0.037 Hz)
+    t, x = _record(f)
+    assert mf.peak_frequency(x, DT) == pytest.approx(f, abs=0.1 / T)
+    d = np.vstack([x, -2 * x, 0.5 * x])  # the same mode at three fixed points
+    assert mf.summed_peak_frequency(d, DT) == pytest.approx(f, abs=0.1 / T)
+    assert mf.pass_frequencies(d, t) == [pytest.approx(f, abs=0.1 / T)]
+
+
+def test_broadband_noise_moves_the_peak_little():
+    # white noise at 30 % of the sinusoid's amplitude per sample: spread over 125 Hz, little of it near the peak
+    hits = [mf.peak_frequency(_record(4.0, noise=0.3, seed=s)[1], DT) for s in range(20)]
+    assert np.max(np.abs(np.array(hits) - 4.0)) < 0.1
+
+
+def test_the_band_excludes_what_lies_outside_it():
+    t, x = _record(4.0)
+    x = x + 3 * np.sin(2 * np.pi * 15.0 * t)  # a stronger mode 2 above the band
+    assert mf.peak_frequency(x, DT) == pytest.approx(4.0, abs=0.05)
+    assert mf.peak_frequency(x, DT, band=(10.0, 20.0)) == pytest.approx(15.0, abs=0.05)
+    assert np.isnan(mf.peak_frequency(np.zeros_like(x), DT))
+
+
+def test_unknown_or_irregular_instants_give_no_frequency():
+    t, x = _record(4.0)
+    assert mf.pass_frequencies(x[None], None) == []
+    t2 = t.copy()
+    t2[10] += DT / 2
+    assert mf.pass_frequencies(x[None], t2) == []
+    with pytest.raises(InputError, match="uniformly"):
+        mf.modal_frequencies(x[None], t2)
+    assert mf.modal_frequencies(x[None], t) == [pytest.approx(4.0, abs=0.05)]
+
+
+def test_the_simulated_intact_bridge_gives_the_closed_form_f1(sim):
+    # the paper's bridge without trucks: f1 = pi / (2 L^2) sqrt(EI / m) = 3.98 Hz for 30 m, 1.56e10 N m^2,
+    # 3000 kg/m. Tolerance 3 %: the four 100 kg vehicles on the 45 t modal mass lower the coupled f1 by up to
+    # ~0.4 %, and the 2.8 s robust window (bin 0.36 Hz, 9 % of f1) leaves a peak bias of a fraction of a bin
+    res = sim("intact", "convoy.trucks.enabled=false")
+    sc = res.scenario
+    ei, mass = sc["bridge.flexural_rigidity"], sc["bridge.mass_per_length"]
+    closed = np.pi / (2 * sc["bridge.length"] ** 2) * np.sqrt(ei / mass)
+    assert closed == pytest.approx(3.98, abs=0.005)
+    assert res.modes.frequencies_hz[0] == pytest.approx(closed, rel=2e-3)  # the simulator's FE modes
+    a = methods.create(EstimatorConfig(method="robust")).run(res.pass_data)
+    assert a.frequencies_hz[0] == pytest.approx(closed, rel=0.03)
+    seized = sim("support_fixed", "convoy.trucks.enabled=false")
+    b = methods.create(EstimatorConfig(method="robust")).run(seized.pass_data)
+    assert b.frequencies_hz[0] == pytest.approx(seized.modes.frequencies_hz[0], rel=0.03)  # 6.22 Hz, fixed-pinned
+
+
+def test_the_reference_is_an_upper_order_statistic_of_held_out_deviations():
+    f = np.concatenate([np.full(20, 4.0), 4.0 + np.arange(1, 21) * 0.01])  # even passes 4.0 .. odd passes spread
+    rng = np.random.default_rng(1)
+    order = rng.permutation(40)
+    ref = learn_frequency_reference(f[order], 0.05)
+    assert ref is not None
+    dev = np.sort(ref.deviations_hz)
+    assert ref.threshold_hz == dev[-1]  # k = floor(0.05 * 21) = 1: the largest of 20 held-out deviations
+    assert learn_frequency_reference([4.0, np.nan] * 20, 0.05) is None  # a pass without a frequency
+    assert learn_frequency_reference([4.0] * 10, 0.05) is None  # 5 held out: no 5 % order statistic
+
+
+def test_the_verdict_and_its_reasons():
+    ref = mf.FrequencyReference(4.0, np.array([0.1, 0.2]), 0.2, 0.05, np.array([4.0, 4.1, 3.8]))
+    assert mf.judge([4.15], ref) | {"f1_hz": 0} == {"used": True, "f1_hz": 0, "center_hz": 4.0,
+                                                   "deviation_hz": pytest.approx(0.15), "threshold_hz": 0.2,
+                                                   "deviates": False}
+    assert mf.judge([6.2], ref)["deviates"] is True
+    assert mf.judge([3.7], ref)["deviates"] is True  # a lower f1 deviates too (stiffness loss)
+    assert "no healthy frequency" in mf.judge([6.2], None)["reason"]
+    assert "no frequency could be read" in mf.judge([], ref)["reason"]
+    a = Assessment(valid=True, mac_mean=0.999, threshold=0.99, frequency=mf.judge([6.2], ref))
+    assert a.state == "deviates"  # the frequency decides, whatever the MAC
+    assert dataclasses.replace(a, frequency=mf.judge([6.2], None)).state == "consistent"  # the MAC decides
+
+
+def _learned(freqs):
+    shapes = [[1.0, 0.7, 0.0], [0.0, 1.0, 0.3]]
+    runs = [Assessment(valid=True, mac_mean=1.0 - 0.001 * k, positions_m=[7.5, 15.0, 22.5], sequence=k,
+                       mode_shapes=shapes, frequencies_hz=[f]) for k, f in enumerate(freqs)]
+    return runs, learn_baseline(runs, 30.0, method="frequency")
+
+
+def test_the_baseline_file_keeps_the_frequency_and_old_files_load_without(tmp_path):
+    freqs = 4.0 + 0.05 * np.sin(np.arange(40))
+    _, base = _learned(freqs)
+    assert base.frequency is not None and base.frequency.center_hz == pytest.approx(4.0, abs=0.05)
+    path = tmp_path / "b.json"
+    save_learned_baseline(base, path)
+    back = load_baseline(path)
+    assert back.frequency == dataclasses.replace(back.frequency)  # a FrequencyReference, not a dict in info
+    assert back.frequency.threshold_hz == base.frequency.threshold_hz
+    assert np.array_equal(back.frequency.deviations_hz, base.frequency.deviations_hz)
+    doc = json.loads(path.read_text())
+    del doc["frequency"]  # a file learned before frequencies were recorded
+    path.write_text(json.dumps(doc))
+    assert load_baseline(path).frequency is None
+    doc["frequency"] = {"center_hz": "4", "deviations_hz": [0.1], "threshold_hz": 0.1, "false_alarm": 0.05,
+                        "frequencies_hz": [4.0]}
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"frequency\.center_hz"):
+        load_baseline(path)
+
+
+def test_the_multi_pass_decision_uses_the_frequency_when_it_judged():
+    freqs = 4.0 + 0.05 * np.sin(np.arange(40))
+    _, base = _learned(freqs)
+    ref = base.frequency
+
+    def passes(fs, mac=1.0):
+        return [Assessment(valid=True, mac_mean=mac, threshold=0.9, frequencies_hz=[f],
+                           frequency=mf.judge([f], ref)) for f in fs]
+
+    healthy = decide_against(passes(4.0 + 0.05 * np.sin(np.arange(40, 60)), mac=0.5), base)
+    assert healthy.state != "deviates" and healthy.test == FREQUENCY_TEST_NAME  # low MACs ignored: f1 decides
+    seized = decide_against(passes(np.full(10, 6.2)), base)
+    assert seized.state == "deviates" and seized.p_value < 1e-3
+    plain = [Assessment(valid=True, mac_mean=0.5) for _ in range(10)]  # no frequency verdict: the MACs decide
+    assert decide_against(plain, base).state == "deviates"
+    assert decide_against(plain, base).test != FREQUENCY_TEST_NAME
