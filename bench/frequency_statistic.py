@@ -17,6 +17,7 @@ fresh intact passes) for the MAC and each frequency estimator; the simulated bri
 model, intact and seized) and the closed form of the simply supported Euler-Bernoulli beam.
 
     .venv/bin/python bench/frequency_statistic.py [--sigmas 0.02,0.1] [--passes 30,20,20] [--set k=v ...]
+        [--train-set k=v ...] [--dump FILE]
 """
 
 from __future__ import annotations
@@ -144,6 +145,8 @@ def main() -> None:
     ap.add_argument("--passes", default="30,20,20", help="train,intact,support_fixed")
     ap.add_argument("--method", default="robust")
     ap.add_argument("--set", action="append", default=[], help="extra scenario override k=v")
+    ap.add_argument("--train-set", action="append", default=[],
+                    help="override for the training (healthy baseline) passes only, after --set")
     ap.add_argument("--dump", help="write every pass's MAC and frequencies to this JSON file")
     args = ap.parse_args()
     counts = [int(c) for c in args.passes.split(",")]
@@ -152,7 +155,8 @@ def main() -> None:
         t0 = time.time()
         got = {}
         for role, n in zip(SEEDS, counts, strict=True):
-            got[role], res = passes(sigma, role, n, args.set, args.method)
+            extra = [*args.set, *(args.train_set if role == "train" else [])]
+            got[role], res = passes(sigma, role, n, extra, args.method)
             if role != "intact":
                 print(f"simulator f1 ({'intact' if role == 'train' else role}): {res.modes.frequencies_hz[0]:.3f} Hz",
                       end="; ")

@@ -169,22 +169,24 @@ def validate(sigmas, fit=(0.002, 0.02), counts=(40, 30, 30), methods=("robust", 
 
 
 def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), passes: int = 20,
-              trials: int = 100, jobs: int = 1, cache_dir=None, seed: int = 0) -> list[dict]:
+              trials: int = 100, jobs: int = 1, cache_dir=None, seed: int = 0, extra=()) -> list[dict]:
     """The multi-pass decision (``decision.decide``, as ``assess --passes N``) on trials of ``passes`` passes.
 
     Trials: the pool's disjoint groups of ``passes`` (independent), and ``trials`` groups drawn without
     replacement from the pool (they share passes, so their spread understates the sampling error). Two
     statistics per trial: the decision on the per-pass MACs against the baseline's held-out MACs, and the
     MAC of the trial's mean shapes (aligned, averaged, normalised) against the baseline shapes, whose 5 %
-    threshold is the intact trials' 5 % quantile.
+    threshold is the intact trials' 5 % quantile. For the ``frequency`` method the per-pass statistic is its
+    verdict's (``detection.frequency_scores``) and the decision runs against the baseline's healthy f1
+    deviations, as ``decision.decide_against`` does. ``extra``: overrides on top of the lateral-offset setting.
     """
     from bridge_monitor.estimation.baseline import aligned_shapes, held_out_macs, learn_baseline
     from bridge_monitor.estimation.decision import decide
     from bridge_monitor.estimation.step4_mode_shapes import normalise_columns
-    from bridge_monitor.studies.detection import _as_assessments
+    from bridge_monitor.studies.detection import _as_assessments, frequency_scores
     from bridge_monitor.studies.runner import run_cases
 
-    rows, _ = run_cases(simulated_cases([sigma], counts, list(methods)), jobs=jobs, cache_dir=cache_dir,
+    rows, _ = run_cases(simulated_cases([sigma], counts, list(methods), list(extra)), jobs=jobs, cache_dir=cache_dir,
                         desc="multipass")
     rng = np.random.default_rng(seed)
     out = []
@@ -197,6 +199,12 @@ def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), 
             shapes = [np.asarray(r["mode_shapes"], float).T for r in sub if r["role"] == state]
             aligned = aligned_shapes(shapes, base.shapes)
             pools[state] = (aligned, held_out_macs(aligned, base.shapes))
+        healthy = base.healthy_macs
+        by_role = {role: [r for r in sub if r["role"] == role] for role in ("train", "intact", "support_fixed")}
+        scored = frequency_scores(by_role, ("intact", "support_fixed"), 0.05)  # the frequency method: f1 decides
+        if scored is not None:
+            pools = {s: (pools[s][0], scored[0][s]) for s in pools}
+            healthy = -base.frequency.deviations_hz
         n_pool = min(len(p[1]) for p in pools.values())
         groups: dict[str, list[np.ndarray]] = {
             "disjoint": [np.arange(k, k + passes) for k in range(0, n_pool - passes + 1, passes)],
@@ -206,7 +214,7 @@ def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), 
                    "single_pass_auc": None}
             mean_stat = {}
             for state, (aligned, macs) in pools.items():
-                states = [decide(macs[g], base.healthy_macs).state for g in idx]
+                states = [decide(macs[g], healthy).state for g in idx]
                 res[f"deviates_{state}"] = sum(s == "deviates" for s in states)
                 mean_stat[state] = np.array([held_out_macs(normalise_columns(aligned[g].mean(axis=0))[None],
                                                            base.shapes)[0] for g in idx])
@@ -239,7 +247,7 @@ def score(sigma: float, extra=(), method: str = "robust", counts=(40, 30, 30), j
             "mac_support_fixed": ev["support_fixed"]["mean"]}
 
 
-# python -m bridge_monitor.studies.bound validate|multipass|score SIGMA[,SIGMA] [JOBS] [k=v ...]
+# python -m bridge_monitor.studies.bound validate|multipass|score SIGMA[,SIGMA] [JOBS] [methods=a,b] [k=v ...]
 if __name__ == "__main__":
     import json
     import sys
@@ -247,11 +255,15 @@ if __name__ == "__main__":
 
     what, sig = sys.argv[1], [float(s) for s in sys.argv[2].split(",")]
     jobs_ = int(sys.argv[3]) if len(sys.argv) > 3 else 1
+    rest = sys.argv[4:]
+    chosen = [a.split("=", 1)[1].split(",") for a in rest if a.startswith("methods=")]
+    rest = [a for a in rest if not a.startswith("methods=")]
     cache = Path("study-results/cache")
     if what == "validate":
         result: object = validate(sig, jobs=jobs_, cache_dir=cache)
     elif what == "multipass":
-        result = multipass(sig[0], jobs=jobs_, cache_dir=cache)
+        result = multipass(sig[0], jobs=jobs_, cache_dir=cache, extra=rest,
+                           **({"methods": tuple(chosen[0])} if chosen else {}))
     else:
-        result = score(sig[0], sys.argv[4:], jobs=jobs_, cache_dir=cache)
+        result = score(sig[0], rest, *(chosen[0][:1] if chosen else []), jobs=jobs_, cache_dir=cache)
     print(json.dumps(result, indent=1))

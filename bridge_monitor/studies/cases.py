@@ -149,7 +149,8 @@ def _shapes_row(seed: int, d: dict, bridge_length: float) -> dict:
     return {"seed": seed, "valid": bool(d["valid"]), "reason": d.get("reason") or "",
             "mac_mean": d.get("mac_mean"), "mode_shapes": d.get("mode_shapes") or [],
             "positions_m": d.get("positions_m") or [], "bridge_length": bridge_length,
-            "condition_max": (d.get("condition_number") or {}).get("max")}
+            "condition_max": (d.get("condition_number") or {}).get("max"),
+            "frequencies_hz": d.get("frequencies_hz") or []}
 
 
 # -- the field study (studies/field.py) ----------------------------------------------------------------

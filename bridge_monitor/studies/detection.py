@@ -223,7 +223,24 @@ def passes_needed(intact: np.ndarray, damaged: np.ndarray) -> int | str:
 
 def _as_assessments(rows: list[dict]) -> list[Assessment]:
     return [Assessment(valid=True, mac_mean=r["mac_mean"], positions_m=r["positions_m"], mode_shapes=r["mode_shapes"],
-                       sequence=r["seed"]) for r in rows]
+                       sequence=r["seed"], frequencies_hz=list(r.get("frequencies_hz") or [])) for r in rows]
+
+
+def frequency_scores(by_role: dict[str, list[dict]], states, false_alarm: float):
+    """The ``frequency`` method's scores: -|f1 - healthy median| per state (lower is worse, as a MAC) and the
+    threshold -threshold_hz, from the training rows as ``learn_baseline`` learns them; None for other methods,
+    or when a training pass has no f1 or too few are held out (then the MACs are scored)."""
+    from bridge_monitor.estimation.baseline import learn_frequency_reference
+
+    def f1(rows):
+        return np.array([(r.get("frequencies_hz") or [np.nan])[0] for r in rows], dtype=float)
+
+    if any(r.get("method") != "frequency" for rows in by_role.values() for r in rows):
+        return None
+    ref = learn_frequency_reference(f1(by_role["train"]), false_alarm)
+    if ref is None or any(np.isnan(f1(by_role[s])).any() for s in states):
+        return None
+    return {s: -np.abs(f1(by_role[s]) - ref.center_hz) for s in states}, -ref.threshold_hz
 
 
 def evaluate(rows: list[dict], damages: tuple[str, ...] = DAMAGES, false_alarm: float = FALSE_ALARM) -> dict | None:
@@ -231,7 +248,8 @@ def evaluate(rows: list[dict], damages: tuple[str, ...] = DAMAGES, false_alarm: 
     has no valid pass.
 
     The baseline is learned from the training passes exactly as ``bridge-monitor baseline build`` does
-    (``learn_baseline``: mean shapes of one half, threshold from the other half's MACs).
+    (``learn_baseline``: mean shapes of one half, threshold from the other half's MACs). For the ``frequency``
+    method the scores are ``frequency_scores`` (its verdict's statistic); the means stay the MACs'.
     """
     states = ("intact", *damages)
     by_role = {role: [r for r in rows if r["role"] == role and r.get("status") == "ok" and r.get("valid")]
@@ -249,16 +267,17 @@ def evaluate(rows: list[dict], damages: tuple[str, ...] = DAMAGES, false_alarm: 
     else:  # ideal sensors: one deterministic pass is its own baseline; any lower MAC is a change
         base = learn_baseline(_as_assessments(train * 2), length, 0.5)
         threshold = 1.0 - 1e-9
-    macs = {s: held_out_macs(np.array([np.asarray(r["mode_shapes"], dtype=float).T for r in by_role[s]]),
-                             base.shapes) for s in states}
+    mac_values_ = {s: held_out_macs(np.array([np.asarray(r["mode_shapes"], dtype=float).T for r in by_role[s]]),
+                                    base.shapes) for s in states}
+    macs, threshold = frequency_scores(by_role, states, false_alarm) or (mac_values_, threshold)
     out: dict[str, Any] = {"threshold": threshold, "macs": macs,
                            "false_alarm": float(np.mean(macs["intact"] < threshold)),
                            "invalid": sum(1 for r in rows if r.get("status") != "ok" or not r.get("valid"))}
     for dmg in damages:
         out[dmg] = {"auc": auc(macs["intact"], macs[dmg]), "detection": float(np.mean(macs[dmg] < threshold)),
                     "roc_detection": roc_detection(macs["intact"], macs[dmg], false_alarm),
-                    "passes": passes_needed(macs["intact"], macs[dmg]), "mean": float(np.mean(macs[dmg]))}
-    out["intact_mean"] = float(np.mean(macs["intact"]))
+                    "passes": passes_needed(macs["intact"], macs[dmg]), "mean": float(np.mean(mac_values_[dmg]))}
+    out["intact_mean"] = float(np.mean(mac_values_["intact"]))
     out["sine_means"] = {st: float(np.mean([r["mac_mean"] for r in by_role[st]])) for st in states}
     out["condition_max"] = float(np.max([r["condition_max"] for r in by_role["intact"]]))
     return out
