@@ -77,13 +77,13 @@ def sum_peak(d: np.ndarray, dt: float, band=modal_frequency.DEFAULT_BAND_HZ, pad
     return float(f[k] + 0.5 * (a - c) / (a - 2 * b + c) * (f[1] - f[0]))
 
 
-def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust"):
-    """(assessment, D, times) of ``count`` passes of one role."""
-    over = lateral_overrides(sigma, (*TARGET1, *extra))
+def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust", world=TARGET1):
+    """(assessment, D, times, conditions) of ``count`` passes of one role."""
+    over = lateral_overrides(sigma, (*world, *extra))
     sc = load_scenario("intact" if role != "support_fixed" else "support_fixed", over)
     res = simulate(sc.with_overrides({"sensors.noise_seed": SEEDS[role]}))
     est = methods.create(dataclasses.replace(sc.estimator_config(), method=method))
-    captured = {}
+    captured: dict = {}
     original = stages.assess_d
 
     def capture(d, *args, **kwargs):
@@ -101,6 +101,31 @@ def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust"
     finally:
         stages.assess_d = original
     return out, res
+
+
+#: Fixed frequency grid [Hz] of the spectra compared by ``spectral_cosines`` (the robust window's zero-padded
+#: spectrum interpolated onto it).
+GRID_HZ = np.arange(2.0, 12.0 + 1e-9, 0.05)
+
+
+def spectrum(x: np.ndarray, dt: float) -> np.ndarray:
+    """Hann-windowed, zero-padded magnitude spectrum of the rows of x, powers summed, on GRID_HZ, unit norm."""
+    x = np.atleast_2d(x)
+    n = x.shape[1]
+    nfft = 1 << int(np.ceil(np.log2(16 * n)))
+    p = np.sum(np.abs(np.fft.rfft((x - x.mean(axis=1, keepdims=True)) * np.hanning(n), nfft, axis=1)) ** 2, axis=0)
+    s = np.interp(GRID_HZ, np.fft.rfftfreq(nfft, dt), np.sqrt(p))
+    return s / np.linalg.norm(s)
+
+
+def spectral_cosines(spectra: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per role, each pass's spectrum's cosine with the mean spectrum of the even training passes (the odd
+    training passes are the held-out healthy distribution): a MAC of spectra, lower is worse."""
+    even, odd = split_passes(len(spectra["train"]))
+    mean = spectra["train"][even].mean(axis=0)
+    mean /= np.linalg.norm(mean)
+    out = {"train": spectra["train"][odd] @ mean}
+    return out | {r: spectra[r] @ mean for r in ("intact", "support_fixed")}
 
 
 def frequencies(d, times) -> dict[str, float]:
@@ -139,6 +164,18 @@ def held_out(got: dict, length: float) -> dict[str, np.ndarray]:
     return out | {r: held_out_macs(aligned_shapes(shapes(r), mean), mean) for r in ("intact", "support_fixed")}
 
 
+def closed_form_check() -> None:
+    """One noise-free pass per state, paper convoy, no lateral offset, trucks on and off: f1 per method."""
+    for trucks in ("false", "true"):
+        for role in ("train", "support_fixed"):
+            for method in ("paper", "robust"):
+                got, res = passes(0.0, role, 1, (f"convoy.trucks.enabled={trucks}",), method, world=())
+                _, d, t, _ = got[0]
+                print(f"trucks {trucks:5s} {'intact' if role == 'train' else role:13s} {method:6s} window "
+                      f"{t[-1] - t[0]:.2f} s: f1 {modal_frequency.pass_frequencies(d, t)[0]:.3f} Hz (simulator "
+                      f"{res.modes.frequencies_hz[0]:.3f}, closed form {closed_form_f1(res.scenario):.3f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sigmas", default="0.02,0.1")
@@ -147,8 +184,13 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], help="extra scenario override k=v")
     ap.add_argument("--train-set", action="append", default=[],
                     help="override for the training (healthy baseline) passes only, after --set")
+    ap.add_argument("--closed-form", action="store_true",
+                    help="only the noise-free check of f1 against the simulator and the closed form")
     ap.add_argument("--dump", help="write every pass's MAC and frequencies to this JSON file")
     args = ap.parse_args()
+    if args.closed_form:
+        closed_form_check()
+        return
     counts = [int(c) for c in args.passes.split(",")]
     dump = {}
     for sigma in (float(s) for s in args.sigmas.split(",")):
@@ -167,6 +209,18 @@ def main() -> None:
         print(f"  {'MAC':10s} AUC {a_:.3f}  detection {det:.2f}  FA fresh {fa:.2f}  "
               f"mean intact {mac['intact'].mean():.4f} sf {mac['support_fixed'].mean():.4f}")
         freq = {r: [frequencies(d, t) for _, d, t, _ in got[r]] for r in got}
+        for name, pick in (("spec_sum", lambda d: d), ("spec_svd", lambda d: modal_frequency.modal_histories(d, 1))):
+            spectra = {r: np.array([spectrum(pick(d), float(np.median(np.diff(t)))) for _, d, t, _ in got[r]])
+                       for r in got}
+            cos = spectral_cosines(spectra)
+            a_, det, fa = detection(cos["train"], cos["intact"], cos["support_fixed"], lower_is_damage=True)
+            print(f"  {name:10s} AUC {a_:.3f}  detection {det:.2f}  FA fresh {fa:.2f}  cosine intact "
+                  f"{np.median(cos['intact']):.3f} sf {np.median(cos['support_fixed']):.3f}")
+            for r in got:
+                for k, c in enumerate(cos[r] if r != "train" else []):
+                    freq[r][k][name] = float(c)
+            dump_cos = dump.setdefault(f"{sigma:g}/{name}", {})
+            dump_cos.update({r: cos[r].tolist() for r in cos})
         dump[f"{sigma:g}"] = {r: {"mac": mac[r].tolist(), "freq": freq[r],
                                   "speed": [c.speed if c is not None else None for *_, c in got[r]]} for r in got}
         for name in freq["train"][0]:

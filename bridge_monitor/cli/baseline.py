@@ -299,6 +299,7 @@ def _summary(base, out, ident: str, valid: int, invalid: int, t0: float) -> dict
             "healthy_mac": {"median": float(np.median(macs)), "p05": float(np.quantile(macs, 0.05)),
                             "p95": float(np.quantile(macs, 0.95))},
             "conditions": base.conditions.to_dict() if base.conditions else {},
+            "frequency": base.frequency.to_dict() if base.frequency else None,
             "wall_time_s": time.perf_counter() - t0}
 
 
@@ -312,6 +313,11 @@ def _print_summary(doc: dict, base) -> None:
           f"(order statistic {est['k']} of {n}: expected false alarm {est['expected_false_alarm']:.4f})")
     print(f"  held-out healthy MAC ({n} passes): median {h['median']:.4f}, "
           f"5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
+    if base.frequency is not None:  # the frequency method's statistic (estimation/modal_frequency.py)
+        f = base.frequency
+        print(f"  healthy f1: median {f.center_hz:.3f} Hz, a pass deviates beyond +-{f.threshold_hz:.3f} Hz "
+              f"({len(f.deviations_hz)} held-out passes; range {f.frequencies_hz.min():.3f}.."
+              f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)})")
     print("  covers (a pass outside is 'undetermined'):")
     for line in base.conditions.lines() if base.conditions else []:
         print(f"    {line}")

@@ -172,7 +172,12 @@ def check_band(band) -> tuple[float, float]:
 
 def pass_frequencies(d: np.ndarray, times: np.ndarray | None,
                      band: tuple[float, float] = DEFAULT_BAND_HZ) -> list[float]:
-    """The frequencies an Assessment reports: [f1] from D's summed periodograms (``summed_peak_frequency``).
+    """The frequencies an Assessment reports: [f1], the spectral peak of D's first modal coordinate history.
+
+    The first right singular vector times its singular value (``modal_histories``, Step 4), Hann-windowed,
+    zero-padded, peak in the band refined by a parabola (``peak_frequency``). Measured against the summed
+    periodograms of D's rows and an ESPRIT fit on the target-1 world, this separated a seized support best
+    (``bench/frequency_statistic.py``, docs/field_estimator.md, "The frequency statistic").
 
     Parameters
     ----------
@@ -194,7 +199,7 @@ def pass_frequencies(d: np.ndarray, times: np.ndarray | None,
         dt = _uniform_step(times)
     except InputError:
         return []
-    f = summed_peak_frequency(d, dt, band)
+    f = peak_frequency(modal_histories(d, 1)[0], dt, band)
     return [f] if np.isfinite(f) else []
 
 
@@ -234,7 +239,8 @@ class FrequencyReference:
         """From ``to_dict``'s form; InputError naming ``where`` and the key otherwise."""
         if not isinstance(doc, dict):
             raise InputError(f"{where}: frequency must be a mapping, got {type(doc).__name__}")
-        out = {}
+        out: dict[str, float] = {}
+        arrays: dict[str, np.ndarray] = {}
         for key in ("center_hz", "threshold_hz", "false_alarm"):
             v = doc.get(key)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
@@ -249,9 +255,9 @@ class FrequencyReference:
                 arr = np.empty((0, 0))
             if arr.ndim != 1 or len(arr) < 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise InputError(f"{where}: frequency.{key} must be a non-empty list of finite numbers >= 0")
-            out[key] = arr
-        return cls(out["center_hz"], out["deviations_hz"], out["threshold_hz"], out["false_alarm"],
-                   out["frequencies_hz"])
+            arrays[key] = arr
+        return cls(out["center_hz"], arrays["deviations_hz"], out["threshold_hz"], out["false_alarm"],
+                   arrays["frequencies_hz"])
 
 
 def judge(frequencies_hz, reference: FrequencyReference | None) -> dict:

@@ -149,3 +149,19 @@ def test_the_multi_pass_decision_uses_the_frequency_when_it_judged():
     plain = [Assessment(valid=True, mac_mean=0.5) for _ in range(10)]  # no frequency verdict: the MACs decide
     assert decide_against(plain, base).state == "deviates"
     assert decide_against(plain, base).test != FREQUENCY_TEST_NAME
+
+
+def test_f1_separates_a_seized_support_at_2_cm_lateral_offset():
+    # each monitoring vehicle 2 cm off its neighbours' line (isotropic road): the MAC is near chance there
+    # (docs/field.md), while the seized support raises f1 from 3.98 to 6.22 Hz in the FE model
+    from bridge_monitor.simulation import simulate
+    from bridge_monitor.simulation.scenario import load_scenario
+    from bridge_monitor.studies.bound import lateral_overrides
+
+    est = methods.create(EstimatorConfig(method="robust"))
+    f1 = {}
+    for state in ("intact", "support_fixed"):
+        res = simulate(load_scenario(state, lateral_overrides(0.02)))
+        f1[state] = np.array([est.run(res.result_for_seed(7_000 + k).pass_data).frequencies_hz[0] for k in range(4)])
+    assert np.median(f1["support_fixed"]) - np.median(f1["intact"]) > 1.5
+    assert np.sum(f1["support_fixed"] > f1["intact"].max()) >= 3
