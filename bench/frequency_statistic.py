@@ -176,6 +176,33 @@ def closed_form_check() -> None:
                       f"{res.modes.frequencies_hz[0]:.3f}, closed form {closed_form_f1(res.scenario):.3f})")
 
 
+def multipass(dump_file: str, passes_per_trial: int = 20, trials: int = 100, seed: int = 0) -> None:
+    """The multi-pass decision (``decision.decide``, one-sided Mann-Whitney against the held-out healthy half) on
+    trials of ``passes_per_trial`` passes from a ``--dump`` file: disjoint groups, and ``trials`` drawn groups."""
+    from bridge_monitor.estimation.decision import decide
+
+    rng = np.random.default_rng(seed)
+    for key, doc in json.loads(Path(dump_file).read_text()).items():
+        if "/" in key:
+            continue
+        even, odd = split_passes(len(doc["train"]["freq"]))
+        stats = {"MAC": {r: np.array(doc[r]["mac"]) for r in doc}}
+        f = {r: np.array([x["svd_peak"] for x in doc[r]["freq"]]) for r in doc}
+        center = np.median(f["train"][even])
+        stats["svd_peak"] = {r: -np.abs(f[r] - center) for r in doc} | {"train": -np.abs(f["train"][odd] - center)}
+        for name, sc in stats.items():
+            n_pool = min(len(sc["intact"]), len(sc["support_fixed"]))
+            groups = {"disjoint": [np.arange(k, k + passes_per_trial)
+                                   for k in range(0, n_pool - passes_per_trial + 1, passes_per_trial)],
+                      "drawn": [rng.choice(n_pool, passes_per_trial, replace=False) for _ in range(trials)]}
+            for kind, idx in groups.items():
+                hits = {s: sum(decide(sc[s][g], sc["train"]).state == "deviates" for g in idx)
+                        for s in ("intact", "support_fixed")}
+                print(f"sigma {key}: {name:9s} {kind:8s} {len(idx):3d} trials of {passes_per_trial}: deviates "
+                      f"intact {hits['intact']}, support_fixed {hits['support_fixed']} "
+                      f"(healthy reference {len(sc['train'])} passes)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sigmas", default="0.02,0.1")
@@ -186,8 +213,12 @@ def main() -> None:
                     help="override for the training (healthy baseline) passes only, after --set")
     ap.add_argument("--closed-form", action="store_true",
                     help="only the noise-free check of f1 against the simulator and the closed form")
+    ap.add_argument("--multipass", metavar="DUMP", help="only the multi-pass decision on a --dump file's passes")
     ap.add_argument("--dump", help="write every pass's MAC and frequencies to this JSON file")
     args = ap.parse_args()
+    if args.multipass:
+        multipass(args.multipass)
+        return
     if args.closed_form:
         closed_form_check()
         return

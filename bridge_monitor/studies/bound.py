@@ -202,7 +202,7 @@ def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), 
         healthy = base.healthy_macs
         by_role = {role: [r for r in sub if r["role"] == role] for role in ("train", "intact", "support_fixed")}
         scored = frequency_scores(by_role, ("intact", "support_fixed"), 0.05)  # the frequency method: f1 decides
-        if scored is not None:
+        if scored is not None and base.frequency is not None:
             pools = {s: (pools[s][0], scored[0][s]) for s in pools}
             healthy = -base.frequency.deviations_hz
         n_pool = min(len(p[1]) for p in pools.values())
@@ -262,8 +262,8 @@ if __name__ == "__main__":
     if what == "validate":
         result: object = validate(sig, jobs=jobs_, cache_dir=cache)
     elif what == "multipass":
-        result = multipass(sig[0], jobs=jobs_, cache_dir=cache, extra=rest,
-                           **({"methods": tuple(chosen[0])} if chosen else {}))
+        result = multipass(sig[0], methods=tuple(chosen[0]) if chosen else ("robust", "field"), jobs=jobs_,
+                           cache_dir=cache, extra=rest)
     else:
-        result = score(sig[0], rest, *(chosen[0][:1] if chosen else []), jobs=jobs_, cache_dir=cache)
+        result = score(sig[0], rest, chosen[0][0] if chosen else "robust", jobs=jobs_, cache_dir=cache)
     print(json.dumps(result, indent=1))
