@@ -51,6 +51,10 @@ def report(a) -> str:
     for i, s in enumerate(a.mode_shapes, start=1):
         lines.append(f"  mode {i}: " + ", ".join(f"{v:+.4f}" for v in s))
     lines.append("  singular values: " + ", ".join(f"{v:.3e}" for v in a.singular_values))
+    if frequency_text(a):  # the frequency method (estimation/frequency_method.py)
+        lines.append("  first natural frequency" + frequency_text(a)[1:])
+        if not a.frequency.get("used"):
+            lines.append(f"  frequency not used: {a.frequency['reason']}")
     lines.append(f"  condition number of N(t_k): max {a.condition_number['max']:.1f}, "
                  f"median {a.condition_number['median']:.1f}")
     if a.correlation_degree is not None:
@@ -70,7 +74,19 @@ def report(a) -> str:
 def brief(a) -> str:
     if not a.valid:
         return f"pass {a.sequence}: INVALID: {a.reason}"
-    return f"pass {a.sequence}: {a.state} (mac_mean {a.mac_mean:.4f}){outside(a)}"
+    return f"pass {a.sequence}: {a.state} (mac_mean {a.mac_mean:.4f}{frequency_text(a)}){outside(a)}"
+
+
+def frequency_text(a) -> str:
+    """For the ``frequency`` method's passes: ``, f1 X Hz`` and, when the frequency judged the pass, its deviation
+    against the healthy threshold (other methods' lines stay as they were: their f1 is in the JSON)."""
+    if a.frequency is None or not a.frequencies_hz:
+        return ""
+    f = a.frequency or {}
+    if not f.get("used"):
+        return f", f1 {a.frequencies_hz[0]:.3f} Hz"
+    return (f", f1 {f['f1_hz']:.3f} Hz: {f['deviation_hz']:.3f} Hz from the healthy median {f['center_hz']:.3f}, "
+            f"threshold {f['threshold_hz']:.3f} Hz decides")
 
 
 def outside(a) -> str:
@@ -103,8 +119,11 @@ def summarise(results, baseline, threshold: float) -> dict:
 
 
 def summary_line(s: dict) -> str:
+    from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME
+
     mean = "n/a" if s["mean"] is None else f"{s['mean']:.4f}"
-    head = f"{s['n']} valid passes ({s['n_invalid']} invalid): mean MAC {mean}, state {s['state']}"
+    what = "mean -|f1 - healthy median| [Hz]" if s.get("test") == FREQUENCY_TEST_NAME else "mean MAC"
+    head = f"{s['n']} valid passes ({s['n_invalid']} invalid): {what} {mean}, state {s['state']}"
     if "p_value" not in s:
         conf = "n/a" if s["confidence"] is None else f"{s['confidence']:.3f}"
         return f"{head} (confidence {conf})"
