@@ -34,6 +34,7 @@ from bridge_monitor.safe_input import read_bytes
 
 from . import comparable
 from .conditions import TOLERANCES, Conditions, Coverage, coverage_of
+from .modal_frequency import FrequencyReference
 from .step4_mode_shapes import mac_matrix, normalise_columns, pair_modes
 
 #: Fixed points of a baseline and of a pass must agree to this [m].
@@ -75,6 +76,9 @@ class Baseline:
     healthy_conditions : tuple of Conditions, optional
         The conditions of each held-out pass, in the order of ``healthy_macs`` (None: not recorded, the
         healthy MACs are pooled).
+    frequency : FrequencyReference, optional
+        A learned baseline's healthy f1 distribution (``modal_frequency``; None: not recorded, the frequency
+        statistic is not used).
     """
 
     positions_m: np.ndarray
@@ -89,6 +93,7 @@ class Baseline:
     info: dict = field(default_factory=dict)
     conditions: Coverage | None = None
     healthy_conditions: tuple[Conditions, ...] | None = None
+    frequency: FrequencyReference | None = None
 
     @property
     def healthy_speeds(self) -> np.ndarray | None:
@@ -340,13 +345,44 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
              "pairing": pairing,
              "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid),
                         "shapes_from": len(shape_half), "macs_from": len(mac_half)} | meta.get("passes", {})}
+    freqs = [a.frequencies_hz[0] if a.frequencies_hz else math.nan for a in valid]
+    frequency = learn_frequency_reference(freqs, false_alarm)
     if conditions is None:
-        return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta)
+        return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
+                        None, None, frequency)
     return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
-                    coverage, tuple(valid_conditions[i] for i in mac_half))
+                    coverage, tuple(valid_conditions[i] for i in mac_half), frequency)
 
 
 # -- files ---------------------------------------------------------------------------------------
+
+
+def learn_frequency_reference(frequencies_hz, false_alarm: float) -> FrequencyReference | None:
+    """The healthy f1 distribution of a learned baseline (beyond the paper), split as the MACs are (``split_passes``).
+
+    Parameters
+    ----------
+    frequencies_hz : array_like, shape (N,)
+        f1 of each valid healthy pass [Hz], NaN where it has none.
+    false_alarm : float
+        Wanted single-pass false-alarm rate, in (0, 1).
+
+    Returns
+    -------
+    FrequencyReference or None
+        None when a pass has no frequency or the held-out half is too small for the order statistic.
+    """
+    f = np.asarray(frequencies_hz, dtype=float)
+    if f.size < 2 or not np.all(np.isfinite(f)):
+        return None
+    center_half, held_half = split_passes(f.size)
+    center = float(np.median(f[center_half]))
+    dev = np.abs(f[held_half] - center)
+    try:
+        neg, _ = order_statistic_threshold(-dev, false_alarm)  # the k-th largest deviation
+    except InputError:
+        return None
+    return FrequencyReference(center, dev, float(-neg), float(false_alarm), f)
 
 
 def save_baseline(assessment, path) -> None:
@@ -382,6 +418,8 @@ def save_learned_baseline(baseline: Baseline, path) -> str:
         doc["conditions"] = baseline.conditions.to_dict()
     if baseline.healthy_conditions is not None:
         doc["healthy_conditions"] = [c.to_dict() for c in baseline.healthy_conditions]
+    if baseline.frequency is not None:
+        doc["frequency"] = baseline.frequency.to_dict()
     doc |= {k: json_numbers(v) for k, v in baseline.info.items() if k not in doc}
     data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
     p = Path(path)
@@ -501,11 +539,12 @@ def _learned_fields(doc: dict, base: Baseline, p: Path) -> Baseline:
         raise InputError(f"baseline {p}: healthy_macs must be a list of at least 2 numbers in [0, 1]")
     coverage = Coverage.from_dict(doc["conditions"], f"baseline {p}") if "conditions" in doc else None
     each = _healthy_conditions(doc["healthy_conditions"], len(macs), p) if "healthy_conditions" in doc else None
+    freq = FrequencyReference.from_dict(doc["frequency"], f"baseline {p}") if "frequency" in doc else None
     known = {"format", "positions_m", "mode_shapes", "bridge_length_m", "threshold", "false_alarm", "method",
-             "healthy_macs", "conditions", "healthy_conditions"}
+             "healthy_macs", "conditions", "healthy_conditions", "frequency"}
     info = {k: v for k, v in doc.items() if k not in known}
     return Baseline(base.positions_m, base.shapes, base.source, macs, threshold, false_alarm, length, method,
-                    base.id, info, coverage, each)
+                    base.id, info, coverage, each, freq)
 
 
 def _healthy_conditions(items, count: int, p: Path) -> tuple[Conditions, ...]:
