@@ -10,46 +10,36 @@ the controller's environment, ROS_DOMAIN_ID included, so it never takes that val
 
 from __future__ import annotations
 
-import fcntl
 import os
-import tempfile
 from pathlib import Path
 
 import pytest
 
-#: Domain IDs handed out to test sessions. Fast DDS ports for IDs above ~101 overflow the Linux port range.
-_DOMAIN_RANGE = range(1, 101)
-_LOCK_DIR = Path(tempfile.gettempdir()) / f"bridge_monitor_ros_domains-{os.getuid()}"
+from bridge_monitor.ros import demo
+
+#: Recorded test durations: the order xdist hands the tests out in (support/schedule.py).
+_DURATIONS = Path(__file__).with_name("durations.json")
 #: The xdist worker id (gw0, gw1, ...); unset in a serial session and in the xdist controller.
 WORKER = os.environ.get("PYTEST_XDIST_WORKER")
 
 
-def _claim_domain_id() -> tuple[int | None, object | None]:
-    """Honour ROS_DOMAIN_ID if set; else take the first free ID from a pid-derived start, locked per session.
+def _claim_domain_id() -> int | None:
+    """Honour ROS_DOMAIN_ID if set (None if it is no valid ID); else claim a free one (``demo.claim_free_domain``).
 
-    The lock file (held open until the session ends) keeps concurrent pytest sessions on this machine,
-    e.g. several developers' runs, and the xdist workers of one run, off each other's domains. An xdist
+    The lock (held until the session ends) keeps concurrent pytest sessions on this machine, e.g. several
+    developers' runs, the xdist workers of one run, and a ``make demo``, off each other's domains. An xdist
     worker always claims its own: one preset ID shared by two workers would join their graphs.
     """
     preset = os.environ.get("ROS_DOMAIN_ID", "").strip()
     if preset and WORKER is None:
-        return (int(preset) if preset.isdigit() and int(preset) <= 232 else None), None
-    _LOCK_DIR.mkdir(exist_ok=True)
-    n = len(_DOMAIN_RANGE)
-    start = os.getpid() % n
-    for k in range(n):
-        domain = _DOMAIN_RANGE[(start + k) % n]
-        handle = open(_LOCK_DIR / f"{domain}.lock", "w")  # held open for the whole session
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise pytest.UsageError(f"all ROS domain IDs {_DOMAIN_RANGE.start}..{_DOMAIN_RANGE.stop - 1} are in use")
+        return int(preset) if preset.isdigit() and int(preset) <= 232 else None
+    domain = demo.claim_free_domain()
+    if domain is None:
+        raise pytest.UsageError(f"all ROS domain IDs {demo.DOMAINS.start}..{demo.DOMAINS.stop - 1} are in use")
+    return domain
 
 
-ROS_DOMAIN_ID, _domain_lock = _claim_domain_id()
+ROS_DOMAIN_ID = _claim_domain_id()
 if ROS_DOMAIN_ID is not None:
     os.environ["ROS_DOMAIN_ID"] = str(ROS_DOMAIN_ID)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -62,6 +52,8 @@ def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "ros: uses rclpy and DDS (real processes on localhost)")
     config.addinivalue_line("markers", "slow: takes more than a few seconds (colcon build, full simulations)")
     config.addinivalue_line("markers", "browser: drives a real browser (chromium); make check deselects it")
+    if getattr(config.option, "dist", "no") == "loadgroup" and _DURATIONS.exists():
+        config.option.loadscopereorder = False  # the order is test/durations.json's (pytest_collection_modifyitems)
 
 
 def pytest_report_header(config: pytest.Config) -> str:
@@ -76,11 +68,17 @@ def ros_domain_id() -> int:
 
 
 @pytest.fixture(scope="session")
-def passes():
-    """``passes(name)`` -> (PassData, Assessment) of one simulated pass of the named scenario, made once."""
-    from support.assessed import Passes
+def sim():
+    """``sim(name, *overrides)`` -> SimulationResult, made once per session (support/simulated.py)."""
+    from support.simulated import Simulated
 
-    return Passes()
+    return Simulated()
+
+
+@pytest.fixture(scope="session")
+def passes(sim):
+    """``passes(name)`` -> (PassData, Assessment) of one simulated pass of the named scenario, made once."""
+    return sim.assessed
 
 
 @pytest.fixture(scope="session")
@@ -95,3 +93,49 @@ def postgres():
 def pg_url(postgres) -> str:
     """The URL of a new, empty database on the session's server."""
     return postgres.database()
+
+
+# --- the order of the tests under xdist (support/schedule.py) -----------------------------------------------------
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--record-durations", action="store_true",
+                     help="write every test's duration to test/durations.json (the order xdist workers get them)")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under xdist: the modules whose set-up dominates run whole on one worker, and the longest work goes first.
+
+    Every worker sorts its collection the same way (from the same file), so the controller sees one order.
+    A serial run keeps the file order.
+    """
+    if WORKER is None:
+        return
+    from support import schedule
+
+    durations = schedule.load(_DURATIONS)
+    if not durations:  # xdist's own order: groups first, by their number of tests
+        return
+    whole = schedule.groups(durations)
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None and schedule.module_of(item.nodeid) in whole:
+            item.add_marker(pytest.mark.xdist_group(whole[schedule.module_of(item.nodeid)]))
+    group_of = []
+    for item in items:
+        marks = sorted(str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+                       for m in item.iter_markers("xdist_group"))
+        group_of.append("_".join(marks) or None)
+    items[:] = [items[i] for i in schedule.order([i.nodeid for i in items], group_of, durations)]
+
+
+_recorded: dict[str, dict[str, float]] = {}
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if WORKER is None:  # the controller (or a serial run) sees every worker's reports
+        _recorded.setdefault(report.nodeid, {})[report.when] = report.duration
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    if WORKER is None and session.config.getoption("record_durations") and _recorded:
+        from support import schedule
+
+        schedule.write({k: (v.get("setup", 0.0), sum(v.values())) for k, v in _recorded.items()}, _DURATIONS)

@@ -34,20 +34,25 @@ MODULES = {
     "sync": "bridge_monitor.ros.sync_node",
     "estimator": "bridge_monitor.ros.estimator_node",
     "dashboard": "bridge_monitor.ros.dashboard_node",
+    "recorder": "bridge_monitor.ros.recorder_node",
+    "bag_replay": "bridge_monitor.ros.bag_replay_node",
 }
-_LOCK_DIR = Path(tempfile.gettempdir()) / "bridge_monitor_ros_domains"
+#: ROS domain IDs handed out on this machine (Fast DDS ports for IDs above ~101 overflow the Linux port range).
+DOMAINS = range(1, 101)
+_LOCK_DIR = Path(tempfile.gettempdir()) / f"bridge_monitor_ros_domains-{os.getuid()}"
 _locks: list[IO[str]] = []  # the claimed domains' lock files, held open for the process's life
 
 
-def claim_domain() -> int:
-    """Set ROS_DOMAIN_ID (a free one in 1..100, locked for this process) and LOCALHOST discovery."""
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    preset = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    if preset:
-        return int(preset)
+def claim_free_domain() -> int | None:
+    """A domain ID in :data:`DOMAINS` that no other process on this machine holds, locked for this process's life.
+
+    The search starts at a pid-derived ID; the lock is a ``flock`` on ``<tmp>/bridge_monitor_ros_domains-<uid>/
+    <id>.lock``, shared by the demo, the benchmarks and every test session (and each of its xdist workers).
+    Returns None when every ID is taken. Sets no environment variable.
+    """
     _LOCK_DIR.mkdir(exist_ok=True)
-    for k in range(100):
-        domain = 1 + (os.getpid() + k) % 100
+    for k in range(len(DOMAINS)):
+        domain = DOMAINS[(os.getpid() + k) % len(DOMAINS)]
         handle = open(_LOCK_DIR / f"{domain}.lock", "w")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -55,9 +60,21 @@ def claim_domain() -> int:
             handle.close()
             continue
         _locks.append(handle)
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
         return domain
-    raise SystemExit("demo: error: no free ROS domain ID in 1..100")
+    return None
+
+
+def claim_domain() -> int:
+    """Set ROS_DOMAIN_ID (kept if already set, else :func:`claim_free_domain`) and LOCALHOST discovery."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    preset = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if preset:
+        return int(preset)
+    domain = claim_free_domain()
+    if domain is None:
+        raise SystemExit(f"demo: error: no free ROS domain ID in {DOMAINS.start}..{DOMAINS.stop - 1}")
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    return domain
 
 
 def ros_value(v) -> str:
@@ -71,23 +88,40 @@ def ros_value(v) -> str:
     return str(v)
 
 
-def node_command(
-    exe: str, params: dict | None = None, namespace: str | None = None, params_file: str | None = None
-) -> list[str]:
+def node_command(exe: str, params: dict | None = None, namespace: str | None = None, params_file=None) -> list[str]:
+    """One node process's command: ``python -m MODULE --ros-args [-r __ns:=/NS] [--params-file F]... -p k:=v...``.
+
+    Parameters
+    ----------
+    exe : str
+        A key of :data:`MODULES` (``sync``, ``estimator``, ...).
+    params : dict, optional
+        Parameter name -> Python value (written by :func:`ros_value`), after the files, so they win.
+    namespace : str, optional
+        The node's namespace.
+    params_file : str or Path or sequence of them, optional
+        Parameter files, in the order rcl reads them.
+    """
     cmd = [sys.executable, "-m", MODULES[exe], "--ros-args"]
     if namespace:
         cmd += ["-r", f"__ns:=/{namespace.strip('/')}"]
-    if params_file:
-        cmd += ["--params-file", str(params_file)]
+    files = [] if params_file is None else [params_file] if isinstance(params_file, (str, Path)) else params_file
+    for f in files:
+        cmd += ["--params-file", str(f)]
     for k, v in (params or {}).items():
         cmd += ["-p", f"{k}:={ros_value(v)}"]
     return cmd
 
 
 def start(cmd: list[str], log=None, **kw) -> subprocess.Popen:
-    """Start a process that inherits the environment (domain, discovery range)."""
-    out = open(log, "w") if log else subprocess.DEVNULL
-    return subprocess.Popen(cmd, stdout=kw.pop("stdout", out), stderr=subprocess.STDOUT if log else None, **kw)
+    """Start a process that inherits the environment (domain, discovery range); its output into ``log``.
+
+    Without a log, stdout goes to /dev/null and stderr to this process's, unless ``stdout``/``stderr`` say
+    otherwise (further keywords go to ``subprocess.Popen``).
+    """
+    if log:
+        kw = {"stdout": open(log, "w"), "stderr": subprocess.STDOUT} | kw
+    return subprocess.Popen(cmd, **({"stdout": subprocess.DEVNULL} | kw))
 
 
 DASHBOARD_URL = re.compile(r"dashboard at (http://\S+/)")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
+from support.cli import run_cli
 
 from bridge_monitor.cli import main
 from bridge_monitor.errors import BridgeMonitorError
@@ -192,9 +193,7 @@ def test_route_assembler_two_runs_and_a_foreign_frame(long_road):
 
 # --- assess any bag ---------------------------------------------------------------------------------
 def _assess_json(capsys, *argv):
-    capsys.readouterr()
-    code = main(["assess", *map(str, argv), "--json"])
-    out, err = capsys.readouterr()
+    code, out, err = run_cli("assess", *argv, "--json")
     return code, json.loads(out) if out else None, err
 
 

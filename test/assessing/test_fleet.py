@@ -12,9 +12,9 @@ import sys
 import time
 
 import pytest
+from support.cli import run_cli
 
 from bridge_monitor.assessing import fleet
-from bridge_monitor.cli import main
 from bridge_monitor.history import HistoryReader
 from bridge_monitor.records.record import AssessmentRecord
 from bridge_monitor.rosbag_io import write_bag
@@ -58,11 +58,6 @@ def serial(paths, spec):
     return list(fleet.assess_bags(paths, spec))
 
 
-def _cli(capsys, argv):
-    code = main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 def _records(doc: dict) -> list:
     """Per bag: its status and its record dicts (timings and identities left out)."""
@@ -103,26 +98,26 @@ def test_a_baseline_of_another_bridge_makes_invalid_records_not_failed_bags(path
     assert got.records[0].sequence == serial[0].records[0].sequence
 
 
-def test_serial_records_equal_the_single_bag_assess(paths, serial, capsys):
+def test_serial_records_equal_the_single_bag_assess(paths, serial):
     """The fleet core gives each bag the record the established ``assess BAG --json`` path gives it."""
     for path, res in zip(paths, serial, strict=True):
         if not res.ok:
             continue
-        code, out, _ = _cli(capsys, ["assess", path, "--json", "--threshold", "0.95"])
+        code, out, _ = run_cli("assess", path, "--json", "--threshold", "0.95")
         assert code == 0
         assert _fields(json.loads(out)) == res.records[0].to_dict()
 
 
 @pytest.mark.slow
-def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, paths, serial, capsys):
+def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, paths, serial):
     from distributed import LocalCluster
 
-    code, out, err = _cli(capsys, ["assess", str(archive), "--jobs", "2", "--json", "--threshold", "0.95"])
+    code, out, err = run_cli("assess", str(archive), "--jobs", "2", "--json", "--threshold", "0.95")
     assert code == 2 and err.count("\n") == 1 and "1 of 5 bags failed" in err
     pooled = json.loads(out)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        code, out, _ = _cli(capsys, ["assess", str(archive), "--dask", cluster.scheduler_address, "--json",
-                                     "--threshold", "0.95"])
+        code, out, _ = run_cli("assess", str(archive), "--dask", cluster.scheduler_address, "--json",
+                                     "--threshold", "0.95")
     assert code == 2
     dasked = json.loads(out)
     expected = [(p, "assessed" if r.ok else "failed", [x.to_dict() for x in r.records])
@@ -134,16 +129,16 @@ def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, pat
     assert _mac_bits(_records(pooled)) == _mac_bits(_records(dasked)) == _mac_bits(expected)
 
 
-def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
+def test_resume_skips_stored_bags(archive, paths, serial, tmp_path):
     store, opts = tmp_path / "h.sqlite", ["--store", str(tmp_path / "h.sqlite"), "--threshold", "0.95"]
-    code, out, _ = _cli(capsys, ["assess", paths[0], paths[1], "--jobs", "1", "--json", *opts])
+    code, out, _ = run_cli("assess", paths[0], paths[1], "--jobs", "1", "--json", *opts)
     assert code == 0 and json.loads(out)["summary"]["assessed"] == 2  # as a run stopped after two bags
-    code, out, err = _cli(capsys, ["assess", str(archive), "--jobs", "1", *opts])
+    code, out, err = run_cli("assess", str(archive), "--jobs", "1", *opts)
     assert code == 2 and "1 of 5 bags failed" in err
     assert f"bag {paths[0]}: skipped (its records are in {store})" in out
     assert "5 bags: 2 assessed, 2 skipped (stored before), 1 failed; 2 passes" in out
     assert "  the bridge (id 'bridge')\n" in out and "bridge bridge" not in out  # bags without a route
-    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", *opts])
+    code, out, _ = run_cli("assess", str(archive), "--jobs", "1", "--json", *opts)
     doc = json.loads(out)
     assert code == 2  # the cut bag is tried again and fails again
     assert (doc["summary"]["assessed"], doc["summary"]["skipped"], doc["summary"]["failed"]) == (0, GOOD, 1)
@@ -151,23 +146,23 @@ def test_resume_skips_stored_bags(archive, paths, serial, tmp_path, capsys):
     with HistoryReader(store) as h:
         stored = h.records()
     assert sorted(stored, key=repr) == sorted((r.records[0] for r in serial if r.ok), key=repr)
-    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--json", "--store", str(store),
-                                 "--threshold", "0.9"])
+    code, out, _ = run_cli("assess", str(archive), "--jobs", "1", "--json", "--store", str(store),
+                                 "--threshold", "0.9")
     assert json.loads(out)["summary"]["assessed"] == GOOD  # other settings: the bags are assessed again
 
 
 @pytest.mark.slow
-def test_route_records_equal_the_single_bag_route_assess(archive, paths, tmp_path, capsys):
+def test_route_records_equal_the_single_bag_route_assess(archive, paths, tmp_path):
     """With --route the fleet gives each bag the records of ``assess BAG --route``, grouped per bridge."""
     route = tmp_path / "route.yaml"
     route.write_text("name: short\nframe: route\nbridges:\n  - {id: deck, start: 5.0, length: 10.0, modes: 3}\n"
                      "  - {id: never, start: 400.0, length: 10.0, modes: 3}\n")
-    code, out, _ = _cli(capsys, ["assess", str(archive), "--route", str(route), "--jobs", "1", "--json"])
+    code, out, _ = run_cli("assess", str(archive), "--route", str(route), "--jobs", "1", "--json")
     doc = json.loads(out)
     assert code == 2 and [b["status"] for b in doc["bags"]] == ["assessed", "assessed", "failed", "assessed",
                                                                "assessed"]
     assert [g["id"] for g in doc["bags"][0]["bridges"]] == ["deck", "never"]
-    code, out, _ = _cli(capsys, ["assess", paths[0], "--route", str(route), "--json"])
+    code, out, _ = run_cli("assess", paths[0], "--route", str(route), "--json")
     single = json.loads(out)["bags"][0]["bridges"][0]["assessments"]
     fields = [_fields(e) for e in single]
     assert code == 0 and len(fields) == 1 and fields[0]["bridge_id"] == "deck"
@@ -183,7 +178,7 @@ def _marked(store) -> int:
         return 0
 
 
-def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path, capsys):
+def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path):
     store = tmp_path / "h.sqlite"
     proc = subprocess.Popen([sys.executable, "-m", "bridge_monitor.cli", "assess", str(archive), "--jobs", "1",
                              "--threshold", "0.95", "--store", str(store)], stdout=subprocess.DEVNULL,
@@ -198,8 +193,8 @@ def test_a_killed_run_resumes_where_it_stopped(archive, serial, tmp_path, capsys
     assert proc.returncode == -signal.SIGKILL  # killed with bags left to do
     before = _marked(store)
     assert 1 <= before < GOOD
-    code, out, _ = _cli(capsys, ["assess", str(archive), "--jobs", "1", "--threshold", "0.95", "--store", str(store),
-                                 "--json"])
+    code, out, _ = run_cli("assess", str(archive), "--jobs", "1", "--threshold", "0.95", "--store", str(store),
+                                 "--json")
     summary = json.loads(out)["summary"]
     assert code == 2  # the cut bag
     assert (summary["skipped"], summary["assessed"], summary["failed"]) == (before, GOOD - before, 1)
@@ -237,30 +232,30 @@ def test_a_copied_bag_keeps_its_identity(archive, tmp_path):
     (["--jobs", "2", "--dask", "tcp://127.0.0.1:1"], "either --jobs or --dask"),
     (["--jobs", "2", "--plot", "x.png"], "--plot is not used with --jobs"),
 ])
-def test_bad_options_give_one_line(archive, argv, message, capsys):
-    code, _, err = _cli(capsys, ["assess", str(archive), *argv])
+def test_bad_options_give_one_line(archive, argv, message):
+    code, _, err = run_cli("assess", str(archive), *argv)
     assert code == 2 and err.count("\n") == 1 and message in err
 
 
 @pytest.mark.slow
-def test_signing_key_signs_every_record_as_the_single_bag_assess_does(archive, paths, serial, tmp_path, capsys):
+def test_signing_key_signs_every_record_as_the_single_bag_assess_does(archive, paths, serial, tmp_path):
     """With --signing-key the pool's records carry the signature the single-bag path gives the same record
     (HMAC over the same canonical bytes), and the store keeps them as genuine; --verify-key is refused."""
     key = tmp_path / "k.key"
     key.write_text("0123456789abcdef0123456789abcdef\n")
     key.chmod(0o600)
     store = tmp_path / "h.sqlite"
-    code, out, _ = _cli(capsys, ["assess", paths[0], paths[1], "--jobs", "2", "--json", "--threshold", "0.95",
-                                 "--signing-key", str(key), "--store", str(store)])
+    code, out, _ = run_cli("assess", paths[0], paths[1], "--jobs", "2", "--json", "--threshold", "0.95",
+                                 "--signing-key", str(key), "--store", str(store))
     assert code == 0
     pooled = [a for _, _, recs in _records(json.loads(out)) for a in recs]
     single = []
     for path in paths[:2]:
-        code, out2, _ = _cli(capsys, ["assess", path, "--json", "--threshold", "0.95", "--signing-key", str(key)])
+        code, out2, _ = run_cli("assess", path, "--json", "--threshold", "0.95", "--signing-key", str(key))
         assert code == 0
         single.append(json.loads(out2))
     assert [a["signature"] for a in pooled] == [d["signature"] for d in single] and pooled[0]["signature"]
-    code, out, _ = _cli(capsys, ["history", str(store), "--verify-key", str(key)])
+    code, out, _ = run_cli("history", str(store), "--verify-key", str(key))
     assert code == 0 and out.count("signed (") == 2 and "FORGED" not in out
-    code, _, err = _cli(capsys, ["assess", str(archive), "--jobs", "2", "--verify-key", str(key)])
+    code, _, err = run_cli("assess", str(archive), "--jobs", "2", "--verify-key", str(key))
     assert code == 2 and "--verify-key is not used with --jobs or --dask" in err

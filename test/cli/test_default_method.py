@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+from support.cli import run_cli
 
-from bridge_monitor.cli import main
 from bridge_monitor.simulation.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,9 +28,9 @@ def test_the_method_for_a_scenarios_sensors(name, overrides, method):
 
 
 def _assessed_method(capsys, *argv) -> str:
-    capsys.readouterr()
-    assert main(["assess", "--simulate", *argv, "--json"]) in (0, 2)
-    return json.loads(capsys.readouterr().out)["method"]
+    code, out, _ = run_cli("assess", "--simulate", *argv, "--json")
+    assert code in (0, 2)
+    return json.loads(out)["method"]
 
 
 def test_assess_simulate_selects_it_unless_someone_chose(capsys):

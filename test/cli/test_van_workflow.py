@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 from support import foreign
+from support.cli import run_cli
 
-from bridge_monitor.cli import main
 from bridge_monitor.estimation import EstimatorConfig, estimate
 from bridge_monitor.estimation.baseline import load_baseline
 from bridge_monitor.route import load_route
@@ -72,19 +72,13 @@ def world(tmp_path_factory):
 def built(world):
     """Step 1: one baseline per bridge from the healthy recordings (no metadata: the route places the bridges)."""
     d = world["dir"]
-    code = main(["baseline", "build", str(d / "healthy_1"), str(d / "healthy_2"), "--route",
-                        str(d / "route.yaml"), *BAG_OPTS, *FALSE_ALARM, "--out-dir", str(d / "baselines"), "--json"])
+    code, _, _ = run_cli("baseline", "build", d / "healthy_1", d / "healthy_2", "--route", d / "route.yaml",
+                         *BAG_OPTS, *FALSE_ALARM, "--out-dir", d / "baselines", "--json")
     return code
 
 
-def _run(capsys, *argv):
-    capsys.readouterr()
-    code = main([*map(str, argv)])
-    out, err = capsys.readouterr()
-    return code, out, err
 
-
-def test_from_healthy_recordings_to_the_alarm(world, built, capsys):
+def test_from_healthy_recordings_to_the_alarm(world, built):
     d = world["dir"]
     # 1. (the fixture `built`) one baseline per bridge, from 8 healthy crossings each
     assert built == 0
@@ -94,13 +88,13 @@ def test_from_healthy_recordings_to_the_alarm(world, built, capsys):
     assert all(b.method == "robust" and b.bridge_length == 30.0 and b.mode_count == 3 for b in base.values())
     assert base["B"].info["bridge_id"] == "B" and base["B"].info["route"] == "mill_road"
     # 2. the route file names them (relative to it), and reads back
-    code, out, err = _run(capsys, "route", "--update", d / "route.yaml", "--set-baselines", d / "baselines")
+    code, out, err = run_cli("route", "--update", d / "route.yaml", "--set-baselines", d / "baselines")
     assert code == 0, err
     assert 'baseline: "baselines/B.json"' in (d / "route.yaml").read_text()
     route = load_route(d / "route.yaml")
     assert [b.baseline for b in route.bridges] == [d / "baselines" / "A.json", d / "baselines" / "B.json"]
     # 3. new runs assessed against them, kept in the history
-    code, out, err = _run(capsys, "assess", d / "new", "--route", d / "route.yaml", *BAG_OPTS,
+    code, out, err = run_cli("assess", d / "new", "--route", d / "route.yaml", *BAG_OPTS,
                           "--store", d / "history.sqlite", "--json")
     assert code == 0, err
     (grp,) = json.loads(out)["bags"]
@@ -116,7 +110,7 @@ def test_from_healthy_recordings_to_the_alarm(world, built, capsys):
         assert [a.state for a in judged] == [a["state"] for a in got[bridge]]
         assert np.allclose([a.mac_mean for a in judged], [a["mac_mean"] for a in got[bridge]], rtol=0, atol=1e-9)
     # 4. the office: the history raises the alarm for B only
-    code, out, err = _run(capsys, "history", d / "history.sqlite", "--json")
+    code, out, err = run_cli("history", d / "history.sqlite", "--json")
     assert code == 0, err
     alarm = json.loads(out)["alarm"]
     assert alarm["A"]["state"] != "deviates" and alarm["B"]["state"] == "deviates", alarm
@@ -140,25 +134,25 @@ def _judge_in_memory(result, route, bridge, baseline):
     (["--out", "{d}/x.json", "--out-dir", "{d}/bl"], "give --out FILE.json (one bridge) or --out-dir DIR"),
     (["--out-dir", "{d}/bl", "--simulate"], "--simulate and --passes do not apply"),
 ])
-def test_baseline_build_route_bad_input_is_one_line_and_writes_nothing(world, capsys, argv, needle):
+def test_baseline_build_route_bad_input_is_one_line_and_writes_nothing(world, argv, needle):
     d = world["dir"]
     argv = [a.format(d=d) for a in argv]
-    code, _, err = _run(capsys, "baseline", "build", d / "new", "--route", d / "route.yaml", *BAG_OPTS, *argv)
+    code, _, err = run_cli("baseline", "build", d / "new", "--route", d / "route.yaml", *BAG_OPTS, *argv)
     assert code == 2 and err.startswith("bridge-monitor: error: ") and needle in err and err.count("\n") == 1, err
     assert not (d / "x.json").exists() and not (d / "bl").exists()
 
 
-def test_a_bridge_the_bags_never_cross_is_one_line_and_nothing_written(world, capsys, tmp_path):
+def test_a_bridge_the_bags_never_cross_is_one_line_and_nothing_written(world, tmp_path):
     d = world["dir"]
     route = tmp_path / "far.yaml"
     route.write_text(ROUTE + "  - id: C\n    start: 500.0\n    length: 20.0\n    modes: 3\n")
-    code, _, err = _run(capsys, "baseline", "build", d / "one", "--route", route, *BAG_OPTS, "--out-dir",
+    code, _, err = run_cli("baseline", "build", d / "one", "--route", route, *BAG_OPTS, "--out-dir",
                         tmp_path / "bl")
     assert code == 2 and "no complete crossing of bridge C of route 'mill_road' in" in err and err.count("\n") == 1
     assert not (tmp_path / "bl").exists()  # A and B were learned, but nothing is written
 
 
-def test_set_baselines_checks_every_file_against_its_bridge(world, built, capsys, tmp_path):
+def test_set_baselines_checks_every_file_against_its_bridge(world, built, tmp_path):
     import shutil
 
     d = world["dir"]
@@ -168,10 +162,10 @@ def test_set_baselines_checks_every_file_against_its_bridge(world, built, capsys
     bl.mkdir()
     shutil.copy(d / "baselines" / "A.json", bl / "A.json")
     before = route.read_text()
-    code, _, err = _run(capsys, "route", "--update", route, "--set-baselines", bl)
+    code, _, err = run_cli("route", "--update", route, "--set-baselines", bl)
     assert code == 2 and "cannot be bridge A's: it was built for a 30 m bridge, the route's is 25 m" in err, err
     assert route.read_text() == before  # nothing half-written
-    code, _, err = _run(capsys, "route", "--update", route, "--set-baselines", tmp_path / "empty")
+    code, _, err = run_cli("route", "--update", route, "--set-baselines", tmp_path / "empty")
     assert code == 2 and "not a folder" in err
-    code, _, err = _run(capsys, "route", "--set-baselines", bl)
+    code, _, err = run_cli("route", "--set-baselines", bl)
     assert code == 2 and "--set-baselines DIR and --update FILE go together" in err

@@ -3,27 +3,15 @@ estimation: section, and the one-line errors for a mistake."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 from pathlib import Path
 
 import pytest
+from support.cli import run_cli
 
-from bridge_monitor.cli import main
 from bridge_monitor.estimation import EstimatorConfig, estimate
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def _run(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main(list(argv))
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +23,7 @@ def clean_pass():
 
 
 def _mac(*argv) -> float:
-    code, out, err = _run("assess", "--simulate", "--json", *argv)
+    code, out, err = run_cli("assess", "--simulate", "--json", *argv)
     assert code == 0, err
     return json.loads(out)["mac_mean"]
 
@@ -76,7 +64,7 @@ def test_estimation_file_forms(tmp_path, clean_pass):
     (["--estimation-file", "/nonexistent.yaml"], "cannot read --estimation-file /nonexistent.yaml: no such file"),
 ])
 def test_mistakes_are_one_line(argv, words):
-    code, out, err = _run("assess", "--simulate", *argv)
+    code, out, err = run_cli("assess", "--simulate", *argv)
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], err
@@ -85,27 +73,27 @@ def test_mistakes_are_one_line(argv, words):
 def test_estimation_file_without_a_section(tmp_path):
     f = tmp_path / "x.yaml"
     f.write_text("convoy:\n  speed: 12\n")
-    code, _, err = _run("assess", "--simulate", "--estimation-file", str(f))
+    code, _, err = run_cli("assess", "--simulate", "--estimation-file", str(f))
     assert code == 2 and "no 'estimation:' section" in err and len(err.strip().splitlines()) == 1
     f.write_text("estimation:\n  treshold: 0.9\n")
-    code, _, err = _run("assess", "--simulate", "--estimation-file", str(f))
+    code, _, err = run_cli("assess", "--simulate", "--estimation-file", str(f))
     assert code == 2 and "estimation.treshold: unknown estimator setting (did you mean 'threshold'?)" in err
 
 
 def test_baseline_build_records_the_settings(tmp_path):
     out = tmp_path / "b.json"
-    code, _, err = _run("baseline", "build", "--simulate", "--passes", "8", "--false-alarm", "0.4",
+    code, _, err = run_cli("baseline", "build", "--simulate", "--passes", "8", "--false-alarm", "0.4",
                         "--set", "sensors.noise=0.01", "--estimation", "knot_spacing_s=0.2", "--out", str(out))
     assert code == 0, err
     info = json.loads(out.read_text())
     assert info["estimator_config"]["knot_spacing_s"] == 0.2 and info["estimator_config"]["pairing"] == "index"
-    code, _, err = _run("baseline", "build", "--simulate", "--passes", "3", "--estimation", "threshold=0.9",
+    code, _, err = run_cli("baseline", "build", "--simulate", "--passes", "3", "--estimation", "threshold=0.9",
                         "--out", str(out))
     assert code == 2 and "learns the threshold" in err
 
 
 def test_help_lists_the_flags():
-    code, out, _ = _run("assess", "--help")
+    code, out, _ = run_cli("assess", "--help")
     assert code == 0 and "--estimation KEY=VALUE" in out and "--estimation-file" in out and "knot_spacing_s" in out
 
 
@@ -121,7 +109,7 @@ def test_bag_passes_are_cut_for_the_given_settings():
     bag = ROOT / "bags" / "intact"
     full = simulate(load_scenario(yaml_load(open_bag(bag).custom[KEY_SCENARIO], "bag"))).pass_data
     config = EstimatorConfig(integration_margin_m=2.0, knot_spacing_s=0.2, position_method="feasible")
-    code, out, err = _run("assess", str(bag), "--json", "--estimation", "integration_margin_m=2",
+    code, out, err = run_cli("assess", str(bag), "--json", "--estimation", "integration_margin_m=2",
                           "--estimation", "knot_spacing_s=0.2", "--estimation", "position_method=feasible")
     assert code == 0, err
     want = estimate(full, config).mac_mean

@@ -50,7 +50,7 @@ def test_poisoned_latched_pass_then_good_pass(probe, tmp_path):
     logs = []
     for start in (1, 2):  # the second start is the restart that used to die again
         logs.append(tmp_path / f"estimator_{start}.log")
-        proc = demo.start(demo.node_command("estimator", namespace=NS), logs[-1])
+        proc = start(demo.node_command("estimator", namespace=NS), logs[-1])
         try:
             refused.clear()
             assert probe.spin_until(lambda: len(refused) >= len(ISSUE_CRASHES), 60, [proc]), logs[-1].read_text()

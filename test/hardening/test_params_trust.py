@@ -7,10 +7,10 @@ refused with the same read-only reason whatever the value; at start-up a baselin
 file of at most 16 MiB is refused in one line (exit 2) without being opened for reading."""
 
 import os
-import subprocess
 from pathlib import Path
 
 import pytest
+from support.rosproc import start
 from support.rosutil import Probe
 
 from bridge_monitor.estimation import DEFAULT_THRESHOLD
@@ -49,8 +49,7 @@ def _unsafe_files(tmp_path) -> dict[str, tuple[str, str]]:
 def test_startup_refuses_unsafe_baselines_without_blocking(tmp_path):
     cases = _unsafe_files(tmp_path)
     procs = {
-        name: subprocess.Popen(demo.node_command("estimator", {"baseline": path}), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+        name: start(demo.node_command("estimator", {"baseline": path}))
         for name, (path, _) in cases.items()
     }  # fmt: skip
     try:
@@ -73,12 +72,9 @@ def test_runtime_changes_of_security_parameters_refused(probe, tmp_path):
     log = tmp_path / "estimator.log"
     replay_log = tmp_path / "bag_replay.log"
     procs = [
-        demo.start(demo.node_command("estimator", namespace="trust"), log),
-        demo.start(
-            [*demo.node_command("estimator", namespace="trust")[:2], "bridge_monitor.ros.bag_replay_node",
-             "--ros-args", "-r", "__ns:=/trust", "-p", f"bag:={ROOT / 'bags' / 'intact'}", "-p", "start_paused:=true"],
-            replay_log,
-        ),
+        start(demo.node_command("estimator", namespace="trust"), log),
+        start(demo.node_command("bag_replay", {"bag": ROOT / "bags" / "intact", "start_paused": True}, "trust"),
+              replay_log),
     ]  # fmt: skip
     try:
         r = probe.set_params("trust/estimator", procs, threshold=0.0)
@@ -104,8 +100,7 @@ def test_bag_replay_refuses_unsafe_bags_at_startup(tmp_path):
     os.mkfifo(fifo)
     cases = {"/dev/zero": "/dev/zero", "fifo x.mcap": str(fifo)}
     procs = {
-        name: subprocess.Popen([*demo.node_command("estimator")[:2], "bridge_monitor.ros.bag_replay_node", "--ros-args",
-                                "-p", f"bag:={path}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        name: start(demo.node_command("bag_replay", {"bag": path}))
         for name, path in cases.items()
     }  # fmt: skip
     try:

@@ -2,21 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 
 import pytest
+from support.cli import run_cli
 
-from bridge_monitor.cli import main
 from bridge_monitor.history import HistoryReader
 from bridge_monitor.records.record import FORMAT, AssessmentRecord
-
-
-def _run(capsys, argv) -> tuple[int, str, str]:
-    code = main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")
@@ -26,10 +18,9 @@ def stored(tmp_path_factory):
     outputs = []
     for argv in (["--passes", "3", "--set", "sensors.noise=0.002", "--bridge-id", "b1"],
                  ["--scenario", "support_fixed", "--bridge-id", "b2"]):
-        buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):
-            assert main(["assess", "--simulate", "--json", "--store", str(path), *argv]) == 0
-        outputs.append(json.loads(buf.getvalue()))
+        code, out, err = run_cli("assess", "--simulate", "--json", "--store", path, *argv)
+        assert code == 0, err
+        outputs.append(json.loads(out))
     return path, outputs
 
 
@@ -49,9 +40,9 @@ def test_assess_json_carries_the_record_and_keeps_todays_keys(stored):
     assert [e["bridge_id"] for e in multi["passes"]] == ["b1"] * 3 and single["bridge_id"] == "b2"
 
 
-def test_history_json_equals_the_assess_json(stored, capsys):
+def test_history_json_equals_the_assess_json(stored):
     path, (multi, single) = stored
-    code, out, _ = _run(capsys, ["history", str(path), "--json"])
+    code, out, _ = run_cli("history", str(path), "--json")
     assert code == 0
     doc = json.loads(out)
     want = sorted([_record_fields(e) for e in [*multi["passes"], single]], key=lambda d: (d["exit_ns"]))
@@ -60,23 +51,23 @@ def test_history_json_equals_the_assess_json(stored, capsys):
     assert set(doc["alarm"]) == {"b1", "b2"}
 
 
-def test_history_filters_and_text(stored, capsys):
+def test_history_filters_and_text(stored):
     path, (_, single) = stored
-    code, out, _ = _run(capsys, ["history", str(path), "--bridge", "b2", "--json"])
+    code, out, _ = run_cli("history", str(path), "--bridge", "b2", "--json")
     assert code == 0 and [r["bridge_id"] for r in json.loads(out)["records"]] == ["b2"]
     late = single["exit_ns"] / 1e9 + 1.0  # every pass left the bridge before this stamp
-    code, out, _ = _run(capsys, ["history", str(path), "--since", str(late), "--json"])
+    code, out, _ = run_cli("history", str(path), "--since", str(late), "--json")
     assert code == 0 and json.loads(out)["records"] == []
-    code, out, _ = _run(capsys, ["history", str(path), "--since", "1970-01-01T00:00:00Z", "--json"])
+    code, out, _ = run_cli("history", str(path), "--since", "1970-01-01T00:00:00Z", "--json")
     assert len(json.loads(out)["records"]) == 4
-    code, out, _ = _run(capsys, ["history", str(path)])
+    code, out, _ = run_cli("history", str(path))
     assert code == 0 and "bridge b1: 3 records" in out and "bridge b2: 1 records" in out
 
 
-def test_history_plot(stored, capsys, tmp_path):
+def test_history_plot(stored, tmp_path):
     path, _ = stored
     png = tmp_path / "trend.png"
-    code, _, _ = _run(capsys, ["history", str(path), "--plot", str(png)])
+    code, _, _ = run_cli("history", str(path), "--plot", str(png))
     from PIL import Image
 
     assert code == 0
@@ -84,11 +75,11 @@ def test_history_plot(stored, capsys, tmp_path):
         assert im.size[0] == 1260 and im.size[1] > 600  # two bridges, one panel each
 
 
-def test_store_twice_adds_nothing(stored, capsys):
+def test_store_twice_adds_nothing(stored):
     path, _ = stored
     before = len(HistoryReader(path).records())
-    code, _, _ = _run(capsys, ["assess", "--simulate", "--scenario", "support_fixed", "--bridge-id", "b2",
-                               "--store", str(path)])
+    code, _, _ = run_cli("assess", "--simulate", "--scenario", "support_fixed", "--bridge-id", "b2",
+                               "--store", str(path))
     assert code == 0 and len(HistoryReader(path).records()) == before
 
 
@@ -101,22 +92,21 @@ def test_store_twice_adds_nothing(stored, capsys):
     (["assess", "--simulate", "--store", "{tmp}/text.sqlite"], "not an SQLite database"),
     (["assess", "--simulate", "--store", "{tmp}/nodir/h.sqlite"], "cannot open for writing"),
 ])
-def test_bad_input_is_one_line_exit_2(stored, capsys, tmp_path, argv, message):
+def test_bad_input_is_one_line_exit_2(stored, tmp_path, argv, message):
     (tmp_path / "text.sqlite").write_text("bridge,mac\nb1,0.99\n")
     (tmp_path / "corrupt.sqlite").write_bytes(b"SQLite format 3\x00" + bytes(range(256)) * 16)
     argv = [a.format(tmp=tmp_path, db=stored[0]) for a in argv]
-    code, _, err = _run(capsys, argv)
+    code, _, err = run_cli(*argv)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("bridge-monitor: error: ") and message in lines[0], err
 
 
-def test_history_names_the_default_bridge_once(tmp_path, capsys):
+def test_history_names_the_default_bridge_once(tmp_path):
     """Records stored without a bridge id carry the default id "bridge": the text says so, not "bridge bridge"."""
     path = tmp_path / "h.sqlite"
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(["assess", "--simulate", "--json", "--store", str(path)]) == 0
-    assert json.loads(buf.getvalue())["bridge_id"] == "bridge"
-    code, out, _ = _run(capsys, ["history", str(path)])
+    code, out, err = run_cli("assess", "--simulate", "--json", "--store", path)
+    assert code == 0, err
+    assert json.loads(out)["bridge_id"] == "bridge"
+    code, out, _ = run_cli("history", str(path))
     assert code == 0 and "bridge bridge" not in out
     assert out.startswith("the bridge (id 'bridge'): 1 records, alarm ")

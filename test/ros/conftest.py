@@ -7,25 +7,19 @@ subprocesses inherit them.
 from __future__ import annotations
 
 import pytest
+from support.rosproc import start
 
 from bridge_monitor.ros import demo
 
 
 @pytest.fixture(scope="session")
 def probe():
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    """The session's probe (support/rosutil.py) in rclpy's default context."""
+    from support.rosutil import Probe
 
-    rclpy.init()
-    node = rclpy.create_node("test_probe")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    node.executor_ = ex
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
+    p = Probe("test_probe", own_context=False)
+    yield p
+    p.close()
 
 
 class Graph:
@@ -38,7 +32,7 @@ class Graph:
 
     def start(self, exe, params=None, namespace=None, name=None):
         log = self.tmp / f"{name or exe}{'_' + namespace if namespace else ''}.log"
-        p = demo.start(demo.node_command(exe, params, namespace), log)
+        p = start(demo.node_command(exe, params, namespace), log)
         self.procs.append(p)
         self.logs.append(log)
         return p
@@ -60,19 +54,6 @@ def graph(tmp_path):
 
 
 @pytest.fixture(scope="session")
-def offline():
-    """Offline core results, cached per (scenario, overrides)."""
-    from bridge_monitor.estimation import estimate
-    from bridge_monitor.simulation import simulate
-    from bridge_monitor.simulation.scenario import load_scenario
-
-    cache = {}
-
-    def get(name, overrides=()):
-        key = (name, tuple(overrides))
-        if key not in cache:
-            pd = simulate(load_scenario(name, overrides=list(overrides))).pass_data
-            cache[key] = (pd, estimate(pd))
-        return cache[key]
-
-    return get
+def offline(sim):
+    """``offline(name, overrides=())`` -> (PassData, Assessment): the offline core, from the session's cache."""
+    return sim.assessed

@@ -18,7 +18,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from support.history import stored_records
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.history import open_reader
 from bridge_monitor.msgs import alarm_message, record_message
@@ -49,9 +49,9 @@ def test_live_record_equals_offline_and_is_stored(probe, graph, offline, tmp_pat
         procs = [graph.start("sync"), graph.start("estimator", {"history": db, "bridge_id": "b20"}),
                  graph.start("simulator", {"scenario": "support_fixed", "passes": 3, "rate_factor": 0.0,
                                            "min_subscribers": 1})]
-        assert spin_until(probe, lambda: len(records) == 3 and len(stored_records(db)) == 3, 90, procs[:2]), \
+        assert probe.spin_until(lambda: len(records) == 3 and len(stored_records(db)) == 3, 90, procs[:2]), \
             graph.log_text()
-        spin_until(probe, lambda: len(alarms) >= 2, 5)
+        probe.spin_until(lambda: len(alarms) >= 2, 5)
     finally:
         for s in subs:
             probe.destroy_subscription(s)
@@ -79,12 +79,12 @@ def test_sigkilled_estimator_loses_at_most_the_pass_in_flight(probe, graph, tmp_
     db = tmp_path / "history.sqlite"
     records, alarms = [], []
     subs = _subscribe(probe, records, alarms)
-    est = demo.start(demo.node_command("estimator", {"history": str(db)}), tmp_path / "estimator_1.log")
+    est = start(demo.node_command("estimator", {"history": str(db)}), tmp_path / "estimator_1.log")
     try:
         procs = [graph.start("sync"),
                  graph.start("simulator", {"scenario": "intact,support_fixed,stiffness_loss", "passes": 3,
                                            "rate_factor": 4.0, "min_subscribers": 1})]
-        assert spin_until(probe, lambda: records, 90, [procs[0], est]), graph.log_text()
+        assert probe.spin_until(lambda: records, 90, [procs[0], est]), graph.log_text()
         est.send_signal(signal.SIGKILL)  # right after its first record was published: the commit is in flight
         assert est.wait(10) == -signal.SIGKILL
         received = list(records)
@@ -94,11 +94,11 @@ def test_sigkilled_estimator_loses_at_most_the_pass_in_flight(probe, graph, tmp_
         assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
         conn.close()
         # let the simulator finish, then restart: the latched passes are re-estimated, each stored once
-        assert spin_until(probe, lambda: procs[1].poll() is not None, 120), graph.log_text()
+        assert probe.spin_until(lambda: procs[1].poll() is not None, 120), graph.log_text()
         log = tmp_path / "estimator_2.log"
-        again = demo.start(demo.node_command("estimator", {"history": str(db)}), log)
+        again = start(demo.node_command("estimator", {"history": str(db)}), log)
         try:
-            assert spin_until(probe, lambda: len(stored_records(db)) == 3, 60, [again]), log.read_text()
+            assert probe.spin_until(lambda: len(stored_records(db)) == 3, 60, [again]), log.read_text()
             time.sleep(1.0)  # every latched pass has been seen by now; none may be stored twice
             final = stored_records(db)
             assert [r.sequence for r in final] == [1, 2, 3]

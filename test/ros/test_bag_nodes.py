@@ -38,7 +38,7 @@ def _replay(bag, probe_topics=TOPICS, services=(), **params):
     probe = Probe(probe_topics, services)
     params.setdefault("wait_for_subscribers", 1)
     params.setdefault("linger", 0.5)
-    return probe, start_node("bag_replay_node", bag=str(bag), **params)
+    return probe, start_node("bag_replay", bag=str(bag), **params)
 
 
 def _finish(probe, proc, timeout=60, expect=None):
@@ -186,7 +186,7 @@ def test_bad_input_exits_2_with_one_line(small_bag, tmp_path, case):
         params["bag"], expect = str(_unknown_type_bag(tmp_path / "u")), "foo_msgs/msg/Bar is not installed"
     elif case == "rate":
         params["rate"], expect = 0.0, "rate"
-    res = run_node("bag_replay_node", timeout=30, **params)
+    res = run_node("bag_replay", timeout=30, **params)
     assert res.returncode == 2
     assert "Traceback" not in res.stderr
     line = last_line(res.stderr)
@@ -213,9 +213,9 @@ def test_truncated_bag_replays_what_is_readable_then_exits_2(small_bag, tmp_path
 
 
 def _record_replay(small_bag, out, replay_params=None, stop_signal=signal.SIGINT, **rec_params):
-    rec = start_node("recorder_node", bag=str(out), vehicle_count=1, **rec_params)
+    rec = start_node("recorder", bag=str(out), vehicle_count=1, **rec_params)
     try:
-        res = run_node("bag_replay_node", timeout=60, bag=str(small_bag), wait_for_subscribers=1, linger=1.0,
+        res = run_node("bag_replay", timeout=60, bag=str(small_bag), wait_for_subscribers=1, linger=1.0,
                        **(replay_params or {}))  # fmt: skip
         assert res.returncode == 0, res.stderr
         rc, _out, err = stop(rec, stop_signal)
@@ -262,10 +262,10 @@ def test_recorder_split_by_size(small_bag, tmp_path):
 
 def test_publisher_crash_leaves_a_readable_bag(small_bag, tmp_path):
     out = tmp_path / "crash"
-    rec = start_node("recorder_node", bag=str(out), vehicle_count=1)
+    rec = start_node("recorder", bag=str(out), vehicle_count=1)
     probe = Probe(TOPICS)
     try:
-        pub = start_node("bag_replay_node", bag=str(small_bag), wait_for_subscribers=2, rate=1.0)
+        pub = start_node("bag_replay", bag=str(small_bag), wait_for_subscribers=2, rate=1.0)
         assert probe.wait(lambda p: p.count("vehicle_1/imu") > N // 4, timeout=30)
         kill(pub)  # SIGKILL the publisher mid-stream
         rc, _out, err = stop(rec, signal.SIGINT)
@@ -281,9 +281,9 @@ def test_publisher_crash_leaves_a_readable_bag(small_bag, tmp_path):
 
 def test_recorder_killed_itself_leaves_recoverable_file(small_bag, tmp_path):
     out = tmp_path / "killed"
-    rec = start_node("recorder_node", bag=str(out), vehicle_count=1)
+    rec = start_node("recorder", bag=str(out), vehicle_count=1)
     try:
-        res = run_node("bag_replay_node", timeout=60, bag=str(small_bag), wait_for_subscribers=1, rate=4.0)
+        res = run_node("bag_replay", timeout=60, bag=str(small_bag), wait_for_subscribers=1, rate=4.0)
         assert res.returncode == 0
     finally:
         kill(rec)  # SIGKILL: no chance to close
@@ -294,7 +294,7 @@ def test_recorder_killed_itself_leaves_recoverable_file(small_bag, tmp_path):
 
 
 def test_recorder_refuses_existing_output(small_bag):
-    res = run_node("recorder_node", timeout=30, bag=str(small_bag))
+    res = run_node("recorder", timeout=30, bag=str(small_bag))
     assert res.returncode == 2 and last_line(res.stderr).startswith("recorder: error: ") and "exists" in res.stderr
 
 
@@ -309,10 +309,10 @@ def test_recorder_records_a_drivers_topic_names_as_given(small_bag, tmp_path):
     the recorder subscribes there and stores those names; the messages are the bag's, byte for byte."""
     out = tmp_path / "van"
     names = {k: f"/van/vehicle_{{i}}/{k}" for k in m.SENSOR_KINDS}
-    rec = start_node("recorder_node", bag=str(out), vehicle_count=1, clock=False,
+    rec = start_node("recorder", bag=str(out), vehicle_count=1, clock=False,
                      **{f"{k}_topic": v for k, v in names.items()})
     try:
-        res = run_node("bag_replay_node", timeout=60, bag=str(small_bag), wait_for_subscribers=1, linger=1.0,
+        res = run_node("bag_replay", timeout=60, bag=str(small_bag), wait_for_subscribers=1, linger=1.0,
                        remap_prefix="/van", topics="vehicle_1/imu,vehicle_1/laser,vehicle_1/odom")
         assert res.returncode == 0, res.stderr
         rc, _out, err = stop(rec, signal.SIGINT)
@@ -327,6 +327,6 @@ def test_recorder_records_a_drivers_topic_names_as_given(small_bag, tmp_path):
 
 
 def test_recorder_refuses_a_topic_name_without_a_vehicle_number(tmp_path):
-    res = run_node("recorder_node", timeout=30, bag=str(tmp_path / "x"), imu_topic="/van{j}/imu")
+    res = run_node("recorder", timeout=30, bag=str(tmp_path / "x"), imu_topic="/van{j}/imu")
     assert res.returncode == 2 and "imu_topic" in last_line(res.stderr) and "{i}" in last_line(res.stderr), res.stderr
     assert not (tmp_path / "x").exists()

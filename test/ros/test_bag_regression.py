@@ -47,7 +47,7 @@ def _graph(bag_path, probe_topics, replay, **replay_params):
         "bridge_start": float(b.custom[w.KEY_BRIDGE_START]),
         "bridge_length": float(b.custom[w.KEY_BRIDGE_LENGTH]),
     }
-    procs = [start_node("sync_node", **geometry), start_node("estimator_node")]
+    procs = [start_node("sync", **geometry), start_node("estimator")]
     probe = Probe({MAC: "std_msgs/msg/Float64", **probe_topics})
     try:
         src = replay(**replay_params)
@@ -62,21 +62,27 @@ def _graph(bag_path, probe_topics, replay, **replay_params):
         probe.close()
 
 
-@pytest.mark.slow
-@pytest.mark.ros
-@pytest.mark.parametrize("name", NAMES)
-def test_replay_through_sync_and_estimator_equals_golden_and_offline(name):
-    bag = BAGS / name
+def _replayed_mac(bag):
+    """The MAC of ``bag`` replayed at 2x into sync + estimator."""
     mac, _ = _graph(
         bag,
         {"/clock": m.CLOCK_TYPE},
-        lambda **kw: start_node("bag_replay_node", **kw),
+        lambda **kw: start_node("bag_replay", **kw),
         bag=str(bag),
         rate=2.0,
         wait_for_subscribers=1,  # the sync node on every sensor topic, the probe on /clock
         delay=3.0,  # and time for sync -> estimator discovery (bridge_monitor/pass is volatile)
         linger=1.0,
     )
+    return mac
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("name", NAMES)
+def test_replay_through_sync_and_estimator_equals_golden_and_offline(name):
+    bag = BAGS / name
+    mac = _replayed_mac(bag)
     assert mac == pytest.approx(GOLDEN[name]["mac_mean"], abs=1e-9)
     assert mac == pytest.approx(_offline(bag)[0], abs=1e-9)
 
@@ -85,9 +91,9 @@ def test_replay_through_sync_and_estimator_equals_golden_and_offline(name):
 @pytest.mark.ros
 def test_round_trip_simulator_recorder_replay(tmp_path):
     out = tmp_path / "recorded"
-    rec = start_node("recorder_node", bag=str(out), vehicle_count=4, scenario="intact")
+    rec = start_node("recorder", bag=str(out), vehicle_count=4, scenario="intact")
     try:
-        res = run_node("simulator_node", timeout=120, scenario="intact", passes=1, rate_factor=1.0, min_subscribers=1)
+        res = run_node("simulator", timeout=120, scenario="intact", passes=1, rate_factor=1.0, min_subscribers=1)
         assert res.returncode == 0, res.stderr
         rc, _out, err = stop(rec, signal.SIGINT)
         assert rc == 0, err
@@ -98,16 +104,7 @@ def test_round_trip_simulator_recorder_replay(tmp_path):
         for t in m.vehicle_topics(i).values():
             assert recorded.counts[t] == direct.counts[t]  # nothing lost
     assert _offline(out)[0] == pytest.approx(GOLDEN["intact"]["mac_mean"], abs=1e-9)
-    mac, _ = _graph(
-        out,
-        {"/clock": m.CLOCK_TYPE},
-        lambda **kw: start_node("bag_replay_node", **kw),
-        bag=str(out),
-        rate=2.0,
-        wait_for_subscribers=1,
-        delay=3.0,
-        linger=1.0,
-    )
+    mac = _replayed_mac(out)
     assert mac == pytest.approx(GOLDEN["intact"]["mac_mean"], abs=1e-9)
 
 

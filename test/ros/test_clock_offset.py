@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import pytest
 from support.collect import Collect
-from support.spin import spin_until
 
 from bridge_monitor.ros.diagnostics import values_of
 
@@ -34,7 +33,7 @@ def test_live_clock_offset_is_refused_by_paper_and_reported_by_robust(probe, gra
             graph.start("simulator", {"scenario": "intact", "set": LATE, "rate_factor": 0.0, "min_subscribers": 1},
                         namespace=ns)
         done = lambda: ca.estimates("a/estimator: estimate") and cb.estimates("b/estimator: estimate")  # noqa: E731
-        assert spin_until(probe, done, 120, procs), graph.log_text()
+        assert probe.spin_until(done, 120, procs), graph.log_text()
         va = values_of(ca.estimates("a/estimator: estimate")[0])
         vb = values_of(cb.estimates("b/estimator: estimate")[0])
     finally:

@@ -20,7 +20,6 @@ import aiohttp
 import pytest
 from sensor_msgs.msg import JointState
 from support.dashboard import start_dashboard
-from support.spin import spin_until
 
 from bridge_monitor.msgs import record_message
 from bridge_monitor.records.record import build_record, crossing
@@ -120,11 +119,11 @@ def test_websocket_delivers_a_record_published_over_dds(probe, graph, offline):
     url = start_dashboard(graph, {})
     pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
     try:
-        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
 
         def publish():
             pub.publish(record_message.to_cdr(rec))
-            spin_until(probe, lambda: False, 0.2)
+            probe.spin_until(lambda: False, 0.2)
 
         events = asyncio.run(_live_events(url, publish, 1, 20))
     finally:
@@ -174,7 +173,7 @@ def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     port = int(re.search(r"foxglove at ws://127\.0\.0\.1:(\d+)", graph.log_text()).group(1))
     pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
     try:
-        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 20), graph.log_text()
         topics, got = asyncio.run(_foxglove_mac(port, lambda: pub.publish(record_message.to_cdr(rec))))
     finally:
         probe.destroy_publisher(pub)

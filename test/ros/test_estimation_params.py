@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 from ruamel.yaml import YAML
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.estimation import EstimatorConfig
 from bridge_monitor.estimation.config import SCHEMA, to_parameters
@@ -125,10 +125,10 @@ def test_live_non_default_crop_equals_offline_bit_for_bit(probe, graph, tmp_path
     try:
         for exe, params in (("sync", {"margin": 2.0}), ("estimator", None)):
             log = tmp_path / f"{exe}.log"
-            graph.procs.append(demo.start(demo.node_command(exe, params, params_file=shared), log))
+            graph.procs.append(start(demo.node_command(exe, params, params_file=shared), log))
             graph.logs.append(log)
         graph.start("simulator", {"scenario": "intact", "rate_factor": 0.0, "min_subscribers": 1})
-        assert spin_until(probe, lambda: c.mac and c.shapes, 90, graph.procs[:2]), graph.log_text()
+        assert probe.spin_until(lambda: c.mac and c.shapes, 90, graph.procs[:2]), graph.log_text()
         assert c.mac[0] == offline.mac_mean, (c.mac[0], offline.mac_mean)
         assert np.array_equal(c.shapes[0].data, [x for row in offline.mode_shapes for x in row])
         assert "estimator crop 2.0 m, knots 0.2 s, position fit feasible" in (tmp_path / "sync.log").read_text()

@@ -7,7 +7,6 @@ import subprocess
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
-from support.spin import spin_until
 
 from bridge_monitor.cli import main
 from bridge_monitor.estimation import EstimatorConfig, estimate, load_baseline
@@ -43,7 +42,7 @@ def test_node_uses_the_files_threshold(probe, graph, learned):
         procs = [graph.start("sync"), graph.start("estimator", {"baseline": str(learned), "threshold": 0.2}),
                  graph.start("simulator", {"scenario": "intact", "set": SETS, "rate_factor": 0.0,
                                            "min_subscribers": 1})]
-        assert spin_until(probe, lambda: macs and est(), 60, procs[:2]), graph.log_text()
+        assert probe.spin_until(lambda: macs and est(), 60, procs[:2]), graph.log_text()
         vals = values_of(est()[0])
         assert abs(macs[0] - want.mac_mean) <= 1e-9
         assert float(vals["threshold"]) == pytest.approx(base.threshold, abs=1e-9)  # not the parameter's 0.2

@@ -10,7 +10,6 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
 from support.faults import FAULTS, ISSUE_FAULTS
-from support.spin import spin_until
 
 from bridge_monitor.estimation import estimate
 from bridge_monitor.msgs import sensors as m
@@ -70,22 +69,22 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
             pubs[topic] = probe.create_publisher(_TYPES[m.MSG_TYPES[kind]], "/" + topic, qos)
     try:
         procs = [graph.start("sync"), graph.start("estimator")]
-        assert spin_until(probe, lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
-        spin_until(probe, lambda: False, 1.0)  # let the estimator connect too
+        assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
+        probe.spin_until(lambda: False, 1.0)  # let the estimator connect too
         for s in passes:
             w0, t0 = time.monotonic(), s[0][0]
             for n, (t, topic, _, data) in enumerate(s):
                 pubs[topic].publish(data)
                 if not n & 255:  # ~3 x real time, letting the probe spin
                     ahead = (t - t0) / 3e9 - (time.monotonic() - w0)
-                    probe.executor_.spin_once(timeout_sec=max(ahead, 0.0))
+                    probe.executor.spin_once(timeout_sec=max(ahead, 0.0))
         reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
-        assert spin_until(probe, lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
+        assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
             macs,
             reasons(),
             graph.log_text()[-3000:],
         )
-        spin_until(probe, lambda: False, 1.0)
+        probe.spin_until(lambda: False, 1.0)
         assert len(macs) == 2 and macs == pytest.approx(expected, abs=1e-12)
         for seq, name in enumerate(ISSUE_FAULTS, start=2):
             _, vehicle, text, _ = FAULTS[name]

@@ -2,7 +2,6 @@
 
 import pytest
 from support.collect import Collect
-from support.spin import spin_until
 
 from bridge_monitor.ros.diagnostics import level_of, values_of
 
@@ -20,8 +19,7 @@ def test_live_mac_equals_offline_core(probe, graph, offline):
             graph.start("estimator"),
             graph.start("simulator", {"scenario": "intact", "rate_factor": 0.0, "min_subscribers": 1}),
         ]
-        assert spin_until(
-            probe,
+        assert probe.spin_until(
             lambda: c.mac and c.shapes and c.positions and c.per_mode and c.estimates("estimator: estimate"),
             60,
             procs[:2],
@@ -46,7 +44,7 @@ def test_live_mac_equals_offline_core(probe, graph, offline):
         # the sync node's per-vehicle report: everything received, nothing lost
         want = str(3 * len(pd.vehicles[3]))
         rx = lambda: any(values_of(s)["received"] == want for s in c.statuses("sync: vehicle_4"))  # noqa: E731
-        assert spin_until(probe, rx, 5)
+        assert probe.spin_until(rx, 5)
         v4 = values_of(c.statuses("sync: vehicle_4")[-1])
         assert v4["lost"] == "0" and v4["late"] == "0" and v4["duplicate"] == "0"
     finally:
@@ -72,8 +70,8 @@ def test_two_namespaces_two_bridges_no_cross_talk(probe, graph, offline):
             {"scenario": "support_fixed", "set": over_b, "rate_factor": 0.0, "min_subscribers": 1},
             namespace="b",
         )
-        assert spin_until(probe, lambda: ca.mac and cb.mac, 90, procs), graph.log_text()
-        spin_until(probe, lambda: False, 1.0)  # anything extra would show up now
+        assert probe.spin_until(lambda: ca.mac and cb.mac, 90, procs), graph.log_text()
+        probe.spin_until(lambda: False, 1.0)  # anything extra would show up now
         assert len(ca.mac) == 1 and len(cb.mac) == 1
         assert abs(ca.mac[0] - a.mac_mean) <= 1e-9 and abs(cb.mac[0] - b.mac_mean) <= 1e-9
         assert abs(a.mac_mean - b.mac_mean) > 1e-3  # the two bridges are distinguishable

@@ -9,7 +9,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.ros import demo
 from bridge_monitor.ros.diagnostics import values_of
@@ -43,21 +43,21 @@ class Estimates:
 @pytest.mark.parametrize("victim", ["estimator", "sync"])
 def test_killed_node_restarted_assesses_the_next_passes(probe, tmp_path, offline, victim):
     est = Estimates(probe)
-    procs = {n: demo.start(demo.node_command(n), tmp_path / f"{n}.log") for n in ("sync", "estimator")}
+    procs = {n: start(demo.node_command(n), tmp_path / f"{n}.log") for n in ("sync", "estimator")}
     params = {"scenario": "intact", "passes": PASSES, "rate_factor": 2.0, "pause_between_passes": 0.0,
               "min_subscribers": 1}  # fmt: skip
-    procs["simulator"] = demo.start(demo.node_command("simulator", params), tmp_path / "simulator.log")
+    procs["simulator"] = start(demo.node_command("simulator", params), tmp_path / "simulator.log")
     want = offline("intact")[1].mac_mean
     try:
-        assert spin_until(probe, lambda: est.items, 90, list(procs.values())), "no first estimate"
-        spin_until(probe, lambda: False, 1.2)  # into the second pass
+        assert probe.spin_until(lambda: est.items, 90, list(procs.values())), "no first estimate"
+        probe.spin_until(lambda: False, 1.2)  # into the second pass
         procs[victim].send_signal(signal.SIGKILL)
         assert procs[victim].wait(10) == -signal.SIGKILL
         restarted = time.monotonic()
-        procs[victim] = demo.start(demo.node_command(victim), tmp_path / f"{victim}_2.log")
+        procs[victim] = start(demo.node_command(victim), tmp_path / f"{victim}_2.log")
         done = lambda: procs["simulator"].poll() is not None and len(est.after(restarted)) >= 2  # noqa: E731
-        assert spin_until(probe, done, 120), est.items
-        spin_until(probe, lambda: False, 3.0)  # the last pass
+        assert probe.spin_until(done, 120), est.items
+        probe.spin_until(lambda: False, 3.0)  # the last pass
     finally:
         codes = demo.stop(list(procs.values()))
     later = est.after(restarted)

@@ -5,8 +5,6 @@ no metadata.yaml, the ``mcap`` reader failed on the file and ``assess`` refused 
 
 import json
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -14,17 +12,13 @@ import pytest
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader
+from support.cli import run_cli_process
 from support.rosproc import kill, start_node, stop
 
 from bridge_monitor.rosbag_io import open_bag
 
 GOLDEN = json.loads((Path(__file__).with_name("golden.json")).read_text())
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-
-def _cli(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "bridge_monitor.cli", *args], capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
 
 
 def _stream_messages(f: Path, validate: bool) -> tuple[int, list[int], str | None]:
@@ -47,10 +41,10 @@ def _stream_messages(f: Path, validate: bool) -> tuple[int, list[int], str | Non
 def killed_bag(tmp_path_factory):
     """Recorder of the intact scenario, SIGKILLed while the simulator publishes the second pass."""
     bag = tmp_path_factory.mktemp("killed") / "rec"
-    rec = start_node("recorder_node", bag=str(bag), vehicle_count=4, scenario="intact")
+    rec = start_node("recorder", bag=str(bag), vehicle_count=4, scenario="intact")
     sim = None
     try:
-        sim = start_node("simulator_node", scenario="intact", passes=2, rate_factor=1.0, min_subscribers=1)
+        sim = start_node("simulator", scenario="intact", passes=2, rate_factor=1.0, min_subscribers=1)
         open_file = bag / "rec_0" / "rec_0.mcap"
         end = time.monotonic() + 90
         while time.monotonic() < end and not (open_file.exists() and open_file.stat().st_size > 3_500_000):
@@ -76,7 +70,7 @@ def test_killed_bag_is_readable_to_its_last_chunk_by_both_readers(killed_bag):
 
 def test_bag_repair_writes_a_complete_bag_and_says_what_was_lost(killed_bag, tmp_path):
     out = tmp_path / "repaired"
-    r = _cli("bag", "repair", str(killed_bag), "--out", str(out))
+    r = run_cli_process("bag", "repair", str(killed_bag), "--out", str(out))
     assert r.returncode == 0, r.stderr
     ours = sum(1 for _ in open_bag(killed_bag).messages())
     assert f": {ours} messages on 13 topics" in r.stdout and "lost: everything after" in r.stdout, r.stdout
@@ -88,14 +82,14 @@ def test_bag_repair_writes_a_complete_bag_and_says_what_was_lost(killed_bag, tmp
         assert sum(1 for _ in make_reader(fh).iter_messages()) == ours
     n, crcs, why = _stream_messages(f, validate=True)
     assert why is None and n == ours and crcs and all(crcs)  # every chunk has a CRC, and it matches
-    again = _cli("bag", "repair", str(out), "--out", str(tmp_path / "again"))
+    again = run_cli_process("bag", "repair", str(out), "--out", str(tmp_path / "again"))
     assert again.returncode == 0 and "nothing lost" in again.stdout, again.stdout
 
 
 def test_assess_works_on_the_repaired_bag(killed_bag, tmp_path):
     out = tmp_path / "repaired"
-    assert _cli("bag", "repair", str(killed_bag), "--out", str(out)).returncode == 0
-    r = _cli("assess", str(out), "--json")
+    assert run_cli_process("bag", "repair", str(killed_bag), "--out", str(out)).returncode == 0
+    r = run_cli_process("assess", str(out), "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     entries = doc.get("assessments", [doc])
@@ -103,8 +97,8 @@ def test_assess_works_on_the_repaired_bag(killed_bag, tmp_path):
 
 
 def test_bag_repair_errors_are_one_line(tmp_path):
-    r = _cli("bag", "repair", str(tmp_path / "nope"))
+    r = run_cli_process("bag", "repair", str(tmp_path / "nope"))
     assert r.returncode == 2 and r.stderr.startswith("bridge-monitor: error: ") and r.stderr.count("\n") == 1
     (tmp_path / "exists").mkdir()
-    r = _cli("bag", "repair", "bags/intact", "--out", str(tmp_path / "exists"))
+    r = run_cli_process("bag", "repair", "bags/intact", "--out", str(tmp_path / "exists"))
     assert r.returncode == 2 and "exists already" in r.stderr, r.stderr

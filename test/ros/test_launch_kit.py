@@ -7,21 +7,19 @@ it assesses both bridges of the route with the robust method and records the dri
 
 import ast
 import signal
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 from support import foreign
+from support.rosproc import start
 
 from bridge_monitor.ros import dashboard_node, demo, estimator_node, recorder_node, sync_node
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECS = {"sync": sync_node.SPECS, "estimator": estimator_node.SPECS, "recorder": recorder_node.SPECS,
          "dashboard": dashboard_node.SPECS}
-MODULES = demo.MODULES | {"recorder": "bridge_monitor.ros.recorder_node",
-                          "bag_replay": "bridge_monitor.ros.bag_replay_node"}
 RCLPY_DECLARED = {"use_sim_time"}
 ROUTE = f"name: mill_road\nframe: {foreign.ROUTE_FRAME}\nbridges:\n" + "".join(
     f"  - {{id: {i}, start: {s}, length: 30.0, modes: 3}}\n" for i, s in (("A", 20.0), ("B", 80.0)))
@@ -103,16 +101,6 @@ def _stop(procs) -> list[int]:
     return out
 
 
-def _command(exe, files, params):
-    """As the launch starts a Node: its parameter files in order, then its literal parameters."""
-    cmd = [sys.executable, "-m", MODULES[exe], "--ros-args"]
-    for f in files:
-        cmd += ["--params-file", str(f)]
-    for k, v in params.items():
-        cmd += ["-p", f"{k}:={demo.ros_value(v)}"]
-    return cmd
-
-
 def _records(path: Path) -> list:
     from bridge_monitor.history import HistoryReader
 
@@ -146,15 +134,15 @@ def test_vehicle_graph_from_van_example_assesses_a_drivers_bag(tmp_path):
     here: dict = {}
     logs = {e: tmp_path / f"{e}.log" for e in ("sync", "estimator", "recorder", "bag_replay")}
     procs = {
-        "sync": demo.start(_command("sync", [estimation, van], here), logs["sync"]),
-        "estimator": demo.start(_command("estimator", [estimation, van], here), logs["estimator"]),
-        "recorder": demo.start(_command("recorder", [van], {"bag": str(tmp_path / "rec")}), logs["recorder"]),
+        "sync": start(demo.node_command("sync", here, params_file=[estimation, van]), logs["sync"]),
+        "estimator": start(demo.node_command("estimator", here, params_file=[estimation, van]), logs["estimator"]),
+        "recorder": start(demo.node_command("recorder", {"bag": tmp_path / "rec"}, params_file=van), logs["recorder"]),
     }
     try:
         _wait_for(logs["sync"], "over route 'mill_road'", procs.values())
         _wait_for(logs["estimator"], "method='robust'", procs.values())
         _wait_for(logs["recorder"], "recording 13 topics", procs.values())  # 4 x 3 sensors + assessments
-        replay = demo.start(_command("bag_replay", [], {"bag": str(bag), "wait_for_subscribers": 2}),
+        replay = start(demo.node_command("bag_replay", {"bag": bag, "wait_for_subscribers": 2}),
                             logs["bag_replay"])
         assert replay.wait(120) == 0, logs["bag_replay"].read_text()[-3000:]
         end = time.monotonic() + 60
@@ -177,7 +165,7 @@ def test_office_dashboard_starts_with_the_launch_parameters(tmp_path):
     params = tmp_path / "office.yaml"  # the launch's defaults (an empty string cannot be given with -p)
     params.write_text(yaml.safe_dump({"/**/dashboard": {"ros__parameters": {
         "use_sim_time": False, "history": "", "host": "127.0.0.1", "port": 0}}}))
-    proc = demo.start(_command("dashboard", [params], {}), log)
+    proc = start(demo.node_command("dashboard", params_file=params), log)
     try:
         assert demo.dashboard_url(proc, log, timeout=60), log.read_text()[-2000:]
     finally:

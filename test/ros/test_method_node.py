@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from std_msgs.msg import Float64, Float64MultiArray
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.msgs import pass_message
 from bridge_monitor.ros import demo
@@ -25,11 +25,11 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
     ]
     pub = probe.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
     log = tmp_path / "estimator.log"
-    proc = demo.start(demo.node_command("estimator", {"method": "toy_unit_norm"}), log, env=plugin_env())
+    proc = start(demo.node_command("estimator", {"method": "toy_unit_norm"}), log, env=plugin_env())
     try:
-        assert spin_until(probe, lambda: pub.get_subscription_count() > 0, 30, [proc]), log.read_text()
+        assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 30, [proc]), log.read_text()
         pub.publish(pass_message.to_cdr(pd))
-        assert spin_until(probe, lambda: macs and shapes, 60, [proc]), log.read_text()
+        assert probe.spin_until(lambda: macs and shapes, 60, [proc]), log.read_text()
     finally:
         codes = demo.stop([proc])
         for s in subs:
@@ -61,7 +61,7 @@ def test_live_robust_method_equals_offline_on_datasheet_sensors(probe, graph):
             graph.start("estimator", {"method": "robust"}),
             graph.start("simulator", {"scenario": "realistic", "rate_factor": 0.0, "min_subscribers": 1}),
         ]
-        assert spin_until(probe, lambda: c.mac and c.shapes, 90, procs[:2]), graph.log_text()
+        assert probe.spin_until(lambda: c.mac and c.shapes, 90, procs[:2]), graph.log_text()
         assert abs(c.mac[0] - offline.mac_mean) <= 1e-9, (c.mac[0], offline.mac_mean)
         flat = [x for row in offline.mode_shapes for x in row]
         assert np.allclose(c.shapes[0].data, flat, atol=1e-9)
@@ -89,7 +89,7 @@ def test_live_field_method_equals_offline_with_a_wide_sync_window(probe, graph):
             graph.start("simulator", {"scenario": "intact", "set": [wheel], "rate_factor": 0.0,
                                       "min_subscribers": 1}),
         ]
-        assert spin_until(probe, lambda: c.mac and c.shapes, 90, procs[:2]), graph.log_text()
+        assert probe.spin_until(lambda: c.mac and c.shapes, 90, procs[:2]), graph.log_text()
         assert abs(c.mac[0] - offline.mac_mean) <= 1e-9, (c.mac[0], offline.mac_mean)
     finally:
         c.close()

@@ -8,9 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.ros import dashboard_node, demo, estimator_node, simulator_node, sync_node
 
@@ -61,8 +59,7 @@ BAD = [
 
 def test_bad_parameters_refused_at_startup():
     procs = [
-        subprocess.Popen(demo.node_command(exe, params), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for exe, params, _ in BAD
+        start(demo.node_command(exe, params)) for exe, params, _ in BAD
     ]
     for (exe, params, word), p in zip(BAD, procs, strict=True):
         _, err = p.communicate(timeout=90)
@@ -72,49 +69,27 @@ def test_bad_parameters_refused_at_startup():
         assert "Traceback" not in err and "s3cret" not in err  # a URL's password is never shown
 
 
-def _call(node, srv_type, name, req, procs):
-    cli = node.create_client(srv_type, name)
-    try:
-        assert spin_until(node, cli.service_is_ready, 30, procs)
-        # A service can look ready before its response path is matched, and then the first request gets no
-        # answer; set_parameters is idempotent, so ask again (the answer itself is asserted by the caller).
-        for _ in range(3):
-            fut = cli.call_async(req)
-            if spin_until(node, fut.done, 10, procs):
-                return fut.result()
-            cli.remove_pending_request(fut)
-        raise AssertionError(f"no response from {name} to 3 requests")
-    finally:
-        node.destroy_client(cli)
-
-
-def _set(node, target, procs, **values):
-    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-    return _call(node, SetParameters, f"/{target}/set_parameters", req, procs).results
-
-
 def test_runtime_changes_validated(probe, graph):
     procs = [graph.start("sync", namespace="rt"), graph.start("estimator", namespace="rt")]
-    r = _set(probe, "rt/sync", procs, margin=3.0)
+    r = probe.set_params("rt/sync", procs, margin=3.0).results
     assert not r[0].successful and "read-only" in r[0].reason
-    r = _set(probe, "rt/sync", procs, timeout=-1.0)
+    r = probe.set_params("rt/sync", procs, timeout=-1.0).results
     assert not r[0].successful and "timeout" in r[0].reason
-    r = _set(probe, "rt/sync", procs, timeout=2.5)
+    r = probe.set_params("rt/sync", procs, timeout=2.5).results
     assert r[0].successful
-    got = _call(probe, GetParameters, "/rt/sync/get_parameters", GetParameters.Request(names=["timeout"]), procs)
-    assert got.values[0].double_value == 2.5
-    r = _set(probe, "rt/estimator", procs, pairing="foo")
+    assert probe.get_params("rt/sync", ["timeout"], procs)[0].double_value == 2.5
+    r = probe.set_params("rt/estimator", procs, pairing="foo").results
     assert not r[0].successful and "pairing" in r[0].reason
-    r = _set(probe, "rt/estimator", procs, baseline="/nonexistent/baseline.json")
+    r = probe.set_params("rt/estimator", procs, baseline="/nonexistent/baseline.json").results
     assert not r[0].successful and "baseline" in r[0].reason
     # every estimator setting, and the sync node's jump detection, is read-only: no peer may change a result
     for target, name, value in (("estimator", "pairing", "best"), ("estimator", "threshold", 0.9),
                                 ("estimator", "fixed_points", 2), ("estimator", "dummy_ends", False),
                                 ("sync", "max_odom_step", 50.0)):
-        r = _set(probe, f"rt/{target}", procs, **{name: value})
+        r = probe.set_params(f"rt/{target}", procs, **{name: value}).results
         assert not r[0].successful and "read-only" in r[0].reason, (name, r[0].reason)
     for target in ("sync", "estimator"):  # the time source is fixed at start-up
-        r = _set(probe, f"rt/{target}", procs, use_sim_time=True)
+        r = probe.set_params(f"rt/{target}", procs, use_sim_time=True).results
         assert not r[0].successful and "use_sim_time is fixed at start-up" in r[0].reason, r[0].reason
     assert "parameter timeout set to 2.5 at run time (was 1.0)" in graph.log_text()
 
@@ -143,7 +118,7 @@ def test_yaml_file_accepted_by_the_nodes(tmp_path):
     cfg = tmp_path / "bridge_monitor.yaml"  # the shipped file with one value changed, to see that it is applied
     cfg.write_text(shipped.replace("    margin: 1.0 ", "    margin: 1.25 "))
     logs = {exe: tmp_path / f"{exe}.log" for exe in ("sync", "estimator")}
-    procs = [demo.start(demo.node_command(exe, namespace="cfg", params_file=cfg), log) for exe, log in logs.items()]
+    procs = [start(demo.node_command(exe, namespace="cfg", params_file=cfg), log) for exe, log in logs.items()]
     # Running once each has logged its start-up line (before: a fixed 6 s, which a loaded machine could spend
     # importing, so that SIGTERM came before the handlers were installed).
     started = {"sync": "margin 1.25 m", "estimator": "estimating with"}
@@ -229,15 +204,15 @@ def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, off
             for i in range(1, 5) for kind, topic in m.vehicle_topics(i).items()}
     try:
         procs = [graph.start("sync", {"timeout": 5.0, "qos": "reliable"}, namespace="rtl")]
-        r = _set(probe, "rtl/sync", procs, timeout=1.0)
+        r = probe.set_params("rtl/sync", procs, timeout=1.0).results
         assert r[0].successful, r[0].reason
-        assert spin_until(probe, lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
+        assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
         w0, t0 = time.monotonic(), stream[0][0]
         for n, (t, topic, _, data) in enumerate(stream):
             pubs[topic].publish(data)
             if not n & 63:  # real time, letting the probe spin
-                probe.executor_.spin_once(timeout_sec=max((t - t0) / 1e9 - (time.monotonic() - w0), 0.0))
-        assert spin_until(probe, lambda: errors, 20, procs), graph.log_text()[-3000:]
+                probe.executor.spin_once(timeout_sec=max((t - t0) / 1e9 - (time.monotonic() - w0), 0.0))
+        assert probe.spin_until(lambda: errors, 20, procs), graph.log_text()[-3000:]
         reason = errors[0]["reason"]
         assert errors[0]["vehicle"] == "vehicle_2" and reason.startswith("vehicle_2: fell silent"), reason
         silence = float(re.search(r"no (?:\w+ )?message for (\d+\.\d+) s", reason).group(1))

@@ -6,7 +6,6 @@ an explicit ``qos:=reliable`` names the incompatible publishers in /diagnostics 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
-from support.spin import spin_until
 
 from bridge_monitor.ros.diagnostics import ERROR, level_of
 from bridge_monitor.ros.qos import diagnostics_qos, result_qos
@@ -24,7 +23,7 @@ def test_best_effort_drivers_reach_the_default_sync_node(probe, graph, offline):
         procs = [graph.start("sync"), graph.start("estimator"),
                  graph.start("simulator", {"scenario": "intact", "qos": "sensor_data", "rate_factor": 1.0,
                                            "min_subscribers": 1})]
-        assert spin_until(probe, lambda: macs, 90, procs[:2]), graph.log_text()  # the simulator ends after its pass
+        assert probe.spin_until(lambda: macs, 90, procs[:2]), graph.log_text()  # the simulator ends after its pass
         assert macs == [expected.mac_mean]
         assert "subscribed best effort" in graph.log_text()
     finally:
@@ -43,7 +42,7 @@ def test_an_incompatible_publisher_is_named_in_diagnostics(probe, graph):
         procs = [graph.start("sync", {"qos": "reliable", "diagnostics_period": 0.2}),
                  graph.start("simulator", {"scenario": "intact", "qos": "sensor_data", "rate_factor": 1.0,
                                            "min_subscribers": 0})]
-        assert spin_until(probe, lambda: errors, 60, procs[:1]), graph.log_text()  # the simulator may end first
+        assert probe.spin_until(lambda: errors, 60, procs[:1]), graph.log_text()  # the simulator may end first
         assert "incompatible QoS (RELIABILITY)" in errors[0] and "qos:=auto" in errors[0], errors[0]
     finally:
         probe.destroy_subscription(sub)

@@ -10,6 +10,7 @@ import sys
 import threading
 
 import pytest
+from support.rosproc import start
 
 pytestmark = pytest.mark.ros  # node processes: rclpy.init, DDS participants
 
@@ -25,8 +26,7 @@ TYPOS = [
 
 
 def _node(module: str, *ros_args: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", f"bridge_monitor.ros.{module}", "--ros-args", *ros_args]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return start([sys.executable, "-m", f"bridge_monitor.ros.{module}", "--ros-args", *ros_args])
 
 
 def _started(p: subprocess.Popen, needle: str, timeout: float) -> str | None:
@@ -102,8 +102,7 @@ def test_a_malformed_ros_args_section_is_one_line(args, needle):
 @pytest.mark.parametrize("args", [["-p", "bridge_length:=40"], ["extra"], ["-p", "x:=1", "--ros-args", "-p", "y:=2"]])
 def test_arguments_before_ros_args_are_refused_not_ignored(args):
     """rcl passes arguments outside --ros-args by unread: `sync -p bridge_length:=40` would run with 30 m."""
-    p = subprocess.Popen([sys.executable, "-m", "bridge_monitor.ros.sync_node", *args], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = start([sys.executable, "-m", "bridge_monitor.ros.sync_node", *args])
     line = _refused(p)
     assert line == (f"sync: error: unexpected argument {args[0]!r}: parameters and remappings go after --ros-args "
                     "(e.g. sync --ros-args -p name:=value); --help lists the parameters"), line

@@ -22,7 +22,7 @@ import pytest
 from sensor_msgs.msg import JointState
 from support.dashboard import start_dashboard
 from support.history import stored_records
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.msgs import record_message
 from bridge_monitor.records import signing
@@ -76,11 +76,11 @@ def test_estimator_signs_and_verifiers_accept(probe, graph, offline, tmp_path):
         with _watching(key_path) as watch:
             procs = [graph.start("sync", {"signing_key": str(key_path)}),  # the estimator takes only signed passes
                      graph.start("estimator", {"history": str(db), "signing_key": str(key_path)})]
-            assert spin_until(probe, lambda: procs[1] and "records signed with key" in graph.log_text(), 30, procs)
+            assert probe.spin_until(lambda: procs[1] and "records signed with key" in graph.log_text(), 30, procs)
             procs.append(graph.start("simulator", {"scenario": "intact", "passes": 1, "rate_factor": 0.0,
                                                    "min_subscribers": 1}))
-            assert spin_until(probe, lambda: records and stored_records(db), 90, procs[:2]), graph.log_text()
-            spin_until(probe, lambda: False, 1.0)  # the dashboard and watch have it by now
+            assert probe.spin_until(lambda: records and stored_records(db), 90, procs[:2]), graph.log_text()
+            probe.spin_until(lambda: False, 1.0)  # the dashboard and watch have it by now
             seen = _watch_records(watch)
             snap = _snapshot(url)
     finally:
@@ -111,11 +111,11 @@ def test_foreign_records_show_as_forged_and_never_enter_the_history(probe, graph
     pub = probe.create_publisher(JointState, "/bridge_monitor/assessment", result_qos())
     try:
         with _watching(key_path) as watch:
-            assert spin_until(probe, lambda: pub.get_subscription_count() >= 2, 30, [est]), graph.log_text()
-            spin_until(probe, lambda: False, 2.0)  # watch's subscription is matched too
+            assert probe.spin_until(lambda: pub.get_subscription_count() >= 2, 30, [est]), graph.log_text()
+            probe.spin_until(lambda: False, 2.0)  # watch's subscription is matched too
             for r in forged:
                 pub.publish(record_message.to_cdr(r))
-                spin_until(probe, lambda: False, 0.5)
+                probe.spin_until(lambda: False, 0.5)
             seen = _watch_records(watch)
             snap = _snapshot(url)
     finally:
@@ -146,9 +146,7 @@ def test_bad_key_file_stops_the_estimator_with_one_line(tmp_path, make, reason):
 
 
 def _recorder(out, log):
-    cmd = [sys.executable, "-m", "bridge_monitor.ros.recorder_node", "--ros-args", "-p", f"bag:={out}",
-           "-p", "scenario:=intact"]
-    return demo.start(cmd, log)
+    return start(demo.node_command("recorder", {"bag": out, "scenario": "intact"}), log)
 
 
 def _assess(bag, *args) -> tuple[int, dict, str]:
@@ -172,8 +170,8 @@ def test_recorded_bag_carries_signed_records_that_assess_verifies(probe, graph, 
         procs = [graph.start("sync", signed), graph.start("estimator", signed), rec]
         procs.append(graph.start("simulator", {"scenario": "intact", "passes": 1, "rate_factor": 2.0,
                                                "min_subscribers": 2}))
-        assert spin_until(probe, lambda: records, 120, procs[:3]), graph.log_text()
-        spin_until(probe, lambda: False, 1.0)  # the recorder has the record too
+        assert probe.spin_until(lambda: records, 120, procs[:3]), graph.log_text()
+        probe.spin_until(lambda: False, 1.0)  # the recorder has the record too
         assert demo.stop([rec], timeout=20) == [0], graph.log_text()
     finally:
         probe.destroy_subscription(sub)
@@ -210,13 +208,13 @@ def test_a_forged_alarm_does_not_flip_the_dashboard_badge(probe, graph, tmp_path
     change = AlarmChange("b9", "deviates", "consistent", 4, 4_000_000_000, {"test": "mean", "n": 4})
     pub = probe.create_publisher(DiagnosticArray, "/bridge_monitor/alarm", result_qos())
     try:
-        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 30), graph.log_text()
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), graph.log_text()
         pub.publish(alarm_message.to_cdr({"b9": change}, change))  # unsigned: any peer can do this
-        assert spin_until(probe, lambda: _snapshot(url)["bridges"], 20), graph.log_text()
+        assert probe.spin_until(lambda: _snapshot(url)["bridges"], 20), graph.log_text()
         (bridge,) = _snapshot(url)["bridges"]
         assert bridge["alarm"] is None and bridge["refused"][-1]["reason"] == "alarm unsigned: claims deviates"
         pub.publish(alarm_message.to_cdr({"b9": change}, change, key))
-        assert spin_until(probe, lambda: (_snapshot(url)["bridges"][0]["alarm"] or {}).get("state") == "deviates",
+        assert probe.spin_until(lambda: (_snapshot(url)["bridges"][0]["alarm"] or {}).get("state") == "deviates",
                           20), graph.log_text()
     finally:
         probe.destroy_publisher(pub)
@@ -240,13 +238,13 @@ def test_a_foreign_pass_is_never_assessed_where_signing_is_on(probe, graph, offl
     pub = probe.create_publisher(Float64MultiArray, "/bridge_monitor/pass", pass_qos())
     est = graph.start("estimator", {"signing_key": str(key_path)})
     try:
-        assert spin_until(probe, lambda: pub.get_subscription_count() >= 1, 30, [est]), graph.log_text()
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30, [est]), graph.log_text()
         pub.publish(pass_message.to_cdr(dataclasses.replace(pd, sequence=21)))
         pub.publish(pass_message.to_cdr(dataclasses.replace(pd, sequence=22), other))
-        assert spin_until(probe, lambda: graph.log_text().count("not from a sync node") >= 2, 30, [est]), (
+        assert probe.spin_until(lambda: graph.log_text().count("not from a sync node") >= 2, 30, [est]), (
             graph.log_text())
         pub.publish(pass_message.to_cdr(dataclasses.replace(pd, sequence=23), key))
-        assert spin_until(probe, lambda: records, 30, [est]), graph.log_text()
+        assert probe.spin_until(lambda: records, 30, [est]), graph.log_text()
     finally:
         probe.destroy_publisher(pub)
         probe.destroy_subscription(sub)

@@ -8,7 +8,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
-from support.spin import spin_until
+from support.rosproc import start
 from support.streams import EPOCH_NS, trimmed_stream
 from support.synth import synthetic_pass
 
@@ -59,15 +59,15 @@ def test_restart_and_epoch_stamps_live(probe, graph):
             pubs[topic] = probe.create_publisher(_TYPES[kind], "/" + name, sensor_qos("reliable"))
     try:
         procs = [graph.start("sync", VAN), graph.start("estimator")]
-        assert spin_until(probe, lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
-        spin_until(probe, lambda: False, 1.0)
+        assert probe.spin_until(lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
+        probe.spin_until(lambda: False, 1.0)
         for s in streams:
             w0, t0 = time.monotonic(), s[0][0]
             for n, (t, topic, _, data) in enumerate(s):
                 pubs[topic].publish(data)
                 if not n & 255:  # ~1.5 x real time (at 3x a loaded machine lost or mis-cut the pass after the restart)
-                    probe.executor_.spin_once(timeout_sec=max((t - t0) / 1.5e9 - (time.monotonic() - w0), 0.0))
-        assert spin_until(probe, lambda: len(macs) >= 3 and errors, 30, procs), (macs, errors, graph.log_text())
+                    probe.executor.spin_once(timeout_sec=max((t - t0) / 1.5e9 - (time.monotonic() - w0), 0.0))
+        assert probe.spin_until(lambda: len(macs) >= 3 and errors, 30, procs), (macs, errors, graph.log_text())
         assert macs == expected[1:]  # bit for bit: the epoch pass too
         assert "stamps restarted" in errors[1]
         assert warns and "stamps restarted" in warns[0]
@@ -109,7 +109,7 @@ def test_sensors_at_their_own_rates_live(probe, graph, offline):
         procs = [graph.start("sync"), graph.start("estimator"),
                  graph.start("simulator", {"scenario": "intact", "set": BRIEF_TIMING, "rate_factor": 2.0,
                                            "min_subscribers": 1})]
-        assert spin_until(probe, lambda: macs, 90, procs), graph.log_text()
+        assert probe.spin_until(lambda: macs, 90, procs), graph.log_text()
         assert macs == [expected]
     finally:
         probe.destroy_subscription(sub)
@@ -122,7 +122,6 @@ def test_bag_loop_gives_a_pass_per_loop(probe, graph):
     import sys
     from pathlib import Path
 
-    from bridge_monitor.ros import demo
 
     root = Path(__file__).resolve().parents[2]
     golden = json.loads(Path(__file__).with_name("golden.json").read_text())["intact"]["mac_mean"]
@@ -141,10 +140,10 @@ def test_bag_loop_gives_a_pass_per_loop(probe, graph):
         cmd = [sys.executable, "-m", "bridge_monitor.ros.bag_replay_node", "--ros-args", "-p",
                f"bag:={root / 'bags' / 'intact'}", "-p", "loop:=true", "-p", "rate:=2.0", "-p",
                "wait_for_subscribers:=1", "-p", "delay:=3.0"]
-        procs.append(demo.start(cmd, log))
+        procs.append(start(cmd, log))
         graph.procs.append(procs[-1])
         graph.logs.append(log)
-        assert spin_until(probe, lambda: len(macs) >= 2, 120, procs), (macs, graph.log_text()[-3000:])
+        assert probe.spin_until(lambda: len(macs) >= 2, 120, procs), (macs, graph.log_text()[-3000:])
         assert macs[:2] == pytest.approx([golden] * 2, abs=1e-9)
         assert warns and all("stamps restarted" in w for w in warns)
     finally:

@@ -9,7 +9,6 @@ import yaml
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Float64, Float64MultiArray
-from support.spin import spin_until
 from support.synth import synthetic_pass
 
 from bridge_monitor.estimation import estimate
@@ -53,16 +52,16 @@ def test_two_bridges_give_two_passes_per_run_with_their_ids(probe, graph, tmp_pa
             for i in range(1, 5) for k, t in m.vehicle_topics(i).items()}
     try:
         procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator")]
-        assert spin_until(probe, lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
+        assert probe.spin_until(lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
         for s in streams:  # the runs 3 s of wall time apart, as convoys are: lagging topics catch up
-            spin_until(probe, lambda: False, 3.0)
+            probe.spin_until(lambda: False, 3.0)
             w0, t0 = time.monotonic(), s[0][0]
             for n, (t, topic, _, data) in enumerate(s):
                 pubs[topic].publish(data)
                 if not n & 255:  # ~2 x real time
-                    probe.executor_.spin_once(timeout_sec=max((t - t0) / 2e9 - (time.monotonic() - w0), 0.0))
+                    probe.executor.spin_once(timeout_sec=max((t - t0) / 2e9 - (time.monotonic() - w0), 0.0))
         valid = [a.mac_mean for a in assessed if a.valid]
-        assert spin_until(probe, lambda: len(got) >= 4 and len(macs) >= len(valid), 30, procs), graph.log_text()
+        assert probe.spin_until(lambda: len(got) >= 4 and len(macs) >= len(valid), 30, procs), graph.log_text()
         assert [(x.bridge_id, x.sequence) for x in got] == [("west", 1), ("river", 1), ("west", 2), ("river", 2)]
         assert all(_same(a, b) for a, b in zip(got, expected, strict=True))  # live = offline
         assert macs == valid and valid
@@ -112,7 +111,7 @@ def test_simulated_road_with_two_bridges_gives_two_passes_per_run(probe, graph, 
         procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator", {"route": str(route_file)})]
         graph.start("simulator", {"scenario": "intact", "set": SEIZED_B, "passes": 2, "rate_factor": 1.0,
                                   "pause_between_passes": 2.0, "min_subscribers": 1})  # exits when done
-        assert spin_until(probe, lambda: len(got) >= 4 and len(records) >= 4 and len(macs) >= 4, 150, procs), \
+        assert probe.spin_until(lambda: len(got) >= 4 and len(records) >= 4 and len(macs) >= 4, 150, procs), \
             graph.log_text()[-3000:]
         assert [(x.bridge_id, x.sequence) for x in got] == [("A", 1), ("B", 1), ("A", 2), ("B", 2)]
         assert macs == expected * 2

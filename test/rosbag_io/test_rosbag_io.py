@@ -26,19 +26,18 @@ from bridge_monitor.rosbag_io import (
     write_bag,
 )
 from bridge_monitor.rosbag_io import writer as w
-from bridge_monitor.simulation import simulate
 from bridge_monitor.simulation.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
-def sim():
-    sc = load_scenario("intact", overrides=[])
-    return sc, simulate(sc).pass_data
+def intact(sim):
+    """The intact scenario and its pass (from the session's cache)."""
+    return load_scenario("intact", overrides=[]), sim("intact").pass_data
 
 
 @pytest.fixture(scope="module")
-def bag(sim, tmp_path_factory):
-    sc, pd = sim
+def bag(intact, tmp_path_factory):
+    sc, pd = intact
     return write_bag(tmp_path_factory.mktemp("b") / "intact", sc, [pd])
 
 
@@ -46,8 +45,8 @@ def _sha(p):
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def test_bag_layout_metadata_and_qos(bag, sim):
-    sc, pd = sim
+def test_bag_layout_metadata_and_qos(bag, intact):
+    sc, pd = intact
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["custom_data"][w.KEY_SCENARIO] == sc.to_yaml()
@@ -62,8 +61,8 @@ def test_bag_layout_metadata_and_qos(bag, sim):
         assert r.storage.storages[0].chunks[0].compression == "zstd"
 
 
-def test_messages_are_the_sensor_stream_in_order(bag, sim):
-    _, pd = sim
+def test_messages_are_the_sensor_stream_in_order(bag, intact):
+    _, pd = intact
     expected = list(m.sensor_stream(pd))
     got = list(open_bag(bag).messages())
     assert len(got) == len(expected)
@@ -73,8 +72,8 @@ def test_messages_are_the_sensor_stream_in_order(bag, sim):
     assert [(x[0], x[1]) for x in b.messages()] == [(e[0], e[1]) for e in expected]
 
 
-def test_deterministic_bytes(sim, tmp_path):
-    sc, pd = sim
+def test_deterministic_bytes(intact, tmp_path):
+    sc, pd = intact
     a = write_bag(tmp_path / "a" / "bag", sc, [pd])
     b = write_bag(tmp_path / "b" / "bag", sc, [pd])
     assert _sha(a / "bag.mcap") == _sha(b / "bag.mcap")
@@ -83,8 +82,8 @@ def test_deterministic_bytes(sim, tmp_path):
         write_bag(a, sc, [pd])
 
 
-def test_offline_passes_equal_direct(bag, sim):
-    _, pd = sim
+def test_offline_passes_equal_direct(bag, intact):
+    _, pd = intact
     passes = read_passes(bag, vehicle_count=4)
     assert len(passes) == 1
     got = estimate(passes[0], EstimatorConfig(), None).to_dict()["mac"]
@@ -93,8 +92,8 @@ def test_offline_passes_equal_direct(bag, sim):
 
 
 @pytest.mark.slow
-def test_two_passes_are_shifted_and_both_read(sim, tmp_path):
-    sc, pd = sim
+def test_two_passes_are_shifted_and_both_read(intact, tmp_path):
+    sc, pd = intact
     bag = write_bag(tmp_path / "two", sc, [pd, pd])
     starts = [int(x) for x in open_bag(bag).custom[w.KEY_PASS_STARTS].split(",")]
     assert starts[1] > starts[0]
@@ -104,8 +103,8 @@ def test_two_passes_are_shifted_and_both_read(sim, tmp_path):
     assert macs[0] == pytest.approx(macs[1], abs=1e-9)
 
 
-def test_sqlite3_bags_are_read(sim, tmp_path):
-    sc, pd = sim
+def test_sqlite3_bags_are_read(intact, tmp_path):
+    sc, pd = intact
     bag = write_bag(tmp_path / "sq", sc, [pd], storage="sqlite3")
     assert (bag / "sq.db3").is_file()
     assert len(read_passes(bag)) == 1

@@ -1,17 +1,14 @@
 """`bridge-monitor simulate` and `modes` end to end, including `--out` bags."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-
-CLI = [sys.executable, "-m", "bridge_monitor.cli"]
+from support.cli import run_cli_process
 
 
 def run(*args, check=True):
-    proc = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120)
+    proc = run_cli_process(*args, timeout=120)
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc

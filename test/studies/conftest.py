@@ -2,21 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 from pathlib import Path
 
 import pytest
-
-from bridge_monitor.cli import main
-
-
-def run_cli(*argv: str) -> tuple[int, str, str]:
-    """Run ``bridge-monitor ARGV`` in this process; return (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
+from support.cli import run_cli
 
 
 @pytest.fixture(scope="session")

@@ -15,3 +15,11 @@ def write(doc: Path, begin: str, end: str, block: str) -> None:
     """Put ``block`` (markers included) in place of the section, or append it when the doc has none."""
     text, old = doc.read_text(), documented(doc, begin, end)
     doc.write_text(text.replace(old, block) if old else text.rstrip("\n") + "\n\n" + block + "\n")
+
+
+def main(argv: list[str], doc: Path, begin: str, end: str, block: str, plain: str) -> None:
+    """A generator script: ``--write`` puts ``block`` into the doc; without it, ``plain`` is printed."""
+    if "--write" in argv:
+        write(doc, begin, end, block)
+    else:
+        print(plain)

@@ -104,7 +104,4 @@ def documented() -> str:
 
 
 if __name__ == "__main__":
-    if "--write" in sys.argv:
-        generated.write(DOC, BEGIN, END, block())
-    else:
-        print(tree())
+    generated.main(sys.argv, DOC, BEGIN, END, block(), tree())

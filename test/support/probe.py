@@ -24,12 +24,13 @@ import time
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosutil import Probe  # this file's folder is on sys.path when run as a script
 from std_srvs.srv import Trigger
 
 
 def main() -> int:
-    rclpy.init()
-    node = rclpy.create_node("probe")
+    probe = Probe("probe", own_context=False, executor_type=EventsExecutor)  # keeps up with > 10k msg/s (raw)
+    node, executor = probe.node, probe.executor
     stats: dict[str, list] = {}
     values: dict[str, float] = {}
     lock = threading.Lock()
@@ -63,8 +64,6 @@ def main() -> int:
                 depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
             )
         node.create_subscription(cls, topic, make_cb(topic, stamped), qos, raw=True)
-    executor = EventsExecutor()  # keeps up with > 10k msg/s (raw); spin_once loop below
-    executor.add_node(node)
     commands: list[str] = []
 
     def read_stdin():
@@ -96,8 +95,7 @@ def main() -> int:
             next_print = now + 0.1
             with lock:
                 print(json.dumps({"topics": stats, "values": values, "wall": now}), flush=True)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    probe.close()
     return 0
 
 

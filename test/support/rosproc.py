@@ -1,4 +1,4 @@
-"""Helpers for the bag node tests: node subprocesses and the probe process (real DDS, localhost)."""
+"""Node processes for the live tests (one way to start them), and the raw-subscriber probe process (real DDS)."""
 
 from __future__ import annotations
 
@@ -11,29 +11,31 @@ import threading
 import time
 from pathlib import Path
 
+from bridge_monitor.ros import demo
+
 PY = sys.executable
 PROBE = Path(__file__).with_name("probe.py")
 
 
-def ros_args(**params) -> list[str]:
-    out = ["--ros-args"]
-    for k, v in params.items():
-        if isinstance(v, bool):
-            v = "true" if v else "false"
-        elif isinstance(v, float):
-            v = repr(v)
-        out += ["-p", f"{k}:={v}"]
-    return out
+def start(cmd: list[str], log: Path | None = None, **kw) -> subprocess.Popen:
+    """Start a node (any process) in its own process group: output into ``log`` (stderr with it) or to pipes (text).
+
+    The one way the tests start a node: ``start(demo.node_command(exe, params, namespace), log)``; it
+    inherits this session's ROS domain and discovery range.
+    """
+    if log is None:
+        kw = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True} | kw
+    return demo.start(cmd, log, start_new_session=True, **kw)
 
 
-def start_node(module: str, **params) -> subprocess.Popen:
-    """``python -m bridge_monitor.ros.<module> --ros-args -p k:=v ...`` in its own process group."""
-    cmd = [PY, "-m", f"bridge_monitor.ros.{module}", *ros_args(**params)]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+def start_node(exe: str, /, log: Path | None = None, **params) -> subprocess.Popen:
+    """:func:`start` of node ``exe`` (a key of ``demo.MODULES``) with parameters ``params`` (``-p k:=v``)."""
+    return start(demo.node_command(exe, params), log)
 
 
-def run_node(module: str, timeout: float = 60.0, **params) -> subprocess.CompletedProcess:
-    p = start_node(module, **params)
+def run_node(exe: str, /, timeout: float = 60.0, **params) -> subprocess.CompletedProcess:
+    """Run node ``exe`` to its end; its exit code and output."""
+    p = start_node(exe, **params)
     try:
         out, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:

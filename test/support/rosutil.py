@@ -1,4 +1,4 @@
-"""Helpers for the hardening ROS tests: a probe node in its own rclpy context, spinning, parameter calls."""
+"""The one probe node of the live tests: an rclpy node that spins until a condition, calls services, sets parameters."""
 
 from __future__ import annotations
 
@@ -9,17 +9,27 @@ from rclpy.parameter import Parameter
 
 
 class Probe:
-    """An rclpy node in a private context with a single-threaded executor."""
+    """The test probe: an rclpy node with its single-threaded executor, spinning until a condition holds.
 
-    def __init__(self, name: str = "hardening_probe"):
+    ``own_context`` (the default) gives it a context of its own; ``own_context=False`` initialises rclpy's
+    default context (the live tests' session probe, test/ros/conftest.py). Node methods are reached on the
+    probe itself (``probe.create_subscription(...)``); ``executor`` is the executor that spins it.
+    """
+
+    def __init__(self, name: str = "probe", own_context: bool = True, executor_type=None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        self.ctx = rclpy.context.Context()
+        self.ctx = rclpy.context.Context() if own_context else rclpy.get_default_context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node(name, context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor = (executor_type or SingleThreadedExecutor)(context=self.ctx)
         self.executor.add_node(self.node)
+
+    def __getattr__(self, name: str):
+        if name == "node":  # not yet set (during __init__): no recursion
+            raise AttributeError(name)
+        return getattr(self.node, name)
 
     def close(self) -> None:
         import rclpy

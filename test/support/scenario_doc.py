@@ -49,7 +49,4 @@ def documented() -> str:
 
 
 if __name__ == "__main__":
-    if "--write" in sys.argv:
-        generated.write(DOC, BEGIN, END, block())
-    else:
-        print(table())
+    generated.main(sys.argv, DOC, BEGIN, END, block(), table())
