@@ -23,10 +23,12 @@ from pathlib import Path
 DURATIONS = Path(__file__).resolve().parents[1] / "durations.json"
 #: What a test not in the file is taken to take (s): most tests take less.
 UNKNOWN_S = 0.3
-#: A module is run whole on one worker when its tests' set-up (its module fixtures) is at least this share of its
-#: total time and the module takes at most MODULE_GROUP_MAX_S: then a second worker would only repeat the set-up.
-SETUP_SHARE = 0.5
-MODULE_GROUP_MAX_S = 240.0
+#: A module is run whole on one worker when its tests' set-up (its module fixtures) takes at least SETUP_MIN_S and
+#: this share of its total time: a second worker would repeat the set-up, and the suite keeps both workers busy,
+#: so a repeated set-up is time lost. (The longest such module, test/cli/test_van_workflow.py, is a small part of
+#: one worker's share; being long, it is handed out first.)
+SETUP_SHARE = 0.15
+SETUP_MIN_S = 5.0
 
 
 def load(path: Path = DURATIONS) -> dict[str, tuple[float, float]]:
@@ -50,8 +52,7 @@ def groups(durations: dict[str, tuple[float, float]]) -> dict[str, str]:
         m = module_of(nodeid)
         setup[m] = setup.get(m, 0.0) + s
         total[m] = total.get(m, 0.0) + t
-    return {m: f"module:{m}" for m in total if total[m] <= MODULE_GROUP_MAX_S and setup[m] >= SETUP_SHARE * total[m]
-            and setup[m] >= 5.0}
+    return {m: f"module:{m}" for m in total if setup[m] >= max(SETUP_SHARE * total[m], SETUP_MIN_S)}
 
 
 def order(nodeids: list[str], group_of: list[str | None], durations: dict[str, tuple[float, float]]) -> list[int]:
