@@ -37,8 +37,13 @@ class Estimates:
         return [v for at, v in self.items if at > t]
 
 
-# One of two fresh-clone CI runs lost pass 2 when the estimator was killed during it (a race between the kill,
-# the latched pass and the restart, not yet understood): rerun (pytest -ra lists it); a consistent failure fails.
+# One of two fresh-clone CI runs lost pass 2 when the estimator was killed during it: rerun (pytest -ra lists it);
+# a consistent failure fails. The likely cause is in the estimator, not the kill: the restarted estimator gets
+# the latched backlog (PASS is TRANSIENT_LOCAL, depth 10) as soon as the sync node matches it and publishes each
+# pass's `estimate` status on /diagnostics, which is VOLATILE (qos_table.DIAGNOSTICS); a status published before
+# the probe has matched the new publisher reaches nobody, and the 1 s report repeats only the last status. Under
+# load discovery is slower, so more of the backlog is lost. No topic carries every pass's outcome to a late
+# subscriber (RESULT is depth 1).
 @pytest.mark.flaky(reruns=2)
 @pytest.mark.parametrize("victim", ["estimator", "sync"])
 def test_killed_node_restarted_assesses_the_next_passes(probe, tmp_path, offline, victim):
