@@ -9,6 +9,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64, Float64MultiArray
 from support.poison import POISONED
+from support.rosproc import start
 from support.rosutil import Probe
 from support.synth import synthetic_pass
 
@@ -48,13 +49,13 @@ def test_poisoned_latched_pass_then_good_pass(probe, tmp_path):
     for name in ISSUE_CRASHES:
         pub.publish(POISONED[name])  # latched: delivered to every estimator that starts later
     logs = []
-    for start in (1, 2):  # the second start is the restart that used to die again
-        logs.append(tmp_path / f"estimator_{start}.log")
+    for run in (1, 2):  # the second start is the restart that used to die again
+        logs.append(tmp_path / f"estimator_{run}.log")
         proc = start(demo.node_command("estimator", namespace=NS), logs[-1])
         try:
             refused.clear()
             assert probe.spin_until(lambda: len(refused) >= len(ISSUE_CRASHES), 60, [proc]), logs[-1].read_text()
-            if start == 1:
+            if run == 1:
                 pub.publish(pm.to_cdr(good))
             n = len(macs)
             assert probe.spin_until(lambda n=n: len(macs) > n, 60, [proc]), logs[-1].read_text()
