@@ -9,7 +9,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from support.spin import spin_until
+from support.rosproc import start
 
 from bridge_monitor.ros import demo
 from bridge_monitor.ros.diagnostics import values_of
@@ -37,27 +37,32 @@ class Estimates:
         return [v for at, v in self.items if at > t]
 
 
-# One of two fresh-clone CI runs lost pass 2 when the estimator was killed during it (a race between the kill,
-# the latched pass and the restart, not yet understood): rerun (pytest -ra lists it); a consistent failure fails.
+# One of two fresh-clone CI runs lost pass 2 when the estimator was killed during it: rerun (pytest -ra lists it);
+# a consistent failure fails. The likely cause is in the estimator, not the kill: the restarted estimator gets
+# the latched backlog (PASS is TRANSIENT_LOCAL, depth 10) as soon as the sync node matches it and publishes each
+# pass's `estimate` status on /diagnostics, which is VOLATILE (qos_table.DIAGNOSTICS); a status published before
+# the probe has matched the new publisher reaches nobody, and the 1 s report repeats only the last status. Under
+# load discovery is slower, so more of the backlog is lost. No topic carries every pass's outcome to a late
+# subscriber (RESULT is depth 1).
 @pytest.mark.flaky(reruns=2)
 @pytest.mark.parametrize("victim", ["estimator", "sync"])
 def test_killed_node_restarted_assesses_the_next_passes(probe, tmp_path, offline, victim):
     est = Estimates(probe)
-    procs = {n: demo.start(demo.node_command(n), tmp_path / f"{n}.log") for n in ("sync", "estimator")}
+    procs = {n: start(demo.node_command(n), tmp_path / f"{n}.log") for n in ("sync", "estimator")}
     params = {"scenario": "intact", "passes": PASSES, "rate_factor": 2.0, "pause_between_passes": 0.0,
               "min_subscribers": 1}  # fmt: skip
-    procs["simulator"] = demo.start(demo.node_command("simulator", params), tmp_path / "simulator.log")
+    procs["simulator"] = start(demo.node_command("simulator", params), tmp_path / "simulator.log")
     want = offline("intact")[1].mac_mean
     try:
-        assert spin_until(probe, lambda: est.items, 90, list(procs.values())), "no first estimate"
-        spin_until(probe, lambda: False, 1.2)  # into the second pass
+        assert probe.spin_until(lambda: est.items, 90, list(procs.values())), "no first estimate"
+        probe.spin_until(lambda: False, 1.2)  # into the second pass
         procs[victim].send_signal(signal.SIGKILL)
         assert procs[victim].wait(10) == -signal.SIGKILL
         restarted = time.monotonic()
-        procs[victim] = demo.start(demo.node_command(victim), tmp_path / f"{victim}_2.log")
+        procs[victim] = start(demo.node_command(victim), tmp_path / f"{victim}_2.log")
         done = lambda: procs["simulator"].poll() is not None and len(est.after(restarted)) >= 2  # noqa: E731
-        assert spin_until(probe, done, 120), est.items
-        spin_until(probe, lambda: False, 3.0)  # the last pass
+        assert probe.spin_until(done, 120), est.items
+        probe.spin_until(lambda: False, 3.0)  # the last pass
     finally:
         codes = demo.stop(list(procs.values()))
     later = est.after(restarted)
