@@ -5,7 +5,9 @@ or ``bridge_monitor.sync.route_passes.RouteAssembler`` (``route``: one pass per 
 configured by one ``sync.config.AssemblerConfig`` built from the parameters of the same names: raw
 (undeserialised) subscriptions decoded with ``bridge_monitor.msgs.sensors``, an EventsExecutor, the steady
 clock as the assembler's wall clock (a vehicle is silent after ``timeout`` of stream and wall time), a
-watchdog for a stream that stops, and /diagnostics (per-vehicle counters; an ERROR status naming the vehicle and the
+watchdog tick every 0.1 s that judges each vehicle's silence on the node's clock without waiting for a sample
+(steady time; with ``use_sim_time`` the ROS clock, so a paused replay times nothing out) and a stream that
+stops, and /diagnostics (per-vehicle counters; an ERROR status naming the vehicle and the
 fault for every dropped crossing).
 """
 
@@ -74,8 +76,9 @@ SPECS = [
     P.Spec(
         "timeout",
         1.0,
-        "a vehicle silent this long (stream and wall time) drops the pass [s]; the whole stream: max(5 s, this) "
-        "of wall time",
+        "a vehicle silent this long drops the pass [s]: in stream time (and wall time), and on the node's clock "
+        "while the others are heard (looked at every 0.1 s, no sample needed; with use_sim_time the ROS clock); "
+        "the whole stream: max(5 s, this) of wall time",
         0.001,
         3600.0,
     ),
@@ -130,6 +133,7 @@ SPECS = [
 WATCHDOG_PERIOD = 0.1  # s of wall time
 QOS_MATCH_PERIOD = 0.5  # s of wall time between looks at the sensor topics' publishers (qos:=auto)
 STREAM_TIMEOUT = 5.0  # s of wall time without any message before an open pass is dropped
+STALL_TICKS = 5  # watchdog ticks late at once: this node stalled
 
 TOPICS = """  sub vehicle_<i>/imu (sensor_msgs/Imu), vehicle_<i>/laser (sensor_msgs/Range),
       vehicle_<i>/odom (nav_msgs/Odometry) for i = 1..vehicle_count (names: *_topic parameters)
@@ -156,6 +160,10 @@ class SyncNode(Node):
         self.last_outcome = None
         self.last_notice = None
         self.qos_problem: dict[int, str] = {}  # vehicle -> the last incompatible-QoS report
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.silent: dict[int, int] = {}  # vehicle -> silence [ns] on the node's clock, beyond timeout
+        self.tick_steady = time.monotonic_ns()
+        self.tick_clock: int | None = None
         self.subs = [
             MatchedSubscription(self, typ, v[f"{k}_topic"].format(i=i), self._cb(i, k), v["qos"], v["queue_depth"],
                                 on_incompatible=self._qos_report(i))
@@ -250,8 +258,31 @@ class SyncNode(Node):
             vals["reason"] = o.reason
         return vals
 
+    def _clock_ns(self) -> int | None:
+        """The node's clock for silence [ns]: steady time, or with use_sim_time the ROS clock (/clock; None
+        before the first /clock message)."""
+        if not self.sim_time:
+            return time.monotonic_ns()
+        now = self.get_clock().now().nanoseconds
+        return now if now > 0 else None
+
     def _watchdog(self) -> None:
-        # Counted in ticks with no message in between, so that a process stall (ticks and a
+        steady = time.monotonic_ns()
+        if steady - self.tick_steady > STALL_TICKS * WATCHDOG_PERIOD * 1e9:
+            self.asm.restart_silence()  # this node stalled: what it did not see is no vehicle's silence
+        self.tick_steady = steady
+        now = self._clock_ns()
+        if now is None or now == self.tick_clock:
+            return  # the sim clock stands still (a paused replay): no time passes for silence or the stream
+        self.tick_clock = now
+        silent = dict(self.asm.tick(now))
+        if silent.keys() != self.silent.keys():
+            self.silent = silent
+            self._report()  # a vehicle fell silent or spoke again: said at once, not at the next period
+        self.silent = silent
+        if self.asm.outcomes:
+            self._emit(self.asm.pop_outcomes())
+        # The stream: counted in ticks with no message in between, so that a process stall (ticks and a
         # backlog of messages queued together) does not look like a stopped stream.
         if self.rx_count != self.rx_at_tick or not self.asm.pass_open:
             self.rx_at_tick = self.rx_count
@@ -272,6 +303,11 @@ class SyncNode(Node):
             if i in self.qos_problem:  # a publisher this node receives nothing from
                 level, msg = ERROR, self.qos_problem[i]
                 vals = {**vals, "qos": self.qos_problem[i]}
+            elif i in self.silent:
+                quiet = self.silent[i] / 1e9
+                msg = f"silent: nothing received for {quiet:.1f} s (timeout {self.asm.config.timeout:g} s)"
+                level = ERROR
+                vals = {**vals, "silent_s": f"{quiet:.3f}"}
             statuses.append(self.diag.status(f"vehicle_{i}", level, msg, vals))
         o = self.last_outcome
         if o is None:

@@ -201,6 +201,18 @@ class Crossing:
                     self.fault(v, f"fell silent: the stream stopped after t={s(v.last_ns)} s")
                     return
 
+    def node_silent(self, silent: list[tuple[int, int]]) -> None:
+        """(vehicle, silence [ns]) of vehicles silent on the node's clock while others are heard
+        (``faults.NodeSilence``): the open pass is dropped for the first of them that has not finished it."""
+        if not self.is_open:
+            return
+        for i, quiet in silent:
+            v = self.vehicles[i - 1]
+            if v.done_seq != self.sequence:
+                self.fault(v, f"fell silent (no message for {quiet / _NS:.3f} s of the sync node's clock "
+                              f"while the others go on; its newest stamp t={s(v.last_ns)} s)")
+                return
+
     # --- internals ----------------------------------------------------------------------------
     def _crossing_of(self, v: Vehicle, t: int) -> int:
         """``v``'s crossing against the last pass opened: _OLDER (``v`` was in its window at ``t`` [ns], before

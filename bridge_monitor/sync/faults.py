@@ -5,7 +5,8 @@ Per channel (``Channel``): the stamp screen (a stamp more than ``stamp_jump`` fr
 samples per second of stream time), the order of stamps (duplicate, late: inside an earlier gap,
 backwards), NaN and infinite values and stamp gaps against the period learnt from the stream. Per
 vehicle (``PassFaults``): silence (no message for ``timeout`` of stream time, and of wall time with a wall
-clock) and why a vehicle has not finished a pass (missing, silent, or behind the convoy). Each check
+clock) and why a vehicle has not finished a pass (missing, silent, or behind the convoy); ``NodeSilence``: each
+vehicle's silence on the node's own clock, judged at the node's ticks without waiting for any message. Each check
 returns what it found (a counter name and a text); the assembler counts it and drops the pass in
 progress when the vehicle takes part in it.
 """
@@ -206,6 +207,47 @@ class WallClock:
             self._stalled += w - self._prev
         self._prev = w
         return w - self._stalled
+
+
+class NodeSilence:
+    """Each vehicle's silence on the node's clock [ns], judged at the node's ticks (no sample needed).
+
+    The node calls ``tick(now, counts)`` periodically with its clock reading and every vehicle's count of
+    messages received; a vehicle is heard at a tick when its count changed since the last one. Which clock is
+    the node's: its steady clock, or with ``use_sim_time`` its ROS clock (``/clock``), so that a paused replay
+    (the clock stands still) times nothing out and a replay at rate r is judged in replayed seconds. A clock
+    going back (a replayed bag looping) and a stall of the node (``restart``) start every silence again: time
+    the node did not see cannot be held against a vehicle.
+    """
+
+    def __init__(self, vehicle_count: int) -> None:
+        self.counts = [-1] * vehicle_count
+        self.heard: list[int | None] = [None] * vehicle_count  # reading of the tick it was last heard at
+        self.now: int | None = None
+
+    def restart(self) -> None:
+        """Forget when each vehicle was last heard (from the next tick on, silences count again from it)."""
+        self.heard = [None] * len(self.heard)
+
+    def tick(self, now: int, counts: list[int]) -> list[int]:
+        """Silence of each vehicle at ``now`` [ns]: clock time since the tick it was last heard at (0 when
+        heard since the last tick). ``counts``: messages received per vehicle, shape (vehicle_count,)."""
+        if self.now is not None and now < self.now:
+            self.restart()
+        self.now = now
+        out = []
+        for i, n in enumerate(counts):
+            h = self.heard[i]
+            if n != self.counts[i] or h is None:
+                self.counts[i], self.heard[i] = n, h = n, now
+            out.append(now - h)
+        return out
+
+    def stream_alive(self, timeout_ns: int) -> bool:
+        """Some vehicle was heard within ``timeout_ns`` of the last tick (else the whole stream stopped, which
+        is no single vehicle's fault: the stream rule judges it)."""
+        now = self.now
+        return now is not None and any(h is not None and now - h <= timeout_ns for h in self.heard)
 
 
 class FaultLimits(Protocol):

@@ -74,7 +74,7 @@ from bridge_monitor.msgs import sensors as messages
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from bridge_monitor.sync.config import FRAMES, AssemblerConfig, ConfigCell
 from bridge_monitor.sync.crossing import Crossing, PassOutcome
-from bridge_monitor.sync.faults import PassFaults, VehicleStats, WallClock
+from bridge_monitor.sync.faults import NodeSilence, PassFaults, VehicleStats, WallClock
 from bridge_monitor.sync.vehicle import State, Vehicle
 
 __all__ = ["FRAMES", "AssemblerConfig", "PassAssembler", "PassOutcome", "State", "VehicleStats",
@@ -135,6 +135,7 @@ class PassAssembler:
         self.crossing = Crossing(self.cell, None if wall_clock is None else WallClock(wall_clock), self.outcomes,
                                  self.notices)
         self._add = self.crossing.channels.add
+        self.silence = NodeSilence(config.vehicle_count)  # judged at the node's ticks (``tick``)
 
     # --- configuration ----------------------------------------------------------------------
     @property
@@ -202,6 +203,25 @@ class PassAssembler:
         """The stream stopped (no message for ``timeout`` s of wall time): drop an open pass,
         naming the first vehicle that has not finished."""
         self.crossing.expire()
+
+    def tick(self, now_ns: int) -> list[tuple[int, int]]:
+        """The node's periodic look at its clock, ``now_ns`` [ns] (``faults.NodeSilence`` says which clock):
+        (vehicle, silence [ns]) of every vehicle that sent nothing for more than ``timeout`` of it while another
+        vehicle was heard, without waiting for a sample; the open pass such a vehicle has not finished is
+        dropped naming it (an outcome). When no vehicle was heard within ``timeout``, the stream stopped (a
+        paused replay, a convoy parked): no vehicle is named (``expire``, the node's watchdog, ends the pass)."""
+        silences = self.silence.tick(now_ns, [v.stats.received for v in self.crossing.vehicles])
+        timeout = self.cell.config.timeout_ns
+        if not self.silence.stream_alive(timeout):
+            return []
+        silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout]
+        if silent:
+            self.crossing.node_silent(silent)
+        return silent
+
+    def restart_silence(self) -> None:
+        """The node stalled: silences on its clock count again from its next tick."""
+        self.silence.restart()
 
     # --- state --------------------------------------------------------------------------------
     @property

@@ -8,7 +8,7 @@ pass of A, then one of B, each carrying its ``bridge_id`` and its own sequence n
 of that bridge so far). Cost: every sample is screened and resampled once per bridge.
 
 It has the interface of ``PassAssembler`` the sync node and the bag reader use: ``add_*``,
-``add_message``, ``feed``, ``pop_outcomes``, ``pop_notices``, ``expire``, ``pass_open``,
+``add_message``, ``feed``, ``pop_outcomes``, ``pop_notices``, ``expire``, ``tick``, ``pass_open``,
 ``stats``, ``config`` and ``reconfigure`` (every part). Outcomes come in the order the crossings
 end. Stream notices (restarts) are the same in every part and are reported once; each statistics
 counter is the largest of the parts' (some counters, such as lost samples between crossings, depend
@@ -118,6 +118,16 @@ class RouteAssembler:
         for p in self.parts:
             p.expire()
         self._collect()
+
+    def tick(self, now_ns: int) -> list[tuple[int, int]]:
+        """As ``PassAssembler.tick``, for every bridge's part (they receive the same messages)."""
+        silent = [p.tick(now_ns) for p in self.parts]  # every part drops its own open pass
+        self._collect()
+        return silent[0]
+
+    def restart_silence(self) -> None:
+        for p in self.parts:
+            p.restart_silence()
 
     @property
     def pass_open(self) -> bool:

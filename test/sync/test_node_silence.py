@@ -1,0 +1,103 @@
+"""A vehicle's silence judged on the sync node's clock (``PassAssembler.tick``), with a fake clock: reported
+within ``timeout`` + one tick without waiting for its next sample or for the others' stamps; a stopped stream,
+a paused replay (the sim clock standing still), a clock going back and a stall of the node blame no vehicle."""
+
+import pytest
+from support.synth import synthetic_pass
+
+from bridge_monitor.msgs import sensors as m
+from bridge_monitor.sync.faults import NodeSilence
+from bridge_monitor.sync.passes import PassAssembler
+
+NS = 1_000_000_000
+TICK = NS // 10  # the sync node's watchdog period
+SILENT_AT = 3 * NS  # vehicle 2 sends nothing from here on (it is on the bridge: 20..50 m at 10 m/s)
+
+
+def _run(slow: float = 1.0, silent: int | None = 2, stop_all_at: int | None = None, timeout: float = 1.0):
+    """Feed the synthetic pass one message at a time, the node clock at ``slow`` x its stamps (slow > 1: the
+    others' stamps advance slower than the clock, as from a publisher that lags), ticking every 0.1 s of
+    node clock. Returns (outcomes with the node clock when each came, silences seen at each tick)."""
+    stream = list(m.sensor_stream(synthetic_pass(seed=1), clock=False))
+    asm = PassAssembler(4, 20.0, 30.0, timeout=timeout)  # no wall clock: only stream time and the ticks
+    out, seen, next_tick = [], [], 0
+    for t, topic, typ, data in stream:
+        clock = int(t * slow)
+        if stop_all_at is not None and t >= stop_all_at:
+            break
+        while next_tick <= clock:
+            seen.append((next_tick, asm.tick(next_tick)))
+            out += [(next_tick, o) for o in asm.pop_outcomes()]
+            next_tick += TICK
+        if silent is not None and t >= SILENT_AT and topic.startswith(f"vehicle_{silent}/"):
+            continue
+        out += [(clock, o) for o in asm.feed([(t, topic, typ, data)])]
+    if stop_all_at is not None:  # nothing more arrives; the node's clock goes on for 10 s
+        for _ in range(100):
+            seen.append((next_tick, asm.tick(next_tick)))
+            out += [(next_tick, o) for o in asm.pop_outcomes()]
+            next_tick += TICK
+    return out, seen
+
+
+@pytest.mark.parametrize("slow", [2.0, 4.0])
+def test_a_silent_vehicle_drops_the_pass_within_timeout_plus_a_tick(slow):
+    out, seen = _run(slow=slow)
+    dropped = [(c, o) for c, o in out if not o.ok]
+    assert dropped, out
+    clock, o = dropped[0]
+    assert o.vehicle == 2 and "no message for" in o.reason and "of the sync node's clock" in o.reason, o.reason
+    # silent since its last message, just before SILENT_AT in stamps, SILENT_AT * slow on the clock
+    assert SILENT_AT * slow + NS - TICK < clock <= SILENT_AT * slow + NS + 2 * TICK, (clock, o.reason)
+    # the diagnostics' list names it from the same tick on, and names no other vehicle
+    first = next(c for c, silent in seen if silent)
+    assert first == clock and all({i for i, _ in silent} <= {2} for _, silent in seen)
+
+
+def test_slow_stamps_alone_do_not_report_in_time():
+    """Why the tick is needed: with the others' stamps at 1/4 of the clock, stream time reaches timeout 4 s
+    of clock time after the silence; the tick reports it within timeout + 0.1 s."""
+    asm = PassAssembler(4, 20.0, 30.0, timeout=1.0)
+    stream = [x for x in m.sensor_stream(synthetic_pass(seed=1), clock=False)
+              if not (x[0] >= SILENT_AT and x[1].startswith("vehicle_2/"))]
+    stamp_rule = [(t, o) for t, *rest in stream for o in asm.feed([(t, *rest)]) if not o.ok]
+    assert stamp_rule and 4 * (stamp_rule[0][0] - SILENT_AT) >= 4 * NS  # 4 s of clock, not 1.1 s
+    assert "no message for" in stamp_rule[0][1].reason
+
+
+def test_a_stopped_stream_blames_no_vehicle():
+    """Every vehicle silent at once (a paused replay without use_sim_time, a publisher gone, a parked convoy):
+    no vehicle is named and no pass is dropped by the ticks (the node's stream rule says the stream stopped)."""
+    out, seen = _run(silent=None, stop_all_at=SILENT_AT)
+    assert not out and len(seen) > 100 and not any(silent for _, silent in seen)
+
+
+def test_a_clock_standing_still_times_nothing_out():
+    """With use_sim_time a paused replay stops /clock: however often the node looks, no silence grows."""
+    ns = NodeSilence(2)
+    ns.tick(5 * NS, [10, 10])
+    assert all(ns.tick(5 * NS, [10, 10]) == [0, 0] for _ in range(1000))
+    assert ns.tick(5 * NS + TICK, [11, 10]) == [0, TICK]
+
+
+def test_a_clock_going_back_or_a_stall_restarts_every_silence():
+    ns = NodeSilence(2)
+    ns.tick(10 * NS, [1, 1])
+    assert ns.tick(12 * NS, [2, 1]) == [0, 2 * NS]
+    assert ns.tick(3 * NS, [2, 1]) == [0, 0]  # a replayed bag looped: its /clock went back
+    assert ns.tick(3 * NS + TICK, [2, 1]) == [TICK, TICK]
+    ns.restart()  # the node stalled
+    assert ns.tick(9 * NS, [2, 1]) == [0, 0]
+    assert ns.stream_alive(NS) and not NodeSilence(1).stream_alive(NS)
+
+
+def test_a_runtime_timeout_change_reaches_the_ticks():
+    asm = PassAssembler(4, 20.0, 30.0, timeout=1.0)
+    asm.tick(0)
+    asm.add_imu(1, 0, "imu_link", 9.8)  # vehicle 1 heard, the others not
+    assert [i for i, _ in asm.tick(NS // 2)] == []
+    assert [i for i, _ in asm.tick(2 * NS)] == []  # nobody heard within timeout: the stream stopped
+    asm.add_imu(1, 1000, "imu_link", 9.8)
+    assert [i for i, _ in asm.tick(2 * NS + TICK)] == [2, 3, 4]
+    asm.reconfigure(timeout=5.0)
+    assert asm.tick(2 * NS + 2 * TICK) == []
