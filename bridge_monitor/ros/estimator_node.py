@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections import deque
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -31,6 +32,7 @@ from bridge_monitor.estimation import EstimatorConfig, clocks
 from bridge_monitor.estimation.conditions import Conditions
 from bridge_monitor.history.alarm import ALARM_WINDOW
 from bridge_monitor.msgs import alarm_message, pass_message, record_message
+from bridge_monitor.msgs.qos_table import PASS
 from bridge_monitor.records import signing
 from bridge_monitor.records.record import DEFAULT_BRIDGE_ID
 from bridge_monitor.ros import estimation_params as EP
@@ -160,6 +162,7 @@ class EstimatorNode(Node):
         self.passes = 0
         self.invalid = 0
         self.last_status = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
+        self.recent: deque = deque(maxlen=PASS.depth)  # the last passes' statuses, as many as the topic latches
         self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
         route = self.judges.route
         against = (f"baseline {self.values['baseline']!r}" if route is None else f"route {route.name!r}: " + ", ".join(
@@ -229,10 +232,15 @@ class EstimatorNode(Node):
             self.get_logger().info(text)
 
     def _report(self) -> None:
-        self.diag.publish([self.last_status])  # repeated: late subscribers see the last pass too
+        # Repeated, oldest first: a subscriber that matched late sees the last passes too. /diagnostics is
+        # VOLATILE, and a restarted estimator assesses the latched passes as soon as the sync node's publisher
+        # matches, which can be before a listener in another process has matched its own publisher: their
+        # statuses were lost (the restarted-estimator test once lost pass 2's).
+        self.diag.publish(list(self.recent) or [self.last_status])
 
     def _publish_status(self, st) -> None:
         self.last_status = st
+        self.recent.append(st)
         self.diag.publish([st])
 
     def _refuse_message(self, why: str) -> None:

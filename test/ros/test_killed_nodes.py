@@ -37,9 +37,9 @@ class Estimates:
         return [v for at, v in self.items if at > t]
 
 
-# One of two fresh-clone CI runs lost pass 2 when the estimator was killed during it (a race between the kill,
-# the latched pass and the restart, not yet understood): rerun (pytest -ra lists it); a consistent failure fails.
-@pytest.mark.flaky(reruns=2)
+# One fresh-clone CI run lost pass 2 here: the restarted estimator assessed the latched passes 1 and 2 before this
+# probe's /diagnostics subscription had matched it, and repeated only its last status (fixed: it repeats the last
+# passes' statuses; test_estimator_late_listener.py reproduces the race deterministically).
 @pytest.mark.parametrize("victim", ["estimator", "sync"])
 def test_killed_node_restarted_assesses_the_next_passes(probe, tmp_path, offline, victim):
     est = Estimates(probe)
