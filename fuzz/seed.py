@@ -114,6 +114,32 @@ def _bag_seeds() -> None:
     _put("bag_metadata", "seed-bag-minimal", small)
 
 
+def _later_target_seeds() -> None:
+    """robust: the decimated pass; sqlite_bag: the .db3 of ``targets.sqlite_bag_dir()`` (vacuumed); history: a
+    database holding the two seed records; dashboard: the seed records."""
+    import sqlite3
+
+    from bridge_monitor.history import HistoryWriter
+    from fuzz.targets import sqlite_bag_dir
+
+    _put("robust", "intact-every25", (CORPUS / "pass" / "seed-intact-every25").read_bytes())
+    records = sorted((CORPUS / "record").glob("seed-*"))
+    for f in records:
+        _put("dashboard", f.name[len("seed-"):], f.read_bytes())
+    with tempfile.TemporaryDirectory() as tmp:
+        db = Path(tmp) / "sq.db3"
+        shutil.copy(next(sqlite_bag_dir().glob("*.db3")), db)
+        conn = sqlite3.connect(db)
+        conn.execute("VACUUM")
+        conn.close()
+        _put("sqlite_bag", "bag", db.read_bytes())
+        path = Path(tmp) / "history.sqlite"
+        with HistoryWriter(path) as h:
+            for f in records:
+                h.append(record_message.from_cdr(f.read_bytes()))
+        _put("history", "two-records", path.read_bytes())
+
+
 def _yaml_seeds() -> None:
     for f in sorted((ROOT / "bridge_monitor" / "scenarios").glob("*.yaml")):
         _put("scenario", f.stem, f.read_bytes())
@@ -130,6 +156,7 @@ def main() -> None:
     _record_and_baseline_seeds(full, small, noisy)
     _bag_seeds()
     _yaml_seeds()
+    _later_target_seeds()
     total = sum(f.stat().st_size for f in CORPUS.rglob("*") if f.is_file())
     print(f"corpus: {sum(1 for f in CORPUS.rglob('*') if f.is_file())} files, {total} bytes")
 

@@ -12,6 +12,8 @@ path is exercised: the size and type checks, the UTF-8 decoding, the parser, the
 from __future__ import annotations
 
 import atexit
+import dataclasses
+import json
 import shutil
 import tempfile
 from pathlib import Path
@@ -25,6 +27,9 @@ from bridge_monitor.rosbag_io import read_bag_passes
 from bridge_monitor.rosbag_io.reader import McapScan
 from bridge_monitor.route import load_route
 from bridge_monitor.simulation.scenario import load_scenario
+
+#: Samples per vehicle, and vehicles, of the sqlite3 seed bag (the seed bag's first ones; the bag stays small).
+SQLITE_SAMPLES, SQLITE_VEHICLES = 15, 2
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "corpus"
@@ -125,6 +130,68 @@ def baseline(data: bytes):
     return load_baseline(_as_file(data, "baseline.json"))
 
 
+def robust(data: bytes):
+    """bridge_monitor/pass CDR -> validated PassData -> the ``robust`` method's stages (alignment, band-pass,
+    smooth Step 3, sweep fit), as an estimator with ``method:=robust`` runs them."""
+    from bridge_monitor.estimation import EstimatorConfig, methods
+
+    return methods.create(EstimatorConfig(method="robust")).run(pass_message.from_cdr(data))
+
+
+def sqlite_bag_dir() -> Path:
+    """A sqlite3 bag of the seed bag's first samples (``write_bag(storage="sqlite3")``), in the scratch directory;
+    fuzz/seed.py puts its .db3 into the corpus."""
+    from bridge_monitor.pass_data import VehicleRecord
+    from bridge_monitor.rosbag_io import read_passes, write_bag
+
+    d = _scratch() / "sqlite_seed"
+    if not (d / "metadata.yaml").is_file():
+        p = read_passes(SEED_BAG)[0]
+        recs = tuple(VehicleRecord(*(getattr(v, f)[:SQLITE_SAMPLES] for f in
+                                     ("stamps", "specific_force", "laser_range", "distance", "speed")))
+                     for v in p.vehicles[:SQLITE_VEHICLES])
+        shutil.rmtree(d, ignore_errors=True)
+        write_bag(d, None, [dataclasses.replace(p, vehicles=recs)], storage="sqlite3")
+    return d
+
+
+def sqlite_bag(data: bytes):
+    """The bytes as the .db3 storage file of a sqlite3 bag: rosbags' sqlite3 reader, then pass assembly."""
+    seed = sqlite_bag_dir()
+    d = _scratch() / "sqlite_bag"
+    shutil.rmtree(d, ignore_errors=True)
+    d.mkdir()
+    shutil.copy(seed / "metadata.yaml", d / "metadata.yaml")
+    (d / next(seed.glob("*.db3")).name).write_bytes(data)
+    res = read_bag_passes(d)
+    return len(res.passes), len(res.refused), res.stopped
+
+
+def history(data: bytes):
+    """The bytes as a history database file: opened read-only as ``bridge-monitor history`` does, every
+    record and alarm read, the integrity check and the healthy MACs."""
+    from bridge_monitor.history import HistoryReader
+
+    with HistoryReader(_as_file(data, "history.sqlite")) as h:
+        return len(h.records()), len(h.alarms()), h.integrity(), len(h.healthy_macs())
+
+
+def dashboard(data: bytes):
+    """The bytes as a ``bridge_monitor/assessment`` message and as a dropped pass's reason, through the
+    dashboard's state into the events it sends on its WebSocket (``json.dumps(allow_nan=False)``, as
+    ``web.Server.push`` does: a NaN or an object that is not JSON would end the push), and its snapshot."""
+    from bridge_monitor.dashboard.state import DashboardState
+
+    state = DashboardState()
+    events = [state.add_drop("b", "sync", "1", data.decode("utf-8", "replace"))]
+    try:
+        events.append(state.add_record(record_message.from_cdr(data)))
+    finally:
+        texts = [json.dumps(e, allow_nan=False) for e in events if e is not None]
+        texts.append(json.dumps(state.snapshot(0.0), allow_nan=False))
+    return sum(map(len, texts))
+
+
 TARGETS = {
     "pass": pass_msg,
     "imu": imu,
@@ -137,6 +204,10 @@ TARGETS = {
     "scenario": scenario,
     "route": route,
     "baseline": baseline,
+    "robust": robust,
+    "sqlite_bag": sqlite_bag,
+    "history": history,
+    "dashboard": dashboard,
 }
 
 

@@ -95,9 +95,33 @@ class Baselines:
         return None if b is None or b.mismatch(pos, len(r.mac)) else b.shapes
 
 
+def _finite(x) -> bool:
+    """Every number in a view (nested dicts and lists) finite: what ``json.dumps(allow_nan=False)`` takes."""
+    if isinstance(x, dict):
+        return all(_finite(v) for v in x.values())
+    if isinstance(x, (list, tuple)):
+        return all(_finite(v) for v in x)
+    return not isinstance(x, float) or math.isfinite(x)
+
+
 def shapes_view(r: AssessmentRecord, base: np.ndarray | None) -> dict:
     """The latest shapes for drawing: per mode the estimate at the supports (known zeros) and the fixed
-    points, its sign and scale aligned to the baseline, and the baseline (a sine curve, or its points)."""
+    points, its sign and scale aligned to the baseline, and the baseline (a sine curve, or its points).
+
+    A record whose positions make a number of the view non-finite (e.g. fixed points near 1e308 m: the span
+    overflows) is drawn without the baseline, or without its shapes, never with a NaN that the WebSocket's
+    JSON cannot carry (found by the ``dashboard`` fuzz target)."""
+    with np.errstate(all="ignore"):
+        view = _shapes_view(r, base)
+        if not _finite(view) and base is not None:
+            view = _shapes_view(r, None)
+    if _finite(view):
+        return view
+    return {"positions_m": [], "span_m": 0.0, "supports_m": [], "modes": [],
+            "unshown": "the record's positions or shapes give non-finite values"}
+
+
+def _shapes_view(r: AssessmentRecord, base: np.ndarray | None) -> dict:
     pos = [float(x) for x in r.positions_m]
     span = _span(pos)
     ends = [0.0, *pos, span]

@@ -111,7 +111,12 @@ def error(path, what: str) -> InputError:
     return InputError(f"history {path}: {what}")
 
 
-def _db_error(path, exc: sqlite3.Error) -> InputError:
+#: What reading a damaged database file raises: sqlite's errors, and text that is not UTF-8 (a damaged table name
+#: or column; sqlite3 decodes TEXT values when it fetches them). Found by the ``history`` fuzz target.
+DB_ERRORS = (sqlite3.Error, UnicodeDecodeError)
+
+
+def _db_error(path, exc: Exception) -> InputError:
     return error(path, f"not a readable history database ({' '.join(str(exc).split())})")
 
 
@@ -162,13 +167,17 @@ def from_row(row, path) -> AssessmentRecord:
     a field is malformed."""
     # a version-1 database has no key_id, signature or run_id (the record's defaults apply)
     d: dict[str, Any] = {k: row[k] for k in FIELDS if k in row.keys()}
+    missing = [k for k in (*JSON_FIELDS, "valid") if k not in d]
+    if missing:  # a damaged schema (found by the history fuzz target: a KeyError before)
+        raise error(path, f"records table has no column {missing[0]!r}: not a readable history database")
     try:
         for k in JSON_FIELDS:
             d[k] = json.loads(d[k])
     except (TypeError, ValueError):
-        raise error(path, f"record {row['id']}: a list field is not JSON") from None
+        raise error(path, f"record {row['id'] if 'id' in row.keys() else '?'}: a list field is not JSON") from None
     d["valid"] = bool(d["valid"]) if d["valid"] in (0, 1) else d["valid"]
-    return AssessmentRecord.from_dict(d | {"format": FORMAT}, f"history {path}: record {row['id']}")
+    rid = row["id"] if "id" in row.keys() else "?"
+    return AssessmentRecord.from_dict(d | {"format": FORMAT}, f"history {path}: record {rid}")
 
 
 _C = TypeVar("_C", bound="Closing")
@@ -198,7 +207,7 @@ class Queries:
         try:
             self._conn.row_factory = sqlite3.Row
             return self._conn.execute(sql, values).fetchall()
-        except sqlite3.Error as exc:
+        except DB_ERRORS as exc:
             raise _db_error(self.path, exc) from None
 
     def records(self, bridge: str | None = None, since_ns: int | None = None) -> list[AssessmentRecord]:
@@ -312,7 +321,7 @@ class HistoryWriter(Writing, Closing):
                 script = SCHEMA_SQL if version == 0 else UPGRADE_SQL
                 conn.executescript(f"BEGIN IMMEDIATE; {script} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
             conn.executescript(f"BEGIN IMMEDIATE; {BAGS_SQL} COMMIT;")
-        except sqlite3.Error as exc:
+        except DB_ERRORS as exc:
             raise _db_error(self.path, exc) from None
         return conn
 
@@ -322,7 +331,7 @@ class HistoryWriter(Writing, Closing):
             with self._conn:
                 self._conn.execute("BEGIN IMMEDIATE")
                 return self._conn.execute(sql, values).rowcount
-        except sqlite3.Error as exc:
+        except DB_ERRORS as exc:
             raise error(self.path, f"write failed ({' '.join(str(exc).split())})") from None
 
     def close(self) -> None:
@@ -353,7 +362,7 @@ class HistoryReader(Queries, Closing):
             self._conn = sqlite3.connect(f"file:{quote(os.path.abspath(self.path))}?mode=ro", uri=True)
             self._conn.row_factory = sqlite3.Row
             _check_schema(self._conn, path)
-        except sqlite3.Error as exc:
+        except DB_ERRORS as exc:
             raise _db_error(path, exc) from None
 
     def integrity(self) -> str:

@@ -74,7 +74,18 @@ FOUND_FILES = {
     "route/crash-fuzzer-date": "cannot parse YAML: month must be in 1..12",  # before: ValueError
     "baseline/crash-fuzzer-huge-integer": "mode_shapes must be one list",  # before: OverflowError
     "scenario/crash-fuzzer-empty-float-tag": "explicit tags (tag:yaml.org,2002:float) are not supported",  # IndexError
+    # the history seed with one byte of a stored text 0x80: sqlite3 raised UnicodeDecodeError out of HistoryReader
+    "history/crash-non-utf8-text": "not a readable history database ('utf-8' codec can't decode",
+    # the history seed with its column mode_shapes renamed mode_shapez (make fuzz: KeyError out of from_row)
+    "history/crash-renamed-column": "records table has no column 'mode_shapes'",
 }
+
+
+def test_a_record_with_absurd_positions_gives_dashboard_events_without_nan():
+    # found by make fuzz (dashboard): fixed points at 6e-310, 5e257 and 8e-315 m made the sine baseline's curve NaN,
+    # and json.dumps(allow_nan=False) in the WebSocket push raised ValueError: the record is drawn without shapes
+    out = check("dashboard", (CORPUS / "dashboard" / "crash-non-finite-shapes").read_bytes())
+    assert isinstance(out, int) and out > 0, out
 
 
 @pytest.mark.parametrize("path", sorted(FOUND_FILES))
