@@ -11,7 +11,7 @@ only pass 3's status."""
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64, Float64MultiArray
-from support.rosutil import Probe
+from support.spin import spin_until
 from support.synth import synthetic_pass
 
 from bridge_monitor.msgs import pass_message as pm
@@ -24,15 +24,8 @@ pytestmark = pytest.mark.ros
 NS = "late"
 
 
-@pytest.fixture
-def probe():
-    p = Probe("late_probe")
-    yield p
-    p.close()
-
-
 def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
-    node = probe.node
+    node = probe
     pub = node.create_publisher(Float64MultiArray, f"/{NS}/bridge_monitor/pass", pass_qos())
     for seq in (1, 2, 3):  # latched, as the sync node's passes published while the estimator was down
         pub.publish(pm.to_cdr(shift_stamps(synthetic_pass(vehicles=4, seed=seq), seq * 10**10, sequence=seq)))
@@ -41,7 +34,7 @@ def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
     log = tmp_path / "estimator.log"
     proc = demo.start(demo.node_command("estimator", namespace=NS), log)
     try:
-        assert probe.spin_until(lambda: len(macs) >= 3, 60, [proc]), log.read_text()
+        assert spin_until(probe, lambda: len(macs) >= 3, 60, [proc]), log.read_text()
         seen: set[int] = set()
 
         def on_diag(msg):
@@ -49,7 +42,7 @@ def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
                         if st.name == f"{NS}/estimator: estimate" and "sequence" in values_of(st))
 
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos())  # after all three
-        probe.spin_until(lambda: seen == {1, 2, 3}, 10, [proc])
+        spin_until(probe, lambda: seen == {1, 2, 3}, 10, [proc])
         assert seen == {1, 2, 3}, seen
     finally:
         codes = demo.stop([proc])
