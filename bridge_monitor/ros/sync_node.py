@@ -164,6 +164,7 @@ class SyncNode(Node):
         self.silent: dict[int, int] = {}  # vehicle -> silence [ns] on the node's clock, beyond timeout
         self.tick_steady = time.monotonic_ns()
         self.tick_clock: int | None = None
+        self.tick_from_clock = False
         self.subs = [
             MatchedSubscription(self, typ, v[f"{k}_topic"].format(i=i), self._cb(i, k), v["qos"], v["queue_depth"],
                                 on_incompatible=self._qos_report(i))
@@ -258,21 +259,23 @@ class SyncNode(Node):
             vals["reason"] = o.reason
         return vals
 
-    def _clock_ns(self) -> int | None:
-        """The node's clock for silence [ns]: steady time, or with use_sim_time the ROS clock (/clock; None
-        before the first /clock message)."""
-        if not self.sim_time:
-            return time.monotonic_ns()
-        now = self.get_clock().now().nanoseconds
-        return now if now > 0 else None
+    def _clock_ns(self) -> tuple[int, bool]:
+        """(the node's clock for silence [ns], whether it is /clock): steady time, or with use_sim_time the ROS
+        clock (steady time until the first /clock message, so that a stream without /clock still expires)."""
+        now = self.get_clock().now().nanoseconds if self.sim_time else 0
+        return (now, True) if now > 0 else (time.monotonic_ns(), False)
 
     def _watchdog(self) -> None:
         steady = time.monotonic_ns()
         if steady - self.tick_steady > STALL_TICKS * WATCHDOG_PERIOD * 1e9:
             self.asm.restart_silence()  # this node stalled: what it did not see is no vehicle's silence
         self.tick_steady = steady
-        now = self._clock_ns()
-        if now is None or now == self.tick_clock:
+        now, from_clock = self._clock_ns()
+        if from_clock != self.tick_from_clock:  # /clock began (or stopped being): another time line
+            self.tick_from_clock = from_clock
+            self.asm.restart_silence()
+            self.tick_clock = None
+        if now == self.tick_clock:
             return  # the sim clock stands still (a paused replay): no time passes for silence or the stream
         self.tick_clock = now
         silent = dict(self.asm.tick(now))
