@@ -207,14 +207,25 @@ class PassAssembler:
     def tick(self, now_ns: int) -> list[tuple[int, int]]:
         """The node's periodic look at its clock, ``now_ns`` [ns] (``faults.NodeSilence`` says which clock):
         (vehicle, silence [ns]) of every vehicle that sent nothing for more than ``timeout`` of it while another
-        vehicle was heard, without waiting for a sample; the open pass such a vehicle has not finished is
+        vehicle was heard and has sent stamps beyond its newest (by over ``max_gap``), without waiting for its
+        sample or for ``timeout`` of the others' stream time; the open pass such a vehicle has not finished is
         dropped naming it (an outcome). When no vehicle was heard within ``timeout``, the stream stopped (a
         paused replay, a convoy parked): no vehicle is named (``expire``, the node's watchdog, ends the pass)."""
         silences = self.silence.tick(now_ns, [v.stats.received for v in self.crossing.vehicles])
         timeout = self.cell.config.timeout_ns
         if not self.silence.stream_alive(timeout):
             return []
-        silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout]
+        vs = self.crossing.vehicles
+        gap = self.cell.config.gap_ns
+        stamps = [v.last_ns for v in vs]
+
+        def behind(i: int) -> bool:  # another vehicle sent stamps beyond this one's newest (by over max_gap)
+            mine = stamps[i - 1]
+            return any(t is not None and (mine is None or t - mine > gap) for k, t in enumerate(stamps, 1) if k != i)
+
+        # A vehicle whose newest stamp the others have not passed is not silent but done sending for now (the
+        # end of a bag while this node works through the others' backlog): never named on the clock alone.
+        silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout and behind(i)]
         if silent:
             self.crossing.node_silent(silent)
         return silent

@@ -94,10 +94,34 @@ def test_a_clock_going_back_or_a_stall_restarts_every_silence():
 def test_a_runtime_timeout_change_reaches_the_ticks():
     asm = PassAssembler(4, 20.0, 30.0, timeout=1.0)
     asm.tick(0)
-    asm.add_imu(1, 0, "imu_link", 9.8)  # vehicle 1 heard, the others not
+    asm.add_imu(1, 0, "vehicle_1/imu_link", 9.8)  # vehicle 1 heard, the others not
     assert [i for i, _ in asm.tick(NS // 2)] == []
     assert [i for i, _ in asm.tick(2 * NS)] == []  # nobody heard within timeout: the stream stopped
-    asm.add_imu(1, 1000, "imu_link", 9.8)
+    asm.add_imu(1, 1000, "vehicle_1/imu_link", 9.8)
     assert [i for i, _ in asm.tick(2 * NS + TICK)] == [2, 3, 4]
     asm.reconfigure(timeout=5.0)
     assert asm.tick(2 * NS + 2 * TICK) == []
+
+
+def test_a_vehicle_whose_stream_ended_is_not_named_while_the_others_backlog_is_worked_through():
+    """Vehicle 1's last messages arrive 3 s of clock before the others' (a loaded node at the end of a bag
+    works through their backlog): their stamps never pass vehicle 1's newest, so vehicle 1 is not named on the
+    clock (a live bag regression run at load average 31 had it so before this rule) and the pass completes."""
+    stream = list(m.sensor_stream(synthetic_pass(seed=1), clock=False))
+    clock = [0]
+    asm = PassAssembler(4, 20.0, 30.0, timeout=1.0, wall_clock=lambda: clock[0])  # the node's wall clock too
+    early = [x for x in stream if x[0] < SILENT_AT]
+    v1 = [x for x in stream if x[0] >= SILENT_AT and x[1].startswith("vehicle_1/")]
+    rest = [x for x in stream if x[0] >= SILENT_AT and not x[1].startswith("vehicle_1/")]
+    out = []
+    for x in early + v1:
+        clock[0] = x[0] if x[0] < SILENT_AT else SILENT_AT
+        out += asm.feed([x])
+    asm.tick(clock[0])
+    for k, x in enumerate(rest):
+        if k % 100 == 0:  # 3 s of clock for the backlog
+            clock[0] += 3 * NS * 100 // len(rest)
+            assert asm.tick(clock[0]) == []
+            out += asm.pop_outcomes()
+        out += asm.feed([x])
+    assert clock[0] > SILENT_AT + 2 * NS and [o.ok for o in out] == [True], [o.reason for o in out]
