@@ -207,7 +207,7 @@ class PassAssembler:
     def tick(self, now_ns: int) -> list[tuple[int, int]]:
         """The node's periodic look at its clock, ``now_ns`` [ns] (``faults.NodeSilence`` says which clock):
         (vehicle, silence [ns]) of every vehicle that sent nothing for more than ``timeout`` of it while another
-        vehicle was heard and has sent stamps beyond its newest (by over ``max_gap``), without waiting for its
+        vehicle was heard and has sent stamps beyond its newest by over ``timeout`` / 2, without waiting for its
         sample or for ``timeout`` of the others' stream time; the open pass such a vehicle has not finished is
         dropped naming it (an outcome). When no vehicle was heard within ``timeout``, the stream stopped (a
         paused replay, a convoy parked): no vehicle is named (``expire``, the node's watchdog, ends the pass)."""
@@ -215,16 +215,16 @@ class PassAssembler:
         timeout = self.cell.config.timeout_ns
         if not self.silence.stream_alive(timeout):
             return []
-        vs = self.crossing.vehicles
-        gap = self.cell.config.gap_ns
-        stamps = [v.last_ns for v in vs]
+        lead = timeout // 2
+        stamps = [v.last_ns for v in self.crossing.vehicles]
 
-        def behind(i: int) -> bool:  # another vehicle sent stamps beyond this one's newest (by over max_gap)
+        def behind(i: int) -> bool:  # another vehicle sent stamps beyond this one's newest by over timeout / 2
             mine = stamps[i - 1]
-            return any(t is not None and (mine is None or t - mine > gap) for k, t in enumerate(stamps, 1) if k != i)
+            return any(t is not None and (mine is None or t - mine > lead) for k, t in enumerate(stamps, 1) if k != i)
 
-        # A vehicle whose newest stamp the others have not passed is not silent but done sending for now (the
-        # end of a bag while this node works through the others' backlog): never named on the clock alone.
+        # A vehicle the others' stamps have not left behind by timeout / 2 is not named on the clock alone: at the
+        # end of a bag, or while a loaded node (load average 20-30 measured) takes its topics in bursts, it was
+        # found silent on the clock for a second while its samples were only queued behind the others'.
         silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout and behind(i)]
         if silent:
             self.crossing.node_silent(silent)

@@ -1,6 +1,6 @@
 """A vehicle falling silent, judged on the sync node's clock (real rclpy over DDS, the sync node in its own
-process): reported within ``timeout`` + 1 s of wall time although the others' stamps advance at a quarter of
-real time (the stamp rule alone would take 4 s); with ``use_sim_time`` a replay paused for 7 s (no sensor
+process): reported within ``timeout`` + 1 s of wall time although the others' stamps advance at 0.4 x real
+time (the stamp rule alone would take 2.5 s); with ``use_sim_time`` a replay paused for 7 s (no sensor
 message, no /clock) times nothing out and the pass completes."""
 
 import time
@@ -76,7 +76,7 @@ def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, grap
     after = [x for x in stream if x[0] > mid and not x[1].startswith("vehicle_2/")]
     _publish(probe, pubs, before, pace=1.0)
     silent_from = time.monotonic()  # vehicle 2's last message was just published
-    _publish(probe, pubs, after, pace=0.25, stop=lambda: diag.named("pass", ERROR))
+    _publish(probe, pubs, after, pace=0.4, stop=lambda: diag.named("pass", ERROR))
     assert spin_until(probe, lambda: diag.named("pass", ERROR) and diag.named("vehicle_2", ERROR), 10, procs), (
         diag.items[-5:], graph.log_text()[-3000:])
     at, v = diag.named("pass", ERROR)[0]

@@ -40,7 +40,7 @@ def _run(slow: float = 1.0, silent: int | None = 2, stop_all_at: int | None = No
     return out, seen
 
 
-@pytest.mark.parametrize("slow", [2.0, 4.0])
+@pytest.mark.parametrize("slow", [1.5, 2.0])
 def test_a_silent_vehicle_drops_the_pass_within_timeout_plus_a_tick(slow):
     out, seen = _run(slow=slow)
     dropped = [(c, o) for c, o in out if not o.ok]
