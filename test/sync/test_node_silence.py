@@ -1,5 +1,6 @@
 """A vehicle's silence judged on the sync node's clock (``PassAssembler.tick``), with a fake clock: reported
-within ``timeout`` + one tick without waiting for its next sample or for the others' stamps; a stopped stream,
+within ``timeout`` + one tick without waiting for its next sample or for ``timeout`` of the others' stamps
+(they need only lead it by timeout / 2); a stopped stream,
 a paused replay (the sim clock standing still), a clock going back and a stall of the node blame no vehicle."""
 
 import pytest
@@ -56,7 +57,8 @@ def test_a_silent_vehicle_drops_the_pass_within_timeout_plus_a_tick(slow):
 
 def test_slow_stamps_alone_do_not_report_in_time():
     """Why the tick is needed: with the others' stamps at 1/4 of the clock, stream time reaches timeout 4 s
-    of clock time after the silence; the tick reports it within timeout + 0.1 s."""
+    of clock time after the silence (the tick reports it as soon as the others lead by timeout / 2: 2.1 s at
+    this speed, 1.1 s at half speed)."""
     asm = PassAssembler(4, 20.0, 30.0, timeout=1.0)
     stream = [x for x in m.sensor_stream(synthetic_pass(seed=1), clock=False)
               if not (x[0] >= SILENT_AT and x[1].startswith("vehicle_2/"))]
