@@ -181,7 +181,7 @@ def _npm_client_assessment(port: int, probe, publish) -> dict:
             end = time.monotonic() + 30
             while reader.is_alive() and time.monotonic() < end:
                 publish()
-                spin_until(probe, lambda: False, 0.5)
+                probe.spin_until(lambda: False, 0.5)
             assert got and got[0]["ours"], (got, proc.stderr.read() if proc.poll() is not None else "")
             return got[0]["message"]
         finally:

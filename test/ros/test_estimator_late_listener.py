@@ -11,7 +11,6 @@ only pass 3's status."""
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64, Float64MultiArray
-from support.spin import spin_until
 from support.synth import synthetic_pass
 
 from bridge_monitor.msgs import pass_message as pm
@@ -34,7 +33,7 @@ def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
     log = tmp_path / "estimator.log"
     proc = demo.start(demo.node_command("estimator", namespace=NS), log)
     try:
-        assert spin_until(probe, lambda: len(macs) >= 3, 60, [proc]), log.read_text()
+        assert probe.spin_until(lambda: len(macs) >= 3, 60, [proc]), log.read_text()
         seen: set[int] = set()
 
         def on_diag(msg):
@@ -42,7 +41,7 @@ def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
                         if st.name == f"{NS}/estimator: estimate" and "sequence" in values_of(st))
 
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos())  # after all three
-        spin_until(probe, lambda: seen == {1, 2, 3}, 10, [proc])
+        probe.spin_until(lambda: seen == {1, 2, 3}, 10, [proc])
         assert seen == {1, 2, 3}, seen
     finally:
         codes = demo.stop([proc])

@@ -11,7 +11,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, Range
-from support.spin import spin_until
 
 from bridge_monitor.msgs import sensors as m
 from bridge_monitor.ros.diagnostics import ERROR, OK, level_of, values_of
@@ -60,7 +59,7 @@ def _publish(probe, pubs, items, pace: float, stop=lambda: False):
     for n, (t, topic, _, data) in enumerate(items):
         pubs[topic].publish(data)
         if not n & 63:
-            probe.executor_.spin_once(timeout_sec=max((t - t0) / 1e9 / pace - (time.monotonic() - w0), 0.0))
+            probe.executor.spin_once(timeout_sec=max((t - t0) / 1e9 / pace - (time.monotonic() - w0), 0.0))
             if stop():
                 return
 
@@ -70,14 +69,14 @@ def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, grap
     stream, mid = _stream(pd, clock=False)
     diag, pubs = _Statuses(probe, "wsl"), _publishers(probe, "wsl")
     procs = [graph.start("sync", {"timeout": TIMEOUT, "qos": "reliable"}, namespace="wsl")]
-    assert spin_until(probe, lambda: all(p.get_subscription_count() for t, p in pubs.items()
+    assert probe.spin_until(lambda: all(p.get_subscription_count() for t, p in pubs.items()
                                          if t != m.CLOCK_TOPIC), 30, procs)
     before = [x for x in stream if x[0] <= mid]
     after = [x for x in stream if x[0] > mid and not x[1].startswith("vehicle_2/")]
     _publish(probe, pubs, before, pace=1.0)
     silent_from = time.monotonic()  # vehicle 2's last message was just published
     _publish(probe, pubs, after, pace=0.4, stop=lambda: diag.named("pass", ERROR))
-    assert spin_until(probe, lambda: diag.named("pass", ERROR) and diag.named("vehicle_2", ERROR), 10, procs), (
+    assert probe.spin_until(lambda: diag.named("pass", ERROR) and diag.named("vehicle_2", ERROR), 10, procs), (
         diag.items[-5:], graph.log_text()[-3000:])
     at, v = diag.named("pass", ERROR)[0]
     print(f"vehicle_2 silent: pass dropped {at - silent_from:.2f} s after its last message")
@@ -94,12 +93,12 @@ def test_a_paused_sim_time_replay_times_nothing_out(probe, graph, offline):
     stream, mid = _stream(pd, clock=True)
     diag, pubs = _Statuses(probe, "wsp"), _publishers(probe, "wsp")
     procs = [graph.start("sync", {"timeout": TIMEOUT, "qos": "reliable", "use_sim_time": True}, namespace="wsp")]
-    assert spin_until(probe, lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
+    assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
     _publish(probe, pubs, [x for x in stream if x[0] <= mid], pace=1.0)
-    spin_until(probe, lambda: False, 7.0)  # paused: no message, no /clock (more than STREAM_TIMEOUT too)
+    probe.spin_until(lambda: False, 7.0)  # paused: no message, no /clock (more than STREAM_TIMEOUT too)
     _publish(probe, pubs, [x for x in stream if x[0] > mid], pace=1.0)
     complete = lambda: [v for _, v in diag.named("pass", OK) if v.get("passes_ok") == "1"]  # noqa: E731
-    assert spin_until(probe, lambda: complete() or diag.named("pass", ERROR), 20, procs), graph.log_text()[-3000:]
-    spin_until(probe, lambda: False, 1.0)
+    assert probe.spin_until(lambda: complete() or diag.named("pass", ERROR), 20, procs), graph.log_text()[-3000:]
+    probe.spin_until(lambda: False, 1.0)
     assert not diag.named("pass", ERROR) and complete(), (diag.named("pass", ERROR), graph.log_text()[-3000:])
     assert not [x for x in diag.items if "silent_s" in x[3]]
