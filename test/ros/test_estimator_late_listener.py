@@ -11,6 +11,7 @@ only pass 3's status."""
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64, Float64MultiArray
+from support.rosproc import start
 from support.synth import synthetic_pass
 
 from bridge_monitor.msgs import pass_message as pm
@@ -31,7 +32,7 @@ def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
     macs: list[float] = []
     node.create_subscription(Float64, f"/{NS}/bridge_monitor/mac", lambda m: macs.append(m.data), result_qos())
     log = tmp_path / "estimator.log"
-    proc = demo.start(demo.node_command("estimator", namespace=NS), log)
+    proc = start(demo.node_command("estimator", namespace=NS), log)
     try:
         assert probe.spin_until(lambda: len(macs) >= 3, 60, [proc]), log.read_text()
         seen: set[int] = set()
