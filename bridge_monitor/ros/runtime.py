@@ -24,6 +24,7 @@ import os
 import signal
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from typing import Any
@@ -69,26 +70,30 @@ def stray_arguments(argv: list[str]) -> list[str]:
 class Runner:
     """Stop flag set by SIGINT/SIGTERM, and event handling that returns to Python regularly.
 
-    The nodes spin in slices of ``slice_s`` (events are handled in C++ meanwhile), so the Python
-    signal handlers run between slices.
+    ``spin_for`` returns to Python after every event and at least every ``slice_s`` (``spin``), so
+    the Python signal handlers run while a node spins.
     """
 
     def __init__(self, executor):
-        from rclpy.task import Future
-
         self.executor = executor
         self.stopped = False
-        self._never = Future()
 
     def stop(self, *_):
         self.stopped = True
 
     def spin_for(self, seconds: float) -> None:
-        """Handle events for ``seconds`` (0: only what is ready)."""
+        """Handle events for ``seconds`` (0: only what is ready).
+
+        ``spin_once`` in a loop, not ``spin_until_future_complete``: rclpy's EventsExecutor keeps
+        about 24 bytes per ``spin_until_future_complete`` call for good (measured in
+        docs/reliability.md, "Soak"), which the simulator's pacing, calling this about a thousand
+        times a second, turned into tens of MB an hour."""
         if seconds <= 0:
             self.executor.spin_once(timeout_sec=0)
-        else:
-            self.executor.spin_until_future_complete(self._never, timeout_sec=seconds)
+            return
+        end = time.monotonic() + seconds
+        while not self.stopped and (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=left)
 
     def spin(self, slice_s: float = 0.25) -> None:
         while not self.stopped:
@@ -124,6 +129,15 @@ def _init(argv: list[str]) -> None:
             raise StartupError(f"bad --ros-args: {error.split(', at ')[0]}")
         held.seek(0)
         sys.stderr.write(held.read().decode(errors="replace"))  # anything else rcl said at init
+
+
+def _start_trace() -> None:
+    from bridge_monitor.ros import memtrace
+
+    try:
+        memtrace.start_from_env()
+    except ValueError as exc:
+        raise StartupError(str(exc)) from None
 
 
 def _executor():
@@ -209,6 +223,8 @@ def run_main(
     node = executor = None
     code = 0
     try:
+        if os.environ.get("BRIDGE_MONITOR_TRACEMALLOC"):  # opt-in allocation tracing (bench/soak.py --trace)
+            _start_trace()
         _init(argv)
         executor = _executor()
         runner = Runner(executor)

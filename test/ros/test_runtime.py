@@ -107,3 +107,55 @@ def test_arguments_before_ros_args_are_refused_not_ignored(args):
     line = _refused(p)
     assert line == (f"sync: error: unexpected argument {args[0]!r}: parameters and remappings go after --ros-args "
                     "(e.g. sync --ros-args -p name:=value); --help lists the parameters"), line
+
+
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_spinning_in_slices_keeps_no_memory_per_slice(probe, executor):
+    """Runner.spin_for is called about a thousand times a second by the simulator's pacing: each call must leave
+    nothing behind. rclpy's EventsExecutor kept one block (about 24 B) per spin_until_future_complete call, and
+    the SingleThreadedExecutor a done-callback on the Runner's never-done future per call (about 230 B)."""
+    import tracemalloc
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+
+    from bridge_monitor.ros.runtime import Runner
+
+    ex = EventsExecutor() if executor == "events" else SingleThreadedExecutor()
+    runner = Runner(ex)
+    calls = 3000
+    tracemalloc.start()
+    try:
+        for _ in range(100):  # first-call allocations
+            runner.spin_for(0.0001)
+        before = tracemalloc.take_snapshot()
+        for _ in range(calls):
+            runner.spin_for(0.0001)
+        after = tracemalloc.take_snapshot()
+    finally:
+        tracemalloc.stop()
+        ex.shutdown()
+    own = tracemalloc.Filter(False, tracemalloc.__file__)
+    grown = sum(s.size_diff for s in after.filter_traces([own]).compare_to(before.filter_traces([own]), "filename"))
+    assert grown / calls < 4.0, f"{grown / calls:.1f} bytes kept per spin_for call"
+
+
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_a_spinning_node_stops_on_a_signal(executor):
+    """Runner.spin_for returns to Python after each event or slice, so the Python signal handlers see the signal
+    (the stop itself, teardown included, took 8 s at load average 28: the bound is generous)."""
+    import os
+    import time
+
+    env = dict(os.environ, BRIDGE_MONITOR_EXECUTOR=executor)
+    procs = [subprocess.Popen([sys.executable, "-m", "bridge_monitor.ros.sync_node"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for _ in _SIGNALS]
+    for p in procs:
+        assert _started(p, "assembling crossings", 90) is not None, p.args
+    for p, sig in zip(procs, _SIGNALS, strict=True):
+        t = time.monotonic()
+        p.send_signal(sig)
+        assert p.wait(60) == 0, (sig, p.returncode, time.monotonic() - t)
+
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
