@@ -29,6 +29,9 @@ from bridge_monitor.records.signing import Keyring, admitted
 TREND_POINTS = 2000
 #: Refused passes kept per bridge (newest last).
 REFUSED_KEPT = 50
+#: Dropped passes remembered to show each once: the sync node repeats a drop's status every second until
+#: its next pass, so only the latest matter; a bound keeps a dashboard that runs for months from growing.
+DROPS_KEPT = 1000
 #: Points of the drawn sine baseline curve.
 CURVE_POINTS = 61
 #: Longest text taken from a peer (reasons, messages).
@@ -170,7 +173,7 @@ class DashboardState:
         self.bridges: dict[str, BridgeState] = {}
         self.nodes: dict[str, dict] = {}  # status name -> last status and when it came
         self._seen: set = set()
-        self._drops: set = set()
+        self._drops: dict = {}  # the last DROPS_KEPT drops' keys, oldest first (an ordered set)
         self._baselines = Baselines()
 
     def bridge(self, bridge_id: str) -> BridgeState:
@@ -228,7 +231,9 @@ class DashboardState:
         key = (clean(run_id), bridge_id, node, clean(sequence), clean(reason))
         if key in self._drops:
             return None
-        self._drops.add(key)
+        self._drops[key] = None
+        if len(self._drops) > DROPS_KEPT:
+            del self._drops[next(iter(self._drops))]
         entry = self._refuse(self.bridge(bridge_id), _refusal(clean(sequence), reason, node))
         return {"type": "refused", "bridge_id": bridge_id, "refused": entry}
 

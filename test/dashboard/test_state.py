@@ -79,6 +79,20 @@ def test_nodes_go_stale_after_silence_and_drops_are_listed_once():
     assert split_status_name("sync: pass") == ("/", "sync", "pass")
 
 
+def test_the_drops_remembered_are_bounded_and_the_recent_ones_still_shown_once():
+    """A month of dropped passes must not grow the dashboard: only the last DROPS_KEPT keys are kept."""
+    from bridge_monitor.dashboard.state import DROPS_KEPT, REFUSED_KEPT
+
+    s = DashboardState()
+    n = 3 * DROPS_KEPT
+    for seq in range(1, n + 1):
+        assert s.add_drop("b1", "sync", str(seq), "vehicle_1: fell silent") is not None
+    assert len(s._drops) == DROPS_KEPT
+    assert s.add_drop("b1", "sync", str(n), "vehicle_1: fell silent") is None  # its status repeated
+    assert len(s.bridges["b1"].refused) == REFUSED_KEPT
+    assert s.bridges["b1"].refused[-1]["sequence"] == str(n)
+
+
 def test_a_record_of_another_bridge_gets_its_own_panel():
     s = DashboardState()
     s.add_record(make_record(1, bridge="north"))
