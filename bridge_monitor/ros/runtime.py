@@ -37,6 +37,10 @@ TEARDOWN_S = 20.0
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
+#: ``Runner.spin``'s slice [s]: the longest a signal waits to be seen. rclpy's EventsExecutor keeps about 24 B
+#: per slice (docs/reliability.md, "Soak"): 0.09 MB a day at 1 s.
+SLICE_S = 1.0
+
 
 class StartupError(BridgeMonitorError):
     """A parameter or input that makes the node unable to start (one line, exit code 2)."""
@@ -70,8 +74,8 @@ def stray_arguments(argv: list[str]) -> list[str]:
 class Runner:
     """Stop flag set by SIGINT/SIGTERM, and event handling that returns to Python regularly.
 
-    ``spin_for`` returns to Python after every event and at least every ``slice_s`` (``spin``), so
-    the Python signal handlers run while a node spins.
+    ``spin_for`` returns to Python after every event, ``spin`` at least every ``slice_s``, so the
+    Python signal handlers run while a node spins.
     """
 
     def __init__(self, executor):
@@ -82,12 +86,11 @@ class Runner:
         self.stopped = True
 
     def spin_for(self, seconds: float) -> None:
-        """Handle events for ``seconds`` (0: only what is ready).
+        """Handle events for ``seconds`` (0: only what is ready): for the short waits of a pacing loop.
 
         ``spin_once`` in a loop, not ``spin_until_future_complete``: rclpy's EventsExecutor keeps
-        about 24 bytes per ``spin_until_future_complete`` call for good (measured in
-        docs/reliability.md, "Soak"), which the simulator's pacing, calling this about a thousand
-        times a second, turned into tens of MB an hour."""
+        about 24 bytes for good per ``spin_until_future_complete`` call (docs/reliability.md, "Soak"),
+        and the simulator's pacing waits about a thousand times a second at real time."""
         if seconds <= 0:
             self.executor.spin_once(timeout_sec=0)
             return
@@ -95,9 +98,16 @@ class Runner:
         while not self.stopped and (left := end - time.monotonic()) > 0:
             self.executor.spin_once(timeout_sec=left)
 
-    def spin(self, slice_s: float = 0.25) -> None:
+    def spin(self, slice_s: float = SLICE_S) -> None:
+        """Handle events until ``stopped``, in slices of ``slice_s`` inside the executor's own loop.
+
+        ``spin_once`` per event costs 1.6 times the executor's CPU time per message (docs/reliability.md,
+        "Soak"), so a node that only spins keeps ``spin_until_future_complete``: one call per slice, a
+        fresh future each (a SingleThreadedExecutor leaves a done-callback on the future per call)."""
+        from rclpy.task import Future
+
         while not self.stopped:
-            self.spin_for(slice_s)
+            self.executor.spin_until_future_complete(Future(), timeout_sec=slice_s)
 
 
 @contextmanager
