@@ -38,7 +38,7 @@ TEARDOWN_S = 20.0
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 #: ``Runner.spin``'s slice [s]: the longest a signal waits to be seen. rclpy's EventsExecutor keeps about 24 B
-#: per slice (docs/reliability.md, "Soak"): 0.09 MB a day at 1 s.
+#: per slice (docs/reliability.md, "Soak"): 2 MB a day at 1 s.
 SLICE_S = 1.0
 
 
@@ -101,9 +101,10 @@ class Runner:
     def spin(self, slice_s: float = SLICE_S) -> None:
         """Handle events until ``stopped``, in slices of ``slice_s`` inside the executor's own loop.
 
-        ``spin_once`` per event costs 1.6 times the executor's CPU time per message (docs/reliability.md,
-        "Soak"), so a node that only spins keeps ``spin_until_future_complete``: one call per slice, a
-        fresh future each (a SingleThreadedExecutor leaves a done-callback on the future per call)."""
+        ``spin_once`` per event costs more CPU per message (``bench/spin_cost.py``: 5.9 against 2.6 us
+        best, 6.9 against 4.7 us median), so a node that only spins keeps ``spin_until_future_complete``:
+        one call per slice, a fresh future each (a SingleThreadedExecutor leaves a done-callback on the
+        future per call)."""
         from rclpy.task import Future
 
         while not self.stopped:

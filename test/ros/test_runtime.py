@@ -113,7 +113,7 @@ def test_arguments_before_ros_args_are_refused_not_ignored(args):
 def test_spinning_in_slices_keeps_no_memory_per_slice(probe, executor):
     """Runner.spin_for is called about a thousand times a second by the simulator's pacing: each call must leave
     nothing behind. rclpy's EventsExecutor kept one block (about 24 B) per spin_until_future_complete call, and
-    the SingleThreadedExecutor a done-callback on the Runner's never-done future per call (about 230 B)."""
+    the SingleThreadedExecutor a done-callback on the Runner's never-done future per call (about 500 B)."""
     import tracemalloc
 
     from rclpy.executors import SingleThreadedExecutor
