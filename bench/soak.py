@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import tempfile
 import time
@@ -173,15 +174,18 @@ def report(records, expected, rss, died, codes, args, logs, shown) -> int:
     for r in records:
         by_state.setdefault(r.state, set()).add(r.mac_mean)
     sequences = [r.sequence for r in records]
-    gaps = sorted(set(range(1, max(sequences, default=0) + 1)) - set(sequences))
+    log = (logs / "sync.log").read_text().splitlines()
+    dropped = [line.split("]: ", 1)[-1] for line in log if " dropped: " in line]
+    numbers = [int(m.group(1)) for d in dropped if (m := re.match(r"pass (\d+) dropped", d))]
+    gaps = sorted(set(range(1, max(sequences + numbers, default=0) + 1)) - set(sequences))  # dropped ones too
     macs = {round(float(r.mac_mean), 12) for r in records if r.valid}
     want = {round(m, 12) for m in expected.values()}
     print(f"\nsoak {minutes:g} min at real time, scenarios {', '.join(SCENARIOS)} alternating; logs in {logs}")
-    print(f"assessed {len(records)} passes (sequences 1..{max(sequences, default=0)}), missing {gaps or 'none'}, "
+    print(f"assessed {len(records)} passes (sequences 1..{max(sequences, default=0)}), missing {len(gaps)}, "
           f"invalid {sum(not r.valid for r in records)}")
-    for line in (logs / "sync.log").read_text().splitlines():
-        if " dropped: " in line:
-            print(f"  sync: {line.split(']: ', 1)[-1]}")
+    print(f"dropped by the sync node: {len(dropped)}")
+    for d in dropped:
+        print(f"  sync: {d}")
     print(f"distinct MACs {len(macs)}: {sorted(macs)}; offline {sorted(want)}")
     last = max(sequences, default=None)
     print(f"dashboard shows pass {shown} as the latest (last assessed: {last})")
