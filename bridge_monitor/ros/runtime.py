@@ -24,6 +24,7 @@ import os
 import signal
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from typing import Any
@@ -35,6 +36,10 @@ from bridge_monitor.errors import BridgeMonitorError
 TEARDOWN_S = 20.0
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: ``Runner.spin``'s slice [s]: the longest a signal waits to be seen. rclpy's EventsExecutor keeps about 24 B
+#: per slice (docs/reliability.md, "Soak"): 2 MB a day at 1 s.
+SLICE_S = 1.0
 
 
 class StartupError(BridgeMonitorError):
@@ -69,30 +74,41 @@ def stray_arguments(argv: list[str]) -> list[str]:
 class Runner:
     """Stop flag set by SIGINT/SIGTERM, and event handling that returns to Python regularly.
 
-    The nodes spin in slices of ``slice_s`` (events are handled in C++ meanwhile), so the Python
-    signal handlers run between slices.
+    ``spin_for`` returns to Python after every event, ``spin`` at least every ``slice_s``, so the
+    Python signal handlers run while a node spins.
     """
 
     def __init__(self, executor):
-        from rclpy.task import Future
-
         self.executor = executor
         self.stopped = False
-        self._never = Future()
 
     def stop(self, *_):
         self.stopped = True
 
     def spin_for(self, seconds: float) -> None:
-        """Handle events for ``seconds`` (0: only what is ready)."""
+        """Handle events for ``seconds`` (0: only what is ready): for the short waits of a pacing loop.
+
+        ``spin_once`` in a loop, not ``spin_until_future_complete``: rclpy's EventsExecutor keeps
+        about 24 bytes for good per ``spin_until_future_complete`` call (docs/reliability.md, "Soak"),
+        and the simulator's pacing waits about a thousand times a second at real time."""
         if seconds <= 0:
             self.executor.spin_once(timeout_sec=0)
-        else:
-            self.executor.spin_until_future_complete(self._never, timeout_sec=seconds)
+            return
+        end = time.monotonic() + seconds
+        while not self.stopped and (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=left)
 
-    def spin(self, slice_s: float = 0.25) -> None:
+    def spin(self, slice_s: float = SLICE_S) -> None:
+        """Handle events until ``stopped``, in slices of ``slice_s`` inside the executor's own loop.
+
+        ``spin_once`` per event costs more CPU per message (``bench/spin_cost.py``: 5.9 against 2.6 us
+        best, 6.9 against 4.7 us median), so a node that only spins keeps ``spin_until_future_complete``:
+        one call per slice, a fresh future each (a SingleThreadedExecutor leaves a done-callback on the
+        future per call)."""
+        from rclpy.task import Future
+
         while not self.stopped:
-            self.spin_for(slice_s)
+            self.executor.spin_until_future_complete(Future(), timeout_sec=slice_s)
 
 
 @contextmanager
@@ -124,6 +140,15 @@ def _init(argv: list[str]) -> None:
             raise StartupError(f"bad --ros-args: {error.split(', at ')[0]}")
         held.seek(0)
         sys.stderr.write(held.read().decode(errors="replace"))  # anything else rcl said at init
+
+
+def _start_trace() -> None:
+    from bridge_monitor.ros import memtrace
+
+    try:
+        memtrace.start_from_env()
+    except ValueError as exc:
+        raise StartupError(str(exc)) from None
 
 
 def _executor():
@@ -209,6 +234,8 @@ def run_main(
     node = executor = None
     code = 0
     try:
+        if os.environ.get("BRIDGE_MONITOR_TRACEMALLOC"):  # opt-in allocation tracing (bench/soak.py --trace)
+            _start_trace()
         _init(argv)
         executor = _executor()
         runner = Runner(executor)
