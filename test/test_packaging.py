@@ -134,12 +134,14 @@ def test_ci_runs_make_test_only():
     assert commands[0] == "set -euo pipefail"
     rest = [c for c in commands[1:] if not c.startswith("cd ")]
     assert rest[-1] == "exec make test </dev/null"
-    # before it, only Debian's packages for the browser test (chromium) and the PostgreSQL tests (postgresql),
+    # before it, only Debian's packages for the browser test (chromium), the Foxglove client test (nodejs, npm) and
+    # the PostgreSQL tests (postgresql),
     # each when missing, installed non-interactively in one apt-get call
     block = rest[:-1]
-    assert block[:3] == ['missing=""', '[ -x /usr/bin/chromium ] || missing="$missing chromium"',
+    assert block[:4] == ['missing=""', '[ -x /usr/bin/chromium ] || missing="$missing chromium"',
+                         '{ command -v node && command -v npm; } >/dev/null || missing="$missing nodejs npm"',
                          'compgen -G "/usr/lib/postgresql/*/bin/pg_ctl" >/dev/null || missing="$missing postgresql"']
-    assert block[3] == 'if [ -n "$missing" ]; then' and block[-1] == "fi", block
+    assert block[4] == 'if [ -n "$missing" ]; then' and block[-1] == "fi", block
     installs = [c for c in block if "apt-get install" in c]
     assert all("DEBIAN_FRONTEND=noninteractive" in c and " -y " in c and c.endswith("$missing >/dev/null")
                for c in installs) and len(installs) == 1, installs
