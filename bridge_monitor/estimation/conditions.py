@@ -232,7 +232,8 @@ def judge(assessment, baseline, conditions: Conditions):
     When the baseline stores each healthy MAC's speed and the pass is judged by the baseline's learned
     threshold, that threshold becomes the one of the healthy MACs at a similar speed
     (``Baseline.threshold_at``, recorded as ``conditions["reference"]``); with too few of them the pass is
-    ``undetermined`` with that reason. An invalid pass is returned as is.
+    ``undetermined`` with that reason. A pass judged by its frequency (``frequency["used"]``, the ``frequency``
+    method) keeps its threshold: the MAC does not decide it. An invalid pass is returned as is.
 
     Parameters
     ----------
@@ -251,7 +252,8 @@ def judge(assessment, baseline, conditions: Conditions):
         return assessment
     found = check(getattr(baseline, "conditions", None), conditions)
     threshold = assessment.threshold
-    if (not found["outside"] and conditions.speed is not None and baseline is not None
+    by_frequency = bool(assessment.frequency and assessment.frequency.get("used"))  # the MAC threshold is not used
+    if (not found["outside"] and not by_frequency and conditions.speed is not None and baseline is not None
             and getattr(baseline, "healthy_speeds", None) is not None and threshold == baseline.threshold):
         threshold, found["reference"], why = baseline.threshold_at(conditions.speed)
         if why:

@@ -102,6 +102,15 @@ def test_too_few_comparable_healthy_macs_is_undetermined_with_the_reason():
     assert "needs 19" in a.reason
 
 
+def test_a_pass_judged_by_its_frequency_needs_no_comparable_healthy_macs():
+    base = _baseline([(8.5, 1e-4, 20), (10.0, 1e-4, 3), (11.5, 1e-4, 20)])  # 3 near 10 m/s: too few for a MAC
+    a = dataclasses.replace(_passes(10.0, 0.0, 1)[0], threshold=base.threshold,
+                            frequency={"used": True, "f1_hz": 3.9, "center_hz": 4.0, "deviation_hz": 0.1,
+                                       "threshold_hz": 0.5, "deviates": False})
+    got = judge(a, base, Conditions(10.0))
+    assert got.state == "consistent" and "reference" not in got.conditions and got.threshold == base.threshold
+
+
 def test_single_pass_threshold_is_the_order_statistic_of_the_healthy_macs_near_its_speed():
     base = _baseline(SPEED_DEPENDENT)
     a = dataclasses.replace(_passes(10.5, 0.0, 1)[0], threshold=base.threshold)
