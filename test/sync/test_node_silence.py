@@ -15,7 +15,8 @@ TICK = NS // 10  # the sync node's watchdog period
 SILENT_AT = 3 * NS  # vehicle 2 sends nothing from here on (it is on the bridge: 20..50 m at 10 m/s)
 
 
-def _run(slow: float = 1.0, silent: int | None = 2, stop_all_at: int | None = None, timeout: float = 1.0):
+def _run(slow: float = 1.0, silent: int | None = 2, stop_all_at: int | None = None, timeout: float = 1.0,
+         silent_at: int = SILENT_AT):
     """Feed the synthetic pass one message at a time, the node clock at ``slow`` x its stamps (slow > 1: the
     others' stamps advance slower than the clock, as from a publisher that lags), ticking every 0.1 s of
     node clock. Returns (outcomes with the node clock when each came, silences seen at each tick)."""
@@ -30,7 +31,7 @@ def _run(slow: float = 1.0, silent: int | None = 2, stop_all_at: int | None = No
             seen.append((next_tick, asm.tick(next_tick)))
             out += [(next_tick, o) for o in asm.pop_outcomes()]
             next_tick += TICK
-        if silent is not None and t >= SILENT_AT and topic.startswith(f"vehicle_{silent}/"):
+        if silent is not None and t >= silent_at and topic.startswith(f"vehicle_{silent}/"):
             continue
         out += [(clock, o) for o in asm.feed([(t, topic, typ, data)])]
     if stop_all_at is not None:  # nothing more arrives; the node's clock goes on for 10 s
@@ -53,6 +54,15 @@ def test_a_silent_vehicle_drops_the_pass_within_timeout_plus_a_tick(slow):
     # the diagnostics' list names it from the same tick on, and names no other vehicle
     first = next(c for c, silent in seen if silent)
     assert first == clock and all({i for i, _ in silent} <= {2} for _, silent in seen)
+
+
+def test_a_vehicle_that_sends_nothing_of_the_pass_is_missing_from_the_convoy():
+    """Silent from the start (no message of this pass): the node's clock names it missing, not silent."""
+    out, _ = _run(slow=1.5, silent_at=0)
+    dropped = [o for _, o in out if not o.ok]
+    assert dropped and dropped[0].vehicle == 2, out
+    assert dropped[0].reason.startswith("vehicle_2: missing from the convoy (no message since the pass began"), out
+    assert "of the sync node's clock" in dropped[0].reason
 
 
 def test_slow_stamps_alone_do_not_report_in_time():
