@@ -1,4 +1,4 @@
-"""Benchmark of the field estimator: one pass (prepare + run) on a fresh estimator, against robust.
+"""Benchmark of the field and frequency estimators: one pass (prepare + run) on a fresh estimator, against robust.
 
 Run: python bench/bench_field.py [--scenario S] [--set KEY=VALUE ...] [--repeats N] [--profile K]
 ``--profile K`` adds a cProfile of the field method's passes: the K functions with the most cumulative time
@@ -92,7 +92,7 @@ def main() -> None:
     args = ap.parse_args()
     sc = load_scenario(args.scenario).with_overrides(args.set)
     p = simulate(sc).pass_data
-    for method in ("robust", "field"):
+    for method in ("robust", "field", "frequency"):
         med, low, cpu, m = one_pass(p, dataclasses.replace(sc.estimator_config(), method=method), args.repeats)
         print(f"one pass, {method} ({args.scenario} {' '.join(args.set)}): wall median {med * 1e3:.1f} ms, "
               f"min {low * 1e3:.1f} ms, CPU median {cpu * 1e3:.1f} ms (target <= 100 ms); mac_mean {m:.4f}; "
