@@ -346,12 +346,9 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
              "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid),
                         "shapes_from": len(shape_half), "macs_from": len(mac_half)} | meta.get("passes", {})}
     freqs = [a.frequencies_hz[0] if a.frequencies_hz else math.nan for a in valid]
-    frequency = learn_frequency_reference(freqs, false_alarm)
-    if conditions is None:
-        return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
-                        None, None, frequency)
+    each = None if conditions is None else tuple(valid_conditions[i] for i in mac_half)
     return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
-                    coverage, tuple(valid_conditions[i] for i in mac_half), frequency)
+                    None if conditions is None else coverage, each, learn_frequency_reference(freqs, false_alarm))
 
 
 # -- files ---------------------------------------------------------------------------------------

@@ -33,7 +33,7 @@ MACs were used; a baseline without speeds is pooled, and ``reference`` says that
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import stats
@@ -230,7 +230,8 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
     When every valid pass carries a used frequency verdict (the ``frequency`` method against a baseline with
     a healthy f1 distribution), the same one-sided Mann-Whitney test runs on -|f1 - healthy median| against
     the baseline's held-out healthy -deviations (a larger deviation is worse, as a lower MAC is); ``mean``
-    is then the mean of -deviation [Hz] and ``test`` says so. Otherwise ``decide`` on the MACs.
+    is then the mean of -deviation [Hz] and ``test`` says so. Otherwise ``decide`` on the MACs (by speed when the
+    baseline stores each healthy MAC's speed).
 
     Parameters
     ----------
@@ -244,18 +245,18 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
     -------
     Decision
     """
-    import dataclasses
+    def judged(a) -> bool:  # a valid Assessment (plain numbers are MACs)
+        return not isinstance(a, (int, float, np.floating)) and a.valid
 
     items = list(assessments)
-    valid = [a for a in items if not isinstance(a, (int, float, np.floating)) and a.valid]
-    ref = getattr(baseline, "frequency", None)
+    valid = [a for a in items if judged(a)]
+    ref = baseline.frequency
     if ref is None or not valid or not all(a.frequency and a.frequency.get("used") for a in valid):
         return decide(items, baseline.healthy_macs, alpha, power, minimal_effect,
-                      healthy_speeds=getattr(baseline, "healthy_speeds", None))
-    ids = {id(a) for a in valid}
-    as_scores = [dataclasses.replace(a, mac_mean=-a.frequency["deviation_hz"]) if id(a) in ids else a for a in items]
+                      healthy_speeds=baseline.healthy_speeds)
+    as_scores = [replace(a, mac_mean=-a.frequency["deviation_hz"]) if judged(a) else a for a in items]
     d = decide(as_scores, -np.asarray(ref.deviations_hz, dtype=float), alpha, power, minimal_effect)
-    return dataclasses.replace(d, test=FREQUENCY_TEST_NAME)
+    return replace(d, test=FREQUENCY_TEST_NAME)
 
 
 FREQUENCY_TEST_NAME = ("Mann-Whitney U, one-sided (new passes' |f1 - healthy median| stochastically larger than "

@@ -161,7 +161,7 @@ class EstimatorNode(Node):
         self.create_subscription(Float64MultiArray, pass_message.TOPIC, self._on_pass, pass_qos(), raw=True)
         self.passes = 0
         self.invalid = 0
-        self.last_status = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
+        self.waiting = self.diag.status("estimate", OK, "waiting for a pass", {"passes": 0})
         self.recent: deque = deque(maxlen=PASS.depth)  # the last passes' statuses, as many as the topic latches
         self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
         route = self.judges.route
@@ -239,10 +239,9 @@ class EstimatorNode(Node):
         # VOLATILE, and a restarted estimator assesses the latched passes as soon as the sync node's publisher
         # matches, which can be before a listener in another process has matched its own publisher: their
         # statuses were lost (the restarted-estimator test once lost pass 2's).
-        self.diag.publish(list(self.recent) or [self.last_status])
+        self.diag.publish(list(self.recent) or [self.waiting])
 
     def _publish_status(self, st) -> None:
-        self.last_status = st
         self.recent.append(st)
         self.diag.publish([st])
 

@@ -279,10 +279,10 @@ class SyncNode(Node):
             return  # the sim clock stands still (a paused replay): no time passes for silence or the stream
         self.tick_clock = now
         silent = dict(self.asm.tick(now))
-        if silent.keys() != self.silent.keys():
-            self.silent = silent
-            self._report()  # a vehicle fell silent or spoke again: said at once, not at the next period
+        changed = silent.keys() != self.silent.keys()
         self.silent = silent
+        if changed:
+            self._report()  # a vehicle fell silent or spoke again: said at once, not at the next period
         if self.asm.outcomes:
             self._emit(self.asm.pop_outcomes())
         # The stream: counted in ticks with no message in between, so that a process stall (ticks and a

@@ -209,13 +209,7 @@ class Crossing:
         for i, quiet in silent:
             v = self.vehicles[i - 1]
             if v.done_seq != self.sequence:
-                if v.last_ns is None or v.last_ns < self._open_ns:  # nothing of this pass came from it
-                    self.fault(v, f"missing from the convoy (no message since the pass began at "
-                                  f"t={s(self._open_ns)} s; none for {quiet / _NS:.3f} s of the sync node's clock "
-                                  "while the others go on)")
-                else:
-                    self.fault(v, f"fell silent (no message for {quiet / _NS:.3f} s of the sync node's clock "
-                                  f"while the others go on; its newest stamp t={s(v.last_ns)} s)")
+                self.fault(v, self.faults.node_silence(v.last_ns, self._open_ns, quiet))
                 return
 
     # --- internals ----------------------------------------------------------------------------

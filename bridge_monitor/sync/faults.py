@@ -239,7 +239,8 @@ class NodeSilence:
         for i, n in enumerate(counts):
             h = self.heard[i]
             if n != self.counts[i] or h is None:
-                self.counts[i], self.heard[i] = n, h = n, now
+                self.counts[i] = n
+                self.heard[i] = h = now
             out.append(now - h)
         return out
 
@@ -344,6 +345,16 @@ class PassFaults:
         if missing:
             return f"{kind} missing (no {kind} message since the pass began at t={s(last)} s)"
         return f"fell silent on {kind} (no {kind} message for {(now - last) / _NS:.3f} s after t={s(last)} s)"
+
+    def node_silence(self, last: int | None, open_ns: int, quiet_ns: int) -> str:
+        """Why a vehicle silent for ``quiet_ns`` of the node's clock (``NodeSilence``) has not finished the pass
+        opened at ``open_ns``: missing (nothing of this pass came from it; newest stamp ``last``) or silent."""
+        quiet = quiet_ns / _NS
+        if last is None or last < open_ns:
+            return (f"missing from the convoy (no message since the pass began at t={s(open_ns)} s; none for "
+                    f"{quiet:.3f} s of the sync node's clock while the others go on)")
+        return (f"fell silent (no message for {quiet:.3f} s of the sync node's clock while the others go on; its "
+                f"newest stamp t={s(last)} s)")
 
     def unfinished(self, ch: dict[str, Channel], last: int | None, row_ns: int | None, now: int | None,
                    open_ns: int) -> str:
