@@ -34,8 +34,9 @@ class Sink(Protocol):
     def event(self, v: Vehicle, text: str) -> None:
         """A fault of ``v`` judged now (it drops the open pass when ``v`` takes part in it)."""
 
-    def restarted(self, v: Vehicle, t: int, text: str) -> None:
-        """``v``'s channel restarted at ``t`` [ns] (its state is reset after this call)."""
+    def restarted(self, v: Vehicle, t: int, text: str, joins: bool) -> None:
+        """``v``'s channel restarted at ``t`` [ns] (its state is reset after this call); ``joins``: into the
+        stream another channel already restarted into (``Channels.epoch``), as a lagging topic does."""
 
     def newest(self, t: int) -> bool:
         """An accepted stamp ``t`` [ns]: True when it is the newest of the stream."""
@@ -54,6 +55,8 @@ class Channels:
         self.sink = sink
         self.notices = notices  # shared with the facade: stream events worth a warning
         self.wall = wall
+        self.epoch = 0  # stream restarts so far: the channels that restarted into the newest carry its number
+        self._epoch_t: int | None = None  # the newest restart's first stamp [ns]
 
     def vehicle(self, i: int) -> Vehicle:
         """Vehicle ``i`` (1-based), or an InputError."""
@@ -146,16 +149,33 @@ class Channels:
         return take
 
     def _restart(self, v: Vehicle, kind: str, ch: Channel, t: int) -> None:
+        """A confirmed restart at ``t``. The topics of a restarted run arrive on their own: live, one may still
+        deliver the old run's samples after the others began the new one (measured under load: the pass after
+        the restart lost). A channel restarting to within ``stamp_jump`` of the newest restart's first stamp,
+        from before it, joins that stream: it does not drop the pass opened in it. The vehicle's channels still
+        in the old stream are emptied, and their samples ignored until they restart too, so that no row mixes
+        the two runs."""
         v.stats.restarts += 1
+        epoch_t = self._epoch_t
+        joins = ch.epoch < self.epoch and epoch_t is not None and abs(t - epoch_t) <= self.cell.config.jump_ns
+        if not joins:
+            self.epoch += 1
+            self._epoch_t = t
+        ch.epoch = v.epoch = self.epoch
         text = (f"stamps restarted on {kind}: t={s(t)} s after {s(ch.last)} s (a new run, a bag loop or a "
                 f"clock jump back); a new stream begins")
         self.notices.append(f"vehicle_{v.index}: {text}")
-        self.sink.restarted(v, t, text)
+        self.sink.restarted(v, t, text, joins)
         ch.forget()
-        v.align.reset(kind)
         v.reset()
+        for other, och in v.ch.items():
+            if other == kind or och.epoch < ch.epoch:
+                v.align.reset(other)
 
     def _accept(self, v: Vehicle, kind: str, ch: Channel, t: int, value: float, speed: float | None) -> None:
+        if ch.epoch != v.epoch:  # the old run's leftover on a lagging topic (``_restart``)
+            ch.last = t
+            return
         found = ch.order(t, kind)
         if found is not None:
             self._found_at(v, t, found)

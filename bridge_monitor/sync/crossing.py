@@ -81,6 +81,7 @@ class Crossing:
         self.passes_dropped = 0
         self.is_open = False
         self._open_ns = 0
+        self._open_epoch = 0  # the stream restart the open pass began after (channels.epoch)
         self._open_wall = 0
         self._crossing: tuple[int, Vehicle] | None = None  # the last pass's (crossing_ns, opener)
         self._now: int | None = None  # newest stamp from any vehicle
@@ -101,9 +102,9 @@ class Crossing:
         if v.state == _ON or v.state == _TAIL or (self.is_open and v.state == _APPROACH):
             self.fault(v, text)
 
-    def restarted(self, v: Vehicle, t: int, text: str) -> None:
-        if self.is_open:
-            self.fault(v, text)
+    def restarted(self, v: Vehicle, t: int, text: str, joins: bool) -> None:
+        if self.is_open and not (joins and self._open_epoch == self.channels.epoch):
+            self.fault(v, text)  # (a lagging channel joining the stream of the open pass leaves it be)
         last = self._crossing[1].last_ns if self._crossing else None
         if last is None or (self._crossing is not None and self._crossing[1] is v) \
                 or abs(last - t) > self.cell.config.buf_ns:
@@ -158,6 +159,7 @@ class Crossing:
         self.sequence += 1
         self.is_open = True
         self._open_ns = t
+        self._open_epoch = self.channels.epoch
         self._crossing = (v.crossing_ns, v)
         if self.wall is not None:
             self._open_wall = self.wall.now()

@@ -79,7 +79,7 @@ class Found:
 class Channel:
     """One channel's stamp state: newest stamp, learnt period, recent gaps, samples held at a stamp jump."""
 
-    __slots__ = ("gaps", "held", "last", "period", "rate_n", "rate_sec", "wall")
+    __slots__ = ("epoch", "gaps", "held", "last", "period", "rate_n", "rate_sec", "wall")
 
     def __init__(self) -> None:
         self.last: int | None = None  # newest accepted stamp [ns]
@@ -89,6 +89,7 @@ class Channel:
         self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
         self.rate_sec = -1  # the second of stream time (newest accepted stamp // 1 s) being counted
         self.rate_n = 0  # samples received in it
+        self.epoch = 0  # the stream restart it restarted into last (``channels.Channels.epoch``)
 
     def forget(self) -> None:
         """A new stream on this channel (a confirmed restart)."""

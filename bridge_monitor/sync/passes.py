@@ -15,7 +15,8 @@ every rule that uses it:
 Samples arrive per vehicle and channel (``imu``, ``laser``, ``odom``) with integer-ns stamps. Each
 channel's stamps are screened first: a stamp more than ``stamp_jump`` from the channel's newest is
 held; four in order are a new stream time (backwards: a restart, which drops the open pass and is
-reported in ``notices``; forwards: a pause), a single one is refused (``future`` / ``foreign``). The
+reported in ``notices``; a lagging channel restarting into the run the others already began joins it; forwards:
+a pause), a single one is refused (``future`` / ``foreign``). The
 laser and the odometry are then resampled at the vehicle's IMU stamps (``resampling.Aligner``: cubic
 for the range, linear for the counts, exact where the stamps coincide, refused across gaps beyond
 ``max_gap``), giving one row per IMU sample. Vehicle ``i``'s window runs from the

@@ -73,8 +73,8 @@ class Window:
 class Vehicle:
     """Vehicle ``index`` (1-based): frame ids resolved from ``frame_ids`` templates, rows from ``align``."""
 
-    __slots__ = ("align", "backlog", "ch", "crossing_ns", "deferring", "done_seq", "end_ns", "frames", "index",
-                 "joined", "last_ns", "pending_events", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist",
+    __slots__ = ("align", "backlog", "ch", "crossing_ns", "deferring", "done_seq", "end_ns", "epoch", "frames",
+                 "index", "joined", "last_ns", "pending_events", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist",
                  "reached", "row_ns", "state", "stats", "tail_len", "win")
 
     def __init__(self, index: int, frame_ids: dict[str, str], align: Aligner) -> None:
@@ -82,6 +82,7 @@ class Vehicle:
         self.ch = {c: Channel() for c in CHANNELS}
         self.align = align
         self.done_seq = -1  # the pass in which this vehicle last completed its window
+        self.epoch = 0  # the newest stream restart one of its channels restarted into (``Channel.epoch``)
         self.pre: deque[tuple[int, Row]] = deque()  # rows before the window, for the extension
         self.end_ns = 0  # stamp [ns] of the first row beyond the window's distance
         self.pending_gaps: list[tuple[str, int, int, int]] = []  # stamp gaps judged once the rows reach them

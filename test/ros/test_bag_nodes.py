@@ -6,6 +6,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from scipy.stats import theilslopes
 from support.rosproc import PY, Probe, kill, last_line, run_node, start_node, stop
 
 from bridge_monitor.msgs import sensors as m
@@ -57,18 +58,23 @@ def _finish(probe, proc, timeout=60, expect=None):
     return proc.returncode, err
 
 
-def _duration(probe, topic):
-    s = probe.status()["topics"][topic]
-    return s[4] - s[3]
+def _pace(probe, topic):
+    """Wall seconds per second of bag time on ``topic``: the Theil-Sen slope of the probe's receipt times
+    against the stamps (every 10th message). A loaded probe takes its messages late and in bursts; that
+    delay at the start shortened the first-to-last receipt span below the bag's span at rate 1 (1.69 s for
+    2.0 s, in CI), while the median of the pairwise slopes stays at the publisher's pace."""
+    ns, wall = probe.arrivals(topic)
+    assert len(ns) == N, len(ns)
+    return theilslopes(wall[::10], np.asarray(ns[::10]) * 1e-9).slope
 
 
 def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
-    walls = {}
+    paces = {}
     for rate in (1.0, 2.0):
         probe, proc = _replay(small_bag, rate=rate)
         try:
             assert probe.wait(lambda p: p.count("vehicle_1/odom") == N, timeout=40)
-            walls[rate] = _duration(probe, "/clock")
+            paces[rate] = _pace(probe, "/clock")
             for topic in TOPICS:
                 assert probe.count(topic) == N  # nothing lost
             st = probe.status()["topics"]["vehicle_1/imu"]
@@ -76,14 +82,12 @@ def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
         finally:
             rc, err = _finish(probe, proc)
         assert rc == 0, err
-    # The replay paces by wall time, so no load can make it faster than its rate: each wall duration is at
-    # least the bag's span / rate (10% off for the probe's receipt of the first and last messages). Load
-    # only adds time, to both runs alike (before: a ratio within 2 +- 10%, which 0.1 s of delay in the 1 s
-    # run broke); rate 2 must still take clearly less (a ratio above 1.54: rate 1.5 would fail).
-    span = (N - 1) / 1000.0  # s of bag time from the first message to the last
-    for rate, wall in walls.items():
-        assert wall > 0.9 * span / rate, walls
-    assert walls[2.0] < 0.65 * walls[1.0], walls
+    # The replay paces by wall time, so no load can make it faster than its rate: the pace is at least
+    # 1 / rate wall seconds per bag second (10 % off for the receipt's noise). Load only slows it, both runs
+    # alike; rate 2 must still take clearly less (a ratio below 0.65: rate 1.5 would fail).
+    for rate, pace in paces.items():
+        assert pace > 0.9 / rate, paces
+    assert paces[2.0] < 0.65 * paces[1.0], paces
 
 
 def test_replays_sqlite3_bags(tmp_path):

@@ -4,7 +4,9 @@
 
 Prints one JSON line per 0.1 s: {"topics": {topic: [count, first_stamp_ns, last_stamp_ns,
 first_wall, last_wall]}, "values": {topic: last float64 at byte 4}}. Commands on stdin:
-``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``quit``.
+``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``arrivals TOPIC`` (prints
+{"call": "arrivals TOPIC", "ns": [...], "wall": [...]}: each message's stamp and monotonic receipt time, the
+first 20 000), ``quit``.
 Stamps are read at CDR offset 4 (every stamped message here starts with one). Services named on
 the command line get their client at start-up, so that discovery of both halves of the service
 (request and response paths) is done before the first call: a client made at the call can see the
@@ -33,6 +35,7 @@ def main() -> int:
     node, executor = probe.node, probe.executor
     stats: dict[str, list] = {}
     values: dict[str, float] = {}
+    arrivals: dict[str, tuple[list[int], list[float]]] = {}
     lock = threading.Lock()
 
     def make_cb(topic, stamped):
@@ -44,6 +47,10 @@ def main() -> int:
                 s = stats.setdefault(topic, [0, ns, ns, now, now])
                 s[0] += 1
                 s[2], s[4] = ns, now
+                a = arrivals.setdefault(topic, ([], []))
+                if len(a[0]) < 20_000:
+                    a[0].append(ns)
+                    a[1].append(now)
                 if not stamped and len(data) >= 12:
                     values[topic] = struct.unpack_from("<d", data, 4)[0]
 
@@ -79,6 +86,11 @@ def main() -> int:
             cmd = commands.pop(0) if commands else None
         if cmd == "quit":
             break
+        if cmd and cmd.startswith("arrivals "):
+            with lock:
+                ns_list, walls = arrivals.get(cmd.split(" ", 1)[1], ([], []))
+                out = {"call": cmd, "ns": list(ns_list), "wall": list(walls)}
+            print(json.dumps(out), flush=True)
         if cmd and cmd.startswith("call "):
             name = cmd.split(" ", 1)[1]
             cli = clients.setdefault(name, node.create_client(Trigger, name))

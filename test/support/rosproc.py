@@ -106,9 +106,17 @@ class Probe:
         return False
 
     def call(self, service: str, timeout: float = 20.0) -> dict:
+        return self._ask(f"call {service}", service, timeout)
+
+    def arrivals(self, topic: str, timeout: float = 20.0) -> tuple[list[int], list[float]]:
+        """Each message's stamp [ns] and monotonic receipt time [s] on ``topic`` (the first 20 000)."""
+        d = self._ask(f"arrivals {topic}", topic, timeout)
+        return d["ns"], d["wall"]
+
+    def _ask(self, line: str, what: str, timeout: float) -> dict:
         with self._lock:
             n = len(self._calls)
-        self.p.stdin.write(f"call {service}\n")
+        self.p.stdin.write(f"{line}\n")
         self.p.stdin.flush()
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -116,7 +124,7 @@ class Probe:
                 if len(self._calls) > n:
                     return self._calls[n]
             time.sleep(0.02)
-        raise TimeoutError(service)
+        raise TimeoutError(what)
 
     def close(self):
         if self.p.poll() is None:

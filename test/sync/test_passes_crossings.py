@@ -141,8 +141,9 @@ def test_a_faulty_sample_is_judged_on_its_own_crossing_when_a_topic_lags(lag):
 @pytest.mark.slow
 def test_a_stamp_restart_reaching_a_lagging_vehicle_last_keeps_its_crossing():
     """A new run from stamp 0 (test_sync_real_vans.py's streams) with vehicle 2's topics 0.3 s late: vehicle 1
-    opens a pass in the new run, which vehicle 2's restart drops; vehicle 2 then skips that crossing (its pass
-    is over), and the next two are complete and equal to the offline ones."""
+    opens a pass in the new run, and vehicle 2's restart joins that run instead of dropping it (before, it did,
+    and the live test lost that pass under load). All three passes of the new runs are complete and equal to
+    the offline ones."""
     from support.streams import EPOCH_NS, trimmed_stream
 
     p, q = synthetic_pass(seed=31), synthetic_pass(seed=32)
@@ -155,10 +156,10 @@ def test_a_stamp_restart_reaching_a_lagging_vehicle_last_keeps_its_crossing():
     for w, x in _published(streams, {"vehicle_2/": 0.3}):
         wall.ns = w
         out += asm.feed([x])
-    assert [(o.ok, o.vehicle) for o in out] == [(False, 1), (False, 2), (True, None), (True, None)], \
+    assert [(o.ok, o.vehicle) for o in out] == [(False, 1), (True, None), (True, None), (True, None)], \
         [o.reason for o in out]
-    assert "stamps restarted" in out[1].reason
-    for a, b in zip(out[2:], offline[2:], strict=True):
+    assert "stamps restarted" in out[0].reason and [o.ok for o in offline] == [False, True, True, True]
+    for a, b in zip(out[1:], offline[1:], strict=True):
         assert a.pass_data.stamp_origin_ns == b.pass_data.stamp_origin_ns
         for x, y in zip(a.pass_data.vehicles, b.pass_data.vehicles, strict=True):
             assert np.array_equal(x.stamps, y.stamps) and np.array_equal(x.specific_force, y.specific_force)
