@@ -102,7 +102,6 @@ class BagResult:
     warnings: tuple[str, ...] = ()
     error: str | None = None
     seconds: float = 0.0
-    speeds: tuple[float | None, ...] = ()  # each record's measured speed [m/s] (None: unknown), for the alarm
 
     @property
     def ok(self) -> bool:
@@ -156,17 +155,13 @@ def assess_bag(path: str, spec: FleetSpec) -> BagResult:
     try:
         passes, refused, warnings = _read(path, spec)
         judge = assessor(spec)  # judged as the estimator node judges (assessing/assessor.py)
-        from bridge_monitor.estimation.conditions import measured_speed
-
-        judged = [judge.assess(p) for p in passes]
-        records = tuple(j.record for j in judged)
-        speeds = tuple(measured_speed(j.assessment) for j in judged)
+        records = tuple(judge.assess(p).record for p in passes)
     except BridgeMonitorError as exc:
         return BagResult(path, error=_one_line(exc), seconds=time.perf_counter() - t0)
     except Exception as exc:  # damage the readers did not foresee: this bag fails, the run goes on
         return BagResult(path, error=f"{path}: {type(exc).__name__}: {_one_line(exc)}",
                          seconds=time.perf_counter() - t0)
-    return BagResult(path, records, refused, warnings, seconds=time.perf_counter() - t0, speeds=speeds)
+    return BagResult(path, records, refused, warnings, seconds=time.perf_counter() - t0)
 
 
 # -- bag lists and identities -----------------------------------------------------------------------

@@ -61,7 +61,7 @@ def _line(r, alarm: str, verification) -> str:
 NOT_COUNTED = "not counted"
 
 
-def _by_bridge(records, healthy, admitted, logged, window: int | None) -> dict:
+def _by_bridge(records, references, admitted, logged, window: int | None) -> dict:
     """Per bridge: its records, the alarm state after each (NOT_COUNTED for the records not admitted) and the
     changes; the alarm is decided over the admitted records only, with ``window`` or the logged one."""
     from bridge_monitor.history.alarm import alarm_series
@@ -70,7 +70,8 @@ def _by_bridge(records, healthy, admitted, logged, window: int | None) -> dict:
     for bridge in sorted({r.bridge_id for r in records}):
         mine = [r for r in records if r.bridge_id == bridge]
         counted = [r for r in mine if admitted(r)]
-        states, changes = alarm_series(counted, healthy, _logged_window(logged, bridge) if window is None else window)
+        size = _logged_window(logged, bridge) if window is None else window
+        states, changes = alarm_series(counted, references, size)
         it = iter(states)
         out[bridge] = (mine, [next(it) if admitted(r) else NOT_COUNTED for r in mine], changes,
                        states[-1] if states else "none")
@@ -94,10 +95,10 @@ def run(args) -> int:
     with open_reader(args.file) as db:
         # the alarm needs the window before --since: decide over every record, then filter
         records = db.records(args.bridge)
-        healthy, logged = db.healthy_macs(), db.alarms(args.bridge, since)
+        references, logged = db.references(), db.alarms(args.bridge, since)
         every_logged = db.alarms(args.bridge, None) if since is not None else logged
     checked = {id(r): keyring.verify(r) for r in records}
-    groups = _by_bridge(records, healthy, lambda r: admitted(checked[id(r)], keyring), every_logged,
+    groups = _by_bridge(records, references, lambda r: admitted(checked[id(r)], keyring), every_logged,
                         args.alarm_window)
     keep = (lambda r: True) if since is None else (lambda r: r.exit_ns >= since)
     if args.plot:

@@ -295,8 +295,9 @@ def excluded_reason(reasons: list[str], remaining: int) -> str | None:
 
 
 def measured_speed(item) -> float | None:
-    """The measured speed [m/s] ``judge`` stored in an Assessment (``conditions["pass"]["speed_mps"]``), or None
-    (not checked, a plain number, a record)."""
+    """The measured speed [m/s] of a pass: the one ``judge`` stored in an Assessment
+    (``conditions["pass"]["speed_mps"]``), or a record's ``speed_mps``; None when not known (not checked, a
+    plain number, a record from before speeds were recorded)."""
     c = getattr(item, "conditions", None)
-    v = (c.get("pass") or {}).get("speed_mps") if isinstance(c, dict) else None
+    v = (c.get("pass") or {}).get("speed_mps") if isinstance(c, dict) else getattr(item, "speed_mps", None)
     return None if v is None else float(v)

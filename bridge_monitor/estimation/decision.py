@@ -223,21 +223,45 @@ def _test(x: np.ndarray, ref: np.ndarray, alpha: float, power: float, minimal_ef
     return float(res.pvalue), effect, mwu_power(m, n, minimal_effect, alpha), passes_needed(m, effect, alpha, power)
 
 
+def frequency_deviation(item, reference) -> float | None:
+    """|f1 - healthy median| [Hz] of a pass judged by its frequency, else None (the MAC judges it).
+
+    An Assessment carries its verdict (``frequency["used"]``: the ``frequency`` method against a baseline with a
+    healthy f1 distribution, ``modal_frequency.judge``). A record carries only f1: it is judged by its frequency
+    when it is of the ``frequency`` method, has an f1 and ``reference`` is given, with the deviation ``judge``
+    computes.
+
+    Parameters
+    ----------
+    item : Assessment or AssessmentRecord
+    reference : FrequencyReference or None
+        The baseline's healthy f1 distribution.
+    """
+    verdict = getattr(item, "frequency", None)
+    if isinstance(verdict, dict):
+        return float(verdict["deviation_hz"]) if verdict.get("used") else None
+    f1 = getattr(item, "f1_hz", None)
+    if reference is None or f1 is None or getattr(item, "method", None) != "frequency":
+        return None
+    return abs(float(f1) - reference.center_hz)
+
+
 def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = POWER,
                    minimal_effect: float = MINIMAL_EFFECT) -> Decision:
     """``decide`` on the statistic that judged the passes: the frequency or the MAC (beyond the paper).
 
-    When every valid pass carries a used frequency verdict (the ``frequency`` method against a baseline with
-    a healthy f1 distribution), the same one-sided Mann-Whitney test runs on -|f1 - healthy median| against
-    the baseline's held-out healthy -deviations (a larger deviation is worse, as a lower MAC is); ``mean``
-    is then the mean of -deviation [Hz] and ``test`` says so. Otherwise ``decide`` on the MACs (by speed when the
-    baseline stores each healthy MAC's speed).
+    When every valid pass is judged by its frequency (``frequency_deviation``: the ``frequency`` method against
+    a baseline with a healthy f1 distribution), the same one-sided Mann-Whitney test runs on -|f1 - healthy
+    median| against the baseline's held-out healthy -deviations (a larger deviation is worse, as a lower MAC
+    is); ``mean`` is then the mean of -deviation [Hz] and ``test`` says so. Otherwise ``decide`` on the MACs (by
+    speed when the baseline stores each healthy MAC's speed; each pass's speed is ``conditions.measured_speed``).
+    The live alarm and the alarm recomputed from stored records both decide here (``history.alarm.evaluate``).
 
     Parameters
     ----------
-    assessments : iterable of Assessment
-    baseline : Baseline
-        A learned baseline (``healthy_macs`` set).
+    assessments : iterable of Assessment or AssessmentRecord
+    baseline : Baseline or history.alarm.Reference
+        A learned baseline: ``healthy_macs``, ``healthy_speeds`` (or None) and ``frequency`` (or None).
     alpha, power, minimal_effect : float
         As for ``decide``.
 
@@ -245,16 +269,17 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
     -------
     Decision
     """
-    def judged(a) -> bool:  # a valid Assessment (plain numbers are MACs)
+    def judged(a) -> bool:  # a valid pass (plain numbers are MACs)
         return not isinstance(a, (int, float, np.floating)) and a.valid
 
     items = list(assessments)
-    valid = [a for a in items if judged(a)]
     ref = baseline.frequency
-    if ref is None or not valid or not all(a.frequency and a.frequency.get("used") for a in valid):
+    valid = [a for a in items if judged(a)]
+    scores = {id(a): -v for a in valid if (v := frequency_deviation(a, ref)) is not None}
+    if ref is None or not valid or len(scores) < len(valid):
         return decide(items, baseline.healthy_macs, alpha, power, minimal_effect,
                       healthy_speeds=baseline.healthy_speeds)
-    as_scores = [replace(a, mac_mean=-a.frequency["deviation_hz"]) if judged(a) else a for a in items]
+    as_scores = [replace(a, mac_mean=scores[id(a)]) if judged(a) else a for a in items]
     d = decide(as_scores, -np.asarray(ref.deviations_hz, dtype=float), alpha, power, minimal_effect)
     return replace(d, test=FREQUENCY_TEST_NAME)
 

@@ -1,11 +1,14 @@
 """The per-bridge alarm: the multi-pass decision over each bridge's recent passes (core).
 
 One low pass is no alarm. After every record, the bridge's last ``window`` records assessed against
-the same baseline are decided together:
+the same baseline are decided together, from the records alone (the live estimator and a database's
+records give the same decision):
 
-- with a learned baseline (its healthy MACs are known): ``estimation.decision.decide``, the one-sided
-  Mann-Whitney test against the healthy MACs (``deviates`` at p < 0.05, ``consistent`` once the test
-  has the power to see the minimal effect, else ``undetermined``);
+- with a learned baseline (its healthy MACs are known, a ``Reference``): ``estimation.decision.decide_against``,
+  the one-sided Mann-Whitney test against the healthy passes: of the records' f1 deviations from the healthy
+  median when every valid record is of the ``frequency`` method with an f1 and the baseline stores a healthy f1
+  distribution, else of their MACs (``deviates`` at p < 0.05, ``consistent`` once the test has the power to see
+  the minimal effect, else ``undetermined``);
 - otherwise (sines, or a baseline of one assessment): the documented fallback
   ``estimation.statistics.summarise``, the one-sided t-test of the window's mean MAC against the
   threshold at 95 % (``undetermined`` below 2 valid passes or 95 % confidence).
@@ -13,12 +16,10 @@ the same baseline are decided together:
 Records of passes driven outside their baseline's conditions (state ``undetermined``) are left out of
 the evidence (``estimation.conditions.evidence``): the detail counts them (``n_outside``, ``reason``).
 
-When the baseline stores each healthy MAC's speed (``healthy_speeds_of``), the test is against the healthy
-MACs of comparable speed (``estimation.comparable``), which needs each pass's measured speed: a record
-does not carry it, so ``AlarmTracker.update`` takes it beside the record (the estimator node and
-``assess --store`` give it). Records whose speed is not known (read back from a database, the fleet's)
-are compared with every healthy MAC only when those are all at one speed; otherwise the decision is
-``undetermined`` and its detail says why.
+When the baseline stores each healthy MAC's speed, the MAC test is against the healthy MACs of comparable
+speed (``estimation.comparable``), at each record's measured speed (``speed_mps``). Records without a speed
+(stored before records carried it) are compared with every healthy MAC only when those are all at one speed;
+otherwise the decision is ``undetermined`` and its detail says why.
 
 The alarm state of a bridge is that decision's state; an ``AlarmChange`` is returned only when it
 differs from the bridge's previous state, so a change is logged and published once.
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 from bridge_monitor.errors import InputError
 
@@ -36,6 +38,31 @@ ALARM_WINDOW = 10
 MAX_WINDOW = 1000
 MANN_WHITNEY = "mann-whitney against the learned baseline's healthy MACs"
 T_TEST = "t-test of the mean MAC against the threshold (no learned baseline)"
+FREQUENCY_TEST = "mann-whitney of the f1 deviations against the learned baseline's healthy ones"
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the alarm judges one learned baseline's records against (``decision.decide_against`` reads it).
+
+    Attributes
+    ----------
+    healthy_macs : tuple of float, length m
+        The baseline's held-out healthy MACs.
+    healthy_speeds : tuple of float, length m, or None
+        Each healthy MAC's measured speed [m/s]; None: not stored (the MACs are pooled).
+    frequency : FrequencyReference or None
+        The healthy f1 distribution (``estimation.modal_frequency``); None: not learned.
+    """
+
+    healthy_macs: tuple[float, ...]
+    healthy_speeds: tuple[float, ...] | None = None
+    frequency: Any = field(default=None, compare=False)
+
+    @classmethod
+    def of(cls, value) -> Reference:
+        """A Reference as it is, or one of a list of healthy MACs (pooled, no frequency)."""
+        return value if isinstance(value, Reference) else cls(tuple(float(x) for x in value))
 
 
 @dataclass(frozen=True)
@@ -51,69 +78,65 @@ class AlarmChange:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
-def evaluate(records, healthy_macs=None, healthy_speeds=None, speeds=None) -> dict:
+def evaluate(records, reference=None) -> dict:
     """The decision over ``records`` (one bridge, one baseline): state and what it rests on.
 
-    ``healthy_speeds``: the speed [m/s] of each healthy MAC (None: pooled); ``speeds``: each record's
-    measured speed [m/s] or None, in order (None: none known)."""
+    ``reference``: the learned baseline's ``Reference`` (or a Baseline: the same three fields; or its healthy
+    MACs alone, pooled); None: the t-test fallback. Each record's f1 and speed are its own (``f1_hz``,
+    ``speed_mps``)."""
     from bridge_monitor.estimation.conditions import evidence, excluded_reason
-    from bridge_monitor.estimation.decision import decide  # scipy.stats: not for `bridge-monitor history --help`
+    from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME, decide_against  # scipy: not for --help
     from bridge_monitor.estimation.statistics import summarise
 
     records = list(records)
-    speed = dict(zip(map(id, records), speeds if speeds is not None else [None] * len(records), strict=True))
+    if reference is not None:
+        reference = reference if hasattr(reference, "healthy_macs") else Reference.of(reference)
+        d = decide_against(records, reference)
+        by_frequency = d.test == FREQUENCY_TEST_NAME
+        out = {"state": d.state, "test": FREQUENCY_TEST if by_frequency else MANN_WHITNEY, "n": d.n,
+               "n_invalid": d.n_invalid, "mean": d.mean, "p_value": d.p_value, "reference_n": d.reference_n}
+        out |= {"n_outside": d.n_outside} if d.n_outside else {}
+        out |= {"reference": d.reference} if reference.healthy_speeds is not None and not by_frequency else {}
+        return out | ({"reason": d.reason} if d.reason else {})
     kept, left_out = evidence(records)  # passes outside the baseline's conditions are no evidence
     macs = [r.mac_mean for r in kept if r.valid]
-    n_invalid = len(kept) - len(macs)
     outside = {"n_outside": len(left_out), "reason": excluded_reason(left_out, len(macs))} if left_out else {}
-    if healthy_macs is not None:
-        d = decide(macs, healthy_macs, healthy_speeds=healthy_speeds,
-                   speeds=[speed[id(r)] for r in kept if r.valid])
-        by_speed = {} if healthy_speeds is None else {"reference": d.reference}
-        if d.reason:  # no comparable reference (decide was given numbers: nothing left out there)
-            by_speed["reason"] = "; ".join(str(r) for r in (outside.get("reason"), d.reason) if r)
-        return {"state": d.state, "test": MANN_WHITNEY, "n": d.n, "n_invalid": n_invalid, "mean": d.mean,
-                "p_value": d.p_value, "reference_n": d.reference_n} | outside | by_speed
     threshold = records[-1].threshold if records else None
     s = summarise(macs, records[-1].threshold) if records else None
-    return {"state": s.state if s else "undetermined", "test": T_TEST, "n": len(macs), "n_invalid": n_invalid,
-            "mean": s.mean if s else None, "confidence": s.confidence if s else None, "threshold": threshold} | outside
+    return {"state": s.state if s else "undetermined", "test": T_TEST, "n": len(macs),
+            "n_invalid": len(kept) - len(macs), "mean": s.mean if s else None,
+            "confidence": s.confidence if s else None, "threshold": threshold} | outside
 
 
-def healthy_macs_of(baseline) -> dict:
-    """{baseline id: healthy MACs} of a learned baseline; {} for the sines or a baseline without them."""
-    if baseline is None or baseline.healthy_macs is None:
+def references_of(baseline) -> dict[str, Reference]:
+    """{baseline id: Reference} of a learned baseline (its healthy MACs, their speeds when it stores them, its
+    healthy f1 distribution when it has one); {} for the sines or a baseline without healthy MACs."""
+    if baseline is None or getattr(baseline, "healthy_macs", None) is None:
         return {}
-    return {baseline.id: [float(x) for x in baseline.healthy_macs]}
-
-
-def healthy_speeds_of(baseline) -> dict:
-    """{baseline id: the speed [m/s] of each healthy MAC} of a learned baseline that stores them; else {}."""
     speeds = getattr(baseline, "healthy_speeds", None)
-    return {} if speeds is None else {baseline.id: [float(x) for x in speeds]}
+    return {baseline.id: Reference(tuple(float(x) for x in baseline.healthy_macs),
+                                   None if speeds is None else tuple(float(x) for x in speeds),
+                                   getattr(baseline, "frequency", None))}
 
 
 class AlarmTracker:
     """Per-bridge windows of recent records and the last alarm state of each bridge."""
 
-    def __init__(self, healthy_macs: dict | None = None, window: int = ALARM_WINDOW,
-                 healthy_speeds: dict | None = None):
+    def __init__(self, references: dict | None = None, window: int = ALARM_WINDOW):
+        """``references``: {baseline id: ``Reference``, or a list of healthy MACs} of the learned baselines."""
         if isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= MAX_WINDOW:
             raise InputError(f"alarm window: expected a whole number of passes in 1..{MAX_WINDOW}, got {window!r}")
-        self.healthy_macs = dict(healthy_macs or {})  # baseline id -> healthy MACs of a learned baseline
-        self.healthy_speeds = dict(healthy_speeds or {})  # baseline id -> each healthy MAC's speed [m/s]
+        self.references = {k: Reference.of(v) for k, v in (references or {}).items()}
         self.window = window
         self._recent: dict[str, deque] = {}
         self.states: dict[str, str] = {}
 
-    def update(self, record, speed: float | None = None) -> AlarmChange | None:
-        """Add a record (and its pass's measured speed [m/s], None: not known); the change of its bridge's alarm
-        state, or None when the state stays."""
+    def update(self, record) -> AlarmChange | None:
+        """Add a record; the change of its bridge's alarm state, or None when the state stays."""
         recent = self._recent.setdefault(record.bridge_id, deque(maxlen=self.window))
-        _push(recent, (record, speed))
+        _push(recent, record)
         b = record.baseline_id
-        detail = evaluate([r for r, _ in recent], self.healthy_macs.get(b), self.healthy_speeds.get(b),
-                          [v for _, v in recent]) | {"baseline_id": b, "window": self.window}
+        detail = evaluate(recent, self.references.get(b)) | {"baseline_id": b, "window": self.window}
         previous = self.states.get(record.bridge_id)
         if detail["state"] == previous:
             return None
@@ -125,7 +148,7 @@ class AlarmTracker:
         yet): what a database shared with other writers holds when this one stores its next record."""
         recent: deque = deque(maxlen=self.window)
         for r in records:
-            _push(recent, (r, None))
+            _push(recent, r)
         self._recent[bridge_id] = recent
         if state is None:
             self.states.pop(bridge_id, None)
@@ -133,18 +156,16 @@ class AlarmTracker:
             self.states[bridge_id] = state
 
 
-def _push(recent: deque, item: tuple) -> None:
-    """Append (record, speed); a record of another baseline than the last one's empties the window first."""
-    if recent and recent[-1][0].baseline_id != item[0].baseline_id:
+def _push(recent: deque, record) -> None:
+    """Append the record; a record of another baseline than the last one's empties the window first."""
+    if recent and recent[-1].baseline_id != record.baseline_id:
         recent.clear()  # another baseline: the earlier MACs are not comparable
-    recent.append(item)
+    recent.append(record)
 
 
-def alarm_series(records, healthy_macs=None, window: int = ALARM_WINDOW,
-                 healthy_speeds=None) -> tuple[list[str], list[AlarmChange]]:
-    """The alarm state after each record (in order) and the changes, as the estimator node computes them
-    (the records' speeds are not known: see the module docstring)."""
-    tracker = AlarmTracker(healthy_macs, window, healthy_speeds)
+def alarm_series(records, references=None, window: int = ALARM_WINDOW) -> tuple[list[str], list[AlarmChange]]:
+    """The alarm state after each record (in order) and the changes, as the estimator node computes them."""
+    tracker = AlarmTracker(references, window)
     states, changes = [], []
     for r in records:
         change = tracker.update(r)

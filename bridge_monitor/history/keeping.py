@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker, healthy_macs_of, healthy_speeds_of
+from .alarm import ALARM_WINDOW, AlarmChange, AlarmTracker, references_of
 from .location import is_url, open_writer
 from .store import Closing
 
@@ -26,14 +26,11 @@ class History(Closing):
         self.keyring = keyring
         self.shared = is_url(path)
         try:
-            healthy: dict = {}
-            speeds: dict = {}  # each healthy MAC's speed, known for the baselines given here (not stored)
+            given: dict = {}
             for b in baselines:
                 self.writer.add_baseline(b)
-                healthy |= healthy_macs_of(b)
-                speeds |= healthy_speeds_of(b)
-            healthy = self.writer.healthy_macs() | healthy
-            self.tracker = AlarmTracker(healthy, window, speeds)
+                given |= references_of(b)
+            self.tracker = AlarmTracker(self.writer.references() | given, window)
             for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
                 if self._counts(r):
                     self.tracker.update(r)
@@ -41,9 +38,8 @@ class History(Closing):
             self.writer.close()
             raise
 
-    def keep(self, record, speed: float | None = None) -> AlarmChange | None:
-        """Store the record; the alarm change it causes (None: no change, or the record was stored before).
-        ``speed``: the pass's measured speed [m/s] (None: not known), for a baseline judged by speed."""
+    def keep(self, record) -> AlarmChange | None:
+        """Store the record; the alarm change it causes (None: no change, or the record was stored before)."""
         if not self.writer.append(record):
             return None
         if self.shared:  # what every writer stored before it, and the state last logged by any of them
@@ -51,7 +47,7 @@ class History(Closing):
             before = [r for r in self.writer.latest(b, record.exit_ns, self.tracker.window + 1)
                       if r != record and self._counts(r)]
             self.tracker.resume(b, before, self.writer.last_alarm_state(b))
-        change = self.tracker.update(record, speed)
+        change = self.tracker.update(record)
         if change is not None:
             self.writer.add_alarm(change)
         return change

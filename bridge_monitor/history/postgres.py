@@ -1,8 +1,8 @@
 """The history store on a PostgreSQL server (psycopg 3, core): the SQLite store's schema, many writers at once.
 
-The tables, columns, schema versions and upgrade of ``store.py``, its DDL translated to PostgreSQL's types
-(``translate``; version 2, version 1 upgraded by the first writer in one transaction), the version in the
-one-row table ``history_schema``. Every record is one
+The tables, columns, schema versions and upgrades of ``store.py``, its DDL translated to PostgreSQL's types
+(``translate``; version 3, versions 1 and 2 upgraded in place by the first writer in one transaction), the
+version in the one-row table ``history_schema``. Every record is one
 transaction (``BEGIN`` ... ``COMMIT``); the same assessment of the same crossing is kept once (the same
 unique index, ``INSERT ... ON CONFLICT DO NOTHING``), so any number of writers, several vans' estimators or
 office imports, may write at once and a retried insert never duplicates. A writer that loses its
@@ -17,7 +17,18 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from .location import redact
-from .store import BAGS_SQL, SCHEMA_SQL, SCHEMA_VERSION, UPGRADABLE, UPGRADE_SQL, Closing, Queries, Writing, error
+from .store import (
+    BAGS_SQL,
+    SCHEMA_SQL,
+    SCHEMA_VERSION,
+    UPGRADABLE,
+    UPGRADES,
+    VERSIONS_TEXT,
+    Closing,
+    Queries,
+    Writing,
+    error,
+)
 
 #: Seconds between a writer's reconnection attempts after the server went away (then it gives up).
 RETRY_DELAYS = (0.5, 1.0, 2.0, 4.0, 8.0)
@@ -39,8 +50,8 @@ def translate(sqlite_sql: str) -> str:
 _SCHEMA = f"""CREATE TABLE history_schema (version INTEGER NOT NULL);
 INSERT INTO history_schema (version) VALUES ({SCHEMA_VERSION});
 {translate(SCHEMA_SQL)}"""
-_UPGRADE = f"""{translate(UPGRADE_SQL)}
-UPDATE history_schema SET version = {SCHEMA_VERSION};"""
+_UPGRADES = {v: f"""{translate(script)}
+UPDATE history_schema SET version = {SCHEMA_VERSION};""" for v, script in UPGRADES.items()}
 _BAGS_SCHEMA = translate(BAGS_SQL)
 
 
@@ -68,11 +79,11 @@ def _schema_version(conn, shown) -> int:
         return 0
     versions = [r["version"] for r in conn.execute("SELECT version FROM history_schema")] \
         if "history_schema" in tables else []
-    if len(versions) != 1 or versions[0] not in (SCHEMA_VERSION, UPGRADABLE) \
+    if len(versions) != 1 or versions[0] not in (SCHEMA_VERSION, *UPGRADABLE) \
             or not {"records", "baselines", "alarms"} <= tables:
         found = f"schema version {versions[0]}" if len(versions) == 1 else "no schema version"
         raise error(shown, f"{found} with tables {sorted(tables)}: not a history database of version "
-                           f"{UPGRADABLE} or {SCHEMA_VERSION}")
+                           f"{VERSIONS_TEXT}")
     return versions[0]
 
 
@@ -144,12 +155,12 @@ class PostgresWriter(Writing, _Postgres):
             raise
 
     def _prepare(self, conn) -> None:
-        """Create the tables (a new database) or upgrade version 1, once, whoever starts at the same time."""
+        """Create the tables (a new database) or upgrade an older version, once, whoever starts at the same time."""
         with conn.transaction():
             conn.execute("SELECT pg_advisory_xact_lock(%s)", (_SCHEMA_LOCK,))
             version = _schema_version(conn, self.path)
-            if version in (0, UPGRADABLE):
-                conn.execute(_SCHEMA if version == 0 else _UPGRADE)
+            if version != SCHEMA_VERSION:
+                conn.execute(_SCHEMA if version == 0 else _UPGRADES[version])
             conn.execute(_BAGS_SCHEMA)
 
     def _commit(self, sql: str, values: tuple) -> int:

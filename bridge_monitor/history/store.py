@@ -3,11 +3,13 @@
 WAL journal, ``synchronous=FULL``, one writer (an exclusive ``flock`` on the database file, held
 while the writer is open), and every record committed in its own transaction: a process killed
 at any instant leaves the database readable with every record committed before the kill.
-``PRAGMA user_version`` holds the schema version; a database of another version is refused, except
-version 1 (before signatures and run ids), which the writer upgrades in one transaction (``key_id``,
-``signature`` and ``run_id`` columns: unsigned, '' for the records it has) and a reader reads as it
-is. Readers open the file read-only (``mode=ro``). A writer given a ``Keyring`` refuses every record
-that does not verify under it (docs/security.md). docs/history.md describes the tables. The record <->
+``PRAGMA user_version`` holds the schema version (3); a database of another version is refused, except
+versions 1 (before signatures and run ids) and 2 (before records carried f1 and speed), which the writer
+upgrades in place in one transaction (version 1 -> 2: ``key_id``, ``signature`` and ``run_id`` columns,
+unsigned and '' for the records it has; 2 -> 3: ``f1_hz`` and ``speed_mps`` columns of the records, null
+for those it has, and the baselines' ``healthy_speeds`` and ``frequency``) and a reader reads as it is.
+Readers open the file read-only (``mode=ro``). A writer given a ``Keyring`` refuses every record that does
+not verify under it (docs/security.md). docs/history.md describes the tables. The record <->
 row mapping and the queries (``Queries``) are shared with the PostgreSQL backend (``postgres.py``).
 """
 
@@ -26,8 +28,11 @@ from urllib.parse import quote
 from bridge_monitor.errors import InputError
 from bridge_monitor.records.record import FORMAT, AssessmentRecord
 
-SCHEMA_VERSION = 2
-UPGRADABLE = 1  # version 1: no key_id, signature or run_id columns
+from .alarm import Reference
+
+SCHEMA_VERSION = 3
+#: Versions a writer upgrades: 1 (no key_id, signature or run_id columns), 2 (no f1_hz, speed_mps columns).
+UPGRADABLE = (1, 2)
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _SAME_INDEX = """CREATE UNIQUE INDEX records_same ON records (run_id, bridge_id, entry_ns, exit_ns, sequence, method,
@@ -39,6 +44,14 @@ ALTER TABLE records ADD COLUMN signature TEXT;
 ALTER TABLE records ADD COLUMN run_id TEXT NOT NULL DEFAULT '';
 DROP INDEX records_same;
 {_SAME_INDEX}"""
+#: Version 2 -> 3: each record's f1 [Hz] and convoy speed [m/s] (null for the records stored before), and each
+#: learned baseline's healthy speeds and f1 distribution (null: pooled, no frequency; filled by its next writer).
+UPGRADE_V3_SQL = """ALTER TABLE records ADD COLUMN f1_hz REAL;
+ALTER TABLE records ADD COLUMN speed_mps REAL;
+ALTER TABLE baselines ADD COLUMN healthy_speeds TEXT;
+ALTER TABLE baselines ADD COLUMN frequency TEXT;"""
+#: The upgrade script of each upgradable version to SCHEMA_VERSION.
+UPGRADES = {1: f"{UPGRADE_SQL}\n{UPGRADE_V3_SQL}", 2: UPGRADE_V3_SQL}
 #: The schema (SQLite's types; ``postgres.py`` translates it for PostgreSQL).
 SCHEMA_SQL = f"""
 CREATE TABLE records (
@@ -62,7 +75,9 @@ CREATE TABLE records (
     stored_at TEXT NOT NULL,
     key_id TEXT,
     signature TEXT,
-    run_id TEXT NOT NULL DEFAULT ''
+    run_id TEXT NOT NULL DEFAULT '',
+    f1_hz REAL,
+    speed_mps REAL
 );
 CREATE INDEX records_bridge_time ON records (bridge_id, exit_ns);
 CREATE INDEX records_time ON records (exit_ns);
@@ -71,7 +86,9 @@ CREATE TABLE baselines (
     id TEXT PRIMARY KEY,
     name TEXT NOT NULL,
     threshold REAL,
-    healthy_macs TEXT
+    healthy_macs TEXT,
+    healthy_speeds TEXT,
+    frequency TEXT
 );
 CREATE TABLE alarms (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -100,7 +117,7 @@ CREATE TABLE IF NOT EXISTS bags (
 JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
 FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
            "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes", "key_id",
-           "signature", "run_id")
+           "signature", "run_id", "f1_hz", "speed_mps")
 #: The column list and ``?`` placeholders of a new ``records`` row (values: ``to_row``).
 INSERT_RECORD = (f"records ({', '.join(FIELDS + ('stored_at',))}) "
                  f"VALUES ({', '.join('?' * (len(FIELDS) + 1))})")
@@ -135,10 +152,14 @@ def _check_schema(conn: sqlite3.Connection, path) -> int:
     tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     if version == 0 and not tables:
         return 0
-    if version not in (SCHEMA_VERSION, UPGRADABLE) or not {"records", "baselines", "alarms"} <= tables:
+    if version not in (SCHEMA_VERSION, *UPGRADABLE) or not {"records", "baselines", "alarms"} <= tables:
         raise error(path, f"schema version {version} with tables {sorted(tables)}: not a history database "
-                           f"of version {UPGRADABLE} or {SCHEMA_VERSION}")
+                           f"of version {VERSIONS_TEXT}")
     return version
+
+
+#: The versions a writer opens, for messages: "1, 2 or 3".
+VERSIONS_TEXT = f"{', '.join(map(str, UPGRADABLE))} or {SCHEMA_VERSION}"
 
 
 def refuse_unverified(keyring, record: AssessmentRecord, path) -> None:
@@ -158,6 +179,11 @@ def to_row(record: AssessmentRecord) -> tuple:
     return tuple(d[k] for k in FIELDS) + (now(),)
 
 
+def _column(row, key: str):
+    """A row's value of ``key``; None when the table has no such column (a database of an older version)."""
+    return row[key] if key in row.keys() else None
+
+
 def now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
@@ -165,7 +191,8 @@ def now() -> str:
 def from_row(row, path) -> AssessmentRecord:
     """The record of one ``records`` row (a mapping with ``keys()``: sqlite3.Row or a dict); InputError when
     a field is malformed."""
-    # a version-1 database has no key_id, signature or run_id (the record's defaults apply)
+    # a version-1 database has no key_id, signature or run_id, a version-2 one no f1_hz or speed_mps (the
+    # record's defaults apply)
     d: dict[str, Any] = {k: row[k] for k in FIELDS if k in row.keys()}
     missing = [k for k in (*JSON_FIELDS, "valid") if k not in d]
     if missing:  # a damaged schema (found by the history fuzz target: a KeyError before)
@@ -254,10 +281,28 @@ class Queries:
         rows = self._query("SELECT state FROM alarms WHERE bridge_id = ? ORDER BY id DESC LIMIT 1", (bridge,))
         return rows[0]["state"] if rows else None
 
-    def healthy_macs(self) -> dict[str, list[float]]:
-        """Learned baselines' healthy MACs by baseline id."""
-        rows = self._query("SELECT id, healthy_macs FROM baselines WHERE healthy_macs IS NOT NULL")
-        return {r["id"]: json.loads(r["healthy_macs"]) for r in rows}
+    def references(self) -> dict[str, Reference]:
+        """What the alarm judges each learned baseline's records against (``alarm.Reference``), by baseline id:
+        its healthy MACs, their speeds and its healthy f1 distribution where stored (a database of an older
+        version has neither: pooled MACs). InputError naming the baseline when a stored value is malformed."""
+        from bridge_monitor.estimation.modal_frequency import FrequencyReference
+
+        out = {}
+        for r in self._query("SELECT * FROM baselines WHERE healthy_macs IS NOT NULL"):
+            where = f"history {self.path}: baseline {r['id']}"
+            try:
+                macs = json.loads(r["healthy_macs"])
+                speeds, freq = (None if _column(r, k) is None else json.loads(r[k])
+                                for k in ("healthy_speeds", "frequency"))
+                ref = Reference(tuple(float(x) for x in macs), None if speeds is None else
+                                tuple(float(x) for x in speeds))
+            except (TypeError, ValueError):
+                raise InputError(f"{where}: healthy_macs or healthy_speeds is not a JSON list of numbers") from None
+            if ref.healthy_speeds is not None and len(ref.healthy_speeds) != len(ref.healthy_macs):
+                raise InputError(f"{where}: healthy_speeds must hold one speed per healthy MAC")
+            out[r["id"]] = Reference(ref.healthy_macs, ref.healthy_speeds,
+                                     None if freq is None else FrequencyReference.from_dict(freq, where))
+        return out
 
 
 class Writing(Queries):
@@ -288,12 +333,21 @@ class Writing(Queries):
                      (identity, settings, str(path), int(records), now()))
 
     def add_baseline(self, baseline) -> None:
-        """Keep a baseline's threshold and healthy MACs (a learned one's), so the alarm can be recomputed."""
+        """Keep a baseline's threshold and healthy MACs, their speeds and its healthy f1 distribution (a learned
+        one's), so the alarm can be recomputed from the database; a row stored before those were (an upgraded
+        database) gets them."""
         if baseline is None or baseline.id is None:
             return
-        macs = None if baseline.healthy_macs is None else json.dumps([float(x) for x in baseline.healthy_macs])
-        self._commit("INSERT INTO baselines (id, name, threshold, healthy_macs) VALUES (?, ?, ?, ?) "
-                     "ON CONFLICT DO NOTHING", (baseline.id, str(baseline.source), baseline.threshold, macs))
+        speeds = getattr(baseline, "healthy_speeds", None)
+        freq = getattr(baseline, "frequency", None)
+        values = (None if v is None else json.dumps([float(x) for x in v], allow_nan=False)
+                  for v in (baseline.healthy_macs, speeds))
+        self._commit("INSERT INTO baselines (id, name, threshold, healthy_macs, healthy_speeds, frequency) "
+                     "VALUES (?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO UPDATE SET "
+                     "healthy_speeds = COALESCE(baselines.healthy_speeds, excluded.healthy_speeds), "
+                     "frequency = COALESCE(baselines.frequency, excluded.frequency)",
+                     (baseline.id, str(baseline.source), baseline.threshold, *values,
+                      None if freq is None else json.dumps(freq.to_dict(), allow_nan=False)))
 
     def add_alarm(self, change) -> None:
         """Log an alarm state change (``alarm.AlarmChange``)."""
@@ -337,8 +391,8 @@ class HistoryWriter(Writing, Closing):
             conn.execute("PRAGMA synchronous = FULL")
             conn.execute("PRAGMA busy_timeout = 5000")
             version = _check_schema(conn, self.path)
-            if version in (0, UPGRADABLE):
-                script = SCHEMA_SQL if version == 0 else UPGRADE_SQL
+            if version != SCHEMA_VERSION:
+                script = SCHEMA_SQL if version == 0 else UPGRADES[version]
                 conn.executescript(f"BEGIN IMMEDIATE; {script} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
             conn.executescript(f"BEGIN IMMEDIATE; {BAGS_SQL} COMMIT;")
         except DB_ERRORS as exc:

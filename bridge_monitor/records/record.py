@@ -3,7 +3,11 @@
 An ``Assessment`` says what Steps 1-4 found; the record adds where and when: the bridge, the pass
 sequence and the sync node's run it belongs to (``run_id``: a restarted sync node numbers its passes
 from 1 again in a new run, so (run_id, sequence) names a pass; empty for passes assembled offline),
-the vehicles, the crossing's entry and exit times (integer ns), and the baseline's id.
+the vehicles, the crossing's entry and exit times (integer ns), the baseline's id, the pass's first natural
+frequency f1 [Hz] (``Assessment.frequencies_hz[0]``; None when not estimated) and the convoy's mean speed over the
+bridge [m/s] (``estimation.conditions.convoy_speed``: each monitoring vehicle's tire-count distance travelled
+between its first and last sample on the bridge over that time, averaged over the vehicles; None when no vehicle
+has two samples there). Records written before f1 and speed were recorded lack both (None).
 The estimator node publishes it (``record_message``), ``assess --json`` prints its fields for each
 pass, and the history store (``bridge_monitor.history``) keeps it. docs/history.md lists the fields.
 """
@@ -19,6 +23,7 @@ from typing import Literal, overload
 import numpy as np
 
 from bridge_monitor.errors import InputError
+from bridge_monitor.estimation.conditions import convoy_speed
 from bridge_monitor.pass_data import seconds_to_ns
 
 FORMAT = "bridge_monitor.assessment/1"
@@ -47,6 +52,7 @@ class Crossing:
     entry_ns: int  # vehicle 1 reaches the bridge start
     exit_ns: int  # the last vehicle reaches the bridge end (the record's stamp)
     run_id: str = ""  # the sync node's run (PassData.run_id)
+    speed_mps: float | None = None  # the convoy's mean speed over the bridge (conditions.convoy_speed)
 
 
 def stamp_text(ns: int) -> str:
@@ -73,13 +79,15 @@ def _stamp_at(vehicle, origin_ns: int, x: float, fallback: int) -> int:
 
 def crossing(pass_data, default_bridge_id: str = DEFAULT_BRIDGE_ID) -> Crossing:
     """The Crossing of a PassData: entry = vehicle 1 at the bridge start, exit = the last vehicle at
-    the bridge end (tire-count distance; the first or last sample when a vehicle never gets there)."""
+    the bridge end (tire-count distance; the first or last sample when a vehicle never gets there); the speed
+    [m/s] is ``conditions.convoy_speed`` of the pass."""
     vs = pass_data.vehicles
     origin = int(pass_data.stamp_origin_ns)
     entry = _stamp_at(vs[0], origin, pass_data.bridge_start, 0) if vs else 0
     exit_ = _stamp_at(vs[-1], origin, pass_data.bridge_end, -1) if vs else 0
     bridge = pass_data.bridge_id or default_bridge_id
-    return Crossing(bridge, int(pass_data.sequence), vehicle_ids(len(vs)), entry, exit_, pass_data.run_id)
+    return Crossing(bridge, int(pass_data.sequence), vehicle_ids(len(vs)), entry, exit_, pass_data.run_id,
+                    convoy_speed(pass_data))
 
 
 @dataclass(frozen=True)
@@ -87,7 +95,10 @@ class AssessmentRecord:
     """One pass's assessment in its context. ``baseline`` is the baseline's name (``sine`` or its
     path), ``baseline_id`` the first 16 hex digits of its file's SHA-256 (None for the sines);
     ``mac_mean`` is None and the lists are empty when the pass is invalid (``reason`` says why).
-    ``key_id`` and ``signature`` (hex HMAC-SHA256, ``bridge_monitor.records.signing``) are None when unsigned."""
+    ``key_id`` and ``signature`` (hex HMAC-SHA256, ``bridge_monitor.records.signing``) are None when unsigned.
+    ``f1_hz`` is the pass's first natural frequency [Hz] (None: not estimated, an invalid pass, or a record
+    from before f1 was recorded); ``speed_mps`` the convoy's mean speed over the bridge [m/s] (None: not
+    measured, or a record from before it was recorded)."""
 
     bridge_id: str
     sequence: int
@@ -108,6 +119,8 @@ class AssessmentRecord:
     key_id: str | None = None
     signature: str | None = None
     run_id: str = ""  # the sync node's run; "" for a record of an offline pass or of an older node
+    f1_hz: float | None = None
+    speed_mps: float | None = None
 
     @property
     def stamp_ns(self) -> int:
@@ -132,6 +145,7 @@ def build_record(assessment, where: Crossing, baseline=None) -> AssessmentRecord
     (a ``Baseline`` or None for the sines)."""
     a = assessment.to_dict()  # non-finite values already None
     valid = bool(a["valid"])
+    f1 = a["frequencies_hz"][0] if valid and a["frequencies_hz"] else None
     return AssessmentRecord(
         bridge_id=where.bridge_id, sequence=where.sequence, vehicle_ids=tuple(where.vehicle_ids),
         entry_ns=int(where.entry_ns), exit_ns=int(where.exit_ns), method=a["method"],
@@ -140,6 +154,7 @@ def build_record(assessment, where: Crossing, baseline=None) -> AssessmentRecord
         valid=valid, reason=a["reason"], state=a["state"], mac_mean=a["mac_mean"] if valid else None,
         mac=tuple(a["mac"]) if valid else (), positions_m=tuple(a["positions_m"]) if valid else (),
         mode_shapes=tuple(tuple(s) for s in a["mode_shapes"]) if valid else (), run_id=where.run_id,
+        f1_hz=None if f1 is None else float(f1), speed_mps=where.speed_mps,
     )
 
 
@@ -192,6 +207,17 @@ def _number(v, what: str, key: str) -> float:
     return float(v)
 
 
+def _optional_number(d: dict, key: str, what: str, positive: bool = False) -> float | None:
+    """An optional finite number (absent or null: None; records before the field lack it)."""
+    v = d.get(key)
+    if v is None:
+        return None
+    x = _number(v, what, key)
+    if positive and not x > 0.0:
+        raise _bad(what, key, f"must be a number > 0 or null, got {v!r}"[:200])
+    return x
+
+
 def _numbers(d: dict, key: str, what: str) -> tuple[float, ...]:
     v = d.get(key)
     if not isinstance(v, (list, tuple)):
@@ -234,6 +260,7 @@ def _parse(d, what: str) -> AssessmentRecord:
         mac_mean=None if mac_mean is None else _number(mac_mean, what, "mac_mean"), mac=_numbers(d, "mac", what),
         positions_m=positions, mode_shapes=_shapes(d, what, len(positions)),
         key_id=_short(d, "key_id", what), signature=_short(d, "signature", what), run_id=_run_id(d, what),
+        f1_hz=_optional_number(d, "f1_hz", what, positive=True), speed_mps=_optional_number(d, "speed_mps", what),
     )
     if valid and (rec.mac_mean is None or len(rec.mac) != len(rec.mode_shapes)):
         raise _bad(what, "mac", "must give mac_mean and one MAC per mode shape for a valid pass")

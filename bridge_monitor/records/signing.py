@@ -1,7 +1,9 @@
 """HMAC-SHA256 signatures of assessment records and alarm states (core, no rclpy; docs/security.md).
 
 A record is signed over its canonical bytes: the record's dict form (``AssessmentRecord.to_dict``)
-without the ``signature`` field (``key_id`` is signed with the rest), with integers as integers and
+without the ``signature`` field (``key_id`` is signed with the rest) and without ``f1_hz`` and ``speed_mps``
+when they are null (records signed before those fields existed lack them: their signatures cover the same
+bytes as before, and a value given or removed changes the bytes), with integers as integers and
 every other number as a float, written as JSON with sorted keys, no whitespace (separators ``,``
 and ``:``), ASCII only (other characters as ``\\uXXXX``) and floats in Python's ``repr`` (the
 shortest text that reads back as the same float64). Those bytes are the same for a record built by
@@ -30,6 +32,8 @@ KEY_MAX_BYTES = 4096
 _INT_FIELDS = ("sequence", "entry_ns", "exit_ns", "stamp_ns")
 _FLOAT_FIELDS = ("threshold", "mac_mean")
 _FLOAT_LIST_FIELDS = ("mac", "positions_m")
+#: Fields added after records were first signed: left out of the canonical bytes when null.
+_LATER_FIELDS = ("f1_hz", "speed_mps")
 
 SIGNED, UNSIGNED, FORGED, UNKNOWN_KEY, UNVERIFIED = "signed", "unsigned", "forged", "unknown_key", "unverified"
 
@@ -65,6 +69,11 @@ def _canonical_dict(record) -> dict:
     for k in _FLOAT_LIST_FIELDS:
         d[k] = [float(x) for x in d[k]]
     d["mode_shapes"] = [[float(x) for x in s] for s in d["mode_shapes"]]
+    for k in _LATER_FIELDS:
+        if d[k] is None:
+            del d[k]
+        else:
+            d[k] = float(d[k])
     return d
 
 

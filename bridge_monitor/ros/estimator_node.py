@@ -29,7 +29,7 @@ from bridge_monitor.assessing.assessor import Assessor, BridgeSetup
 from bridge_monitor.assessing.route_baselines import BridgeBaselines
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import EstimatorConfig, clocks
-from bridge_monitor.estimation.conditions import Conditions, measured_speed
+from bridge_monitor.estimation.conditions import Conditions
 from bridge_monitor.history.alarm import ALARM_WINDOW
 from bridge_monitor.msgs import alarm_message, pass_message, record_message
 from bridge_monitor.msgs.qos_table import PASS
@@ -187,14 +187,12 @@ class EstimatorNode(Node):
     def _open_history(self):
         """The History (None when off); its alarm windows start from the records already stored."""
         if not self.values["history"]:
-            from bridge_monitor.history import AlarmTracker, healthy_macs_of, healthy_speeds_of
+            from bridge_monitor.history import AlarmTracker, references_of
 
-            healthy: dict = {}  # as healthy_macs_of gives it, merged over the bridges
-            speeds: dict = {}  # each healthy MAC's speed, for baselines that store it
+            references: dict = {}  # as references_of gives them, merged over the bridges
             for b in self.judges.baselines:
-                healthy |= healthy_macs_of(b)
-                speeds |= healthy_speeds_of(b)
-            self.tracker = AlarmTracker(healthy, self.values["alarm_window"], speeds)
+                references |= references_of(b)
+            self.tracker = AlarmTracker(references, self.values["alarm_window"])
             return None
         from bridge_monitor.history import History
 
@@ -212,12 +210,12 @@ class EstimatorNode(Node):
             self.history.close()
         return super().destroy_node()
 
-    def _keep(self, pd, rec, speed: float | None = None) -> None:
-        """The pass's record: published, stored, and its bridge's alarm decided (a change logged and published);
-        ``speed``: the pass's measured speed [m/s], for a baseline judged by speed."""
+    def _keep(self, pd, rec) -> None:
+        """The pass's record: published, stored, and its bridge's alarm decided from it (a change logged and
+        published), as a database's records decide it (``history.alarm``)."""
         self.record_pub.publish(record_message.to_cdr(rec))
         try:
-            change = self.history.keep(rec, speed) if self.history is not None else self.tracker.update(rec, speed)
+            change = self.history.keep(rec) if self.history is not None else self.tracker.update(rec)
         except BridgeMonitorError as exc:  # e.g. the disk is full: report it, keep estimating
             self.get_logger().error(str(exc))
             self.diag.publish([self.diag.status("history", ERROR, str(exc)[:500], {"sequence": pd.sequence})])
@@ -267,7 +265,7 @@ class EstimatorNode(Node):
         self.passes += 1
         a = judged.assessment
         try:
-            self._keep(pd, judged.record, measured_speed(a))
+            self._keep(pd, judged.record)
         except Exception as exc:  # a bug in publishing or the alarm must not end the node (the pass is latched)
             self.get_logger().error(f"pass {pd.sequence}: record not kept: internal error {type(exc).__name__}: {exc}")
         vals: dict[str, Any] = {"sequence": pd.sequence, "vehicles": pd.vehicle_count, "passes": self.passes}

@@ -20,7 +20,7 @@ from bridge_monitor.estimation import Assessment, decide, load_baseline
 from bridge_monitor.estimation.baseline import Baseline, order_statistic_threshold, save_learned_baseline
 from bridge_monitor.estimation.comparable import MIN_REFERENCE, decision_sides, speed_bands
 from bridge_monitor.estimation.conditions import Conditions, judge
-from bridge_monitor.history.alarm import AlarmTracker
+from bridge_monitor.history.alarm import Reference, alarm_series
 
 POS = (7.5, 15.0, 22.5)
 
@@ -140,19 +140,17 @@ def test_one_speed_baseline_judges_as_the_pooled_one():
     assert d.state == "undetermined" and "speeds are not known" in d.reason
 
 
-def test_the_alarm_judges_by_the_speed_given_beside_each_record():
+def test_the_alarm_judges_by_the_speed_each_record_carries():
     base = _baseline(SPEED_DEPENDENT)
-    healthy, speeds = {"b1": list(base.healthy_macs)}, {"b1": list(base.healthy_speeds)}
+    pooled = {"b1": list(base.healthy_macs)}
+    aware = {"b1": Reference(tuple(base.healthy_macs), tuple(base.healthy_speeds))}
     records = [dataclasses.replace(make_record(seq=k, mac=a.mac_mean), baseline_id="b1")
                for k, a in enumerate(_passes(10.5, 4e-4, 10))]
-    pooled, aware, blind = AlarmTracker(healthy), AlarmTracker(healthy, 10, speeds), AlarmTracker(healthy, 10, speeds)
-    changes = []
-    for r in records:
-        pooled.update(r)
-        aware.update(r, 10.5)
-        changes.append(blind.update(r))
-    assert pooled.states["b1"] == "deviates" and aware.states["b1"] != "deviates"
-    assert blind.states["b1"] == "undetermined" and "speeds are not known" in changes[0].detail["reason"]
+    assert all(r.speed_mps is None for r in records)  # as stored before records carried their speed
+    states = {name: alarm_series([dataclasses.replace(r, speed_mps=speed) for r in records], refs)
+              for name, refs, speed in (("pooled", pooled, 10.5), ("aware", aware, 10.5), ("blind", aware, None))}
+    assert states["pooled"][0][-1] == "deviates" and states["aware"][0][-1] != "deviates"
+    assert states["blind"][0][-1] == "undetermined" and "speeds are not known" in states["blind"][1][0].detail["reason"]
 
 
 def test_healthy_conditions_round_trip_and_an_older_file_loads_pooled(tmp_path):

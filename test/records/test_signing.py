@@ -7,9 +7,9 @@ import hashlib
 import hmac
 import json
 import os
-import sqlite3
 
 import pytest
+from support.history import to_version_1
 from support.keys import OTHER, SECRET, key_file
 
 from bridge_monitor.errors import InputError
@@ -147,17 +147,12 @@ def test_version_1_database_is_read_and_upgraded(record, key, tmp_path):
     path = tmp_path / "v1.sqlite"
     with HistoryWriter(path) as w:
         w.append(record)
-    conn = sqlite3.connect(path)  # make it what a version 1 writer left: no signature or run id columns
-    conn.executescript("DROP INDEX records_same; ALTER TABLE records DROP COLUMN key_id; "
-                       "ALTER TABLE records DROP COLUMN signature; ALTER TABLE records DROP COLUMN run_id; "
-                       "CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, "
-                       "baseline, IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, '')); "
-                       "PRAGMA user_version = 1;")
-    conn.close()
+    to_version_1(path)  # make it what a version 1 writer left: no signature, run id, f1 or speed columns
+    old = dataclasses.replace(record, f1_hz=None, speed_mps=None)  # a version-1 record has neither
     with HistoryReader(path) as db:
-        assert db.records() == [record]
+        assert db.records() == [old]
     later = signing.sign(dataclasses.replace(record, sequence=record.sequence + 1), key)
     with HistoryWriter(path) as w:
         assert w.append(later)
     with HistoryReader(path) as db:
-        assert db.records() == [record, later]
+        assert db.records() == [old, later]

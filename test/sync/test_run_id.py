@@ -6,6 +6,7 @@ import sqlite3
 
 import numpy as np
 import pytest
+from support.history import to_version_1
 from support.synth import synthetic_pass
 
 from bridge_monitor.errors import InputError
@@ -85,25 +86,19 @@ def _version_1_database(path, record: AssessmentRecord) -> None:
     """A history database as version 1 wrote it: no key_id, signature or run_id column, the old unique index."""
     with HistoryWriter(path) as w:
         w.append(record)
-    conn = sqlite3.connect(path)
-    conn.executescript("""BEGIN; DROP INDEX records_same; ALTER TABLE records DROP COLUMN run_id;
-        ALTER TABLE records DROP COLUMN key_id; ALTER TABLE records DROP COLUMN signature;
-        CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, baseline,
-            IFNULL(baseline_id, ''), IFNULL(mac_mean, -1.0), IFNULL(reason, ''));
-        PRAGMA user_version = 1; COMMIT;""")
-    conn.close()
+    to_version_1(path)
 
 
 def test_a_version_1_history_is_read_as_it_is_and_upgraded_by_the_writer(tmp_path):
     path = tmp_path / "h.sqlite"
-    old = make_record("")
+    old = dataclasses.replace(make_record(""), f1_hz=None, speed_mps=None)  # what version 1 could store
     _version_1_database(path, old)
     with HistoryReader(path) as r:
         assert r.records() == [old]
     with HistoryWriter(path) as w:  # upgrades in one transaction, keeping the record
         assert w.records() == [old] and w.append(make_record(RUN))
     conn = sqlite3.connect(path)
-    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
     conn.close()
     with HistoryReader(path) as r:
         assert [x.run_id for x in r.records()] == ["", RUN]

@@ -163,8 +163,8 @@ class _Run:
             A.warn(w)
         if history is None or not r.ok:
             return
-        for rec, speed in zip(r.records, r.speeds or (None,) * len(r.records), strict=True):
-            history.keep(rec, speed)
+        for rec in r.records:
+            history.keep(rec)
         if self.identity.get(path):
             history.writer.mark_bag(self.identity[path], settings, path, len(r.records))
 

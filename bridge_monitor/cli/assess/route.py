@@ -135,10 +135,7 @@ def run(args) -> int:
         raise BridgeMonitorError(f"no complete crossing of any bridge of route {route.name!r} in "
                                  f"{', '.join(map(str, paths))}")
     if args.store:
-        from bridge_monitor.estimation.conditions import measured_speed
-
-        A.store(args.store, [d["record"] for d in done], [e.baseline for e in est.values()], key,
-                [measured_speed(d["assessment"]) for d in done])
+        A.store(args.store, [d["record"] for d in done], [e.baseline for e in est.values()], key)
     if args.json:
         print_json({"route": route.name, "route_file": route.source, "bags": [
             {"bag": grp["bag"], "vehicles": grp["vehicles"],

@@ -206,12 +206,11 @@ def fail_on_recorded(checks: list, as_json: bool) -> int:
     raise BridgeMonitorError(f"{len(bad)} recorded record(s) not genuine or not the recomputed result: {bad[0]}")
 
 
-def store(path, records, baseline, key=None, speeds=None) -> None:
-    """Keep ``records`` in the history at ``path``; ``speeds``: each pass's measured speed [m/s] (for the alarm
-    of a baseline judged by speed), None: not known."""
+def store(path, records, baseline, key=None) -> None:
+    """Keep ``records`` in the history at ``path`` (each record carries its f1 and speed for the alarm)."""
     from bridge_monitor.history import History
     from bridge_monitor.records.signing import Keyring
 
     with History(path, baseline, keyring=Keyring([key] if key is not None else [])) as history:
-        for r, v in zip(records, speeds if speeds is not None else [None] * len(records), strict=True):
-            history.keep(r, v)
+        for r in records:
+            history.keep(r)

@@ -109,9 +109,7 @@ def run(args) -> int:
 
         plot_mode_shapes(results, args.plot, baseline, lengths[0] if lengths else None, S.source_name(args))
     if args.store:
-        from bridge_monitor.estimation.conditions import measured_speed
-
-        S.store(args.store, records, baseline, key, [measured_speed(a) for a in results])
+        S.store(args.store, records, baseline, key)
     S.output(args, results, baseline, threshold, source, records, checks)
     invalid = [a for a in results if not a.valid]
     if invalid:
