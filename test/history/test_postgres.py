@@ -176,18 +176,20 @@ def test_a_server_gone_for_good_is_one_line_after_the_retries(record, monkeypatc
 def test_version_1_is_read_and_upgraded(postgres, pg_url, record):
     with open_writer(pg_url) as w:
         w.append(dataclasses.replace(record, run_id="00000000000000aa"))
-    # make it a version-1 database: no signature or run-id columns, the index without the run id
+    # make it a version-1 database: no signature, run-id, f1 or speed columns, the index without the run id
     postgres.psql("DROP INDEX records_same; ALTER TABLE records DROP COLUMN key_id, DROP COLUMN signature, "
-                  "DROP COLUMN run_id; CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, "
-                  "sequence, method, baseline, COALESCE(baseline_id, ''), COALESCE(mac_mean, -1.0), "
-                  "COALESCE(reason, '')); UPDATE history_schema SET version = 1", pg_url)
+                  "DROP COLUMN run_id, DROP COLUMN f1_hz, DROP COLUMN speed_mps; "
+                  "ALTER TABLE baselines DROP COLUMN healthy_speeds, DROP COLUMN frequency; "
+                  "CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, "
+                  "baseline, COALESCE(baseline_id, ''), COALESCE(mac_mean, -1.0), COALESCE(reason, '')); UPDATE history_schema SET version = 1", pg_url)
     with open_reader(pg_url) as r:
         (old,) = r.records()
     assert old.run_id == "" and old.signature is None and old.mac_mean == record.mac_mean
+    assert old.f1_hz is None and old.speed_mps is None
     assert postgres.psql("SELECT version FROM history_schema", pg_url) == "1"  # a reader changes nothing
     with open_writer(pg_url) as w:
         assert w.append(dataclasses.replace(record, run_id="00000000000000bb"))
-    assert postgres.psql("SELECT version FROM history_schema", pg_url) == "2"
+    assert postgres.psql("SELECT version FROM history_schema", pg_url) == "3"
     assert postgres.psql("SELECT string_agg(run_id, ',' ORDER BY id) FROM records", pg_url) == ",00000000000000bb"
 
 
@@ -206,9 +208,9 @@ def test_signatures_verified_on_write_and_read(pg_url, record, tmp_path):
 
 
 @pytest.mark.parametrize("sql, message", [
-    ("CREATE TABLE history_schema (version INTEGER); INSERT INTO history_schema VALUES (3); "
+    ("CREATE TABLE history_schema (version INTEGER); INSERT INTO history_schema VALUES (4); "
      "CREATE TABLE records (id INT); CREATE TABLE baselines (id INT); CREATE TABLE alarms (id INT)",
-     "schema version 3 with tables"),
+     "schema version 4 with tables"),
     ("CREATE TABLE orders (id INT)", "no schema version with tables \\['orders'\\]"),
 ])
 def test_other_databases_are_refused_with_one_line(postgres, pg_url, sql, message):
