@@ -181,7 +181,8 @@ def test_version_1_is_read_and_upgraded(postgres, pg_url, record):
                   "DROP COLUMN run_id, DROP COLUMN f1_hz, DROP COLUMN speed_mps; "
                   "ALTER TABLE baselines DROP COLUMN healthy_speeds, DROP COLUMN frequency; "
                   "CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, "
-                  "baseline, COALESCE(baseline_id, ''), COALESCE(mac_mean, -1.0), COALESCE(reason, '')); UPDATE history_schema SET version = 1", pg_url)
+                  "baseline, COALESCE(baseline_id, ''), COALESCE(mac_mean, -1.0), COALESCE(reason, '')); "
+                  "UPDATE history_schema SET version = 1", pg_url)
     with open_reader(pg_url) as r:
         (old,) = r.records()
     assert old.run_id == "" and old.signature is None and old.mac_mean == record.mac_mean
