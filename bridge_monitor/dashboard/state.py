@@ -217,7 +217,8 @@ class BridgeState:
 def _summary(r: AssessmentRecord, verification) -> dict:
     return {"sequence": r.sequence, "state": r.state, "valid": r.valid, "mac_mean": r.mac_mean, "mac": list(r.mac),
             "threshold": r.threshold, "reason": r.reason, "stamp": stamp_text(r.exit_ns), "method": r.method,
-            "baseline": r.baseline, "signature": verification.text, "signature_status": verification.status}
+            "baseline": r.baseline, "signature": verification.text, "signature_status": verification.status,
+            "f1_hz": r.f1_hz, "speed_mps": r.speed_mps}
 
 
 #: Most records one on-demand page of a bridge's records may hold.

@@ -162,3 +162,48 @@ def test_the_default_bridge_reads_as_a_name(tmp_path):
             browser.close()
     finally:
         web.stop()
+
+
+def test_the_bridge_view_shows_f1_and_speed_beside_the_mac_where_the_record_has_them(tmp_path):
+    require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    state = DashboardState()
+    db = tmp_path / "history.sqlite"
+    old = _record("A", 0, 0.995)  # as stored before records carried f1 and speed
+    new = dataclasses.replace(_record("A", 1, 0.996), method="frequency", f1_hz=3.98125, speed_mps=10.04)
+    plain = _record("B", 0, 0.99)
+    with HistoryWriter(db) as w:
+        for r in (old, new, plain):
+            state.add_record(r)
+            w.append(r)
+    assert state.bridge_view("A")["latest"]["f1_hz"] == 3.98125 and state.bridge_view("B")["latest"]["f1_hz"] is None
+
+    def page(bridge_id, before, limit):
+        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
+
+    web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
+                    bridge_view=state.bridge_view, records_page=page)
+    url = f"http://127.0.0.1:{web.start()}/"
+    try:
+        with sync_playwright() as p:
+            browser = launch(p)
+            pg = browser.new_page()
+            pg.goto(url + "#bridge=A")
+            view = pg.locator('section.bridge[data-bridge="A"]')
+            view.wait_for(state="visible")
+            assert view.locator(".latest-mac").inner_text() == "0.9960"
+            assert view.locator(".f1-figure").is_visible() and view.locator(".latest-f1").inner_text() == "3.981"
+            assert view.locator(".latest-speed").inner_text() == "10.04"
+            view.locator("button.older").click()
+            pg.wait_for_selector('section.bridge[data-bridge="A"] .stored[data-rows="2"]')
+            rows = view.locator(".stored tbody tr")
+            assert rows.nth(0).locator("td").all_inner_texts()[3:5] == ["0.9960", "3.981"]
+            assert rows.nth(1).locator("td").all_inner_texts()[3:5] == ["0.9950", "–"]  # no f1 stored: a dash
+            pg.goto(url + "#bridge=B")
+            other = pg.locator('section.bridge[data-bridge="B"]')
+            other.wait_for(state="visible")
+            assert other.locator(".f1-figure").is_hidden() and other.locator(".speed-figure").is_hidden()
+            browser.close()
+    finally:
+        web.stop()

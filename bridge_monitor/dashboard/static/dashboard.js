@@ -36,6 +36,8 @@ function panel(id, name) {
            el("span", "pass-badge"), el("span", "sig-badge"));
   const figures = el("div", "figures");
   figures.innerHTML = '<span class="figure">latest MAC <b class="latest-mac">–</b></span>' +
+    '<span class="figure f1-figure" hidden>f1 <b class="latest-f1">–</b> Hz</span>' +
+    '<span class="figure speed-figure" hidden>speed <b class="latest-speed">–</b> m/s</span>' +
     '<span class="figure">threshold <b class="threshold">–</b></span>' +
     '<span class="figure">pass <b class="latest-seq">–</b></span>' +
     '<span class="note trend-count"></span>';
@@ -47,7 +49,8 @@ function panel(id, name) {
   const refused = el("table", "refused");
   refused.innerHTML = "<thead><tr><th>pass</th><th>by</th><th>when</th><th>why refused</th></tr></thead><tbody></tbody>";
   const stored = el("table", "stored");
-  stored.innerHTML = "<thead><tr><th>pass</th><th>exit time</th><th>state</th><th>MAC</th><th>signature</th></tr>" +
+  stored.innerHTML = "<thead><tr><th>pass</th><th>exit time</th><th>state</th><th>MAC</th><th>f1 [Hz]</th>" +
+    "<th>signature</th></tr>" +
     "</thead><tbody></tbody>";
   const older = el("button", "older", "show stored records");
   older.addEventListener("click", () => loadStored(id));
@@ -203,6 +206,12 @@ function showLatest(b, latest, threshold) {
   b.threshold = threshold;
   const q = s => b.el.querySelector(s);
   if (latest.valid) q(".latest-mac").textContent = fmt(latest.mac_mean, 4);
+  // f1 [Hz] and the convoy's speed [m/s] beside the MAC, where the record carries them (older records do not)
+  [[".f1-figure", ".latest-f1", latest.f1_hz, 3], [".speed-figure", ".latest-speed", latest.speed_mps, 2]]
+    .forEach(([box, value, v, d]) => {
+      q(box).hidden = v === null || v === undefined;
+      q(value).textContent = fmt(v, d);
+    });
   q(".threshold").textContent = fmt(threshold, 4);
   q(".latest-seq").textContent = latest.sequence;
   badge(q(".pass-badge"), latest.state);
@@ -229,7 +238,8 @@ async function loadStored(id) {  // the next page of the bridge's stored records
   const body = b.el.querySelector(".stored tbody");
   page.records.forEach(x => {
     const tr = el("tr");
-    [x.sequence, x.stamp, x.state, x.valid ? fmt(x.mac_mean, 4) : "–", x.signature].forEach(v => tr.append(el("td", "", String(v))));
+    [x.sequence, x.stamp, x.state, x.valid ? fmt(x.mac_mean, 4) : "–", fmt(x.f1_hz, 3), x.signature]
+      .forEach(v => tr.append(el("td", "", String(v))));
     body.append(tr);
   });
   b.storedNext = page.next;
