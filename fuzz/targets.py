@@ -169,11 +169,11 @@ def sqlite_bag(data: bytes):
 
 def history(data: bytes):
     """The bytes as a history database file: opened read-only as ``bridge-monitor history`` does, every
-    record and alarm read, the integrity check and the healthy MACs."""
+    record and alarm read, the integrity check and the stored baselines' references (the alarm's)."""
     from bridge_monitor.history import HistoryReader
 
     with HistoryReader(_as_file(data, "history.sqlite")) as h:
-        return len(h.records()), len(h.alarms()), h.integrity(), len(h.healthy_macs())
+        return len(h.records()), len(h.alarms()), h.integrity(), len(h.references())
 
 
 def dashboard(data: bytes):

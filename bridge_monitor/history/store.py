@@ -296,7 +296,7 @@ class Queries:
                                 for k in ("healthy_speeds", "frequency"))
                 ref = Reference(tuple(float(x) for x in macs), None if speeds is None else
                                 tuple(float(x) for x in speeds))
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, RecursionError):  # RecursionError: JSON nested beyond the stack
                 raise InputError(f"{where}: healthy_macs or healthy_speeds is not a JSON list of numbers") from None
             if ref.healthy_speeds is not None and len(ref.healthy_speeds) != len(ref.healthy_macs):
                 raise InputError(f"{where}: healthy_speeds must hold one speed per healthy MAC")

@@ -30,6 +30,16 @@ def _record(bridge: str, k: int, mac: float):
     return dataclasses.replace(r, entry_ns=START_NS + k * DAY_NS, exit_ns=START_NS + k * DAY_NS + 5 * 10**9)
 
 
+def _server(state, db) -> WebServer:
+    """The dashboard's web server over ``state``, its stored records read from ``db`` as the node serves
+    /api/records (read_page, then the state's rows)."""
+    def page(bridge_id, before, limit):
+        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
+
+    return WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
+                     bridge_view=state.bridge_view, records_page=page)
+
+
 @pytest.fixture
 def served(tmp_path):
     route = Route("ring_road", "route", (Bridge("B", "Canal bridge", 10.0, 30.0, 3),
@@ -44,12 +54,7 @@ def served(tmp_path):
         for k in range(6, 60):  # older passes of B in the store only (the dashboard's state has the newest)
             w.append(dataclasses.replace(_record("B", -k, 0.99), sequence=100 + k))
     state.set_alarms({"A": {"state": "consistent", "sequence": "6"}, "B": {"state": "deviates", "sequence": "6"}})
-
-    def page(bridge_id, before, limit):  # as the node serves /api/records (read_page, then the state's rows)
-        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
-
-    web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
-                    bridge_view=state.bridge_view, records_page=page)
+    web = _server(state, db)
     port = web.start()
     yield f"http://127.0.0.1:{port}/"
     web.stop()
@@ -178,12 +183,7 @@ def test_the_bridge_view_shows_f1_and_speed_beside_the_mac_where_the_record_has_
             state.add_record(r)
             w.append(r)
     assert state.bridge_view("A")["latest"]["f1_hz"] == 3.98125 and state.bridge_view("B")["latest"]["f1_hz"] is None
-
-    def page(bridge_id, before, limit):
-        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
-
-    web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
-                    bridge_view=state.bridge_view, records_page=page)
+    web = _server(state, db)
     url = f"http://127.0.0.1:{web.start()}/"
     try:
         with sync_playwright() as p:
