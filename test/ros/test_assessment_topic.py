@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from support.history import stored_records
 from support.rosproc import start
 
-from bridge_monitor.history import open_reader
+from bridge_monitor.history import alarm_series, open_reader
 from bridge_monitor.msgs import alarm_message, record_message
 from bridge_monitor.records.record import build_record, crossing
 from bridge_monitor.ros import demo
@@ -72,6 +72,10 @@ def test_live_record_equals_offline_and_is_stored(probe, graph, offline, tmp_pat
     with open_reader(db) as h:
         assert [(x["state"], x["previous"], x["sequence"]) for x in h.alarms()] == [
             ("undetermined", None, 1), ("deviates", "undetermined", 2)]
+        # the office's alarm, recomputed from the stored records alone, says what the node published
+        assert alarm_series(h.records(), h.references())[0] == ["undetermined", "deviates", "deviates"]
+    # over DDS and in the database the record carries the pass's f1 and the convoy's speed (10 m/s driven)
+    assert records[0].f1_hz == a.frequencies_hz[0] and records[0].speed_mps == pytest.approx(10.0, rel=0.01)
     assert graph.log_text().count("-> deviates") == 1
 
 
