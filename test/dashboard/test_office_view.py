@@ -30,6 +30,16 @@ def _record(bridge: str, k: int, mac: float):
     return dataclasses.replace(r, entry_ns=START_NS + k * DAY_NS, exit_ns=START_NS + k * DAY_NS + 5 * 10**9)
 
 
+def _server(state, db) -> WebServer:
+    """The dashboard's web server over ``state``, its stored records read from ``db`` as the node serves
+    /api/records (read_page, then the state's rows)."""
+    def page(bridge_id, before, limit):
+        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
+
+    return WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
+                     bridge_view=state.bridge_view, records_page=page)
+
+
 @pytest.fixture
 def served(tmp_path):
     route = Route("ring_road", "route", (Bridge("B", "Canal bridge", 10.0, 30.0, 3),
@@ -44,12 +54,7 @@ def served(tmp_path):
         for k in range(6, 60):  # older passes of B in the store only (the dashboard's state has the newest)
             w.append(dataclasses.replace(_record("B", -k, 0.99), sequence=100 + k))
     state.set_alarms({"A": {"state": "consistent", "sequence": "6"}, "B": {"state": "deviates", "sequence": "6"}})
-
-    def page(bridge_id, before, limit):  # as the node serves /api/records (read_page, then the state's rows)
-        return state.records_page(bridge_id, *read_page(db, bridge_id, before, limit))
-
-    web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0,
-                    bridge_view=state.bridge_view, records_page=page)
+    web = _server(state, db)
     port = web.start()
     yield f"http://127.0.0.1:{port}/"
     web.stop()
@@ -159,6 +164,46 @@ def test_the_default_bridge_reads_as_a_name(tmp_path):
             assert page.locator(".bridge-link").inner_text() == "Bridge"
             # a simulated pass's stream stamp is not a date: the axis says stream time
             assert page.locator("section.bridge .trend").get_attribute("data-axis") == "stream"
+            browser.close()
+    finally:
+        web.stop()
+
+
+def test_the_bridge_view_shows_f1_and_speed_beside_the_mac_where_the_record_has_them(tmp_path):
+    require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    state = DashboardState()
+    db = tmp_path / "history.sqlite"
+    old = _record("A", 0, 0.995)  # as stored before records carried f1 and speed
+    new = dataclasses.replace(_record("A", 1, 0.996), method="frequency", f1_hz=3.98125, speed_mps=10.04)
+    plain = _record("B", 0, 0.99)
+    with HistoryWriter(db) as w:
+        for r in (old, new, plain):
+            state.add_record(r)
+            w.append(r)
+    assert state.bridge_view("A")["latest"]["f1_hz"] == 3.98125 and state.bridge_view("B")["latest"]["f1_hz"] is None
+    web = _server(state, db)
+    url = f"http://127.0.0.1:{web.start()}/"
+    try:
+        with sync_playwright() as p:
+            browser = launch(p)
+            pg = browser.new_page()
+            pg.goto(url + "#bridge=A")
+            view = pg.locator('section.bridge[data-bridge="A"]')
+            view.wait_for(state="visible")
+            assert view.locator(".latest-mac").inner_text() == "0.9960"
+            assert view.locator(".f1-figure").is_visible() and view.locator(".latest-f1").inner_text() == "3.981"
+            assert view.locator(".latest-speed").inner_text() == "10.04"
+            view.locator("button.older").click()
+            pg.wait_for_selector('section.bridge[data-bridge="A"] .stored[data-rows="2"]')
+            rows = view.locator(".stored tbody tr")
+            assert rows.nth(0).locator("td").all_inner_texts()[3:5] == ["0.9960", "3.981"]
+            assert rows.nth(1).locator("td").all_inner_texts()[3:5] == ["0.9950", "–"]  # no f1 stored: a dash
+            pg.goto(url + "#bridge=B")
+            other = pg.locator('section.bridge[data-bridge="B"]')
+            other.wait_for(state="visible")
+            assert other.locator(".f1-figure").is_hidden() and other.locator(".speed-figure").is_hidden()
             browser.close()
     finally:
         web.stop()
