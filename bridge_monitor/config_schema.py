@@ -53,9 +53,9 @@ class Key:
 
     @property
     def param_name(self) -> str:
-        """The ROS parameter name: the last part of the path, as the CLI's ``--estimation`` and the scenario
-        spell it (one name per setting)."""
-        return self.name
+        """The ROS parameter name: the path, as the CLI's ``--estimation`` spells it (one name per setting); a
+        method's setting ``robust.smoothing`` is a namespaced parameter (a nested map in a parameters file)."""
+        return self.path
 
     def choice_list(self) -> tuple[str, ...] | None:
         return self.choices() if callable(self.choices) else self.choices

@@ -28,8 +28,26 @@
     laser_max_range: 5.0          # laser ranges above this are missing samples [m]
     accel_range: 39.2266          # accelerometer full scale [m/s^2] (4 g): samples with |f| >= it are missing; .inf = off
     max_gap_s: 0.0025             # longest run of missing samples that is interpolated [s]
-    field_scale_max: 0.03         # field: largest |distance scale error| of one vehicle, (0, 0.2]
-    field_max_shift: 0.1          # field: largest count-start shift between two vehicles [m], (0, 10]
-    field_frame: convoy           # field: convoy (convoy-mean frame) | leader (vehicle 1's counts)
-    field_drift_model: leader_line  # field: Eq. 7 of its final stage, in place of drift_model: leader_line | vehicle_clocks
-    field_quantum: 0.0            # field: count step of the fine fit's bound [m]; 0 = automatic (0.02)
+    # each method's own settings: namespaced parameters <method>.<key> (-p robust.smoothing:=0.01), here nested maps;
+    # a setting of a method other than 'method' must stay at its default (else both nodes refuse to start)
+    field:
+      scale_max: 0.03             # largest |distance scale error| of one vehicle, (0, 0.2] (was field_scale_max)
+      max_shift: 0.1              # largest count-start shift between two vehicles [m], (0, 10] (was field_max_shift)
+      frame: convoy               # convoy (convoy-mean frame) | leader (vehicle 1's counts) (was field_frame)
+      drift_model: leader_line    # Eq. 7 of its final stage, in place of drift_model: leader_line | vehicle_clocks
+      quantum: 0.0                # count step of the fine fit's bound [m]; 0 = automatic (0.02) (was field_quantum)
+    robust:                       # the robust levers (docs/robust.md, "Settings")
+      bandpass: true              # band-pass the Step 2 differences (false: the ablation)
+      band_low_hz: 2.0            # band-pass lower edge [Hz], [0, 1000)
+      band_high_hz: 60.0          # band-pass upper edge [Hz], (0, 1000], > band_low_hz
+      filter_order: 4             # Butterworth order, 1..16
+      pad_s: 1.0                  # zeros on each side before filtering [s]
+      conversion: smooth          # Step 3: smooth | pointwise (the paper's N^-1) | sweep
+      sine_terms: 0               # smooth conversion: sine terms; 0 = automatic (n_fix + 1)
+      smoothing: 0.003            # smooth conversion: curvature penalty lambda, >= 0
+      rank: 0                     # sweep fit: shapes fitted; 0 = automatic (min(n_mov - 1, n_fix))
+      basis_count: 6              # sweep fit: sine terms
+      curvature_penalty: 0.0      # sweep fit: curvature penalty
+      window: bridge              # Step 3 samples: bridge (all moving points on [0, L]) | paper (t_a..t_b)
+      decimate_hz: 250.0          # Step 3 on samples thinned to about this rate [Hz]; 0 = no thinning
+      align: true                 # road-profile alignment of the followers before Step 2

@@ -12,12 +12,12 @@ import yaml
 from bridge_monitor.config_schema import Key, Refused, coerce
 from bridge_monitor.errors import InputError, ScenarioError
 from bridge_monitor.estimation import EstimatorConfig
-from bridge_monitor.estimation.config import KEYS, SCHEMA, from_parameters, to_parameters
-from bridge_monitor.simulation.scenario import ESTIMATION_BY_PATH, load_scenario, parse_override
+from bridge_monitor.estimation.config import KEYS, SCHEMA, from_parameters, setting_keys, to_parameters
+from bridge_monitor.simulation.scenario import estimation_keys, load_scenario, parse_override
 
 
 def test_every_field_is_declared_once_with_its_default():
-    fields = dataclasses.fields(EstimatorConfig)
+    fields = [f for f in dataclasses.fields(EstimatorConfig) if f.name != "settings"]  # settings: the methods'
     assert [f.name for f in fields] == [k.path for k in SCHEMA]
     for f in fields:
         assert f.default == KEYS[f.name].default and f.metadata["key"] is KEYS[f.name]
@@ -56,7 +56,7 @@ def test_values_are_typed_and_infinity_is_off():
 
 
 def test_unknown_key_suggests_the_close_one():
-    with pytest.raises(InputError, match=r"unknown key 'knot_spacing' \(did you mean 'knot_spacing_s'\?\)"):
+    with pytest.raises(InputError, match=r"setting 'knot_spacing' \(did you mean 'knot_spacing_s'\?\)"):
         EstimatorConfig.from_mapping({"knot_spacing": 0.2})
 
 
@@ -74,7 +74,7 @@ def test_node_parameters_round_trip_with_zero_for_automatic():
     c = EstimatorConfig(fixed_point_count=3, knot_spacing_s=0.2)
     params = to_parameters(c)
     assert params["fixed_point_count"] == 3 and "fixed_points" not in params  # one name per setting
-    assert EstimatorConfig(**from_parameters(params)) == c
+    assert EstimatorConfig.from_mapping(from_parameters(params)) == c
     assert from_parameters({"fixed_point_count": 0}) == {"fixed_point_count": None}
     with pytest.raises(InputError, match=r"'fixed_point' \(did you mean 'fixed_point_count'\?\)"):
         from_parameters({"fixed_point": 1})
@@ -104,7 +104,8 @@ def test_scenario_estimation_section_gives_the_config():
     assert sc.estimator_config() == EstimatorConfig(knot_spacing_s=0.2, fixed_point_count=2)
     assert sc["estimation.knot_spacing_s"] == 0.2 and sc["estimation.pairing"] == "index"
     assert load_scenario("intact").estimator_config() == EstimatorConfig()
-    assert set(ESTIMATION_BY_PATH) == {f"estimation.{k.path}" for k in SCHEMA}
+    assert set(estimation_keys()) == {f"estimation.{k.path}" for k in SCHEMA} | {
+        f"estimation.{name}" for name in setting_keys()}
 
 
 def test_a_file_section_is_read(tmp_path):

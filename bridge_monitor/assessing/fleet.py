@@ -123,8 +123,8 @@ def assessor(spec: FleetSpec) -> Assessor:
 
         _ASSESSORS.clear()  # one run's spec at a time
         given = dict(spec.estimation)
-        setups = {b.bridge_id: BridgeSetup(EstimatorConfig(**given, method=spec.method, pairing=b.pairing,
-                                                           threshold=b.threshold), b.baseline, b.modes)
+        setups = {b.bridge_id: BridgeSetup(EstimatorConfig.from_mapping(
+            given | {"method": spec.method, "pairing": b.pairing, "threshold": b.threshold}), b.baseline, b.modes)
                   for b in spec.bridges}
         _ASSESSORS[key] = Assessor(setups, spec.route, default_bridge_id=spec.default_bridge_id)
     return _ASSESSORS[key]
@@ -136,7 +136,8 @@ def _read(path: str, spec: FleetSpec):
 
     res = read_bag_passes(path, spec.vehicles, route=spec.route, topic_map=dict(spec.topic_map) or None,
                           frames=dict(spec.frames) or None,
-                          estimator_config=EstimatorConfig(**dict(spec.estimation), method=spec.method))
+                          estimator_config=EstimatorConfig.from_mapping(
+                              dict(spec.estimation) | {"method": spec.method}))
     if not res.passes:
         why = res.refused[0].reason if res.refused else "no vehicle crossed the bridge"
         raise BagError(f"{path}: no complete pass ({why})")

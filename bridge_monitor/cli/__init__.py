@@ -6,6 +6,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
 from bridge_monitor.errors import BridgeMonitorError
 
@@ -24,10 +25,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(message, category, *_args, **_kwargs) -> None:
+    """A core module's FutureWarning (a former scenario key, scenario.py) as one ``bridge-monitor: warning:`` line."""
+    print(f"bridge-monitor: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
-        args = build_parser().parse_args(argv)  # building it may load method plugins (InputError)
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():  # restores the warning display on the way out
+            warnings.simplefilter("default", FutureWarning)
+            warnings.showwarning = _one_line
+            args = build_parser().parse_args(argv)  # building it may load method plugins (InputError)
+            return int(args.func(args) or 0)
     except BridgeMonitorError as exc:
         print(f"bridge-monitor: error: {exc}", file=sys.stderr)
         return 2

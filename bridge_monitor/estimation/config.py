@@ -24,14 +24,59 @@ from .assessment import DEFAULT_THRESHOLD
 from .step2_roughness_cancellation import DRIFT_MODELS
 from .synchronisation import FIT_EXTENSION_S, POSITION_METHODS, POSITION_SOLVERS
 
-#: The field method's position frames (``field_frame``).
-FIELD_FRAMES = ("convoy", "leader")
-
 
 def _method_names() -> tuple[str, ...]:
     from . import methods
 
     return methods.names()
+
+
+def setting_keys() -> dict[str, Key]:
+    """``"<method>.<key>"`` -> Key of every declared method's own settings (``methods.setting_keys``)."""
+    from . import methods
+
+    return methods.setting_keys()
+
+
+def all_keys() -> dict[str, Key]:
+    """Every estimator setting by its name: the fields' (:data:`KEYS`), then the methods' (``robust.smoothing``)."""
+    return KEYS | setting_keys()
+
+
+def _old_names() -> dict[str, Key]:
+    """Former name -> the key it now is (``fixed_points``, ``field_scale_max``)."""
+    return {old: k for k in all_keys().values() for old in k.old_names}
+
+
+def flatten(values: Mapping, warn: Callable[[str], None] | None = None, what: str = "estimator setting"
+            ) -> dict[str, Any]:
+    """Settings by name from a mapping as people write it: a method's settings flat (``robust.smoothing``) or
+    nested (``robust: {smoothing: ...}``), former names taken with ``warn(deprecation line)``. An unknown name
+    is an InputError ``unknown <what> 'x' (did you mean ...)``; a name given twice (also as its former
+    name) is one too."""
+    known, old = all_keys(), _old_names()
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        name = str(name)
+        if isinstance(value, Mapping) and name not in known:
+            inner = flatten({f"{name}.{k}": v for k, v in value.items()}, warn, what)
+            items = list(inner.items())
+        elif name in known:
+            items = [(name, value)]
+        elif name in old:
+            new = old[name].path
+            if warn is not None:
+                warn(deprecation(name, new))
+            items = [(new, value)]
+        else:
+            raise InputError(f"unknown {what} {name!r}{suggestion(name, known)}")
+        for path, v in items:
+            if path in out:
+                former = [o for o, k in old.items() if k.path == path]
+                raise InputError(f"give {path} or its former name {former[0]}, not both" if former
+                                 else f"{path} given twice")
+            out[path] = v
+    return out
 
 
 def _field(key: Key) -> Any:
@@ -115,23 +160,9 @@ class EstimatorConfig:
     max_gap_s: float = _field(Key(
         "max_gap_s", float, 0.0025, "s", "longest time without a measurement a fill may bridge "
         "(docs/estimation.md, 'Missing samples')", 0, 60, low_inclusive=True))
-    # the field method's scale estimate (field/method.py FieldConfig, docs/field_estimator.md)
-    field_scale_max: float = _field(Key(
-        "field_scale_max", float, 0.03, "-", "field: largest |distance scale error| of one vehicle (count ratios "
-        "1 +- 2 field_scale_max are searched)", 0, 0.2))
-    field_max_shift: float = _field(Key(
-        "field_max_shift", float, 0.1, "m", "field: largest count-start shift between two vehicles searched",
-        0, 10))
-    field_frame: str = _field(Key(
-        "field_frame", str, "convoy", "-", "field: positions in the convoy-mean frame or vehicle 1's counts",
-        choices=FIELD_FRAMES))
-    field_drift_model: str = _field(Key(
-        "field_drift_model", str, "leader_line", "-", "field: Step 2 drift removal (Eq. 7) of its final stage, "
-        "in place of drift_model (leader_line: the tau column of vehicle_clocks fits position errors)",
-        choices=DRIFT_MODELS))
-    field_quantum: float | None = _field(Key(
-        "field_quantum", float, None, "m", "field: count step of the fine fit's bound (automatic: 0.02 m)",
-        0, 1, high_exclusive=True, optional=True, none_as=0.0))
+    # each method's own settings (its declaration's Keys, estimation/methods/): ("<method>.<key>", value) pairs
+    # that differ from their defaults, sorted; given as a mapping or pairs, checked and typed on construction
+    settings: tuple[tuple[str, Any], ...] | Mapping[str, Any] = field(default=())  # a tuple once built
 
     def __post_init__(self):
         for key in SCHEMA:
@@ -141,6 +172,7 @@ class EstimatorConfig:
                 object.__setattr__(self, key.path, coerce(key, getattr(self, key.path)))
             except Refused as exc:
                 raise refusal(key.path, str(exc)) from None
+        object.__setattr__(self, "settings", _settings(self.settings))
         if not isinstance(self.method, str):
             raise refusal("method", f"must be a method name, got {self.method!r}")
         from . import methods
@@ -151,54 +183,96 @@ class EstimatorConfig:
                           f"{self.laser_min_range!r} and {self.laser_max_range!r}")
 
     @classmethod
-    def from_mapping(cls, values: Mapping | None) -> EstimatorConfig:
-        """From a plain mapping (e.g. parsed JSON or YAML); unknown keys are an error naming the close one."""
-        values = dict(values or {})
-        unknown = sorted(set(values) - set(KEYS))
-        if unknown:
-            raise InputError(f"estimation config: unknown key {unknown[0]!r}{suggestion(unknown[0], KEYS)} "
-                             f"(known: {', '.join(sorted(KEYS))})")
-        return cls(**values)
+    def from_mapping(cls, values: Mapping | None, warn: Callable[[str], None] | None = None) -> EstimatorConfig:
+        """From a plain mapping of settings by name (parsed JSON or YAML, :meth:`changed`, :func:`from_parameters`;
+        a method's settings flat or nested, see :func:`flatten`); an unknown name is an error naming the close one."""
+        try:
+            flat = flatten(values or {}, warn)
+        except InputError as exc:
+            raise InputError(f"estimation config: {exc}") from None
+        fields = {k: v for k, v in flat.items() if k in KEYS}
+        return cls(**fields, settings={k: v for k, v in flat.items() if k not in KEYS})
 
     def changed(self) -> dict[str, Any]:
-        """The fields that differ from their defaults (what a scenario's ``estimation:`` section holds)."""
-        return {k.path: getattr(self, k.path) for k in SCHEMA if getattr(self, k.path) != k.default}
+        """The settings that differ from their defaults, by name (methods' as ``robust.smoothing``)."""
+        return {k.path: getattr(self, k.path) for k in SCHEMA if getattr(self, k.path) != k.default} | dict(
+            self.settings)
+
+    def with_settings(self, values: Mapping[str, Any]) -> EstimatorConfig:
+        """This configuration with some methods' settings changed (``{"field.drift_model": "vehicle_clocks"}``)."""
+        return dataclasses.replace(self, settings=dict(self.settings) | dict(values))
+
+    def setting(self, name: str) -> Any:
+        """The value of a method's setting ``"<method>.<key>"`` (its default unless set)."""
+        return dict(self.settings).get(name, setting_keys()[name].default)
+
+    def settings_of(self, method: str) -> dict[str, Any]:
+        """Every setting of one method by its bare name (``{"smoothing": 0.003, ...}``), defaults filled in."""
+        given = dict(self.settings)
+        return {k.path.partition(".")[2]: given.get(k.path, k.default) for k in setting_keys().values()
+                if k.path.partition(".")[0] == method}
+
+    def foreign_settings(self) -> str | None:
+        """Why the settings given do not fit the method (one of another method's is set), or None.
+
+        The core keeps any method's settings (a study runs several methods on one scenario); the CLI and the
+        nodes refuse with this line, since a setting that the chosen method never reads is a mistake."""
+        for name in dict(self.settings):
+            owner = name.partition(".")[0]
+            if owner != self.method:
+                return (f"{name} is a setting of method {owner}, but the method is {self.method}: select method "
+                        f"{owner} or drop the setting")
+        return None
 
 
-#: One key per field, in field order (the dataclass above declares them). Node parameters take the field name
-#: unless ``param`` says otherwise.
-SCHEMA: tuple[Key, ...] = tuple(f.metadata["key"] for f in dataclasses.fields(EstimatorConfig))
+def _settings(given) -> tuple[tuple[str, Any], ...]:
+    """The methods' settings (a mapping or pairs) checked and typed, those at their defaults dropped, sorted."""
+    from . import methods
+
+    pairs = list(given.items()) if isinstance(given, Mapping) else list(given)
+    keys = setting_keys()
+    out = {}
+    for name, value in pairs:
+        key = keys.get(name)
+        if key is None:
+            raise refusal(str(name), f"is no method's setting{suggestion(str(name), keys)}")
+        try:
+            value = coerce(key, value)
+        except Refused as exc:
+            raise refusal(name, str(exc)) from None
+        if value != key.default:
+            out[name] = value
+    for method in {name.partition(".")[0] for name in keys}:
+        for low, high in methods.get(method).increasing:
+            a, b = (out.get(f"{method}.{n}", keys[f"{method}.{n}"].default) for n in (low, high))
+            if not a < b:
+                raise refusal(f"{method}.{low}", f"must be < {method}.{high}, got {a!r} and {b!r}")
+    return tuple(sorted(out.items()))
+
+
+#: One key per field but ``settings``, in field order (the dataclass above declares them); node parameters take the
+#: field name. The methods' own keys: :func:`setting_keys`.
+SCHEMA: tuple[Key, ...] = tuple(f.metadata["key"] for f in dataclasses.fields(EstimatorConfig) if "key" in f.metadata)
 KEYS: dict[str, Key] = {k.path: k for k in SCHEMA}
-
-#: Node parameter name -> key (the field's name; an optional field's None is its ``none_as``, e.g. 0).
-PARAMETERS: dict[str, Key] = {k.param_name: k for k in SCHEMA}
-#: Former parameter name -> key: still accepted, with a deprecation line (``fixed_points``: ``fixed_point_count``).
-OLD_PARAMETERS: dict[str, Key] = {old: k for k in SCHEMA for old in k.old_names}
 
 
 def to_parameters(config: EstimatorConfig) -> dict[str, Any]:
-    """The node parameters of a config (None as the key's ``none_as``), by parameter name."""
+    """The node parameters of a config, every method's settings included (None as the key's ``none_as``), by
+    parameter name (``robust.smoothing`` for a method's)."""
     out = {}
     for key in SCHEMA:
         value = getattr(config, key.path)
+        out[key.param_name] = key.none_as if value is None else value
+    for name, key in setting_keys().items():
+        value = config.setting(name)
         out[key.param_name] = key.none_as if value is None else value
     return out
 
 
 def from_parameters(values: Mapping[str, Any], warn: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """The config fields of node parameters (a subset is fine); an unknown name is an InputError naming the
-    close one. A former name (:data:`OLD_PARAMETERS`) is taken with ``warn(deprecation line)``; given with its
-    new name too, it is an InputError."""
-    out = {}
-    for name, value in values.items():
-        key = PARAMETERS.get(name)
-        if key is None and name in OLD_PARAMETERS:
-            key = OLD_PARAMETERS[name]
-            if key.param_name in values:
-                raise InputError(f"give {key.param_name} or its former name {name}, not both")
-            if warn is not None:
-                warn(deprecation(name, key.param_name))
-        if key is None:
-            raise InputError(f"unknown estimation parameter {name!r}{suggestion(name, PARAMETERS)}")
-        out[key.path] = None if key.optional and value == key.none_as else value
-    return out
+    """The settings of node parameters by name (a subset is fine; for :meth:`EstimatorConfig.from_mapping`), an
+    optional key's ``none_as`` as None; an unknown name is an InputError naming the close one. A former name
+    (``Key.old_names``) is taken with ``warn(deprecation line)``; given with its new name too, it is an InputError."""
+    flat, keys = flatten(values, warn, "estimation parameter"), all_keys()
+    return {name: None if keys[name].optional and value == keys[name].none_as else value
+            for name, value in flat.items()}

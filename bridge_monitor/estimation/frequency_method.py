@@ -14,7 +14,7 @@ import dataclasses
 
 from .assessment import Assessment
 from .modal_frequency import judge
-from .robust.method import RobustEstimator
+from .robust.method import RobustConfig, RobustEstimator
 
 
 class FrequencyEstimator:
@@ -23,12 +23,13 @@ class FrequencyEstimator:
     Parameters
     ----------
     config : EstimatorConfig, optional
+        The robust stage takes robust's default levers, not the ``robust.*`` settings (those are robust's own).
     baseline : Baseline, optional
         A learned baseline with ``frequency`` set makes the frequency decide.
     """
 
     def __init__(self, config=None, baseline=None):
-        self._robust = RobustEstimator(config, baseline)
+        self._robust = RobustEstimator(config, baseline, RobustConfig())  # robust's defaults: no settings of its own
         self.baseline = baseline
 
     def prepare(self, pass_data):

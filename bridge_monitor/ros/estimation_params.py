@@ -1,6 +1,8 @@
 """The estimator settings as node parameters, generated from their schema (``estimation/config.py``).
 
-Every :class:`~bridge_monitor.estimation.EstimatorConfig` field is one parameter of the same name
+Every :class:`~bridge_monitor.estimation.EstimatorConfig` field is one parameter of the same name, and every
+method's own setting one namespaced parameter ``<method>.<key>`` (``robust.smoothing``: in a parameters file a
+nested map ``robust: {smoothing: ...}``)
 (an optional field's "automatic" is its ``none_as``, e.g. ``fixed_point_count`` 0; a former name,
 ``Key.old_names``, is still taken at start-up with a warning) with the field's default, its range as
 the descriptor's Integer/FloatingPointRange and its choices in the description. The estimator
@@ -15,7 +17,8 @@ from collections.abc import Iterable
 from typing import Any
 
 from bridge_monitor.config_schema import Key, Refused, coerce
-from bridge_monitor.estimation.config import SCHEMA, EstimatorConfig, from_parameters
+from bridge_monitor.errors import InputError
+from bridge_monitor.estimation.config import EstimatorConfig, all_keys, from_parameters
 from bridge_monitor.ros import params as P
 
 #: The fields that decide the sync node's window tail (crop_bounds, needs_exit_extension).
@@ -55,7 +58,7 @@ def specs(runtime: Iterable[str] = (), used: Iterable[str] | None = None) -> lis
     ``used``: the names this node acts on (None: all), the others are described as the estimator's."""
     runtime, used = set(runtime), None if used is None else set(used)
     out = []
-    for key in SCHEMA:
+    for key in all_keys().values():
         low, high = _bounds(key)
         default = key.none_as if key.default is None else key.default
         out.append(P.Spec(key.param_name, default, _description(key, used is None or key.param_name in used),
@@ -65,9 +68,15 @@ def specs(runtime: Iterable[str] = (), used: Iterable[str] | None = None) -> lis
 
 
 def names() -> tuple[str, ...]:
-    return tuple(k.param_name for k in SCHEMA)
+    return tuple(k.param_name for k in all_keys().values())
 
 
 def config(values: dict, **changes) -> EstimatorConfig:
-    """The EstimatorConfig of a node's parameter values (other parameters ignored), with ``changes`` on top."""
-    return EstimatorConfig(**(from_parameters({n: values[n] for n in names() if n in values}) | changes))
+    """The EstimatorConfig of a node's parameter values (other parameters ignored), with ``changes`` on top; a
+    setting of a method other than the ``method`` parameter's, away from its default, is an InputError (it would
+    change nothing: a mistake in the parameters file)."""
+    config = EstimatorConfig.from_mapping(from_parameters({n: values[n] for n in names() if n in values}) | changes)
+    foreign = config.foreign_settings()
+    if foreign:
+        raise InputError(f"parameter {foreign}")
+    return config

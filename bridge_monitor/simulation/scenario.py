@@ -10,15 +10,16 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from bridge_monitor.config_schema import Key, Refused, coerce, suggestion, typed_inf
+from bridge_monitor.config_schema import Key, Refused, coerce, deprecation, suggestion, typed_inf
 from bridge_monitor.errors import ScenarioError
-from bridge_monitor.estimation.config import SCHEMA as ESTIMATOR_SCHEMA
+from bridge_monitor.estimation import config as estimator_config
 from bridge_monitor.safe_input import read_text_file, yaml_dump, yaml_load
 
 NAMED_SCENARIOS = ("intact", "support_fixed", "stiffness_loss", "realistic", "realistic_support_fixed", "field",
@@ -194,10 +195,15 @@ REAL_SENSOR_SECTIONS = ("sensors.accelerometer.", "sensors.laser.", "sensors.odo
                         "sensors.tire.")
 #: The largest per-vehicle circumference error ``robust`` holds up to (docs/vehicles.md: 5e-4 consistent, 2e-3 not).
 CALIBRATED_WHEEL = 5e-4
-#: The estimator's settings (estimation/config.py) as ``estimation.<field>`` keys. The tree keeps only those
-#: that differ from their defaults, so a scenario without the section has the tree, YAML and bags it had.
-ESTIMATION_KEYS: tuple[Key, ...] = tuple(replace(k, path=f"estimation.{k.path}") for k in ESTIMATOR_SCHEMA)
-ESTIMATION_BY_PATH = {k.path: k for k in ESTIMATION_KEYS}
+
+
+def estimation_keys() -> dict[str, Key]:
+    """The estimator's settings (estimation/config.py: its fields, then each method's own) as ``estimation.<name>``
+    keys by path: ``estimation.knot_spacing_s``, ``estimation.robust.smoothing`` (in YAML a nested map). The tree
+    keeps only those that differ from their defaults, so a scenario without the section has the tree, YAML and
+    bags it had. A function: the methods' keys come from their declarations (entry points), found on first use."""
+    return {f"estimation.{name}": replace(k, path=f"estimation.{name}")
+            for name, k in estimator_config.all_keys().items()}
 
 #: Input bounds: refused with a one-line error instead of exhausting time or memory.
 MAX_DAMAGES = 100
@@ -251,13 +257,14 @@ def _get_path(tree: Mapping, path: str):
     return node
 
 
-def _flatten(tree: Mapping, prefix: str = "") -> Iterable[tuple[str, Any]]:
+def _flatten(tree: Mapping, prefix: str = "", estimation: Mapping | None = None) -> Iterable[tuple[str, Any]]:
+    estimation = estimation_keys() if estimation is None else estimation
     for name, value in tree.items():
         path = f"{prefix}{name}"
-        if path in SPECIAL_KEYS or path in SCHEMA_BY_PATH or path in ESTIMATION_BY_PATH:
+        if path in SPECIAL_KEYS or path in SCHEMA_BY_PATH or path in estimation:
             yield path, value
         elif isinstance(value, Mapping):
-            yield from _flatten(value, path + ".")
+            yield from _flatten(value, path + ".", estimation)
         else:
             yield path, value
 
@@ -265,15 +272,25 @@ def _flatten(tree: Mapping, prefix: str = "") -> Iterable[tuple[str, Any]]:
 def _merge(base: dict, update: Mapping, prefix: str = "") -> None:
     if not isinstance(update, Mapping):
         raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'}: expected a mapping, got {type(update).__name__}")
+    seen: set[str] = set()
     for path, value in _flatten(update, prefix):
-        _check_known(path)
-        _set_path(base, path, value)
+        new = _check_known(path)
+        if new in seen:  # the same setting under its new and its former name (estimation.field_*)
+            raise ScenarioError(f"{new}: given twice (also as its former name)")
+        seen.add(new)
+        _set_path(base, new, value)
 
 
-def _check_known(path: str) -> None:
-    known = (*SCHEMA_BY_PATH, *SPECIAL_KEYS, *ESTIMATION_BY_PATH)
+def _check_known(path: str) -> str:
+    """The key's path (a former estimation key's new one, with a deprecation warning); ScenarioError if unknown."""
+    estimation = estimation_keys()
+    known = (*SCHEMA_BY_PATH, *SPECIAL_KEYS, *estimation)
     if path in known:
-        return
+        return path
+    for new in estimation.values():  # estimation.field_scale_max -> estimation.field.scale_max
+        if path.removeprefix("estimation.") in new.old_names and path.startswith("estimation."):
+            warnings.warn(deprecation(path, new.path), FutureWarning, stacklevel=2)
+            return new.path
     if path in RENAMED_KEYS:
         raise ScenarioError(f"{path}: {RENAMED_KEYS[path]}")
     near = [k for k in known if k.startswith(path + ".")]
@@ -411,16 +428,20 @@ class Scenario:
         self._tree = _validate(copy.deepcopy(dict(tree)))
 
     def __getitem__(self, path: str):
-        if path in ESTIMATION_BY_PATH and path.split(".")[1] not in self._tree.get("estimation", {}):
-            return ESTIMATION_BY_PATH[path].default  # the tree holds only the changed estimation keys
-        return _get_path(self._tree, path)
+        try:
+            return _get_path(self._tree, path)
+        except KeyError:
+            keys = estimation_keys()
+            if path in keys:
+                return keys[path].default  # the tree holds only the changed estimation keys
+            raise
 
     def estimator_config(self):
         """The :class:`~bridge_monitor.estimation.EstimatorConfig` of the scenario's ``estimation:`` section
         (the defaults without one)."""
         from bridge_monitor.estimation import EstimatorConfig
 
-        return EstimatorConfig(**self._tree.get("estimation", {}))
+        return EstimatorConfig.from_mapping(self._tree.get("estimation", {}))
 
     @property
     def name(self) -> str:
@@ -584,19 +605,18 @@ def _check_estimation(tree: dict) -> None:
     section = tree.pop("estimation", None)
     if not section:
         return
-    for key in ESTIMATION_KEYS:
-        if key.name in section:
-            section[key.name] = _coerce(key, section[key.name])
+    keys = estimation_keys()
+    values = {path.removeprefix("estimation."): _coerce(keys[path], value)
+              for path, value in _flatten(section, "estimation.", keys)}  # each path known (_merge checked it)
     from bridge_monitor.errors import InputError
     from bridge_monitor.estimation import EstimatorConfig
 
     try:
-        EstimatorConfig(**section)
+        config = EstimatorConfig.from_mapping(values)
     except InputError as exc:  # a rule over several keys (laser_min_range < laser_max_range)
         raise ScenarioError(str(exc)) from None
-    changed = {k.name: section[k.name] for k in ESTIMATION_KEYS if section.get(k.name, k.default) != k.default}
-    if changed:
-        tree["estimation"] = changed
+    for name, value in config.changed().items():  # fields in schema order, then the methods' settings by name
+        _set_path(tree, f"estimation.{name}", value)
 
 
 #: Per-pass truck draws are normal, clipped at this many sigma (so a mass or an axle offset stays bounded).
@@ -682,7 +702,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not path:
         raise ScenarioError(f"--set {text!r}: empty key (expected KEY=VALUE)")
     value = yaml_load(raw, path) if raw.strip() else ""
-    key = SCHEMA_BY_PATH.get(path) or ESTIMATION_BY_PATH.get(path)
+    key = SCHEMA_BY_PATH.get(path) or estimation_keys().get(path)
     return path, typed_inf(key, value)  # ``--set sensors.accelerometer.range=inf``
 
 
@@ -691,8 +711,7 @@ def _apply_overrides(tree: dict, overrides: Iterable[str] | Mapping | None) -> N
         return
     items = overrides.items() if isinstance(overrides, Mapping) else (parse_override(o) for o in overrides)
     for path, value in items:
-        _check_known(path)
-        _set_path(tree, path, value)
+        _set_path(tree, _check_known(path), value)
 
 
 def scenario_path(name: str) -> Path | None:

@@ -90,9 +90,9 @@ def test_the_field_tail_pass_is_gone(noisy_one_percent):
     sc, p = noisy_one_percent
     cfg = dataclasses.replace(sc.estimator_config(), method="field")
     fixed = methods.create(cfg).run(p)
-    limited = methods.create(dataclasses.replace(cfg, field_drift_model="vehicle_clocks")).run(p)
-    old = methods.create(dataclasses.replace(cfg, field_drift_model="vehicle_clocks",
-                                             drift_velocity_limit=math.inf)).run(p)
+    limited = methods.create(cfg.with_settings({"field.drift_model": "vehicle_clocks"})).run(p)
+    old = methods.create(dataclasses.replace(cfg, drift_velocity_limit=math.inf).with_settings(
+        {"field.drift_model": "vehicle_clocks"})).run(p)
     assert fixed.window["drift_model"] == "leader_line"
     assert limited.window["drift_velocity_limit"] == PLAUSIBLE_VELOCITY_ERROR
     assert old.window["drift_velocity_limit"] == math.inf
@@ -115,7 +115,7 @@ def test_the_datasheet_tail_pass_is_gone():
     sc = load_scenario("intact", DATASHEET)
     p = simulate(sc).pass_for_seed(2000023)
     cfg = dataclasses.replace(sc.estimator_config(), method="field")
-    clocks = methods.create(dataclasses.replace(cfg, field_drift_model="vehicle_clocks")).run(p)
+    clocks = methods.create(cfg.with_settings({"field.drift_model": "vehicle_clocks"})).run(p)
     field = methods.create(cfg).run(p)
     robust = methods.create(dataclasses.replace(cfg, method="robust")).run(p)
     assert clocks.mac_mean < 0.95 and abs(field.mac_mean - robust.mac_mean) < 1e-3, (
@@ -124,34 +124,59 @@ def test_the_datasheet_tail_pass_is_gone():
 
 # -- the keys -----------------------------------------------------------------------------------------------
 def test_field_keys_reach_the_method_from_scenario_cli_and_node_parameters():
-    sc = load_scenario("intact", ["estimation.field_scale_max=5.0e-2", "estimation.field_frame=leader",
-                                  "estimation.field_quantum=0.01", "estimation.drift_velocity_limit=1"])
+    sc = load_scenario("intact", ["estimation.field.scale_max=5.0e-2", "estimation.field.frame=leader",
+                                  "estimation.field.quantum=0.01", "estimation.drift_velocity_limit=1"])
     cfg = sc.estimator_config()
     assert FieldEstimator(cfg).field == FieldConfig(scale_max=0.05, frame="leader", quantum=0.01)
     assert FieldEstimator(cfg).drift_velocity_limit == 1.0
-    assert "field_scale_max: 0.05" in sc.to_yaml() and load_scenario("intact").estimator_config() == EstimatorConfig()
-    assert _parse("field_max_shift=0.2") == ("field_max_shift", 0.2)
-    assert _parse("estimation.field_frame=leader") == ("field_frame", "leader")
+    assert "\n  field:\n    frame: leader\n    quantum: 0.01\n    scale_max: 0.05\n" in sc.to_yaml()  # nested, by name
+    assert load_scenario("intact").estimator_config() == EstimatorConfig()
+    assert _parse("field.max_shift=0.2") == ("field.max_shift", 0.2)
+    assert _parse("estimation.field.frame=leader") == ("field.frame", "leader")
     params = to_parameters(cfg)
-    assert params["field_quantum"] == 0.01 and to_parameters(EstimatorConfig())["field_quantum"] == 0.0
-    assert EstimatorConfig(**from_parameters(params)) == cfg
-    assert from_parameters({"field_quantum": 0.0, "drift_velocity_limit": 0.0}) == {
-        "field_quantum": None, "drift_velocity_limit": None}
+    assert params["field.quantum"] == 0.01 and to_parameters(EstimatorConfig())["field.quantum"] == 0.0
+    assert EstimatorConfig.from_mapping(from_parameters(params)) == cfg
+    assert from_parameters({"field.quantum": 0.0, "drift_velocity_limit": 0.0}) == {
+        "field.quantum": None, "drift_velocity_limit": None}
     assert FieldEstimator().field == FieldConfig() and FieldEstimator().drift_velocity_limit == 2.0
     assert FieldEstimator().drift_model == "leader_line"
-    assert FieldEstimator(EstimatorConfig(field_drift_model="vehicle_clocks")).drift_model == "vehicle_clocks"
+    clocks = EstimatorConfig(settings={"field.drift_model": "vehicle_clocks"})
+    assert FieldEstimator(clocks).drift_model == "vehicle_clocks"
+
+
+def test_the_former_flat_field_keys_are_taken_with_a_deprecation_line(capsys):
+    """field_<key> (before the method's settings were its own): the same setting, with one warning line."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        sc = load_scenario("intact", ["estimation.field_scale_max=5.0e-2"])
+    assert sc.estimator_config().setting("field.scale_max") == 0.05
+    assert [str(w.message) for w in said] == [
+        "parameter estimation.field_scale_max is deprecated: it is now estimation.field.scale_max (same meaning "
+        "and values; the old name will go)"]
+    assert _parse("field_frame=leader") == ("field.frame", "leader")
+    assert capsys.readouterr().err == ("bridge-monitor: warning: --estimation: parameter field_frame is deprecated: "
+                                       "it is now field.frame (same meaning and values; the old name will go)\n")
+    lines = []
+    assert from_parameters({"field_quantum": 0.01}, warn=lines.append) == {"field.quantum": 0.01}
+    assert lines == ["parameter field_quantum is deprecated: it is now field.quantum (same meaning and values; "
+                     "the old name will go)"]
+    with pytest.raises(InputError, match=r"^give field.quantum or its former name field_quantum, not both$"):
+        from_parameters({"field_quantum": 0.01, "field.quantum": 0.02})
 
 
 @pytest.mark.parametrize("override, words", [
-    ("estimation.field_scale_max=0.5", "estimation.field_scale_max: must be <= 0.2, got 0.5"),
-    ("estimation.field_frame=convoi", "estimation.field_frame: must be one of convoy, leader, got 'convoi'"),
-    ("estimation.field_quantum=1", "estimation.field_quantum: must be < 1 m, got 1"),
+    ("estimation.field.scale_max=0.5", "estimation.field.scale_max: must be <= 0.2, got 0.5"),
+    ("estimation.field.frame=convoi", "estimation.field.frame: must be one of convoy, leader, got 'convoi'"),
+    ("estimation.field.quantum=1", "estimation.field.quantum: must be < 1 m, got 1"),
     ("estimation.drift_velocity_limit=-1", "estimation.drift_velocity_limit: must be > 0 m/s, got -1"),
-    ("estimation.field_drift_model=line", "estimation.field_drift_model: must be one of vehicle_clocks, leader_line"),
+    ("estimation.field.drift_model=line", "estimation.field.drift_model: must be one of vehicle_clocks, leader_line"),
+    ("estimation.field.scale=0.1", "estimation.field.scale: unknown key (did you mean 'estimation.field.scale_max'?)"),
 ])
 def test_a_bad_field_key_is_one_line_naming_it(override, words):
     with pytest.raises(ScenarioError) as exc:
         load_scenario("intact", [override])
     assert words in str(exc.value) and "\n" not in str(exc.value), str(exc.value)
-    with pytest.raises(InputError, match=r"^--estimation field_max_shift: must be > 0 m, got 0.0$"):
-        _parse("field_max_shift=0")
+    with pytest.raises(InputError, match=r"^--estimation field.max_shift: must be > 0 m, got 0.0$"):
+        _parse("field.max_shift=0")

@@ -77,7 +77,7 @@ def test_estimation_file_without_a_section(tmp_path):
     assert code == 2 and "no 'estimation:' section" in err and len(err.strip().splitlines()) == 1
     f.write_text("estimation:\n  treshold: 0.9\n")
     code, _, err = run_cli("assess", "--simulate", "--estimation-file", str(f))
-    assert code == 2 and "estimation.treshold: unknown estimator setting (did you mean 'threshold'?)" in err
+    assert code == 2 and "estimation: unknown estimator setting 'treshold' (did you mean 'threshold'?)" in err
 
 
 def test_baseline_build_records_the_settings(tmp_path):

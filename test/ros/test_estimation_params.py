@@ -15,7 +15,7 @@ from ruamel.yaml import YAML
 from support.rosproc import start
 
 from bridge_monitor.estimation import EstimatorConfig
-from bridge_monitor.estimation.config import SCHEMA, to_parameters
+from bridge_monitor.estimation.config import SCHEMA, flatten, to_parameters
 from bridge_monitor.ros import demo, estimator_node, sync_node
 from bridge_monitor.ros import estimation_params as EP
 from bridge_monitor.ros import params as P
@@ -108,7 +108,7 @@ def test_parameter_checks_refuse_what_the_config_refuses():
 def test_shared_block_is_every_field_at_its_default_and_both_nodes_get_it():
     doc = YAML(typ="safe", pure=True).load(SHARED.read_text())
     assert list(doc) == ["/**"]
-    assert doc["/**"]["ros__parameters"] == to_parameters(EstimatorConfig())
+    assert flatten(doc["/**"]["ros__parameters"]) == to_parameters(EstimatorConfig())  # methods': nested maps
     estimator_section = yaml.safe_load((ROOT / "config" / "bridge_monitor.yaml").read_text())["/**/estimator"]
     assert not set(estimator_section["ros__parameters"]) & set(EP.names())  # one place only
     tree = ast.parse((ROOT / "launch" / "bridge_monitor.launch.py").read_text())

@@ -33,7 +33,7 @@ from bridge_monitor.pass_data import PassData
 
 from ..assessment import Assessment
 from ..baseline import Baseline
-from ..config import FIELD_FRAMES, KEYS, EstimatorConfig
+from ..config import EstimatorConfig, setting_keys
 from ..pipeline import Estimator, PreparedPass
 from ..robust.alignment import DEFAULT_QUANTUM, align_follower
 from ..robust.method import RobustConfig, RobustEstimator
@@ -41,14 +41,13 @@ from ..stages import Unassessable
 from ..step2_roughness_cancellation import PLAUSIBLE_VELOCITY_ERROR
 from .scale import DEFAULT_MAX_SHIFT, DEFAULT_SCALE_MAX, convoy_frame, scale_search
 
-FRAMES = FIELD_FRAMES
-#: FieldConfig attribute -> its EstimatorConfig key (``estimation.field_*``, the checks and the defaults).
-CONFIG_KEYS = {name: f"field_{name}" for name in ("scale_max", "max_shift", "frame", "quantum")}
+#: The FieldConfig attributes: the method's settings ``field.<name>`` (methods/field.py: checks and defaults).
+CONFIG_KEYS = ("scale_max", "max_shift", "frame", "quantum")
 
 
 @dataclass(frozen=True)
 class FieldConfig:
-    """Settings of the per-vehicle scale estimate (SI): the ``field_*`` keys of ``EstimatorConfig``
+    """Settings of the per-vehicle scale estimate (SI): the method's settings ``field.*``
     (:meth:`from_config`), checked by the same keys.
 
     Attributes
@@ -70,9 +69,10 @@ class FieldConfig:
     quantum: float | None = None
 
     def __post_init__(self):
-        for name, key in CONFIG_KEYS.items():
+        keys = setting_keys()
+        for name in CONFIG_KEYS:
             try:
-                object.__setattr__(self, name, coerce(KEYS[key], getattr(self, name)))
+                object.__setattr__(self, name, coerce(keys[f"field.{name}"], getattr(self, name)))
             except Refused as exc:
                 why = str(exc)
                 raise InputError(f"field config: {name} {'must be ' + why[9:] if why.startswith('expected ') else why}"
@@ -80,8 +80,9 @@ class FieldConfig:
 
     @classmethod
     def from_config(cls, config: EstimatorConfig) -> FieldConfig:
-        """The ``field_*`` settings of an estimator configuration."""
-        return cls(**{name: getattr(config, key) for name, key in CONFIG_KEYS.items()})
+        """The ``field.*`` settings of an estimator configuration."""
+        own = config.settings_of("field")
+        return cls(**{name: own[name] for name in CONFIG_KEYS})
 
 
 @dataclass(frozen=True)
@@ -155,13 +156,13 @@ class FieldEstimator:
     robust : RobustConfig, optional
         The robust levers of the final assessment (its own ``align`` is replaced by this method's).
     field : FieldConfig, optional
-        The scale estimate's settings; default ``FieldConfig.from_config(config)`` (the ``field_*`` keys).
+        The scale estimate's settings; default ``FieldConfig.from_config(config)`` (the ``field.*`` settings).
 
-    The final robust stage removes the Eq. 7 drift with ``config.field_drift_model`` (default
+    The final robust stage removes the Eq. 7 drift with the setting ``field.drift_model`` (default
     ``leader_line``) in place of ``config.drift_model``: the vehicle_clocks tau column is computed from
     positions whose errors (field's sub-millimetre corrections, 1 cm counts) make it noise at constant
     speed, and its fit carries the noise at the fit points onto the bridge, a tail of low MACs
-    (docs/field_estimator.md). With ``field_drift_model=vehicle_clocks`` the fit's velocity limit is
+    (docs/field_estimator.md). With ``field.drift_model=vehicle_clocks`` the fit's velocity limit is
     ``drift_velocity_limit``, PLAUSIBLE_VELOCITY_ERROR (2 m/s) unless the configuration sets it. Both are
     ``window["drift_model"]`` and ``window["drift_velocity_limit"]`` of the Assessment.
     """
@@ -174,7 +175,7 @@ class FieldEstimator:
         self.robust = dataclasses.replace(robust or RobustConfig(), align=False)
         limit = self.config.drift_velocity_limit
         self.drift_velocity_limit = PLAUSIBLE_VELOCITY_ERROR if limit is None else limit
-        self.drift_model = self.config.field_drift_model
+        self.drift_model = self.config.setting("field.drift_model")
         final = dataclasses.replace(self.config, drift_model=self.drift_model,
                                     drift_velocity_limit=self.drift_velocity_limit)
         self._final = RobustEstimator(final, baseline, self.robust)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import KEYS
+from ..methods.field import SETTINGS
 from ..robust.alignment import grid_profiles
 
 #: Spatial band of the coarse search [cycle/m]: longer waves than the fine fit's 3..12, so that the
@@ -35,10 +35,11 @@ from ..robust.alignment import grid_profiles
 COARSE_BAND = (1.5, 6.0)
 #: Position grid of the coarse search [m]: 6 cycle/m sampled 8 times.
 COARSE_GRID_STEP = 0.02
-#: Default largest |scale error| of one vehicle (3 sigma of a 1 % tire), the key ``field_scale_max``.
-DEFAULT_SCALE_MAX = KEYS["field_scale_max"].default
+_DEFAULTS = {k.path: k.default for k in SETTINGS}
+#: Default largest |scale error| of one vehicle (3 sigma of a 1 % tire), the setting ``field.scale_max``.
+DEFAULT_SCALE_MAX = _DEFAULTS["scale_max"]
 #: Default largest count-start shift between two vehicles [m] (counters start at the marker: a few counts).
-DEFAULT_MAX_SHIFT = KEYS["field_max_shift"].default
+DEFAULT_MAX_SHIFT = _DEFAULTS["max_shift"]
 
 
 @dataclass(frozen=True)

@@ -15,15 +15,22 @@ change (docs/architecture.md, "Estimation stages"), but nothing requires it.
 listing the methods imports no estimation code); a third-party distribution declares its own the same
 way, and it is found by every process that has it installed (``ros2 run`` nodes included), with no
 environment variable and nothing reachable from the ROS graph.
+
+**Settings**: a declaration lists the method's own settings as ``config_schema.Key`` declarations
+(``Method.settings``, each path a bare name such as ``smoothing``). Each is reachable as ``<method>.<key>``
+wherever an estimator setting is (the scenario's ``estimation: {robust: {smoothing: ...}}``, the CLI's
+``--estimation robust.smoothing=...``, the nodes' parameter ``robust.smoothing``); the values travel in
+``EstimatorConfig.settings`` and a method reads its own with ``config.settings_of(name)``.
 """
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
+from bridge_monitor.config_schema import Key
 from bridge_monitor.errors import InputError
 
 if TYPE_CHECKING:
@@ -44,11 +51,18 @@ class EstimationMethod(Protocol):
 
 @dataclass(frozen=True)
 class Method:
-    """A declared method: its name, a one-line description and its class as ``"module:Class"``."""
+    """A declared method: its name, a one-line description, its class as ``"module:Class"`` and its settings.
+
+    ``settings`` are the method's own keys, each path a bare identifier (``smoothing``), reached as
+    ``<name>.<path>`` (:func:`setting_keys`). ``increasing`` names pairs of them whose values must be strictly
+    increasing (``("band_low_hz", "band_high_hz")``), checked with the others by ``EstimatorConfig``.
+    """
 
     name: str
     description: str
     target: str  # "module:Class", imported on first use
+    settings: tuple[Key, ...] = ()
+    increasing: tuple[tuple[str, str], ...] = ()
 
     def load(self):
         module, _, attr = self.target.partition(":")
@@ -76,6 +90,12 @@ def _discover() -> dict[str, Method]:
             raise InputError(f"{where}: cannot import it: {exc}") from None
         if not isinstance(method, Method) or method.name != ep.name or not ep.name.isidentifier():
             raise InputError(f"{where}: must name a Method(...) declaration whose name is {ep.name!r}")
+        bad = [k.path for k in method.settings if not (isinstance(k, Key) and k.path.isidentifier())]
+        names_ = [k.path for k in method.settings]
+        if bad or len(set(names_)) != len(names_) or \
+                any(a not in names_ or b not in names_ for a, b in method.increasing):
+            raise InputError(f"{where}: its settings must be Keys with distinct plain names "
+                             f"(and increasing pairs of them), got {bad or names_}")
         if ep.name in found and found[ep.name] != method:
             raise InputError(f"{where}: method {ep.name!r} is declared twice")
         found[ep.name] = method
@@ -95,6 +115,13 @@ def names() -> tuple[str, ...]:
 def describe() -> dict[str, str]:
     """Name -> one-line description, for ``--help`` texts and docs."""
     return {m.name: m.description for m in _discover().values()}
+
+
+def setting_keys() -> dict[str, Key]:
+    """``"<method>.<key>"`` -> that setting's Key (its path the dotted name), every declared method's, in the
+    order of :func:`names`."""
+    return {f"{m.name}.{k.path}": replace(k, path=f"{m.name}.{k.path}")
+            for m in _discover().values() for k in m.settings}
 
 
 def get(name: str) -> Method:

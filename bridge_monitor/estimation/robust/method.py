@@ -34,6 +34,7 @@ from .. import stages
 from ..assessment import Assessment
 from ..baseline import Baseline
 from ..config import EstimatorConfig
+from ..methods.robust import CONVERSIONS, WINDOWS
 from ..pipeline import Estimator, PreparedPass
 from ..stages import ConversionPlan, DifferencePlan, Differences, FixedPointResponses, ForcedDisplacements, Unassessable
 from ..step4_mode_shapes import correlation_degree, generalised_coordinates
@@ -41,9 +42,6 @@ from .alignment import align_convoy
 from .bandpass import bandpass_rows, design
 from .smooth_conversion import smooth_operators
 from .sweep_fit import fit_sweep, sine_basis
-
-CONVERSIONS = ("smooth", "pointwise", "sweep")
-WINDOWS = ("bridge", "paper")
 
 
 @dataclass(frozen=True)
@@ -96,6 +94,14 @@ class RobustConfig:
             bad("align", "must be true or false")
 
     @classmethod
+    def from_settings(cls, settings: dict) -> RobustConfig:
+        """From the method's settings (``EstimatorConfig.settings_of("robust")``, checked by their keys in
+        ``methods/robust.py``): ``bandpass``, ``band_low_hz`` and ``band_high_hz`` become ``band_hz``."""
+        values = dict(settings)
+        band = (values.pop("band_low_hz"), values.pop("band_high_hz"))
+        return cls(band_hz=band if values.pop("bandpass") else None, **values)
+
+    @classmethod
     def from_mapping(cls, values: dict | None) -> RobustConfig:
         """From a plain dict (e.g. a YAML section); unknown keys are an InputError naming the key."""
         names = sorted(f.name for f in dataclasses.fields(cls))
@@ -132,14 +138,14 @@ class RobustEstimator:
     baseline : Baseline, optional
         Shapes at the paper's fixed points; None: sines.
     robust : RobustConfig, optional
-        The robust levers; default ``RobustConfig()``.
+        The robust levers; default: the configuration's ``robust.*`` settings (``RobustConfig()`` unless set).
     """
 
     def __init__(self, config: EstimatorConfig | None = None, baseline: Baseline | None = None,
                  robust: RobustConfig | None = None):
         self.config = config or EstimatorConfig()
         self.baseline = baseline
-        self.robust = robust or RobustConfig()
+        self.robust = robust or RobustConfig.from_settings(self.config.settings_of("robust"))
         self._paper = Estimator(self.config, baseline)
         self._sweep: _Sweep | None = None
         self._aligned: RobustEstimator | None = None  # assesses the aligned passes (align=True)
