@@ -72,3 +72,24 @@ def test_a_class_that_breaks_the_contract_is_refused(installed):
               "METHOD = Method('bad', 'lacks run', 'zz_bad:NoRun')\n")
     with pytest.raises(InputError, match=r"method bad: zz_bad:NoRun lacks prepare\(pass_data\) or run"):
         methods.create(EstimatorConfig(method="bad"))
+
+
+def test_a_declaration_with_bad_settings_is_named(installed):
+    installed("zz_keys_dist", "keyed = zz_keys:METHOD", "zz_keys",
+              "from bridge_monitor.config_schema import Key\n"
+              "from bridge_monitor.estimation.methods import Method\n"
+              "K = Key('a.b', float, 1.0, '-', 'dotted name')\n"
+              "METHOD = Method('keyed', 'x', 'bridge_monitor.estimation.pipeline:Estimator', (K,))\n")
+    with pytest.raises(InputError, match=r"^entry point keyed = zz_keys:METHOD .*: its settings must be Keys with "
+                                         r"distinct plain names"):
+        methods.names()
+
+
+def test_a_method_declares_its_settings_without_its_code():
+    """Listing the settings (--help, the node's parameters) reads the declarations only."""
+    code = ("import sys; from bridge_monitor.estimation import methods; k = methods.setting_keys(); "
+            "print(k['robust.smoothing'].default, k['field.frame'].choices); "
+            "print(any(m in sys.modules for m in ('bridge_monitor.estimation.robust.method', "
+            "'bridge_monitor.estimation.field.method', 'scipy.signal')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split("\n")[:2] == ["0.003 ('convoy', 'leader')", "False"]

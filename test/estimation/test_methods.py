@@ -84,3 +84,62 @@ def test_broken_plugin_is_one_line_error(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "no_such_plugin_module" in out.stderr
+
+
+# -- a method's own settings: estimation.<method>.<key> -------------------------------------------------------
+def _norms(doc) -> list[float]:
+    return [float(np.linalg.norm(s)) for s in doc["mode_shapes"]]
+
+
+def test_the_toy_setting_reaches_the_method_through_estimate(toy, clean_pass):
+    """The toy's one setting, norm: its shapes' Euclidean norm (the MACs stay the paper's, scale-invariant)."""
+    a = estimate(clean_pass, EstimatorConfig(method=toy, settings={"toy_unit_norm.norm": 2.5}))
+    assert [np.linalg.norm(s) for s in a.mode_shapes] == pytest.approx([2.5] * len(a.mode_shapes))
+    assert a.mac == pytest.approx(estimate(clean_pass).mac, abs=1e-12)
+
+
+def test_the_toy_setting_reaches_the_method_through_the_cli_and_a_scenario(toy, tmp_path):
+    from support.cli import run_cli
+
+    code, out, err = run_cli("assess", "--simulate", "--method", toy, "--estimation", "toy_unit_norm.norm=2.5",
+                             "--json")
+    assert code == 0, err
+    assert _norms(json.loads(out)) == pytest.approx([2.5, 2.5, 2.5])
+    scenario = tmp_path / "toy.yaml"  # the nested form, typed as people type it
+    scenario.write_text("estimation:\n  method: toy_unit_norm\n  toy_unit_norm:\n    norm: 3.0e0\n")
+    code, out, err = run_cli("assess", "--simulate", "--scenario", scenario, "--json")
+    assert code == 0, err
+    assert _norms(json.loads(out)) == pytest.approx([3.0, 3.0, 3.0])
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["--estimation", "toy_unit_norm.nrom=2"], "unknown estimator setting 'toy_unit_norm.nrom' (did you mean "
+                                               "'toy_unit_norm.norm'?)"),
+    (["--estimation", "toy_unit_norm.norm=0"], "--estimation toy_unit_norm.norm: must be > 0, got 0.0"),
+    (["--estimation", "toy_unit_norm.norm=2", "--method", "paper"],
+     "estimation config: toy_unit_norm.norm is a setting of method toy_unit_norm, but the method is paper: select "
+     "method toy_unit_norm or drop the setting"),
+    (["--estimation", "robust.band_low_hz=70", "--method", "robust"],
+     "estimation config: robust.band_low_hz must be < robust.band_high_hz, got 70.0 and 60.0"),
+])
+def test_a_bad_method_setting_is_one_line_naming_it(toy, argv, words):
+    from support.cli import run_cli
+
+    code, _, err = run_cli("assess", "--simulate", *argv)
+    assert code == 2 and err.count("\n") == 1 and words in err, err
+
+
+def test_robust_settings_reach_the_robust_estimator(clean_pass):
+    """robust.* build the RobustEstimator's levers: at their defaults RobustConfig() (so the method's results
+    are unchanged); with the band-pass off and the pointwise conversion it is the paper's Eqs. 5-7, 21 on the
+    same samples, so the paper's MAC to rounding."""
+    from bridge_monitor.estimation.robust.method import RobustConfig
+
+    robust = EstimatorConfig(method="robust")
+    assert methods.create(robust).robust == RobustConfig()
+    off = EstimatorConfig.from_mapping({"method": "robust", "robust": {"bandpass": False, "conversion": "pointwise"}})
+    est = methods.create(off)
+    assert est.robust == RobustConfig(band_hz=None, conversion="pointwise")
+    np.testing.assert_allclose(est.run(clean_pass).mac, estimate(clean_pass).mac, atol=1e-9)
+    band = methods.create(robust.with_settings({"robust.band_low_hz": 1, "robust.band_high_hz": 40.0}))
+    assert band.robust.band_hz == (1.0, 40.0) and band.robust.smoothing == RobustConfig().smoothing

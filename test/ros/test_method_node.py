@@ -15,6 +15,8 @@ pytestmark = pytest.mark.ros
 
 
 def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
+    """The toy method and its one setting, given as a namespaced parameter in a parameters file's nested map
+    (toy_unit_norm: {norm: 2.0}): the published shapes have that norm, the MAC is the paper's."""
     from support.plugins import plugin_env
 
     pd, paper = offline("intact")
@@ -25,7 +27,9 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
     ]
     pub = probe.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
     log = tmp_path / "estimator.log"
-    proc = start(demo.node_command("estimator", {"method": "toy_unit_norm"}), log, env=plugin_env())
+    params = tmp_path / "toy.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    method: toy_unit_norm\n    toy_unit_norm:\n      norm: 2.0\n")
+    proc = start(demo.node_command("estimator", params_file=params), log, env=plugin_env())
     try:
         assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 30, [proc]), log.read_text()
         pub.publish(pass_message.to_cdr(pd))
@@ -39,8 +43,23 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
     assert abs(macs[0] - paper.mac_mean) <= 1e-9
     n = len(paper.mode_shapes)
     rows = np.reshape(shapes[0].data, (n, -1))
-    assert np.allclose(np.linalg.norm(rows, axis=1), 1.0)  # the toy's unit-norm shapes, not the paper's
-    assert "toy_unit_norm" in log.read_text()
+    assert np.allclose(np.linalg.norm(rows, axis=1), 2.0)  # the toy's shapes of norm 2, not the paper's
+    assert "toy_unit_norm" in log.read_text() and "('toy_unit_norm.norm', 2.0)" in log.read_text()
+
+
+@pytest.mark.parametrize(("exe", "params", "words"), [
+    ("estimator", {"robust.smoothing": 0.01}, "parameter robust.smoothing is a setting of method robust, but the "
+                                              "method is paper: select method robust or drop the setting"),
+    ("sync", {"robust.smoothing": 0.01}, "robust.smoothing is a setting of method robust"),
+    ("estimator", {"method": "robust", "robust.smoothin": 0.01}, "robust.smoothin"),
+])
+def test_a_setting_of_another_method_stops_the_node_in_one_line(exe, params, words):
+    """-p robust.smoothing:=0.01 with method paper changes nothing: both nodes refuse it at start-up."""
+    import subprocess
+
+    r = subprocess.run(demo.node_command(exe, params), capture_output=True, text=True, timeout=90)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and words in lines[0], r.stderr
 
 
 def test_live_robust_method_equals_offline_on_datasheet_sensors(probe, graph):
