@@ -43,7 +43,7 @@ CASES = {
     # the same with every method's Eq. 7 drift fitted by per-vehicle clocks (field's default is the leader's line)
     "accel noise, e=1e-2, vehicle_clocks": ("intact", "support_fixed", [
         "sensors.accelerometer.noise_density=9.80665e-4", f"{WHEEL}=0.01",
-        "estimation.field_drift_model=vehicle_clocks"]),
+        "estimation.field.drift_model=vehicle_clocks"]),
 }
 VARIANTS = ("robust", "field", "field (leader frame)")
 #: One factor at a time around the default convoy, intact, for --envelope.

@@ -46,6 +46,7 @@ class Key:
     optional: bool = False  # None (YAML null) is accepted and means "automatic"
     old_names: tuple[str, ...] = ()  # former ROS parameter names, still accepted with a deprecation line
     none_as: Any = None  # the ROS parameter value that stands for None (parameters cannot be null)
+    null_means: str = "auto"  # what None means, in words, for docs and --help
 
     @property
     def name(self) -> str:
@@ -73,7 +74,7 @@ class Key:
         low = "-inf" if self.low is None else f"{self.low:g}"
         high = "inf" if self.high is None else f"{self.high:g}"
         text = f"{left}{low}, {high}{right}"
-        return text + (", null: auto" if self.optional else "")
+        return text + (f", null: {self.null_means}" if self.optional else "")
 
 
 def _number(key: Key, value):

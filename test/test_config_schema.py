@@ -170,15 +170,15 @@ def test_docs_tables_list_every_setting_with_its_default():
 
     docs = Path(__file__).resolve().parents[1] / "docs"
     est = (docs / "estimation.md").read_text()
-    rows = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_]+)` \| `([^`]*)` \|", est, re.M)}
+    rows = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_.]+)` \| `([^`]*)` \|", est, re.M)}
     ros = (docs / "ros.md").read_text()
-    params = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_]+)` \| `([^`]*)` \|", ros, re.M)}
+    params = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_.]+)` \| `([^`]*)` \|", ros, re.M)}
     def text(value, inf: str) -> str:
         if value is None or isinstance(value, bool):
             return {None: "null", True: "true", False: "false"}[value]
         return inf if value == math.inf else str(value)
 
-    for key in SCHEMA:
+    for key in (*SCHEMA, *setting_keys().values()):  # the methods' own settings as robust.smoothing
         assert rows.get(key.path) == text(key.default, "inf"), f"docs/estimation.md: {key.path}"
         node_default = to_parameters(EstimatorConfig())[key.param_name]
         assert params.get(key.param_name) == text(node_default, ".inf"), f"docs/ros.md: {key.param_name}"

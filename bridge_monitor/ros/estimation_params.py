@@ -47,8 +47,9 @@ def _check(key: Key):
 
 def _description(key: Key, used: bool) -> str:
     unit = "" if key.unit == "-" else f" [{key.unit}]"
-    extra = f"; {key.none_as} = automatic" if key.optional else ""
-    accepts = key.range_text().replace(", null: auto", "")
+    meaning = "automatic" if key.null_means == "auto" else key.null_means
+    extra = f"; {key.none_as} = {meaning}" if key.optional else ""
+    accepts = key.range_text().replace(f", null: {key.null_means}", "")
     note = "" if used else " (the estimator's; the sync node checks it)"
     return f"{key.doc}{unit}: {accepts}{extra}{note}"
 

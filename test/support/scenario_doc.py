@@ -1,4 +1,6 @@
-"""docs/scenario.md's table of every scenario key, generated from the schema (one source for keys and defaults).
+"""docs/scenario.md's table of every scenario key, generated from the schema (one source for keys and defaults):
+the world's keys, the non-scalar ones, then the estimation section's: its fields in one row (their own table is
+docs/estimation.md's) and every declared method's own settings, ``estimation.<method>.<key>``, one row each.
 
     .venv/bin/python test/support/scenario_doc.py --write   # rewrite the table in docs/scenario.md
 """
@@ -8,6 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from bridge_monitor.estimation.config import setting_keys
 from bridge_monitor.simulation.scenario import SCHEMA
 
 try:
@@ -24,6 +27,8 @@ SPECIAL = (
     ("road.profile", "'GD1'", "-", "road roughness (below)", "EG1..ST3, smooth, {alpha, eta, xi, seed}, "
                                                              "{amplitude, wavelength}"),
     ("road.bridges", "[]", "-", "further bridges along the road (docs/vehicles.md, routes)", "a list"),
+    ("estimation.<key>", "see docs/estimation.md", "-", "an estimator setting (docs/estimation.md, "
+     "'Configuration'); kept only where not default", "as there"),
 )
 
 
@@ -33,11 +38,15 @@ def _cell(text: str) -> str:
 
 def table() -> str:
     rows = ["| key | default | unit | meaning | accepted |", "|---|---|---|---|---|"]
-    for key in SCHEMA:
-        rows.append(f"| `{key.path}` | `{key.default!r}` | {key.unit} | {_cell(key.doc)} | "
-                    f"{_cell(key.range_text())} |")
+    methods = [(f"estimation.{k.path}", k) for k in setting_keys().values()]
+    rows += [_row(k.path, k) for k in SCHEMA]
     rows += [f"| `{p}` | `{d}` | {u} | {_cell(m)} | {_cell(a)} |" for p, d, u, m, a in SPECIAL]
+    rows += [_row(path, key, f"{path.split('.')[1]} method: ") for path, key in methods]
     return "\n".join(rows)
+
+
+def _row(path: str, key, prefix: str = "") -> str:
+    return f"| `{path}` | `{key.default!r}` | {key.unit} | {_cell(prefix + key.doc)} | {_cell(key.range_text())} |"
 
 
 SECTION = generated.Section(DOC, BEGIN, END, table)

@@ -58,7 +58,7 @@ def report(a) -> str:
     if "clock_offsets_s" in w:  # vehicle_spacing_m set: each clock against vehicle 1's (estimation/clocks.py)
         offsets = ", ".join(f"{x * 1e3:+.3f}" for x in w["clock_offsets_s"])
         lines.append(f"  clock offsets against vehicle 1 [ms]: {offsets}")
-    if "drift_model" in w:  # a method with its own Eq. 7 setting (field: field_drift_model)
+    if "drift_model" in w:  # a method with its own Eq. 7 setting (field: field.drift_model)
         limit = f", velocity limit {w['drift_velocity_limit']:g} m/s" if w["drift_model"] == "vehicle_clocks" else ""
         lines.append(f"  drift removal (Eq. 7): {w['drift_model']}{limit} ({w.get('method', a.method)}'s own setting)")
     return "\n".join(lines)

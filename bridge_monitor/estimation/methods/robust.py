@@ -30,7 +30,8 @@ SETTINGS = (
     Key("window", str, "bridge", "-", "Step 3 samples: bridge (every moving point on [0, L]) or the paper's "
         "window t_a..t_b", choices=WINDOWS),
     Key("decimate_hz", float, 250.0, "Hz", "Step 3 on band-passed samples thinned to about this rate (null, 0 as "
-        "a node parameter: no thinning)", 0, 1e6, optional=True, none_as=0.0),
+        "a node parameter: no thinning)", 0, 1e6, optional=True, none_as=0.0,
+        null_means="no thinning"),
     Key("align", bool, True, "-", "road-profile alignment of the followers before Step 2 (docs/robust_alignment.md)"),
 )
 
