@@ -182,3 +182,54 @@ def test_docs_tables_list_every_setting_with_its_default():
         assert rows.get(key.path) == text(key.default, "inf"), f"docs/estimation.md: {key.path}"
         node_default = to_parameters(EstimatorConfig())[key.param_name]
         assert params.get(key.param_name) == text(node_default, ".inf"), f"docs/ros.md: {key.param_name}"
+
+
+# -- a method's own settings: estimation.<method>.<key> ---------------------------------------------------------
+
+def test_a_methods_settings_in_a_scenario_file_nested_and_typed_as_people_type_them(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("estimation:\n  method: robust\n  robust:\n    smoothing: 1.0e-2\n    band_low_hz: 1\n")
+    sc = load_scenario(f)
+    config = sc.estimator_config()
+    assert config.settings == (("robust.band_low_hz", 1.0), ("robust.smoothing", 0.01))
+    assert config.settings_of("robust")["smoothing"] == 0.01 and config.setting("robust.pad_s") == 1.0
+    assert sc["estimation.robust.smoothing"] == 0.01 and sc["estimation.robust.window"] == "bridge"
+    again = tmp_path / "again.yaml"
+    again.write_text(sc.to_yaml())
+    assert load_scenario(again).estimator_config() == config  # to_yaml writes the nested form back
+
+
+def test_a_methods_setting_at_its_default_leaves_the_scenario_as_it_was():
+    plain = load_scenario("intact")
+    same = load_scenario("intact", ["estimation.robust.smoothing=3.0e-3", "estimation.field.quantum=null"])
+    assert same == plain and same.to_yaml() == plain.to_yaml() and same.estimator_config() == EstimatorConfig()
+
+
+def test_an_estimation_file_takes_nested_settings_and_former_names(tmp_path, capsys):
+    from bridge_monitor.cli.estimation_args import load_file
+
+    section = tmp_path / "section.yaml"
+    section.write_text("estimation:\n  method: field\n  field:\n    frame: leader\n  field_scale_max: 0.05\n")
+    assert load_file(section) == {"method": "field", "field.frame": "leader", "field.scale_max": 0.05}
+    assert "field_scale_max is deprecated: it is now field.scale_max" in capsys.readouterr().err
+    ros = tmp_path / "params.yaml"  # a ROS parameters file: the namespaced parameter as a nested map
+    ros.write_text("/**:\n  ros__parameters:\n    method: robust\n    robust:\n      smoothing: 0.01\n"
+                   "      sine_terms: 0\n")
+    assert load_file(ros) == {"method": "robust", "robust.smoothing": 0.01, "robust.sine_terms": None}
+    ros.write_text("/**:\n  ros__parameters:\n    robust:\n      smothing: 0.01\n")
+    with pytest.raises(InputError, match=r"unknown estimation parameter 'robust.smothing' \(did you mean "
+                                         r"'robust.smoothing'\?\)$"):
+        load_file(ros)
+
+
+def test_a_setting_of_another_method_is_kept_by_the_core_and_named_for_the_shells():
+    config = EstimatorConfig(method="paper", settings={"robust.smoothing": 0.01})
+    assert config.settings == (("robust.smoothing", 0.01),)
+    assert config.foreign_settings() == ("robust.smoothing is a setting of method robust, but the method is paper: "
+                                         "select method robust or drop the setting")
+    assert dataclasses.replace(config, method="robust").foreign_settings() is None
+    with pytest.raises(InputError, match=r"^estimation config: robust.smoothing must be >= 0, got -1.0$"):
+        EstimatorConfig(settings={"robust.smoothing": -1})
+    with pytest.raises(InputError, match=r"^estimation config: robust.smooth is no method's setting \(did you mean "
+                                         r"'robust.smoothing'\?\)$"):
+        EstimatorConfig(settings={"robust.smooth": 1})

@@ -319,7 +319,7 @@ def _learn(args, config, passes, n: int, info: dict, length: float, modes: int |
                                  "(the convoy's fixed points)")
     info = info | {"package_version": __version__,
                    "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                   "estimator_config": dataclasses.asdict(config)}
+                   "estimator_config": dataclasses.asdict(config) | {"settings": dict(config.settings)}}
     known = None if conditions is None else [given_conditions(args, c) for c in conditions]
     base = learn_baseline(results, length, args.false_alarm, args.pairing, config.method, info, known)
     return base, len(good), len(bad)

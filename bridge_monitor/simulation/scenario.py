@@ -8,6 +8,7 @@ one-line :class:`~bridge_monitor.errors.ScenarioError` that names the key.
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 import math
 import warnings
@@ -202,8 +203,13 @@ def estimation_keys() -> dict[str, Key]:
     keys by path: ``estimation.knot_spacing_s``, ``estimation.robust.smoothing`` (in YAML a nested map). The tree
     keeps only those that differ from their defaults, so a scenario without the section has the tree, YAML and
     bags it had. A function: the methods' keys come from their declarations (entry points), found on first use."""
-    return {f"estimation.{name}": replace(k, path=f"estimation.{name}")
-            for name, k in estimator_config.all_keys().items()}
+    return dict(_estimation_keys(tuple(estimator_config.setting_keys().values())))
+
+
+@functools.lru_cache(maxsize=4)
+def _estimation_keys(settings: tuple[Key, ...]) -> tuple[tuple[str, Key], ...]:
+    return tuple((f"estimation.{k.path}", replace(k, path=f"estimation.{k.path}"))
+                 for k in (*estimator_config.SCHEMA, *settings))
 
 #: Input bounds: refused with a one-line error instead of exhausting time or memory.
 MAX_DAMAGES = 100
@@ -273,17 +279,18 @@ def _merge(base: dict, update: Mapping, prefix: str = "") -> None:
     if not isinstance(update, Mapping):
         raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'}: expected a mapping, got {type(update).__name__}")
     seen: set[str] = set()
-    for path, value in _flatten(update, prefix):
-        new = _check_known(path)
+    estimation = estimation_keys()
+    for path, value in _flatten(update, prefix, estimation):
+        new = _check_known(path, estimation)
         if new in seen:  # the same setting under its new and its former name (estimation.field_*)
             raise ScenarioError(f"{new}: given twice (also as its former name)")
         seen.add(new)
         _set_path(base, new, value)
 
 
-def _check_known(path: str) -> str:
-    """The key's path (a former estimation key's new one, with a deprecation warning); ScenarioError if unknown."""
-    estimation = estimation_keys()
+def _check_known(path: str, estimation: Mapping[str, Key]) -> str:
+    """The key's path (a former estimation key's new one, with a deprecation warning); ScenarioError if unknown.
+    ``estimation``: :func:`estimation_keys`."""
     known = (*SCHEMA_BY_PATH, *SPECIAL_KEYS, *estimation)
     if path in known:
         return path
@@ -710,8 +717,9 @@ def _apply_overrides(tree: dict, overrides: Iterable[str] | Mapping | None) -> N
     if not overrides:
         return
     items = overrides.items() if isinstance(overrides, Mapping) else (parse_override(o) for o in overrides)
+    estimation = estimation_keys()
     for path, value in items:
-        _set_path(tree, _check_known(path), value)
+        _set_path(tree, _check_known(path, estimation), value)
 
 
 def scenario_path(name: str) -> Path | None:

@@ -87,6 +87,7 @@ def test_baseline_build_records_the_settings(tmp_path):
     assert code == 0, err
     info = json.loads(out.read_text())
     assert info["estimator_config"]["knot_spacing_s"] == 0.2 and info["estimator_config"]["pairing"] == "index"
+    assert info["estimator_config"]["settings"] == {}  # a method's own settings by name, only those set
     code, _, err = run_cli("baseline", "build", "--simulate", "--passes", "3", "--estimation", "threshold=0.9",
                         "--out", str(out))
     assert code == 2 and "learns the threshold" in err

@@ -25,6 +25,7 @@ wherever an estimator setting is (the scenario's ``estimation: {robust: {smoothi
 
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass, replace
 from importlib.metadata import entry_points
@@ -120,8 +121,12 @@ def describe() -> dict[str, str]:
 def setting_keys() -> dict[str, Key]:
     """``"<method>.<key>"`` -> that setting's Key (its path the dotted name), every declared method's, in the
     order of :func:`names`."""
-    return {f"{m.name}.{k.path}": replace(k, path=f"{m.name}.{k.path}")
-            for m in _discover().values() for k in m.settings}
+    return dict(_setting_keys(tuple(_discover().values())))
+
+
+@functools.lru_cache(maxsize=4)
+def _setting_keys(declared: tuple[Method, ...]) -> tuple[tuple[str, Key], ...]:
+    return tuple((f"{m.name}.{k.path}", replace(k, path=f"{m.name}.{k.path}")) for m in declared for k in m.settings)
 
 
 def get(name: str) -> Method:
