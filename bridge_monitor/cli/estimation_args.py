@@ -35,7 +35,7 @@ def add_estimation_arguments(parser: argparse.ArgumentParser) -> None:
         "--estimation", dest="estimation", action=_EstimationAction, default=[], metavar="KEY=VALUE",
         help=f"an estimator setting, e.g. {EXAMPLE} (repeatable; values are YAML 1.2; KEY may be written "
              "estimation.KEY); keys: " + ", ".join(KEYS) + "; a method's own: METHOD.KEY, "
-             + ", ".join(all_keys().keys() - KEYS.keys()) + " (docs/estimation.md, 'Configuration')")
+             + ", ".join(k for k in all_keys() if k not in KEYS) + " (docs/estimation.md, 'Configuration')")
     parser.add_argument(
         "--estimation-file", metavar="FILE.yaml",
         help="estimator settings from a YAML file: its 'estimation:' mapping (a scenario file's section "

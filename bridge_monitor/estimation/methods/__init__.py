@@ -91,8 +91,8 @@ def _discover() -> dict[str, Method]:
             raise InputError(f"{where}: cannot import it: {exc}") from None
         if not isinstance(method, Method) or method.name != ep.name or not ep.name.isidentifier():
             raise InputError(f"{where}: must name a Method(...) declaration whose name is {ep.name!r}")
-        bad = [k.path for k in method.settings if not (isinstance(k, Key) and k.path.isidentifier())]
-        names_ = [k.path for k in method.settings]
+        names_ = [getattr(k, "path", repr(k)) for k in method.settings]
+        bad = [n for k, n in zip(method.settings, names_, strict=True) if not (isinstance(k, Key) and n.isidentifier())]
         if bad or len(set(names_)) != len(names_) or \
                 any(a not in names_ or b not in names_ for a, b in method.increasing):
             raise InputError(f"{where}: its settings must be Keys with distinct plain names "
