@@ -108,6 +108,21 @@ def test_serial_records_equal_the_single_bag_assess(paths, serial):
         assert _fields(json.loads(out)) == res.records[0].to_dict()
 
 
+def test_a_methods_setting_reaches_the_fleet_workers_as_it_reaches_assess(paths):
+    """--estimation robust.smoothing=0.03 on a fleet run: each bag's record is the single-bag assess's with the
+    same flag, and not the default's (the setting reached the method); the resume key names it."""
+    path = paths[0]
+    given = fleet.FleetSpec("robust", (fleet.BridgeSetup(None, None, 0.95),), estimation=(("robust.smoothing", 0.03),))
+    plain = fleet.FleetSpec("robust", (fleet.BridgeSetup(None, None, 0.95),))
+    (res,) = fleet.assess_bags([path], given)
+    (default,) = fleet.assess_bags([path], plain)
+    code, out, err = run_cli("assess", path, "--method", "robust", "--estimation", "robust.smoothing=0.03", "--json",
+                             "--threshold", "0.95")
+    assert code == 0, err
+    assert _fields(json.loads(out)) == res.records[0].to_dict()
+    assert res.records[0].mac != default.records[0].mac and given.settings_key() != plain.settings_key()
+
+
 @pytest.mark.slow
 def test_pool_and_local_cluster_give_the_serial_records_bit_for_bit(archive, paths, serial):
     from distributed import LocalCluster

@@ -229,7 +229,7 @@ def test_wrong_order(synthetic):
 def test_bad_config():
     with pytest.raises(InputError, match="pairing"):
         EstimatorConfig(pairing="nearest")
-    with pytest.raises(InputError, match="unknown key 'treshold'"):
+    with pytest.raises(InputError, match="unknown estimator setting 'treshold'"):
         EstimatorConfig.from_mapping({"treshold": 0.9})
     with pytest.raises(InputError, match="threshold"):
         EstimatorConfig(threshold=1.5)
