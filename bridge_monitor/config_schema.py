@@ -46,6 +46,7 @@ class Key:
     optional: bool = False  # None (YAML null) is accepted and means "automatic"
     old_names: tuple[str, ...] = ()  # former ROS parameter names, still accepted with a deprecation line
     none_as: Any = None  # the ROS parameter value that stands for None (parameters cannot be null)
+    null_means: str = "auto"  # what None means, in words, for docs and --help
 
     @property
     def name(self) -> str:
@@ -53,9 +54,9 @@ class Key:
 
     @property
     def param_name(self) -> str:
-        """The ROS parameter name: the last part of the path, as the CLI's ``--estimation`` and the scenario
-        spell it (one name per setting)."""
-        return self.name
+        """The ROS parameter name: the path, as the CLI's ``--estimation`` spells it (one name per setting); a
+        method's setting ``robust.smoothing`` is a namespaced parameter (a nested map in a parameters file)."""
+        return self.path
 
     def choice_list(self) -> tuple[str, ...] | None:
         return self.choices() if callable(self.choices) else self.choices
@@ -73,7 +74,7 @@ class Key:
         low = "-inf" if self.low is None else f"{self.low:g}"
         high = "inf" if self.high is None else f"{self.high:g}"
         text = f"{left}{low}, {high}{right}"
-        return text + (", null: auto" if self.optional else "")
+        return text + (f", null: {self.null_means}" if self.optional else "")
 
 
 def _number(key: Key, value):

@@ -12,12 +12,12 @@ import yaml
 from bridge_monitor.config_schema import Key, Refused, coerce
 from bridge_monitor.errors import InputError, ScenarioError
 from bridge_monitor.estimation import EstimatorConfig
-from bridge_monitor.estimation.config import KEYS, SCHEMA, from_parameters, to_parameters
-from bridge_monitor.simulation.scenario import ESTIMATION_BY_PATH, load_scenario, parse_override
+from bridge_monitor.estimation.config import KEYS, SCHEMA, from_parameters, setting_keys, to_parameters
+from bridge_monitor.simulation.scenario import estimation_keys, load_scenario, parse_override
 
 
 def test_every_field_is_declared_once_with_its_default():
-    fields = dataclasses.fields(EstimatorConfig)
+    fields = [f for f in dataclasses.fields(EstimatorConfig) if f.name != "settings"]  # settings: the methods'
     assert [f.name for f in fields] == [k.path for k in SCHEMA]
     for f in fields:
         assert f.default == KEYS[f.name].default and f.metadata["key"] is KEYS[f.name]
@@ -56,7 +56,7 @@ def test_values_are_typed_and_infinity_is_off():
 
 
 def test_unknown_key_suggests_the_close_one():
-    with pytest.raises(InputError, match=r"unknown key 'knot_spacing' \(did you mean 'knot_spacing_s'\?\)"):
+    with pytest.raises(InputError, match=r"setting 'knot_spacing' \(did you mean 'knot_spacing_s'\?\)"):
         EstimatorConfig.from_mapping({"knot_spacing": 0.2})
 
 
@@ -74,7 +74,7 @@ def test_node_parameters_round_trip_with_zero_for_automatic():
     c = EstimatorConfig(fixed_point_count=3, knot_spacing_s=0.2)
     params = to_parameters(c)
     assert params["fixed_point_count"] == 3 and "fixed_points" not in params  # one name per setting
-    assert EstimatorConfig(**from_parameters(params)) == c
+    assert EstimatorConfig.from_mapping(from_parameters(params)) == c
     assert from_parameters({"fixed_point_count": 0}) == {"fixed_point_count": None}
     with pytest.raises(InputError, match=r"'fixed_point' \(did you mean 'fixed_point_count'\?\)"):
         from_parameters({"fixed_point": 1})
@@ -104,7 +104,8 @@ def test_scenario_estimation_section_gives_the_config():
     assert sc.estimator_config() == EstimatorConfig(knot_spacing_s=0.2, fixed_point_count=2)
     assert sc["estimation.knot_spacing_s"] == 0.2 and sc["estimation.pairing"] == "index"
     assert load_scenario("intact").estimator_config() == EstimatorConfig()
-    assert set(ESTIMATION_BY_PATH) == {f"estimation.{k.path}" for k in SCHEMA}
+    assert set(estimation_keys()) == {f"estimation.{k.path}" for k in SCHEMA} | {
+        f"estimation.{name}" for name in setting_keys()}
 
 
 def test_a_file_section_is_read(tmp_path):
@@ -169,15 +170,66 @@ def test_docs_tables_list_every_setting_with_its_default():
 
     docs = Path(__file__).resolve().parents[1] / "docs"
     est = (docs / "estimation.md").read_text()
-    rows = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_]+)` \| `([^`]*)` \|", est, re.M)}
+    rows = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_.]+)` \| `([^`]*)` \|", est, re.M)}
     ros = (docs / "ros.md").read_text()
-    params = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_]+)` \| `([^`]*)` \|", ros, re.M)}
+    params = {m.group(1): m.group(2) for m in re.finditer(r"^\| `([a-z_.]+)` \| `([^`]*)` \|", ros, re.M)}
     def text(value, inf: str) -> str:
         if value is None or isinstance(value, bool):
             return {None: "null", True: "true", False: "false"}[value]
         return inf if value == math.inf else str(value)
 
-    for key in SCHEMA:
+    for key in (*SCHEMA, *setting_keys().values()):  # the methods' own settings as robust.smoothing
         assert rows.get(key.path) == text(key.default, "inf"), f"docs/estimation.md: {key.path}"
         node_default = to_parameters(EstimatorConfig())[key.param_name]
         assert params.get(key.param_name) == text(node_default, ".inf"), f"docs/ros.md: {key.param_name}"
+
+
+# -- a method's own settings: estimation.<method>.<key> ---------------------------------------------------------
+
+def test_a_methods_settings_in_a_scenario_file_nested_and_typed_as_people_type_them(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("estimation:\n  method: robust\n  robust:\n    smoothing: 1.0e-2\n    band_low_hz: 1\n")
+    sc = load_scenario(f)
+    config = sc.estimator_config()
+    assert config.settings == (("robust.band_low_hz", 1.0), ("robust.smoothing", 0.01))
+    assert config.settings_of("robust")["smoothing"] == 0.01 and config.setting("robust.pad_s") == 1.0
+    assert sc["estimation.robust.smoothing"] == 0.01 and sc["estimation.robust.window"] == "bridge"
+    again = tmp_path / "again.yaml"
+    again.write_text(sc.to_yaml())
+    assert load_scenario(again).estimator_config() == config  # to_yaml writes the nested form back
+
+
+def test_a_methods_setting_at_its_default_leaves_the_scenario_as_it_was():
+    plain = load_scenario("intact")
+    same = load_scenario("intact", ["estimation.robust.smoothing=3.0e-3", "estimation.field.quantum=null"])
+    assert same == plain and same.to_yaml() == plain.to_yaml() and same.estimator_config() == EstimatorConfig()
+
+
+def test_an_estimation_file_takes_nested_settings_and_former_names(tmp_path, capsys):
+    from bridge_monitor.cli.estimation_args import load_file
+
+    section = tmp_path / "section.yaml"
+    section.write_text("estimation:\n  method: field\n  field:\n    frame: leader\n  field_scale_max: 0.05\n")
+    assert load_file(section) == {"method": "field", "field.frame": "leader", "field.scale_max": 0.05}
+    assert "field_scale_max is deprecated: it is now field.scale_max" in capsys.readouterr().err
+    ros = tmp_path / "params.yaml"  # a ROS parameters file: the namespaced parameter as a nested map
+    ros.write_text("/**:\n  ros__parameters:\n    method: robust\n    robust:\n      smoothing: 0.01\n"
+                   "      sine_terms: 0\n")
+    assert load_file(ros) == {"method": "robust", "robust.smoothing": 0.01, "robust.sine_terms": None}
+    ros.write_text("/**:\n  ros__parameters:\n    robust:\n      smothing: 0.01\n")
+    with pytest.raises(InputError, match=r"unknown estimation parameter 'robust.smothing' \(did you mean "
+                                         r"'robust.smoothing'\?\)$"):
+        load_file(ros)
+
+
+def test_a_setting_of_another_method_is_kept_by_the_core_and_named_for_the_shells():
+    config = EstimatorConfig(method="paper", settings={"robust.smoothing": 0.01})
+    assert config.settings == (("robust.smoothing", 0.01),)
+    assert config.foreign_settings() == ("robust.smoothing is a setting of method robust, but the method is paper: "
+                                         "select method robust or drop the setting")
+    assert dataclasses.replace(config, method="robust").foreign_settings() is None
+    with pytest.raises(InputError, match=r"^estimation config: robust.smoothing must be >= 0, got -1.0$"):
+        EstimatorConfig(settings={"robust.smoothing": -1})
+    with pytest.raises(InputError, match=r"^estimation config: robust.smooth is no method's setting \(did you mean "
+                                         r"'robust.smoothing'\?\)$"):
+        EstimatorConfig(settings={"robust.smooth": 1})

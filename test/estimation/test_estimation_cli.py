@@ -77,7 +77,7 @@ def test_estimation_file_without_a_section(tmp_path):
     assert code == 2 and "no 'estimation:' section" in err and len(err.strip().splitlines()) == 1
     f.write_text("estimation:\n  treshold: 0.9\n")
     code, _, err = run_cli("assess", "--simulate", "--estimation-file", str(f))
-    assert code == 2 and "estimation.treshold: unknown estimator setting (did you mean 'threshold'?)" in err
+    assert code == 2 and "estimation: unknown estimator setting 'treshold' (did you mean 'threshold'?)" in err
 
 
 def test_baseline_build_records_the_settings(tmp_path):
@@ -87,6 +87,7 @@ def test_baseline_build_records_the_settings(tmp_path):
     assert code == 0, err
     info = json.loads(out.read_text())
     assert info["estimator_config"]["knot_spacing_s"] == 0.2 and info["estimator_config"]["pairing"] == "index"
+    assert info["estimator_config"]["settings"] == {}  # a method's own settings by name, only those set
     code, _, err = run_cli("baseline", "build", "--simulate", "--passes", "3", "--estimation", "threshold=0.9",
                         "--out", str(out))
     assert code == 2 and "learns the threshold" in err
