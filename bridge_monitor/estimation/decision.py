@@ -46,6 +46,9 @@ ALPHA = 0.05
 POWER = 0.8
 #: Smallest effect A = P(new < healthy) the decision must not miss with probability >= POWER.
 MINIMAL_EFFECT = 0.71
+#: The frequency decision's level: 5 % family-wise over 100 sets of passes judged against one baseline
+#: (Bonferroni, 0.05 / 100): an intact bridge is called ``deviates`` in none of 100 sets with probability >= 95 %.
+FREQUENCY_ALPHA = 0.05 / 100
 TEST_NAME = "Mann-Whitney U, one-sided (new MACs stochastically smaller than the healthy ones)"
 
 
@@ -223,14 +226,93 @@ def _test(x: np.ndarray, ref: np.ndarray, alpha: float, power: float, minimal_ef
     return float(res.pvalue), effect, mwu_power(m, n, minimal_effect, alpha), passes_needed(m, effect, alpha, power)
 
 
+def pooled_depths(new, healthy) -> tuple[np.ndarray, np.ndarray]:
+    """How far out each value lies in the pooled sample: |rank - (N + n + 1) / 2| (mid-ranks for ties).
+
+    The scores of the Ansari-Bradley test of dispersion: a value in either tail of the pooled sample scores
+    high, one near its median low. They need no centre estimated from the healthy passes alone, so a
+    bimodal healthy distribution (whose median jumps between its modes from one sample to the next) costs
+    nothing, and every healthy value is used.
+
+    Parameters
+    ----------
+    new : array_like, shape (n,)
+        The new passes' values (f1 [Hz]).
+    healthy : array_like, shape (N,)
+        The healthy reference's values, same unit.
+
+    Returns
+    -------
+    (new_scores, healthy_scores) : ndarray of shape (n,) and (N,)
+        Dimensionless ranks' distances from the pooled middle.
+    """
+    x, h = np.asarray(new, dtype=float).ravel(), np.asarray(healthy, dtype=float).ravel()
+    ranks = stats.rankdata(np.concatenate([x, h]))
+    depth = np.abs(ranks - (ranks.size + 1) / 2.0)
+    return depth[:x.size], depth[x.size:]
+
+
+#: The frequency decision's three tests and the share of its level each gets (Bonferroni: the shares add to 1).
+FREQUENCY_TESTS = (("dispersion", 0.5), ("raised", 0.25), ("lowered", 0.25))
+
+
+def decide_frequency(f1_hz, healthy_f1_hz, alpha: float = FREQUENCY_ALPHA, power: float = POWER,
+                     minimal_effect: float = MINIMAL_EFFECT) -> Decision:
+    """The multi-pass state of new passes' f1 against a baseline's healthy f1 (beyond the paper).
+
+    H0: the new f1 and the healthy f1 are exchangeable. Three one-sided Mann-Whitney tests, Bonferroni-combined
+    (``FREQUENCY_TESTS``: p = min(2 p_dispersion, 4 p_raised, 4 p_lowered), ``deviates`` when p < ``alpha``):
+    - dispersion: the new passes lie farther out in the pooled sample, above or below (Ansari-Bradley scores,
+      ``pooled_depths``): a seized support read through the trucks scatters f1 to both sides of the healthy
+      clusters;
+    - raised / lowered: the new f1 are stochastically larger / smaller (a pure shift, which moves the pooled
+      middle and hides from the dispersion scores).
+    The healthy sample is every valid training pass's f1, so its own sampling error is carried by the tests:
+    the false alarm is at most ``alpha`` over baselines and new sets together. ``alpha`` defaults to
+    ``FREQUENCY_ALPHA``, a family-wise rate for 100 sets judged against one baseline. The effect A and the
+    passes needed are those of the test with the smallest weighted p (``reference`` names it; the passes
+    needed are the dispersion test's unless it says ``deviates``); ``consistent`` needs every test's power at
+    its share of alpha against ``minimal_effect`` to reach ``power``. ``mean`` is the new passes' mean f1 [Hz].
+
+    Parameters
+    ----------
+    f1_hz : array_like, shape (n,)
+        The new passes' f1 [Hz].
+    healthy_f1_hz : array_like, shape (N,)
+        The baseline's healthy f1 [Hz] (``FrequencyReference.frequencies_hz``).
+    alpha, power, minimal_effect : float
+        As for ``decide``.
+
+    Returns
+    -------
+    Decision
+        ``p_value`` is the combined p.
+    """
+    x, h = np.asarray(f1_hz, dtype=float).ravel(), np.asarray(healthy_f1_hz, dtype=float).ravel()
+    new, healthy = pooled_depths(x, h)
+    scores = {"dispersion": (-new, -healthy), "raised": (-x, -h), "lowered": (x, h)}  # decide: lower is worse
+    share = dict(FREQUENCY_TESTS)
+    each = {name: decide(*scores[name], alpha * share[name], power, minimal_effect) for name in share}
+    note = f"all {h.size} healthy f1 of the baseline, ranked with the new passes'"
+    if any(d.p_value is None for d in each.values()):
+        return replace(each["dispersion"], alpha=alpha, mean=None, test=FREQUENCY_TEST_NAME, reference=note)
+    weighted = {name: min(1.0, d.p_value / share[name]) for name, d in each.items()}  # type: ignore[operator]
+    best = min(weighted, key=lambda k: weighted[k])
+    p, pw = weighted[best], min(d.power_at_minimal_effect or 0.0 for d in each.values())
+    state = "deviates" if p < alpha else "consistent" if pw >= power else "undetermined"
+    return replace(each[best], state=state, p_value=p, mean=float(np.mean(x)), power_at_minimal_effect=pw,
+                   further_passes=0 if state == "deviates" else each["dispersion"].further_passes, alpha=alpha,
+                   test=FREQUENCY_TEST_NAME, reference=f"{note}; smallest weighted p: {best}")
+
+
 def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = POWER,
-                   minimal_effect: float = MINIMAL_EFFECT) -> Decision:
+                   minimal_effect: float = MINIMAL_EFFECT, frequency_alpha: float = FREQUENCY_ALPHA) -> Decision:
     """``decide`` on the statistic that judged the passes: the frequency or the MAC (beyond the paper).
 
     When every valid pass carries a used frequency verdict (the ``frequency`` method against a baseline with
-    a healthy f1 distribution), the same one-sided Mann-Whitney test runs on -|f1 - healthy median| against
-    the baseline's held-out healthy -deviations (a larger deviation is worse, as a lower MAC is); ``mean``
-    is then the mean of -deviation [Hz] and ``test`` says so. Otherwise ``decide`` on the MACs (by speed when the
+    a healthy f1 distribution), ``decide_frequency`` judges the f1 of the passes that count as evidence
+    against every healthy f1 of the baseline at ``frequency_alpha``; passes outside the baseline's conditions
+    are left out and counted as for the MACs. Otherwise ``decide`` on the MACs at ``alpha`` (by speed when the
     baseline stores each healthy MAC's speed).
 
     Parameters
@@ -240,6 +322,8 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
         A learned baseline (``healthy_macs`` set).
     alpha, power, minimal_effect : float
         As for ``decide``.
+    frequency_alpha : float
+        The frequency decision's level (``FREQUENCY_ALPHA``: 5 % family-wise over 100 sets).
 
     Returns
     -------
@@ -254,10 +338,12 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
     if ref is None or not valid or not all(a.frequency and a.frequency.get("used") for a in valid):
         return decide(items, baseline.healthy_macs, alpha, power, minimal_effect,
                       healthy_speeds=baseline.healthy_speeds)
-    as_scores = [replace(a, mac_mean=-a.frequency["deviation_hz"]) if judged(a) else a for a in items]
-    d = decide(as_scores, -np.asarray(ref.deviations_hz, dtype=float), alpha, power, minimal_effect)
-    return replace(d, test=FREQUENCY_TEST_NAME)
+    kept, left_out = evidence(items)
+    f1 = [a.frequency["f1_hz"] for a in kept if judged(a)]
+    d = decide_frequency(f1, ref.frequencies_hz, frequency_alpha, power, minimal_effect)
+    n_invalid = sum(1 for a in kept if not judged(a))
+    return replace(d, n_invalid=n_invalid, n_outside=len(left_out), reason=excluded_reason(left_out, len(f1)))
 
 
-FREQUENCY_TEST_NAME = ("Mann-Whitney U, one-sided (new passes' |f1 - healthy median| stochastically larger than "
-                       "the healthy ones)")
+FREQUENCY_TEST_NAME = ("f1 against the healthy f1: one-sided Mann-Whitney tests of dispersion (Ansari-Bradley "
+                       "scores), of a raised and of a lowered f1, Bonferroni-combined")

@@ -9,6 +9,7 @@ simulated pass's truth, for the checks of the formula.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
@@ -117,9 +118,11 @@ def lateral_overrides(sigma: float, extra=()) -> list[str]:
             *extra]
 
 
-def simulated_cases(sigmas, counts: tuple[int, int, int], only: list[str] | None = None, extra=()):
+def simulated_cases(sigmas, counts: tuple[int, int, int], only: list[str] | None = None, extra=(),
+                    seed_offset: int = 0):
     """``field_case`` cases per sigma and role; ``counts``: (train, intact, support_fixed); ``only``: the
-    methods (None: every one)."""
+    methods (None: every one); ``seed_offset``: added to every role's first seed (another set of passes:
+    disjoint from the default one while the counts stay below the offset)."""
     from bridge_monitor.studies.cases import field_case
     from bridge_monitor.studies.runner import Case
 
@@ -129,10 +132,10 @@ def simulated_cases(sigmas, counts: tuple[int, int, int], only: list[str] | None
                                        counts, strict=True):
             for start in range(0, n, CHUNK):
                 params = {"scenario": scenario, "overrides": lateral_overrides(sigma, extra),
-                          "seed0": SEEDS[role] + start, "count": min(CHUNK, n - start),
+                          "seed0": SEEDS[role] + seed_offset + start, "count": min(CHUNK, n - start),
                           **({"only": list(only)} if only else {})}
-                out.append(Case("bound", f"{sigma:g}{''.join(extra)}/{role}/from={start}", field_case, params,
-                                {"sigma": sigma, "role": role}))
+                name = f"{sigma:g}{''.join(extra)}/{role}/from={seed_offset + start}"
+                out.append(Case("bound", name, field_case, params, {"sigma": sigma, "role": role}))
     return out
 
 
@@ -169,25 +172,27 @@ def validate(sigmas, fit=(0.002, 0.02), counts=(40, 30, 30), methods=("robust", 
 
 
 def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), passes: int = 20,
-              trials: int = 100, jobs: int = 1, cache_dir=None, seed: int = 0, extra=()) -> list[dict]:
+              trials: int = 100, jobs: int = 1, cache_dir=None, seed: int = 0, extra=(),
+              seed_offset: int = 0) -> list[dict]:
     """The multi-pass decision (``decision.decide``, as ``assess --passes N``) on trials of ``passes`` passes.
 
     Trials: the pool's disjoint groups of ``passes`` (independent), and ``trials`` groups drawn without
     replacement from the pool (they share passes, so their spread understates the sampling error). Two
     statistics per trial: the decision on the per-pass MACs against the baseline's held-out MACs, and the
     MAC of the trial's mean shapes (aligned, averaged, normalised) against the baseline shapes, whose 5 %
-    threshold is the intact trials' 5 % quantile. For the ``frequency`` method the per-pass statistic is its
-    verdict's (``detection.frequency_scores``) and the decision runs against the baseline's healthy f1
-    deviations, as ``decision.decide_against`` does. ``extra``: overrides on top of the lateral-offset setting.
+    threshold is the intact trials' 5 % quantile. For the ``frequency`` method the decision is
+    ``decision.decide_frequency`` on the passes' f1 against the baseline's healthy f1, as
+    ``decision.decide_against`` does. ``extra``: overrides on top of the lateral-offset setting;
+    ``seed_offset``: another set of passes (``simulated_cases``).
     """
     from bridge_monitor.estimation.baseline import aligned_shapes, held_out_macs, learn_baseline
-    from bridge_monitor.estimation.decision import decide
+    from bridge_monitor.estimation.decision import Decision, decide, decide_frequency
     from bridge_monitor.estimation.step4_mode_shapes import normalise_columns
     from bridge_monitor.studies.detection import _as_assessments, frequency_scores
     from bridge_monitor.studies.runner import run_cases
 
-    rows, _ = run_cases(simulated_cases([sigma], counts, list(methods), list(extra)), jobs=jobs, cache_dir=cache_dir,
-                        desc="multipass")
+    rows, _ = run_cases(simulated_cases([sigma], counts, list(methods), list(extra), seed_offset), jobs=jobs,
+                        cache_dir=cache_dir, desc="multipass")
     rng = np.random.default_rng(seed)
     out = []
     for method in methods:
@@ -200,11 +205,14 @@ def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), 
             aligned = aligned_shapes(shapes, base.shapes)
             pools[state] = (aligned, held_out_macs(aligned, base.shapes))
         healthy = base.healthy_macs
+        judge: Callable[..., Decision] = decide
+        single = {s: pools[s][1] for s in pools}
         by_role = {role: [r for r in sub if r["role"] == role] for role in ("train", "intact", "support_fixed")}
         scored = frequency_scores(by_role, ("intact", "support_fixed"), 0.05)  # the frequency method: f1 decides
-        if scored is not None and base.frequency is not None:
-            pools = {s: (pools[s][0], scored[0][s]) for s in pools}
-            healthy = -base.frequency.deviations_hz
+        if scored is not None and base.frequency is not None:  # as decide_against: each pass's f1, all healthy f1
+            single = scored[0]  # the single-pass verdict's statistic, for the AUC
+            pools = {s: (pools[s][0], np.array([r["frequencies_hz"][0] for r in by_role[s]])) for s in pools}
+            healthy, judge = base.frequency.frequencies_hz, decide_frequency
         n_pool = min(len(p[1]) for p in pools.values())
         groups: dict[str, list[np.ndarray]] = {
             "disjoint": [np.arange(k, k + passes) for k in range(0, n_pool - passes + 1, passes)],
@@ -214,7 +222,7 @@ def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), 
                    "single_pass_auc": None}
             mean_stat = {}
             for state, (aligned, macs) in pools.items():
-                states = [decide(macs[g], healthy).state for g in idx]
+                states = [judge(macs[g], healthy).state for g in idx]
                 res[f"deviates_{state}"] = sum(s == "deviates" for s in states)
                 mean_stat[state] = np.array([held_out_macs(normalise_columns(aligned[g].mean(axis=0))[None],
                                                            base.shapes)[0] for g in idx])
@@ -223,7 +231,7 @@ def multipass(sigma: float, counts=(40, 100, 100), methods=("robust", "field"), 
             res["mean_shape_detection"] = float(np.mean(mean_stat["support_fixed"] < thr))
             from bridge_monitor.studies.detection import auc
 
-            res["single_pass_auc"] = auc(pools["intact"][1], pools["support_fixed"][1])
+            res["single_pass_auc"] = auc(single["intact"], single["support_fixed"])
             res["mean_shape_auc"] = auc(mean_stat["intact"], mean_stat["support_fixed"])
             out.append(res)
     return out

@@ -115,7 +115,8 @@ def summary_line(s: dict) -> str:
     from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME
 
     mean = "n/a" if s["mean"] is None else f"{s['mean']:.4f}"
-    what = "mean -|f1 - healthy median| [Hz]" if s.get("test") == FREQUENCY_TEST_NAME else "mean MAC"
+    freq = s.get("test") == FREQUENCY_TEST_NAME
+    what = "mean f1 [Hz]" if freq else "mean MAC"
     head = f"{s['n']} valid passes ({s['n_invalid']} invalid): {what} {mean}, state {s['state']}"
     if "p_value" not in s:
         conf = "n/a" if s["confidence"] is None else f"{s['confidence']:.3f}"
@@ -127,10 +128,11 @@ def summary_line(s: dict) -> str:
         return f"{head} ({why}){outside}{reference}"
     further = str(s["further_passes"])
     if s["further_passes"] is None:
-        further = ("none: no MAC shortfall to detect" if s["effect"] <= 0.5
+        further = (f"none: no {'f1 change' if freq else 'MAC shortfall'} to detect" if s["effect"] <= 0.5
                    else "unreachable against this many healthy passes")
+    effect = "P(new farther out than healthy)" if freq else "P(new < healthy)"
     return (f"{head}\n  {s['test']}: p = {s['p_value']:.4g} against {s['reference_n']} healthy passes, "
-            f"effect P(new < healthy) = {s['effect']:.3f}; power {s['power_at_minimal_effect']:.2f} against "
+            f"effect {effect} = {s['effect']:.3f}; power {s['power_at_minimal_effect']:.2f} against "
             f"{s['minimal_effect']:g}; further passes for power {s['power']:g}: {further}{outside}{reference}")
 
 

@@ -1,0 +1,174 @@
+"""Bench: the multi-pass frequency decision on several disjoint healthy references (issue 21, target 2).
+
+Target-2 world: the field study's lateral-offset setting at sigma (paper convoy, isotropic road, trucks on)
+plus target 1's datasheet sensors, wheel-scale error 2e-3 and speed +-10 % between passes, estimated by the
+``frequency`` method (``field_case`` rows, as ``bound.multipass``). Reference r uses the seeds of
+``bound.SEEDS`` plus r * 1000 for its training (healthy baseline), intact and seized passes, so the references
+and their test pools are disjoint sets of passes; reference 0 is ``bound.multipass``'s own.
+
+    # simulate once (cached per 10 passes in CACHE), write every pass's f1, speed and MAC to DUMP
+    .venv/bin/python bench/frequency_decision.py simulate DUMP [--references 0,1,2,3] [--counts 40,60,60]
+        [--sigma 0.1] [--jobs 2] [--cache-dir CACHE]
+    # per reference (each dump's training passes, or --size of them), trials of 20 passes drawn from the
+    # fresh intact and seized passes of every dump: how often each rule says `deviates`
+    .venv/bin/python bench/frequency_decision.py evaluate DUMP [DUMP ...] [--trials 100] [--passes 20] [--size N]
+    # the false alarms' spread over many references drawn from all healthy passes (why references differ)
+    .venv/bin/python bench/frequency_decision.py conditional DUMP [DUMP ...] [--size 40] [--count 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from bridge_monitor.estimation.baseline import learn_frequency_reference
+from bridge_monitor.estimation.decision import decide, decide_frequency
+from bridge_monitor.studies.bound import simulated_cases
+from bridge_monitor.studies.detection import grade_overrides
+
+#: Target 1's sensors, wheels and speed spread, on top of the lateral offset (as the frequency bench).
+TARGET1 = (*grade_overrides("realistic"), "sensors.odometry.wheel_circumference_error=2e-3",
+           "passes.speed_spread=0.1")
+OFFSET = 1000  # seeds between references
+
+
+def simulate(dump: Path, references, counts, sigma: float, jobs: int, cache_dir: Path | None) -> None:
+    """Simulate and assess every reference's passes; write {reference: {role: [pass]}} to ``dump``."""
+    from bridge_monitor.studies.runner import run_cases
+
+    cases = [c for r in references for c in simulated_cases([sigma], counts, ["frequency"], list(TARGET1),
+                                                              seed_offset=r * OFFSET)]
+    rows, stats = run_cases(cases, jobs=jobs, cache_dir=cache_dir, desc="frequency decision")
+    out: dict = {"sigma": sigma, "counts": list(counts), "references": {}}
+    for r in references:
+        lo = r * OFFSET
+        mine = [row for row in rows if lo <= int(row["case"].rsplit("=", 1)[1]) < lo + OFFSET]
+        out["references"][str(r)] = {
+            role: [{"seed": row["seed"], "valid": bool(row.get("valid")),
+                    "f1": (row.get("frequencies_hz") or [None])[0], "speed": row.get("speed"),
+                    "temperature": row.get("temperature"), "mac": row.get("mac_mean")}
+                   for row in mine if row["role"] == role]
+            for role in ("train", "intact", "support_fixed")}
+    dump.write_text(json.dumps(out, indent=1))
+    print(f"{stats.total} cases, {stats.cached} cached, {stats.computed} computed, {stats.failed} failed, "
+          f"{stats.seconds:.0f} s -> {dump}")
+
+
+def f1_values(rows: list[dict]) -> np.ndarray:
+    """The f1 [Hz] of the valid passes that have one."""
+    f = np.array([r["f1"] for r in rows if r["valid"] and r["f1"] is not None], dtype=float)
+    return f[np.isfinite(f)]
+
+
+def before(new: np.ndarray, healthy: np.ndarray):
+    """The rule before: ``decide`` on -|f1 - centre| against the held-out -deviations at alpha 0.05
+    (``learn_frequency_reference``: centre the median of the even half, deviations of the odd half)."""
+    ref = learn_frequency_reference(healthy, 0.05)
+    return decide(-np.abs(new - ref.center_hz), -ref.deviations_hz)
+
+
+RULES = {"before (|f1 - centre|, alpha 0.05)": before,
+         "now (decide_frequency, alpha 5e-4)": decide_frequency,
+         "now's test at alpha 0.05": lambda new, healthy: decide_frequency(new, healthy, alpha=0.05)}
+
+
+def references(docs: list[dict], size: int | None) -> dict[str, np.ndarray]:
+    """Each dump's training passes as references (split into disjoint references of ``size`` passes)."""
+    out = {}
+    for doc in docs:
+        for r, roles in doc["references"].items():
+            f = f1_values(roles["train"])
+            if not f.size:
+                continue
+            step = size or f.size
+            for k in range(0, f.size - step + 1, step):
+                out[f"{r}" + (f"[{k}:{k + step}]" if step < f.size else "")] = f[k:k + step]
+    return out
+
+
+def pools(docs: list[dict]) -> dict[str, np.ndarray]:
+    """Every fresh intact and seized pass of the dumps (the test pools)."""
+    return {s: np.concatenate([f1_values(roles[s]) for doc in docs for roles in doc["references"].values()])
+            for s in ("intact", "support_fixed")}
+
+
+def evaluate(dumps, trials: int, passes: int, size: int | None, seed: int = 0) -> None:
+    """Per reference: how many of ``trials`` intact and seized trials of ``passes`` passes, drawn without
+    replacement from the pools of every dump, each rule calls ``deviates``."""
+    docs = [json.loads(Path(d).read_text()) for d in dumps]
+    pool = pools(docs)
+    print(f"pools: {pool['intact'].size} intact, {pool['support_fixed'].size} seized passes; "
+          f"{trials} trials of {passes} per state and reference")
+    rng = np.random.default_rng(seed)
+    for name, healthy in references(docs, size).items():
+        drawn = {s: [rng.choice(v.size, passes, replace=False) for _ in range(trials)] for s, v in pool.items()}
+        line = []
+        for rule, judge in RULES.items():
+            hits = {s: sum(judge(pool[s][g], healthy).state == "deviates" for g in drawn[s]) for s in pool}
+            line.append(f"{rule}: intact {hits['intact']:3d}, seized {hits['support_fixed']:3d}")
+        head = f"reference {name:10s} ({healthy.size} healthy, median {np.median(healthy):.2f} Hz)"
+        print(" | ".join([head, *line]))
+
+
+def conditional(dumps, size: int, count: int, trials: int, passes: int, seed: int = 1) -> None:
+    """Why one reference differs from another: ``count`` references of ``size`` passes drawn from every
+    healthy pass of the dumps, each judging ``trials`` intact trials drawn from the remaining healthy passes
+    and ``trials`` seized ones; per rule, the spread of the false alarms over the references."""
+    docs = [json.loads(Path(d).read_text()) for d in dumps]
+    healthy = np.concatenate([f1_values(roles[s]) for doc in docs for roles in doc["references"].values()
+                              for s in ("train", "intact")])
+    seized = pools(docs)["support_fixed"]
+    rng = np.random.default_rng(seed)
+    got: dict[str, list] = {rule: [] for rule in RULES}
+    for _ in range(count):
+        perm = rng.permutation(healthy.size)
+        ref, rest = healthy[perm[:size]], healthy[perm[size:]]
+        sets = {"intact": [rest[rng.choice(rest.size, passes, replace=False)] for _ in range(trials)],
+                "support_fixed": [seized[rng.choice(seized.size, passes, replace=False)] for _ in range(trials)]}
+        for rule, judge in RULES.items():
+            got[rule].append([sum(judge(x, ref).state == "deviates" for x in sets[s]) for s in sets])
+    print(f"{healthy.size} healthy and {seized.size} seized passes; {count} references of {size} drawn from the "
+          f"healthy ones, each judging {trials} intact trials (from the other healthy passes) and {trials} seized "
+          f"trials of {passes}")
+    for rule, v in got.items():
+        a = np.array(v)
+        print(f"  {rule}: false alarms per reference mean {a[:, 0].mean():.2f}/{trials}, median "
+              f"{np.median(a[:, 0]):.0f}, max {a[:, 0].max()}, references with any {np.mean(a[:, 0] > 0):.2f}; "
+              f"detections mean {a[:, 1].mean():.1f}/{trials}, 10th percentile {np.percentile(a[:, 1], 10):.0f}, "
+              f"min {a[:, 1].min()}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate")
+    s.add_argument("dump", type=Path)
+    s.add_argument("--references", default="0,1,2,3")
+    s.add_argument("--counts", default="40,60,60", help="train,intact,support_fixed per reference")
+    s.add_argument("--sigma", type=float, default=0.1)
+    s.add_argument("--jobs", type=int, default=2)
+    s.add_argument("--cache-dir", type=Path, default=None)
+    for name in ("evaluate", "conditional"):
+        e = sub.add_parser(name)
+        e.add_argument("dumps", nargs="+", type=Path)
+        e.add_argument("--trials", type=int, default=100)
+        e.add_argument("--passes", type=int, default=20)
+        e.add_argument("--size", type=int, default=None if name == "evaluate" else 40,
+                       help="passes per reference (evaluate: split each dump's training passes; default whole)")
+        if name == "conditional":
+            e.add_argument("--count", type=int, default=100, help="references drawn")
+    args = ap.parse_args()
+    if args.command == "simulate":
+        simulate(args.dump, [int(r) for r in args.references.split(",")],
+                 tuple(int(c) for c in args.counts.split(",")), args.sigma, args.jobs, args.cache_dir)
+    elif args.command == "evaluate":
+        evaluate(args.dumps, args.trials, args.passes, args.size)
+    else:
+        conditional(args.dumps, args.size, args.count, args.trials, args.passes)
+
+
+if __name__ == "__main__":
+    main()
