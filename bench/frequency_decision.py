@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ from bridge_monitor.studies.detection import grade_overrides
 TARGET1 = (*grade_overrides("realistic"), "sensors.odometry.wheel_circumference_error=2e-3",
            "passes.speed_spread=0.1")
 OFFSET = 1000  # seeds between references
+TAIL_HZ = 5.0  # the healthy f1's truck-coupled upper tail starts about here
 
 
 def simulate(dump: Path, references, counts, sigma: float, jobs: int, cache_dir: Path | None) -> None:
@@ -83,7 +85,7 @@ def references(docs: list[dict], size: int | None) -> dict[str, np.ndarray]:
             f = f1_values(roles["train"])
             if not f.size:
                 continue
-            step = size or f.size
+            step = min(size or f.size, f.size)
             for k in range(0, f.size - step + 1, step):
                 out[f"{r}" + (f"[{k}:{k + step}]" if step < f.size else "")] = f[k:k + step]
     return out
@@ -102,14 +104,18 @@ def evaluate(dumps, trials: int, passes: int, size: int | None, seed: int = 0) -
     pool = pools(docs)
     print(f"pools: {pool['intact'].size} intact, {pool['support_fixed'].size} seized passes; "
           f"{trials} trials of {passes} per state and reference")
-    rng = np.random.default_rng(seed)
+    print(f"pools' share above {TAIL_HZ:g} Hz: intact {np.mean(pool['intact'] > TAIL_HZ):.2f}, seized "
+          f"{np.mean(pool['support_fixed'] > TAIL_HZ):.2f}")
     for name, healthy in references(docs, size).items():
+        rng = np.random.default_rng([seed, zlib.crc32(name.encode())])  # trials independent of other references
         drawn = {s: [rng.choice(v.size, passes, replace=False) for _ in range(trials)] for s, v in pool.items()}
         line = []
         for rule, judge in RULES.items():
             hits = {s: sum(judge(pool[s][g], healthy).state == "deviates" for g in drawn[s]) for s in pool}
             line.append(f"{rule}: intact {hits['intact']:3d}, seized {hits['support_fixed']:3d}")
-        head = f"reference {name:10s} ({healthy.size} healthy, median {np.median(healthy):.2f} Hz)"
+        centre = learn_frequency_reference(healthy, 0.05).center_hz
+        head = (f"reference {name:10s} ({healthy.size} healthy, median {np.median(healthy):.2f} Hz, the rule before's "
+                f"centre {centre:.2f} Hz, above {TAIL_HZ:g} Hz {np.sum(healthy > TAIL_HZ)})")
         print(" | ".join([head, *line]))
 
 

@@ -178,7 +178,8 @@ def closed_form_check() -> None:
 
 def multipass(dump_file: str, passes_per_trial: int = 20, trials: int = 100, seed: int = 0) -> None:
     """The multi-pass decision (``decision.decide``, one-sided Mann-Whitney against the held-out healthy half) on
-    trials of ``passes_per_trial`` passes from a ``--dump`` file: disjoint groups, and ``trials`` drawn groups."""
+    trials of ``passes_per_trial`` passes from a ``--dump`` file: disjoint groups, and ``trials`` drawn groups.
+    This is the frequency rule before ``decision.decide_frequency``; bench/frequency_decision.py measures that."""
     from bridge_monitor.estimation.decision import decide
 
     rng = np.random.default_rng(seed)

@@ -28,6 +28,11 @@ MACs of comparable speed (``comparable.decision_sides``): a slower and a faster 
 ``comparable.MIN_REFERENCE`` MACs (else ``undetermined`` with that reason), and ``deviates`` only when the
 test against each side says so (intersection-union: p is the larger of the two). ``reference`` says which
 MACs were used; a baseline without speeds is pooled, and ``reference`` says that too.
+
+Frequency (beyond the paper). For passes the ``frequency`` method judged, ``decide_against`` calls
+``decide_frequency``: the passes' f1 against every healthy f1 of the baseline, three Mann-Whitney tests
+(dispersion by Ansari-Bradley scores of the pooled sample, a raised f1, a lowered f1), Bonferroni-combined,
+at ``FREQUENCY_ALPHA`` = 5e-4 (5 % family-wise over 100 sets judged against one baseline).
 """
 
 from __future__ import annotations
