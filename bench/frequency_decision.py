@@ -8,10 +8,12 @@ and their test pools are disjoint sets of passes; reference 0 is ``bound.multipa
 
     # simulate once (cached per 10 passes in CACHE), write every pass's f1, speed and MAC to DUMP
     .venv/bin/python bench/frequency_decision.py simulate DUMP [--references 0,1,2,3] [--counts 40,60,60]
-        [--sigma 0.1] [--jobs 2] [--cache-dir CACHE]
+        [--sigma 0.1] [--jobs 2] [--cache-dir CACHE] [--set k=v ...]
     # per reference (each dump's training passes, or --size of them), trials of 20 passes drawn from the
     # fresh intact and seized passes of every dump: how often each rule says `deviates`
     .venv/bin/python bench/frequency_decision.py evaluate DUMP [DUMP ...] [--trials 100] [--passes 20] [--size N]
+    # the single-pass statistic |f1 - centre| per reference: AUC, detection, the missed seized passes' f1
+    .venv/bin/python bench/frequency_decision.py single DUMP [DUMP ...]
     # the false alarms' spread over many references drawn from all healthy passes (why references differ)
     .venv/bin/python bench/frequency_decision.py conditional DUMP [DUMP ...] [--size 40] [--count 100]
 """
@@ -37,11 +39,12 @@ OFFSET = 1000  # seeds between references
 TAIL_HZ = 5.0  # the healthy f1's truck-coupled upper tail starts about here
 
 
-def simulate(dump: Path, references, counts, sigma: float, jobs: int, cache_dir: Path | None) -> None:
-    """Simulate and assess every reference's passes; write {reference: {role: [pass]}} to ``dump``."""
+def simulate(dump: Path, references, counts, sigma: float, jobs: int, cache_dir: Path | None, extra=()) -> None:
+    """Simulate and assess every reference's passes (``extra``: overrides on top of the target-2 world); write
+    {reference: {role: [pass]}} to ``dump``."""
     from bridge_monitor.studies.runner import run_cases
 
-    cases = [c for r in references for c in simulated_cases([sigma], counts, ["frequency"], list(TARGET1),
+    cases = [c for r in references for c in simulated_cases([sigma], counts, ["frequency"], [*TARGET1, *extra],
                                                               seed_offset=r * OFFSET)]
     rows, stats = run_cases(cases, jobs=jobs, cache_dir=cache_dir, desc="frequency decision")
     out: dict = {"sigma": sigma, "counts": list(counts), "references": {}}
@@ -147,6 +150,26 @@ def conditional(dumps, size: int, count: int, trials: int, passes: int, seed: in
               f"min {a[:, 1].min()}")
 
 
+def single(dumps) -> None:
+    """Per dump and reference: the single-pass statistic |f1 - centre| (``learn_frequency_reference`` on the
+    training passes) on the fresh passes: AUC, detection at the learned 5 % threshold, and where the missed
+    seized passes read their f1."""
+    from bridge_monitor.studies.detection import auc
+
+    for dump in dumps:
+        for r, roles in json.loads(Path(dump).read_text())["references"].items():
+            train, intact, seized = (f1_values(roles[s]) for s in ("train", "intact", "support_fixed"))
+            ref = learn_frequency_reference(train, 0.05)
+            dev = {s: np.abs(v - ref.center_hz) for s, v in (("intact", intact), ("seized", seized))}
+            missed = seized[dev["seized"] <= ref.threshold_hz]
+            low, hit = np.mean(seized < TAIL_HZ), np.mean(dev["seized"] > ref.threshold_hz)
+            print(f"{dump} reference {r}: {train.size} + {intact.size} + {seized.size} passes; AUC "
+                  f"{auc(-dev['intact'], -dev['seized']):.3f}, detected {hit:.2f} "
+                  f"and fresh intact flagged {np.mean(dev['intact'] > ref.threshold_hz):.2f} at the threshold "
+                  f"{ref.threshold_hz:.2f} Hz about {ref.center_hz:.2f} Hz; seized f1 below {TAIL_HZ:g} Hz {low:.2f}; "
+                  f"missed seized f1 {np.round(np.sort(missed), 2).tolist()}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -157,6 +180,8 @@ def main() -> None:
     s.add_argument("--sigma", type=float, default=0.1)
     s.add_argument("--jobs", type=int, default=2)
     s.add_argument("--cache-dir", type=Path, default=None)
+    s.add_argument("--set", action="append", default=[], help="extra scenario override k=v")
+    sub.add_parser("single").add_argument("dumps", nargs="+", type=Path)
     for name in ("evaluate", "conditional"):
         e = sub.add_parser(name)
         e.add_argument("dumps", nargs="+", type=Path)
@@ -169,7 +194,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.command == "simulate":
         simulate(args.dump, [int(r) for r in args.references.split(",")],
-                 tuple(int(c) for c in args.counts.split(",")), args.sigma, args.jobs, args.cache_dir)
+                 tuple(int(c) for c in args.counts.split(",")), args.sigma, args.jobs, args.cache_dir, args.set)
+    elif args.command == "single":
+        single(args.dumps)
     elif args.command == "evaluate":
         evaluate(args.dumps, args.trials, args.passes, args.size)
     else:
