@@ -314,8 +314,8 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
                    minimal_effect: float = MINIMAL_EFFECT, frequency_alpha: float = FREQUENCY_ALPHA) -> Decision:
     """``decide`` on the statistic that judged the passes: the frequency or the MAC (beyond the paper).
 
-    When every valid pass carries a used frequency verdict (the ``frequency`` method against a baseline with
-    a healthy f1 distribution), ``decide_frequency`` judges the f1 of the passes that count as evidence
+    When every valid pass is an Assessment with a used frequency verdict (the ``frequency`` method against a
+    baseline with a healthy f1 distribution), ``decide_frequency`` judges the f1 of the passes that count as evidence
     against every healthy f1 of the baseline at ``frequency_alpha``; passes outside the baseline's conditions
     are left out and counted as for the MACs. Otherwise ``decide`` on the MACs at ``alpha`` (by speed when the
     baseline stores each healthy MAC's speed).
@@ -340,13 +340,14 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
     items = list(assessments)
     valid = [a for a in items if judged(a)]
     ref = baseline.frequency
-    if ref is None or not valid or not all(a.frequency and a.frequency.get("used") for a in valid):
+    plain = any(isinstance(a, (int, float, np.floating)) for a in items)  # MACs given as numbers: the MACs decide
+    if ref is None or not valid or plain or not all(a.frequency and a.frequency.get("used") for a in valid):
         return decide(items, baseline.healthy_macs, alpha, power, minimal_effect,
                       healthy_speeds=baseline.healthy_speeds)
     kept, left_out = evidence(items)
     f1 = [a.frequency["f1_hz"] for a in kept if judged(a)]
     d = decide_frequency(f1, ref.frequencies_hz, frequency_alpha, power, minimal_effect)
-    n_invalid = sum(1 for a in kept if not judged(a))
+    n_invalid = sum(1 for a in kept if not a.valid)
     return replace(d, n_invalid=n_invalid, n_outside=len(left_out), reason=excluded_reason(left_out, len(f1)))
 
 
