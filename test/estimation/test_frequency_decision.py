@@ -12,6 +12,7 @@ from bridge_monitor.estimation.baseline import learn_baseline
 from bridge_monitor.estimation.decision import (
     FREQUENCY_ALPHA,
     FREQUENCY_TEST_NAME,
+    decide,
     decide_against,
     decide_frequency,
     pooled_depths,
@@ -56,8 +57,11 @@ def test_a_2_hz_shift_of_20_passes_always_deviates(shift, test):
     # a seized support raises f1 by 2.24 Hz in the FE model; a lowered f1 deviates as well. A pure shift moves
     # the pooled middle, so the dispersion scores alone would miss it: the location tests catch it
     rng = np.random.default_rng(8)
-    got = [decide_frequency(healthy_f1(rng, 20) + shift, healthy_f1(rng, 40)) for _ in range(100)]
+    sets = [(healthy_f1(rng, 20) + shift, healthy_f1(rng, 40)) for _ in range(100)]
+    got = [decide_frequency(x, h) for x, h in sets]
     assert {d.state for d in got} == {"deviates"} and all(d.reference.endswith(test) for d in got)
+    alone = [decide(*(-s for s in pooled_depths(x, h)), FREQUENCY_ALPHA / 2).state for x, h in sets]
+    assert "deviates" not in alone  # the dispersion scores alone miss every one of them
 
 
 def test_passes_scattered_to_both_sides_deviate_by_their_dispersion():
