@@ -5,10 +5,10 @@ the same baseline are decided together, from the records alone (the live estimat
 records give the same decision):
 
 - with a learned baseline (its healthy MACs are known, a ``Reference``): ``estimation.decision.decide_against``,
-  the one-sided Mann-Whitney test against the healthy passes: of the records' f1 deviations from the healthy
-  median when every valid record is of the ``frequency`` method with an f1 and the baseline stores a healthy f1
-  distribution, else of their MACs (``deviates`` at p < 0.05, ``consistent`` once the test has the power to see
-  the minimal effect, else ``undetermined``);
+  against the healthy passes: the records' f1 against every healthy f1 (``decide_frequency``, ``deviates`` at
+  p < 5e-4) when every valid record is of the ``frequency`` method with an f1 and the baseline stores a healthy
+  f1 distribution, else the one-sided Mann-Whitney test of their MACs (``deviates`` at p < 0.05); ``consistent``
+  once the test has the power to see the minimal effect, else ``undetermined``;
 - otherwise (sines, or a baseline of one assessment): the documented fallback
   ``estimation.statistics.summarise``, the one-sided t-test of the window's mean MAC against the
   threshold at 95 % (``undetermined`` below 2 valid passes or 95 % confidence).
@@ -38,7 +38,8 @@ ALARM_WINDOW = 10
 MAX_WINDOW = 1000
 MANN_WHITNEY = "mann-whitney against the learned baseline's healthy MACs"
 T_TEST = "t-test of the mean MAC against the threshold (no learned baseline)"
-FREQUENCY_TEST = "mann-whitney of the f1 deviations against the learned baseline's healthy ones"
+FREQUENCY_TEST = ("f1 against the learned baseline's healthy f1 (dispersion, raised, lowered; Bonferroni at 5e-4: "
+                  "estimation.decision.decide_frequency)")
 
 
 @dataclass(frozen=True)
