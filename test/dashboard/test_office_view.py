@@ -12,7 +12,7 @@ import urllib.request
 from datetime import datetime, timezone
 
 import pytest
-from support.browser import launch, require_chromium
+from support.browser import browser_page, require_chromium
 from support.records import make_record
 
 from bridge_monitor.dashboard.state import DashboardState, read_page
@@ -89,11 +89,7 @@ def test_a_bridge_not_on_the_route_is_a_404_of_one_line(served):
 
 def test_the_first_page_lists_the_route_and_each_bridge_opens_its_view(served, tmp_path):
     require_chromium()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = launch(p)
-        page = browser.new_page(viewport={"width": 1300, "height": 900})
+    with browser_page(viewport={"width": 1300, "height": 900}) as page:
         errors = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(served)
@@ -142,37 +138,29 @@ def test_the_first_page_lists_the_route_and_each_bridge_opens_its_view(served, t
         assert page.locator("#no-bridge").inner_text() == "no bridge with id 'C' on this route (ids: B, A)"
         page.goto(served + "#")
         page.wait_for_selector('body[data-view="overview"]')
-        browser.close()
     assert errors == []
 
 
 def test_the_default_bridge_reads_as_a_name(tmp_path):
     require_chromium()
-    from playwright.sync_api import sync_playwright
-
     state = DashboardState()
     state.add_record(make_record(1, 0.99, bridge="bridge"))
     web = WebServer(lambda: state.snapshot(0.0), lambda: state.health(0.0), "127.0.0.1", 0)
     url = f"http://127.0.0.1:{web.start()}/"
     try:
-        with sync_playwright() as p:
-            browser = launch(p)
-            page = browser.new_page()
+        with browser_page() as page:
             page.goto(url + "#bridge=bridge")
             page.wait_for_selector('body[data-view="bridge"]')
             assert page.locator("section.bridge .bridge-name").inner_text() == "Bridge"
             assert page.locator(".bridge-link").inner_text() == "Bridge"
             # a simulated pass's stream stamp is not a date: the axis says stream time
             assert page.locator("section.bridge .trend").get_attribute("data-axis") == "stream"
-            browser.close()
     finally:
         web.stop()
 
 
 def test_the_bridge_view_shows_f1_and_speed_beside_the_mac_where_the_record_has_them(tmp_path):
     require_chromium()
-    from playwright.sync_api import sync_playwright
-
     state = DashboardState()
     db = tmp_path / "history.sqlite"
     old = _record("A", 0, 0.995)  # as stored before records carried f1 and speed
@@ -186,9 +174,7 @@ def test_the_bridge_view_shows_f1_and_speed_beside_the_mac_where_the_record_has_
     web = _server(state, db)
     url = f"http://127.0.0.1:{web.start()}/"
     try:
-        with sync_playwright() as p:
-            browser = launch(p)
-            pg = browser.new_page()
+        with browser_page() as pg:
             pg.goto(url + "#bridge=A")
             view = pg.locator('section.bridge[data-bridge="A"]')
             view.wait_for(state="visible")
@@ -204,6 +190,5 @@ def test_the_bridge_view_shows_f1_and_speed_beside_the_mac_where_the_record_has_
             other = pg.locator('section.bridge[data-bridge="B"]')
             other.wait_for(state="visible")
             assert other.locator(".f1-figure").is_hidden() and other.locator(".speed-figure").is_hidden()
-            browser.close()
     finally:
         web.stop()

@@ -15,7 +15,7 @@ import re
 import signal
 
 import pytest
-from support.browser import launch, require_chromium
+from support.browser import browser_page, require_chromium
 from support.dashboard import start_dashboard
 
 from bridge_monitor.history import HistoryReader, alarm_series
@@ -39,8 +39,6 @@ def _unindexed(reason: str) -> str:
 
 def test_page_shows_the_live_graph(graph, offline, tmp_path):
     require_chromium()
-    from playwright.sync_api import sync_playwright
-
     db = tmp_path / "history.sqlite"
     graph.start("sync")
     graph.start("estimator", {"history": str(db)})
@@ -52,9 +50,7 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
     _, a = offline("intact")
     _, refused = offline(str(fault))
     assert not refused.valid
-    with sync_playwright() as p:
-        browser = launch(p)
-        page = browser.new_page(viewport={"width": 1300, "height": 900})
+    with browser_page(viewport={"width": 1300, "height": 900}) as page:
         console = []
         page.on("console", lambda m: console.append(m.text))
         page.on("pageerror", lambda e: console.append(f"page error: {e} {e.stack}"))
@@ -86,5 +82,4 @@ def test_page_shows_the_live_graph(graph, offline, tmp_path):
         page.screenshot(path=os.environ.get("DASHBOARD_SCREENSHOT", str(tmp_path / "dashboard.png")), full_page=True)
         graph.procs[0].send_signal(signal.SIGINT)  # the sync node goes quiet
         page.wait_for_selector('#health tr[data-node="sync: pass"][data-stale="true"]', timeout=15_000)
-        browser.close()
     assert "no valid token" not in graph.log_text()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from contextlib import contextmanager
 
 import pytest
 
@@ -30,3 +31,17 @@ def require_chromium() -> None:
 
 def launch(p):
     return p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+
+
+@contextmanager
+def browser_page(**page_args):
+    """A new page of Debian's chromium (call ``require_chromium`` first, so a missing browser skips before any
+    set-up); the browser is closed on the way out. ``page_args`` go to ``new_page`` (e.g. ``viewport``)."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = launch(p)
+        try:
+            yield browser.new_page(**page_args)
+        finally:
+            browser.close()
