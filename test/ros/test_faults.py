@@ -1,8 +1,6 @@
 """Bad input through a real publisher: each fault drops its pass with an ERROR diagnostic naming the
 vehicle and the reason; the nodes keep running and the next good pass is estimated normally."""
 
-import time
-
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -10,6 +8,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
 from support.faults import FAULTS, ISSUE_FAULTS
+from support.rosutil import SyncBacklog, publish_paced
 
 from bridge_monitor.estimation import estimate
 from bridge_monitor.msgs import sensors as m
@@ -67,21 +66,18 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
     for i in range(1, 5):
         for kind, topic in m.vehicle_topics(i).items():
             pubs[topic] = probe.create_publisher(_TYPES[m.MSG_TYPES[kind]], "/" + topic, qos)
+    backlog = SyncBacklog(probe)
     try:
         procs = [graph.start("sync"), graph.start("estimator")]
         assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
         probe.spin_until(lambda: False, 1.0)  # let the estimator connect too
-        for s in passes:
-            w0, t0 = time.monotonic(), s[0][0]
-            for n, (t, topic, _, data) in enumerate(s):
-                pubs[topic].publish(data)
-                if not n & 255:  # ~3 x real time, letting the probe spin
-                    ahead = (t - t0) / 3e9 - (time.monotonic() - w0)
-                    probe.executor.spin_once(timeout_sec=max(ahead, 0.0))
+        for s in passes:  # up to 3 x real time, as fast as a loaded sync node takes them
+            publish_paced(probe, pubs, s, 3.0, backlog=backlog)
         reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
         assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
             macs,
             reasons(),
+            f"sync backlog: most {backlog.most} messages of a vehicle, waited {backlog.waited_s:.1f} s",
             graph.log_text()[-3000:],
         )
         probe.spin_until(lambda: False, 1.0)
@@ -97,3 +93,4 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
             probe.destroy_subscription(x)
         for p in pubs.values():
             probe.destroy_publisher(p)
+        backlog.close()

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 from support.rosproc import start
+from support.rosutil import publish_paced
 
 from bridge_monitor.ros import dashboard_node, demo, estimator_node, simulator_node, sync_node
 
@@ -177,7 +178,6 @@ def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, off
     samples (the offline core on the same stream says so); the new limit drops the pass after about 1 s of
     silence, for vehicle 2 falling silent."""
     import re
-    import time
 
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
@@ -208,11 +208,7 @@ def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, off
         r = probe.set_params("rtl/sync", procs, timeout=1.0).results
         assert r[0].successful, r[0].reason
         assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
-        w0, t0 = time.monotonic(), stream[0][0]
-        for n, (t, topic, _, data) in enumerate(stream):
-            pubs[topic].publish(data)
-            if not n & 63:  # real time, letting the probe spin
-                probe.executor.spin_once(timeout_sec=max((t - t0) / 1e9 - (time.monotonic() - w0), 0.0))
+        publish_paced(probe, pubs, stream, 1.0)  # real time
         assert probe.spin_until(lambda: errors, 20, procs), graph.log_text()[-3000:]
         reason = errors[0]["reason"]
         assert errors[0]["vehicle"] == "vehicle_2" and reason.startswith("vehicle_2: fell silent"), reason

@@ -11,6 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, Range
+from support.rosutil import publish_paced
 
 from bridge_monitor.msgs import sensors as m
 from bridge_monitor.ros.diagnostics import ERROR, OK, level_of, values_of
@@ -53,17 +54,6 @@ def _publishers(probe, ns):
     return pubs
 
 
-def _publish(probe, pubs, items, pace: float, stop=lambda: False):
-    """Publish ``items`` at ``pace`` x real time, letting the probe spin; returns early when ``stop()``."""
-    w0, t0 = time.monotonic(), items[0][0]
-    for n, (t, topic, _, data) in enumerate(items):
-        pubs[topic].publish(data)
-        if not n & 63:
-            probe.executor.spin_once(timeout_sec=max((t - t0) / 1e9 / pace - (time.monotonic() - w0), 0.0))
-            if stop():
-                return
-
-
 def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, graph, offline):
     pd, _ = offline("intact")
     stream, mid = _stream(pd, clock=False)
@@ -73,9 +63,9 @@ def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, grap
                                          if t != m.CLOCK_TOPIC), 30, procs)
     before = [x for x in stream if x[0] <= mid]
     after = [x for x in stream if x[0] > mid and not x[1].startswith("vehicle_2/")]
-    _publish(probe, pubs, before, pace=1.0)
+    publish_paced(probe, pubs, before, pace=1.0)
     silent_from = time.monotonic()  # vehicle 2's last message was just published
-    _publish(probe, pubs, after, pace=0.4, stop=lambda: diag.named("pass", ERROR))
+    publish_paced(probe, pubs, after, pace=0.4, stop=lambda: diag.named("pass", ERROR))
     assert probe.spin_until(lambda: diag.named("pass", ERROR) and diag.named("vehicle_2", ERROR), 10, procs), (
         diag.items[-5:], graph.log_text()[-3000:])
     at, v = diag.named("pass", ERROR)[0]
@@ -94,9 +84,9 @@ def test_a_paused_sim_time_replay_times_nothing_out(probe, graph, offline):
     diag, pubs = _Statuses(probe, "wsp"), _publishers(probe, "wsp")
     procs = [graph.start("sync", {"timeout": TIMEOUT, "qos": "reliable", "use_sim_time": True}, namespace="wsp")]
     assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
-    _publish(probe, pubs, [x for x in stream if x[0] <= mid], pace=1.0)
+    publish_paced(probe, pubs, [x for x in stream if x[0] <= mid], pace=1.0)
     probe.spin_until(lambda: False, 7.0)  # paused: no message, no /clock (more than STREAM_TIMEOUT too)
-    _publish(probe, pubs, [x for x in stream if x[0] > mid], pace=1.0)
+    publish_paced(probe, pubs, [x for x in stream if x[0] > mid], pace=1.0)
     complete = lambda: [v for _, v in diag.named("pass", OK) if v.get("passes_ok") == "1"]  # noqa: E731
     assert probe.spin_until(lambda: complete() or diag.named("pass", ERROR), 20, procs), graph.log_text()[-3000:]
     probe.spin_until(lambda: False, 1.0)

@@ -69,3 +69,66 @@ class Probe:
     def get_params(self, target: str, names, procs=()):
         req = GetParameters.Request(names=list(names))
         return self.call(GetParameters, f"/{target}/get_parameters", req, procs).values
+
+
+class SyncBacklog:
+    """How far the sync node ``node`` (its name as its diagnostics carry it: ``sync``, ``ns/sync``) lags a
+    publisher, from the ``received`` counts of its per-vehicle /diagnostics statuses.
+
+    A reliable KEEP_LAST link loses samples once a reader is ``SENSOR_DEPTH`` messages behind on a topic; a test
+    that publishes faster than real time on a loaded machine can get there (a sync node given a third of a
+    core takes under 2x real time). ``publish_paced`` waits on this so that its pace is an upper bound.
+    """
+
+    def __init__(self, probe, node: str = "sync"):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from bridge_monitor.ros.diagnostics import values_of
+        from bridge_monitor.ros.qos import diagnostics_qos
+
+        self.probe, self.prefix, self._values = probe, f"{node}: vehicle_", values_of
+        self.received: dict[int, int] = {}
+        self.sent: dict[int, int] = {}
+        self.most, self.waited_s = 0, 0.0  # the largest lag seen, the wall time publish_paced waited on it
+        self.sub = probe.create_subscription(DiagnosticArray, "/diagnostics", self._on, diagnostics_qos())
+
+    def _on(self, msg) -> None:
+        for st in msg.status:
+            if st.name.startswith(self.prefix):
+                self.received[int(st.name[len(self.prefix):])] = int(self._values(st)["received"])
+
+    def count(self, topic: str) -> None:
+        """One message published on ``topic`` (``vehicle_<i>/...``)."""
+        i = int(topic.split("/", 1)[0].rsplit("_", 1)[1])
+        self.sent[i] = self.sent.get(i, 0) + 1
+
+    def behind(self) -> int:
+        """The most messages of one vehicle published and not yet reported received."""
+        lag = max((n - self.received.get(i, 0) for i, n in self.sent.items()), default=0)
+        self.most = max(self.most, lag)
+        return lag
+
+    def close(self) -> None:
+        self.probe.destroy_subscription(self.sub)
+
+
+def publish_paced(probe, pubs, items, pace: float, *, backlog: SyncBacklog | None = None, limit: int = 6000,
+                  every: int = 64, stop=lambda: False) -> None:
+    """Publish ``items`` ((stamp_ns, topic, type, data), stamp order) on ``pubs[topic]`` at most ``pace`` x real
+    time of their stamps, letting the probe spin every ``every`` messages; with ``backlog``, also wait (up to
+    30 s) while the sync node is more than ``limit`` messages of a vehicle behind. Returns early when ``stop()``."""
+    w0, t0 = time.monotonic(), items[0][0]
+    for n, (t, topic, _, data) in enumerate(items):
+        pubs[topic].publish(data)
+        if backlog is not None:
+            backlog.count(topic)
+        if n % every:
+            continue
+        probe.executor.spin_once(timeout_sec=max((t - t0) / 1e9 / pace - (time.monotonic() - w0), 0.0))
+        if backlog is not None and backlog.behind() > limit:
+            waited = time.monotonic()
+            probe.spin_until(lambda: backlog.behind() <= limit // 2, 30)
+            backlog.waited_s += time.monotonic() - waited
+            w0 += time.monotonic() - waited  # the pace counts from where publishing resumed
+        if stop():
+            return
