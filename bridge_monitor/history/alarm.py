@@ -109,15 +109,18 @@ def evaluate(records, reference=None) -> dict:
             "confidence": s.confidence if s else None, "threshold": threshold} | outside
 
 
-def references_of(baseline) -> dict[str, Reference]:
-    """{baseline id: Reference} of a learned baseline (its healthy MACs, their speeds when it stores them, its
-    healthy f1 distribution when it has one); {} for the sines or a baseline without healthy MACs."""
-    if baseline is None or getattr(baseline, "healthy_macs", None) is None:
-        return {}
-    speeds = getattr(baseline, "healthy_speeds", None)
-    return {baseline.id: Reference(tuple(float(x) for x in baseline.healthy_macs),
-                                   None if speeds is None else tuple(float(x) for x in speeds),
-                                   getattr(baseline, "frequency", None))}
+def references_of(*baselines) -> dict[str, Reference]:
+    """{baseline id: Reference} of the learned baselines among ``baselines`` (their healthy MACs, the speeds when
+    a baseline stores them, the healthy f1 distribution when it has one); the sines (None) and baselines without
+    healthy MACs give nothing."""
+    out = {}
+    for b in baselines:
+        if b is None or getattr(b, "healthy_macs", None) is None:
+            continue
+        speeds = getattr(b, "healthy_speeds", None)
+        speeds = None if speeds is None else tuple(float(x) for x in speeds)
+        out[b.id] = Reference(tuple(float(x) for x in b.healthy_macs), speeds, getattr(b, "frequency", None))
+    return out
 
 
 class AlarmTracker:

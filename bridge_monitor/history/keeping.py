@@ -26,11 +26,9 @@ class History(Closing):
         self.keyring = keyring
         self.shared = is_url(path)
         try:
-            given: dict = {}
             for b in baselines:
                 self.writer.add_baseline(b)
-                given |= references_of(b)
-            self.tracker = AlarmTracker(self.writer.references() | given, window)
+            self.tracker = AlarmTracker(self.writer.references() | references_of(*baselines), window)
             for r in self.writer.records():  # prime the windows: a restart does not re-announce a state
                 if self._counts(r):
                     self.tracker.update(r)

@@ -189,10 +189,7 @@ class EstimatorNode(Node):
         if not self.values["history"]:
             from bridge_monitor.history import AlarmTracker, references_of
 
-            references: dict = {}  # as references_of gives them, merged over the bridges
-            for b in self.judges.baselines:
-                references |= references_of(b)
-            self.tracker = AlarmTracker(references, self.values["alarm_window"])
+            self.tracker = AlarmTracker(references_of(*self.judges.baselines), self.values["alarm_window"])
             return None
         from bridge_monitor.history import History
 

@@ -211,3 +211,12 @@ def test_a_malformed_stored_reference_is_one_line_naming_the_baseline(tmp_path, 
     conn.close()
     with open_reader(path) as db, pytest.raises(Exception, match="baseline f1f1f1f1f1f1f1f1: healthy_speeds must hold"):
         db.references()
+
+
+def test_references_of_merges_learned_baselines_and_skips_the_sines(seized):
+    base, _ = seized
+    other = dataclasses.replace(base, id="other", healthy_macs=np.array([0.99, 0.98]), healthy_conditions=None)
+    refs = references_of(base, None, other)
+    assert sorted(refs) == sorted([base.id, "other"]) and references_of(None) == {} and references_of() == {}
+    assert refs["other"] == Reference((0.99, 0.98), None, other.frequency)
+    assert refs[base.id] == references_of(base)[base.id]
