@@ -16,6 +16,9 @@ and their test pools are disjoint sets of passes; reference 0 is ``bound.multipa
     .venv/bin/python bench/frequency_decision.py single DUMP [DUMP ...]
     # the false alarms' spread over many references drawn from all healthy passes (why references differ)
     .venv/bin/python bench/frequency_decision.py conditional DUMP [DUMP ...] [--size 40] [--count 100]
+    # the single-pass rules per reference against the pooled fresh intact and seized passes of every dump:
+    # the rule before (|f1 - centre|), the conformal level alone, a two-sided range, the product's (judge)
+    .venv/bin/python bench/frequency_decision.py threshold DUMP [DUMP ...] [--size N] [--join 0,1,2]
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_monitor.estimation import modal_frequency as mf
 from bridge_monitor.estimation.baseline import learn_frequency_reference
 from bridge_monitor.estimation.decision import decide, decide_frequency
 from bridge_monitor.studies.bound import simulated_cases
@@ -170,6 +174,55 @@ def single(dumps) -> None:
                   f"missed seized f1 {np.round(np.sort(missed), 2).tolist()}")
 
 
+def threshold(dumps, size: int | None, joins: list[str], alpha: float = 0.05) -> None:
+    """Per reference (each dump's training passes, split by ``size``; ``joins``: names of references to
+    concatenate into one), the single-pass false alarm on every fresh intact pass of the dumps and the
+    detection of every seized one, for four rules: the rule before (|f1 - centre| against the k-th largest
+    held-out deviation, ``learn_frequency_reference``); above the L-th largest healthy f1 at the conformal
+    level L = floor(alpha (N + 1)) (false alarm <= alpha on average over references); the two-sided range
+    with the extremes that keep alpha on one reference with 95 % confidence; and the product's
+    (``modal_frequency.judge``: above the L-th largest, L keeping alpha on one reference with 95 % confidence)."""
+    from scipy import stats
+
+    docs = [json.loads(Path(d).read_text()) for d in dumps]
+    pool = pools(docs)
+    everyone = np.sort(np.concatenate([pool["intact"], *(f1_values(roles["train"]) for doc in docs
+                                                         for roles in doc["references"].values())]))
+    refs = references(docs, size)
+    for group in joins:
+        names = group.split(",")
+        refs["+".join(names)] = np.concatenate([refs.pop(n) for n in names])
+    print(f"fresh pools: {pool['intact'].size} intact, {pool['support_fixed'].size} seized passes; all healthy "
+          f"{everyone.size}; requested false alarm {alpha:g}")
+
+    def line(name: str, lo: float, hi: float) -> str:  # false alarm and detection outside [lo, hi]
+        fa, hit = (np.mean((pool[p] < lo) | (pool[p] > hi)) for p in ("intact", "support_fixed"))
+        return (f"{name}: {lo:.2f}..{hi:.2f} Hz, all healthy outside {np.mean(everyone < lo):.3f} below, "
+                f"{np.mean(everyone > hi):.3f} above: FA {fa:.3f}, detected {hit:.3f}")
+
+    for name, h in refs.items():
+        n, s = h.size, np.sort(h)
+        lines = [f"reference {name} ({n} healthy, {np.sum(h > TAIL_HZ)} above {TAIL_HZ:g} Hz)"]
+        old = learn_frequency_reference(h, alpha)
+        if old is not None:
+            lines.append(line(f"before (centre {old.center_hz:.2f} Hz)", old.center_hz - old.threshold_hz,
+                              old.center_hz + old.threshold_hz))
+        if k := int(np.floor(alpha * (n + 1) + 1e-12)):
+            lines.append(line(f"conformal, above the largest but {k - 1}", -np.inf, s[n - k]))
+        m = 0  # the two-sided budget: 2m extremes with P(Bin(n, alpha) <= 2m - 1) <= 0.05
+        while 2 * (m + 1) <= n and stats.binom.cdf(2 * m + 1, n, alpha) <= 0.05:
+            m += 1
+        lines.append(line(f"two-sided, {m} a side", s[m - 1], s[n - m]) if m else "two-sided: none")
+        ref = mf.FrequencyReference(0.0, np.zeros(0), 0.0, alpha, h)
+        if lo := mf.single_pass_extremes(n, alpha):
+            got = [np.mean([mf.judge([f], ref)["deviates"] for f in pool[p]]) for p in ("intact", "support_fixed")]
+            lines.append(f"now (judge), above the largest but {lo - 1}, {s[n - lo]:.2f} Hz: FA {got[0]:.3f}, "
+                         f"detected {got[1]:.3f}")
+        else:
+            lines.append(f"now (judge): undetermined (fewer than {mf.minimum_single_pass_healthy(alpha)} healthy)")
+        print("\n    ".join(lines))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -182,6 +235,10 @@ def main() -> None:
     s.add_argument("--cache-dir", type=Path, default=None)
     s.add_argument("--set", action="append", default=[], help="extra scenario override k=v")
     sub.add_parser("single").add_argument("dumps", nargs="+", type=Path)
+    t = sub.add_parser("threshold")
+    t.add_argument("dumps", nargs="+", type=Path)
+    t.add_argument("--size", type=int, default=None, help="split each dump's training passes into references")
+    t.add_argument("--join", action="append", default=[], help="references to concatenate, e.g. 0,1,2")
     for name in ("evaluate", "conditional"):
         e = sub.add_parser(name)
         e.add_argument("dumps", nargs="+", type=Path)
@@ -197,6 +254,8 @@ def main() -> None:
                  tuple(int(c) for c in args.counts.split(",")), args.sigma, args.jobs, args.cache_dir, args.set)
     elif args.command == "single":
         single(args.dumps)
+    elif args.command == "threshold":
+        threshold(args.dumps, args.size, args.join)
     elif args.command == "evaluate":
         evaluate(args.dumps, args.trials, args.passes, args.size)
     else:

@@ -23,6 +23,7 @@ from bridge_monitor.cli.estimation_args import add_estimation_arguments, resolve
 from bridge_monitor.cli.estimation_args import config as estimation_config
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import methods
+from bridge_monitor.estimation.modal_frequency import single_pass_rule
 
 if TYPE_CHECKING:
     from bridge_monitor.pass_data import PassData
@@ -360,9 +361,9 @@ def _print_summary(doc: dict, base) -> None:
           f"5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
     if base.frequency is not None:  # the frequency method's statistic (estimation/modal_frequency.py)
         f = base.frequency
-        print(f"  healthy f1: median {f.center_hz:.3f} Hz, a pass deviates beyond +-{f.threshold_hz:.3f} Hz "
-              f"({len(f.deviations_hz)} held-out passes; range {f.frequencies_hz.min():.3f}.."
-              f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)})")
+        print(f"  healthy f1: median {np.median(f.frequencies_hz):.3f} Hz, range {f.frequencies_hz.min():.3f}.."
+              f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)} passes")
+        print(f"  one pass by its f1: {single_pass_rule(f)}")
     print("  covers (a pass outside is 'undetermined'):")
     for line in base.conditions.lines() if base.conditions else []:
         print(f"    {line}")

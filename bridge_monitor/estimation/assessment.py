@@ -87,12 +87,15 @@ class Assessment:
     @property
     def state(self) -> str:
         """``invalid``; ``undetermined`` outside the baseline's conditions; with a used frequency verdict its
-        ``deviates``; else ``consistent`` when mac_mean >= threshold, else ``deviates``."""
+        ``deviates`` (``undetermined`` when the verdict says so); else ``consistent`` when mac_mean >= threshold,
+        else ``deviates``."""
         if not self.valid:
             return "invalid"
         if self.outside_conditions:
             return "undetermined"
         if self.frequency and self.frequency.get("used"):
+            if self.frequency.get("undetermined"):  # too few healthy f1 for a single-pass threshold
+                return "undetermined"
             return "deviates" if self.frequency["deviates"] else "consistent"
         assert self.mac_mean is not None, "a valid Assessment has a MAC"
         return "consistent" if self.mac_mean >= self.threshold else "deviates"

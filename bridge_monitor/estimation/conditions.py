@@ -265,8 +265,11 @@ def judge(assessment, baseline, conditions: Conditions):
 def evidence(items) -> tuple[list, list[str]]:
     """The items that count as multi-pass evidence, and the reasons of those left out.
 
-    An item whose ``state`` is ``undetermined`` (a pass outside its baseline's conditions, ``judge``) is left
-    out with its ``reason``; every other item (plain numbers, Assessments, records) is kept.
+    An item whose ``state`` is ``undetermined`` because its pass lies outside its baseline's conditions
+    (``judge``; an Assessment's ``outside_conditions``, a record's ``reason``, which such a pass always carries)
+    is left out with its ``reason``; every other item (plain numbers, Assessments, records) is kept, also a pass
+    that is ``undetermined`` only because the frequency cannot judge one pass alone against too few healthy f1
+    (``modal_frequency.judge``: no reason, several passes decide).
 
     Parameters
     ----------
@@ -278,7 +281,8 @@ def evidence(items) -> tuple[list, list[str]]:
     """
     kept, reasons = [], []
     for item in items:
-        if getattr(item, "state", None) == OUTSIDE_STATE:
+        outside = getattr(item, "outside_conditions", getattr(item, "reason", None) is not None)
+        if getattr(item, "state", None) == OUTSIDE_STATE and outside:
             reasons.append(f"pass {getattr(item, 'sequence', '?')}: {item.reason}")
         else:
             kept.append(item)

@@ -3,9 +3,10 @@
 The robust method (docs/robust.md) gives D (Eq. 22), the shapes and the MAC (Eq. 29) as before; every
 Assessment carries f1 read from D's spectrum (``modal_frequency.pass_frequencies``). Against a learned baseline
 that stores a healthy f1 distribution (``baseline.learn_frequency_reference``), the state is decided by the
-frequency: ``deviates`` when |f1 - healthy median| exceeds the healthy passes' order-statistic threshold at the
-baseline's false-alarm rate. Without one (the sine baseline, or a file learned before frequencies were
-recorded) the MAC decides as in robust, and ``frequency.reason`` says so.
+frequency (``modal_frequency.judge``): ``deviates`` when f1 lies above the L-th largest healthy f1, L the
+largest that keeps the baseline's false-alarm rate on that one baseline with 95 % confidence; ``undetermined``
+when the baseline has too few healthy f1 for any L (59 at 5 %). Without one (the sine baseline, or a file
+learned before frequencies were recorded) the MAC decides as in robust, and ``frequency.reason`` says so.
 """
 
 from __future__ import annotations

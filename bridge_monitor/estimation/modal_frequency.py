@@ -16,9 +16,11 @@ frequency is found to a small fraction of a bin when it dominates the band.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from bridge_monitor.errors import InputError
 
@@ -210,16 +212,18 @@ class FrequencyReference:
     Attributes
     ----------
     center_hz : float
-        Median f1 of the shape half of the healthy passes [Hz].
+        Median f1 of the shape half of the healthy passes [Hz] (printed and stored; the single-pass verdict,
+        ``judge``, ranks against ``frequencies_hz`` and uses no centre).
     deviations_hz : ndarray, shape (N,)
         |f1 - center| of the other half [Hz]: the held-out healthy distribution of the statistic.
     threshold_hz : float
-        Order-statistic threshold of the deviations at ``false_alarm`` [Hz]: a pass deviates when its
-        deviation exceeds it.
+        Order-statistic threshold of the deviations at ``false_alarm`` [Hz]: the single-pass rule before
+        ``judge`` ranked against every healthy f1 (kept in the file, which older readers require).
     false_alarm : float
         The requested single-pass false-alarm rate, in (0, 1).
     frequencies_hz : ndarray, shape (N_all,)
-        Every valid healthy pass's f1 [Hz] (reported by ``baseline build``).
+        Every valid healthy pass's f1 [Hz]: what a pass is judged against, alone (``judge``) and several
+        together (``decision.decide_frequency``).
     """
 
     center_hz: float
@@ -260,8 +264,78 @@ class FrequencyReference:
                    arrays["frequencies_hz"])
 
 
+#: The confidence over baselines with which the single-pass frequency rule keeps its false-alarm rate on the
+#: one baseline it is learned from (``single_pass_extremes``).
+SINGLE_PASS_CONFIDENCE = 0.95
+
+
+def conformal_p_value(f1_hz: float, healthy_hz) -> float:
+    """Conformal p-value of a raised f1 against every healthy f1 (no centre, no spread).
+
+    ``p = (1 + #{h >= f1}) / (N + 1)``. For a new pass exchangeable with the N healthy ones, P(p <= a) <= a
+    for every a, averaged over the healthy sample (marginally); ``single_pass_extremes`` says at which level
+    one baseline keeps its rate. One-sided: the damage the frequency sees raises f1 (a seized support,
+    +56 % in the FE model); a lowered f1 is left to the multi-pass decision's ``lowered`` test.
+
+    Parameters
+    ----------
+    f1_hz : float
+        The new pass's f1 [Hz].
+    healthy_hz : array_like, shape (N,)
+        Every healthy pass's f1 [Hz], N >= 1.
+
+    Returns
+    -------
+    float
+        In (0, 1].
+    """
+    h = np.asarray(healthy_hz, dtype=float)
+    return (1 + int(np.sum(h >= f1_hz))) / (h.size + 1)
+
+
+def single_pass_extremes(n: int, false_alarm: float, confidence: float = SINGLE_PASS_CONFIDENCE) -> int:
+    """How many of the N healthy f1 a new f1 must lie above to deviate: L, 0 when none will do.
+
+    A pass deviates when its f1 lies above the L-th largest healthy f1, h_(N+1-L). Given the baseline, that
+    flags a fresh healthy pass with probability 1 - F(h_(N+1-L)) (F the healthy f1's distribution,
+    continuous), a sum of L of the N + 1 uniform spacings: Beta(L, N + 1 - L). It exceeds ``false_alarm``
+    with probability P(Binomial(N, false_alarm) <= L - 1) over baselines, whatever F is. L is the largest
+    number for which that is <= 1 - ``confidence``, so the rate holds on one baseline with that confidence,
+    not only on average over baselines (which the conformal level L / (N + 1) <= false_alarm gives alone).
+
+    Parameters
+    ----------
+    n : int
+        Healthy passes with an f1.
+    false_alarm : float
+        The requested single-pass false-alarm rate, in (0, 1).
+    confidence : float
+        In (0, 1).
+
+    Returns
+    -------
+    int
+        L >= 0; 0 when N is below ``minimum_single_pass_healthy``.
+    """
+    lo = 0
+    while lo < n and stats.binom.cdf(lo, n, false_alarm) <= 1.0 - confidence:
+        lo += 1
+    return lo
+
+
+def minimum_single_pass_healthy(false_alarm: float, confidence: float = SINGLE_PASS_CONFIDENCE) -> int:
+    """The fewest healthy f1 for which ``single_pass_extremes`` is at least 1: (1 - false_alarm)^N <= 1 -
+    confidence."""
+    return math.ceil(math.log(1.0 - confidence) / math.log(1.0 - false_alarm) - 1e-12)
+
+
 def judge(frequencies_hz, reference: FrequencyReference | None) -> dict:
     """A pass's frequency verdict against a healthy reference (the Assessment's ``frequency`` field).
+
+    The f1 is ranked against every healthy f1 (``conformal_p_value``); it deviates when it lies above the
+    L-th largest healthy f1 (``single_pass_extremes`` at the reference's false-alarm rate and
+    ``SINGLE_PASS_CONFIDENCE``), that is when p <= L / (N + 1). With too few healthy f1 for any L the pass is
+    ``undetermined`` by itself (several passes still decide, ``decision.decide_frequency``).
 
     Parameters
     ----------
@@ -272,8 +346,9 @@ def judge(frequencies_hz, reference: FrequencyReference | None) -> dict:
     Returns
     -------
     dict
-        ``used`` (bool); when used: ``f1_hz``, ``center_hz``, ``deviation_hz``, ``threshold_hz`` [Hz] and
-        ``deviates`` (deviation > threshold); otherwise ``reason``.
+        ``used`` (bool); when used: ``f1_hz`` [Hz], ``p_value``, ``level`` (L / (N + 1)), ``healthy_passes``
+        (N), ``extremes`` (L), ``deviates`` and, when L >= 1, ``upper_hz`` (the healthy f1 a pass must lie
+        above [Hz]), else ``undetermined`` (the reason); when not used, ``reason``.
     """
     if reference is None:
         return {"used": False, "reason": "the baseline stores no healthy frequency distribution (not learned, or "
@@ -281,6 +356,28 @@ def judge(frequencies_hz, reference: FrequencyReference | None) -> dict:
     if not frequencies_hz:
         return {"used": False, "reason": "no frequency could be read from this pass's D: the MAC decides"}
     f1 = float(frequencies_hz[0])
-    dev = abs(f1 - reference.center_hz)
-    return {"used": True, "f1_hz": f1, "center_hz": reference.center_hz, "deviation_hz": dev,
-            "threshold_hz": reference.threshold_hz, "deviates": bool(dev > reference.threshold_hz)}
+    h = np.sort(np.asarray(reference.frequencies_hz, dtype=float))
+    n, alpha = h.size, reference.false_alarm
+    lo = single_pass_extremes(n, alpha)
+    p = conformal_p_value(f1, h)
+    out = {"used": True, "f1_hz": f1, "p_value": p, "level": lo / (n + 1), "healthy_passes": n,
+           "extremes": lo, "deviates": bool(lo and p <= lo / (n + 1))}
+    if lo:
+        return out | {"upper_hz": float(h[n - lo])}
+    need = minimum_single_pass_healthy(alpha)
+    return out | {"undetermined": f"{n} healthy f1 are too few for a single-pass frequency threshold that keeps "
+                                  f"{alpha:g} false alarms on this baseline with {SINGLE_PASS_CONFIDENCE:g} "
+                                  f"confidence (it takes {need}): one pass is undetermined, several decide"}
+
+
+def single_pass_rule(reference: FrequencyReference) -> str:
+    """What ``judge`` does with one pass against ``reference`` (printed by ``baseline build``)."""
+    h = np.sort(np.asarray(reference.frequencies_hz, dtype=float))
+    n, alpha = h.size, reference.false_alarm
+    lo = single_pass_extremes(n, alpha)
+    if not lo:
+        return (f"undetermined: {n} healthy f1 are too few to keep {alpha:g} false alarms on this baseline with "
+                f"{SINGLE_PASS_CONFIDENCE:g} confidence (it takes {minimum_single_pass_healthy(alpha)}); several "
+                f"passes decide")
+    return (f"deviates above {h[n - lo]:.3f} Hz (above the {lo} largest of {n} healthy f1: at most {alpha:g} "
+            f"false alarms on this baseline with {SINGLE_PASS_CONFIDENCE:g} confidence)")

@@ -35,6 +35,7 @@ def bridge_name(bridge: str) -> str:
     """``bridge b1``; the default id (a bridge without a route or bridge_id) as ``the bridge (id 'bridge')``."""
     return f"the bridge (id {bridge!r})" if bridge == DEFAULT_BRIDGE_ID else f"bridge {bridge}"
 STATES = ("consistent", "deviates", "invalid", "undetermined")  # undetermined: outside the baseline's conditions
+#   (with a reason), or a frequency-method pass against too few healthy f1 to be judged alone (no reason)
 RUN_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 #: Stamps from this on (2001-09-09) are epoch time; earlier ones are stream time (simulator, bags).
 EPOCH_STAMPS_NS = 10**18

@@ -92,17 +92,91 @@ def test_the_reference_is_an_upper_order_statistic_of_held_out_deviations():
 
 
 def test_the_verdict_and_its_reasons():
-    ref = mf.FrequencyReference(4.0, np.array([0.1, 0.2]), 0.2, 0.05, np.array([4.0, 4.1, 3.8]))
-    assert mf.judge([4.15], ref) | {"f1_hz": 0} == {"used": True, "f1_hz": 0, "center_hz": 4.0,
-                                                   "deviation_hz": pytest.approx(0.15), "threshold_hz": 0.2,
-                                                   "deviates": False}
-    assert mf.judge([6.2], ref)["deviates"] is True
-    assert mf.judge([3.7], ref)["deviates"] is True  # a lower f1 deviates too (stiffness loss)
+    rng = np.random.default_rng(3)
+    healthy = np.concatenate([rng.normal(3.1, 0.2, 150), rng.normal(4.1, 0.15, 50)])  # bimodal, as with trucks
+    ref = mf.FrequencyReference(4.0, np.array([0.1, 0.2]), 0.2, 0.05, healthy)
+    h = np.sort(healthy)
+    assert mf.single_pass_extremes(200, 0.05) == 5  # P(Bin(200, 0.05) <= 4) = 0.026 <= 0.05 < P(.. <= 5) = 0.062
+    v = mf.judge([h[-1] + 2.0], ref)
+    assert v == {"used": True, "f1_hz": h[-1] + 2.0, "p_value": pytest.approx(1 / 201),
+                 "level": pytest.approx(5 / 201), "healthy_passes": 200, "extremes": 5, "deviates": True,
+                 "upper_hz": h[-5]}
+    assert mf.judge([(h[-5] + h[-6]) / 2], ref)["deviates"] is False  # 5 healthy above it: p = 6 / 201
+    assert mf.judge([(h[-5] + h[-4]) / 2], ref)["deviates"] is True  # 4 above: p = 5 / 201
+    assert mf.judge([h[0] - 0.5], ref)["deviates"] is False  # one-sided: a lowered f1 is left to several passes
+    assert mf.judge([3.6], ref)["deviates"] is False  # between the clusters: no centre, no band around one
+    assert mf.judge([h[0] - 0.5], ref)["p_value"] == 1.0
     assert "no healthy frequency" in mf.judge([6.2], None)["reason"]
     assert "no frequency could be read" in mf.judge([], ref)["reason"]
     a = Assessment(valid=True, mac_mean=0.999, threshold=0.99, frequency=mf.judge([6.2], ref))
     assert a.state == "deviates"  # the frequency decides, whatever the MAC
     assert dataclasses.replace(a, frequency=mf.judge([6.2], None)).state == "consistent"  # the MAC decides
+    few = mf.judge([6.2], dataclasses.replace(ref, frequencies_hz=healthy[:40]))
+    assert few["used"] and not few["deviates"] and "it takes 59" in few["undetermined"]
+    assert dataclasses.replace(a, frequency=few).state == "undetermined"
+    assert "above" in mf.single_pass_rule(ref) and "it takes 59" in mf.single_pass_rule(
+        dataclasses.replace(ref, frequencies_hz=healthy[:40]))
+
+
+def test_the_fewest_healthy_passes_for_one_pass_is_a_binomial_tail():
+    # L = 1 needs P(Bin(N, 0.05) = 0) = 0.95^N <= 1 - 0.95, first at N = 59; L = 2 needs
+    # 0.95^N + N 0.05 0.95^(N-1) <= 0.05, first at N = 93
+    assert 0.95 ** 59 <= 0.05 < 0.95 ** 58
+    assert mf.minimum_single_pass_healthy(0.05) == 59
+
+    def tail(n):
+        return 0.95 ** n + n * 0.05 * 0.95 ** (n - 1)
+    assert tail(93) <= 0.05 < tail(92)
+    assert [mf.single_pass_extremes(n, 0.05) for n in (40, 58, 59, 92, 93, 120)] == [0, 0, 1, 1, 2, 2]
+
+
+def _mixture(rng, size):
+    """A bimodal, heavy-tailed f1 [Hz] (two clusters and a 10 % upper tail, as the loaded bridge reads)."""
+    which = rng.random(size)
+    return np.where(which < 0.6, rng.normal(3.1, 0.25, size),
+                    np.where(which < 0.9, rng.normal(4.1, 0.15, size), 5.0 + rng.exponential(1.0, size)))
+
+
+def test_the_conformal_p_value_keeps_alpha_over_many_seeded_draws():
+    # for a fresh pass exchangeable with 40 healthy ones, p <= 0.05 means above the 2nd largest of the 40
+    # (p = (1 + #above) / 41 <= 0.05): exactly 2 / 41 = 0.0488 of fresh passes, whatever the distribution;
+    # 20 000 draws: binomial sd 0.0015
+    rng = np.random.default_rng(11)
+    draws = 20_000
+    flagged = 0
+    for _ in range(draws):
+        x = _mixture(rng, 41)
+        flagged += mf.conformal_p_value(x[0], x[1:]) <= 0.05
+    margin = 3 * np.sqrt(0.05 * 0.95 / draws)
+    assert flagged / draws <= 0.05 + margin
+    assert flagged / draws == pytest.approx(2 / 41, abs=margin)
+    # the seized support's f1 (6.2 Hz in the FE model) against 40 healthy ones about 4.0 Hz: every one flagged
+    shifted = [mf.conformal_p_value(f, rng.normal(4.0, 0.2, 40)) for f in rng.normal(6.2, 0.2, 200)]
+    assert np.all(np.array(shifted) == 1 / 41)
+
+
+def test_the_single_pass_rule_keeps_its_rate_on_one_baseline_with_its_confidence():
+    # the rate a baseline of N gives is 1 - F(h_(N+1-L)); over 4000 baselines of 120 from a normal (F known)
+    # the share above 0.05 must be P(Bin(120, 0.05) <= 1) = 0.95^120 + 6 0.95^119 = 0.0155 for L = 2
+    # (<= 1 - 0.95), while the conformal level alone (L = floor(0.05 * 121) = 6) exceeds 0.075 on
+    # P(Bin(120, 0.075) <= 5) = 0.11 of the baselines
+    from scipy import special
+
+    def survival(x):
+        return 0.5 * (1 - special.erf((x - 4.0) / (0.3 * np.sqrt(2))))
+
+    rng = np.random.default_rng(5)
+    h = np.sort(rng.normal(4.0, 0.3, (4000, 120)), axis=1)
+    lo = mf.single_pass_extremes(120, 0.05)
+    assert lo == 2
+    rate = survival(h[:, -lo])
+    margin = 3 * np.sqrt(0.0155 * 0.9845 / 4000)
+    assert np.mean(rate > 0.05) == pytest.approx(0.95 ** 120 + 6 * 0.95 ** 119, abs=margin)
+    assert np.mean(rate > 0.05) <= 0.05
+    assert np.mean(rate) == pytest.approx(2 / 121, abs=0.001)  # mean of Beta(2, 119)
+    wide = survival(h[:, -6])
+    assert np.mean(wide) == pytest.approx(6 / 121, abs=0.002)  # the conformal promise: on average
+    assert np.mean(wide > 0.075) > 0.08  # but not on one baseline
 
 
 def _learned(freqs):

@@ -86,6 +86,9 @@ def test_frequency_records_alarm_by_f1_live_and_from_the_database_alike(seized, 
     base, judged = seized
     records = [r for _, r in judged]
     assert all(r.f1_hz == 6.2 and r.speed_mps == 10.0 for r in records)
+    # 40 healthy f1 are too few to judge one pass at 5 % on this baseline (modal_frequency.judge needs 59):
+    # each record says undetermined, without a reason, and still counts as evidence for several passes
+    assert all(r.state == "undetermined" and r.reason is None for r in records)
     state, changes = _live(records, base)
     # the rule of decision.decide_against on the Assessments themselves: all 10 deviations (2.2 Hz) exceed the 20
     # healthy ones (<= 0.1 Hz), so the one-sided rank test's p is tiny; the MACs equal the healthy ones

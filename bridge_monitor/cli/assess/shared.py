@@ -71,15 +71,18 @@ def brief(a) -> str:
 
 
 def frequency_text(a) -> str:
-    """For the ``frequency`` method's passes: ``, f1 X Hz`` and, when the frequency judged the pass, its deviation
-    against the healthy threshold (other methods' lines stay as they were: their f1 is in the JSON)."""
+    """For the ``frequency`` method's passes: ``, f1 X Hz`` and, when the frequency judged the pass, its p-value
+    against the healthy f1 and the f1 it deviates above (other methods' lines stay as they were: their f1
+    is in the JSON)."""
     if a.frequency is None or not a.frequencies_hz:
         return ""
     f = a.frequency or {}
     if not f.get("used"):
         return f", f1 {a.frequencies_hz[0]:.3f} Hz"
-    return (f", f1 {f['f1_hz']:.3f} Hz: {f['deviation_hz']:.3f} Hz from the healthy median {f['center_hz']:.3f}, "
-            f"threshold {f['threshold_hz']:.3f} Hz decides")
+    head = f", f1 {f['f1_hz']:.3f} Hz: p {f['p_value']:.3g} against {f['healthy_passes']} healthy f1"
+    if f.get("undetermined"):
+        return f"{head} ({f['undetermined']})"
+    return f"{head}, deviates above {f['upper_hz']:.3f} Hz (p <= {f['level']:.3g})"
 
 
 def outside(a) -> str:
