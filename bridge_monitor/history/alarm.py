@@ -13,8 +13,10 @@ records give the same decision):
   ``estimation.statistics.summarise``, the one-sided t-test of the window's mean MAC against the
   threshold at 95 % (``undetermined`` below 2 valid passes or 95 % confidence).
 
-Records of passes driven outside their baseline's conditions (state ``undetermined``) are left out of
-the evidence (``estimation.conditions.evidence``): the detail counts them (``n_outside``, ``reason``).
+Records of passes driven outside their baseline's conditions (state ``undetermined``, with their reason) are
+left out of the evidence (``estimation.conditions.evidence``): the detail counts them (``n_outside``,
+``reason``). A ``frequency``-method record that is ``undetermined`` without a reason (one pass against too few
+healthy f1, ``modal_frequency.judge``) is evidence: its f1 counts.
 
 When the baseline stores each healthy MAC's speed, the MAC test is against the healthy MACs of comparable
 speed (``estimation.comparable``), at each record's measured speed (``speed_mps``). Records without a speed

@@ -10,7 +10,7 @@ from bridge_monitor.figures import new_figure, save_figure
 from bridge_monitor.records.record import stamp_text
 
 _COLOURS = {"consistent": "tab:green", "deviates": "tab:red", "undetermined": "tab:orange",
-            "invalid": "tab:grey"}  # undetermined: outside its baseline's conditions
+            "invalid": "tab:grey"}  # undetermined: outside its baseline's conditions, or one pass not judged
 _ALARM_COLOURS = {"consistent": "tab:green", "deviates": "tab:red", "undetermined": "lightgrey"}
 
 
