@@ -23,7 +23,6 @@ from bridge_monitor.cli.estimation_args import add_estimation_arguments, resolve
 from bridge_monitor.cli.estimation_args import config as estimation_config
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import methods
-from bridge_monitor.estimation.modal_frequency import single_pass_rule
 
 if TYPE_CHECKING:
     from bridge_monitor.pass_data import PassData
@@ -360,6 +359,8 @@ def _print_summary(doc: dict, base) -> None:
     print(f"  held-out healthy MAC ({n} passes): median {h['median']:.4f}, "
           f"5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
     if base.frequency is not None:  # the frequency method's statistic (estimation/modal_frequency.py)
+        from bridge_monitor.estimation.modal_frequency import single_pass_rule
+
         f = base.frequency
         print(f"  healthy f1: median {np.median(f.frequencies_hz):.3f} Hz, range {f.frequencies_hz.min():.3f}.."
               f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)} passes")

@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from bridge_monitor.errors import InputError
 
@@ -317,6 +316,8 @@ def single_pass_extremes(n: int, false_alarm: float, confidence: float = SINGLE_
     int
         L >= 0; 0 when N is below ``minimum_single_pass_healthy``.
     """
+    from scipy import stats  # lazily: the CLI's start-up imports this module
+
     lo = 0
     while lo < n and stats.binom.cdf(lo, n, false_alarm) <= 1.0 - confidence:
         lo += 1
@@ -379,5 +380,5 @@ def single_pass_rule(reference: FrequencyReference) -> str:
         return (f"undetermined: {n} healthy f1 are too few to keep {alpha:g} false alarms on this baseline with "
                 f"{SINGLE_PASS_CONFIDENCE:g} confidence (it takes {minimum_single_pass_healthy(alpha)}); several "
                 f"passes decide")
-    return (f"deviates above {h[n - lo]:.3f} Hz (above the {lo} largest of {n} healthy f1: at most {alpha:g} "
-            f"false alarms on this baseline with {SINGLE_PASS_CONFIDENCE:g} confidence)")
+    return (f"deviates above {h[n - lo]:.3f} Hz (fewer than {lo} of the {n} healthy f1 at or above its f1: at "
+            f"most {alpha:g} false alarms on this baseline with {SINGLE_PASS_CONFIDENCE:g} confidence)")

@@ -82,7 +82,7 @@ def frequency_text(a) -> str:
     head = f", f1 {f['f1_hz']:.3f} Hz: p {f['p_value']:.3g} against {f['healthy_passes']} healthy f1"
     if f.get("undetermined"):
         return f"{head} ({f['undetermined']})"
-    return f"{head}, deviates above {f['upper_hz']:.3f} Hz (p <= {f['level']:.3g})"
+    return f"{head} (a pass deviates above {f['upper_hz']:.3f} Hz: p <= {f['level']:.3g})"
 
 
 def outside(a) -> str:
