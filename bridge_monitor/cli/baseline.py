@@ -359,10 +359,12 @@ def _print_summary(doc: dict, base) -> None:
     print(f"  held-out healthy MAC ({n} passes): median {h['median']:.4f}, "
           f"5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
     if base.frequency is not None:  # the frequency method's statistic (estimation/modal_frequency.py)
+        from bridge_monitor.estimation.modal_frequency import single_pass_rule
+
         f = base.frequency
-        print(f"  healthy f1: median {f.center_hz:.3f} Hz, a pass deviates beyond +-{f.threshold_hz:.3f} Hz "
-              f"({len(f.deviations_hz)} held-out passes; range {f.frequencies_hz.min():.3f}.."
-              f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)})")
+        print(f"  healthy f1: median {np.median(f.frequencies_hz):.3f} Hz, range {f.frequencies_hz.min():.3f}.."
+              f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)} passes")
+        print(f"  one pass by its f1: {single_pass_rule(f)}")
     print("  covers (a pass outside is 'undetermined'):")
     for line in base.conditions.lines() if base.conditions else []:
         print(f"    {line}")
