@@ -211,6 +211,7 @@ def _sourced_env(ws: Path) -> dict[str, str]:
     return dict(item.split("=", 1) for item in out.split("\0") if "=" in item)
 
 
+@pytest.mark.slow  # a colcon build
 def test_colcon_installs_the_ament_marker_package_xml_and_data(colcon_ws):
     prefix = colcon_ws / "install" / PACKAGE
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE).is_file()
@@ -223,6 +224,7 @@ def test_colcon_installs_the_ament_marker_package_xml_and_data(colcon_ws):
         assert (site / PACKAGE / "scenarios" / src.name).is_file(), f"scenario {src.name} not installed"
 
 
+@pytest.mark.slow  # a colcon build
 def test_colcon_installs_every_executable_in_lib_with_the_venv_python(colcon_ws):
     libdir = colcon_ws / "install" / PACKAGE / "lib" / PACKAGE
     for name in EXECUTABLES:
@@ -232,6 +234,7 @@ def test_colcon_installs_every_executable_in_lib_with_the_venv_python(colcon_ws)
         assert shebang == f"#!{sys.executable}", f"{name}: {shebang!r} is not the venv's interpreter"
 
 
+@pytest.mark.slow  # a colcon build
 def test_sourced_workspace_imports_the_installed_package(colcon_ws):
     env = _sourced_env(colcon_ws)
     run = subprocess.run(
@@ -241,6 +244,7 @@ def test_sourced_workspace_imports_the_installed_package(colcon_ws):
     assert Path(run.stdout.strip()).is_relative_to(colcon_ws / "install" / PACKAGE)
 
 
+@pytest.mark.slow  # a colcon build
 @pytest.mark.parametrize("name", sorted(EXECUTABLES))
 def test_ros2_run_finds_and_starts_executable(colcon_ws, name, monkeypatch):
     module = EXECUTABLES[name].split(":")[0]
@@ -279,6 +283,7 @@ def _bare_venv(path: Path, sees: Path | None = None) -> Path:
     return path / "bin" / "python"
 
 
+@pytest.mark.slow  # a colcon build
 def test_colcon_run_by_a_venv_python_writes_that_python(tmp_path):
     """`<venv>/bin/python -m colcon build` (the documented van install) writes the venv's interpreter into
     every script, and the scripts start; run by an interpreter that cannot see the dependencies, the same

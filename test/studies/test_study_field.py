@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pytest
 
 from bridge_monitor.estimation import methods
 from bridge_monitor.simulation import varies_per_pass
@@ -26,6 +27,7 @@ def test_every_effect_level_is_a_valid_scenario_that_changes_the_world():
         assert set(levels) <= set(field.EFFECTS[effect])
 
 
+@pytest.mark.slow  # the whole quick field study
 def test_quick_field_study_end_to_end(tmp_path):
     assert run_study("field", quick=True, jobs=2, out=tmp_path) == 0
     with open(tmp_path / "field.csv") as fh:
