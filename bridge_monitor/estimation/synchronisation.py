@@ -50,6 +50,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from bridge_monitor import memo
+
 if TYPE_CHECKING:
     from scipy.interpolate import CubicSpline
 
@@ -352,8 +354,19 @@ def fit_crop(stamps, distance, sl: slice, knot_spacing: float, method: str = "au
     Returns
     -------
     (positions, how) : ndarray of shape (len(stamps[sl]),) [m] (route frame) and str
+
+    Notes
+    -----
+    Inside ``memo.sharing()`` (the study runner's cases of one simulated pass) the same arguments are fitted
+    once; the result depends on them alone.
     """
     stamps, distance = np.asarray(stamps, dtype=float), np.asarray(distance, dtype=float)
+    key = memo.digest("fit_crop", stamps, distance, sl, knot_spacing, method, extension, tail, solver)
+    return memo.recall(key, lambda: _fit_crop(stamps, distance, sl, knot_spacing, method, extension, tail, solver))
+
+
+def _fit_crop(stamps, distance, sl, knot_spacing, method, extension, tail, solver):
+    """fit_crop's work, on float arrays."""
     head = fit_slice(stamps, sl, extension, after=0.0)
     how, _, _, lsq = _decide(stamps[head], distance[head], knot_spacing, method)
     if how == "lsq":

@@ -7,9 +7,11 @@ run by bridge_monitor.studies.runner in worker processes.
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 
+from bridge_monitor import memo
 from bridge_monitor.errors import InputError
 
 
@@ -128,20 +130,38 @@ def detection_case(scenario: str | dict, overrides: list[str], method: str, seed
     seed0 .. seed0+count-1 (``SimulationResult.pass_for_seed``), estimated by ``method``.
 
     Rows keep the estimated mode shapes, so that the analysis can compare them with a baseline learned
-    from other (healthy) passes after the fact: Step 4's shapes do not depend on the baseline.
+    from other (healthy) passes after the fact: Step 4's shapes do not depend on the baseline. The cases
+    of one pass and seeds with different methods share its simulation and position fits when they run
+    as one task (``Case.share``, ``memo.sharing``).
     """
     from bridge_monitor.estimation import methods
-    from bridge_monitor.simulation import simulate
     from bridge_monitor.simulation.scenario import load_scenario
 
     if count < 1:
         raise InputError(f"detection_case needs count >= 1, got {count}")
     sc = load_scenario(scenario, overrides=list(overrides))
-    res = simulate(sc)
+    res = simulated(sc)
     estimator = methods.create(dataclasses.replace(sc.estimator_config(), method=method))
     length = res.pass_data.bridge_length
     return [_shapes_row(seed, estimator.run(res.pass_for_seed(seed)).to_dict(), length)
             for seed in range(seed0, seed0 + count)]
+
+
+def simulated(sc):
+    """``simulate(sc)``, once per scenario content inside ``memo.sharing()``.
+
+    Parameters
+    ----------
+    sc : Scenario
+
+    Returns
+    -------
+    SimulationResult
+    """
+    from bridge_monitor.simulation import simulate
+
+    key = memo.digest("simulate", json.dumps(sc.to_dict(), sort_keys=True, default=repr))
+    return memo.recall(key, lambda: simulate(sc))
 
 
 def _shapes_row(seed: int, d: dict, bridge_length: float) -> dict:
@@ -229,16 +249,23 @@ def field_case(scenario: str, overrides: list[str], seed0: int, count: int, spec
     estimators = {m: methods.create(dataclasses.replace(sc.estimator_config(), method=m))
                   for m in (only or methods.names())}
     rows = []
-    for k, seed in enumerate(range(seed0, seed0 + count)):
-        one = res.result_for_seed(seed)
-        cond = one.conditions.to_dict() if one.conditions is not None else {}
+    with memo.sharing():  # the methods of one pass fit its positions once
+        for k, seed in enumerate(range(seed0, seed0 + count)):
+            rows += _field_rows(seed, res.result_for_seed(seed), estimators, k < spectra)
+    return rows
+
+
+def _field_rows(seed: int, one, estimators: dict, spectra: bool) -> list[dict]:
+    """field_case's rows of one pass ``one`` (a SimulationResult): one per method of ``estimators``."""
+    rows = []
+    cond = one.conditions.to_dict() if one.conditions is not None else {}
+    extra = {}
+    if spectra:
+        residual, signal = step2_spectra(one)
+        extra = {"spectrum_residual": residual.tolist(), "spectrum_signal": signal.tolist()}
+    for m, est in estimators.items():
+        row = _shapes_row(seed, est.run(one.pass_data).to_dict(), one.pass_data.bridge_length)
+        rows.append({"method": m, **row, "speed": cond.get("speed"), "temperature": cond.get("temperature"),
+                     "truck_masses": cond.get("truck_masses"), **extra})
         extra = {}
-        if k < spectra:
-            residual, signal = step2_spectra(one)
-            extra = {"spectrum_residual": residual.tolist(), "spectrum_signal": signal.tolist()}
-        for m, est in estimators.items():
-            row = _shapes_row(seed, est.run(one.pass_data).to_dict(), one.pass_data.bridge_length)
-            rows.append({"method": m, **row, "speed": cond.get("speed"), "temperature": cond.get("temperature"),
-                         "truck_masses": cond.get("truck_masses"), **extra})
-            extra = {}
     return rows

@@ -21,6 +21,7 @@ vehicle on an isotropic 2-D road. Every pass seed draws its own world there.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -171,8 +172,14 @@ def _group_cases(method: str, geometry: str, grade: str, over: list[str], n_trai
             params = {"scenario": named.get(state, state), "overrides": over, "method": method,
                       "seed0": SEED_BASE[role] + start, "count": min(CHUNK, n - start)}
             out.append(Case("detection", f"{method}/{geometry}/{grade}/{role}/from={start}", detection_case,
-                            params, labels))
+                            params, labels, share=_share(params)))
     return out
+
+
+def _share(params: dict) -> str:
+    """``Case.share`` of a detection case: its passes (scenario, overrides, seeds) whatever the method, so the
+    methods' cases of one pass run as one task and simulate and fit its positions once."""
+    return "detection_case " + json.dumps({k: v for k, v in params.items() if k != "method"}, sort_keys=True)
 
 
 def cases(quick: bool) -> list[Case]:

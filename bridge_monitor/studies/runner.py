@@ -5,6 +5,10 @@ SHA-256 of (function, arguments, code tag); the code tag hashes the sources of t
 packages, so editing the simulator or the estimator invalidates the cache by itself.
 Each worker writes its result to the cache (atomically) as soon as it is done, so a
 SIGKILL of the parent loses at most the cases that were running.
+
+Cases with the same ``share`` (e.g. one simulated pass estimated by several methods) run as one task,
+in one process, inside ``memo.sharing()``: what they compute alike (the simulation, the position fits)
+is computed once. Each keeps its own key and cache entry, so resumption is per case as before.
 """
 
 from __future__ import annotations
@@ -26,13 +30,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bridge_monitor import memo
 from bridge_monitor.errors import BridgeMonitorError
 
 #: Bump to invalidate every cache entry when the result format changes.
 CACHE_FORMAT = 1
 
 #: Core sources whose content is part of the code tag (paths relative to bridge_monitor/).
-_TAGGED_SOURCES = ("pass_data.py", "scenario.py", "scenarios", "simulation", "estimation", "studies/cases.py")
+_TAGGED_SOURCES = ("pass_data.py", "memo.py", "scenario.py", "scenarios", "simulation", "estimation",
+                   "studies/cases.py")
 
 
 class StudyError(BridgeMonitorError):
@@ -43,7 +49,9 @@ class StudyError(BridgeMonitorError):
 class Case:
     """One unit of work. ``func(**params)`` returns a list of row dicts (usually one).
 
-    ``labels`` (the study's axes, e.g. state and speed) go into every row but not into the key.
+    ``labels`` (the study's axes, e.g. state and speed) go into every row but not into the key. Cases with
+    the same non-empty ``share`` run as one task (module docstring); it is not part of the key either, and
+    must not change a result.
     """
 
     study: str
@@ -51,6 +59,7 @@ class Case:
     func: Callable[..., list[dict]]
     params: dict = field(default_factory=dict)
     labels: dict = field(default_factory=dict)
+    share: str = ""
 
     @property
     def func_ref(self) -> str:
@@ -159,6 +168,20 @@ def _execute(func_ref: str, params: dict, cache_path: str | None) -> dict:
     return entry
 
 
+def _execute_task(calls: list[tuple[str, dict, str | None]]) -> list[dict]:
+    """Run cases that share work (``Case.share``) one after the other inside ``memo.sharing()``."""
+    with memo.sharing():
+        return [_execute(*call) for call in calls]
+
+
+def _tasks(unique: dict[str, Case], todo: list[str]) -> list[list[str]]:
+    """The case keys of ``todo`` grouped by ``Case.share`` (a case without one alone), in order of first case."""
+    tasks: dict[str, list[str]] = {}
+    for k in todo:
+        tasks.setdefault(unique[k].share or f"key:{k}", []).append(k)
+    return list(tasks.values())
+
+
 def _progress(total: int, desc: str):
     """A tqdm bar with ETA on a terminal, nothing otherwise."""
     from tqdm import tqdm
@@ -193,29 +216,32 @@ def _cached(unique: dict[str, Case], cache_dir: Path | None) -> dict[str, dict]:
 
 def _compute(unique: dict[str, Case], todo: list[str], jobs: int, cache_dir: Path | None, results: dict,
              bar) -> None:
-    """Each case of ``todo`` run (in this process, or a pool of ``jobs``) into ``results``."""
+    """Each case of ``todo`` run (in this process, or a pool of ``jobs``) into ``results``, the cases sharing work
+    as one task (``_tasks``)."""
 
-    def path_for(k: str) -> str | None:
-        return None if cache_dir is None else str(cache_dir / f"{k}.json")
+    def calls(task: list[str]) -> list[tuple[str, dict, str | None]]:
+        return [(unique[k].func_ref, unique[k].params, None if cache_dir is None else str(cache_dir / f"{k}.json"))
+                for k in task]
 
-    if jobs <= 1 or len(todo) <= 1:
-        for k in todo:
-            c = unique[k]
-            results[k] = _execute(c.func_ref, c.params, path_for(k))
-            bar.update(1)
+    tasks = _tasks(unique, todo)
+    if jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            results.update(zip(task, _execute_task(calls(task)), strict=True))
+            bar.update(len(task))
         return
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=_pool_context()) as pool:
-        pending = {pool.submit(_execute, unique[k].func_ref, unique[k].params, path_for(k)): k for k in todo}
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=_pool_context()) as pool:
+        pending = {pool.submit(_execute_task, calls(task)): task for task in tasks}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
+                task = pending.pop(fut)
                 try:
-                    results[pending.pop(fut)] = fut.result()
+                    results.update(zip(task, fut.result(), strict=True))
                 except BrokenProcessPool:
                     raise StudyError(
                         "a worker process died (out of memory?); finished cases are cached, rerun to resume"
                     ) from None
-                bar.update(1)
+                bar.update(len(task))
 
 
 def run_cases(

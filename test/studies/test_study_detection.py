@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -86,6 +87,36 @@ def test_world_rows_run_the_field_scenarios_for_every_method_after_the_grid():
     sc = load_scenario(lateral["scenario"], lateral["overrides"])
     assert sc["convoy.monitoring.lateral.offset"] == 0.01 and sc["road.surface.coherence"] == "isotropic"
     assert sc["sensors.laser.noise"] == load_scenario("realistic")["sensors.laser.noise"]
+
+
+def test_the_methods_cases_of_one_pass_share_a_task_and_nothing_else_does():
+    quick = detection.cases(quick=True)
+    groups: dict[str, list] = {}
+    for c in quick:
+        groups.setdefault(c.share, []).append(c)
+    assert len(groups) == len(quick) // len(detection.available_methods()) == 16
+    for members in groups.values():
+        assert [c.labels["method"] for c in members] == list(detection.available_methods())
+        assert len({json.dumps({**c.params, "method": ""}, sort_keys=True) for c in members}) == 1
+        assert len({c.key("t") for c in members}) == len(members)  # each case keeps its own cache entry
+
+
+def test_a_detection_case_gives_the_same_rows_alone_and_sharing_its_pass_with_the_other_methods():
+    """10x datasheet noise: most vehicles' counts need the set-membership LP fit; paper and robust fit the same
+    counts, so the robust case takes the simulation and the paper case's fits from the memo."""
+    from bridge_monitor import memo
+    from bridge_monitor.studies.cases import detection_case
+
+    params = [{**c.params, "count": 1} for c in detection.cases(quick=True)
+              if (c.labels["grade"], c.labels["role"]) == ("10x", "intact")]
+    alone = [json.dumps(detection_case(**p)) for p in params]
+    with memo.sharing() as counts:
+        first = json.dumps(detection_case(**params[0]))
+        assert counts.hits == 0
+        shared = [first] + [json.dumps(detection_case(**p)) for p in params[1:]]
+    assert [p["method"] for p in params][:2] == ["paper", "robust"]
+    assert counts.hits >= 1 + 4  # the simulation and the paper case's four position fits, at least
+    assert shared == alone
 
 
 @pytest.mark.slow

@@ -5,10 +5,13 @@ from __future__ import annotations
 import csv
 import json
 import os
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from bridge_monitor import memo
 from bridge_monitor.errors import InputError
 from bridge_monitor.studies.output import flatten, write_csv
 from bridge_monitor.studies.runner import Case, StudyError, run_cases
@@ -37,6 +40,32 @@ def many(n: int) -> list[dict]:
 
 def numpy_result(x: float) -> list[dict]:
     return [{"f": np.float64(x) / 3, "i": np.int64(2), "a": np.arange(2.0), "inf": np.inf}]
+
+
+def shared_square(x: float, member: str) -> list[dict]:
+    """A stand-in for cases that share work: the square through the memo, each computation counted."""
+
+    def compute():
+        with open(os.environ[CALLS_FILE_ENV], "a") as fh:
+            fh.write(f"{x}\n")
+        return x * x
+
+    return [{"y": memo.recall(memo.digest("square", x), compute), "member": member}]
+
+
+def rendezvous(folder: str, task: int, member: int) -> list[dict]:
+    """A task's first member waits (at most 60 s) until two tasks have started: only concurrent tasks meet."""
+    Path(folder, f"{task}.{member}").touch()
+    deadline = time.monotonic() + 60.0
+    while member == 0 and len(list(Path(folder).glob("*.0"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return [{"met": len(list(Path(folder).glob("*.0"))) >= 2}]
+
+
+def _shared(n_x=4, share=True):
+    """Two cases (members a and b) per x, sharing the square when ``share``."""
+    return [Case("t", f"x={x}/{m}", shared_square, {"x": float(x), "member": m}, {"label": x},
+                 share=f"x={x}" if share else "") for x in range(n_x) for m in "ab"]
 
 
 def dies(x: float) -> list[dict]:
@@ -80,6 +109,35 @@ def test_a_new_code_tag_or_new_params_recompute(tmp_path, calls):
     assert stats.computed == 2
     _, stats = run_cases(_cases(3), jobs=1, cache_dir=tmp_path, tag="t2")
     assert (stats.cached, stats.computed) == (2, 1)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_cases_that_share_work_do_it_once_and_give_the_rows_they_give_alone(tmp_path, calls, jobs):
+    alone, s_alone = run_cases(_shared(share=False), jobs=jobs, cache_dir=None, tag="t")
+    assert calls() == 8 and s_alone.computed == 8
+    shared, s_shared = run_cases(_shared(), jobs=jobs, cache_dir=None, tag="t")
+    assert calls() == 8 + 4 and (s_shared.total, s_shared.computed) == (8, 8)
+    assert shared == alone
+    assert [(r["case"], r["y"]) for r in shared][:3] == [("x=0/a", 0.0), ("x=0/b", 0.0), ("x=1/a", 1.0)]
+
+
+def test_a_sharing_group_partly_cached_computes_only_its_missing_cases(tmp_path, calls):
+    first, _ = run_cases(_shared(), jobs=2, cache_dir=tmp_path, tag="t")
+    (tmp_path / f"{_shared()[3].key('t')}.json").unlink()  # x=1/b: as if killed before it finished
+    again, stats = run_cases(_shared(), jobs=2, cache_dir=tmp_path, tag="t")
+    assert (stats.cached, stats.computed) == (7, 1) and calls() == 4 + 1
+    assert again == first
+    assert _shared()[0].key("t") == _shared(share=False)[0].key("t")  # sharing is not part of the key
+
+
+def test_tasks_of_shared_cases_still_run_in_parallel(tmp_path):
+    folder = tmp_path / "met"
+    folder.mkdir()
+    cases = [Case("t", f"{task}/{member}", rendezvous, {"folder": str(folder), "task": task, "member": member},
+                  share=f"task {task}") for task in range(2) for member in range(2)]
+    t0 = time.monotonic()
+    rows, _ = run_cases(cases, jobs=2, cache_dir=None, tag="t")
+    assert [r["met"] for r in rows] == [True] * 4 and time.monotonic() - t0 < 50.0
 
 
 def test_identical_cases_run_once_and_fan_out(tmp_path, calls):
