@@ -51,3 +51,29 @@ def test_quick_field_study_end_to_end(tmp_path):
     assert float(cells[5]) == 1.0 and float(cells[8]) == 0.0
     spectra = [r for r in rows if r.get("spectrum_signal_1")]
     assert spectra and all(np.isfinite(float(r["spectrum_signal_1"])) for r in spectra)
+
+
+def test_a_field_case_gives_each_method_the_rows_it_gives_alone_and_aligns_once_for_robust_and_frequency(
+        monkeypatch):
+    """Every method of one pass in one case shares the position fits and robust's road-profile alignment
+    (``memo.sharing``); each method's rows equal those of the method run alone."""
+    import json
+
+    from bridge_monitor.estimation.robust import method as robust_method
+    from bridge_monitor.studies.cases import field_case
+
+    case = next(c for c in field.cases(quick=True) if c.params["count"] > 1)  # passes drawn per seed
+    params = {**case.params, "count": 1, "spectra": 0}
+    names = methods.names()
+    alone = {m: json.dumps(field_case(**params, only=[m])) for m in names}
+    calls = []
+
+    def counted(*args, **kw):
+        calls.append(1)
+        return align(*args, **kw)
+
+    align = robust_method.align_convoy
+    monkeypatch.setattr(robust_method, "align_convoy", counted)
+    together = field_case(**params)
+    assert {m: json.dumps([r for r in together if r["method"] == m]) for m in names} == alone
+    assert {"robust", "frequency"} <= set(names) and len(calls) == 1  # frequency is robust's stages

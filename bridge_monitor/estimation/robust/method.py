@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from bridge_monitor import memo
 from bridge_monitor.errors import InputError
 from bridge_monitor.pass_data import PassData
 
@@ -241,10 +242,13 @@ class RobustEstimator:
     def _run_aligned(self, pass_data: PassData, forced: ForcedDisplacements) -> Assessment:
         """Lever 3: refine the followers' count positions by their road profiles (``align_convoy``), then
         assess the crop with those positions as sub-count 'counts'. The positions depend on the signals,
-        so this prepares once per realisation (on a second estimator; the count fit stays prepared)."""
+        so this prepares once per realisation (on a second estimator; the count fit stays prepared). Inside
+        ``memo.sharing()`` the alignment of the same inputs is done once (the ``frequency`` method runs
+        robust's stages on the same pass)."""
         pp = self._prepared()
         start = float(pp.sync.bridge_start)
-        found = align_convoy([v.t for v in pp.vehicles], [v.x + start for v in pp.vehicles], list(forced.u))
+        ts, xs, us = [v.t for v in pp.vehicles], [v.x + start for v in pp.vehicles], list(forced.u)
+        found = memo.recall(memo.digest("align_convoy", len(ts), *ts, *xs, *us), lambda: align_convoy(ts, xs, us))
         xs = [pp.vehicles[0].x + start] + [al.x for al in found]
         records = tuple(dataclasses.replace(rec.slice(v.sl), distance=np.maximum.accumulate(x))
                         for rec, v, x in zip(pass_data.vehicles, pp.vehicles, xs, strict=True))
