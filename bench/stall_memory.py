@@ -1,6 +1,7 @@
 """The sync node's memory when it stalls and catches up: is the step a soak sees under load bounded?
 
-    .venv/bin/python bench/stall_memory.py [--passes 10] [--stall 3] [--stall-passes 2,4,6,8] [--long 12] [--trace T1,T2] [--json]
+    .venv/bin/python bench/stall_memory.py [--passes 10] [--stall 3] [--stall-passes 2,4,6,8] [--long 12]
+                                           [--trace T1,T2] [--json]
 
 Starts the sync node (default parameters, ``queue_depth`` 10000), publishes ``--passes`` simulated crossings
 (``intact``, 4 vehicles at 1 kHz, 12 000 msg/s) back to back at real time from this process, and in the
@@ -29,11 +30,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from flood import Sampler, _crossings  # noqa: E402  (bench/flood.py: the RSS sampler, the crossings)
-from soak import node_env  # noqa: E402  (bench/soak.py: tracemalloc in the node, --trace)
+from flood import Sampler, _crossings
+from soak import node_env
 
-from bridge_monitor.msgs import sensors as m  # noqa: E402
-from bridge_monitor.ros import demo  # noqa: E402
+from bridge_monitor.msgs import sensors as m
+from bridge_monitor.ros import demo
 
 
 def _stop_for(pid: int, seconds: float, log: list) -> None:

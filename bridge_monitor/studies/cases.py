@@ -249,8 +249,8 @@ def field_case(scenario: str, overrides: list[str], seed0: int, count: int, spec
     estimators = {m: methods.create(dataclasses.replace(sc.estimator_config(), method=m))
                   for m in (only or methods.names())}
     rows = []
-    with memo.sharing():  # the methods of one pass fit its positions once
-        for k, seed in enumerate(range(seed0, seed0 + count)):
+    for k, seed in enumerate(range(seed0, seed0 + count)):
+        with memo.sharing():  # the methods of one pass fit its positions once; kept for that pass only
             rows += _field_rows(seed, res.result_for_seed(seed), estimators, k < spectra)
     return rows
 
