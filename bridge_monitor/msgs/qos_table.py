@@ -17,5 +17,8 @@ class TopicQos:
 SENSOR = TopicQos(10000)
 PASS = TopicQos(10, latched=True)  # bridge_monitor/pass: one message per crossing
 RESULT = TopicQos(1, latched=True)  # mac, mac_per_mode, mode_shapes, positions, assessment, alarm
+#: A reader of results that must see each one (dashboard, recorder, watch) keeps this many it has not taken yet:
+#: with the writer's depth alone (1), results published while its process is busy replace each other.
+RESULT_READER_DEPTH = 100
 CLOCK = TopicQos(10)
 DIAGNOSTICS = TopicQos(10)  # as diagnostic_updater

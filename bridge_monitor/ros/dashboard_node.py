@@ -150,7 +150,7 @@ class DashboardNode(Node):
         self.url = f"http://{v['host']}:{port}/"
         self._page_rest()
         self.fox = self._start_foxglove()
-        q = result_qos()
+        q = result_qos(reader=True)  # every record and alarm change, also while the page is being served
         self.create_subscription(JointState, record_message.TOPIC, self._on_record, q, raw=True)
         self.create_subscription(DiagnosticArray, alarm_message.TOPIC, self._on_alarm, q, raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())

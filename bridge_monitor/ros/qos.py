@@ -8,8 +8,9 @@
   offers only best effort, as real IMU and laser drivers do (a reliable reader gets nothing from them).
 - ``bridge_monitor/pass``: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10 (one message per crossing): an
   estimator that connects late (discovery, restart, another machine) still gets the last passes.
-- results (``mac``, ``mac_per_mode``, ``mode_shapes``, ``positions``): RELIABLE, TRANSIENT_LOCAL,
-  KEEP_LAST 1, so a dashboard that starts late gets the last result at once.
+- results (``mac``, ``mac_per_mode``, ``mode_shapes``, ``positions``, ``assessment``, ``alarm``): RELIABLE,
+  TRANSIENT_LOCAL, KEEP_LAST 1, so a dashboard that starts late gets the last result at once; the readers that
+  take every result (dashboard, recorder, watch) keep up to ``RESULT_READER_DEPTH`` (100) unread ones.
 - ``/clock``: RELIABLE KEEP_LAST 10 (rclpy's time source subscribes best effort, compatible).
 - ``/diagnostics``: RELIABLE KEEP_LAST 10, as diagnostic_updater does.
 """
@@ -51,8 +52,14 @@ def pass_qos() -> QoSProfile:
     return _reliable(Q.PASS)
 
 
-def result_qos() -> QoSProfile:
-    return _reliable(Q.RESULT)
+def result_qos(reader: bool = False) -> QoSProfile:
+    """The results' profile; ``reader``: a subscriber's that takes every result (depth
+    ``RESULT_READER_DEPTH``: several results published while it is busy are all kept; a late joiner still
+    gets only the writer's last one)."""
+    q = _reliable(Q.RESULT)
+    if reader:
+        q.depth = Q.RESULT_READER_DEPTH
+    return q
 
 
 def clock_qos() -> QoSProfile:

@@ -114,7 +114,7 @@ class Recorder:
         self.subs: list[Subscription | graph_qos.MatchedSubscription] = []
         for topic, typ, _ in topics:
             if topic in (record_message.TOPIC, messages.CLOCK_TOPIC):
-                qos = graph_qos.result_qos() if topic == record_message.TOPIC else graph_qos.sensor_qos(
+                qos = graph_qos.result_qos(reader=True) if topic == record_message.TOPIC else graph_qos.sensor_qos(
                     "reliable", p["queue_depth"])  # /clock too gets the deep queue: nothing lost while a file closes
                 self.subs.append(node.create_subscription(message_class(typ), topic, self._callback(topic), qos,
                                                           raw=True))

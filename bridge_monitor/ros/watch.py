@@ -139,7 +139,7 @@ class WatchNode(Node):
         self.create_timer(0.2, self._flush)
         self.keyring = keyring if keyring is not None else Keyring()
         self.records: list = []  # (record, verification) of the last records, for tests and tools
-        self.create_subscription(JointState, record_message.TOPIC, self._on_record, result_qos(), raw=True)
+        self.create_subscription(JointState, record_message.TOPIC, self._on_record, result_qos(reader=True), raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
 
     def _on_record(self, raw: bytes) -> None:

@@ -43,7 +43,8 @@ def test_poisoned_latched_pass_then_good_pass(probe, tmp_path):
             if st.name == f"{NS}/estimator: estimate" and level_of(st) == ERROR[0]:
                 refused.append(values_of(st)["reason"])
 
-    node.create_subscription(Float64, f"/{NS}/bridge_monitor/mac", lambda m: macs.append(m.data), result_qos())
+    node.create_subscription(Float64, f"/{NS}/bridge_monitor/mac", lambda m: macs.append(m.data),
+                             result_qos(reader=True))
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos())
     pub = node.create_publisher(Float64MultiArray, f"/{NS}/bridge_monitor/pass", pass_qos())
     for name in ISSUE_CRASHES:

@@ -18,7 +18,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from bridge_monitor.ros.qos import diagnostics_qos, pass_qos, result_qos, sensor_qos
 
 TOPICS = {
-    "bridge_monitor/mac": (Float64, result_qos()),
+    "bridge_monitor/mac": (Float64, result_qos(reader=True)),
     "bridge_monitor/pass": (Float64MultiArray, pass_qos()),
     "vehicle_1/imu": (Imu, sensor_qos("reliable")),
     "/diagnostics": (DiagnosticArray, diagnostics_qos()),

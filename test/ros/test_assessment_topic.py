@@ -31,10 +31,10 @@ pytestmark = pytest.mark.ros
 
 def _subscribe(probe, records, alarms):
     return [probe.create_subscription(JointState, "/bridge_monitor/assessment",
-                                      lambda raw: records.append(record_message.from_cdr(raw)), result_qos(),
+                                      lambda raw: records.append(record_message.from_cdr(raw)), result_qos(reader=True),
                                       raw=True),
             probe.create_subscription(DiagnosticArray, "/bridge_monitor/alarm",
-                                      lambda raw: alarms.append(alarm_message.from_cdr(raw)), result_qos(),
+                                      lambda raw: alarms.append(alarm_message.from_cdr(raw)), result_qos(reader=True),
                                       raw=True)]
 
 

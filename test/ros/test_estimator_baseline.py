@@ -34,7 +34,8 @@ def test_node_uses_the_files_threshold(probe, graph, learned):
     pd = simulate(load_scenario("intact", SETS)).pass_data
     want = estimate(pd, EstimatorConfig(threshold=base.threshold), base)
     macs, diag = [], []
-    subs = [probe.create_subscription(Float64, "/bridge_monitor/mac", lambda m: macs.append(m.data), result_qos()),
+    subs = [probe.create_subscription(Float64, "/bridge_monitor/mac", lambda m: macs.append(m.data),
+                                      result_qos(reader=True)),
             probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag.extend(m.status),
                                       diagnostics_qos())]
     est = lambda: [s for s in diag if s.name == "estimator: estimate" and "sequence" in values_of(s)]  # noqa: E731

@@ -30,7 +30,8 @@ def test_a_late_listener_sees_the_status_of_every_latched_pass(probe, tmp_path):
     for seq in (1, 2, 3):  # latched, as the sync node's passes published while the estimator was down
         pub.publish(pm.to_cdr(shift_stamps(synthetic_pass(vehicles=4, seed=seq), seq * 10**10, sequence=seq)))
     macs: list[float] = []
-    node.create_subscription(Float64, f"/{NS}/bridge_monitor/mac", lambda m: macs.append(m.data), result_qos())
+    node.create_subscription(Float64, f"/{NS}/bridge_monitor/mac", lambda m: macs.append(m.data),
+                             result_qos(reader=True))
     log = tmp_path / "estimator.log"
     proc = start(demo.node_command("estimator", namespace=NS), log)
     try:

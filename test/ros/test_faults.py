@@ -58,7 +58,8 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
                 errors[int(v["sequence"])] = v
 
     subs = [
-        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                  result_qos(reader=True)),
         probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
     ]
     qos = sensor_qos("reliable")

@@ -22,8 +22,10 @@ def test_plugin_method_in_the_estimator_node(probe, tmp_path, offline):
     pd, paper = offline("intact")
     macs, shapes = [], []
     subs = [
-        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda m: macs.append(m.data), result_qos()),
-        probe.create_subscription(Float64MultiArray, "/bridge_monitor/mode_shapes", shapes.append, result_qos()),
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda m: macs.append(m.data),
+                                  result_qos(reader=True)),
+        probe.create_subscription(Float64MultiArray, "/bridge_monitor/mode_shapes", shapes.append,
+                                  result_qos(reader=True)),
     ]
     pub = probe.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
     log = tmp_path / "estimator.log"

@@ -22,7 +22,8 @@ def test_best_effort_drivers_reach_the_default_sync_node(probe, graph, offline):
     offline core's (a lost sample would drop the pass, so equality also says none was lost at real time)."""
     _, expected = offline("intact")
     macs = []
-    sub = probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())
+    sub = probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                    result_qos(reader=True))
     try:
         procs = [graph.start("sync"), graph.start("estimator"),
                  graph.start("simulator", {"scenario": "intact", "qos": "sensor_data", "rate_factor": 1.0,

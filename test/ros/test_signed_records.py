@@ -70,7 +70,8 @@ def test_estimator_signs_and_verifiers_accept(probe, graph, offline, tmp_path):
     key = signing.load_key(key_path)
     records = []
     sub = probe.create_subscription(JointState, "/bridge_monitor/assessment",
-                                    lambda raw: records.append(record_message.from_cdr(raw)), result_qos(), raw=True)
+                                    lambda raw: records.append(record_message.from_cdr(raw)),
+                                        result_qos(reader=True), raw=True)
     url = start_dashboard(graph, {"verify_keys": [str(key_path)]})
     try:
         with _watching(key_path) as watch:
@@ -160,7 +161,8 @@ def test_recorded_bag_carries_signed_records_that_assess_verifies(probe, graph, 
     key = signing.load_key(key_path)
     records = []
     sub = probe.create_subscription(JointState, "/bridge_monitor/assessment",
-                                    lambda raw: records.append(record_message.from_cdr(raw)), result_qos(), raw=True)
+                                    lambda raw: records.append(record_message.from_cdr(raw)),
+                                        result_qos(reader=True), raw=True)
     out = tmp_path / "bag"
     rec = _recorder(out, tmp_path / "recorder.log")
     graph.procs.append(rec)
@@ -234,7 +236,8 @@ def test_a_foreign_pass_is_never_assessed_where_signing_is_on(probe, graph, offl
     pd, _ = offline("intact")
     records = []
     sub = probe.create_subscription(JointState, "/bridge_monitor/assessment",
-                                    lambda raw: records.append(record_message.from_cdr(raw)), result_qos(), raw=True)
+                                    lambda raw: records.append(record_message.from_cdr(raw)),
+                                        result_qos(reader=True), raw=True)
     pub = probe.create_publisher(Float64MultiArray, "/bridge_monitor/pass", pass_qos())
     est = graph.start("estimator", {"signing_key": str(key_path)})
     try:

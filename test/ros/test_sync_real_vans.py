@@ -48,7 +48,8 @@ def test_restart_and_epoch_stamps_live(probe, graph):
                 warns.append(st.message)
 
     subs = [
-        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                  result_qos(reader=True)),
         probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
     ]
     pubs = {}
@@ -101,7 +102,8 @@ def test_sensors_at_their_own_rates_live(probe, graph, offline):
     expected = estimate(out[0].pass_data).mac_mean
     assert abs(expected - ideal.mac_mean) < 1e-4, (expected, ideal.mac_mean)
     macs = []
-    sub = probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())
+    sub = probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                    result_qos(reader=True))
     try:
         procs = [graph.start("sync"), graph.start("estimator"),
                  graph.start("simulator", {"scenario": "intact", "set": BRIEF_TIMING, "rate_factor": 2.0,
@@ -128,7 +130,8 @@ def test_bag_loop_gives_a_pass_per_loop(probe, graph):
         warns.extend(st.message for st in msg.status if st.name == "sync: stream" and level_of(st) == WARN[0])
 
     subs = [
-        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+        probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                  result_qos(reader=True)),
         probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos()),
     ]
     try:

@@ -46,7 +46,8 @@ def test_two_bridges_give_two_passes_per_run_with_their_ids(probe, graph, tmp_pa
     got, macs = [], []
     subs = [probe.create_subscription(Float64MultiArray, "/bridge_monitor/pass", lambda raw: got.append(
                 pm.from_cdr(raw)), pass_qos(), raw=True),
-            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos())]
+            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                      result_qos(reader=True))]
     pubs = {t: probe.create_publisher(_TYPES[k], "/" + t, sensor_qos("reliable"))
             for i in range(1, 5) for k, t in m.vehicle_topics(i).items()}
     backlog = SyncBacklog(probe)
@@ -101,9 +102,10 @@ def test_simulated_road_with_two_bridges_gives_two_passes_per_run(probe, graph, 
     got, macs, records = [], [], []
     subs = [probe.create_subscription(Float64MultiArray, "/bridge_monitor/pass", lambda raw: got.append(
                 pm.from_cdr(raw)), pass_qos(), raw=True),
-            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data), result_qos()),
+            probe.create_subscription(Float64, "/bridge_monitor/mac", lambda x: macs.append(x.data),
+                                      result_qos(reader=True)),
             probe.create_subscription(JointState, "/" + record_message.TOPIC, lambda raw: records.append(
-                record_message.from_cdr(raw)), result_qos(), raw=True)]
+                record_message.from_cdr(raw)), result_qos(reader=True), raw=True)]
     try:
         procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator", {"route": str(route_file)})]
         graph.start("simulator", {"scenario": "intact", "set": SEIZED_B, "passes": 2, "rate_factor": 1.0,

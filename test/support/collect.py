@@ -13,10 +13,12 @@ class Collect:
         self.node = node
         self.mac, self.per_mode, self.shapes, self.positions, self.diag = [], [], [], [], []
         self.subs = [
-            node.create_subscription(Float64, p + "mac", lambda m: self.mac.append(m.data), result_qos()),
-            node.create_subscription(Float64MultiArray, p + "mac_per_mode", self.per_mode.append, result_qos()),
-            node.create_subscription(Float64MultiArray, p + "mode_shapes", self.shapes.append, result_qos()),
-            node.create_subscription(Float64MultiArray, p + "positions", self.positions.append, result_qos()),
+            node.create_subscription(Float64, p + "mac", lambda m: self.mac.append(m.data), result_qos(reader=True)),
+            node.create_subscription(Float64MultiArray, p + "mac_per_mode", self.per_mode.append,
+                                     result_qos(reader=True)),
+            node.create_subscription(Float64MultiArray, p + "mode_shapes", self.shapes.append, result_qos(reader=True)),
+            node.create_subscription(Float64MultiArray, p + "positions", self.positions.append,
+                                     result_qos(reader=True)),
             node.create_subscription(
                 DiagnosticArray, "/diagnostics", lambda m: self.diag.extend(m.status), diagnostics_qos()
             ),
