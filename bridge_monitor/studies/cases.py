@@ -250,7 +250,8 @@ def field_case(scenario: str, overrides: list[str], seed0: int, count: int, spec
                   for m in (only or methods.names())}
     rows = []
     for k, seed in enumerate(range(seed0, seed0 + count)):
-        with memo.sharing():  # the methods of one pass fit its positions once; kept for that pass only
+        with memo.sharing():  # the methods of one pass fit its positions once (called alone: kept for that pass;
+            # in the study runner the task's own sharing() keeps everything until the case ends)
             rows += _field_rows(seed, res.result_for_seed(seed), estimators, k < spectra)
     return rows
 
