@@ -46,3 +46,16 @@ def level_of(status: DiagnosticStatus) -> int:
 
 def values_of(status: DiagnosticStatus) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
+
+
+def received_counts(msg: DiagnosticArray, node: str):
+    """(vehicle number, topic kind, messages taken) of each per-vehicle status of the sync node ``node`` in
+    ``msg`` (the node's name as its statuses carry it: ``sync``, ``convoy_a/sync``), from its ``received_<kind>``
+    values."""
+    prefix = f"{node.strip('/')}: vehicle_"
+    for st in msg.status:
+        if st.name.startswith(prefix) and st.name[len(prefix):].isdigit():
+            vehicle = int(st.name[len(prefix):])
+            for key, value in values_of(st).items():
+                if key.startswith("received_") and value.isdigit():
+                    yield vehicle, key[len("received_"):], int(value)

@@ -50,3 +50,60 @@ class Pacer:
             if ahead <= 0.0:
                 return
             wait(ahead)
+
+
+#: The sensor topics of a vehicle, in the order of their ``Backlog`` slots.
+KINDS = ("imu", "laser", "odom")
+
+
+class Backlog:
+    """How many messages of each topic a reader (the sync node) has yet to take from a publisher.
+
+    A reliable KEEP_LAST link loses the oldest samples once its reader is its depth behind on a topic, and DDS
+    tells the writer nothing of it (a sample is acknowledged when it arrives, not when it is taken). The reader's
+    own count of what it took (the sync node's ``received_<kind>`` per vehicle, in its /diagnostics) against what
+    was published says how far behind it is, per topic: a node that takes one topic late while it keeps up with a
+    vehicle's other two overflows that one (a per-vehicle count hid it: measured in docs/reliability.md). The
+    estimate is conservative: between two reports the reader is taken to have taken nothing more, so a publisher
+    that waits while ``behind()`` exceeds ``limit`` never lets a topic fall more than ``limit`` (plus what it
+    publishes between two looks) behind, and goes at most ``limit`` messages a topic per report period. What the
+    reader counted before the first report, or lost in a restart (a count that falls), is taken as caught up at
+    that moment. Topics are slots: ``slot(vehicle, kind)``; ``sent[slot]`` is the publisher's count.
+    """
+
+    def __init__(self, limit: int, vehicles: int):
+        self.limit = int(limit)
+        self.sent = [0] * ((vehicles + 1) * len(KINDS))
+        self._taken: dict[int, int] = {}  # slot -> messages of this publisher the reader has taken
+        self._base: dict[int, int] = {}  # slot -> received - sent when its count was taken as caught up
+        self._last: dict[int, int] = {}
+        self.most = 0  # the largest lag seen by behind()
+        self.waited_s = 0.0  # wall time a publisher waited on this (its own bookkeeping)
+
+    @staticmethod
+    def slot(vehicle: int, kind: str) -> int:
+        """The slot of ``vehicle``'s topic ``kind`` (vehicle 0: a topic of no vehicle, never reported)."""
+        return vehicle * len(KINDS) + KINDS.index(kind)
+
+    def report(self, vehicle: int, kind: str, received: int) -> None:
+        """The reader's newest count of ``vehicle``'s ``kind`` messages (topics this publisher does not feed:
+        ignored)."""
+        if kind not in KINDS or not 0 < vehicle or (k := self.slot(vehicle, kind)) >= len(self.sent):
+            return
+        if k not in self._base or received < self._last[k]:
+            self._base[k] = received - self.sent[k]
+        self._last[k] = received
+        self._taken[k] = received - self._base[k]
+
+    def behind(self) -> int:
+        """The most messages of one topic published and not reported taken (0 before any report)."""
+        lag = max((self.sent[k] - taken for k, taken in self._taken.items()), default=0)
+        self.most = max(self.most, lag)
+        return lag
+
+    def over(self) -> bool:
+        return self.behind() > self.limit
+
+    def caught_up(self) -> bool:
+        """Back to half the limit: where a waiting publisher goes on (no wait-publish-wait chatter at the limit)."""
+        return self.behind() <= self.limit // 2

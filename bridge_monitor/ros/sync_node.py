@@ -157,6 +157,9 @@ class SyncNode(Node):
         self.pass_pub = self.create_publisher(Float64MultiArray, pass_message.TOPIC, pass_qos())
         self.decode_errors = 0
         self.rx_count = self.rx_at_tick = self.idle_ticks = 0
+        # messages taken from DDS per vehicle and topic (``received_<kind>`` in the vehicle status): a replay that
+        # follows this node (bag_replay ``follow``) keeps each topic's queue from overflowing with them
+        self.taken = [dict.fromkeys(("imu", "laser", "odom"), 0) for _ in range(self.asm.vehicle_count)]
         self.last_outcome = None
         self.last_notice = None
         self.qos_problem: dict[int, str] = {}  # vehicle -> the last incompatible-QoS report
@@ -209,8 +212,11 @@ class SyncNode(Node):
         add = {"imu": asm.add_imu, "laser": asm.add_range, "odom": asm.add_odom}[kind]
         dec = {"imu": messages.decode_imu, "laser": messages.decode_range, "odom": messages.decode_odom}[kind]
 
+        taken = self.taken[i - 1]
+
         def callback(data: bytes) -> None:
             self.rx_count += 1
+            taken[kind] += 1
             try:
                 add(i, *dec(data))
             except InputError as exc:
@@ -299,7 +305,7 @@ class SyncNode(Node):
     def _report(self) -> None:
         statuses = []
         for i, s in enumerate(self.asm.stats(), start=1):
-            vals = s.as_dict()
+            vals = s.as_dict() | {f"received_{k}": n for k, n in self.taken[i - 1].items()}
             bad = s.faulty
             level = OK if bad == 0 else WARN
             msg = "ok" if bad == 0 else f"{s.lost} lost, {s.late} late, {s.flood} flood, {bad} faulty samples so far"

@@ -78,7 +78,7 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
         assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
             macs,
             reasons(),
-            f"sync backlog: most {backlog.most} messages of a vehicle, waited {backlog.waited_s:.1f} s",
+            f"sync backlog: most {backlog.most} messages of a topic, waited {backlog.waited_s:.1f} s",
             graph.log_text()[-3000:],
         )
         probe.spin_until(lambda: False, 1.0)

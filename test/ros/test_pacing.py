@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from bridge_monitor.ros.pacing import TOLERANCE_S, Pacer
+from bridge_monitor.ros.pacing import TOLERANCE_S, Backlog, Pacer
 
 S = 1_000_000_000  # ns per s
 
@@ -79,3 +79,57 @@ def test_the_pacer_and_the_bag_file_writer_import_without_rclpy():
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+# --- Backlog: how far the sync node lags a publisher -------------------------------------------------
+
+
+def test_backlog_counts_what_was_published_and_not_reported_taken_per_topic():
+    b = Backlog(limit=100, vehicles=2)
+    imu1, laser1, imu2 = b.slot(1, "imu"), b.slot(1, "laser"), b.slot(2, "imu")
+    assert len({imu1, laser1, imu2, b.slot(2, "odom")}) == 4
+    assert b.behind() == 0 and not b.over()  # no report yet: nothing known, nothing waited for
+    b.report(1, "imu", 0)
+    b.report(1, "laser", 0)
+    b.sent[imu1] += 150
+    assert b.behind() == 150 and b.over()  # between reports the reader is taken to have taken nothing
+    b.report(1, "imu", 120)
+    assert b.behind() == 30 and not b.over() and b.caught_up()
+    # one topic taken late while the vehicle's other keeps up: the per-topic lag says so
+    b.sent[laser1] += 90
+    b.sent[imu1] += 90
+    b.report(1, "imu", 240)
+    assert b.behind() == 90
+    b.sent[imu2] += 70
+    b.report(2, "imu", 10)  # first report of a topic after publishing began: taken as caught up then
+    b.sent[imu2] += 60
+    assert b.behind() == 90 and b.most == 150
+
+
+def test_backlog_ignores_what_the_reader_had_before_and_survives_a_restart():
+    b = Backlog(limit=100, vehicles=1)
+    k = b.slot(1, "odom")
+    b.report(1, "odom", 5000)  # counted from another publisher, or an earlier replay
+    b.sent[k] += 80
+    b.report(1, "odom", 5030)
+    assert b.behind() == 50
+    b.report(1, "odom", 3)  # the reader restarted: its count fell
+    assert b.behind() == 0
+    b.sent[k] += 40
+    b.report(1, "odom", 13)
+    assert b.behind() == 30
+
+
+def test_backlog_waits_down_to_half_the_limit_and_ignores_other_topics():
+    b = Backlog(limit=100, vehicles=1)
+    k = b.slot(1, "laser")
+    b.report(1, "laser", 0)
+    b.sent[k] = 101
+    assert b.over() and not b.caught_up()
+    b.report(1, "laser", 50)  # 51 behind: under the limit, not yet back to half of it
+    assert not b.over() and not b.caught_up()
+    b.report(1, "laser", 51)
+    assert b.caught_up()
+    for vehicle, kind in ((7, "imu"), (0, "imu"), (1, "gps")):  # topics this publisher does not feed
+        b.report(vehicle, kind, 0)
+    assert b.behind() == 50

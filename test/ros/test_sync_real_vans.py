@@ -1,6 +1,9 @@
 """The sync node for real vans, over real DDS: configured topic names and frame ids, a stamp restart
 (a refused pass, a WARN diagnostic, then passes again) and stamps in epoch time (bit-identical MAC)."""
 
+import subprocess
+import sys
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -149,3 +152,60 @@ def test_bag_loop_gives_a_pass_per_loop(probe, graph):
     finally:
         for x in subs:
             probe.destroy_subscription(x)
+
+
+def _crowd(pid: int, loops: int = 3) -> list:
+    """Pin process ``pid`` (every thread) to the last CPU and start ``loops`` busy loops there: a node that gets a
+    quarter of a core, with no stop long enough for DDS to drop what it cannot take (SIGSTOP would)."""
+    import os
+
+    cpu = max(os.sched_getaffinity(0))
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        os.sched_setaffinity(int(tid), {cpu})
+    busy = f"import os; os.sched_setaffinity(0, {{{cpu}}})\nwhile True: pass"
+    return [subprocess.Popen([sys.executable, "-c", busy]) for _ in range(loops)]
+
+
+@pytest.mark.parametrize("follow", [True, False], ids=["follow", "wall_time"])
+def test_replay_keeps_to_a_slow_sync_node(probe, graph, follow):
+    """``bag_replay`` follows the sync node's per-topic ``received_<kind>`` counts (``follow``, the default): a
+    sync node crowded onto a quarter of a core, with 300-message queues, takes the bag played at 4x at its own
+    pace: the replay waits, never runs more than ``follow_limit`` (plus the 128 stamps between two looks) messages
+    of a topic ahead, and the pass is complete. With ``follow:=none`` (pacing by wall time only) the queues
+    overflow and the pass is dropped, which is what the follow prevents."""
+    import re
+    from pathlib import Path
+
+    passes = []
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name == "sync: pass" and st.message != "waiting for a crossing":
+                passes.append((level_of(st), st.message))
+
+    sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos())
+    bag = Path(__file__).resolve().parents[2] / "bags" / "intact"
+    sync = graph.start("sync", {"queue_depth": 300, "diagnostics_period": 0.1})
+    busy = []
+    limit = 150
+    try:
+        assert probe.spin_until(lambda: "assembling" in graph.log_text(), 30, [sync]), graph.log_text()
+        busy = _crowd(sync.pid)
+        graph.start("bag_replay", {"bag": str(bag), "rate": 4.0, "follow_limit": limit,
+                                   **({} if follow else {"follow": "none"})})  # fmt: skip
+        assert probe.spin_until(lambda: passes, 90, [sync]), graph.log_text()[-3000:]
+        level, text = passes[0]
+        if follow:
+            pattern = r"round 1 done: .*, ([0-9.]+) s of it waiting for sync, at most ([0-9]+) messages"
+            done = lambda: re.search(pattern, graph.log_text())  # noqa: E731
+            assert probe.spin_until(done, 60, [sync]), graph.log_text()[-3000:]
+            waited, most = float(done().group(1)), int(done().group(2))
+            assert waited > 0.0 and limit < most <= limit + 128, done().group(0)  # 128 stamps between looks
+            assert level == 0 and "complete" in text, text
+        else:  # the overflow shows as lost samples, an odometry jump or a silence, depending on what was lost
+            assert level == ERROR[0] and "dropped" in text, text
+    finally:
+        for b in busy:
+            b.kill()
+            b.wait()
+        probe.destroy_subscription(sub)

@@ -73,40 +73,42 @@ class Probe:
 
 class SyncBacklog:
     """How far the sync node ``node`` (its name as its diagnostics carry it: ``sync``, ``ns/sync``) lags a
-    publisher, from the ``received`` counts of its per-vehicle /diagnostics statuses.
+    publisher: the product's ``pacing.Backlog`` fed from the node's per-topic /diagnostics ``received_<kind>``.
 
     A reliable KEEP_LAST link loses samples once a reader is ``SENSOR_DEPTH`` messages behind on a topic; a test
     that publishes faster than real time on a loaded machine can get there (a sync node given a third of a
     core takes under 2x real time). ``publish_paced`` waits on this so that its pace is an upper bound.
     """
 
-    def __init__(self, probe, node: str = "sync"):
+    def __init__(self, probe, node: str = "sync", vehicles: int = 64):
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from bridge_monitor.ros.diagnostics import values_of
+        from bridge_monitor.ros.diagnostics import received_counts
+        from bridge_monitor.ros.pacing import Backlog
         from bridge_monitor.ros.qos import diagnostics_qos
 
-        self.probe, self.prefix, self._values = probe, f"{node}: vehicle_", values_of
-        self.received: dict[int, int] = {}
-        self.sent: dict[int, int] = {}
-        self.most, self.waited_s = 0, 0.0  # the largest lag seen, the wall time publish_paced waited on it
-        self.sub = probe.create_subscription(DiagnosticArray, "/diagnostics", self._on, diagnostics_qos())
+        self.probe, self.core = probe, Backlog(limit=0, vehicles=vehicles)
 
-    def _on(self, msg) -> None:
-        for st in msg.status:
-            if st.name.startswith(self.prefix):
-                self.received[int(st.name[len(self.prefix):])] = int(self._values(st)["received"])
+        def on(msg) -> None:
+            for vehicle, kind, received in received_counts(msg, node):
+                self.core.report(vehicle, kind, received)
+
+        self.sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on, diagnostics_qos())
+        self.waited_s = 0.0  # the wall time publish_paced waited on it
+
+    @property
+    def most(self) -> int:
+        """The largest lag seen."""
+        return self.core.most
 
     def count(self, topic: str) -> None:
-        """One message published on ``topic`` (``vehicle_<i>/...``)."""
-        i = int(topic.split("/", 1)[0].rsplit("_", 1)[1])
-        self.sent[i] = self.sent.get(i, 0) + 1
+        """One message published on ``topic`` (``vehicle_<i>/<kind>``)."""
+        head, kind = topic.split("/", 1)
+        self.core.sent[self.core.slot(int(head.rsplit("_", 1)[1]), kind)] += 1
 
     def behind(self) -> int:
-        """The most messages of one vehicle published and not yet reported received."""
-        lag = max((n - self.received.get(i, 0) for i, n in self.sent.items()), default=0)
-        self.most = max(self.most, lag)
-        return lag
+        """The most messages of one topic published and not yet reported received."""
+        return self.core.behind()
 
     def close(self) -> None:
         self.probe.destroy_subscription(self.sub)
@@ -116,7 +118,7 @@ def publish_paced(probe, pubs, items, pace: float, *, backlog: SyncBacklog | Non
                   every: int = 64, stop=lambda: False) -> None:
     """Publish ``items`` ((stamp_ns, topic, type, data), stamp order) on ``pubs[topic]`` at most ``pace`` x real
     time of their stamps, letting the probe spin every ``every`` messages; with ``backlog``, also wait (up to
-    30 s) while the sync node is more than ``limit`` messages of a vehicle behind. Returns early when ``stop()``."""
+    30 s) while the sync node is more than ``limit`` messages of a topic behind. Returns early when ``stop()``."""
     w0, t0 = time.monotonic(), items[0][0]
     for n, (t, topic, _, data) in enumerate(items):
         pubs[topic].publish(data)
