@@ -62,8 +62,8 @@ class Backlog:
     A reliable KEEP_LAST link loses the oldest samples once its reader is its depth behind on a topic, and DDS
     tells the writer nothing of it (a sample is acknowledged when it arrives, not when it is taken). The reader's
     own count of what it took (the sync node's ``received_<kind>`` per vehicle, in its /diagnostics) against what
-    was published says how far behind it is, per topic: a node that takes one topic late while it keeps up with a
-    vehicle's other two overflows that one (a per-vehicle count hid it: measured in docs/reliability.md). The
+    was published says how far behind it is, per topic: a node can take one topic late while it keeps up with a
+    vehicle's other two, and it is that topic's queue that overflows (docs/reliability.md). The
     estimate is conservative: between two reports the reader is taken to have taken nothing more, so a publisher
     that waits while ``behind()`` exceeds ``limit`` never lets a topic fall more than ``limit`` (plus what it
     publishes between two looks) behind, and goes at most ``limit`` messages a topic per report period. What the
