@@ -10,7 +10,6 @@ says where it stopped and exits 2. Services ``~/pause``, ``~/resume``, ``~/toggl
 
 from __future__ import annotations
 
-import re
 import sys
 import threading
 import time
@@ -19,10 +18,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import Trigger
 
 from bridge_monitor.msgs import sensors as messages
+from bridge_monitor.ros import follow
 from bridge_monitor.ros import qos as graph_qos
-from bridge_monitor.ros.diagnostics import received_counts
 from bridge_monitor.ros.message_types import message_class
-from bridge_monitor.ros.pacing import KINDS, Backlog, Pacer
+from bridge_monitor.ros.pacing import Pacer
 from bridge_monitor.ros.params import Spec, StartupError, declare, guard, usage
 from bridge_monitor.ros.runtime import Runner, run_main
 from bridge_monitor.rosbag_io import UnknownMessageTypeError, open_bag
@@ -30,8 +29,8 @@ from bridge_monitor.rosbag_io import UnknownMessageTypeError, open_bag
 EXE = "bag_replay"
 #: Bags with at most this many messages are read into memory before playing (about 0.3 kB each).
 PRELOAD_MAX = 1_000_000
-#: A vehicle sensor topic (any namespace): what ``wait_for_subscribers:=-1`` waits for; group 2 is the vehicle.
-_SENSOR_TOPIC = re.compile(r"(^|/)vehicle_([1-9][0-9]*)/(imu|laser|odom)$")
+#: A vehicle sensor topic (any namespace): what ``wait_for_subscribers:=-1`` waits for.
+_SENSOR_TOPIC = follow.SENSOR_TOPIC
 
 
 def _nonempty(v):
@@ -62,18 +61,12 @@ SPECS = [
          0.0, 600.0, read_only=True),
     Spec("qos", "recorded", "publisher QoS: the bag's recorded offered profiles, reliable or sensor_data",
          choices=("recorded", "reliable", "sensor_data"), read_only=True),
-    Spec("follow", "sync", "the sync node to keep up with, named as in its /diagnostics: playing waits while it "
-         "has taken follow_limit fewer messages of a topic than were published (a slow reader loses nothing); "
-         "a relative name is resolved in this node's namespace behind remap_prefix; none = pace by wall time only",
-         read_only=True),
-    Spec("follow_limit", 6000, "messages of one topic the followed node may be behind (keep well under its "
-         "queue_depth)", 100, 10_000_000, read_only=True),
-    Spec("follow_timeout", 30.0, "longest wait [s] for the followed node; then playing goes on by wall time only",
-         0.1, 3600.0, read_only=True),
+    *follow.specs("playing", " behind remap_prefix"),
     Spec("progress_period", 2.0, "wall time [s] between progress log lines", 0.1, 3600.0, read_only=True),
 ]  # fmt: skip
 
 TOPICS = """  every recorded topic (resolved in the node namespace, behind remap_prefix); /clock with clock:=true
+  sub /diagnostics (the followed sync node's received_<kind> counts; follow:=none: none)
 services: ~/pause, ~/resume, ~/toggle_paused (std_srvs/Trigger)"""
 HELP = usage(EXE, "Republish a rosbag2 bag (MCAP or sqlite3) with its original timing; exits 0 when done.", SPECS,
              TOPICS)
@@ -138,9 +131,8 @@ class BagReplay:
                 profile = graph_qos.sensor_qos("reliable" if p["qos"] != "sensor_data" else "sensor_data")
             self.pubs[topic] = node.create_publisher(cls, output_topic(topic, p["remap_prefix"]), profile)
         self.selected = selected
-        sensor = {t: m for t in selected if (m := _SENSOR_TOPIC.search(t))}
-        self.slot_of = {t: Backlog.slot(int(m.group(2)), m.group(3)) for t, m in sensor.items()}
-        self.backlog = self._follow(node, p)
+        self.slot_of = follow.slots(selected)
+        self.follower = follow.Follower.of(node, p, self.slot_of, p["remap_prefix"])
         self.clock_pub = None
         if p["clock"]:
             from rosgraph_msgs.msg import Clock
@@ -191,46 +183,6 @@ class BagReplay:
             self.pacer.set_rate(changes["rate"])
         return None
 
-    def _follow(self, node, p) -> Backlog | None:
-        """The followed node's ``received`` counts from /diagnostics (None: ``follow`` empty or no vehicle topic)."""
-        name = p["follow"].strip()
-        if name.lower() in ("", "none") or not self.slot_of:
-            return None
-        if not name.startswith("/"):
-            name = "/".join(x for x in (node.get_namespace().strip("/"), p["remap_prefix"].strip("/"), name) if x)
-        backlog = Backlog(p["follow_limit"], max(self.slot_of.values()) // len(KINDS))
-        followed = name.strip("/")
-
-        def on_diagnostics(msg) -> None:
-            for vehicle, kind, received in received_counts(msg, followed):
-                backlog.report(vehicle, kind, received)
-
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        self.follow_sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics,
-                                                   graph_qos.diagnostics_qos())  # fmt: skip
-        self.follow_name = followed
-        return backlog
-
-    def _wait_for_reader(self) -> None:
-        """Wait while the followed node is more than ``follow_limit`` messages behind (up to ``follow_timeout``;
-        then stop following and say so); the pace re-anchors after a wait, so the stream does not rush."""
-        backlog = self.backlog
-        t0 = time.monotonic()
-        lag = backlog.behind()
-        while not backlog.caught_up() and not self.runner.stopped:
-            if time.monotonic() - t0 > self.p["follow_timeout"]:
-                self.node.get_logger().warning(
-                    f"{self.follow_name} is still {backlog.behind()} messages of a topic behind after "
-                    f"{self.p['follow_timeout']:g} s: playing on by wall time only (it may lose samples)")
-                self.backlog = None
-                break
-            self._wait(0.02)
-        waited = time.monotonic() - t0
-        backlog.waited_s += waited
-        self.node.get_logger().debug(f"waited {waited:.2f} s for {self.follow_name} ({lag} messages behind)")
-        self.pacer.rebase()
-
     # --- playback -----------------------------------------------------------------------------
     def _wait(self, seconds: float) -> None:
         """Serve service and parameter requests for up to ``seconds`` (returns early on one)."""
@@ -278,9 +230,7 @@ class BagReplay:
             count, first, last = self._play_once()
             wall = time.monotonic() - (self.started or time.monotonic())
             span = 0.0 if first is None or last is None else (last - first) / 1e9  # None: stopped while paused
-            b = self.backlog
-            waited = (f", {b.waited_s:.2f} s of it waiting for {self.follow_name}, at most {b.most} messages of a "
-                      "topic ahead of it") if b else ""  # fmt: skip
+            waited = f", {self.follower.summary()}" if self.follower else ""
             log.info(
                 f"round {rounds} done: {count} messages, {span:.3f} s of bag time in {wall:.3f} s "
                 f"({span / wall if wall > 0 else 0:.2f}x real time{waited})"
@@ -336,13 +286,13 @@ class BagReplay:
         total = sum(self.bag.counts.get(t, 0) for t in self.selected)
         self.started = None
         self.pacer.rebase()
-        if self.backlog is not None:
-            self.backlog.waited_s, self.backlog.most = 0.0, 0  # this round's
+        if self.follower is not None:
+            self.follower.new_round()
         log = self.node.get_logger()
         monotonic = time.monotonic
         stamps = 0
-        sent = self.backlog.sent if self.backlog is not None else [0] * (max(self.slot_of.values(), default=0) + 1)
-        # (the followed node's slots, or a scratch list when nothing is followed)
+        follower = self.follower
+        sent = follower.sent if follower else [0] * (max(self.slot_of.values(), default=0) + 1)  # else: scratch
         for t, publish, data, slot in self._messages(start):
             if t != last:  # pacing, /clock, progress and services once per bag stamp
                 if skip_until is None:
@@ -375,8 +325,8 @@ class BagReplay:
                     if self.runner.stopped:
                         break
                     self._wait(0.0)  # serve pause/resume (and the followed node's reports) while publishing
-                    if self.backlog is not None and self.backlog.over():
-                        self._wait_for_reader()
+                    if follower and follower.keep_up(self._wait, lambda: self.runner.stopped):
+                        self.pacer.rebase()
             publish(data)
             sent[slot] += 1
             count += 1

@@ -27,6 +27,7 @@ from sensor_msgs.msg import Imu, Range
 
 from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.msgs import sensors as messages
+from bridge_monitor.ros import follow
 from bridge_monitor.ros import params as P
 from bridge_monitor.ros.diagnostics import OK, Diagnostics
 from bridge_monitor.ros.pacing import Pacer
@@ -54,11 +55,13 @@ SPECS = [
         read_only=True,
     ),
     P.qos_spec(),
+    *follow.specs("publishing"),
 ]
 
 TOPICS = """  pub vehicle_<i>/imu (sensor_msgs/Imu), vehicle_<i>/laser (sensor_msgs/Range),
       vehicle_<i>/odom (nav_msgs/Odometry) for every monitoring vehicle, /clock (rosgraph_msgs/Clock),
-      /diagnostics (one status per published pass)"""
+      /diagnostics (one status per published pass)
+  sub /diagnostics (the followed sync node's received_<kind> counts; follow:=none: none)"""
 
 _TYPES = {messages.IMU_TYPE: Imu, messages.RANGE_TYPE: Range, messages.ODOM_TYPE: Odometry}
 
@@ -119,6 +122,8 @@ class SimulatorNode(Node):
             for kind, topic in messages.vehicle_topics(i).items():
                 self.pubs[topic] = self.create_publisher(_TYPES[messages.MSG_TYPES[kind]], topic, qos)
         self.pubs[messages.CLOCK_TOPIC] = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, clock_qos())
+        self.slot_of = follow.slots(self.pubs)
+        self.follower = follow.Follower.of(self, self.values, self.slot_of)  # a sync node slower than rate_factor
         self.diag = Diagnostics(self)
         self.current = None  # status of the pass being published, repeated every second
         self.create_timer(1.0, self._report, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -212,21 +217,29 @@ class SimulatorNode(Node):
         self.diag.publish([self.current])
         n = 0
         w_start = time.monotonic()
-        pubs = self.pubs
+        pubs, slot_of, follower = self.pubs, self.slot_of, self.follower
+        sent = follower.sent if follower else [0] * (max(slot_of.values()) + 1)  # else: scratch
+        if follower:
+            follower.new_round()
         for t, topic, _, data in stream:
             self._pace(t)
             pubs[topic].publish(data)
+            sent[slot_of.get(topic, 0)] += 1
             n += 1
             if off_wall is None and t >= off_ns:
                 off_wall = time.time()
             if not n & 1023:
                 if not ok():
                     return None
-                if self.pacer.rate == 0:
+                if self.pacer.rate == 0 or follower:  # events (and the followed node's reports) when behind
                     self.runner.spin_for(0)
+                if follower and follower.keep_up(self.runner.spin_for, lambda: not ok()):
+                    self.pacer.rebase()
         dt = time.monotonic() - w_start
         rate = n / dt if dt > 0 else float("inf")
-        self.get_logger().info(f"pass {k + 1} ({name}) published: {n} messages in {dt:.3f} s ({rate:.0f} msg/s)")
+        waited = f", {follower.summary()}" if follower else ""
+        self.get_logger().info(f"pass {k + 1} ({name}) published: {n} messages in {dt:.3f} s ({rate:.0f} msg/s"
+                               f"{waited})")
         done = {"sequence": k + 1, "scenario": name, "messages": n, "wall_s": dt, "msg_per_s": rate} | bounds
         self.current = self.diag.status("pass", OK, f"pass {k + 1} ({name}) published",
                                         done | {"off_bridge_wall_time": off_wall or 0.0})

@@ -3,6 +3,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -23,6 +24,7 @@ from bridge_monitor.sync.passes import PassAssembler
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("live")]  # load-sensitive: docs/setup.md
 _TYPES = {"imu": Imu, "laser": Range, "odom": Odometry}
 VAN = {"imu_topic": "van_{i}/accel", "imu_frame": "imu_link"}  # a real van's names
+ROOT = Path(__file__).resolve().parents[2]
 
 
 
@@ -166,15 +168,24 @@ def _crowd(pid: int, loops: int = 3) -> list:
     return [subprocess.Popen([sys.executable, "-c", busy]) for _ in range(loops)]
 
 
+#: Each publisher at 4x real time, and its summary line: (seconds waited, most messages of a topic ahead).
+_PUBLISHERS = {
+    "bag_replay": ({"bag": str(ROOT / "bags" / "intact"), "rate": 4.0},
+                   r"round 1 done: .*, ([0-9.]+) s of it waiting for sync, at most ([0-9]+) messages"),
+    "simulator": ({"scenario": "intact", "rate_factor": 4.0, "passes": 1, "min_subscribers": 1},
+                  r"pass 1 \(intact\) published: .*, ([0-9.]+) s of it waiting for sync, at most ([0-9]+) messages"),
+}  # fmt: skip
+
+
 @pytest.mark.parametrize("follow", [True, False], ids=["follow", "wall_time"])
-def test_replay_keeps_to_a_slow_sync_node(probe, graph, follow):
-    """``bag_replay`` follows the sync node's per-topic ``received_<kind>`` counts (``follow``, the default): a
-    sync node crowded onto a quarter of a core, with 300-message queues, takes the bag played at 4x at its own
-    pace: the replay waits, never runs more than ``follow_limit`` (plus the 128 stamps between two looks) messages
-    of a topic ahead, and the pass is complete. With ``follow:=none`` (pacing by wall time only) the queues
-    overflow and the pass is dropped, which is what the follow prevents."""
+@pytest.mark.parametrize("publisher", sorted(_PUBLISHERS))
+def test_publisher_keeps_to_a_slow_sync_node(probe, graph, publisher, follow):
+    """``bag_replay`` and the simulator follow the sync node's per-topic ``received_<kind>`` counts (``follow``,
+    the default): a sync node crowded onto a quarter of a core, with 400-message queues, takes the stream at 4x
+    at its own pace: the publisher waits, never runs more than ``follow_limit`` (plus what it publishes between
+    two looks) messages of a topic ahead, and the pass is complete. With ``follow:=none`` (pacing by wall time
+    only) the queues overflow and the pass is dropped, which is what the follow prevents."""
     import re
-    from pathlib import Path
 
     passes = []
 
@@ -184,23 +195,21 @@ def test_replay_keeps_to_a_slow_sync_node(probe, graph, follow):
                 passes.append((level_of(st), st.message))
 
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos())
-    bag = Path(__file__).resolve().parents[2] / "bags" / "intact"
-    sync = graph.start("sync", {"queue_depth": 300, "diagnostics_period": 0.1})
+    params, pattern = _PUBLISHERS[publisher]
+    sync = graph.start("sync", {"queue_depth": 400, "diagnostics_period": 0.1})
     busy = []
-    limit = 150
+    limit = 100
     try:
         assert probe.spin_until(lambda: "assembling" in graph.log_text(), 30, [sync]), graph.log_text()
         busy = _crowd(sync.pid)
-        graph.start("bag_replay", {"bag": str(bag), "rate": 4.0, "follow_limit": limit,
-                                   **({} if follow else {"follow": "none"})})  # fmt: skip
+        graph.start(publisher, params | {"follow_limit": limit} | ({} if follow else {"follow": "none"}))
         assert probe.spin_until(lambda: passes, 90, [sync]), graph.log_text()[-3000:]
         level, text = passes[0]
         if follow:
-            pattern = r"round 1 done: .*, ([0-9.]+) s of it waiting for sync, at most ([0-9]+) messages"
             done = lambda: re.search(pattern, graph.log_text())  # noqa: E731
             assert probe.spin_until(done, 60, [sync]), graph.log_text()[-3000:]
             waited, most = float(done().group(1)), int(done().group(2))
-            assert waited > 0.0 and limit < most <= limit + 128, done().group(0)  # 128 stamps between looks
+            assert waited > 0.0 and limit < most <= limit + 128, done().group(0)  # between two looks
             assert level == 0 and "complete" in text, text
         else:  # the overflow shows as lost samples, an odometry jump or a silence, depending on what was lost
             assert level == ERROR[0] and "dropped" in text, text

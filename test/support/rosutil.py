@@ -114,7 +114,7 @@ class SyncBacklog:
         self.probe.destroy_subscription(self.sub)
 
 
-def publish_paced(probe, pubs, items, pace: float, *, backlog: SyncBacklog | None = None, limit: int = 6000,
+def publish_paced(probe, pubs, items, pace: float, *, backlog: SyncBacklog | None = None, limit: int = 4000,
                   every: int = 64, stop=lambda: False) -> None:
     """Publish ``items`` ((stamp_ns, topic, type, data), stamp order) on ``pubs[topic]`` at most ``pace`` x real
     time of their stamps, letting the probe spin every ``every`` messages; with ``backlog``, also wait (up to
