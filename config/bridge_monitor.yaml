@@ -8,7 +8,7 @@
   ros__parameters:
     scenario: intact              # scenario name or YAML path; "a,b,c" publishes a, b, c in turn
     # set: ["convoy.speed=12"]    # scenario overrides (KEY=VALUE), unset by default
-    rate_factor: 1.0              # 1 = real time, 2 = twice as fast, 0 = as fast as possible
+    rate_factor: 1.0              # 1 = real time, 2 = twice as fast, 0 = as fast as possible (the sync node sets the pace: follow)
     passes: 1                     # passes to publish, cycling through the scenarios; 0 = forever
     pause_between_passes: 0.0     # sim time between passes [s]
     min_subscribers: 0            # wait for this many subscribers on every sensor topic first

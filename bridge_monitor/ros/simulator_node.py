@@ -43,7 +43,8 @@ SPECS = [
     P.Spec(
         "set", Parameter.Type.STRING_ARRAY, "scenario overrides KEY=VALUE applied to every scenario", read_only=True
     ),
-    P.Spec("rate_factor", 1.0, "stamps per wall time: 1 = real time, 0 = as fast as possible", 0.0, 100.0),
+    P.Spec("rate_factor", 1.0, "stamps per wall time: 1 = real time, 0 = as fast as possible (either way no faster "
+           "than the followed sync node takes them: follow)", 0.0, 100.0),
     P.Spec("passes", 1, "passes to publish, cycling through the scenarios (0 = forever)", 0, 1_000_000),
     P.Spec("pause_between_passes", 0.0, "sim time between passes [s] (wall time / rate_factor)", 0.0, 3600.0),
     P.Spec(
