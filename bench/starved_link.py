@@ -36,7 +36,8 @@ def _crowd(pid: int, loops: int) -> list[subprocess.Popen]:
     cpu = max(os.sched_getaffinity(0))
     for tid in os.listdir(f"/proc/{pid}/task"):
         os.sched_setaffinity(int(tid), {cpu})
-    busy = f"import os; os.sched_setaffinity(0, {{{cpu}}})\nwhile True: pass"
+    busy = (f"import os, time; os.sched_setaffinity(0, {{{cpu}}}); end = time.monotonic() + 300\n"
+            "while time.monotonic() < end: pass")  # ends by itself should this process die before killing it
     return [subprocess.Popen([sys.executable, "-c", busy]) for _ in range(loops)]
 
 
