@@ -19,26 +19,19 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+
+from support.rosproc import crowd
 
 from bridge_monitor.ros import demo
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _crowd(pid: int, loops: int) -> list[subprocess.Popen]:
-    cpu = max(os.sched_getaffinity(0))
-    for tid in os.listdir(f"/proc/{pid}/task"):
-        os.sched_setaffinity(int(tid), {cpu})
-    busy = (f"import os, time; os.sched_setaffinity(0, {{{cpu}}}); end = time.monotonic() + 300\n"
-            "while time.monotonic() < end: pass")  # ends by itself should this process die before killing it
-    return [subprocess.Popen([sys.executable, "-c", busy]) for _ in range(loops)]
 
 
 def one_run(args, executor, node, logs: Path) -> tuple[str, str, dict]:
@@ -64,7 +57,7 @@ def one_run(args, executor, node, logs: Path) -> tuple[str, str, dict]:
         end = time.monotonic() + 30
         while "assembling" not in (logs / "sync.log").read_text() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.1)
-        busy = _crowd(sync.pid, args.busy)
+        busy = crowd(sync.pid, args.busy)
         params = {"bag": str(ROOT / "bags" / "intact"), "rate": args.rate, "follow_limit": args.limit}
         if not args.follow:
             params["follow"] = "none"

@@ -1,8 +1,6 @@
 """The sync node for real vans, over real DDS: configured topic names and frame ids, a stamp restart
 (a refused pass, a WARN diagnostic, then passes again) and stamps in epoch time (bit-identical MAC)."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -10,7 +8,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
-from support.rosproc import start
+from support.rosproc import crowd, start
 from support.rosutil import SyncBacklog, publish_paced
 from support.streams import EPOCH_NS, trimmed_stream
 from support.synth import synthetic_pass
@@ -156,19 +154,6 @@ def test_bag_loop_gives_a_pass_per_loop(probe, graph):
             probe.destroy_subscription(x)
 
 
-def _crowd(pid: int, loops: int = 3) -> list:
-    """Pin process ``pid`` (every thread) to the last CPU and start ``loops`` busy loops there: a node that gets a
-    quarter of a core, with no stop long enough for DDS to drop what it cannot take (SIGSTOP would)."""
-    import os
-
-    cpu = max(os.sched_getaffinity(0))
-    for tid in os.listdir(f"/proc/{pid}/task"):
-        os.sched_setaffinity(int(tid), {cpu})
-    busy = (f"import os, time; os.sched_setaffinity(0, {{{cpu}}}); end = time.monotonic() + 300\n"
-            "while time.monotonic() < end: pass")  # ends by itself should this process die before killing it
-    return [subprocess.Popen([sys.executable, "-c", busy]) for _ in range(loops)]
-
-
 #: Each publisher at 4x real time, and its summary line: (seconds waited, most messages of a topic ahead).
 _PUBLISHERS = {
     "bag_replay": ({"bag": str(ROOT / "bags" / "intact"), "rate": 4.0},
@@ -202,7 +187,7 @@ def test_publisher_keeps_to_a_slow_sync_node(probe, graph, publisher, follow):
     limit = 100
     try:
         assert probe.spin_until(lambda: "assembling" in graph.log_text(), 30, [sync]), graph.log_text()
-        busy = _crowd(sync.pid)
+        busy = crowd(sync.pid)
         graph.start(publisher, params | {"follow_limit": limit} | ({} if follow else {"follow": "none"}))
         assert probe.spin_until(lambda: passes, 90, [sync]), graph.log_text()[-3000:]
         level, text = passes[0]

@@ -28,6 +28,18 @@ def start(cmd: list[str], log: Path | None = None, **kw) -> subprocess.Popen:
     return demo.start(cmd, log, start_new_session=True, **kw)
 
 
+def crowd(pid: int, loops: int = 3) -> list[subprocess.Popen]:
+    """Pin process ``pid`` (every thread) to the last CPU and start ``loops`` busy loops there (the caller kills
+    them; each ends by itself after 300 s should the caller die first): a node that gets a fraction of a core,
+    with no stop long enough for DDS to drop what it cannot take (SIGSTOP would)."""
+    cpu = max(os.sched_getaffinity(0))
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        os.sched_setaffinity(int(tid), {cpu})
+    busy = (f"import os, time; os.sched_setaffinity(0, {{{cpu}}}); end = time.monotonic() + 300\n"
+            "while time.monotonic() < end: pass")
+    return [subprocess.Popen([PY, "-c", busy]) for _ in range(loops)]
+
+
 def start_node(exe: str, /, log: Path | None = None, **params) -> subprocess.Popen:
     """:func:`start` of node ``exe`` (a key of ``demo.MODULES``) with parameters ``params`` (``-p k:=v``)."""
     return start(demo.node_command(exe, params), log)
