@@ -1,11 +1,13 @@
 """Does a reliable link lose samples when its reader is starved of CPU, with its queue far from full?
 
-    .venv/bin/python bench/starved_link.py [--runs 10] [--busy 3] [--rate 4] [--limit 600] [--queue 1000]
-                                           [--no-follow]
+    .venv/bin/python bench/starved_link.py [--runs 10] [--busy 3 | --share 0.25 --period 0.003] [--rate 4] [--limit 600]
+                                           [--queue 1000] [--no-follow]
 
 Each run starts the sync node (``queue_depth`` ``--queue``, reports every 0.2 s), pins it with all its threads to
-the last CPU beside ``--busy`` busy loops, and replays ``bags/intact`` (4 vehicles, 13 topics at 1 kHz) at
-``--rate`` with ``bag_replay``, which follows the node (``follow_limit`` ``--limit``) unless ``--no-follow``.
+the last CPU beside ``--busy`` busy loops (or, with ``--share``, lets it run only that share of every ``--period``
+s and stops it for the rest: the live test's way, which takes no CPU), and replays ``bags/intact`` (4 vehicles,
+13 topics at 1 kHz) at ``--rate`` with ``bag_replay``, which follows the node (``follow_limit`` ``--limit``)
+unless ``--no-follow``.
 Printed per run: the pass outcome, the replay's summary line (how long it waited, the most it ran ahead), and for
 a dropped pass every vehicle's counters from the node's /diagnostics 2 s after the replay ended. The bag has
 19 053 messages a vehicle: a vehicle ``received`` fewer had messages lost in delivery (DDS), not refused by the
@@ -27,7 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 
-from support.rosproc import crowd
+from support.rosproc import crowd, throttle, unthrottle
 
 from bridge_monitor.ros import demo
 
@@ -57,7 +59,7 @@ def one_run(args, executor, node, logs: Path) -> tuple[str, str, dict]:
         end = time.monotonic() + 30
         while "assembling" not in (logs / "sync.log").read_text() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.1)
-        busy = crowd(sync.pid, args.busy)
+        busy = [throttle(sync.pid, args.share, args.period)] if args.share else crowd(sync.pid, args.busy)
         params = {"bag": str(ROOT / "bags" / "intact"), "rate": args.rate, "follow_limit": args.limit}
         if not args.follow:
             params["follow"] = "none"
@@ -67,8 +69,11 @@ def one_run(args, executor, node, logs: Path) -> tuple[str, str, dict]:
             executor.spin_once(timeout_sec=0.1)
     finally:
         for b in busy:
-            b.kill()
-            b.wait()
+            if args.share:
+                unthrottle(b, sync.pid)
+            else:
+                b.kill()
+                b.wait()
     end = time.monotonic() + 60  # the replay's summary once it is done (it plays on after the outcome)
     while len(procs) > 1 and procs[1].poll() is None and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.1)
@@ -86,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--busy", type=int, default=3, help="busy loops beside the sync node on its CPU")
+    ap.add_argument("--share", type=float, default=0.0,
+                    help="instead of busy loops: the share of every 12 ms the sync node runs (SIGSTOP the rest)")
+    ap.add_argument("--period", type=float, default=0.003, help="with --share: its period (s)")
     ap.add_argument("--rate", type=float, default=4.0)
     ap.add_argument("--limit", type=int, default=600, help="bag_replay follow_limit (messages of a topic)")
     ap.add_argument("--queue", type=int, default=1000, help="sync queue_depth")
@@ -101,8 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     node = rclpy.create_node("starved_link_bench")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    starve = f"run share {args.share} of {args.period} s" if args.share else f"{args.busy} busy loops"
     print(f"transports {os.environ.get('FASTDDS_BUILTIN_TRANSPORTS', 'default')}, executor "
-          f"{os.environ.get('BRIDGE_MONITOR_EXECUTOR', 'events')}, {args.busy} busy loops, rate {args.rate}, "
+          f"{os.environ.get('BRIDGE_MONITOR_EXECUTOR', 'events')}, {starve}, rate {args.rate}, "
           f"follow {'on, limit ' + str(args.limit) if args.follow else 'off'}, queue_depth {args.queue}")
     dropped = 0
     for k in range(1, args.runs + 1):

@@ -8,7 +8,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
-from support.rosproc import crowd, start
+from support.rosproc import start, throttle, unthrottle
 from support.rosutil import SyncBacklog, publish_paced
 from support.streams import EPOCH_NS, trimmed_stream
 from support.synth import synthetic_pass
@@ -167,10 +167,10 @@ _PUBLISHERS = {
 @pytest.mark.parametrize("publisher", sorted(_PUBLISHERS))
 def test_publisher_keeps_to_a_slow_sync_node(probe, graph, publisher, follow):
     """``bag_replay`` and the simulator follow the sync node's per-topic ``received_<kind>`` counts (``follow``,
-    the default): a sync node crowded onto a quarter of a core, with 400-message queues, takes the stream at 4x
-    at its own pace: the publisher waits, never runs more than ``follow_limit`` (plus what it publishes between
-    two looks) messages of a topic ahead, and the pass is complete. With ``follow:=none`` (pacing by wall time
-    only) the queues overflow and the pass is dropped, which is what the follow prevents."""
+    the default): a sync node that runs a quarter of the time (``throttle``), with 400-message queues, takes
+    the stream at 4x at its own pace: the publisher waits, never runs more than ``follow_limit`` (plus what it
+    publishes between two looks) messages of a topic ahead, and the pass is complete. With ``follow:=none``
+    (pacing by wall time only) the queues overflow and the pass is dropped, which is what the follow prevents."""
     import re
 
     passes = []
@@ -182,12 +182,12 @@ def test_publisher_keeps_to_a_slow_sync_node(probe, graph, publisher, follow):
 
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, diagnostics_qos())
     params, pattern = _PUBLISHERS[publisher]
-    sync = graph.start("sync", {"queue_depth": 400, "diagnostics_period": 0.1})
-    busy = []
+    sync = graph.start("sync", {"queue_depth": 400, "diagnostics_period": 0.05})
+    ctl = None
     limit = 100
     try:
         assert probe.spin_until(lambda: "assembling" in graph.log_text(), 30, [sync]), graph.log_text()
-        busy = crowd(sync.pid)
+        ctl = throttle(sync.pid)
         graph.start(publisher, params | {"follow_limit": limit} | ({} if follow else {"follow": "none"}))
         assert probe.spin_until(lambda: passes, 90, [sync]), graph.log_text()[-3000:]
         level, text = passes[0]
@@ -200,7 +200,6 @@ def test_publisher_keeps_to_a_slow_sync_node(probe, graph, publisher, follow):
         else:  # the overflow shows as lost samples, an odometry jump or a silence, depending on what was lost
             assert level == ERROR[0] and "dropped" in text, text
     finally:
-        for b in busy:
-            b.kill()
-            b.wait()
+        if ctl is not None:
+            unthrottle(ctl, sync.pid)
         probe.destroy_subscription(sub)

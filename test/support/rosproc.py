@@ -40,6 +40,42 @@ def crowd(pid: int, loops: int = 3) -> list[subprocess.Popen]:
     return [subprocess.Popen([PY, "-c", busy]) for _ in range(loops)]
 
 
+def throttle(pid: int, share: float = 0.25, period: float = 0.003) -> subprocess.Popen:
+    """Let process ``pid`` run ``share`` of each ``period`` s and stop it (SIGSTOP) for the rest, from a small
+    controller process (end it with :func:`unthrottle`; it ends by itself after 300 s or when ``pid`` is gone):
+    a node starved to a fraction of the wall clock, like :func:`crowd`, but without taking a CPU from the tests
+    that run beside it. Each stop is short (2.25 ms by default): stops of 9 ms already overflow the transport
+    now and then, and the reliable repairs that follow slow the stream ninefold."""
+    on, off = share * period, (1.0 - share) * period
+    loop = (f"import os, signal, sys, time\n"
+            f"signal.signal(signal.SIGTERM, lambda *a: (os.kill({pid}, signal.SIGCONT), sys.exit(0)))\n"
+            f"end = time.monotonic() + 300\n"
+            f"try:\n"
+            f"    while time.monotonic() < end:\n"
+            f"        os.kill({pid}, signal.SIGSTOP); time.sleep({off})\n"
+            f"        os.kill({pid}, signal.SIGCONT); time.sleep({on})\n"
+            f"except ProcessLookupError:\n"
+            f"    pass\n"
+            f"finally:\n"
+            f"    try: os.kill({pid}, signal.SIGCONT)\n"
+            f"    except ProcessLookupError: pass\n")
+    return subprocess.Popen([PY, "-c", loop])
+
+
+def unthrottle(ctl: subprocess.Popen, pid: int) -> None:
+    """End a :func:`throttle` controller and leave ``pid`` running."""
+    ctl.terminate()
+    try:
+        ctl.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        ctl.kill()
+        ctl.wait()
+    try:
+        os.kill(pid, signal.SIGCONT)
+    except ProcessLookupError:
+        pass
+
+
 def start_node(exe: str, /, log: Path | None = None, **params) -> subprocess.Popen:
     """:func:`start` of node ``exe`` (a key of ``demo.MODULES``) with parameters ``params`` (``-p k:=v``)."""
     return start(demo.node_command(exe, params), log)
