@@ -77,11 +77,12 @@ def sum_peak(d: np.ndarray, dt: float, band=modal_frequency.DEFAULT_BAND_HZ, pad
     return float(f[k] + 0.5 * (a - c) / (a - 2 * b + c) * (f[1] - f[0]))
 
 
-def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust", world=TARGET1):
-    """(assessment, D, times, conditions) of ``count`` passes of one role."""
+def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust", world=TARGET1, offset: int = 0):
+    """(assessment, D, times, conditions) of ``count`` passes of one role (seeds from ``SEEDS[role] + offset``)."""
     over = lateral_overrides(sigma, (*world, *extra))
     sc = load_scenario("intact" if role != "support_fixed" else "support_fixed", over)
-    res = simulate(sc.with_overrides({"sensors.noise_seed": SEEDS[role]}))
+    first = SEEDS[role] + offset
+    res = simulate(sc.with_overrides({"sensors.noise_seed": first}))
     est = methods.create(dataclasses.replace(sc.estimator_config(), method=method))
     captured: dict = {}
     original = stages.assess_d
@@ -93,7 +94,7 @@ def passes(sigma: float, role: str, count: int, extra=(), method: str = "robust"
     stages.assess_d = capture
     try:
         out = []
-        for seed in range(SEEDS[role], SEEDS[role] + count):
+        for seed in range(first, first + count):
             one = res.result_for_seed(seed)
             a = est.run(one.pass_data)
             if a.valid:

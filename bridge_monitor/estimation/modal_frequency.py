@@ -102,6 +102,41 @@ def summed_peak_frequency(d: np.ndarray, dt: float, band: tuple[float, float] = 
     return _refined_peak(np.sqrt(spec), np.fft.rfftfreq(nfft, dt), band)
 
 
+def band_share(x: np.ndarray, dt: float, split_hz: float, band: tuple[float, float] = DEFAULT_BAND_HZ,
+               pad: int = PAD) -> float:
+    """Share of a record's spectral energy in ``band`` that lies above ``split_hz`` (beyond the paper).
+
+    Hann window, mean removed, zero-padded power spectrum (as ``peak_frequency``), summed over the bins in
+    [band low, split] and (split, band high]. A seized support raises the first mode above the split while
+    the trucks' coupled response stays below it: the share keeps both, where the highest peak keeps one bin
+    (docs/field_estimator.md, "Target 2 by the energy share").
+
+    Parameters
+    ----------
+    x : ndarray, shape (m,)
+        Record, uniformly sampled (e.g. D's first modal coordinate history, ``modal_histories``).
+    dt : float
+        Sampling step [s].
+    split_hz : float
+        Inside the band [Hz].
+    band, pad
+        As for ``peak_frequency``.
+
+    Returns
+    -------
+    float
+        In [0, 1]; NaN when the band holds no energy.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    nfft = 1 << int(np.ceil(np.log2(max(pad, 1) * n)))
+    power = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n), nfft)) ** 2
+    f = np.fft.rfftfreq(nfft, dt)
+    inside = (f >= band[0]) & (f <= band[1])
+    total = float(np.sum(power[inside]))
+    return float(np.sum(power[inside & (f > split_hz)]) / total) if total > 0 else float("nan")
+
+
 def _refined_peak(spec: np.ndarray, f: np.ndarray, band: tuple[float, float]) -> float:
     """The highest bin of a magnitude spectrum within a band, refined by a parabola through log magnitudes."""
     inside = np.flatnonzero((f >= band[0]) & (f <= band[1]))

@@ -51,6 +51,18 @@ def test_the_band_excludes_what_lies_outside_it():
     assert np.isnan(mf.peak_frequency(np.zeros_like(x), DT))
 
 
+def test_the_band_share_splits_two_modes_by_their_energies():
+    # two sinusoids a decade of bins apart: each one's energy lies on its side of the split, so the share above
+    # is a^2 / (a^2 + b^2) of their amplitudes (Parseval; the Hann leakage across 2 Hz is far below 1 %)
+    t = np.arange(0, T, DT)
+    for a, b in ((1.0, 1.0), (1.0, 2.0), (0.5, 0.0)):
+        x = b * np.sin(2 * np.pi * 3.3 * t) + a * np.sin(2 * np.pi * 7.0 * t + 0.4)
+        assert mf.band_share(x, DT, 5.0) == pytest.approx(a**2 / (a**2 + b**2), abs=0.01)
+    x = np.sin(2 * np.pi * 7.0 * t) + 5 * np.sin(2 * np.pi * 15.0 * t)  # outside the band: not counted
+    assert mf.band_share(x, DT, 5.0) == pytest.approx(1.0, abs=0.01)
+    assert np.isnan(mf.band_share(np.zeros_like(t), DT, 5.0))
+
+
 def test_unknown_or_irregular_instants_give_no_frequency():
     t, x = _record(4.0)
     assert mf.pass_frequencies(x[None], None) == []
