@@ -28,6 +28,7 @@ from .store import (
     Queries,
     Writing,
     error,
+    not_written_yet,
 )
 
 #: Seconds between a writer's reconnection attempts after the server went away (then it gives up).
@@ -179,7 +180,8 @@ class PostgresReader(_Postgres):
         try:
             self._run(lambda c: c.execute("SET SESSION CHARACTERISTICS AS TRANSACTION READ ONLY"), "set-up")
             if self._run(lambda c: _schema_version(c, self.path), "query") == 0:
-                raise error(self.path, "an empty database, not a history database (a writer creates the tables)")
+                raise not_written_yet(self.path, "an empty database, not a history database (a writer creates the "
+                                                 "tables)")
         except BaseException:
             self.close()
             raise

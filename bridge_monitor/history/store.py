@@ -128,6 +128,15 @@ def error(path, what: str) -> InputError:
     return InputError(f"history {path}: {what}")
 
 
+class NotWrittenYet(InputError):
+    """A reader found a history that no writer has created yet: an empty file or an empty database (a reader
+    started before the first writer, e.g. the dashboard before the estimator, may wait for one)."""
+
+
+def not_written_yet(path, what: str) -> NotWrittenYet:
+    return NotWrittenYet(f"history {path}: {what}")
+
+
 #: What reading a damaged database file raises: sqlite's errors, and text that is not UTF-8 (a damaged table name
 #: or column; sqlite3 decodes TEXT values when it fetches them). Found by the ``history`` fuzz target.
 DB_ERRORS = (sqlite3.Error, UnicodeDecodeError)
@@ -429,7 +438,7 @@ class HistoryReader(Queries, Closing):
         try:
             _check_header(fd, path)
             if os.fstat(fd).st_size == 0:
-                raise error(path, "empty file, not a history database")
+                raise not_written_yet(path, "empty file, not a history database")
         finally:
             os.close(fd)
         try:

@@ -88,7 +88,8 @@ SPECS = [
     P.Spec("token", "", "access token required on every request and the WebSocket (?token= or "
            "Authorization: Bearer); empty: none", read_only=True, check=_token),
     P.Spec("history", "", "history database to read the passes before the start from, read-only: an SQLite file "
-           "or a PostgreSQL URL (postgresql://user@host:port/db); empty: none; a missing file is waited for",
+           "or a PostgreSQL URL (postgresql://user@host:port/db); empty: none; a missing or empty file and an empty "
+           "database are waited for (read once a writer has created the tables)",
            read_only=True, check=_history),
     P.Spec("history_page", 2000, "records read from the history before the page is served (the newest; one bounded "
            "query); the older ones follow in pages of this size in the background", 100, 100000, read_only=True),
@@ -134,6 +135,7 @@ class DashboardNode(Node):
         self.ns = "/" + self.get_namespace().strip("/")
         self.diag = Diagnostics(self)
         self._history_loaded = False
+        self._waiting_for_writer = False  # the history is empty so far (logged once)
         self._rest: tuple[int, int] | None = None  # cursor of the history's next page (None: all read)
         self._stopping = threading.Event()
         self._pager: threading.Thread | None = None
@@ -190,6 +192,7 @@ class DashboardNode(Node):
         """The newest page of the passes stored (once the file exists) and every stored alarm change; the older
         pages are read by ``_page_rest`` once the page is served."""
         from bridge_monitor.history.location import is_url, open_reader, redact
+        from bridge_monitor.history.store import NotWrittenYet
 
         path = self.values["history"]
         if not path or self._history_loaded or (not is_url(path) and safe_input.path_kind(path) == "missing"):
@@ -198,6 +201,11 @@ class DashboardNode(Node):
             with open_reader(path) as db:
                 records, self._rest = db.records_page(self.values["history_page"])
                 alarms, total = db.alarms(), db.count()
+        except NotWrittenYet as exc:  # started before the first writer: read it once one has (``_report``)
+            if not self._waiting_for_writer:
+                self._waiting_for_writer = True
+                self.get_logger().info(f"{exc}; read once a writer has created them")
+            return
         except BridgeMonitorError as exc:
             raise P.StartupError(str(exc)) from None
         with self.lock:

@@ -91,6 +91,33 @@ def test_dashboard_reads_a_postgresql_history_at_start(graph, offline, pg_url):
     assert f"history {pg_url}: 3 records" in graph.log_text()
 
 
+def test_dashboard_started_before_the_first_writer_waits_for_the_tables(graph, offline, pg_url):
+    """An empty PostgreSQL database (the office's shared history before any estimator wrote to it) is no
+    startup error for the dashboard, a reader: it serves the page, says it waits, and reads the passes once a
+    writer has created the tables (a soak with ``--postgres`` found it exiting 2 instead)."""
+    import dataclasses
+
+    from bridge_monitor.history import History
+
+    url = start_dashboard(graph, {"history": pg_url})
+    with urllib.request.urlopen(url + "api/snapshot", timeout=30) as r:
+        assert json.loads(r.read())["bridges"] == []
+    assert "an empty database" in graph.log_text() and "read once a writer has created them" in graph.log_text()
+    pd, a = offline("intact")
+    rec = build_record(a, crossing(pd, "north"))
+    with History(pg_url) as h:
+        for k in range(2):
+            h.keep(dataclasses.replace(rec, sequence=k + 1, exit_ns=rec.exit_ns + k * 10**9))
+    end, bridges = time.monotonic() + 30, []
+    while not bridges and time.monotonic() < end:
+        with urllib.request.urlopen(url + "api/snapshot", timeout=30) as r:
+            bridges = json.loads(r.read())["bridges"]
+        time.sleep(0.1)
+    assert [b["latest"]["sequence"] for b in bridges] == [2], bridges
+    assert f"history {pg_url}: 2 records" in graph.log_text()
+    assert graph.log_text().count("read once a writer has created them") == 1  # said once, not every period
+
+
 def test_a_taken_port_is_one_line_and_exit_2():
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
