@@ -47,7 +47,7 @@ class Follower:
     def __init__(self, node, name: str, limit: int, timeout: float, slot_of: dict[str, int]):
         from diagnostic_msgs.msg import DiagnosticArray
 
-        self.node, self.name, self.timeout = node, name, timeout
+        self.node, self.name, self.timeout, self.slot_of = node, name, timeout, slot_of
         self.backlog = backlog = Backlog(limit, max(slot_of.values()) // len(KINDS))
         self.sent = backlog.sent
         self.active = True  # False once the node stayed behind for ``timeout``
@@ -90,6 +90,10 @@ class Follower:
             wait(0.02)
         b.waited_s += time.monotonic() - t0
         return True
+
+    def close(self) -> None:
+        """Stop listening to the followed node (its node lives on)."""
+        self.node.destroy_subscription(self.sub)
 
     def summary(self) -> str:
         """For a round's log line."""

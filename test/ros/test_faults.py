@@ -8,7 +8,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
 from support.faults import FAULTS, ISSUE_FAULTS
-from support.rosutil import SyncBacklog, publish_paced
+from support.rosutil import publish_paced, sync_follower
 
 from bridge_monitor.estimation import estimate
 from bridge_monitor.msgs import sensors as m
@@ -67,18 +67,18 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
     for i in range(1, 5):
         for kind, topic in m.vehicle_topics(i).items():
             pubs[topic] = probe.create_publisher(_TYPES[m.MSG_TYPES[kind]], "/" + topic, qos)
-    backlog = SyncBacklog(probe)
+    follower = sync_follower(probe, pubs)
     try:
         procs = [graph.start("sync"), graph.start("estimator")]
         assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
         probe.spin_until(lambda: False, 1.0)  # let the estimator connect too
         for s in passes:  # up to 3 x real time, as fast as a loaded sync node takes them
-            publish_paced(probe, pubs, s, 3.0, backlog=backlog)
+            publish_paced(probe, pubs, s, 3.0, follower=follower)
         reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
         assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
             macs,
             reasons(),
-            f"sync backlog: most {backlog.most} messages of a topic, waited {backlog.waited_s:.1f} s",
+            f"sync backlog: most {follower.backlog.most} messages of a topic, waited {follower.backlog.waited_s:.1f} s",
             graph.log_text()[-3000:],
         )
         probe.spin_until(lambda: False, 1.0)
@@ -94,4 +94,4 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
             probe.destroy_subscription(x)
         for p in pubs.values():
             probe.destroy_publisher(p)
-        backlog.close()
+        follower.close()

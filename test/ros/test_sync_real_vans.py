@@ -9,7 +9,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Float64
 from support.rosproc import start, throttle, unthrottle
-from support.rosutil import SyncBacklog, publish_paced
+from support.rosutil import publish_paced, sync_follower
 from support.streams import EPOCH_NS, trimmed_stream
 from support.synth import synthetic_pass
 
@@ -60,13 +60,13 @@ def test_restart_and_epoch_stamps_live(probe, graph):
         for kind, topic in m.vehicle_topics(i).items():
             name = VAN["imu_topic"].format(i=i) if kind == "imu" else topic
             pubs[topic] = probe.create_publisher(_TYPES[kind], "/" + name, sensor_qos("reliable"))
-    backlog = SyncBacklog(probe)
+    follower = sync_follower(probe, pubs)
     try:
         procs = [graph.start("sync", VAN), graph.start("estimator")]
         assert probe.spin_until(lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
         probe.spin_until(lambda: False, 1.0)
         for s in streams:  # up to 1.5 x real time, as fast as a loaded sync node takes them
-            publish_paced(probe, pubs, s, 1.5, backlog=backlog)
+            publish_paced(probe, pubs, s, 1.5, follower=follower)
         assert probe.spin_until(lambda: len(macs) >= 3 and errors, 30, procs), (macs, errors, graph.log_text())
         assert macs == expected[1:]  # bit for bit: the epoch pass too
         assert "stamps restarted" in errors[1]
@@ -78,7 +78,7 @@ def test_restart_and_epoch_stamps_live(probe, graph):
             probe.destroy_subscription(x)
         for x in pubs.values():
             probe.destroy_publisher(x)
-        backlog.close()
+        follower.close()
 
 
 BRIEF_TIMING = [  # IMU at 1 kHz, laser at 2 kHz 0.3 ms late, odometry at 200 Hz with +-0.2 ms jitter

@@ -7,7 +7,7 @@ import yaml
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Float64, Float64MultiArray
-from support.rosutil import SyncBacklog, publish_paced
+from support.rosutil import publish_paced, sync_follower
 from support.synth import synthetic_pass
 
 from bridge_monitor.estimation import estimate
@@ -50,13 +50,13 @@ def test_two_bridges_give_two_passes_per_run_with_their_ids(probe, graph, tmp_pa
                                       result_qos(reader=True))]
     pubs = {t: probe.create_publisher(_TYPES[k], "/" + t, sensor_qos("reliable"))
             for i in range(1, 5) for k, t in m.vehicle_topics(i).items()}
-    backlog = SyncBacklog(probe)
+    follower = sync_follower(probe, pubs)
     try:
         procs = [graph.start("sync", {"route": str(route_file)}), graph.start("estimator")]
         assert probe.spin_until(lambda: all(x.get_subscription_count() for x in pubs.values()), 30, procs)
         for s in streams:  # the runs 3 s of wall time apart, as convoys are: lagging topics catch up
             probe.spin_until(lambda: False, 3.0)
-            publish_paced(probe, pubs, s, 2.0, backlog=backlog)  # up to 2 x real time
+            publish_paced(probe, pubs, s, 2.0, follower=follower)  # up to 2 x real time
         valid = [a.mac_mean for a in assessed if a.valid]
         assert probe.spin_until(lambda: len(got) >= 4 and len(macs) >= len(valid), 30, procs), graph.log_text()
         assert [(x.bridge_id, x.sequence) for x in got] == [("west", 1), ("river", 1), ("west", 2), ("river", 2)]
@@ -69,7 +69,7 @@ def test_two_bridges_give_two_passes_per_run_with_their_ids(probe, graph, tmp_pa
             probe.destroy_subscription(x)
         for x in pubs.values():
             probe.destroy_publisher(x)
-        backlog.close()
+        follower.close()
 
 
 SIM_ROUTE = {"name": "a_and_b", "bridges": [{"id": "A", "start": 20.0, "length": 30.0, "modes": 3},

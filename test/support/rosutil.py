@@ -71,66 +71,36 @@ class Probe:
         return self.call(GetParameters, f"/{target}/get_parameters", req, procs).values
 
 
-class SyncBacklog:
-    """How far the sync node ``node`` (its name as its diagnostics carry it: ``sync``, ``ns/sync``) lags a
-    publisher: the product's ``pacing.Backlog`` fed from the node's per-topic /diagnostics ``received_<kind>``.
+def sync_follower(probe, topics, node: str = "sync", limit: int = 4000, timeout: float = 30.0):
+    """The product's ``follow.Follower`` of the sync node ``node`` (its name as its diagnostics carry it:
+    ``sync``, ``ns/sync``) for a test publishing on ``topics``: ``publish_paced`` waits on it as ``bag_replay``
+    does, so that its pace is an upper bound.
 
     A reliable KEEP_LAST link loses samples once a reader is ``SENSOR_DEPTH`` messages behind on a topic; a test
     that publishes faster than real time on a loaded machine can get there (a sync node given a third of a
-    core takes under 2x real time). ``publish_paced`` waits on this so that its pace is an upper bound.
+    core takes under 2x real time). ``limit`` 4000 against the tests' 10 000-deep queues.
     """
+    from bridge_monitor.ros.follow import Follower, slots
 
-    def __init__(self, probe, node: str = "sync", vehicles: int = 64):
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        from bridge_monitor.ros.diagnostics import received_counts
-        from bridge_monitor.ros.pacing import Backlog
-        from bridge_monitor.ros.qos import diagnostics_qos
-
-        self.probe, self.core = probe, Backlog(limit=0, vehicles=vehicles)
-
-        def on(msg) -> None:
-            for vehicle, kind, received in received_counts(msg, node):
-                self.core.report(vehicle, kind, received)
-
-        self.sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on, diagnostics_qos())
-        self.waited_s = 0.0  # the wall time publish_paced waited on it
-
-    @property
-    def most(self) -> int:
-        """The largest lag seen."""
-        return self.core.most
-
-    def count(self, topic: str) -> None:
-        """One message published on ``topic`` (``vehicle_<i>/<kind>``)."""
-        head, kind = topic.split("/", 1)
-        self.core.sent[self.core.slot(int(head.rsplit("_", 1)[1]), kind)] += 1
-
-    def behind(self) -> int:
-        """The most messages of one topic published and not yet reported received."""
-        return self.core.behind()
-
-    def close(self) -> None:
-        self.probe.destroy_subscription(self.sub)
+    return Follower(probe.node, node, limit, timeout, slots(topics))
 
 
-def publish_paced(probe, pubs, items, pace: float, *, backlog: SyncBacklog | None = None, limit: int = 4000,
-                  every: int = 64, stop=lambda: False) -> None:
+def publish_paced(probe, pubs, items, pace: float, *, follower=None, every: int = 64, stop=lambda: False) -> None:
     """Publish ``items`` ((stamp_ns, topic, type, data), stamp order) on ``pubs[topic]`` at most ``pace`` x real
-    time of their stamps, letting the probe spin every ``every`` messages; with ``backlog``, also wait (up to
-    30 s) while the sync node is more than ``limit`` messages of a topic behind. Returns early when ``stop()``."""
+    time of their stamps, letting the probe spin every ``every`` messages; with ``follower``
+    (``sync_follower``), also wait while the sync node is more than its limit of messages of a topic behind
+    (``Follower.keep_up``: up to its timeout, then on by wall time). Returns early when ``stop()``."""
     w0, t0 = time.monotonic(), items[0][0]
+    slot_of = follower.slot_of if follower is not None else {}
     for n, (t, topic, _, data) in enumerate(items):
         pubs[topic].publish(data)
-        if backlog is not None:
-            backlog.count(topic)
+        if topic in slot_of:
+            follower.sent[slot_of[topic]] += 1
         if n % every:
             continue
         probe.executor.spin_once(timeout_sec=max((t - t0) / 1e9 / pace - (time.monotonic() - w0), 0.0))
-        if backlog is not None and backlog.behind() > limit:
-            waited = time.monotonic()
-            probe.spin_until(lambda: backlog.behind() <= limit // 2, 30)
-            backlog.waited_s += time.monotonic() - waited
+        waited = time.monotonic()
+        if follower is not None and follower.keep_up(lambda s: probe.executor.spin_once(timeout_sec=s), stop):
             w0 += time.monotonic() - waited  # the pace counts from where publishing resumed
         if stop():
             return
