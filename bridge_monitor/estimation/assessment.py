@@ -52,6 +52,10 @@ class Assessment:
     frequencies_hz : list of float
         [f1] [Hz] read from D's spectrum (``modal_frequency.pass_frequencies``, beyond the paper); empty when
         D's instants are unknown.
+    band_share : float or None
+        The share of D's first modal history's 2-12 Hz energy above 4.5 Hz (``modal_frequency.pass_band_share``,
+        beyond the paper): what several ``frequency``-method passes are decided by; None when D's instants are
+        unknown.
     frequency : dict or None
         The ``frequency`` method's verdict (``modal_frequency.judge``): with ``used`` True it decides the
         state instead of the MAC; None for the other methods.
@@ -78,6 +82,7 @@ class Assessment:
     conditions: dict | None = None  # conditions.check's result; None: not checked
     frequencies_hz: list[float] = field(default_factory=list)
     frequency: dict | None = None  # the frequency method's verdict; None: the MAC decides
+    band_share: float | None = None  # energy share above modal_frequency.SHARE_SPLIT_HZ; None: not read
 
     @property
     def outside_conditions(self) -> bool:
@@ -107,9 +112,11 @@ class Assessment:
 
     def to_dict(self) -> dict:
         """The JSON form: plain Python values, non-finite floats as None, and ``state``."""
-        extra = {} if self.conditions is None else {"conditions": self.conditions}  # as before when not checked
+        extra: dict[str, object] = {} if self.conditions is None else {"conditions": self.conditions}  # as before
         if self.frequency is not None:
             extra["frequency"] = self.frequency
+        if self.band_share is not None:
+            extra["band_share"] = self.band_share
         return _clean(
             {
                 "valid": self.valid,

@@ -346,15 +346,17 @@ def learn_baseline(assessments, bridge_length: float, false_alarm: float = 0.05,
              "passes": {"valid": len(valid), "invalid": len(assessments) - len(valid),
                         "shapes_from": len(shape_half), "macs_from": len(mac_half)} | meta.get("passes", {})}
     freqs = [a.frequencies_hz[0] if a.frequencies_hz else math.nan for a in valid]
+    shares = [math.nan if a.band_share is None else a.band_share for a in valid]
     each = None if conditions is None else tuple(valid_conditions[i] for i in mac_half)
     return Baseline(pos, mean, "learned", macs, threshold, false_alarm, float(bridge_length), method, None, meta,
-                    None if conditions is None else coverage, each, learn_frequency_reference(freqs, false_alarm))
+                    None if conditions is None else coverage, each,
+                    learn_frequency_reference(freqs, false_alarm, shares))
 
 
 # -- files ---------------------------------------------------------------------------------------
 
 
-def learn_frequency_reference(frequencies_hz, false_alarm: float) -> FrequencyReference | None:
+def learn_frequency_reference(frequencies_hz, false_alarm: float, shares=None) -> FrequencyReference | None:
     """The healthy f1 distribution of a learned baseline (beyond the paper), split as the MACs are (``split_passes``).
 
     Parameters
@@ -363,6 +365,9 @@ def learn_frequency_reference(frequencies_hz, false_alarm: float) -> FrequencyRe
         f1 of each valid healthy pass [Hz], NaN where it has none.
     false_alarm : float
         Wanted single-pass false-alarm rate, in (0, 1).
+    shares : array_like of shape (N,), optional
+        Each pass's energy share (``Assessment.band_share``), NaN where it has none; kept only when every pass
+        has one.
 
     Returns
     -------
@@ -379,7 +384,9 @@ def learn_frequency_reference(frequencies_hz, false_alarm: float) -> FrequencyRe
         neg, _ = order_statistic_threshold(-dev, false_alarm)  # the k-th largest deviation
     except InputError:
         return None
-    return FrequencyReference(center, dev, float(-neg), float(false_alarm), f)
+    sh = None if shares is None else np.asarray(shares, dtype=float)
+    keep = sh is not None and sh.shape == f.shape and bool(np.all(np.isfinite(sh)))
+    return FrequencyReference(center, dev, float(-neg), float(false_alarm), f, sh if keep else None)
 
 
 def save_baseline(assessment, path) -> None:

@@ -45,6 +45,7 @@ from scipy import stats
 
 from . import comparable
 from .conditions import evidence, excluded_reason, measured_speed
+from .modal_frequency import SHARE_SPLIT_HZ
 from .statistics import mac_values
 
 ALPHA = 0.05
@@ -371,10 +372,36 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
                       healthy_speeds=baseline.healthy_speeds)
     kept, left_out = evidence(items)
     used = [f1[id(a)] for a in kept if judged(a)]
-    d = decide_frequency(used, ref.frequencies_hz, frequency_alpha, power, minimal_effect)
+    shares = [getattr(a, "band_share", None) for a in kept if judged(a)]
+    if ref.shares is not None and used and all(v is not None for v in shares):
+        d = decide_share(shares, ref.shares, frequency_alpha, power, minimal_effect)
+    else:
+        d = decide_frequency(used, ref.frequencies_hz, frequency_alpha, power, minimal_effect)
     n_invalid = sum(1 for a in kept if not a.valid)
     return replace(d, n_invalid=n_invalid, n_outside=len(left_out), reason=excluded_reason(left_out, len(used)))
 
 
+def decide_share(shares, healthy_shares, alpha: float = FREQUENCY_ALPHA, power: float = POWER,
+                 minimal_effect: float = MINIMAL_EFFECT) -> Decision:
+    """The multi-pass state of new passes' energy shares against a baseline's healthy shares (beyond the paper).
+
+    H0: the new and the healthy shares (``Assessment.band_share``: the first modal history's energy above
+    ``modal_frequency.SHARE_SPLIT_HZ``) are exchangeable. One one-sided Mann-Whitney test that the new shares
+    are raised (``decide`` on the negated shares: lower is worse), ``deviates`` when p < ``alpha``. A seized
+    support raises the first mode above the split; a pass whose highest peak stays below it (the trucks' coupled
+    response) still carries the raised mode's energy, so the share has no lower side to test, where f1 has
+    (``decide_frequency``). Measured on the target-2 world (σ = 10 cm): 86-96 of 100 seized sets of 20 passes
+    against four 60-pass references, 0 of 1200 intact sets (docs/field_estimator.md, "Target 2 by the energy
+    share"). ``mean`` is the new passes' mean share; ``test`` is ``SHARE_TEST_NAME``.
+    """
+    x, h = np.asarray(shares, dtype=float).ravel(), np.asarray(healthy_shares, dtype=float).ravel()
+    d = decide(-x, -h, alpha, power, minimal_effect)
+    return replace(d, mean=float(np.mean(x)) if x.size else None, alpha=alpha, test=SHARE_TEST_NAME,
+                   reference=f"all {h.size} healthy energy shares above {SHARE_SPLIT_HZ:g} Hz of the baseline, "
+                             "ranked with the new passes' (a raised share)")
+
+
+SHARE_TEST_NAME = (f"energy share above {SHARE_SPLIT_HZ:g} Hz against the healthy shares: a one-sided "
+                   "Mann-Whitney test of a raised share")
 FREQUENCY_TEST_NAME = ("f1 against the healthy f1: one-sided Mann-Whitney tests of dispersion (Ansari-Bradley "
                        "scores), of a raised and of a lowered f1, Bonferroni-combined")

@@ -7,6 +7,8 @@ frequency (``modal_frequency.judge``): ``deviates`` when f1 lies above the L-th 
 largest that keeps the baseline's false-alarm rate on that one baseline with 95 % confidence; ``undetermined``
 when the baseline has too few healthy f1 for any L (59 at 5 %). Without one (the sine baseline, or a file
 learned before frequencies were recorded) the MAC decides as in robust, and ``frequency.reason`` says so.
+Several passes are decided by their energy shares above 4.5 Hz (``Assessment.band_share``) against the
+baseline's healthy shares, or by f1 where a pass or the baseline has none (``decision.decide_against``).
 """
 
 from __future__ import annotations

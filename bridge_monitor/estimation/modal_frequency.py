@@ -29,6 +29,11 @@ from bridge_monitor.errors import InputError
 DEFAULT_BAND_HZ = (2.0, 12.0)
 #: Zero padding: the FFT length is at least this many times the record (and a power of two).
 PAD = 16
+#: The split of ``band_share`` that every Assessment's ``band_share`` uses [Hz]: between the paper bridge's
+#: loaded intact f1 clusters (up to 4.3 Hz with its trucks) and its seized ones (5-9 Hz); a split inside the
+#: upper healthy cluster (4 Hz) loses what the share gains (docs/field_estimator.md, "Target 2 by the energy
+#: share"). Like ``DEFAULT_BAND_HZ`` it fits the paper's bridge.
+SHARE_SPLIT_HZ = 4.5
 
 
 def _uniform_step(times: np.ndarray) -> float:
@@ -195,6 +200,35 @@ def modal_frequencies(d: np.ndarray, times: np.ndarray, n_modes: int = 1,
     return [peak_frequency(h, dt, band) for h in modal_histories(d, n_modes)]
 
 
+def pass_band_share(d: np.ndarray, times: np.ndarray | None, split_hz: float = SHARE_SPLIT_HZ,
+                    band: tuple[float, float] = DEFAULT_BAND_HZ) -> float | None:
+    """The energy share an Assessment reports (``band_share``): of D's first modal coordinate history
+    (``modal_histories``), the share of its power in ``band`` above ``split_hz`` (``band_share``).
+
+    Parameters
+    ----------
+    d : ndarray, shape (n_fix, m)
+        D of Eq. 22 [m].
+    times : ndarray, shape (m,) or None
+        The instants of D's columns [s]; None or not uniform: no share.
+    split_hz, band
+        As for ``band_share``.
+
+    Returns
+    -------
+    float or None
+        In [0, 1]; None when D's instants are unknown, too few or not uniform, or the band holds no energy.
+    """
+    if times is None:
+        return None
+    try:
+        dt = _uniform_step(times)
+    except InputError:
+        return None
+    share = band_share(modal_histories(d, 1)[0], dt, split_hz, band)
+    return share if math.isfinite(share) else None
+
+
 def check_band(band) -> tuple[float, float]:
     """A valid search band [Hz] from user input; InputError naming the problem otherwise."""
     try:
@@ -256,8 +290,12 @@ class FrequencyReference:
     false_alarm : float
         The requested single-pass false-alarm rate, in (0, 1).
     frequencies_hz : ndarray, shape (N_all,)
-        Every valid healthy pass's f1 [Hz]: what a pass is judged against, alone (``judge``) and several
-        together (``decision.decide_frequency``).
+        Every valid healthy pass's f1 [Hz]: what a pass is judged against alone (``judge``), and several
+        together when the passes carry no energy share (``decision.decide_frequency``).
+    shares : ndarray of shape (N_all,), or None
+        Every valid healthy pass's energy share above ``SHARE_SPLIT_HZ`` (``pass_band_share``), in the order of
+        ``frequencies_hz``: what several passes are judged against (``decision.decide_frequency``). None: a
+        baseline learned before the share was recorded, or a healthy pass without one.
     """
 
     center_hz: float
@@ -265,12 +303,14 @@ class FrequencyReference:
     threshold_hz: float
     false_alarm: float
     frequencies_hz: np.ndarray
+    shares: np.ndarray | None = None
 
     def to_dict(self) -> dict:
-        """JSON form (plain floats)."""
-        return {"center_hz": self.center_hz, "deviations_hz": [float(v) for v in self.deviations_hz],
-                "threshold_hz": self.threshold_hz, "false_alarm": self.false_alarm,
-                "frequencies_hz": [float(v) for v in self.frequencies_hz]}
+        """JSON form (plain floats; ``shares`` only when there are)."""
+        out = {"center_hz": self.center_hz, "deviations_hz": [float(v) for v in self.deviations_hz],
+               "threshold_hz": self.threshold_hz, "false_alarm": self.false_alarm,
+               "frequencies_hz": [float(v) for v in self.frequencies_hz]}
+        return out | ({} if self.shares is None else {"shares": [float(v) for v in self.shares]})
 
     @classmethod
     def from_dict(cls, doc, where: str) -> FrequencyReference:
@@ -294,8 +334,18 @@ class FrequencyReference:
             if arr.ndim != 1 or len(arr) < 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise InputError(f"{where}: frequency.{key} must be a non-empty list of finite numbers >= 0")
             arrays[key] = arr
+        shares = None
+        if doc.get("shares") is not None:
+            try:
+                shares = np.asarray(doc["shares"], dtype=float)
+            except (TypeError, ValueError):
+                shares = np.empty((0, 0))
+            if (shares.shape != arrays["frequencies_hz"].shape or not np.all(np.isfinite(shares))
+                    or np.any((shares < 0) | (shares > 1))):
+                raise InputError(f"{where}: frequency.shares must be a list of numbers in [0, 1], one per "
+                                 f"frequencies_hz")
         return cls(out["center_hz"], arrays["deviations_hz"], out["threshold_hz"], out["false_alarm"],
-                   arrays["frequencies_hz"])
+                   arrays["frequencies_hz"], shares)
 
 
 #: The confidence over baselines with which the single-pass frequency rule keeps its false-alarm rate on the

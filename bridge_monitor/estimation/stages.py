@@ -33,7 +33,7 @@ from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from . import clocks
 from .assessment import Assessment
 from .baseline import Baseline, sine_baseline
-from .modal_frequency import pass_frequencies
+from .modal_frequency import pass_band_share, pass_frequencies
 from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DriftOperator, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
@@ -764,4 +764,5 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
         vehicles=int(vehicles),
         method=config.method,
         frequencies_hz=pass_frequencies(d, times),
+        band_share=pass_band_share(d, times),
     )

@@ -5,10 +5,11 @@ the same baseline are decided together, from the records alone (the live estimat
 records give the same decision):
 
 - with a learned baseline (its healthy MACs are known, a ``Reference``): ``estimation.decision.decide_against``,
-  against the healthy passes: the records' f1 against every healthy f1 (``decide_frequency``, ``deviates`` at
-  p < 5e-4) when every valid record is of the ``frequency`` method with an f1 and the baseline stores a healthy
-  f1 distribution, else the one-sided Mann-Whitney test of their MACs (``deviates`` at p < 0.05); ``consistent``
-  once the test has the power to see the minimal effect, else ``undetermined``;
+  against the healthy passes: when every valid record is of the ``frequency`` method with an f1 and the baseline
+  stores a healthy f1 distribution, the records' energy shares against every healthy share (``decide_share``,
+  when all of them and the baseline carry shares) or their f1 against every healthy f1 (``decide_frequency``),
+  ``deviates`` at p < 5e-4; else the one-sided Mann-Whitney test of their MACs (``deviates`` at p < 0.05);
+  ``consistent`` once the test has the power to see the minimal effect, else ``undetermined``;
 - otherwise (sines, or a baseline of one assessment): the documented fallback
   ``estimation.statistics.summarise``, the one-sided t-test of the window's mean MAC against the
   threshold at 95 % (``undetermined`` below 2 valid passes or 95 % confidence).
@@ -42,6 +43,8 @@ MANN_WHITNEY = "mann-whitney against the learned baseline's healthy MACs"
 T_TEST = "t-test of the mean MAC against the threshold (no learned baseline)"
 FREQUENCY_TEST = ("f1 against the learned baseline's healthy f1 (dispersion, raised, lowered; Bonferroni at 5e-4: "
                   "estimation.decision.decide_frequency)")
+SHARE_TEST = ("energy share above 4.5 Hz against the learned baseline's healthy shares (a raised share at 5e-4: "
+              "estimation.decision.decide_share)")
 
 
 @dataclass(frozen=True)
@@ -88,15 +91,20 @@ def evaluate(records, reference=None) -> dict:
     MACs alone, pooled); None: the t-test fallback. Each record's f1 and speed are its own (``f1_hz``,
     ``speed_mps``)."""
     from bridge_monitor.estimation.conditions import evidence, excluded_reason
-    from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME, decide_against  # scipy: not for --help
+    from bridge_monitor.estimation.decision import (  # scipy: not for --help
+        FREQUENCY_TEST_NAME,
+        SHARE_TEST_NAME,
+        decide_against,
+    )
     from bridge_monitor.estimation.statistics import summarise
 
     records = list(records)
     if reference is not None:
         reference = reference if hasattr(reference, "healthy_macs") else Reference.of(reference)
         d = decide_against(records, reference)
-        by_frequency = d.test == FREQUENCY_TEST_NAME
-        out = {"state": d.state, "test": FREQUENCY_TEST if by_frequency else MANN_WHITNEY, "n": d.n,
+        label = {FREQUENCY_TEST_NAME: FREQUENCY_TEST, SHARE_TEST_NAME: SHARE_TEST}.get(d.test)
+        by_frequency = label is not None
+        out = {"state": d.state, "test": label or MANN_WHITNEY, "n": d.n,
                "n_invalid": d.n_invalid, "mean": d.mean, "p_value": d.p_value, "reference_n": d.reference_n}
         out |= {"n_outside": d.n_outside} if d.n_outside else {}
         out |= {"reference": d.reference} if reference.healthy_speeds is not None and not by_frequency else {}

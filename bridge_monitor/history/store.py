@@ -3,11 +3,12 @@
 WAL journal, ``synchronous=FULL``, one writer (an exclusive ``flock`` on the database file, held
 while the writer is open), and every record committed in its own transaction: a process killed
 at any instant leaves the database readable with every record committed before the kill.
-``PRAGMA user_version`` holds the schema version (3); a database of another version is refused, except
-versions 1 (before signatures and run ids) and 2 (before records carried f1 and speed), which the writer
-upgrades in place in one transaction (version 1 -> 2: ``key_id``, ``signature`` and ``run_id`` columns,
-unsigned and '' for the records it has; 2 -> 3: ``f1_hz`` and ``speed_mps`` columns of the records, null
-for those it has, and the baselines' ``healthy_speeds`` and ``frequency``) and a reader reads as it is.
+``PRAGMA user_version`` holds the schema version (4); a database of another version is refused, except
+versions 1 (before signatures and run ids), 2 (before records carried f1 and speed) and 3 (before they carried
+the energy share), which the writer upgrades in place in one transaction (version 1 -> 2: ``key_id``,
+``signature`` and ``run_id`` columns, unsigned and '' for the records it has; 2 -> 3: ``f1_hz`` and
+``speed_mps`` columns of the records, null for those it has, and the baselines' ``healthy_speeds`` and
+``frequency``; 3 -> 4: the records' ``band_share`` column, null for those it has) and a reader reads as it is.
 Readers open the file read-only (``mode=ro``). A writer given a ``Keyring`` refuses every record that does
 not verify under it (docs/security.md). docs/history.md describes the tables. The record <->
 row mapping and the queries (``Queries``) are shared with the PostgreSQL backend (``postgres.py``).
@@ -30,9 +31,10 @@ from bridge_monitor.records.record import FORMAT, AssessmentRecord
 
 from .alarm import Reference
 
-SCHEMA_VERSION = 3
-#: Versions a writer upgrades: 1 (no key_id, signature or run_id columns), 2 (no f1_hz, speed_mps columns).
-UPGRADABLE = (1, 2)
+SCHEMA_VERSION = 4
+#: Versions a writer upgrades: 1 (no key_id, signature or run_id columns), 2 (no f1_hz, speed_mps columns),
+#: 3 (no band_share column).
+UPGRADABLE = (1, 2, 3)
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _SAME_INDEX = """CREATE UNIQUE INDEX records_same ON records (run_id, bridge_id, entry_ns, exit_ns, sequence, method,
@@ -50,8 +52,12 @@ UPGRADE_V3_SQL = """ALTER TABLE records ADD COLUMN f1_hz REAL;
 ALTER TABLE records ADD COLUMN speed_mps REAL;
 ALTER TABLE baselines ADD COLUMN healthy_speeds TEXT;
 ALTER TABLE baselines ADD COLUMN frequency TEXT;"""
+#: Version 3 -> 4: each record's energy share above 4.5 Hz (null for the records stored before; a learned
+#: baseline's healthy shares live in its ``frequency`` text, which older writers stored without them).
+UPGRADE_V4_SQL = """ALTER TABLE records ADD COLUMN band_share REAL;"""
 #: The upgrade script of each upgradable version to SCHEMA_VERSION.
-UPGRADES = {1: f"{UPGRADE_SQL}\n{UPGRADE_V3_SQL}", 2: UPGRADE_V3_SQL}
+UPGRADES = {1: f"{UPGRADE_SQL}\n{UPGRADE_V3_SQL}\n{UPGRADE_V4_SQL}", 2: f"{UPGRADE_V3_SQL}\n{UPGRADE_V4_SQL}",
+            3: UPGRADE_V4_SQL}
 #: The schema (SQLite's types; ``postgres.py`` translates it for PostgreSQL).
 SCHEMA_SQL = f"""
 CREATE TABLE records (
@@ -77,7 +83,8 @@ CREATE TABLE records (
     signature TEXT,
     run_id TEXT NOT NULL DEFAULT '',
     f1_hz REAL,
-    speed_mps REAL
+    speed_mps REAL,
+    band_share REAL
 );
 CREATE INDEX records_bridge_time ON records (bridge_id, exit_ns);
 CREATE INDEX records_time ON records (exit_ns);
@@ -117,7 +124,7 @@ CREATE TABLE IF NOT EXISTS bags (
 JSON_FIELDS = ("vehicle_ids", "mac", "positions_m", "mode_shapes")
 FIELDS = ("bridge_id", "sequence", "entry_ns", "exit_ns", "vehicle_ids", "method", "baseline", "baseline_id",
            "threshold", "valid", "reason", "state", "mac_mean", "mac", "positions_m", "mode_shapes", "key_id",
-           "signature", "run_id", "f1_hz", "speed_mps")
+           "signature", "run_id", "f1_hz", "speed_mps", "band_share")
 #: The column list and ``?`` placeholders of a new ``records`` row (values: ``to_row``).
 INSERT_RECORD = (f"records ({', '.join(FIELDS + ('stored_at',))}) "
                  f"VALUES ({', '.join('?' * (len(FIELDS) + 1))})")
@@ -200,8 +207,8 @@ def now() -> str:
 def from_row(row, path) -> AssessmentRecord:
     """The record of one ``records`` row (a mapping with ``keys()``: sqlite3.Row or a dict); InputError when
     a field is malformed."""
-    # a version-1 database has no key_id, signature or run_id, a version-2 one no f1_hz or speed_mps (the
-    # record's defaults apply)
+    # a version-1 database has no key_id, signature or run_id, a version-2 one no f1_hz or speed_mps, a
+    # version-3 one no band_share (the record's defaults apply)
     d: dict[str, Any] = {k: row[k] for k in FIELDS if k in row.keys()}
     missing = [k for k in (*JSON_FIELDS, "valid") if k not in d]
     if missing:  # a damaged schema (found by the history fuzz target: a KeyError before)

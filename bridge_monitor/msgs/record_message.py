@@ -8,8 +8,8 @@ interface package (docs/ros.md says why and gives the mapping):
   (1/0), ``state_code`` (1 consistent, 0 deviates, -1 invalid, 0.5 undetermined: outside the
   baseline's conditions), ``mac_mean`` (NaN when invalid),
   ``threshold``, ``entry_sec`` / ``entry_nanosec``, ``mac_<mode>``, ``position_<point>`` [m],
-  ``shape_<mode>_<point>`` (modes and points 1-based), then ``f1_hz`` [Hz] and ``speed_mps`` [m/s] each only
-  when the record has it (optional when decoding: older messages lack them);
+  ``shape_<mode>_<point>`` (modes and points 1-based), then ``f1_hz`` [Hz], ``speed_mps`` [m/s] and
+  ``band_share`` each only when the record has it (optional when decoding: older messages lack them);
 - text fields are names of the form ``<key>=<value>`` with position NaN: ``method``, ``baseline``,
   ``baseline_id`` (empty for the sines), ``reason`` (empty when valid, unless outside the conditions),
   ``vehicle_ids`` (a JSON list),
@@ -48,7 +48,8 @@ def _numbers(r: AssessmentRecord) -> list[tuple[str, float]]:
     out += [(f"mac_{k}", m) for k, m in enumerate(r.mac, start=1)]
     out += [(f"position_{j}", x) for j, x in enumerate(r.positions_m, start=1)]
     out += [(f"shape_{k}_{j}", v) for k, s in enumerate(r.mode_shapes, start=1) for j, v in enumerate(s, start=1)]
-    return out + [(k, v) for k, v in (("f1_hz", r.f1_hz), ("speed_mps", r.speed_mps)) if v is not None]
+    later = (("f1_hz", r.f1_hz), ("speed_mps", r.speed_mps), ("band_share", r.band_share))
+    return out + [(k, v) for k, v in later if v is not None]
 
 
 def _texts(r: AssessmentRecord) -> list[str]:
@@ -137,7 +138,8 @@ def from_message(msg) -> AssessmentRecord:
          "mac_mean": None if math.isnan(mac_mean) else mac_mean, "mac": mac,
          "positions_m": _series(nums, "position_"), "mode_shapes": shapes,
          "key_id": texts.get("key_id") or None, "signature": texts.get("signature") or None,
-         "run_id": texts.get("run_id", ""), "f1_hz": nums.get("f1_hz"), "speed_mps": nums.get("speed_mps")}
+         "run_id": texts.get("run_id", ""), "f1_hz": nums.get("f1_hz"), "speed_mps": nums.get("speed_mps"),
+         "band_share": nums.get("band_share")}
     return AssessmentRecord.from_dict(d, "assessment message")
 
 

@@ -7,7 +7,9 @@ the vehicles, the crossing's entry and exit times (integer ns), the baseline's i
 frequency f1 [Hz] (``Assessment.frequencies_hz[0]``; None when not estimated) and the convoy's mean speed over the
 bridge [m/s] (``estimation.conditions.convoy_speed``: each monitoring vehicle's tire-count distance travelled
 between its first and last sample on the bridge over that time, averaged over the vehicles; None when no vehicle
-has two samples there). Records written before f1 and speed were recorded lack both (None).
+has two samples there), and the energy share of the first modal history above 4.5 Hz
+(``Assessment.band_share``, what several ``frequency``-method passes are decided by; None when not read).
+Records written before f1, speed and the share were recorded lack them (None).
 The estimator node publishes it (``record_message``), ``assess --json`` prints its fields for each
 pass, and the history store (``bridge_monitor.history``) keeps it. docs/history.md lists the fields.
 """
@@ -99,7 +101,8 @@ class AssessmentRecord:
     ``key_id`` and ``signature`` (hex HMAC-SHA256, ``bridge_monitor.records.signing``) are None when unsigned.
     ``f1_hz`` is the pass's first natural frequency [Hz] (None: not estimated, an invalid pass, or a record
     from before f1 was recorded); ``speed_mps`` the convoy's mean speed over the bridge [m/s] (None: not
-    measured, or a record from before it was recorded)."""
+    measured, or a record from before it was recorded); ``band_share`` the pass's energy share above 4.5 Hz, in
+    [0, 1] (None: not read, an invalid pass, or a record from before it was recorded)."""
 
     bridge_id: str
     sequence: int
@@ -122,6 +125,7 @@ class AssessmentRecord:
     run_id: str = ""  # the sync node's run; "" for a record of an offline pass or of an older node
     f1_hz: float | None = None
     speed_mps: float | None = None
+    band_share: float | None = None
 
     @property
     def stamp_ns(self) -> int:
@@ -147,6 +151,7 @@ def build_record(assessment, where: Crossing, baseline=None) -> AssessmentRecord
     a = assessment.to_dict()  # non-finite values already None
     valid = bool(a["valid"])
     f1 = a["frequencies_hz"][0] if valid and a["frequencies_hz"] else None
+    share = a.get("band_share") if valid else None
     return AssessmentRecord(
         bridge_id=where.bridge_id, sequence=where.sequence, vehicle_ids=tuple(where.vehicle_ids),
         entry_ns=int(where.entry_ns), exit_ns=int(where.exit_ns), method=a["method"],
@@ -156,6 +161,7 @@ def build_record(assessment, where: Crossing, baseline=None) -> AssessmentRecord
         mac=tuple(a["mac"]) if valid else (), positions_m=tuple(a["positions_m"]) if valid else (),
         mode_shapes=tuple(tuple(s) for s in a["mode_shapes"]) if valid else (), run_id=where.run_id,
         f1_hz=None if f1 is None else float(f1), speed_mps=where.speed_mps,
+        band_share=None if share is None else float(share),
     )
 
 
@@ -262,7 +268,10 @@ def _parse(d, what: str) -> AssessmentRecord:
         positions_m=positions, mode_shapes=_shapes(d, what, len(positions)),
         key_id=_short(d, "key_id", what), signature=_short(d, "signature", what), run_id=_run_id(d, what),
         f1_hz=_optional_number(d, "f1_hz", what, positive=True), speed_mps=_optional_number(d, "speed_mps", what),
+        band_share=_optional_number(d, "band_share", what),
     )
+    if rec.band_share is not None and not 0.0 <= rec.band_share <= 1.0:
+        raise _bad(what, "band_share", f"must lie in [0, 1] or be null, got {rec.band_share!r}")
     if valid and (rec.mac_mean is None or len(rec.mac) != len(rec.mode_shapes)):
         raise _bad(what, "mac", "must give mac_mean and one MAC per mode shape for a valid pass")
     if "stamp_ns" in d and d["stamp_ns"] != rec.exit_ns:

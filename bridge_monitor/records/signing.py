@@ -1,8 +1,8 @@
 """HMAC-SHA256 signatures of assessment records and alarm states (core, no rclpy; docs/security.md).
 
 A record is signed over its canonical bytes: the record's dict form (``AssessmentRecord.to_dict``)
-without the ``signature`` field (``key_id`` is signed with the rest) and without ``f1_hz`` and ``speed_mps``
-when they are null (records signed before those fields existed lack them: their signatures cover the same
+without the ``signature`` field (``key_id`` is signed with the rest) and without ``f1_hz``, ``speed_mps`` and
+``band_share`` when they are null (records signed before those fields existed lack them: their signatures cover the same
 bytes as before, and a value given or removed changes the bytes), with integers as integers and
 every other number as a float, written as JSON with sorted keys, no whitespace (separators ``,``
 and ``:``), ASCII only (other characters as ``\\uXXXX``) and floats in Python's ``repr`` (the
@@ -33,7 +33,7 @@ _INT_FIELDS = ("sequence", "entry_ns", "exit_ns", "stamp_ns")
 _FLOAT_FIELDS = ("threshold", "mac_mean")
 _FLOAT_LIST_FIELDS = ("mac", "positions_m")
 #: Fields added after records were first signed: left out of the canonical bytes when null.
-_LATER_FIELDS = ("f1_hz", "speed_mps")
+_LATER_FIELDS = ("f1_hz", "speed_mps", "band_share")
 
 SIGNED, UNSIGNED, FORGED, UNKNOWN_KEY, UNVERIFIED = "signed", "unsigned", "forged", "unknown_key", "unverified"
 

@@ -13,7 +13,7 @@ from bridge_monitor.estimation import EstimatorConfig, learn_baseline, load_base
 from bridge_monitor.estimation import modal_frequency as mf
 from bridge_monitor.estimation.assessment import Assessment
 from bridge_monitor.estimation.baseline import learn_frequency_reference, save_learned_baseline
-from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME, decide_against
+from bridge_monitor.estimation.decision import FREQUENCY_ALPHA, FREQUENCY_TEST_NAME, SHARE_TEST_NAME, decide_against
 
 #: A convoy crossing: 2.7 s at 250 Hz (the robust method's thinned Step 3).
 DT, T = 0.004, 2.7
@@ -89,6 +89,9 @@ def test_the_simulated_intact_bridge_gives_the_closed_form_f1(sim):
     seized = sim("support_fixed", "convoy.trucks.enabled=false")
     b = methods.create(EstimatorConfig(method="robust")).run(seized.pass_data)
     assert b.frequencies_hz[0] == pytest.approx(seized.modes.frequencies_hz[0], rel=0.03)  # 6.22 Hz, fixed-pinned
+    # the energy share above 4.5 Hz: most of the intact history's energy lies at its f1 below the split, most of
+    # the seized one's at its raised f1 above it
+    assert a.band_share < 0.5 < b.band_share
 
 
 def test_the_reference_is_an_upper_order_statistic_of_held_out_deviations():
@@ -191,10 +194,12 @@ def test_the_single_pass_rule_keeps_its_rate_on_one_baseline_with_its_confidence
     assert np.mean(wide > 0.075) > 0.08  # but not on one baseline
 
 
-def _learned(freqs):
+def _learned(freqs, shares=None):
     shapes = [[1.0, 0.7, 0.0], [0.0, 1.0, 0.3]]
+    shares = [None] * len(freqs) if shares is None else shares
     runs = [Assessment(valid=True, mac_mean=1.0 - 0.001 * k, positions_m=[7.5, 15.0, 22.5], sequence=k,
-                       mode_shapes=shapes, frequencies_hz=[f]) for k, f in enumerate(freqs)]
+                       mode_shapes=shapes, frequencies_hz=[f], band_share=sh)
+            for k, (f, sh) in enumerate(zip(freqs, shares, strict=True))]
     return runs, learn_baseline(runs, 30.0, method="frequency")
 
 
@@ -235,6 +240,48 @@ def test_the_multi_pass_decision_uses_the_frequency_when_it_judged():
     plain = [Assessment(valid=True, mac_mean=0.5) for _ in range(10)]  # no frequency verdict: the MACs decide
     assert decide_against(plain, base).state == "deviates"
     assert decide_against(plain, base).test != FREQUENCY_TEST_NAME
+
+
+def test_the_multi_pass_decision_uses_the_share_when_every_pass_and_the_baseline_carry_one():
+    rng = np.random.default_rng(4)
+    freqs = 4.0 + 0.05 * np.sin(np.arange(60))
+    _, base = _learned(freqs, list(rng.uniform(0.2, 0.6, 60)))
+    ref = base.frequency
+    assert ref.shares is not None and ref.shares.shape == ref.frequencies_hz.shape
+
+    def passes(fs, shares):
+        return [Assessment(valid=True, mac_mean=1.0, threshold=0.9, frequencies_hz=[f], band_share=sh,
+                           frequency=mf.judge([f], ref)) for f, sh in zip(fs, shares, strict=True)]
+
+    # f1 unchanged but the share raised (a seized mode's energy beside a low peak): only the share sees it
+    raised = decide_against(passes(np.full(20, 4.0), rng.uniform(0.7, 0.9, 20)), base)
+    assert raised.test == SHARE_TEST_NAME and raised.state == "deviates" and raised.p_value < FREQUENCY_ALPHA
+    assert "energy shares" in raised.reference and raised.mean == pytest.approx(0.8, abs=0.05)
+    healthy = decide_against(passes(np.full(20, 4.0), rng.uniform(0.2, 0.6, 20)), base)
+    assert healthy.test == SHARE_TEST_NAME and healthy.state != "deviates"
+    # one pass without a share, or a baseline learned before shares: the f1 decision, as before
+    mixed = passes(np.full(20, 4.0), [*rng.uniform(0.7, 0.9, 19), None])
+    assert decide_against(mixed, base).test == FREQUENCY_TEST_NAME
+    _, old = _learned(freqs)
+    assert old.frequency.shares is None
+    assert decide_against(passes(np.full(20, 4.0), rng.uniform(0.7, 0.9, 20)), old).test == FREQUENCY_TEST_NAME
+
+
+def test_the_baseline_keeps_the_healthy_shares_and_refuses_bad_ones(tmp_path):
+    freqs = 4.0 + 0.05 * np.sin(np.arange(40))
+    _, base = _learned(freqs, list(np.linspace(0.1, 0.5, 40)))
+    path = tmp_path / "b.json"
+    save_learned_baseline(base, path)
+    back = load_baseline(path)
+    assert np.array_equal(back.frequency.shares, base.frequency.shares)
+    _, partial = _learned(freqs, [*np.linspace(0.1, 0.5, 39), None])  # one pass without a share: none kept
+    assert partial.frequency.shares is None
+    doc = json.loads(path.read_text())
+    for bad in ([0.5] * 39, [1.5] * 40, ["x"] * 40):
+        doc["frequency"]["shares"] = bad
+        path.write_text(json.dumps(doc))
+        with pytest.raises(InputError, match=r"frequency\.shares"):
+            load_baseline(path)
 
 
 def test_f1_separates_a_seized_support_at_2_cm_lateral_offset():

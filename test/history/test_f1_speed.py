@@ -21,6 +21,7 @@ from bridge_monitor.estimation.baseline import learn_baseline
 from bridge_monitor.estimation.conditions import Conditions
 from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME, decide_against
 from bridge_monitor.history import (
+    SCHEMA_VERSION,
     AlarmTracker,
     History,
     alarm_series,
@@ -166,8 +167,8 @@ def test_a_version_2_sqlite_history_is_read_as_it_is_and_upgraded_in_place(tmp_p
     with open_writer(path) as w:
         assert w.records() == old and w.append(new)
     conn = sqlite3.connect(path)
-    assert conn.execute("PRAGMA user_version").fetchone()[0] == 3
-    assert {"f1_hz", "speed_mps"} <= {r[1] for r in conn.execute("PRAGMA table_info(records)")}
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+    assert {"f1_hz", "speed_mps", "band_share"} <= {r[1] for r in conn.execute("PRAGMA table_info(records)")}
     conn.close()
     with open_reader(path) as db:
         assert db.records() == sorted([*old, new], key=lambda r: r.exit_ns) and db.alarms() == logged
@@ -198,7 +199,7 @@ def test_a_version_2_postgresql_history_is_upgraded_in_place(postgres, pg_url, s
     new = seized[1][0][1]
     with open_writer(pg_url) as w:
         assert w.append(new)
-    assert postgres.psql("SELECT version FROM history_schema", pg_url) == "3"
+    assert postgres.psql("SELECT version FROM history_schema", pg_url) == str(SCHEMA_VERSION)
     with open_reader(pg_url) as db:
         assert db.records() == sorted([*old, new], key=lambda r: r.exit_ns) and db.alarms() == logged
         assert all(RING.verify(r).genuine for r in db.records() if r in old)

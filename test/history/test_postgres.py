@@ -178,7 +178,7 @@ def test_version_1_is_read_and_upgraded(postgres, pg_url, record):
         w.append(dataclasses.replace(record, run_id="00000000000000aa"))
     # make it a version-1 database: no signature, run-id, f1 or speed columns, the index without the run id
     postgres.psql("DROP INDEX records_same; ALTER TABLE records DROP COLUMN key_id, DROP COLUMN signature, "
-                  "DROP COLUMN run_id, DROP COLUMN f1_hz, DROP COLUMN speed_mps; "
+                  "DROP COLUMN run_id, DROP COLUMN f1_hz, DROP COLUMN speed_mps, DROP COLUMN band_share; "
                   "ALTER TABLE baselines DROP COLUMN healthy_speeds, DROP COLUMN frequency; "
                   "CREATE UNIQUE INDEX records_same ON records (bridge_id, entry_ns, exit_ns, sequence, method, "
                   "baseline, COALESCE(baseline_id, ''), COALESCE(mac_mean, -1.0), COALESCE(reason, '')); "
@@ -190,7 +190,7 @@ def test_version_1_is_read_and_upgraded(postgres, pg_url, record):
     assert postgres.psql("SELECT version FROM history_schema", pg_url) == "1"  # a reader changes nothing
     with open_writer(pg_url) as w:
         assert w.append(dataclasses.replace(record, run_id="00000000000000bb"))
-    assert postgres.psql("SELECT version FROM history_schema", pg_url) == "3"
+    assert postgres.psql("SELECT version FROM history_schema", pg_url) == str(SCHEMA_VERSION)
     assert postgres.psql("SELECT string_agg(run_id, ',' ORDER BY id) FROM records", pg_url) == ",00000000000000bb"
 
 
@@ -209,9 +209,9 @@ def test_signatures_verified_on_write_and_read(pg_url, record, tmp_path):
 
 
 @pytest.mark.parametrize("sql, message", [
-    ("CREATE TABLE history_schema (version INTEGER); INSERT INTO history_schema VALUES (4); "
+    ("CREATE TABLE history_schema (version INTEGER); INSERT INTO history_schema VALUES (5); "
      "CREATE TABLE records (id INT); CREATE TABLE baselines (id INT); CREATE TABLE alarms (id INT)",
-     "schema version 4 with tables"),
+     "schema version 5 with tables"),
     ("CREATE TABLE orders (id INT)", "no schema version with tables \\['orders'\\]"),
 ])
 def test_other_databases_are_refused_with_one_line(postgres, pg_url, sql, message):

@@ -148,7 +148,7 @@ def test_version_1_database_is_read_and_upgraded(record, key, tmp_path):
     with HistoryWriter(path) as w:
         w.append(record)
     to_version_1(path)  # make it what a version 1 writer left: no signature, run id, f1 or speed columns
-    old = dataclasses.replace(record, f1_hz=None, speed_mps=None)  # a version-1 record has neither
+    old = dataclasses.replace(record, f1_hz=None, speed_mps=None, band_share=None)  # a version-1 record has none
     with HistoryReader(path) as db:
         assert db.records() == [old]
     later = signing.sign(dataclasses.replace(record, sequence=record.sequence + 1), key)

@@ -115,11 +115,12 @@ def summarise(results, baseline, threshold: float) -> dict:
 
 
 def summary_line(s: dict) -> str:
-    from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME
+    from bridge_monitor.estimation.decision import FREQUENCY_TEST_NAME, SHARE_TEST_NAME
 
     mean = "n/a" if s["mean"] is None else f"{s['mean']:.4f}"
+    share = s.get("test") == SHARE_TEST_NAME
     freq = s.get("test") == FREQUENCY_TEST_NAME
-    what = "mean f1 [Hz]" if freq else "mean MAC"
+    what = "mean energy share" if share else "mean f1 [Hz]" if freq else "mean MAC"
     head = f"{s['n']} valid passes ({s['n_invalid']} invalid): {what} {mean}, state {s['state']}"
     if "p_value" not in s:
         conf = "n/a" if s["confidence"] is None else f"{s['confidence']:.3f}"
@@ -131,9 +132,11 @@ def summary_line(s: dict) -> str:
         return f"{head} ({why}){outside}{reference}"
     further = str(s["further_passes"])
     if s["further_passes"] is None:
-        further = (f"none: no {'f1 change' if freq else 'MAC shortfall'} to detect" if s["effect"] <= 0.5
+        change = "share rise" if share else "f1 change" if freq else "MAC shortfall"
+        further = (f"none: no {change} to detect" if s["effect"] <= 0.5
                    else "unreachable against this many healthy passes")
-    effect = "P(new farther out than healthy)" if freq else "P(new < healthy)"
+    effect = ("P(new share > healthy)" if share else "P(new farther out than healthy)" if freq
+              else "P(new < healthy)")
     return (f"{head}\n  {s['test']}: p = {s['p_value']:.4g} against {s['reference_n']} healthy passes, "
             f"effect {effect} = {s['effect']:.3f}; power {s['power_at_minimal_effect']:.2f} against "
             f"{s['minimal_effect']:g}; further passes for power {s['power']:g}: {further}{outside}{reference}")
