@@ -294,7 +294,7 @@ class FrequencyReference:
         together when the passes carry no energy share (``decision.decide_frequency``).
     shares : ndarray of shape (N_all,), or None
         Every valid healthy pass's energy share above ``SHARE_SPLIT_HZ`` (``pass_band_share``), in the order of
-        ``frequencies_hz``: what several passes are judged against (``decision.decide_frequency``). None: a
+        ``frequencies_hz``: what several passes are judged against (``decision.decide_share``). None: a
         baseline learned before the share was recorded, or a healthy pass without one.
     """
 

@@ -109,3 +109,8 @@ def test_a_version_3_sqlite_history_is_read_as_it_is_and_upgraded_in_place(raise
     assert sqlite3.connect(path).execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 4
     with open_reader(path) as db:
         assert db.records() == [old, later] and RING.verify(db.records()[1]).genuine
+
+
+def test_the_alarm_label_names_the_split_the_product_uses():
+    # history.alarm keeps numpy and scipy out of its import (the command line's --help): its label is text
+    assert f"above {mf.SHARE_SPLIT_HZ:g} Hz" in SHARE_TEST and f"above {mf.SHARE_SPLIT_HZ:g} Hz" in SHARE_TEST_NAME
