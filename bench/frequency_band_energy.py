@@ -10,6 +10,7 @@ Printed, on one set of intact and seized passes:
 - one pass: the AUC of |f1 - median intact f1|, of f1 itself and of the share (intact against seized), and the
   seized passes whose peak lies below the split;
 - with ``--references K``: K disjoint healthy references of ``--train`` passes each (seed offsets of 10 000).
+  Per reference: the product's single-pass rule (above the L-th largest healthy value) on f1 and on the share.
   Per reference and number of passes n in ``--multipass``: of ``--trials`` sets of n passes drawn from the
   fresh intact and from the seized passes, how many are called ``deviates`` by the product's decision on f1
   (``decision.decide_frequency``, alpha ``FREQUENCY_ALPHA``) and by the one-sided rank test on the share at the
@@ -66,6 +67,22 @@ def single_pass(got: dict, split: float) -> None:
           f"share above it {np.round(np.sort(low), 2).tolist()}")
 
 
+def single_rule(got: dict, references: dict, alpha: float = 0.05) -> None:
+    """Per reference: the product's single-pass rule (above the L-th largest healthy value, ``judge``'s L) on f1
+    and on the share: the fresh seized passes detected and the fresh intact ones flagged."""
+    for name, ref in references.items():
+        cells = []
+        for key in ("f1", "share"):
+            h = np.sort([r[key] for r in ref])
+            lo = modal_frequency.single_pass_extremes(h.size, alpha)
+            if not lo:
+                cells.append(f"{key}: too few healthy passes")
+                continue
+            above = {s: np.mean([r[key] > h[h.size - lo] for r in rows]) for s, rows in got.items()}
+            cells.append(f"{key}: detected {above['support_fixed']:.2f}, intact flagged {above['intact']:.2f}")
+        print(f"  reference {name} ({len(ref)} healthy, L = {lo}) | " + " | ".join(cells))
+
+
 def multipass(got: dict, references: dict, sizes: list[int], trials: int) -> None:
     """Per reference and set size: sets called ``deviates`` by the f1 decision and by the share's rank test."""
     fresh = {s: (np.array([r["f1"] for r in rows]), np.array([r["share"] for r in rows])) for s, rows in got.items()}
@@ -112,6 +129,8 @@ def main() -> None:
     print(f"sigma {args.sigma:g} m, overrides {args.set or 'none'}, split {args.split:g} Hz")
     single_pass(got, args.split)
     if refs:
+        print("  one pass by the single-pass rule at 5 % (modal_frequency.judge's L), per reference:")
+        single_rule(got, refs)
         print(f"  sets called deviates of {args.trials} (f1 decision / share rank test, alpha {FREQUENCY_ALPHA:g}):")
         multipass(got, refs, [int(v) for v in args.multipass.split(",")], args.trials)
 
