@@ -98,7 +98,7 @@ def test_a_version_1_history_is_read_as_it_is_and_upgraded_by_the_writer(tmp_pat
     with HistoryWriter(path) as w:  # upgrades in one transaction, keeping the record
         assert w.records() == [old] and w.append(make_record(RUN))
     conn = sqlite3.connect(path)
-    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 4
     conn.close()
     with HistoryReader(path) as r:
         assert [x.run_id for x in r.records()] == ["", RUN]
