@@ -68,17 +68,21 @@ def single_pass(got: dict, split: float) -> None:
 
 
 def single_rule(got: dict, references: dict, alpha: float = 0.05) -> None:
-    """Per reference: the product's single-pass rule (above the L-th largest healthy value, ``judge``'s L) on f1
-    and on the share: the fresh seized passes detected and the fresh intact ones flagged."""
+    """Per reference: the product's single-pass rule (``modal_frequency.judge``) on f1 and, with the healthy
+    shares in its place, on the share: the fresh seized passes detected and the fresh intact ones flagged."""
     for name, ref in references.items():
         cells = []
         for key in ("f1", "share"):
-            h = np.sort([r[key] for r in ref])
-            lo = modal_frequency.single_pass_extremes(h.size, alpha)
+            h = np.array([r[key] for r in ref])
+            judged = modal_frequency.FrequencyReference(
+                center_hz=float(np.median(h)), deviations_hz=np.abs(h - np.median(h)), threshold_hz=0.0,
+                false_alarm=alpha, frequencies_hz=h)
+            verdicts = {s: [modal_frequency.judge([r[key]], judged) for r in rows] for s, rows in got.items()}
+            lo = verdicts["intact"][0]["extremes"]
             if not lo:
                 cells.append(f"{key}: too few healthy passes")
                 continue
-            above = {s: np.mean([r[key] > h[h.size - lo] for r in rows]) for s, rows in got.items()}
+            above = {s: np.mean([v["deviates"] for v in vs]) for s, vs in verdicts.items()}
             cells.append(f"{key}: detected {above['support_fixed']:.2f}, intact flagged {above['intact']:.2f}")
         print(f"  reference {name} ({len(ref)} healthy, L = {lo}) | " + " | ".join(cells))
 

@@ -200,35 +200,6 @@ def modal_frequencies(d: np.ndarray, times: np.ndarray, n_modes: int = 1,
     return [peak_frequency(h, dt, band) for h in modal_histories(d, n_modes)]
 
 
-def pass_band_share(d: np.ndarray, times: np.ndarray | None, split_hz: float = SHARE_SPLIT_HZ,
-                    band: tuple[float, float] = DEFAULT_BAND_HZ) -> float | None:
-    """The energy share an Assessment reports (``band_share``): of D's first modal coordinate history
-    (``modal_histories``), the share of its power in ``band`` above ``split_hz`` (``band_share``).
-
-    Parameters
-    ----------
-    d : ndarray, shape (n_fix, m)
-        D of Eq. 22 [m].
-    times : ndarray, shape (m,) or None
-        The instants of D's columns [s]; None or not uniform: no share.
-    split_hz, band
-        As for ``band_share``.
-
-    Returns
-    -------
-    float or None
-        In [0, 1]; None when D's instants are unknown, too few or not uniform, or the band holds no energy.
-    """
-    if times is None:
-        return None
-    try:
-        dt = _uniform_step(times)
-    except InputError:
-        return None
-    share = band_share(modal_histories(d, 1)[0], dt, split_hz, band)
-    return share if math.isfinite(share) else None
-
-
 def check_band(band) -> tuple[float, float]:
     """A valid search band [Hz] from user input; InputError naming the problem otherwise."""
     try:
@@ -238,6 +209,32 @@ def check_band(band) -> tuple[float, float]:
     if not (0 <= lo < hi and np.isfinite(hi)):
         raise InputError(f"frequency band: expected 0 <= low < high in Hz, got {band!r}")
     return lo, hi
+
+
+def _first_history(d: np.ndarray, times: np.ndarray | None) -> tuple[np.ndarray, float] | None:
+    """D's first modal coordinate history (``modal_histories``) and its step [s]; None when D's instants are
+    unknown, too few or not uniformly spaced."""
+    if times is None:
+        return None
+    try:
+        dt = _uniform_step(times)
+    except InputError:
+        return None
+    return modal_histories(d, 1)[0], dt
+
+
+def _frequencies_of(first: tuple[np.ndarray, float] | None, band: tuple[float, float]) -> list[float]:
+    if first is None:
+        return []
+    f = peak_frequency(first[0], first[1], band)
+    return [f] if np.isfinite(f) else []
+
+
+def _share_of(first: tuple[np.ndarray, float] | None, split_hz: float, band: tuple[float, float]) -> float | None:
+    if first is None:
+        return None
+    share = band_share(first[0], first[1], split_hz, band)
+    return share if math.isfinite(share) else None
 
 
 def pass_frequencies(d: np.ndarray, times: np.ndarray | None,
@@ -263,14 +260,36 @@ def pass_frequencies(d: np.ndarray, times: np.ndarray | None,
     list of float
         [f1] in Hz, or [] when D's instants are unknown, too few or not uniformly spaced.
     """
-    if times is None:
-        return []
-    try:
-        dt = _uniform_step(times)
-    except InputError:
-        return []
-    f = peak_frequency(modal_histories(d, 1)[0], dt, band)
-    return [f] if np.isfinite(f) else []
+    return _frequencies_of(_first_history(d, times), band)
+
+
+def pass_band_share(d: np.ndarray, times: np.ndarray | None, split_hz: float = SHARE_SPLIT_HZ,
+                    band: tuple[float, float] = DEFAULT_BAND_HZ) -> float | None:
+    """The energy share an Assessment reports (``band_share``): of D's first modal coordinate history
+    (``modal_histories``), the share of its power in ``band`` above ``split_hz`` (``band_share``).
+
+    Parameters
+    ----------
+    d : ndarray, shape (n_fix, m)
+        D of Eq. 22 [m].
+    times : ndarray, shape (m,) or None
+        The instants of D's columns [s]; None or not uniform: no share.
+    split_hz, band
+        As for ``band_share``.
+
+    Returns
+    -------
+    float or None
+        In [0, 1]; None when D's instants are unknown, too few or not uniform, or the band holds no energy.
+    """
+    return _share_of(_first_history(d, times), split_hz, band)
+
+
+def pass_statistics(d: np.ndarray, times: np.ndarray | None) -> tuple[list[float], float | None]:
+    """Both statistics an Assessment reports, ``pass_frequencies`` and ``pass_band_share`` (default split and
+    band), from one SVD of D."""
+    first = _first_history(d, times)
+    return _frequencies_of(first, DEFAULT_BAND_HZ), _share_of(first, SHARE_SPLIT_HZ, DEFAULT_BAND_HZ)
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from . import clocks
 from .assessment import Assessment
 from .baseline import Baseline, sine_baseline
-from .modal_frequency import pass_band_share, pass_frequencies
+from .modal_frequency import pass_statistics
 from .step1_forced_displacement import forced_displacement
 from .step2_roughness_cancellation import DriftOperator, drift_operator
 from .step3_fixed_points import apply_operators, conversion_operators, fixed_points
@@ -734,7 +734,8 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
     window : dict, optional
     sequence, vehicles : int
     times : array_like, shape (m,), optional
-        The instants of D's columns [s]; given, the Assessment reports f1 (``modal_frequency``).
+        The instants of D's columns [s]; given, the Assessment reports f1 and the energy share
+        (``modal_frequency.pass_statistics``).
 
     Returns
     -------
@@ -747,6 +748,7 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
     per_mode = macs[order, np.arange(n_modes)]
     q = generalised_coordinates(d, baseline.shapes)
     kappa = np.asarray(kappa if kappa is not None else [np.nan])
+    frequencies_hz, share = pass_statistics(d, times)
     return Assessment(
         valid=True,
         mac_mean=float(np.mean(per_mode)),  # Eq. 29
@@ -763,6 +765,6 @@ def assess_d(d, baseline: Baseline, config: EstimatorConfig, kappa=None, window=
         sequence=int(sequence),
         vehicles=int(vehicles),
         method=config.method,
-        frequencies_hz=pass_frequencies(d, times),
-        band_share=pass_band_share(d, times),
+        frequencies_hz=frequencies_hz,
+        band_share=share,
     )

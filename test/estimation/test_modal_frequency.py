@@ -72,6 +72,19 @@ def test_unknown_or_irregular_instants_give_no_frequency():
     with pytest.raises(InputError, match="uniformly"):
         mf.modal_frequencies(x[None], t2)
     assert mf.modal_frequencies(x[None], t) == [pytest.approx(4.0, abs=0.05)]
+    assert mf.pass_statistics(x[None], t2) == ([], None)
+
+
+def test_both_statistics_from_one_svd_equal_each_read_alone():
+    # a rank-2 D: a 3.3 Hz and a 7 Hz modal history on two shapes; the first history holds both (the larger
+    # singular value), so f1 is 3.3 Hz and the share above 4.5 Hz is the 7 Hz part's energy share
+    t = np.arange(0, T, DT)
+    pos = np.linspace(0.1, 0.9, 9)
+    d = (np.outer(np.sin(np.pi * pos), 2 * np.sin(2 * np.pi * 3.3 * t) + np.sin(2 * np.pi * 7.0 * t))
+         + 0.01 * np.outer(np.sin(2 * np.pi * pos), np.sin(2 * np.pi * 5.0 * t)))
+    f, share = mf.pass_statistics(d, t)
+    assert f == mf.pass_frequencies(d, t) == [pytest.approx(3.3, abs=0.05)]
+    assert share == mf.pass_band_share(d, t) == pytest.approx(1 / 5, abs=0.01)
 
 
 def test_the_simulated_intact_bridge_gives_the_closed_form_f1(sim):
