@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 
 def normalise_columns(u: np.ndarray) -> np.ndarray:
@@ -91,6 +90,8 @@ def pair_modes(macs: np.ndarray, pairing: str) -> np.ndarray:
     if pairing == "index":
         return np.arange(n)
     if pairing == "best":
+        from scipy.optimize import linear_sum_assignment  # here: the sync and replay nodes import this module
+
         rows, cols = linear_sum_assignment(macs, maximize=True)
         order = np.empty(n, dtype=int)
         order[cols] = rows
