@@ -1,8 +1,8 @@
 # Set-up and checks for bridge_monitor. Needs only Python 3.10-3.13 with venv (no ROS install).
 #   make test   create/update .venv from requirements/lock.txt, then ruff, mypy and pytest (every test,
-#               TEST_WORKERS pytest-xdist workers, default 2; TEST_WORKERS=0 runs them in one process)
+#               TEST_WORKERS pytest-xdist workers, default 3; TEST_WORKERS=0 runs them in one process)
 #   make check  the quick tier for everyday work: ruff, mypy and the tests without DDS, a browser or
-#               the `slow` marker, in parallel the same way (make test before a merge)
+#               the `slow` marker, CHECK_WORKERS workers, default 2 (make test before a merge)
 #   make bench  the benchmarks behind docs/measured_figures.md (quick; BENCH_FULL=1 full), written into it
 #   make demo   same set-up, then the main job (python -m bridge_monitor.ros.demo; DEMO_ARGS=--hold keeps it up)
 #   make fuzz   coverage-guided fuzzing (atheris, CPython 3.11-3.13) of every decoder and loader,
@@ -47,7 +47,11 @@ typecheck: venv
 
 # pytest-xdist: each worker is a process with its own ROS domain (test/conftest.py); --dist loadgroup keeps
 # the tests of one xdist_group (heavy live graphs, docs/setup.md) on one worker, one after the other.
-TEST_WORKERS ?= 2
+# Three workers on two cores for the whole suite: the live tests wait on real-time streams much of the time, so a
+# third worker fills the idle CPU (pytest 13 min 24 s against 15 min 24 s in one clone, docs/measured_figures.md);
+# the quick tier only computes, and two workers are faster there (2 min 23 s against 2 min 43 s).
+TEST_WORKERS ?= 3
+CHECK_WORKERS ?= 2
 PARALLEL := -n $(TEST_WORKERS) --dist loadgroup
 QUICK := not ros and not browser and not slow
 
@@ -58,7 +62,7 @@ test: venv
 	  [ $$tests -eq 0 ] || exit $$tests; [ $$lint -eq 0 ] || exit $$lint; exit $$types
 
 check: venv
-	$(VENV)/bin/ruff check .; lint=$$?; $(VENV)/bin/mypy; types=$$?; $(PY) -m pytest $(PARALLEL) -m "$(QUICK)"; \
+	$(VENV)/bin/ruff check .; lint=$$?; $(VENV)/bin/mypy; types=$$?; $(PY) -m pytest -n $(CHECK_WORKERS) --dist loadgroup -m "$(QUICK)"; \
 	  tests=$$?; [ $$tests -eq 0 ] || exit $$tests; [ $$lint -eq 0 ] || exit $$lint; exit $$types
 
 docs: venv  # the generated docs: docs/scenario.md's key table, docs/cli.md's reference, docs/architecture.md's module tree
