@@ -6,7 +6,7 @@ multi-pass decision the product prints. The world is the target-2 one of ``bench
 lateral offset sigma per monitoring vehicle, target-1 sensors, 2e-3 wheel-scale error, +-10 % speed.
 
     .venv/bin/python bench/target2_product.py [--sigma 0.1] [--references 1] [--train 60] [--sets 10]
-        [--size 20] [--out-dir DIR]
+        [--size 20] [--out-dir DIR] [--set KEY=VALUE ...]
 
 Each baseline and each set draws its own noise seeds (disjoint: reference r trains on ``8_100_000 + r * 10_000``,
 set j of a state on ``SEEDS[state] + j * size``), so no pass is used twice. Prints, per reference, how many sets of
@@ -39,7 +39,8 @@ def sets_of(over: list[str]) -> list[str]:
 def build(over: list[str], seed: int, passes: int, out: Path) -> dict:
     cmd = [*CLI, "baseline", "build", "--simulate", "--scenario", "intact", "--method", "frequency",
            "--passes", str(passes), "--out", str(out), *sets_of([*over, f"sensors.noise_seed={seed}"])]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    said = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    print("\n".join(f"  {line.strip()}" for line in said.splitlines() if "several passes" in line))
     return json.loads(out.read_text())
 
 
@@ -60,8 +61,9 @@ def main() -> None:
     ap.add_argument("--sets", type=int, default=10, help="sets per state and reference")
     ap.add_argument("--size", type=int, default=20, help="passes per set")
     ap.add_argument("--out-dir", type=Path, help="keep the baselines here")
+    ap.add_argument("--set", action="append", default=[], help="extra scenario override KEY=VALUE (repeatable)")
     args = ap.parse_args()
-    over = lateral_overrides(args.sigma, TARGET1)
+    over = [*lateral_overrides(args.sigma, TARGET1), *args.set]
     out_dir = args.out_dir or Path(tempfile.mkdtemp(prefix="target2_"))
     out_dir.mkdir(parents=True, exist_ok=True)
     print(f"sigma {args.sigma} m, baselines of {args.train} healthy passes, {args.sets} sets of {args.size} per "

@@ -314,7 +314,8 @@ class FrequencyReference:
     shares : ndarray of shape (N_all,), or None
         Every valid healthy pass's energy share above ``SHARE_SPLIT_HZ`` (``pass_band_share``), in the order of
         ``frequencies_hz``: what several passes are judged against (``decision.decide_share``). None: a
-        baseline learned before the share was recorded, or a healthy pass without one.
+        baseline learned before the share was recorded, a healthy pass without one, or healthy f1 that do not lie
+        below the split (``baseline.share_fits``).
     """
 
     center_hz: float

@@ -12,7 +12,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import EstimatorConfig, learn_baseline, load_baseline, methods
 from bridge_monitor.estimation import modal_frequency as mf
 from bridge_monitor.estimation.assessment import Assessment
-from bridge_monitor.estimation.baseline import learn_frequency_reference, save_learned_baseline
+from bridge_monitor.estimation.baseline import learn_frequency_reference, save_learned_baseline, share_fits
 from bridge_monitor.estimation.decision import FREQUENCY_ALPHA, FREQUENCY_TEST_NAME, SHARE_TEST_NAME, decide_against
 
 #: A convoy crossing: 2.7 s at 250 Hz (the robust method's thinned Step 3).
@@ -289,6 +289,13 @@ def test_the_baseline_keeps_the_healthy_shares_and_refuses_bad_ones(tmp_path):
     assert np.array_equal(back.frequency.shares, base.frequency.shares)
     _, partial = _learned(freqs, [*np.linspace(0.1, 0.5, 39), None])  # one pass without a share: none kept
     assert partial.frequency.shares is None
+    # a stiffer bridge: half its healthy f1 at or above the split, where the share cannot rise with a seized
+    # support (docs/field_estimator.md, "The share on other bridges"): no shares kept, and the reason
+    stiff = mf.SHARE_SPLIT_HZ + 0.2 + 0.05 * np.sin(np.arange(40))
+    _, high = _learned(stiff, list(np.linspace(0.1, 0.5, 40)))
+    assert high.frequency is not None and high.frequency.shares is None
+    assert "does not lie below the energy share's split" in share_fits(stiff)
+    assert share_fits(freqs) is None
     doc = json.loads(path.read_text())
     for bad in ([0.5] * 39, [1.5] * 40, ["x"] * 40):
         doc["frequency"]["shares"] = bad
@@ -311,3 +318,15 @@ def test_f1_separates_a_seized_support_at_2_cm_lateral_offset():
         f1[state] = np.array([est.run(res.result_for_seed(7_000 + k).pass_data).frequencies_hz[0] for k in range(4)])
     assert np.median(f1["support_fixed"]) - np.median(f1["intact"]) > 1.5
     assert np.sum(f1["support_fixed"] > f1["intact"].max()) >= 3
+
+
+def test_baseline_build_says_what_decides_several_passes(tmp_path, capsys):
+    from bridge_monitor.cli.baseline import _print_summary, _summary
+
+    freqs = 4.0 + 0.05 * np.sin(np.arange(40))
+    for f, shares, said in ((freqs, list(np.linspace(0.1, 0.5, 40)), "several passes by their energy share"),
+                            (freqs, None, "several passes by their f1 (a healthy pass without an energy share)"),
+                            (freqs + 1.0, list(np.linspace(0.1, 0.5, 40)), "does not lie below the energy share")):
+        _, base = _learned(f, shares)
+        _print_summary(_summary(base, tmp_path / "b.json", "id", 40, 0, 0.0), base)
+        assert said in capsys.readouterr().out
