@@ -359,14 +359,12 @@ def _print_summary(doc: dict, base) -> None:
     print(f"  held-out healthy MAC ({n} passes): median {h['median']:.4f}, "
           f"5-95 % {h['p05']:.4f}..{h['p95']:.4f}")
     if base.frequency is not None:  # the frequency method's statistic (estimation/modal_frequency.py)
-        from bridge_monitor.estimation.modal_frequency import single_pass_rule
+        from bridge_monitor.estimation.modal_frequency import share_fits, single_pass_rule
 
         f = base.frequency
         print(f"  healthy f1: median {np.median(f.frequencies_hz):.3f} Hz, range {f.frequencies_hz.min():.3f}.."
               f"{f.frequencies_hz.max():.3f} Hz over {len(f.frequencies_hz)} passes")
         print(f"  one pass by its f1: {single_pass_rule(f)}")
-        from bridge_monitor.estimation.baseline import share_fits
-
         why = share_fits(f.frequencies_hz)
         print(f"  several passes: {why}" if why else "  several passes by their energy share" if f.shares is not None
               else "  several passes by their f1 (a healthy pass without an energy share)")

@@ -34,7 +34,7 @@ from bridge_monitor.safe_input import read_bytes
 
 from . import comparable
 from .conditions import TOLERANCES, Conditions, Coverage, coverage_of
-from .modal_frequency import SHARE_SPLIT_HZ, FrequencyReference
+from .modal_frequency import FrequencyReference, share_fits
 from .step4_mode_shapes import mac_matrix, normalise_columns, pair_modes
 
 #: Fixed points of a baseline and of a pass must agree to this [m].
@@ -387,25 +387,6 @@ def learn_frequency_reference(frequencies_hz, false_alarm: float, shares=None) -
     sh = None if shares is None else np.asarray(shares, dtype=float)
     keep = sh is not None and sh.shape == f.shape and bool(np.all(np.isfinite(sh))) and share_fits(f) is None
     return FrequencyReference(center, dev, float(-neg), float(false_alarm), f, sh if keep else None)
-
-
-def share_fits(frequencies_hz) -> str | None:
-    """Why the energy share cannot judge this bridge, or None when it can.
-
-    The share counts the first mode's energy above ``SHARE_SPLIT_HZ``; it separates a raised first mode only
-    when the healthy one lies below the split. When at least half of the healthy f1 lie at or above it (a
-    stiffer or shorter bridge than the paper's), a seized support raises the share little: on a bridge with
-    1.5x the paper's EI (healthy f1 median 4.7 Hz) it detected 0-15 of 100 seized sets of 20 passes
-    (docs/field_estimator.md, "The share on other bridges"). Such a baseline keeps no shares, and several
-    passes are decided by f1.
-    """
-
-    median = float(np.median(np.asarray(frequencies_hz, dtype=float)))
-    if median < SHARE_SPLIT_HZ:
-        return None
-    return (f"the healthy f1 (median {median:.2f} Hz) does not lie below the energy share's split "
-            f"({SHARE_SPLIT_HZ:g} Hz), so the share cannot show a raised first mode on this bridge: several "
-            f"passes are decided by f1")
 
 
 def save_baseline(assessment, path) -> None:

@@ -45,7 +45,7 @@ from scipy import stats
 
 from . import comparable
 from .conditions import evidence, excluded_reason, measured_speed
-from .modal_frequency import SHARE_SPLIT_HZ
+from .modal_frequency import SHARE_SPLIT_HZ, share_fits
 from .statistics import mac_values
 
 ALPHA = 0.05
@@ -373,7 +373,8 @@ def decide_against(assessments, baseline, alpha: float = ALPHA, power: float = P
     kept, left_out = evidence(items)
     used = [f1[id(a)] for a in kept if judged(a)]
     shares = [getattr(a, "band_share", None) for a in kept if judged(a)]
-    if ref.shares is not None and used and all(v is not None for v in shares):
+    if (ref.shares is not None and used and all(v is not None for v in shares)
+            and share_fits(ref.frequencies_hz) is None):  # a baseline stored before share_fits was checked
         d = decide_share(shares, ref.shares, frequency_alpha, power, minimal_effect)
     else:
         d = decide_frequency(used, ref.frequencies_hz, frequency_alpha, power, minimal_effect)

@@ -292,6 +292,24 @@ def pass_statistics(d: np.ndarray, times: np.ndarray | None) -> tuple[list[float
     return _frequencies_of(first, DEFAULT_BAND_HZ), _share_of(first, SHARE_SPLIT_HZ, DEFAULT_BAND_HZ)
 
 
+def share_fits(frequencies_hz) -> str | None:
+    """Why the energy share cannot judge this bridge, or None when it can.
+
+    The share counts the first mode's energy above ``SHARE_SPLIT_HZ``; it separates a raised first mode only
+    when the healthy one lies below the split. When at least half of the healthy f1 lie at or above it (a
+    stiffer or shorter bridge than the paper's), a seized support raises the share little: on a bridge with
+    1.5x the paper's EI (healthy f1 median 4.7 Hz) it detected 0-15 of 100 seized sets of 20 passes
+    (docs/field_estimator.md, "The share on other bridges"). Such a baseline keeps no shares, and several
+    passes are decided by f1.
+    """
+    median = float(np.median(np.asarray(frequencies_hz, dtype=float)))
+    if median < SHARE_SPLIT_HZ:
+        return None
+    return (f"the healthy f1 (median {median:.2f} Hz) does not lie below the energy share's split "
+            f"({SHARE_SPLIT_HZ:g} Hz), so the share cannot show a raised first mode on this bridge: several "
+            f"passes are decided by f1")
+
+
 @dataclass(frozen=True)
 class FrequencyReference:
     """The healthy distribution of f1 a learned baseline stores (the statistic beyond the paper).
@@ -315,7 +333,7 @@ class FrequencyReference:
         Every valid healthy pass's energy share above ``SHARE_SPLIT_HZ`` (``pass_band_share``), in the order of
         ``frequencies_hz``: what several passes are judged against (``decision.decide_share``). None: a
         baseline learned before the share was recorded, a healthy pass without one, or healthy f1 that do not lie
-        below the split (``baseline.share_fits``).
+        below the split (``share_fits``).
     """
 
     center_hz: float

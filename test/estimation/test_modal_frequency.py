@@ -12,7 +12,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import EstimatorConfig, learn_baseline, load_baseline, methods
 from bridge_monitor.estimation import modal_frequency as mf
 from bridge_monitor.estimation.assessment import Assessment
-from bridge_monitor.estimation.baseline import learn_frequency_reference, save_learned_baseline, share_fits
+from bridge_monitor.estimation.baseline import learn_frequency_reference, save_learned_baseline
 from bridge_monitor.estimation.decision import FREQUENCY_ALPHA, FREQUENCY_TEST_NAME, SHARE_TEST_NAME, decide_against
 
 #: A convoy crossing: 2.7 s at 250 Hz (the robust method's thinned Step 3).
@@ -278,6 +278,9 @@ def test_the_multi_pass_decision_uses_the_share_when_every_pass_and_the_baseline
     _, old = _learned(freqs)
     assert old.frequency.shares is None
     assert decide_against(passes(np.full(20, 4.0), rng.uniform(0.7, 0.9, 20)), old).test == FREQUENCY_TEST_NAME
+    # a file stored with shares whose healthy f1 lie above the split (before share_fits was checked): by f1
+    stiff = dataclasses.replace(base, frequency=dataclasses.replace(ref, frequencies_hz=ref.frequencies_hz + 1.0))
+    assert decide_against(passes(np.full(20, 5.0), rng.uniform(0.7, 0.9, 20)), stiff).test == FREQUENCY_TEST_NAME
 
 
 def test_the_baseline_keeps_the_healthy_shares_and_refuses_bad_ones(tmp_path):
@@ -294,8 +297,8 @@ def test_the_baseline_keeps_the_healthy_shares_and_refuses_bad_ones(tmp_path):
     stiff = mf.SHARE_SPLIT_HZ + 0.2 + 0.05 * np.sin(np.arange(40))
     _, high = _learned(stiff, list(np.linspace(0.1, 0.5, 40)))
     assert high.frequency is not None and high.frequency.shares is None
-    assert "does not lie below the energy share's split" in share_fits(stiff)
-    assert share_fits(freqs) is None
+    assert "does not lie below the energy share's split" in mf.share_fits(stiff)
+    assert mf.share_fits(freqs) is None
     doc = json.loads(path.read_text())
     for bad in ([0.5] * 39, [1.5] * 40, ["x"] * 40):
         doc["frequency"]["shares"] = bad
