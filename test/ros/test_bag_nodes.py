@@ -3,6 +3,7 @@
 import shutil
 import signal
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -34,9 +35,9 @@ def small_bag(tmp_path_factory):
     return write_bag(tmp_path_factory.mktemp("small") / "small", "name: synthetic\n", [PassData((rec,), 20.0, 30.0)])
 
 
-def _replay(bag, probe_topics=TOPICS, services=(), **params):
+def _replay(bag, probe_topics=TOPICS, services=(), sent=None, **params):
     """Start a probe and the replay (which waits for the probe); returns (probe, process)."""
-    probe = Probe(probe_topics, services)
+    probe = Probe(probe_topics, services, sent)
     params.setdefault("wait_for_subscribers", 1)
     params.setdefault("linger", 0.5)
     return probe, start_node("bag_replay", bag=str(bag), **params)
@@ -59,19 +60,25 @@ def _finish(probe, proc, timeout=60, expect=None):
 
 
 def _pace(probe, topic):
-    """Wall seconds per second of bag time on ``topic``: the Theil-Sen slope of the probe's receipt times
-    against the stamps (every 10th message). A loaded probe takes its messages late and in bursts; that
-    delay at the start shortened the first-to-last receipt span below the bag's span at rate 1 (1.69 s for
-    2.0 s, in CI), while the median of the pairwise slopes stays at the publisher's pace."""
-    ns, wall = probe.arrivals(topic)
+    """Wall seconds per second of bag time on ``topic``: the Theil-Sen slope of the replay's send times (each
+    message's DDS source timestamp) against the stamps (every 10th message).
+
+    The probe's receipt times measured the probe as much as the replay: a loaded probe takes its messages late
+    and in bursts and catches up later, and a fit to them read 0.74 s/s at rate 1 in a CI run with three
+    workers, where no paced replay can go faster than 1.0. The send times are the replay's own.
+    """
+    end = time.monotonic() + 20.0  # the send recorder spins in its own thread and may still be taking them
+    while len(ns := probe.sends(topic)[0]) < N and time.monotonic() < end:
+        time.sleep(0.1)
+    ns, sent = probe.sends(topic)
     assert len(ns) == N, len(ns)
-    return theilslopes(wall[::10], np.asarray(ns[::10]) * 1e-9).slope
+    return theilslopes(np.asarray(sent[::10]), np.asarray(ns[::10]) * 1e-9).slope
 
 
 def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
     paces = {}
     for rate in (1.0, 2.0):
-        probe, proc = _replay(small_bag, rate=rate)
+        probe, proc = _replay(small_bag, rate=rate, sent={"/clock": TOPICS["/clock"]})
         try:
             assert probe.wait(lambda p: p.count("vehicle_1/odom") == N, timeout=40)
             paces[rate] = _pace(probe, "/clock")
@@ -83,7 +90,7 @@ def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
             rc, err = _finish(probe, proc)
         assert rc == 0, err
     # The replay paces by wall time, so no load can make it faster than its rate: the pace is at least
-    # 1 / rate wall seconds per bag second (10 % off for the receipt's noise). Load only slows it, both runs
+    # 1 / rate wall seconds per bag second (10 % off for the send times' jitter). Load only slows it, both runs
     # alike; rate 2 must still take clearly less (a ratio below 0.65: rate 1.5 would fail).
     for rate, pace in paces.items():
         assert pace > 0.9 / rate, paces

@@ -6,7 +6,11 @@ Prints one JSON line per 0.1 s: {"topics": {topic: [count, first_stamp_ns, last_
 first_wall, last_wall]}, "values": {topic: last float64 at byte 4}}. Commands on stdin:
 ``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``arrivals TOPIC`` (prints
 {"call": "arrivals TOPIC", "ns": [...], "wall": [...]}: each message's stamp and monotonic receipt time, the
-first 20 000), ``quit``.
+first 20 000), ``sends TOPIC`` (prints {"call": "sends TOPIC", "ns": [...], "sent": [...]}: each message's stamp
+and the publisher's send time, its DDS source timestamp [s, system clock], for a topic named ``sent:TOPIC=TYPE``
+on the command line), ``quit``.
+A ``sent:`` topic gets a second subscription on a node of its own with a single-threaded executor in a thread:
+the events executor cannot hand a raw callback its message info.
 Stamps are read at CDR offset 4 (every stamped message here starts with one). Services named on
 the command line get their client at start-up, so that discovery of both halves of the service
 (request and response paths) is done before the first call: a client made at the call can see the
@@ -56,8 +60,30 @@ def main() -> int:
 
         return cb
 
+    sends: dict[str, tuple[list[int], list[float]]] = {}
+
+    def send_recorder(topic: str, cls) -> None:
+        rec = Probe("probe_sends")
+        got = sends.setdefault(topic, ([], []))
+
+        def cb(data: bytes, info: dict) -> None:
+            t = struct.unpack_from("<iI", data, 4)
+            with lock:
+                if len(got[0]) < 20_000:
+                    got[0].append(t[0] * 1_000_000_000 + t[1])
+                    got[1].append(info["source_timestamp"] * 1e-9)
+
+        rec.node.create_subscription(cls, topic, cb, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
+                                     raw=True)
+        threading.Thread(target=rec.executor.spin, daemon=True).start()
+
     clients = {}
     for arg in sys.argv[1:]:
+        if arg.startswith("sent:"):
+            topic, typ = arg[len("sent:"):].split("=")
+            pkg, sub, name = typ.split("/")
+            send_recorder(topic, getattr(importlib.import_module(f"{pkg}.{sub}"), name))
+            continue
         topic, typ = arg.split("=")
         if typ == "std_srvs/srv/Trigger":
             clients[topic] = node.create_client(Trigger, topic)
@@ -90,6 +116,11 @@ def main() -> int:
             with lock:
                 ns_list, walls = arrivals.get(cmd.split(" ", 1)[1], ([], []))
                 out = {"call": cmd, "ns": list(ns_list), "wall": list(walls)}
+            print(json.dumps(out), flush=True)
+        if cmd and cmd.startswith("sends "):
+            with lock:
+                ns_list, sent = sends.get(cmd.split(" ", 1)[1], ([], []))
+                out = {"call": cmd, "ns": list(ns_list), "sent": list(sent)}
             print(json.dumps(out), flush=True)
         if cmd and cmd.startswith("call "):
             name = cmd.split(" ", 1)[1]

@@ -116,8 +116,9 @@ def kill(p: subprocess.Popen) -> None:
 class Probe:
     """Raw subscriber process (probe.py); ``status()`` is its newest report."""
 
-    def __init__(self, topics: dict[str, str], services=()):
+    def __init__(self, topics: dict[str, str], services=(), sent: dict[str, str] | None = None):
         args = [f"{t}={typ}" for t, typ in topics.items()] + [f"{s}=std_srvs/srv/Trigger" for s in services]
+        args += [f"sent:{t}={typ}" for t, typ in (sent or {}).items()]  # each message's send time (``sends``)
         self.p = subprocess.Popen([PY, str(PROBE), *args], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                   stderr=subprocess.DEVNULL, text=True, start_new_session=True)  # fmt: skip
         self._status = {"topics": {}, "values": {}}
@@ -156,10 +157,12 @@ class Probe:
     def call(self, service: str, timeout: float = 20.0) -> dict:
         return self._ask(f"call {service}", service, timeout)
 
-    def arrivals(self, topic: str, timeout: float = 20.0) -> tuple[list[int], list[float]]:
-        """Each message's stamp [ns] and monotonic receipt time [s] on ``topic`` (the first 20 000)."""
-        d = self._ask(f"arrivals {topic}", topic, timeout)
-        return d["ns"], d["wall"]
+    def sends(self, topic: str, timeout: float = 20.0) -> tuple[list[int], list[float]]:
+        """Each message's stamp [ns] and the publisher's send time [s] (its DDS source timestamp, system clock) on
+        ``topic``, a topic given as ``sent`` (the first 20 000): when the sender sent it, however late the probe
+        took it."""
+        d = self._ask(f"sends {topic}", topic, timeout)
+        return d["ns"], d["sent"]
 
     def _ask(self, line: str, what: str, timeout: float) -> dict:
         with self._lock:
