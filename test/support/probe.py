@@ -4,11 +4,10 @@
 
 Prints one JSON line per 0.1 s: {"topics": {topic: [count, first_stamp_ns, last_stamp_ns,
 first_wall, last_wall]}, "values": {topic: last float64 at byte 4}}. Commands on stdin:
-``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``arrivals TOPIC`` (prints
-{"call": "arrivals TOPIC", "ns": [...], "wall": [...]}: each message's stamp and monotonic receipt time, the
-first 20 000), ``sends TOPIC`` (prints {"call": "sends TOPIC", "ns": [...], "sent": [...]}: each message's stamp
-and the publisher's send time, its DDS source timestamp [s, system clock], for a topic named ``sent:TOPIC=TYPE``
-on the command line), ``quit``.
+``call SERVICE`` (prints {"call": SERVICE, "success": ..., "message": ...}), ``sends TOPIC`` (prints
+{"call": "sends TOPIC", "ns": [...], "sent": [...]}: each message's stamp and the publisher's send time, its
+DDS source timestamp [s, system clock], for a topic named ``sent:TOPIC=TYPE`` on the command line; the first
+20 000), ``quit``.
 A ``sent:`` topic gets a second subscription on a node of its own with a single-threaded executor in a thread:
 the events executor cannot hand a raw callback its message info.
 Stamps are read at CDR offset 4 (every stamped message here starts with one). Services named on
@@ -28,6 +27,7 @@ import threading
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import Probe  # this file's folder is on sys.path when run as a script
@@ -39,7 +39,6 @@ def main() -> int:
     node, executor = probe.node, probe.executor
     stats: dict[str, list] = {}
     values: dict[str, float] = {}
-    arrivals: dict[str, tuple[list[int], list[float]]] = {}
     lock = threading.Lock()
 
     def make_cb(topic, stamped):
@@ -51,16 +50,13 @@ def main() -> int:
                 s = stats.setdefault(topic, [0, ns, ns, now, now])
                 s[0] += 1
                 s[2], s[4] = ns, now
-                a = arrivals.setdefault(topic, ([], []))
-                if len(a[0]) < 20_000:
-                    a[0].append(ns)
-                    a[1].append(now)
                 if not stamped and len(data) >= 12:
                     values[topic] = struct.unpack_from("<d", data, 4)[0]
 
         return cb
 
     sends: dict[str, tuple[list[int], list[float]]] = {}
+    recorders: list[tuple[Probe, threading.Thread]] = []
 
     def send_recorder(topic: str, cls) -> None:
         rec = Probe("probe_sends")
@@ -75,7 +71,15 @@ def main() -> int:
 
         rec.node.create_subscription(cls, topic, cb, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
                                      raw=True)
-        threading.Thread(target=rec.executor.spin, daemon=True).start()
+        def spin() -> None:
+            try:
+                rec.executor.spin()
+            except ExternalShutdownException:  # the context shut down at the end
+                pass
+
+        spinner = threading.Thread(target=spin, daemon=True)
+        spinner.start()
+        recorders.append((rec, spinner))
 
     clients = {}
     for arg in sys.argv[1:]:
@@ -112,11 +116,6 @@ def main() -> int:
             cmd = commands.pop(0) if commands else None
         if cmd == "quit":
             break
-        if cmd and cmd.startswith("arrivals "):
-            with lock:
-                ns_list, walls = arrivals.get(cmd.split(" ", 1)[1], ([], []))
-                out = {"call": cmd, "ns": list(ns_list), "wall": list(walls)}
-            print(json.dumps(out), flush=True)
         if cmd and cmd.startswith("sends "):
             with lock:
                 ns_list, sent = sends.get(cmd.split(" ", 1)[1], ([], []))
@@ -138,6 +137,10 @@ def main() -> int:
             next_print = now + 0.1
             with lock:
                 print(json.dumps({"topics": stats, "values": values, "wall": now}), flush=True)
+    for rec, spinner in recorders:  # the context first, so that its spin returns before the node goes
+        rclpy.try_shutdown(context=rec.ctx)
+        spinner.join(timeout=2.0)
+        rec.node.destroy_node()
     probe.close()
     return 0
 
