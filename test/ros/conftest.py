@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 from support.rosproc import start
 
-from bridge_monitor.ros import demo
+from bridge_monitor.ros import demo, runtime
 
 
 @pytest.fixture(scope="session")
@@ -41,7 +41,11 @@ class Graph:
         return "\n".join(f"--- {log.name}\n{log.read_text()}" for log in self.logs if log.exists())
 
     def close(self):
-        codes = demo.stop(self.procs)
+        # Longer than a node's own teardown bound (runtime.TEARDOWN_S, after which it dumps its threads' stacks
+        # into its log and exits 1), so that a node that hangs on the way out says where. With demo.stop's 10 s
+        # a sync node was killed silently after its test had passed, in a 3-worker CI run (exit -9, nothing in
+        # its log after its last pass).
+        codes = demo.stop(self.procs, timeout=runtime.TEARDOWN_S + 5.0)
         return codes
 
 
