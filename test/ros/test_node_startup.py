@@ -1,9 +1,10 @@
 """The nodes that never estimate import no scipy at start-up, and the estimator no optimiser.
 
 Each node process imports its module before it can spin; the sync node, the bag replay node, the recorder and
-the dashboard work on messages, windows, bags and records, and scipy (0.3-0.6 s of CPU a process here: bench/node_startup.py) would
-only slow every start of a vehicle graph, a restart after a crash and every live test. Fails when a module-level
-scipy import comes back into one of their paths (it came through the Step-4 pairing's linear_sum_assignment).
+the dashboard work on messages, windows, bags and records, and scipy (0.3-0.6 s of CPU a process here:
+bench/node_startup.py) would only slow every start of a vehicle graph, a restart after a crash and every live
+test. Fails when a module-level scipy import comes back into one of their paths (it came through the Step-4
+pairing's linear_sum_assignment).
 """
 
 from __future__ import annotations
