@@ -213,7 +213,8 @@ def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, off
         reason = errors[0]["reason"]
         assert errors[0]["vehicle"] == "vehicle_2" and reason.startswith("vehicle_2: fell silent"), reason
         silence = float(re.search(r"no (?:\w+ )?message for (\d+\.\d+) s", reason).group(1))
-        assert 1.0 < silence < 1.9, reason  # the new 1 s limit, not the 2 s gap's end nor the old 5 s
+        # the new 1 s limit, not the 2 s gap's end nor the old 5 s; reported in ms, so just past 1 s reads 1.000
+        assert 1.0 <= silence < 1.9, reason
         assert "parameter timeout set to 1.0 at run time (was 5.0)" in graph.log_text()
     finally:
         probe.destroy_subscription(sub)
