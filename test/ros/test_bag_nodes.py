@@ -67,11 +67,15 @@ def _pace(probe, topic):
     and in bursts and catches up later, and a fit to them read 0.74 s/s at rate 1 in a CI run with three
     workers, where no paced replay can go faster than 1.0. The send times are the replay's own.
     """
-    end = time.monotonic() + 20.0  # the send recorder spins in its own thread and may still be taking them
-    while len(ns := probe.sends(topic)[0]) < N and time.monotonic() < end:
+    # The send recorder spins in its own thread and may still be taking them; it may also have matched after the
+    # replay started (the replay waits for one subscriber, the probe's first), so its first messages may be
+    # missing: a slope needs the end, not every message.
+    last = 5_000_000_000 + (N - 1) * 1_000_000
+    end = time.monotonic() + 20.0
+    while (not (ns := probe.sends(topic)[0]) or ns[-1] < last) and time.monotonic() < end:
         time.sleep(0.1)
     ns, sent = probe.sends(topic)
-    assert len(ns) == N, len(ns)
+    assert len(ns) >= N // 2 and ns[-1] == last, (len(ns), ns[-1:] )
     return theilslopes(np.asarray(sent[::10]), np.asarray(ns[::10]) * 1e-9).slope
 
 
