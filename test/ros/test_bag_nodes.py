@@ -17,6 +17,7 @@ from bridge_monitor.rosbag_io import open_bag, write_bag
 pytestmark = pytest.mark.ros
 
 N = 2000  # samples: 2 s at 1 kHz, one vehicle -> 8000 messages
+FIRST_NS, LAST_NS = 5_000_000_000, 5_000_000_000 + (N - 1) * 1_000_000  # the small bag's stamps
 TOPICS = {
     "/clock": m.CLOCK_TYPE,
     "vehicle_1/imu": m.IMU_TYPE,
@@ -27,7 +28,7 @@ TOPICS = {
 
 @pytest.fixture(scope="module")
 def small_bag(tmp_path_factory):
-    ns = np.arange(N, dtype=np.int64) * 1_000_000 + 5_000_000_000
+    ns = np.arange(N, dtype=np.int64) * 1_000_000 + FIRST_NS
     k = np.arange(N)
     rec = VehicleRecord(
         ns_to_seconds(ns), 9.8 + 0.1 * np.sin(k / 50), 0.5 + 0.001 * np.cos(k / 30), k * 0.01, np.full(N, 10.0)
@@ -70,12 +71,11 @@ def _pace(probe, topic):
     # The send recorder spins in its own thread and may still be taking them; it may also have matched after the
     # replay started (the replay waits for one subscriber, the probe's first), so its first messages may be
     # missing: a slope needs the end, not every message.
-    last = 5_000_000_000 + (N - 1) * 1_000_000
     end = time.monotonic() + 20.0
-    while (not (ns := probe.sends(topic)[0]) or ns[-1] < last) and time.monotonic() < end:
+    while (not (ns := probe.sends(topic)[0]) or ns[-1] < LAST_NS) and time.monotonic() < end:
         time.sleep(0.1)
     ns, sent = probe.sends(topic)
-    assert len(ns) >= N // 2 and ns[-1] == last, (len(ns), ns[-1:] )
+    assert len(ns) >= N // 2 and ns[-1] == LAST_NS, (len(ns), ns[-1:])
     return theilslopes(np.asarray(sent[::10]), np.asarray(ns[::10]) * 1e-9).slope
 
 
@@ -89,7 +89,7 @@ def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
             for topic in TOPICS:
                 assert probe.count(topic) == N  # nothing lost
             st = probe.status()["topics"]["vehicle_1/imu"]
-            assert (st[1], st[2]) == (5_000_000_000, 5_000_000_000 + (N - 1) * 1_000_000)
+            assert (st[1], st[2]) == (FIRST_NS, LAST_NS)
         finally:
             rc, err = _finish(probe, proc)
         assert rc == 0, err
@@ -131,7 +131,7 @@ def test_remap_prefix_and_generated_clock(small_bag):
     assert rc == 0, err
     st = probe.status()["topics"]
     assert st["/convoy_a/vehicle_1/imu"][0] == N and "vehicle_1/imu" not in st
-    assert st["/clock"][0] == N and st["/clock"][2] == 5_000_000_000 + (N - 1) * 1_000_000
+    assert st["/clock"][0] == N and st["/clock"][2] == LAST_NS
 
 
 def test_loop_repeats_until_stopped(small_bag):
