@@ -274,7 +274,8 @@ class SyncNode(Node):
     def _watchdog(self) -> None:
         steady = time.monotonic_ns()
         if steady - self.tick_steady > STALL_TICKS * WATCHDOG_PERIOD * 1e9:
-            self.asm.restart_silence()  # this node stalled: what it did not see is no vehicle's silence
+            # this node stalled: what it did not see is no vehicle's silence, nor the time its backlog takes
+            self.asm.restart_silence(steady - self.tick_steady)
         self.tick_steady = steady
         now, from_clock = self._clock_ns()
         if from_clock != self.tick_from_clock:  # /clock began (or stopped being): another time line

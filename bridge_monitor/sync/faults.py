@@ -218,17 +218,27 @@ class NodeSilence:
     the node's: its steady clock, or with ``use_sim_time`` its ROS clock (``/clock``), so that a paused replay
     (the clock stands still) times nothing out and a replay at rate r is judged in replayed seconds. A clock
     going back (a replayed bag looping) and a stall of the node (``restart``) start every silence again: time
-    the node did not see cannot be held against a vehicle.
+    the node did not see cannot be held against a vehicle. After a stall of S the node works through S of queued
+    samples, topic by topic; a vehicle not heard since is given S more (``grace``) before it counts as silent, so
+    the vehicle whose backlog comes last is not named for it.
     """
 
     def __init__(self, vehicle_count: int) -> None:
         self.counts = [-1] * vehicle_count
         self.heard: list[int | None] = [None] * vehicle_count  # reading of the tick it was last heard at
         self.now: int | None = None
+        self.owed = [0] * vehicle_count  # the last stall's length [ns], until the vehicle is heard again
 
-    def restart(self) -> None:
-        """Forget when each vehicle was last heard (from the next tick on, silences count again from it)."""
+    def restart(self, stall_ns: int = 0) -> None:
+        """Forget when each vehicle was last heard (from the next tick on, silences count again from it); after a
+        stall of ``stall_ns`` [ns] of the node, each vehicle's grace is that long until it is heard again."""
         self.heard = [None] * len(self.heard)
+        self.owed = [max(0, stall_ns)] * len(self.heard)
+
+    def grace(self, i: int) -> int:
+        """Time [ns] added to ``timeout`` for vehicle ``i`` (0-based): the last stall's length until it was heard
+        after it, else 0."""
+        return self.owed[i]
 
     def tick(self, now: int, counts: list[int]) -> list[int]:
         """Silence of each vehicle at ``now`` [ns]: clock time since the tick it was last heard at (0 when
@@ -240,6 +250,8 @@ class NodeSilence:
         for i, n in enumerate(counts):
             h = self.heard[i]
             if n != self.counts[i] or h is None:
+                if n != self.counts[i] and h is not None:
+                    self.owed[i] = 0  # heard since the stall: its backlog is in
                 self.counts[i] = n
                 self.heard[i] = h = now
             out.append(now - h)

@@ -226,14 +226,16 @@ class PassAssembler:
         # A vehicle the others' stamps have not left behind by timeout / 2 is not named on the clock alone: at the
         # end of a bag, or while a loaded node (load average 20-30 measured) takes its topics in bursts, it was
         # found silent on the clock for a second while its samples were only queued behind the others'.
-        silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout and behind(i)]
+        grace = self.silence.grace
+        silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout + grace(i - 1) and behind(i)]
         if silent:
             self.crossing.node_silent(silent)
         return silent
 
-    def restart_silence(self) -> None:
-        """The node stalled: silences on its clock count again from its next tick."""
-        self.silence.restart()
+    def restart_silence(self, stall_ns: int = 0) -> None:
+        """The node stalled (for ``stall_ns`` [ns]): silences on its clock count again from its next tick, and a
+        vehicle not heard since has ``stall_ns`` more while its queued samples come in (``NodeSilence``)."""
+        self.silence.restart(stall_ns)
 
     # --- state --------------------------------------------------------------------------------
     @property

@@ -125,9 +125,9 @@ class RouteAssembler:
         self._collect()
         return silent[0]
 
-    def restart_silence(self) -> None:
+    def restart_silence(self, stall_ns: int = 0) -> None:
         for p in self.parts:
-            p.restart_silence()
+            p.restart_silence(stall_ns)
 
     @property
     def pass_open(self) -> bool:

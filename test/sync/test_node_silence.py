@@ -137,3 +137,41 @@ def test_a_vehicle_whose_stream_ended_is_not_named_while_the_others_backlog_is_w
             out += asm.pop_outcomes()
         out += asm.feed([x])
     assert clock[0] > SILENT_AT + 2 * NS and [o.ok for o in out] == [True], [o.reason for o in out]
+
+
+def test_after_a_stall_a_vehicle_not_heard_since_has_the_stall_s_length_more():
+    """After the node stalled for 12 s its queued samples come in topic by topic: vehicle 2's last. It is not
+    named at timeout (1 s) while the others' backlog is worked through, only at timeout + 12 s; once heard, its
+    grace ends and silence counts as before."""
+    asm = PassAssembler(2, 20.0, 30.0, timeout=1.0)
+    for i in (1, 2):
+        asm.add_imu(i, 0, f"vehicle_{i}/imu_link", 9.8)
+    asm.tick(0)
+    asm.restart_silence(12 * NS)  # the node's watchdog saw its own 12 s stall
+    asm.tick(12 * NS)
+    for k in range(1, 30):  # vehicle 1's backlog: 3 s of clock, its stamps 10 s ahead of vehicle 2's newest
+        asm.add_imu(1, k * NS // 3, "vehicle_1/imu_link", 9.8)
+        assert asm.tick(12 * NS + k * TICK) == []
+    assert asm.tick(24 * NS + TICK) == []  # timeout + 12 s from the restart not yet passed
+    asm.add_imu(1, 11 * NS, "vehicle_1/imu_link", 9.8)
+    assert [i for i, _ in asm.tick(25 * NS + 2 * TICK)] == [2]  # past it: vehicle 2 was silent after all
+
+    asm.restart_silence(12 * NS)
+    asm.tick(30 * NS)
+    asm.add_imu(1, 12 * NS, "vehicle_1/imu_link", 9.8)
+    asm.add_imu(2, NS, "vehicle_2/imu_link", 9.8)
+    asm.tick(30 * NS + TICK)  # vehicle 2 heard since the stall: no grace left
+    asm.add_imu(1, 13 * NS, "vehicle_1/imu_link", 9.8)
+    assert [i for i, _ in asm.tick(31 * NS + 2 * TICK)] == [2]
+
+
+def test_a_stall_s_grace_needs_the_vehicle_heard_after_the_restart_tick():
+    ns = NodeSilence(2)
+    ns.tick(0, [1, 1])
+    ns.restart(5 * NS)
+    ns.tick(5 * NS, [2, 2])  # counted before the restart tick: possibly the stall's own backlog
+    assert [ns.grace(0), ns.grace(1)] == [5 * NS, 5 * NS]
+    ns.tick(5 * NS + TICK, [3, 2])
+    assert [ns.grace(0), ns.grace(1)] == [0, 5 * NS]
+    ns.restart()  # a clock going back: no stall to wait for
+    assert [ns.grace(0), ns.grace(1)] == [0, 0]
