@@ -18,7 +18,9 @@ from bridge_monitor.records.signing import Keyring, admitted
 #: Fields compared (the baseline by its file's hash: the path may be written differently; the sequence is
 #: the live sync node's count, which a recording started mid-run does not share).
 COMPARED = ("bridge_id", "vehicle_ids", "method", "baseline_id", "threshold", "valid", "reason", "state", "mac_mean",
-            "mac", "positions_m", "mode_shapes")
+            "mac", "positions_m", "mode_shapes", "f1_hz", "speed_mps", "band_share")
+#: Compared only when the recorded record has them: an estimator of an earlier version did not record them.
+LATER = frozenset(("f1_hz", "speed_mps", "band_share"))
 #: Numbers agree within this (live and offline decode the same bytes with the same core: they are equal).
 TOLERANCE = 1e-9
 
@@ -60,7 +62,8 @@ def _same(a, b) -> bool:
 
 def differences(recomputed, recorded) -> list[str]:
     """The compared fields in which two records of one crossing disagree."""
-    return [k for k in COMPARED if not _same(getattr(recomputed, k), getattr(recorded, k))]
+    return [k for k in COMPARED if not (k in LATER and getattr(recorded, k) is None)
+            and not _same(getattr(recomputed, k), getattr(recorded, k))]
 
 
 def check(recomputed, found: Recorded, keyring: Keyring) -> dict | None:

@@ -2,8 +2,9 @@
 
 Channels (JSON-encoded, each with a JSON schema, so Foxglove and Lichtblick plot them without a ROS
 install): ``/bridge_monitor/mac`` (one message per valid pass: bridge, pass, averaged MAC, state,
-threshold), ``/bridge_monitor/assessment`` (every record, the fields of docs/history.md),
-``/bridge_monitor/alarm`` (each bridge's alarm state) and ``/diagnostics`` (the graph's statuses).
+threshold, first natural frequency, energy share), ``/bridge_monitor/assessment`` (every record, the
+fields of docs/history.md), ``/bridge_monitor/alarm`` (each bridge's alarm state) and ``/diagnostics``
+(the graph's statuses).
 The SDK's server speaks the ``foxglove.sdk.v1`` subprotocol; beside it, on a port of its own,
 ``foxglove_v1.FoxgloveV1Server`` serves the same channels in the older ``foxglove.websocket.v1`` (what
 Foxglove's published client library and Lichtblick offer). Neither has access control.
@@ -18,12 +19,14 @@ _STRING = {"type": ["string", "null"]}
 SCHEMAS = {
     "/bridge_monitor/mac": {"type": "object", "properties": {
         "bridge_id": _STRING, "sequence": {"type": "integer"}, "mac_mean": _NUMBER, "state": _STRING,
-        "threshold": _NUMBER, "mac": {"type": "array", "items": {"type": "number"}}}},
+        "threshold": _NUMBER, "mac": {"type": "array", "items": {"type": "number"}}, "f1_hz": _NUMBER,
+        "band_share": _NUMBER}},
     "/bridge_monitor/assessment": {"type": "object", "properties": {
         "bridge_id": _STRING, "sequence": {"type": "integer"}, "valid": {"type": "boolean"}, "state": _STRING,
         "reason": _STRING, "mac_mean": _NUMBER, "mac": {"type": "array", "items": {"type": "number"}},
         "positions_m": {"type": "array", "items": {"type": "number"}},
-        "mode_shapes": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}}},
+        "mode_shapes": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}},
+        "f1_hz": _NUMBER, "speed_mps": _NUMBER, "band_share": _NUMBER}},
     "/bridge_monitor/alarm": {"type": "object", "properties": {
         "bridges": {"type": "array", "items": {"type": "object", "properties": {
             "bridge_id": _STRING, "state": _STRING, "sequence": _STRING, "test": _STRING}}}}},
@@ -35,7 +38,7 @@ SCHEMAS = {
 
 def mac_message(r: AssessmentRecord) -> dict:
     return {"bridge_id": r.bridge_id, "sequence": r.sequence, "mac_mean": r.mac_mean, "state": r.state,
-            "threshold": r.threshold, "mac": list(r.mac)}
+            "threshold": r.threshold, "mac": list(r.mac), "f1_hz": r.f1_hz, "band_share": r.band_share}
 
 
 def alarm_message(alarms: dict[str, dict]) -> dict:

@@ -37,3 +37,14 @@ def test_each_outcome_is_named(passes):
     assert bad["status"] == "not genuine" and bad["verification"]["status"] == "forged"
     assert check(mine, _found(forged, live), ring)["status"] == "equal"  # the genuine one speaks for the crossing
     assert len(problems([ok, diff, bad, None])) == 2
+
+
+def test_f1_speed_and_share_are_compared_when_the_recording_has_them(passes):
+    pd, a = passes("intact")
+    mine = dataclasses.replace(build_record(a, crossing(pd)), f1_hz=3.25, speed_mps=10.0, band_share=0.2)
+    ring = signing.Keyring([KEY])
+    for k in ("f1_hz", "speed_mps", "band_share"):
+        moved = signing.sign(dataclasses.replace(mine, **{k: getattr(mine, k) + 0.01}), KEY)
+        assert check(mine, _found(moved), ring)["differs"] == [k]
+        older = signing.sign(dataclasses.replace(mine, **{k: None}), KEY)  # an estimator before it was recorded
+        assert check(mine, _found(older), ring)["status"] == "equal"

@@ -32,3 +32,7 @@ def test_messages_have_their_schemas_fields():
     from support.records import make_record
 
     assert set(mac_message(make_record())) == set(SCHEMAS["/bridge_monitor/mac"]["properties"])
+
+    record = make_record().to_dict()
+    assessment = SCHEMAS["/bridge_monitor/assessment"]["properties"]
+    assert set(assessment) <= set(record) and {"f1_hz", "speed_mps", "band_share"} <= set(assessment)
