@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-GOLDEN = HERE.parent / "test" / "bags" / "golden.json"
+GOLDEN = HERE.parent / "test" / "ros" / "golden.json"
 
 #: bag name -> (scenario, overrides)
 BAGS = {

@@ -124,6 +124,7 @@ class DashboardNode(Node):
     def __init__(self):
         super().__init__("dashboard")
         self.values = v = P.declare(self, SPECS)
+        P.guard(self, SPECS)  # every parameter is read-only; use_sim_time is fixed too
         if v["foxglove"] and v["token"]:
             raise P.StartupError("foxglove: the Foxglove server has no access control; leave token empty or "
                                  "foxglove off")

@@ -63,7 +63,8 @@ class Spec:
             return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
         if self.lo is not None and self.hi is not None and not (self.lo <= value <= self.hi):
             return f"{self.name} must lie in [{self.lo}, {self.hi}], got {value!r}"
-        return self.check(value) if self.check else None
+        why = self.check(value) if self.check else None
+        return why if not why or why.startswith(self.name) else f"{self.name}: {why}"  # the line names the parameter
 
 
 def qos_spec(subscriber: bool = False) -> Spec:

@@ -28,7 +28,7 @@ from bridge_monitor.msgs import record_message
 from bridge_monitor.msgs import sensors as messages
 from bridge_monitor.ros import qos as graph_qos
 from bridge_monitor.ros.message_types import message_class
-from bridge_monitor.ros.params import Spec, StartupError, declare, qos_spec, sensor_topic_specs, usage
+from bridge_monitor.ros.params import Spec, StartupError, declare, guard, qos_spec, sensor_topic_specs, usage
 from bridge_monitor.ros.runtime import run_main
 from bridge_monitor.rosbag_io import writer as bagw
 from bridge_monitor.rosbag_io.split_writer import BagFiles
@@ -77,6 +77,7 @@ class Recorder:
 
         self.node = node = Node("recorder")
         p = self.p = declare(node, SPECS)
+        guard(node, SPECS)  # every parameter is read-only; use_sim_time (the stamps' clock) is fixed too
         out = Path(p["bag"])
         if out.exists():
             raise StartupError(f"bag {out} exists already; not overwriting it")

@@ -37,7 +37,7 @@ from bridge_monitor.errors import BridgeMonitorError
 CACHE_FORMAT = 1
 
 #: Core sources whose content is part of the code tag (paths relative to bridge_monitor/).
-_TAGGED_SOURCES = ("pass_data.py", "memo.py", "scenarios", "simulation", "estimation",
+_TAGGED_SOURCES = ("pass_data.py", "memo.py", "config_schema.py", "simulation", "estimation",
                    "studies/cases.py")
 
 

@@ -72,7 +72,9 @@ def test_bad_parameters_refused_at_startup():
 
 
 def test_runtime_changes_validated(probe, graph):
-    procs = [graph.start("sync", namespace="rt"), graph.start("estimator", namespace="rt")]
+    procs = [graph.start("sync", namespace="rt"), graph.start("estimator", namespace="rt"),
+             graph.start("recorder", {"bag": str(graph.tmp / "rt_bag")}, namespace="rt"),
+             graph.start("dashboard", {"port": 0}, namespace="rt")]
     r = probe.set_params("rt/sync", procs, margin=3.0).results
     assert not r[0].successful and "read-only" in r[0].reason
     r = probe.set_params("rt/sync", procs, timeout=-1.0).results
@@ -90,7 +92,7 @@ def test_runtime_changes_validated(probe, graph):
                                 ("sync", "max_odom_step", 50.0)):
         r = probe.set_params(f"rt/{target}", procs, **{name: value}).results
         assert not r[0].successful and "read-only" in r[0].reason, (name, r[0].reason)
-    for target in ("sync", "estimator"):  # the time source is fixed at start-up
+    for target in ("sync", "estimator", "recorder", "dashboard"):  # the time source is fixed at start-up
         r = probe.set_params(f"rt/{target}", procs, use_sim_time=True).results
         assert not r[0].successful and "use_sim_time is fixed at start-up" in r[0].reason, r[0].reason
     assert "parameter timeout set to 2.5 at run time (was 1.0)" in graph.log_text()
