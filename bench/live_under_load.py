@@ -1,9 +1,9 @@
 """The live (ROS/DDS) tests under CPU load: pass/fail counts over repeated runs.
 
 Starts BUSY busy loops (``yes > /dev/null``, one per core of a 2-core machine by default), then runs the
-test modules with the ``ros`` marker RUNS times as ``make test`` runs them (``-n 2 --dist loadgroup``),
-and prints per test how often it passed and failed, then the totals. The busy loops are stopped at the
-end (also on Ctrl-C). Exit status 1 when any test failed in any run.
+test modules with the ``ros`` marker RUNS times with ``--dist loadgroup`` as ``make test`` runs them (``-n``
+from ``--workers``, 2 by default; ``make test`` uses 3), and prints per test how often it passed and failed,
+then the totals. The busy loops are stopped at the end (also on Ctrl-C). Exit status 1 when any test failed in any run.
 
     .venv/bin/python bench/live_under_load.py                     # 5 runs, 2 busy loops, every live module
     .venv/bin/python bench/live_under_load.py --runs 1 test/ros/test_faults.py

@@ -3,7 +3,7 @@
 The environment is set when this file is imported, i.e. before any test module imports rclpy, so that
 rclpy in this process and every subprocess (nodes started by tests) use the same private domain.
 
-Under pytest-xdist (``make test`` runs ``-n 2``) every worker is a process of its own that imports this
+Under pytest-xdist (``make test`` runs ``-n 3``) every worker is a process of its own that imports this
 file and claims a domain of its own, so that the workers' graphs never see each other. A worker inherits
 the controller's environment, ROS_DOMAIN_ID included, so it never takes that value as given.
 """
