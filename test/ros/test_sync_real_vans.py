@@ -92,7 +92,7 @@ BRIEF_TIMING = [  # IMU at 1 kHz, laser at 2 kHz 0.3 ms late, odometry at 200 Hz
 def test_sensors_at_their_own_rates_live(probe, graph, offline):
     """The simulator emulates a real van's sensor timing; the sync node resamples the laser and the odometry
     at the IMU stamps. The MAC equals the offline core's on the same stream (bit for bit) and is within
-    1e-4 of the ideal stream's (measured: 7e-6, docs/ros.md; the issue's bound is 0.002)."""
+    1e-4 of the ideal stream's (measured: 4e-7, docs/ros.md; the issue's bound is 0.002)."""
     from bridge_monitor.simulation import simulate
     from bridge_monitor.simulation.scenario import load_scenario
     from bridge_monitor.simulation.sensor_timing import emulate, timed_stream
