@@ -3,9 +3,10 @@
     /usr/bin/time -v .venv/bin/python bench/study_work.py study detection --quick --jobs 1 --out DIR
     PYTHONPATH=TREE .venv/bin/python bench/study_work.py ...   # the code of another tree (a `git archive`)
 
-Counts every ``scipy.optimize.linprog`` call (one per set-membership position fit with the default solver)
-and every ``simulate`` call, and prints them to stderr at the end. Only with ``--jobs 1``: a worker process's
-calls are not counted. The path is not changed here, so PYTHONPATH chooses the code measured.
+Counts every set-membership LP (``scipy.optimize.milp``, one per position fit with the default solver;
+``linprog`` in a tree before the LP took ranged rows) and every ``simulate`` call, and prints them to stderr at
+the end. Only with ``--jobs 1``: a worker process's calls are not counted. The path is not changed here, so
+PYTHONPATH chooses the code measured.
 """
 
 import sys
@@ -15,13 +16,18 @@ import scipy.optimize
 import bridge_monitor.simulation as simulation
 from bridge_monitor.cli import main
 
-counts = {"linprog": 0, "simulate": 0}
-_linprog, _simulate = scipy.optimize.linprog, simulation.simulate
+counts = {"lp": 0, "simulate": 0}
+_linprog, _milp, _simulate = scipy.optimize.linprog, scipy.optimize.milp, simulation.simulate
 
 
 def linprog(*a, **k):
-    counts["linprog"] += 1
+    counts["lp"] += 1
     return _linprog(*a, **k)
+
+
+def milp(*a, **k):
+    counts["lp"] += 1
+    return _milp(*a, **k)
 
 
 def simulate(*a, **k):
@@ -29,7 +35,7 @@ def simulate(*a, **k):
     return _simulate(*a, **k)
 
 
-scipy.optimize.linprog, simulation.simulate = linprog, simulate
+scipy.optimize.linprog, scipy.optimize.milp, simulation.simulate = linprog, milp, simulate
 code = main(sys.argv[1:])
 print(f"counts: {counts}", file=sys.stderr)
 sys.exit(code)

@@ -169,18 +169,26 @@ def _lsq_positions(t, d, q, j, w, n_coef):
 
 def _interval_lp(diff, basis, lo, hi):
     """Coefficients c minimising sum |diff c| with lo <= basis c <= hi (HiGHS), or None if infeasible."""
+    return _solve_lp(diff, basis, lo, hi)
+
+
+def _solve_lp(diff, basis, lo, hi):
+    """The LP of _interval_lp over the rows of ``basis`` given: variables [c, s], minimise sum s with |diff c| <= s
+    and lo <= basis c <= hi, each count interval one ranged row (scipy's milp with no integer variable: HiGHS,
+    presolve off; 1.6-1.8x faster than linprog's two inequality rows per interval, the same optimum to 2e-8 m,
+    ``bench/position_lp.py``). None if infeasible."""
     from scipy import sparse
-    from scipy.optimize import linprog
+    from scipy.optimize import Bounds, LinearConstraint, milp
 
     rows, n_coef = diff.shape
     eye = sparse.eye_array(rows)
-    zero = sparse.csr_array((basis.shape[0], rows))
-    # variables [c, s]: minimise sum s with |diff c| <= s and lo <= basis c <= hi
-    a_ub = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
-                          sparse.hstack([basis, zero]), sparse.hstack([-basis, zero])]).tocsr()
-    b_ub = np.concatenate([np.zeros(2 * rows), hi, -lo])
+    a = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
+                       sparse.hstack([basis, sparse.csr_array((basis.shape[0], rows))])], format="csr")
+    row_lo = np.concatenate([np.full(2 * rows, -np.inf), lo])
+    row_hi = np.concatenate([np.zeros(2 * rows), hi])
     cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
-    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * n_coef + [(0, None)] * rows, method="highs")
+    bounds = Bounds(np.concatenate([np.full(n_coef, -np.inf), np.zeros(rows)]), np.full(n_coef + rows, np.inf))
+    res = milp(cost, constraints=LinearConstraint(a, row_lo, row_hi), bounds=bounds, options={"presolve": False})
     return res.x[:n_coef] if res.status == 0 else None
 
 
@@ -193,14 +201,6 @@ def _active_set_lp(diff, basis, lo, hi, start, q):
     LP; where the optimum is unique it is the same one (positions within 1.5e-12 m of the full LP's on 12
     fits: docs/estimation.md, 'Position-fit tail and solver'). An infeasible subset means an infeasible whole.
     """
-    from scipy import sparse
-    from scipy.optimize import linprog
-
-    rows, n_coef = diff.shape
-    eye = sparse.eye_array(rows)
-    top = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye])], format="csr")
-    cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
-    bounds = [(None, None)] * n_coef + [(0, None)] * rows
     n = basis.shape[0]
     act = np.zeros(n, dtype=bool)
     act[::ACTIVE_SET_STRIDE] = True
@@ -208,14 +208,9 @@ def _active_set_lp(diff, basis, lo, hi, start, q):
     act |= (start < lo + ACTIVE_SET_NEAR * q) | (start > hi - ACTIVE_SET_NEAR * q)
     for _ in range(ACTIVE_SET_ROUNDS):
         idx = np.flatnonzero(act)
-        sub = basis[idx]  # the same LP as _interval_lp's on these rows, assembled without the general stacking
-        sub = sparse.csr_array((sub.data, sub.indices, sub.indptr), shape=(len(idx), n_coef + rows))
-        a_ub = sparse.vstack([top, sub, -sub], format="csr")
-        b_ub = np.concatenate([np.zeros(2 * rows), hi[idx], -lo[idx]])
-        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
-        if res.status != 0:
+        coef = _solve_lp(diff, basis[idx], lo[idx], hi[idx])
+        if coef is None:
             return None
-        coef = res.x[:n_coef]
         x = basis @ coef
         violated = ((x < lo - ACTIVE_SET_TOL) | (x > hi + ACTIVE_SET_TOL)) & ~act
         if not violated.any():
