@@ -236,7 +236,8 @@ def test_foxglove_client_gets_the_mac_channel(probe, graph, offline):
     assert from_library["sequence"] == rec.sequence and from_library["mac_mean"] == rec.mac_mean
     assert topics == ["/bridge_monitor/alarm", "/bridge_monitor/assessment", "/bridge_monitor/mac", "/diagnostics"]
     assert got == {"bridge_id": "fox_bridge", "sequence": rec.sequence, "mac_mean": rec.mac_mean, "state": rec.state,
-                   "threshold": rec.threshold, "mac": list(rec.mac)}
+                   "threshold": rec.threshold, "mac": list(rec.mac), "f1_hz": rec.f1_hz, "band_share": rec.band_share}
+    assert rec.f1_hz is not None and rec.band_share is not None  # read from the pass, carried through DDS
 
 
 def test_a_long_history_is_served_from_its_newest_page_and_read_to_the_end(graph, tmp_path):
