@@ -36,6 +36,8 @@
       frame: convoy               # convoy (convoy-mean frame) | leader (vehicle 1's counts) (was field_frame)
       drift_model: leader_line    # Eq. 7 of its final stage, in place of drift_model: leader_line | vehicle_clocks
       quantum: 0.0                # count step of the fine fit's bound [m]; 0 = automatic (0.02) (was field_quantum)
+    frequency:
+      stages: robust              # whose Steps 1-4 give D: robust | field (tire scales estimated per pass)
     robust:                       # the robust levers (docs/robust.md, "Settings")
       bandpass: true              # band-pass the Step 2 differences (false: the ablation)
       band_low_hz: 2.0            # band-pass lower edge [Hz], [0, 1000)

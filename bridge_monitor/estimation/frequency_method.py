@@ -1,6 +1,7 @@
-"""The ``frequency`` method (beyond the paper): the robust method's Steps 1-4, a pass judged by its f1.
+"""The ``frequency`` method (beyond the paper): the robust (or field) method's Steps 1-4, a pass judged by its f1.
 
-The robust method (docs/robust.md) gives D (Eq. 22), the shapes and the MAC (Eq. 29) as before; every
+The robust method (docs/robust.md; or the field method with ``frequency.stages: field``, which first estimates
+every vehicle's tire-count scale) gives D (Eq. 22), the shapes and the MAC (Eq. 29) as before; every
 Assessment carries f1 read from D's spectrum (``modal_frequency.pass_frequencies``). Against a learned baseline
 that stores a healthy f1 distribution (``baseline.learn_frequency_reference``), the state is decided by the
 frequency (``modal_frequency.judge``): ``deviates`` when f1 lies above the L-th largest healthy f1, L the
@@ -14,34 +15,47 @@ baseline's healthy shares, or by f1 where a pass or the baseline has none (``dec
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 from .assessment import Assessment
 from .modal_frequency import judge
 from .robust.method import RobustConfig, RobustEstimator
 
+if TYPE_CHECKING:
+    from .field.method import FieldEstimator
+
 
 class FrequencyEstimator:
-    """``frequency``: ``RobustEstimator`` whose Assessments carry the frequency verdict (the method contract).
+    """``frequency``: ``RobustEstimator`` (or ``FieldEstimator``) whose Assessments carry the frequency verdict
+    (the method contract).
 
     Parameters
     ----------
     config : EstimatorConfig, optional
-        The robust stage takes robust's default levers, not the ``robust.*`` settings (those are robust's own).
+        ``frequency.stages`` chooses the stages: ``robust`` (default) or ``field``. Either takes its method's
+        default levers, not the ``robust.*`` or ``field.*`` settings (those are the other methods' own).
     baseline : Baseline, optional
         A learned baseline with ``frequency`` set makes the frequency decide.
     """
 
     def __init__(self, config=None, baseline=None):
-        self._robust = RobustEstimator(config, baseline, RobustConfig())  # robust's defaults: no settings of its own
+        stages = "robust" if config is None else config.settings_of("frequency")["stages"]
+        self._stages: RobustEstimator | FieldEstimator
+        if stages == "field":
+            from .field.method import FieldConfig, FieldEstimator
+
+            self._stages = FieldEstimator(config, baseline, RobustConfig(), FieldConfig())
+        else:
+            self._stages = RobustEstimator(config, baseline, RobustConfig())  # robust's defaults
         self.baseline = baseline
 
     def prepare(self, pass_data):
-        """The robust method's preparation (noise-independent work)."""
-        return self._robust.prepare(pass_data)
+        """The stages' preparation (noise-independent work)."""
+        return self._stages.prepare(pass_data)
 
     def run(self, pass_data) -> Assessment:
-        """Steps 1-4 (robust), then the frequency verdict; invalid passes stay invalid."""
-        a = self._robust.run(pass_data)
+        """Steps 1-4 (robust's or field's), then the frequency verdict; invalid passes stay invalid."""
+        a = self._stages.run(pass_data)
         if not a.valid:
             return a
         reference = getattr(self.baseline, "frequency", None)

@@ -143,3 +143,29 @@ def test_robust_settings_reach_the_robust_estimator(clean_pass):
     np.testing.assert_allclose(est.run(clean_pass).mac, estimate(clean_pass).mac, atol=1e-9)
     band = methods.create(robust.with_settings({"robust.band_low_hz": 1, "robust.band_high_hz": 40.0}))
     assert band.robust.band_hz == (1.0, 40.0) and band.robust.smoothing == RobustConfig().smoothing
+
+
+def test_frequency_stages_choose_robust_or_field_steps():
+    """frequency.stages: robust (the default) gives robust's Assessment, field gives field's (each vehicle's tire
+    scale estimated first); either carries the frequency verdict. With a 1 % wheel error on vehicle 2 the two
+    stages differ, and field's f1 is the error-free pass's to 0.05 Hz (its scale estimate undoes the error)."""
+    import dataclasses
+
+    from bridge_monitor.simulation import simulate
+    from bridge_monitor.simulation.scenario import load_scenario
+
+    sc = load_scenario("intact", ["sensors.odometry.wheel_circumference_error=0.01"])
+    pd = simulate(sc).pass_data
+    clean = simulate(load_scenario("intact")).pass_data
+    base = EstimatorConfig(method="frequency")
+    default, field = methods.create(base), methods.create(base.with_settings({"frequency.stages": "field"}))
+    robust_a = methods.create(dataclasses.replace(base, method="robust")).run(pd)
+    field_a = methods.create(dataclasses.replace(base, method="field")).run(pd)
+    a, b = default.run(pd), field.run(pd)
+    assert a.mac == robust_a.mac and a.frequencies_hz == robust_a.frequencies_hz and a.frequency is not None
+    assert b.mac == field_a.mac and b.frequencies_hz == field_a.frequencies_hz and b.frequency is not None
+    assert a.mac != b.mac
+    f_clean = methods.create(base.with_settings({"frequency.stages": "field"})).run(clean).frequencies_hz[0]
+    assert abs(b.frequencies_hz[0] - f_clean) < 0.05
+    with pytest.raises(InputError, match=r"frequency\.stages"):
+        base.with_settings({"frequency.stages": "paper"})
