@@ -175,7 +175,7 @@ def _interval_lp(diff, basis, lo, hi):
 def _solve_lp(diff, basis, lo, hi):
     """The LP of _interval_lp over the rows of ``basis`` given: variables [c, s], minimise sum s with |diff c| <= s
     and lo <= basis c <= hi, each count interval one ranged row (scipy's milp with no integer variable: HiGHS,
-    presolve off; 1.6-1.8x faster than linprog's two inequality rows per interval, the same optimum to 2e-8 m,
+    presolve off; 1.3-1.8x faster than linprog's two inequality rows per interval, the same optimum to 2e-8 m,
     ``bench/position_lp.py``). None if infeasible."""
     from scipy import sparse
     from scipy.optimize import Bounds, LinearConstraint, milp
