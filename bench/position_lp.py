@@ -6,7 +6,7 @@ Captures the LPs ``_interval_lp`` solves for a few target-1 passes (field method
 - ``linprog``: scipy.optimize.linprog (HiGHS), every count interval as two inequality rows (the product's LP
   before it took ranged rows);
 - ``milp``: scipy.optimize.milp with no integer variable, each count interval one ranged row, presolve on / off
-  (off: the product's, ``synchronisation._solve_lp``);
+  (off: the product's, ``synchronisation._interval_lp`` on ``synchronisation.ranged_lp``);
 - ``highspy``: HiGHS's own Python interface (if importable: ``pip install highspy``; not a dependency), ranged rows,
   presolve off, one LP; and an active-set loop that adds the violated intervals to the model and re-solves from
   the previous basis (a warm start, which scipy's interface does not offer).
@@ -75,24 +75,12 @@ def by_linprog(diff, basis, lo, hi):
     return res.x[:n]
 
 
-def _ranged(diff, basis, lo, hi):
-    """(A, row lower, row upper, cost, column lower, column upper): each count interval one ranged row."""
-    from scipy import sparse
-
-    rows, n = diff.shape
-    eye = sparse.eye_array(rows)
-    a = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
-                       sparse.hstack([basis, sparse.csr_array((basis.shape[0], rows))])]).tocsr()
-    return (a, np.concatenate([np.full(2 * rows, -np.inf), lo]), np.concatenate([np.zeros(2 * rows), hi]),
-            np.concatenate([np.zeros(n), np.ones(rows)]), np.concatenate([np.full(n, -np.inf), np.zeros(rows)]),
-            np.full(n + rows, np.inf))
-
-
 def by_milp(diff, basis, lo, hi, presolve: bool):
     from scipy.optimize import Bounds, LinearConstraint, milp
 
-    a, rlo, rhi, cost, clo, chi = _ranged(diff, basis, lo, hi)
-    res = milp(cost, constraints=LinearConstraint(a, rlo, rhi), bounds=Bounds(clo, chi), options={"presolve": presolve})
+    a, rlo, rhi, cost, clo = sync.ranged_lp(diff, basis, lo, hi)
+    res = milp(cost, constraints=LinearConstraint(a, rlo, rhi), bounds=Bounds(clo, np.inf),
+               options={"presolve": presolve})
     return res.x[:diff.shape[1]]
 
 
@@ -108,7 +96,7 @@ def _add_rows(h, a, lo, hi):
 
 
 def by_highspy(hs, diff, basis, lo, hi):
-    a, rlo, rhi, cost, clo, _ = _ranged(diff, basis, lo, hi)
+    a, rlo, rhi, cost, clo = sync.ranged_lp(diff, basis, lo, hi)
     h = _highs(hs)
     n = len(cost)
     h.addVars(n, np.where(np.isinf(clo), -hs.kHighsInf, clo), np.full(n, hs.kHighsInf))
@@ -123,14 +111,13 @@ def by_highspy_active(hs, diff, basis, lo, hi):
     from scipy import sparse
 
     rows, n = diff.shape
+    a, _, rhi, cost, clo = sync.ranged_lp(diff, basis, lo, hi)  # the smoothness rows first, then the intervals
     h = _highs(hs)
     inf = hs.kHighsInf
-    h.addVars(n + rows, np.concatenate([np.full(n, -inf), np.zeros(rows)]), np.full(n + rows, inf))
-    h.changeColsCost(n + rows, np.arange(n + rows, dtype=np.int32), np.concatenate([np.zeros(n), np.ones(rows)]))
-    eye = sparse.eye_array(rows)
-    _add_rows(h, sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye])]).tocsr(),
-              np.full(2 * rows, -inf), np.zeros(2 * rows))
-    wide = sparse.hstack([basis, sparse.csr_array((basis.shape[0], rows))]).tocsr()
+    h.addVars(n + rows, np.where(np.isinf(clo), -inf, clo), np.full(n + rows, inf))
+    h.changeColsCost(n + rows, np.arange(n + rows, dtype=np.int32), cost)
+    _add_rows(h, a[:2 * rows], np.full(2 * rows, -inf), rhi[:2 * rows])
+    wide = a[2 * rows:]
     q = float(np.median(hi - lo))
     start = basis @ sparse.linalg.lsqr(basis, 0.5 * (lo + hi))[0]  # a least-squares start, as the product's loop
     act = np.zeros(basis.shape[0], dtype=bool)

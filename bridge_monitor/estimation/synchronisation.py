@@ -167,29 +167,31 @@ def _lsq_positions(t, d, q, j, w, n_coef):
     return x + float(np.clip(np.max(d - x), 0.0, q))
 
 
-def _interval_lp(diff, basis, lo, hi):
-    """Coefficients c minimising sum |diff c| with lo <= basis c <= hi (HiGHS), or None if infeasible."""
-    return _solve_lp(diff, basis, lo, hi)
-
-
-def _solve_lp(diff, basis, lo, hi):
-    """The LP of _interval_lp over the rows of ``basis`` given: variables [c, s], minimise sum s with |diff c| <= s
-    and lo <= basis c <= hi, each count interval one ranged row (scipy's milp with no integer variable: HiGHS,
-    presolve off; 1.3-1.8x faster than linprog's two inequality rows per interval, the same optimum to 2e-8 m,
-    ``bench/position_lp.py``). None if infeasible."""
+def ranged_lp(diff, basis, lo, hi):
+    """The position LP as (A, row lower, row upper, cost, column lower): variables [c, s], minimise sum s with
+    |diff c| <= s and lo <= basis c <= hi, each count interval one ranged row (columns unbounded above)."""
     from scipy import sparse
-    from scipy.optimize import Bounds, LinearConstraint, milp
 
     rows, n_coef = diff.shape
     eye = sparse.eye_array(rows)
     a = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
                        sparse.hstack([basis, sparse.csr_array((basis.shape[0], rows))])], format="csr")
-    row_lo = np.concatenate([np.full(2 * rows, -np.inf), lo])
-    row_hi = np.concatenate([np.zeros(2 * rows), hi])
-    cost = np.concatenate([np.zeros(n_coef), np.ones(rows)])
-    bounds = Bounds(np.concatenate([np.full(n_coef, -np.inf), np.zeros(rows)]), np.full(n_coef + rows, np.inf))
-    res = milp(cost, constraints=LinearConstraint(a, row_lo, row_hi), bounds=bounds, options={"presolve": False})
-    return res.x[:n_coef] if res.status == 0 else None
+    return (a, np.concatenate([np.full(2 * rows, -np.inf), lo]), np.concatenate([np.zeros(2 * rows), hi]),
+            np.concatenate([np.zeros(n_coef), np.ones(rows)]), np.concatenate([np.full(n_coef, -np.inf),
+                                                                               np.zeros(rows)]))
+
+
+def _interval_lp(diff, basis, lo, hi):
+    """Coefficients c minimising sum |diff c| with lo <= basis c <= hi over the rows of ``basis`` given, or None
+    if infeasible: ``ranged_lp`` solved by scipy's milp with no integer variable (HiGHS, presolve off; 1.3-1.8x
+    faster than linprog's two inequality rows per interval, the same optimum to 2e-8 m, ``bench/position_lp.py``).
+    """
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    a, row_lo, row_hi, cost, col_lo = ranged_lp(diff, basis, lo, hi)
+    res = milp(cost, constraints=LinearConstraint(a, row_lo, row_hi), bounds=Bounds(col_lo, np.inf),
+               options={"presolve": False})
+    return res.x[:diff.shape[1]] if res.status == 0 else None
 
 
 def _active_set_lp(diff, basis, lo, hi, start, q):
@@ -208,7 +210,7 @@ def _active_set_lp(diff, basis, lo, hi, start, q):
     act |= (start < lo + ACTIVE_SET_NEAR * q) | (start > hi - ACTIVE_SET_NEAR * q)
     for _ in range(ACTIVE_SET_ROUNDS):
         idx = np.flatnonzero(act)
-        coef = _solve_lp(diff, basis[idx], lo[idx], hi[idx])
+        coef = _interval_lp(diff, basis[idx], lo[idx], hi[idx])
         if coef is None:
             return None
         x = basis @ coef
