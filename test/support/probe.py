@@ -41,11 +41,14 @@ def main() -> int:
     values: dict[str, float] = {}
     lock = threading.Lock()
 
+    def stamp_ns(data: bytes) -> int:  # a stamped message's header stamp, at CDR offset 4
+        sec, nsec = struct.unpack_from("<iI", data, 4)
+        return sec * 1_000_000_000 + nsec
+
     def make_cb(topic, stamped):
         def cb(data: bytes):
             now = time.monotonic()
-            t = struct.unpack_from("<iI", data, 4) if stamped else (0, 0)
-            ns = t[0] * 1_000_000_000 + t[1]
+            ns = stamp_ns(data) if stamped else 0
             with lock:
                 s = stats.setdefault(topic, [0, ns, ns, now, now])
                 s[0] += 1
@@ -63,10 +66,10 @@ def main() -> int:
         got = sends.setdefault(topic, ([], []))
 
         def cb(data: bytes, info: dict) -> None:
-            t = struct.unpack_from("<iI", data, 4)
+            ns = stamp_ns(data)
             with lock:
                 if len(got[0]) < 20_000:
-                    got[0].append(t[0] * 1_000_000_000 + t[1])
+                    got[0].append(ns)
                     got[1].append(info["source_timestamp"] * 1e-9)
 
         rec.node.create_subscription(cls, topic, cb, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
