@@ -40,6 +40,10 @@ class Graph:
     def log_text(self) -> str:
         return "\n".join(f"--- {log.name}\n{log.read_text()}" for log in self.logs if log.exists())
 
+    def tail(self, chars: int = 1500) -> str:
+        """The last ``chars`` characters of each node's log (a failure message that shows every node)."""
+        return "\n".join(f"--- {log.name}\n{log.read_text()[-chars:]}" for log in self.logs if log.exists())
+
     def close(self):
         # Longer than a node's own teardown bound (runtime.TEARDOWN_S, after which it dumps its threads' stacks
         # into its log and exits 1), so that a node that hangs on the way out says where. With demo.stop's 10 s

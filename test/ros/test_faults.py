@@ -75,12 +75,13 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
         for s in passes:  # up to 3 x real time, as fast as a loaded sync node takes them
             publish_paced(probe, pubs, s, 3.0, follower=follower)
         reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
-        assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), (
-            macs,
-            reasons(),
+        # one string, so pytest shows all of it (a tuple's repr is cut to a line)
+        assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), "\n".join([
+            f"MACs {macs}",
+            *(f"pass {k}: {r}" for k, r in sorted(reasons().items())),
             f"sync backlog: most {follower.backlog.most} messages of a topic, waited {follower.backlog.waited_s:.1f} s",
-            graph.log_text()[-3000:],
-        )
+            graph.tail(),
+        ])
         probe.spin_until(lambda: False, 1.0)
         assert len(macs) == 2 and macs == pytest.approx(expected, abs=1e-12)
         for seq, name in enumerate(ISSUE_FAULTS, start=2):

@@ -211,7 +211,7 @@ def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, off
         assert r[0].successful, r[0].reason
         assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, procs)
         publish_paced(probe, pubs, stream, 1.0)  # real time
-        assert probe.spin_until(lambda: errors, 20, procs), graph.log_text()[-3000:]
+        assert probe.spin_until(lambda: errors, 20, procs), graph.tail()
         reason = errors[0]["reason"]
         assert errors[0]["vehicle"] == "vehicle_2" and reason.startswith("vehicle_2: fell silent"), reason
         silence = float(re.search(r"no (?:\w+ )?message for (\d+\.\d+) s", reason).group(1))

@@ -67,7 +67,7 @@ def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, grap
     silent_from = time.monotonic()  # vehicle 2's last message was just published
     publish_paced(probe, pubs, after, pace=0.4, stop=lambda: diag.named("pass", ERROR))
     assert probe.spin_until(lambda: diag.named("pass", ERROR) and diag.named("vehicle_2", ERROR), 10, procs), (
-        diag.items[-5:], graph.log_text()[-3000:])
+        diag.items[-5:], graph.tail())
     at, v = diag.named("pass", ERROR)[0]
     print(f"vehicle_2 silent: pass dropped {at - silent_from:.2f} s after its last message")
     assert v["vehicle"] == "vehicle_2" and v["reason"].startswith("vehicle_2: fell silent"), v
@@ -88,7 +88,7 @@ def test_a_paused_sim_time_replay_times_nothing_out(probe, graph, offline):
     probe.spin_until(lambda: False, 7.0)  # paused: no message, no /clock (more than STREAM_TIMEOUT too)
     publish_paced(probe, pubs, [x for x in stream if x[0] > mid], pace=1.0)
     complete = lambda: [v for _, v in diag.named("pass", OK) if v.get("passes_ok") == "1"]  # noqa: E731
-    assert probe.spin_until(lambda: complete() or diag.named("pass", ERROR), 20, procs), graph.log_text()[-3000:]
+    assert probe.spin_until(lambda: complete() or diag.named("pass", ERROR), 20, procs), graph.tail()
     probe.spin_until(lambda: False, 1.0)
-    assert not diag.named("pass", ERROR) and complete(), (diag.named("pass", ERROR), graph.log_text()[-3000:])
+    assert not diag.named("pass", ERROR) and complete(), (diag.named("pass", ERROR), graph.tail())
     assert not [x for x in diag.items if "silent_s" in x[3]]

@@ -146,7 +146,7 @@ def test_bag_loop_gives_a_pass_per_loop(probe, graph):
         procs.append(start(cmd, log))
         graph.procs.append(procs[-1])
         graph.logs.append(log)
-        assert probe.spin_until(lambda: len(macs) >= 2, 120, procs), (macs, graph.log_text()[-3000:])
+        assert probe.spin_until(lambda: len(macs) >= 2, 120, procs), (macs, graph.tail())
         assert macs[:2] == pytest.approx([golden] * 2, abs=1e-9)
         assert warns and all("stamps restarted" in w for w in warns)
     finally:
@@ -189,11 +189,11 @@ def test_publisher_keeps_to_a_slow_sync_node(probe, graph, publisher, follow):
         assert probe.spin_until(lambda: "assembling" in graph.log_text(), 30, [sync]), graph.log_text()
         ctl = throttle(sync.pid)
         graph.start(publisher, params | {"follow_limit": limit} | ({} if follow else {"follow": "none"}))
-        assert probe.spin_until(lambda: passes, 90, [sync]), graph.log_text()[-3000:]
+        assert probe.spin_until(lambda: passes, 90, [sync]), graph.tail()
         level, text = passes[0]
         if follow:
             done = lambda: re.search(pattern, graph.log_text())  # noqa: E731
-            assert probe.spin_until(done, 60, [sync]), graph.log_text()[-3000:]
+            assert probe.spin_until(done, 60, [sync]), graph.tail()
             waited, most = float(done().group(1)), int(done().group(2))
             assert waited > 0.0 and limit < most <= limit + 128, done().group(0)  # between two looks
             assert level == 0 and "complete" in text, text

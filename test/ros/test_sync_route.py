@@ -111,7 +111,7 @@ def test_simulated_road_with_two_bridges_gives_two_passes_per_run(probe, graph, 
         graph.start("simulator", {"scenario": "intact", "set": SEIZED_B, "passes": 2, "rate_factor": 1.0,
                                   "pause_between_passes": 2.0, "min_subscribers": 1})  # exits when done
         assert probe.spin_until(lambda: len(got) >= 4 and len(records) >= 4 and len(macs) >= 4, 150, procs), \
-            graph.log_text()[-3000:]
+            graph.tail()
         assert [(x.bridge_id, x.sequence) for x in got] == [("A", 1), ("B", 1), ("A", 2), ("B", 2)]
         assert macs == expected * 2
         assert [(r.bridge_id, r.state, r.baseline_id) for r in records] == [
