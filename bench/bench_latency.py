@@ -17,8 +17,8 @@ two alone, in one process, for each case:
 
 Latency at real time on an idle machine = wait + best estimate. Cases: constant speed; speed +-2 % with
 the defaults (the set-membership fit waits ``position_tail_s`` = 0.5 s after the crop); +-2 % with
-``position_tail_s`` 0; and that with ``position_solver`` active_set. Also printed: the sync core's CPU per
-sensor message (decoding included), which bounds the sync node's throughput in one Python process.
+``position_tail_s`` 0; and that with ``position_solver`` active_set, and with warm. Also printed: the sync core's
+CPU per sensor message (decoding included), which bounds the sync node's throughput in one Python process.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ CASES = [
     ("+-2 %, defaults", 0.02, {}),
     ("+-2 %, position_tail_s 0", 0.02, {"position_tail_s": 0.0}),
     ("+-2 %, tail 0, active_set", 0.02, {"position_tail_s": 0.0, "position_solver": "active_set"}),
+    ("+-2 %, tail 0, warm", 0.02, {"position_tail_s": 0.0, "position_solver": "warm"}),
 ]
 
 

@@ -1,11 +1,11 @@
-"""What position_tail_s 0 and position_solver active_set change: MACs and estimate CPU against the defaults.
+"""What position_tail_s 0 and position_solver active_set / warm change: MACs and estimate CPU against the defaults.
 
     .venv/bin/python bench/position_fit_options.py [--quick]
 
 For every case (varying-speed scenarios, so the set-membership fit is used) and method, one pass is
-estimated with the defaults (tail 0.5 s, full LP), with ``position_solver=active_set`` (the same LP's
-optimum: the MACs should agree to ~1e-12 where it is unique) and with ``position_tail_s=0`` as well
-(no samples after the crop: the MACs move by the fit's end effects). Printed: the three mean MACs, the
+estimated with the defaults (tail 0.5 s, full LP), with ``position_solver=active_set`` and ``warm`` (the same
+LP's optimum: the MACs should agree to ~1e-12 where it is unique) and with ``active_set`` and ``position_tail_s=0``
+(no samples after the crop: the MACs move by the fit's end effects). Printed: the mean MAC of each, the
 largest per-mode MAC difference of each option against the defaults, and the CPU time of each run.
 """
 
@@ -28,7 +28,7 @@ CASES = [("realistic", []), ("realistic_support_fixed", []), ("field", []), ("fi
          ("intact", ["convoy.speed_variation.amplitude=0.02"]), ("realistic", ["sensors.noise_seed=7"]),
          ("realistic", ["convoy.speed=12"]), ("realistic", ["convoy.speed_variation.period=1.5"]),
          ("intact", ["convoy.speed_variation.amplitude=0.02", "convoy.speed=13"])]
-OPTIONS = [("defaults", {}), ("active_set", {"position_solver": "active_set"}),
+OPTIONS = [("defaults", {}), ("active_set", {"position_solver": "active_set"}), ("warm", {"position_solver": "warm"}),
            ("+ tail 0", {"position_solver": "active_set", "position_tail_s": 0.0})]
 
 
@@ -39,7 +39,7 @@ def main() -> int:
     worst = {label: 0.0 for label, _ in OPTIONS[1:]}
     cpu = {label: 0.0 for label, _ in OPTIONS}
     print(f"{'case':52s} {'method':7s} " + " ".join(f"{label:>10s}" for label, _ in OPTIONS)
-          + "  max|dMAC| active_set, + tail 0")
+          + "  max|dMAC| active_set, warm, + tail 0")
     for name, over in CASES[:3] if args.quick else CASES:
         pd = simulate(load_scenario(name, over)).pass_data
         for method in ("paper", "robust", "field"):

@@ -7,9 +7,9 @@ Captures the LPs ``_interval_lp`` solves for a few target-1 passes (field method
   before it took ranged rows);
 - ``milp``: scipy.optimize.milp with no integer variable, each count interval one ranged row, presolve on / off
   (off: the product's, ``synchronisation._interval_lp`` on ``synchronisation.ranged_lp``);
-- ``highspy``: HiGHS's own Python interface (if importable: ``pip install highspy``; not a dependency), ranged rows,
-  presolve off, one LP; and an active-set loop that adds the violated intervals to the model and re-solves from
-  the previous basis (a warm start, which scipy's interface does not offer).
+- ``highspy``: HiGHS's own Python interface, ranged rows, presolve off, one LP; and the product's ``position_solver
+  warm`` (``synchronisation._warm_active_set_lp``): an active-set loop that adds the violated intervals to the
+  model and re-solves from the previous basis (a warm start, which scipy's interface does not offer).
 
 Printed per variant: ms per LP, the largest coefficient difference from ``linprog``'s solution [m] and the largest
 objective difference. An optimum that is not unique lets two solvers return different vertices of one optimal face:
@@ -106,36 +106,12 @@ def by_highspy(hs, diff, basis, lo, hi):
     return np.array(h.getSolution().col_value[:diff.shape[1]])
 
 
-def by_highspy_active(hs, diff, basis, lo, hi):
-    """The active-set loop of synchronisation._active_set_lp, its rows added to one model (warm starts)."""
+def by_warm(diff, basis, lo, hi):
+    """The product's ``position_solver warm`` (synchronisation._warm_active_set_lp) from a least-squares start."""
     from scipy import sparse
 
-    rows, n = diff.shape
-    a, _, rhi, cost, clo = sync.ranged_lp(diff, basis, lo, hi)  # the smoothness rows first, then the intervals
-    h = _highs(hs)
-    inf = hs.kHighsInf
-    h.addVars(n + rows, np.where(np.isinf(clo), -inf, clo), np.full(n + rows, inf))
-    h.changeColsCost(n + rows, np.arange(n + rows, dtype=np.int32), cost)
-    _add_rows(h, a[:2 * rows], np.full(2 * rows, -inf), rhi[:2 * rows])
-    wide = a[2 * rows:]
-    q = float(np.median(hi - lo))
-    start = basis @ sparse.linalg.lsqr(basis, 0.5 * (lo + hi))[0]  # a least-squares start, as the product's loop
-    act = np.zeros(basis.shape[0], dtype=bool)
-    act[::sync.ACTIVE_SET_STRIDE] = True
-    act[-1] = True
-    act |= (start < lo + sync.ACTIVE_SET_NEAR * q) | (start > hi - sync.ACTIVE_SET_NEAR * q)
-    new = np.flatnonzero(act)
-    for _ in range(10 * sync.ACTIVE_SET_ROUNDS):
-        _add_rows(h, wide[new], lo[new], hi[new])
-        h.run()
-        coef = np.array(h.getSolution().col_value[:n])
-        x = basis @ coef
-        violated = ((x < lo - sync.ACTIVE_SET_TOL) | (x > hi + sync.ACTIVE_SET_TOL)) & ~act
-        if not violated.any():
-            return coef
-        act |= violated
-        new = np.flatnonzero(violated)
-    raise RuntimeError("active set did not converge")
+    start = basis @ sparse.linalg.lsqr(basis, 0.5 * (lo + hi))[0]
+    return sync._warm_active_set_lp(diff, basis, lo, hi, start, float(np.median(hi - lo)))
 
 
 def main() -> None:
@@ -153,7 +129,7 @@ def main() -> None:
         import highspy
 
         variants["highspy, ranged rows, presolve off"] = lambda *c: by_highspy(highspy, *c)
-        variants["highspy, active set, warm starts"] = lambda *c: by_highspy_active(highspy, *c)
+        variants["highspy, active set, warm starts (warm)"] = by_warm
     except ImportError:
         print("highspy not importable: its rows are left out")
     ref = None

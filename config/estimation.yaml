@@ -20,7 +20,7 @@
     knot_spacing_s: 0.1           # knot spacing of the position fit to the tire counts [s], (0, 60]
     position_method: auto         # position fit: auto | lsq | feasible (set-membership)
     position_tail_s: 0.5          # samples after the crop for the set-membership fit [s]; 0 = none (MAC 0.5 s sooner)
-    position_solver: full         # set-membership LP: full | active_set (same optimum, less CPU)
+    position_solver: full         # set-membership LP: full | active_set | warm (less CPU; docs/estimation.md)
     vehicle_spacing_m: 0.0        # convoy spacing d [m]: each pass's clock offsets checked (docs/vehicles.md, Clocks); 0 = unknown, no check
     min_window_samples: 20        # fewest samples in the window t_a..t_b, >= 3
     method: paper                 # paper | robust (band-passed Step 2, smooth Step 3) | field (robust + per-vehicle distance scale)

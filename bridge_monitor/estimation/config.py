@@ -11,6 +11,7 @@ keys. A new field is one annotated field in the dataclass whose default is ``_fi
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -137,8 +138,9 @@ class EstimatorConfig:
         0, 60, low_inclusive=True))
     position_solver: str = _field(Key(
         "position_solver", str, "full", "-", "how the set-membership position fit solves its linear programme: "
-        "full (one LP over every sample) or active_set (LPs over a growing subset of the samples, the same "
-        "optimum to ~1e-12 m, 2-3x less CPU)", choices=POSITION_SOLVERS))
+        "full (one LP over every sample), active_set (LPs over a growing subset of the samples, the same "
+        "optimum where it is unique) or warm (that subset grown in one HiGHS model re-solved from its last basis; "
+        "needs highspy; docs/estimation.md, 'Position-fit tail and solver')", choices=POSITION_SOLVERS))
     vehicle_spacing_m: float | None = _field(Key(
         "vehicle_spacing_m", float, None, "m", "the convoy's spacing d between consecutive vehicles: with it each "
         "pass estimates every vehicle's clock offset and refuses one beyond the method's tolerance (automatic: "
@@ -178,6 +180,8 @@ class EstimatorConfig:
         from . import methods
 
         methods.get(self.method)  # InputError naming the known methods
+        if self.position_solver == "warm" and importlib.util.find_spec("highspy") is None:
+            raise refusal("position_solver", "'warm' needs the highspy package (pip install highspy)")
         if not self.laser_min_range < self.laser_max_range:
             raise refusal("laser_min_range", f"must satisfy 0 <= laser_min_range < laser_max_range, got "
                           f"{self.laser_min_range!r} and {self.laser_max_range!r}")

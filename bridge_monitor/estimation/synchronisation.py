@@ -80,8 +80,9 @@ CENTRING_LIMIT = 0.1
 #: Window of the centring room, in knot spacings.
 CENTRING_WINDOW = 10
 
-#: How the set-membership LP is solved: one LP over every count interval, or the active-set loop (_active_set_lp).
-POSITION_SOLVERS = ("full", "active_set")
+#: How the set-membership LP is solved: one LP over every count interval, the active-set loop (_active_set_lp), or
+#: that loop in one HiGHS model re-solved from its last basis (_warm_active_set_lp, needs the highspy package).
+POSITION_SOLVERS = ("full", "active_set", "warm")
 
 #: The active-set loop starts with every this many-th sample (besides those near a bound).
 ACTIVE_SET_STRIDE = 50
@@ -203,29 +204,81 @@ def _active_set_lp(diff, basis, lo, hi, start, q):
     LP; where the optimum is unique it is the same one (positions within 1.5e-12 m of the full LP's on 12
     fits: docs/estimation.md, 'Position-fit tail and solver'). An infeasible subset means an infeasible whole.
     """
-    n = basis.shape[0]
-    act = np.zeros(n, dtype=bool)
-    act[::ACTIVE_SET_STRIDE] = True
-    act[-1] = True
-    act |= (start < lo + ACTIVE_SET_NEAR * q) | (start > hi - ACTIVE_SET_NEAR * q)
+    act = _initial_active(start, lo, hi, q)
     for _ in range(ACTIVE_SET_ROUNDS):
         idx = np.flatnonzero(act)
         coef = _interval_lp(diff, basis[idx], lo[idx], hi[idx])
         if coef is None:
             return None
-        x = basis @ coef
-        violated = ((x < lo - ACTIVE_SET_TOL) | (x > hi + ACTIVE_SET_TOL)) & ~act
+        violated = _violated(basis @ coef, lo, hi, act)
         if not violated.any():
             return coef
         act |= violated
     return _interval_lp(diff, basis, lo, hi)
 
 
-def _feasible_positions(t, d, q, j, w, n_coef, start=None):
+def _initial_active(start, lo, hi, q):
+    """The active-set loop's first samples: every ACTIVE_SET_STRIDE-th, the last, and those whose positions
+    ``start`` come within ACTIVE_SET_NEAR * q of a bound."""
+    act = np.zeros(len(lo), dtype=bool)
+    act[::ACTIVE_SET_STRIDE] = True
+    act[-1] = True
+    act |= (start < lo + ACTIVE_SET_NEAR * q) | (start > hi - ACTIVE_SET_NEAR * q)
+    return act
+
+
+def _violated(x, lo, hi, act):
+    """Samples outside the active set whose positions ``x`` leave their intervals by more than ACTIVE_SET_TOL."""
+    return ((x < lo - ACTIVE_SET_TOL) | (x > hi + ACTIVE_SET_TOL)) & ~act
+
+
+def _warm_active_set_lp(diff, basis, lo, hi, start, q):
+    """_active_set_lp's loop in one HiGHS model (highspy): each round adds the violated intervals as rows and
+    re-solves from the last optimal basis, which stays dual feasible, so the dual simplex takes a few pivots
+    where a fresh solve takes hundreds. The optimum meets every interval, so it is an optimum of the whole LP;
+    where that is not unique it can be another vertex of the optimal face than ``full``'s (docs/estimation.md,
+    'Position-fit tail and solver'). After ACTIVE_SET_ROUNDS rounds it solves the whole LP (_interval_lp)."""
+    try:
+        import highspy
+    except ImportError:
+        raise ValueError("position_solver 'warm' needs the highspy package (pip install highspy)") from None
+
+    a, row_lo, row_hi, cost, col_lo = ranged_lp(diff, basis, lo, hi)  # smoothness rows first, then intervals
+    inf = highspy.kHighsInf
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("presolve", "off")
+    n_col, n_smooth = len(cost), 2 * diff.shape[0]
+    h.addVars(n_col, np.where(np.isinf(col_lo), -inf, col_lo), np.full(n_col, inf))
+    h.changeColsCost(n_col, np.arange(n_col, dtype=np.int32), cost)
+
+    def add(rows, rlo, rhi):
+        h.addRows(rows.shape[0], np.where(np.isinf(rlo), -inf, rlo), rhi, rows.nnz,
+                  rows.indptr[:-1].astype(np.int32), rows.indices.astype(np.int32), rows.data)
+
+    add(a[:n_smooth], row_lo[:n_smooth], row_hi[:n_smooth])
+    intervals = a[n_smooth:]
+    act = _initial_active(start, lo, hi, q)
+    new = np.flatnonzero(act)
+    for _ in range(ACTIVE_SET_ROUNDS):
+        add(intervals[new], lo[new], hi[new])
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return None  # an infeasible subset means an infeasible whole
+        coef = np.asarray(h.getSolution().col_value[:diff.shape[1]])
+        violated = _violated(basis @ coef, lo, hi, act)
+        if not violated.any():
+            return coef
+        act |= violated
+        new = np.flatnonzero(violated)
+    return _interval_lp(diff, basis, lo, hi)
+
+
+def _feasible_positions(t, d, q, j, w, n_coef, start=None, solver="full"):
     """Least-|change of jerk| cubic spline inside the count intervals (LP), or None if infeasible.
 
-    ``start`` (shape (n,) [m], e.g. the least-squares positions) selects the active-set solver
-    (_active_set_lp); None solves one LP over every sample."""
+    ``solver`` (POSITION_SOLVERS): ``full`` solves one LP over every sample; ``active_set`` (_active_set_lp) and
+    ``warm`` (_warm_active_set_lp) start from ``start`` (shape (n,) [m], the least-squares positions)."""
     from scipy import sparse
     from scipy.ndimage import minimum_filter1d
 
@@ -240,10 +293,11 @@ def _feasible_positions(t, d, q, j, w, n_coef, start=None):
     diff = sparse.diags_array(stencil, offsets=list(range(order + 1)), shape=(rows, n_coef))
     d0 = d[0]  # the LP in offsets from the first count
     lo = d - d0
-    if start is None:
+    if solver == "full":
         coef = _interval_lp(diff, basis, lo, lo + q)
     else:
-        coef = _active_set_lp(diff, basis, lo, lo + q, np.asarray(start) - d0, q)
+        loop = _warm_active_set_lp if solver == "warm" else _active_set_lp
+        coef = loop(diff, basis, lo, lo + q, np.asarray(start) - d0, q)
     if coef is None:
         return None
     x = basis @ coef + d0
@@ -317,7 +371,7 @@ def fit_positions(t: np.ndarray, distance: np.ndarray, knot_spacing: float, meth
     if how == "lsq":
         return lsq, "lsq"
     j, w, n_coef = basis
-    x = _feasible_positions(t, d, q, j, w, n_coef, start=lsq if solver == "active_set" else None)
+    x = _feasible_positions(t, d, q, j, w, n_coef, start=lsq, solver=solver)
     if x is not None:
         return x, "feasible"
     return lsq, "lsq (feasible fit failed)"

@@ -20,10 +20,11 @@ def _counts(q=1e-3, v=10.0, amplitude=0.02, seconds=4.0, rate=1000.0):
     return t, np.floor(x / q) * q, x
 
 
-def test_active_set_reaches_the_full_lps_optimum_inside_every_interval():
+@pytest.mark.parametrize("solver", ["active_set", "warm"])
+def test_active_set_reaches_the_full_lps_optimum_inside_every_interval(solver):
     t, d, x_true = _counts()
     full, how_full = sync.fit_positions(t, d, 0.1, "feasible", "full")
-    fast, how_fast = sync.fit_positions(t, d, 0.1, "feasible", "active_set")
+    fast, how_fast = sync.fit_positions(t, d, 0.1, "feasible", solver)
     assert how_full == how_fast == "feasible"
     # both are optima of one LP: the same spline wherever the optimum is unique (here, to far below a count)
     assert np.max(np.abs(fast - full)) < 1e-9
@@ -31,12 +32,22 @@ def test_active_set_reaches_the_full_lps_optimum_inside_every_interval():
     assert np.max(np.abs(fast - x_true)) < 1e-3
 
 
-def test_active_set_loop_falls_back_to_none_for_infeasible_counts():
+@pytest.mark.parametrize("solver", ["active_set", "warm"])
+def test_active_set_loop_falls_back_to_none_for_infeasible_counts(solver):
     t, d, _ = _counts(seconds=2.0)
     d = d.copy()
     d[1000:] += 0.05  # a 5 cm jump within 1 ms: no smooth spline fits inside every interval
     j, w, n_coef = sync._uniform_cubic_basis(t, 0.1)
-    assert sync._feasible_positions(t, d, 1e-3, j, w, n_coef, start=d) is None
+    assert sync._feasible_positions(t, d, 1e-3, j, w, n_coef, start=d, solver=solver) is None
+
+
+def test_warm_loop_solves_the_whole_lp_when_its_rounds_run_out(monkeypatch):
+    """One round (every later violation would need another): the loop ends in the full LP, the same spline."""
+    t, d, _ = _counts()
+    full, _ = sync.fit_positions(t, d, 0.1, "feasible", "full")
+    monkeypatch.setattr(sync, "ACTIVE_SET_ROUNDS", 0)
+    warm, how = sync.fit_positions(t, d, 0.1, "feasible", "warm")
+    assert how == "feasible" and np.array_equal(warm, full)
 
 
 def test_unknown_solver_is_refused():
@@ -61,7 +72,7 @@ def test_tail_zero_uses_no_sample_after_the_crop():
 
 @pytest.mark.parametrize(("field", "value", "words"), [
     ("position_tail_s", -0.1, "must be >= 0 s"),
-    ("position_solver", "simplex", "must be one of full, active_set"),
+    ("position_solver", "simplex", "must be one of full, active_set, warm"),
 ])
 def test_bad_values_name_the_key_in_one_line(field, value, words):
     with pytest.raises(InputError, match=f"^estimation config: {field} {words}") as info:
@@ -90,3 +101,13 @@ def test_sync_core_closes_the_window_at_the_crop_end_with_no_tail():
         assert estimate(outcome.pass_data, config).mac == estimate(pd, config).mac
     assert waits[0.0] < 0.005
     assert 0.49 < waits[0.5] < 0.52
+
+
+def test_warm_without_highspy_is_refused_in_one_line(monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "highspy" else real(name, *a))
+    with pytest.raises(InputError, match=r"^estimation config: position_solver 'warm' needs the highspy package"):
+        EstimatorConfig(position_solver="warm")
+    assert EstimatorConfig(position_solver="full").position_solver == "full"
