@@ -18,7 +18,7 @@ Printed, on one set of intact and seized passes:
 
     BRIDGE_MONITOR_KERNEL=auto .venv/bin/python bench/frequency_band_energy.py [--sigma 0.02] [--passes 30]
         [--split 4.5] [--references 0 --train 60 --multipass 10,15,20 --trials 100] [--dump F] [--load F]
-        [--set k=v ...]
+        [--set k=v ...] [--method robust|field]
 
 ``--dump F`` writes every pass's f1 and share (and seed, speed) to F; ``--load F`` evaluates such a file again
 without simulating.
@@ -41,9 +41,11 @@ from bridge_monitor.studies.detection import auc
 OFFSET = 10_000  # seeds between disjoint references
 
 
-def measured(sigma: float, role: str, count: int, extra, split: float, offset: int = 0) -> list[dict]:
-    """f1 [Hz] and energy share above ``split`` of each valid pass of one role."""
-    rows, _ = passes(sigma, role, count, extra, offset=offset)
+def measured(sigma: float, role: str, count: int, extra, split: float, offset: int = 0,
+             method: str = "robust") -> list[dict]:
+    """f1 [Hz] and energy share above ``split`` of each valid pass of one role, from ``method``'s Step-2 D
+    (``robust``: the frequency method's default stages; ``field``: its ``frequency.stages field``)."""
+    rows, _ = passes(sigma, role, count, extra, method=method, offset=offset)
     out = []
     for _, d, t, cond in rows:
         dt = float(np.median(np.diff(t)))
@@ -118,19 +120,22 @@ def main() -> None:
     ap.add_argument("--dump", type=Path)
     ap.add_argument("--load", type=Path)
     ap.add_argument("--set", action="append", default=[], help="extra scenario override k=v")
+    ap.add_argument("--method", default="robust", choices=("robust", "field"),
+                    help="the stages whose D is read: robust (frequency's default) or field (frequency.stages field)")
     args = ap.parse_args()
     if args.load:
         doc = json.loads(args.load.read_text())
         got, refs, args.split = doc["fresh"], doc["references"], doc["split"]
-        args.sigma, args.set = doc["sigma"], doc["set"]
+        args.sigma, args.set, args.method = doc["sigma"], doc["set"], doc.get("method", "robust")
     else:
-        got = {s: measured(args.sigma, s, args.passes, args.set, args.split) for s in ("intact", "support_fixed")}
-        refs = {str(k): measured(args.sigma, "train", args.train, args.set, args.split, offset=k * OFFSET)
-                for k in range(args.references)}
+        got = {s: measured(args.sigma, s, args.passes, args.set, args.split, method=args.method)
+               for s in ("intact", "support_fixed")}
+        refs = {str(k): measured(args.sigma, "train", args.train, args.set, args.split, offset=k * OFFSET,
+                                 method=args.method) for k in range(args.references)}
         if args.dump:
             args.dump.write_text(json.dumps({"sigma": args.sigma, "set": args.set, "split": args.split,
-                                             "fresh": got, "references": refs}))
-    print(f"sigma {args.sigma:g} m, overrides {args.set or 'none'}, split {args.split:g} Hz")
+                                             "method": args.method, "fresh": got, "references": refs}))
+    print(f"sigma {args.sigma:g} m, overrides {args.set or 'none'}, split {args.split:g} Hz, {args.method} stages")
     single_pass(got, args.split)
     if refs:
         print("  one pass by the single-pass rule at 5 % (modal_frequency.judge's L), per reference:")
