@@ -146,14 +146,40 @@ class Baseline:
             return f"baseline {self.source} has {self.mode_count} modes but the pass gives {mode_count}"
         return None
 
-    def incompatibility(self, bridge_length: float, method: str) -> str | None:
-        """Why a pass over a bridge of ``bridge_length`` estimated with ``method`` cannot use this baseline."""
+    def incompatibility(self, bridge_length: float, method: str, config=None) -> str | None:
+        """Why a pass over a bridge of ``bridge_length`` estimated with ``method`` (and, when given, the
+        ``EstimatorConfig`` ``config``: its method's own settings, ``settings_problem``) cannot use this baseline."""
         if self.bridge_length is not None and abs(float(bridge_length) - self.bridge_length) > LENGTH_TOLERANCE:
             return (f"baseline {self.source} was built for a {self.bridge_length:g} m bridge, "
                     f"the pass is over a {float(bridge_length):g} m bridge")
         if self.method is not None and method != self.method:
             return f"baseline {self.source} was built with estimator method {self.method!r}, not {method!r}"
-        return None
+        return self.settings_problem(config) if config is not None else None
+
+    def settings_problem(self, config) -> str | None:
+        """Why passes estimated with ``config`` (an ``EstimatorConfig`` of this baseline's method) are not
+        comparable with this baseline's healthy passes: a setting of the method's own (``frequency.stages``,
+        ``robust.smoothing``, ...) differs from the one the baseline was built with, defaults filled in on both
+        sides. None when they agree, or when the baseline does not record its configuration
+        (``info["estimator_config"]``, written by ``baseline build``)."""
+        recorded = self.info.get("estimator_config")
+        settings = recorded.get("settings") if isinstance(recorded, dict) else None
+        method = config.method
+        if not isinstance(settings, dict) or self.method != method:
+            return None
+        own = {k: v for k, v in settings.items() if isinstance(k, str) and k.startswith(method + ".")}
+        try:
+            then = type(config)(method=method).with_settings(own).settings_of(method)
+        except InputError as exc:
+            return f"baseline {self.source}: its {method} settings cannot be read ({exc})"
+        now = config.settings_of(method)
+        differ = [k for k in sorted(set(then) | set(now)) if then.get(k) != now.get(k)]
+        if not differ:
+            return None
+        built = ", ".join(f"{method}.{k}={then.get(k)!r}" for k in differ)
+        used = ", ".join(f"{method}.{k}={now.get(k)!r}" for k in differ)
+        return (f"baseline {self.source} was built with {built}; the pass is estimated with {used} "
+                f"(its statistics would not be comparable: build the baseline with the same settings)")
 
 
 def _fmt(values) -> str:

@@ -1,0 +1,60 @@
+"""A learned baseline is used only with the method settings it was built with (``Baseline.settings_problem``):
+a ``frequency`` baseline of the robust stages judging passes of the field stages would compare two different
+statistics' distributions, silently."""
+
+import numpy as np
+import pytest
+from support.synth import synthetic_pass
+
+from bridge_monitor.errors import BridgeMonitorError
+from bridge_monitor.estimation import Assessment, EstimatorConfig, load_baseline
+from bridge_monitor.estimation.baseline import learn_baseline, save_learned_baseline
+
+
+def _baseline(tmp_path, config: EstimatorConfig, name="b.json"):
+    """A learned baseline of ``config``'s method with ``config`` recorded as ``baseline build`` records it."""
+    rng = np.random.default_rng(5)
+    passes = [Assessment(valid=True, mac_mean=0.99, positions_m=[7.5, 15.0, 22.5], sequence=k,
+                         mode_shapes=[[1.0, 0.7, 0.0], [0.0, 1.0, 0.3]], frequencies_hz=[f])
+              for k, f in enumerate(rng.normal(3.3, 0.3, 40))]
+    info = {"estimator_config": {"method": config.method, "settings": dict(config.settings)}}
+    base = learn_baseline(passes, 30.0, method=config.method, info=info)
+    save_learned_baseline(base, tmp_path / name)
+    return load_baseline(tmp_path / name)
+
+
+def test_other_stages_are_refused_naming_both_values(tmp_path):
+    robust = EstimatorConfig(method="frequency")
+    field = robust.with_settings({"frequency.stages": "field"})
+    base = _baseline(tmp_path, robust)  # recorded: no setting given, the default stages
+    assert base.incompatibility(30.0, "frequency", robust) is None
+    why = base.incompatibility(30.0, "frequency", field)
+    assert why is not None and "frequency.stages='robust'" in why and "frequency.stages='field'" in why
+    assert "\n" not in why
+    # the default written out is the same setting as the default left out
+    explicit = robust.with_settings({"frequency.stages": "robust"})
+    assert base.incompatibility(30.0, "frequency", explicit) is None
+    # and the other way round: a field-stage baseline refuses the default
+    assert "frequency.stages='field'" in _baseline(tmp_path, field, "f.json").settings_problem(robust)
+
+
+def test_other_methods_settings_and_unrecorded_baselines_are_not_compared(tmp_path):
+    robust_cfg = EstimatorConfig(method="robust")
+    base = _baseline(tmp_path, robust_cfg.with_settings({"frequency.stages": "field"}))
+    assert base.settings_problem(robust_cfg) is None  # frequency.* is not robust's own
+    assert base.settings_problem(robust_cfg.with_settings({"robust.smoothing": 1e-2})) is not None
+    old = _baseline(tmp_path, robust_cfg, "old.json")
+    old.info.pop("estimator_config")  # a file written before the configuration was recorded
+    assert old.settings_problem(robust_cfg.with_settings({"robust.smoothing": 1e-2})) is None
+
+
+def test_assess_refuses_the_pass_in_one_line(tmp_path):
+    from bridge_monitor.cli.assess.single import checked_passes
+
+    p = synthetic_pass(seed=1)
+    base = _baseline(tmp_path, EstimatorConfig(method="frequency"))
+    field = EstimatorConfig(method="frequency").with_settings({"frequency.stages": "field"})
+    assert p.bridge_length == 30.0
+    with pytest.raises(BridgeMonitorError, match=r"frequency\.stages='robust'; the pass is estimated with"):
+        list(checked_passes([p], base, field, []))
+    assert list(checked_passes([p], base, EstimatorConfig(method="frequency"), [])) == [p]
