@@ -90,7 +90,8 @@ class Assessor:
     Raises
     ------
     InputError
-        When the bridges do not match the route (or there is more than one setup without one).
+        When the bridges do not match the route (or there is more than one setup without one), or a learned
+        baseline was built with other settings of its method's own than its setup's configuration.
     """
 
     def __init__(self, bridges: Mapping[str | None, BridgeSetup], route: Route | None = None, *,
@@ -100,6 +101,10 @@ class Assessor:
         if set(bridges) != want or not bridges:
             raise InputError(f"assessor: bridge setups {sorted(map(str, bridges))} do not match "
                              f"{'route ' + repr(route.name) if route is not None else 'one bridge (key None)'}")
+        for bridge_id, setup in bridges.items():  # a baseline of other method settings (Baseline.settings_problem)
+            why = setup.baseline.settings_problem(setup.config) if setup.baseline is not None else None
+            if why:
+                raise InputError(why if bridge_id is None else f"bridge {bridge_id}: {why}")
         self.bridges = dict(bridges)
         self.route = route
         self.key = key

@@ -178,7 +178,7 @@ class Baseline:
             return None
         built = ", ".join(f"{method}.{k}={then.get(k)!r}" for k in differ)
         used = ", ".join(f"{method}.{k}={now.get(k)!r}" for k in differ)
-        return (f"baseline {self.source} was built with {built}; the pass is estimated with {used} "
+        return (f"baseline {self.source} was built with {built}, but the passes are estimated with {used} "
                 f"(its statistics would not be comparable: build the baseline with the same settings)")
 
 

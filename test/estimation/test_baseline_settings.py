@@ -55,6 +55,18 @@ def test_assess_refuses_the_pass_in_one_line(tmp_path):
     base = _baseline(tmp_path, EstimatorConfig(method="frequency"))
     field = EstimatorConfig(method="frequency").with_settings({"frequency.stages": "field"})
     assert p.bridge_length == 30.0
-    with pytest.raises(BridgeMonitorError, match=r"frequency\.stages='robust'; the pass is estimated with"):
+    with pytest.raises(BridgeMonitorError, match=r"frequency\.stages='robust', but the passes are estimated with"):
         list(checked_passes([p], base, field, []))
     assert list(checked_passes([p], base, EstimatorConfig(method="frequency"), [])) == [p]
+
+
+def test_the_assessor_refuses_it_at_construction(tmp_path):
+    """The estimator node and the fleet build their Assessor at start-up: they stop there with the reason."""
+    from bridge_monitor.assessing.assessor import Assessor
+    from bridge_monitor.errors import InputError
+
+    base = _baseline(tmp_path, EstimatorConfig(method="frequency"))
+    field = EstimatorConfig(method="frequency").with_settings({"frequency.stages": "field"})
+    with pytest.raises(InputError, match=r"frequency\.stages='robust', but the passes are estimated with"):
+        Assessor.one(field, base)
+    assert Assessor.one(EstimatorConfig(method="frequency"), base).bridges[None].baseline is base
