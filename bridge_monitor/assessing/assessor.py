@@ -142,6 +142,6 @@ class Assessor:
         key = where.bridge_id if self.route is not None else None
         # run only for a bridge the route has (BridgeBaselines.assess), so its estimator exists
         _, a = self.judges.assess(pass_data, where.bridge_id, config.method, config.threshold,
-                                  lambda p, _: self.estimators[key].run(p), given or self.given, config)
+                                  lambda p, _: self.estimators[key].run(p), given or self.given)
         baseline = setup.baseline if setup is not None else None
         return Judged(where.bridge_id, a, sign(build_record(a, where, baseline), self.key), baseline)

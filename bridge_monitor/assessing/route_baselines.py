@@ -83,16 +83,15 @@ class BridgeBaselines:
                 "(the convoy's fixed points or the baseline decide it)")
 
     def assess(self, p, bridge_id: str, method: str, threshold: float, run,
-               given: Conditions | None = None, config=None) -> tuple[Judge | None, Assessment]:
+               given: Conditions | None = None) -> tuple[Judge | None, Assessment]:
         """Pass ``p`` (PassData) of ``bridge_id`` judged: ``run(p, judge)`` -> Assessment, unless the route
-        lacks the bridge or the baseline was built for another bridge length or method (or, with ``config``, the
-        EstimatorConfig of the pass, another setting of the method's own); then, or when the
+        lacks the bridge or the baseline was built for another bridge length or method; then, or when the
         estimate gives another mode count than the route's, an invalid assessment with the reason. A valid
         assessment has its conditions checked (``conditions.judge``: the measured speed, and ``given``'s
         temperature and truck mass when known)."""
         judge, why = self.judge(bridge_id)
         if judge is not None and judge.baseline is not None:
-            why = judge.baseline.incompatibility(p.bridge_length, method, config)
+            why = judge.baseline.incompatibility(p.bridge_length, method)
         a: Assessment | None = run(p, judge) if judge is not None and not why else None
         if judge is not None and a is not None and a.valid:
             why = self.modes_problem(judge, bridge_id, len(a.mac))

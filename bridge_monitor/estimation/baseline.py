@@ -146,15 +146,15 @@ class Baseline:
             return f"baseline {self.source} has {self.mode_count} modes but the pass gives {mode_count}"
         return None
 
-    def incompatibility(self, bridge_length: float, method: str, config=None) -> str | None:
-        """Why a pass over a bridge of ``bridge_length`` estimated with ``method`` (and, when given, the
-        ``EstimatorConfig`` ``config``: its method's own settings, ``settings_problem``) cannot use this baseline."""
+    def incompatibility(self, bridge_length: float, method: str) -> str | None:
+        """Why a pass over a bridge of ``bridge_length`` estimated with ``method`` cannot use this baseline (its
+        method's own settings: ``settings_problem``, checked once when the ``Assessor`` is built)."""
         if self.bridge_length is not None and abs(float(bridge_length) - self.bridge_length) > LENGTH_TOLERANCE:
             return (f"baseline {self.source} was built for a {self.bridge_length:g} m bridge, "
                     f"the pass is over a {float(bridge_length):g} m bridge")
         if self.method is not None and method != self.method:
             return f"baseline {self.source} was built with estimator method {self.method!r}, not {method!r}"
-        return self.settings_problem(config) if config is not None else None
+        return None
 
     def settings_problem(self, config) -> str | None:
         """Why passes estimated with ``config`` (an ``EstimatorConfig`` of this baseline's method) are not

@@ -4,9 +4,7 @@ statistics' distributions, silently."""
 
 import numpy as np
 import pytest
-from support.synth import synthetic_pass
 
-from bridge_monitor.errors import BridgeMonitorError
 from bridge_monitor.estimation import Assessment, EstimatorConfig, load_baseline
 from bridge_monitor.estimation.baseline import learn_baseline, save_learned_baseline
 
@@ -27,13 +25,13 @@ def test_other_stages_are_refused_naming_both_values(tmp_path):
     robust = EstimatorConfig(method="frequency")
     field = robust.with_settings({"frequency.stages": "field"})
     base = _baseline(tmp_path, robust)  # recorded: no setting given, the default stages
-    assert base.incompatibility(30.0, "frequency", robust) is None
-    why = base.incompatibility(30.0, "frequency", field)
+    assert base.settings_problem(robust) is None
+    why = base.settings_problem(field)
     assert why is not None and "frequency.stages='robust'" in why and "frequency.stages='field'" in why
     assert "\n" not in why
     # the default written out is the same setting as the default left out
     explicit = robust.with_settings({"frequency.stages": "robust"})
-    assert base.incompatibility(30.0, "frequency", explicit) is None
+    assert base.settings_problem(explicit) is None
     # and the other way round: a field-stage baseline refuses the default
     assert "frequency.stages='field'" in _baseline(tmp_path, field, "f.json").settings_problem(robust)
 
@@ -48,16 +46,18 @@ def test_other_methods_settings_and_unrecorded_baselines_are_not_compared(tmp_pa
     assert old.settings_problem(robust_cfg.with_settings({"robust.smoothing": 1e-2})) is None
 
 
-def test_assess_refuses_the_pass_in_one_line(tmp_path):
-    from bridge_monitor.cli.assess.single import checked_passes
+def test_assess_refuses_it_in_one_line(tmp_path):
+    """``bridge-monitor assess`` with such a baseline: exit 2 and the reason, before any pass is estimated."""
+    from support.cli import run_cli
 
-    p = synthetic_pass(seed=1)
-    base = _baseline(tmp_path, EstimatorConfig(method="frequency"))
-    field = EstimatorConfig(method="frequency").with_settings({"frequency.stages": "field"})
-    assert p.bridge_length == 30.0
-    with pytest.raises(BridgeMonitorError, match=r"frequency\.stages='robust', but the passes are estimated with"):
-        list(checked_passes([p], base, field, []))
-    assert list(checked_passes([p], base, EstimatorConfig(method="frequency"), [])) == [p]
+    path = tmp_path / "b.json"
+    _baseline(tmp_path, EstimatorConfig(method="frequency"))
+    code, out, err = run_cli("assess", "--simulate", "--method", "frequency", "--estimation",
+                             "frequency.stages=field", "--baseline", path)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1, (code, err)
+    assert "frequency.stages='robust', but the passes are estimated with frequency.stages='field'" in err
+    code, _, err = run_cli("assess", "--simulate", "--method", "frequency", "--baseline", path)
+    assert "frequency.stages=" not in err, err
 
 
 def test_the_assessor_refuses_it_at_construction(tmp_path):

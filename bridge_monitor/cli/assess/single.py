@@ -64,14 +64,14 @@ def numbered(passes):
         yield dataclasses.replace(p, sequence=k)
 
 
-def checked_passes(passes, baseline, config, lengths: list):
-    """The passes, refusing (one line) a learned baseline for another bridge, estimator method or setting of
-    the method's own (``config``: the EstimatorConfig the passes are estimated with).
+def checked_passes(passes, baseline, method, lengths: list):
+    """The passes, refusing (one line) a learned baseline for another bridge or estimator method (one built
+    with other settings of the method's own is refused by the Assessor, ``Baseline.settings_problem``).
 
     Appends each pass's bridge length to ``lengths``."""
     for p in passes:
         lengths.append(p.bridge_length)
-        why = baseline.incompatibility(p.bridge_length, config.method, config) if baseline is not None else None
+        why = baseline.incompatibility(p.bridge_length, method) if baseline is not None else None
         if why:
             raise BridgeMonitorError(why)
         yield p
@@ -90,7 +90,7 @@ def run(args) -> int:
     conditions: list = []
     passes, n = gather_passes(args, baseline, config, conditions)
     lengths: list[float] = []
-    checked = checked_passes(passes, baseline, config, lengths)
+    checked = checked_passes(passes, baseline, config.method, lengths)
     assessor = Assessor.one(config, baseline, key=key, default_bridge_id=args.bridge_id)
     # each pass's conditions are known once it is yielded (gather_passes appends them)
     judged = [assessor.assess(p, given_conditions(args, conditions[k]))
