@@ -26,7 +26,7 @@
                                   # the estimator's crop); margin / speed = latency
     extension: 0.5                # window widened by this much before the entry, and after the exit when the
                                   # counts need the set-membership fit (varying speed) [s]; >= the estimator's
-    timeout: 1.0                  # a vehicle silent this long (stream time) drops the pass [s]
+    timeout: 1.0                  # a vehicle silent this long (stream time) drops the pass [s]; unheard live: after max(5 s, this)
     max_odom_step: 0.5            # an odometry step larger than this between samples is a jump [m]
     diagnostics_period: 1.0       # per-vehicle /diagnostics report period [s]
     stamp_jump: 1.0               # stamps this far behind/ahead: 4 in order = restart/pause, one alone refused [s]

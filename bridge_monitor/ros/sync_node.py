@@ -76,8 +76,9 @@ SPECS = [
     P.Spec(
         "timeout",
         1.0,
-        "a vehicle silent this long drops the pass [s]: in stream time (and wall time), and on the node's clock "
-        "while the others are heard (looked at every 0.1 s, no sample needed; with use_sim_time the ROS clock); "
+        "a vehicle silent this long is reported [s]: in stream time, and on the node's clock while the others "
+        "are heard (looked at every 0.1 s, no sample needed; with use_sim_time the ROS clock); the pass is dropped "
+        "when its samples come with such a gap, or after max(5 s, this) unheard (they may be on their way); "
         "the whole stream: max(5 s, this) of wall time",
         0.001,
         3600.0,

@@ -38,6 +38,9 @@ class Sink(Protocol):
         """``v``'s channel restarted at ``t`` [ns] (its state is reset after this call); ``joins``: into the
         stream another channel already restarted into (``Channels.epoch``), as a lagging topic does."""
 
+    def resumed(self, v: Vehicle, t: int, last: int | None) -> None:
+        """``v``'s accepted stamp ``t`` [ns] follows its newest ``last`` (None: its first) by over ``timeout``."""
+
     def newest(self, t: int) -> bool:
         """An accepted stamp ``t`` [ns]: True when it is the newest of the stream."""
 
@@ -191,7 +194,10 @@ class Channels:
         ch.last = t
         if self.wall is not None:
             ch.wall = self.wall.now()
-        if v.last_ns is None or t > v.last_ns:
+        last = v.last_ns
+        if last is None or t > last:
+            if last is None or t - last > self.cell.config.timeout_ns:
+                self.sink.resumed(v, t, last)  # the vehicle's own stamps show a silence: judged at once
             v.last_ns = t
         sink = self.sink
         newest = sink.newest(t)

@@ -112,6 +112,15 @@ class Crossing:
             # restarted first, and this vehicle's next crossing may still be that one)
         self._now = self._checked = None
 
+    def resumed(self, v: Vehicle, t: int, last: int | None) -> None:
+        """A vehicle heard of for the first time since the open pass began, over ``timeout`` after it began: it
+        was missing from the pass (its topics are each in order, so nothing older can still come), whatever its
+        samples' delivery delay; the pass ends now, naming it."""
+        if not self.is_open or v.done_seq == self.sequence or (last is not None and last >= self._open_ns):
+            return
+        if t - self._open_ns > self.cell.config.timeout_ns:
+            self.fault(v, self.faults.absent(self._open_ns, t))
+
     def newest(self, t: int) -> bool:
         if self._now is None or t > self._now:
             self._now = t
@@ -138,12 +147,18 @@ class Crossing:
             v.state = _SKIP  # an earlier crossing (its rows lag), or one whose pass was dropped
             return False
         if self.is_open and rel == _NEWER:  # a new crossing before the last one ended
-            if self.wall is not None:  # live: a vehicle may lag on a topic; the last crossing waits
+            if self.wall is None:
+                self._fault_unfinished()
+            elif v.done_seq != self.sequence:
+                # live, ``v`` itself is past the open pass without finishing it (its topics are each in order, so
+                # nothing of that crossing is still to come from it): the pass ends now, naming it
+                self.fault(v, self.faults.gone(v.left_ns, self._open_ns, v.crossing_ns))
+                return self.admit(v, t, row, prev)  # against the pass the others' held rows may have opened
+            else:  # live: another vehicle may lag on a topic; the last crossing waits
                 v.prev_dist = prev
                 v.deferring = True
                 self._defer(v, t, row)
                 return False
-            self._fault_unfinished()
         return True
 
     def open(self, t: int, v: Vehicle) -> bool:

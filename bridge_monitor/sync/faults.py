@@ -23,7 +23,12 @@ _NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
 _NS = 1_000_000_000
 _CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
 _STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
-_PARTIAL_WALL_NS = 5_000_000_000  # wall time one silent channel needs (others go on)
+#: Live, how long [ns] a vehicle or a channel must stay unheard before that alone drops a pass (the stamps' own
+#: evidence, a gap once its samples come, drops it at once). A reliable DDS link repairs a lost sample at the
+#: writer's next heartbeat (every 3 s by default in Fast DDS) and holds the topic's later samples until then, and
+#: a loaded node takes its queued topics in bursts: a vehicle can go unheard for seconds while its samples are on
+#: their way. Its silence is reported at ``timeout`` all the same (``NodeSilence``: the node's vehicle status).
+DELIVERY_HOLD_NS = 5_000_000_000
 _GAPS_KEPT = 16  # recent stamp gaps per channel, for telling late samples from backwards ones
 
 def _counter(doc: str) -> Any:
@@ -346,14 +351,16 @@ class PassFaults:
 
     def silence(self, ch: dict[str, Channel], now: int, open_ns: int, open_wall: int) -> str | None:
         """"" when every channel is silent (the caller says why with ``unfinished``), the reason when one
-        channel is (with a wall clock only after _PARTIAL_WALL_NS of wall time too, since a flooded node can
-        lag on one topic for a second), None when none is."""
+        channel is, None when none is. With a wall clock a channel counts only after ``DELIVERY_HOLD_NS`` of wall
+        time too (max with ``timeout``): its samples may still be on their way."""
         silent = self.silent_channels(ch, now, open_ns, open_wall)
-        if len(silent) == len(ch):
-            return ""
-        silent = [x for x in silent if self.wall is None or x[3] > max(self.timeout_ns, _PARTIAL_WALL_NS)]
+        if self.wall is not None:
+            hold = max(self.timeout_ns, DELIVERY_HOLD_NS)
+            silent = [x for x in silent if x[3] > hold]
         if not silent:
             return None
+        if len(silent) == len(ch):
+            return ""
         kind, missing, last, _ = silent[0]
         if missing:
             return f"{kind} missing (no {kind} message since the pass began at t={s(last)} s)"
@@ -368,6 +375,20 @@ class PassFaults:
                     f"{quiet:.3f} s of the sync node's clock while the others go on)")
         return (f"fell silent (no message for {quiet:.3f} s of the sync node's clock while the others go on; its "
                 f"newest stamp t={s(last)} s)")
+
+    def absent(self, open_ns: int, first_ns: int) -> str:
+        """Why a vehicle whose first stamp since the pass opened at ``open_ns`` is ``first_ns``, over ``timeout``
+        later, cannot complete it."""
+        return (f"missing from the convoy (no message since the pass began at t={s(open_ns)} s; its first at "
+                f"t={s(first_ns)} s)")
+
+    def gone(self, left: int | None, open_ns: int, next_ns: int) -> str:
+        """Why a vehicle already in its next crossing (its route restarted at ``next_ns``) cannot finish the pass
+        opened at ``open_ns``: nothing of the pass came from it (missing), or its rows stop at ``left``."""
+        if left is None or left < open_ns:
+            return (f"missing from the convoy (no message since the pass began at t={s(open_ns)} s; its next "
+                    f"crossing began at t={s(next_ns)} s)")
+        return f"fell silent (its samples stop at t={s(left)} s and resume in its next crossing at t={s(next_ns)} s)"
 
     def unfinished(self, ch: dict[str, Channel], last: int | None, row_ns: int | None, now: int | None,
                    open_ns: int) -> str:

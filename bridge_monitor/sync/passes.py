@@ -38,10 +38,11 @@ open pass when they hit a vehicle that takes part in it): lost samples (a gap in
 nominal period learnt from each channel), late samples (a stamp that falls in an earlier gap), duplicate
 stamps, stamps going backwards, NaN values, odometry jumps (a step > ``max_odom_step`` or backwards
 inside the window), a vehicle falling silent (no message for ``timeout`` s of stream time while the
-others go on; with a ``wall_clock`` [ns], as the sync node gives, also for ``timeout`` s of wall time,
-so that a topic lagging the others in a fast replay is not taken for a silent vehicle), a vehicle
-missing from the convoy (no message since the pass opened), one channel silent while the others go on
-(with a wall clock after 5 s of wall time too), messages on an unexpected frame_id, infinite values
+others go on; with a ``wall_clock`` [ns], as the sync node gives, also for max(``timeout``, 5 s) of wall
+time, so that a topic lagging the others in a fast replay, or samples held up by a reliable link's repair,
+are not taken for a silent vehicle: ``faults.DELIVERY_HOLD_NS``), a vehicle missing from the convoy (no
+message since the pass opened), one channel silent while the others go on (the same), messages on an
+unexpected frame_id, infinite values
 (except a laser's +-inf, REP-117's no return, which is carried to the estimator as a missing sample),
 stamp jumps and resampling gaps. Passes whose stamps reach 2**53 ns (epoch time) carry them relative to
 ``PassData.stamp_origin_ns``, so their float seconds stay exact. A dropped pass is reported at once with
@@ -75,7 +76,7 @@ from bridge_monitor.msgs import sensors as messages
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from bridge_monitor.sync.config import FRAMES, AssemblerConfig, ConfigCell
 from bridge_monitor.sync.crossing import Crossing, PassOutcome
-from bridge_monitor.sync.faults import NodeSilence, PassFaults, VehicleStats, WallClock
+from bridge_monitor.sync.faults import DELIVERY_HOLD_NS, NodeSilence, PassFaults, VehicleStats, WallClock
 from bridge_monitor.sync.vehicle import State, Vehicle
 
 __all__ = ["FRAMES", "AssemblerConfig", "PassAssembler", "PassOutcome", "State", "VehicleStats",
@@ -210,7 +211,9 @@ class PassAssembler:
         (vehicle, silence [ns]) of every vehicle that sent nothing for more than ``timeout`` of it while another
         vehicle was heard and has sent stamps beyond its newest by over ``timeout`` / 2, without waiting for its
         sample or for ``timeout`` of the others' stream time; the open pass such a vehicle has not finished is
-        dropped naming it (an outcome). When no vehicle was heard within ``timeout``, the stream stopped (a
+        dropped naming it (an outcome) once its silence also exceeds ``faults.DELIVERY_HOLD_NS`` (its samples may
+        be on their way; a gap in them when they come drops it at once). When no vehicle was heard within
+        ``timeout``, the stream stopped (a
         paused replay, a convoy parked): no vehicle is named (``expire``, the node's watchdog, ends the pass)."""
         silences = self.silence.tick(now_ns, [v.stats.received for v in self.crossing.vehicles])
         timeout = self.cell.config.timeout_ns
@@ -228,8 +231,13 @@ class PassAssembler:
         # found silent on the clock for a second while its samples were only queued behind the others'.
         grace = self.silence.grace
         silent = [(i, q) for i, q in enumerate(silences, start=1) if q > timeout + grace(i - 1) and behind(i)]
-        if silent:
-            self.crossing.node_silent(silent)
+        # Reported from ``timeout`` on; the pass is dropped on the clock alone only after the delivery hold, since
+        # a vehicle's samples can be seconds late over a reliable link (faults.DELIVERY_HOLD_NS). Its samples
+        # coming with a gap drop it at once, whole they let it complete.
+        hold = max(timeout, DELIVERY_HOLD_NS)
+        due = [(i, q) for i, q in silent if q > hold + grace(i - 1)]
+        if due:
+            self.crossing.node_silent(due)
         return silent
 
     def restart_silence(self, stall_ns: int = 0) -> None:

@@ -74,8 +74,8 @@ class Vehicle:
     """Vehicle ``index`` (1-based): frame ids resolved from ``frame_ids`` templates, rows from ``align``."""
 
     __slots__ = ("align", "backlog", "ch", "crossing_ns", "deferring", "done_seq", "end_ns", "epoch", "frames",
-                 "index", "joined", "last_ns", "pending_events", "pending_gaps", "pre", "prev_crossing_ns", "prev_dist",
-                 "reached", "row_ns", "state", "stats", "tail_len", "win")
+                 "index", "joined", "last_ns", "left_ns", "pending_events", "pending_gaps", "pre", "prev_crossing_ns",
+                 "prev_dist", "reached", "row_ns", "state", "stats", "tail_len", "win")
 
     def __init__(self, index: int, frame_ids: dict[str, str], align: Aligner) -> None:
         self.index = index
@@ -103,6 +103,7 @@ class Vehicle:
         self.prev_dist: float | None = None
         self.last_ns: int | None = None  # newest stamp on any channel
         self.row_ns: int | None = None  # newest resampled row (rows lag the channels by the slowest one)
+        self.left_ns: int | None = None  # its last row before its newest route restart
         self.pre.clear()
         self.pending_gaps.clear()
         self.pending_events.clear()

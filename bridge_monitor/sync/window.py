@@ -62,11 +62,13 @@ class Windowing:
     def step(self, v: Vehicle, t: int, row: Row) -> None:
         """One resampled row of ``v`` (stamp ``t`` [ns]): its state in the crossing, its window."""
         c = self.cell.config
+        last_row = v.row_ns
         v.row_ns = t
         dist = row.distance
         prev = v.prev_dist
         v.prev_dist = dist
         if (prev is None or dist < prev) and dist < c.lo and v.state in (_DONE, _SKIP, _APPROACH):
+            v.left_ns = last_row
             self._route_restart(v, t, row)
             return
         if dist >= c.lo:

@@ -74,20 +74,23 @@ def test_each_fault_drops_its_pass_and_the_next_is_estimated(probe, graph, offli
         probe.spin_until(lambda: False, 1.0)  # let the estimator connect too
         for s in passes:  # up to 3 x real time, as fast as a loaded sync node takes them
             publish_paced(probe, pubs, s, 3.0, follower=follower)
-        reasons = lambda: {k: v["reason"] for k, v in errors.items()}  # noqa: E731
-        # one string, so pytest shows all of it (a tuple's repr is cut to a line)
-        assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), "\n".join([
-            f"MACs {macs}",
-            *(f"pass {k}: {r}" for k, r in sorted(reasons().items())),
-            f"sync backlog: most {follower.backlog.most} messages of a topic, waited {follower.backlog.waited_s:.1f} s",
-            graph.tail(),
-        ])
+
+        def report():  # one string, so pytest shows all of it (a tuple's repr is cut to a line)
+            return "\n".join([
+                f"MACs {macs}",
+                *(f"pass {k}: {v['vehicle']}: {v['reason']}" for k, v in sorted(errors.items())),
+                f"sync backlog: most {follower.backlog.most} messages of a topic, "
+                f"waited {follower.backlog.waited_s:.1f} s",
+                graph.tail(),
+            ])
+
+        assert probe.spin_until(lambda: len(macs) >= 2 and len(errors) >= len(ISSUE_FAULTS), 30, procs), report()
         probe.spin_until(lambda: False, 1.0)
         assert len(macs) == 2 and macs == pytest.approx(expected, abs=1e-12)
         for seq, name in enumerate(ISSUE_FAULTS, start=2):
             _, vehicle, text, _ = FAULTS[name]
             v = errors[seq]
-            assert v["vehicle"] == f"vehicle_{vehicle}" and text in v["reason"], (seq, name, reasons())
+            assert v["vehicle"] == f"vehicle_{vehicle}" and text in v["reason"], f"pass {seq} ({name}):\n{report()}"
         assert sorted(errors) == list(range(2, 2 + len(ISSUE_FAULTS)))
         assert all(p.poll() is None for p in procs)  # no crash
     finally:

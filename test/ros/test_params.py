@@ -177,8 +177,8 @@ def _silent_vehicle_2_stream(pd, silence_ns):
 def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, offline):
     """The sync node starts with ``timeout`` 5 s, which is set to 1 s at run time; then vehicle 2 falls silent
     for 2 s in the middle of its window while the others go on in real time. Under 5 s the gap would be lost
-    samples (the offline core on the same stream says so); the new limit drops the pass after about 1 s of
-    silence, for vehicle 2 falling silent."""
+    samples (the offline core on the same stream says so); under the new limit the pass is dropped for vehicle 2
+    falling silent: once its samples come back with the 2 s gap, or on the node's clock after the delivery hold."""
     import re
 
     from diagnostic_msgs.msg import DiagnosticArray
@@ -214,9 +214,11 @@ def test_timeout_changed_on_a_live_node_sets_the_silence_limit(probe, graph, off
         assert probe.spin_until(lambda: errors, 20, procs), graph.tail()
         reason = errors[0]["reason"]
         assert errors[0]["vehicle"] == "vehicle_2" and reason.startswith("vehicle_2: fell silent"), reason
-        silence = float(re.search(r"no (?:\w+ )?message for (\d+\.\d+) s", reason).group(1))
-        # the new 1 s limit, not the 2 s gap's end nor the old 5 s; reported in ms, so just past 1 s reads 1.000
-        assert 1.0 <= silence < 1.9, reason
+        quiet = re.search(r"no (?:\w+ )?message for (\d+\.\d+) s", reason)
+        gap = re.search(r"lost between t=(\d+\.\d+) s and (\d+\.\d+) s", reason)
+        silence = float(quiet.group(1)) if quiet else float(gap.group(2)) - float(gap.group(1))
+        # a silence under the new 1 s limit (under the old 5 s the 2 s gap is lost samples, not a silence)
+        assert 1.0 <= silence < 2.1, reason
         assert "parameter timeout set to 1.0 at run time (was 5.0)" in graph.log_text()
     finally:
         probe.destroy_subscription(sub)

@@ -4,6 +4,7 @@ with one line and exit code 2; rclpy's own parameters are accepted."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -26,7 +27,9 @@ TYPOS = [
 
 
 def _node(module: str, *ros_args: str) -> subprocess.Popen:
-    return start([sys.executable, "-m", f"bridge_monitor.ros.{module}", "--ros-args", *ros_args])
+    # PYTHONFAULTHANDLER: a node that hangs is sent SIGABRT by _refused and prints where it was
+    return start([sys.executable, "-m", f"bridge_monitor.ros.{module}", "--ros-args", *ros_args],
+                 env=os.environ | {"PYTHONFAULTHANDLER": "1"})
 
 
 def _started(p: subprocess.Popen, needle: str, timeout: float) -> str | None:
@@ -48,7 +51,12 @@ def _started(p: subprocess.Popen, needle: str, timeout: float) -> str | None:
 
 def _refused(p: subprocess.Popen) -> str:
     """The one stderr line of a process that must exit 2 without a traceback."""
-    _, err = p.communicate(timeout=90)
+    try:
+        _, err = p.communicate(timeout=90)
+    except subprocess.TimeoutExpired:  # once in a loaded run (a bag_replay node); where it hung goes to the message
+        p.send_signal(signal.SIGABRT)
+        _, err = p.communicate(timeout=30)
+        raise AssertionError(f"{p.args} did not exit within 90 s; its stacks on SIGABRT:\n{err}") from None
     lines = err.strip().splitlines()
     assert p.returncode == 2 and len(lines) == 1 and "Traceback" not in err, (p.args, p.returncode, err)
     return lines[0]

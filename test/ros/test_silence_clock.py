@@ -1,6 +1,7 @@
 """A vehicle falling silent, judged on the sync node's clock (real rclpy over DDS, the sync node in its own
 process): reported within ``timeout`` + 1 s of wall time although the others' stamps advance at 0.4 x real
-time (the stamp rule alone would take 2.5 s); with ``use_sim_time`` a replay paused for 7 s (no sensor
+time (the stamp rule alone would take 2.5 s), its pass dropped after the delivery hold (5 s: its samples
+could have been on their way); with ``use_sim_time`` a replay paused for 7 s (no sensor
 message, no /clock) times nothing out and the pass completes."""
 
 import time
@@ -16,6 +17,7 @@ from support.rosutil import publish_paced
 from bridge_monitor.msgs import sensors as m
 from bridge_monitor.ros.diagnostics import ERROR, OK, level_of, values_of
 from bridge_monitor.ros.qos import clock_qos, diagnostics_qos, sensor_qos
+from bridge_monitor.sync.faults import DELIVERY_HOLD_NS
 
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("live")]  # paced in real time: load-sensitive
 _TYPES = {m.IMU_TYPE: Imu, m.RANGE_TYPE: Range, m.ODOM_TYPE: Odometry, m.CLOCK_TYPE: Clock}
@@ -54,7 +56,7 @@ def _publishers(probe, ns):
     return pubs
 
 
-def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, graph, offline):
+def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second_and_dropped_after_the_hold(probe, graph, offline):
     pd, _ = offline("intact")
     stream, mid = _stream(pd, clock=False)
     diag, pubs = _Statuses(probe, "wsl"), _publishers(probe, "wsl")
@@ -69,10 +71,12 @@ def test_a_silent_vehicle_is_reported_within_timeout_plus_one_second(probe, grap
     assert probe.spin_until(lambda: diag.named("pass", ERROR) and diag.named("vehicle_2", ERROR), 10, procs), (
         diag.items[-5:], graph.tail())
     at, v = diag.named("pass", ERROR)[0]
-    print(f"vehicle_2 silent: pass dropped {at - silent_from:.2f} s after its last message")
-    assert v["vehicle"] == "vehicle_2" and v["reason"].startswith("vehicle_2: fell silent"), v
-    assert at - silent_from <= TIMEOUT + 1.0, (at - silent_from, v["reason"])
     at2, v2 = diag.named("vehicle_2", ERROR)[0]
+    print(f"vehicle_2 silent: reported {at2 - silent_from:.2f} s, pass dropped {at - silent_from:.2f} s after its "
+          "last message")
+    assert v["vehicle"] == "vehicle_2" and v["reason"].startswith("vehicle_2: fell silent"), v
+    hold = DELIVERY_HOLD_NS / 1e9
+    assert hold - 0.5 < at - silent_from <= hold + 1.0, (at - silent_from, v["reason"])
     assert at2 - silent_from <= TIMEOUT + 1.0 and float(v2["silent_s"]) > TIMEOUT, (at2 - silent_from, v2)
     assert not [x for x in diag.items if x[1] in ("wsl/sync: vehicle_1", "wsl/sync: vehicle_3")
                 and "silent_s" in x[3]]  # the others were heard all along

@@ -1,13 +1,15 @@
 """A vehicle's silence judged on the sync node's clock (``PassAssembler.tick``), with a fake clock: reported
 within ``timeout`` + one tick without waiting for its next sample or for ``timeout`` of the others' stamps
-(they need only lead it by timeout / 2); a stopped stream,
+(they need only lead it by timeout / 2), its pass dropped on the clock after the delivery hold, and kept when
+its samples come late but whole; a stopped stream,
 a paused replay (the sim clock standing still), a clock going back and a stall of the node blame no vehicle."""
 
+import numpy as np
 import pytest
 from support.synth import synthetic_pass
 
 from bridge_monitor.msgs import sensors as m
-from bridge_monitor.sync.faults import NodeSilence
+from bridge_monitor.sync.faults import DELIVERY_HOLD_NS, NodeSilence
 from bridge_monitor.sync.passes import PassAssembler
 
 NS = 1_000_000_000
@@ -42,23 +44,61 @@ def _run(slow: float = 1.0, silent: int | None = 2, stop_all_at: int | None = No
     return out, seen
 
 
-@pytest.mark.parametrize("slow", [1.5, 2.0])
-def test_a_silent_vehicle_drops_the_pass_within_timeout_plus_a_tick(slow):
+@pytest.mark.parametrize("slow", [6.0, 8.0])
+def test_a_silent_vehicle_is_reported_within_timeout_plus_a_tick_and_dropped_after_the_delivery_hold(slow):
+    """Reported on the clock at ``timeout``; the pass dropped on the clock at the delivery hold (its samples could
+    still be on their way). The others' stamps at 1/6 and 1/8 of the clock: the stamp rule would take 6-8 s."""
     out, seen = _run(slow=slow)
     dropped = [(c, o) for c, o in out if not o.ok]
     assert dropped, out
     clock, o = dropped[0]
     assert o.vehicle == 2 and "no message for" in o.reason and "of the sync node's clock" in o.reason, o.reason
     # silent since its last message, just before SILENT_AT in stamps, SILENT_AT * slow on the clock
-    assert SILENT_AT * slow + NS - TICK < clock <= SILENT_AT * slow + NS + 2 * TICK, (clock, o.reason)
-    # the diagnostics' list names it from the same tick on, and names no other vehicle
+    assert SILENT_AT * slow + DELIVERY_HOLD_NS - TICK < clock <= SILENT_AT * slow + DELIVERY_HOLD_NS + 2 * TICK, (
+        clock, o.reason)
+    # the diagnostics' list names it before, from timeout on once the others lead it by timeout / 2 (half a second
+    # of stamps: slow / 2 s of clock), and names no other vehicle
     first = next(c for c, silent in seen if silent)
-    assert first == clock and all({i for i, _ in silent} <= {2} for _, silent in seen)
+    reported = SILENT_AT * slow + max(NS, slow * NS / 2)
+    assert reported - TICK < first <= reported + 2 * TICK and first < clock, first
+    assert all({i for i, _ in silent} <= {2} for _, silent in seen)
+
+
+def test_a_vehicle_whose_samples_come_late_but_whole_completes_its_pass():
+    """Vehicle 2's samples held up for 3 s of the node's clock mid-pass (a reliable link repairing a lost sample
+    at the writer's next heartbeat, 3 s in Fast DDS), then delivered at once: reported silent meanwhile, but the
+    pass completes, exactly as with no delay."""
+    stream = list(m.sensor_stream(synthetic_pass(seed=1), clock=False))
+    clock = [0]
+    asm = PassAssembler(4, 20.0, 30.0, timeout=1.0, wall_clock=lambda: clock[0])
+    held, out, seen, next_tick = [], [], [], 0
+    release = SILENT_AT + 3 * NS  # on the clock, which runs with the stamps
+    for x in stream:
+        while next_tick <= x[0]:
+            clock[0] = next_tick
+            if next_tick >= release and held:
+                out += asm.feed(held)
+                held = []
+            seen.append(asm.tick(next_tick))
+            out += asm.pop_outcomes()
+            next_tick += TICK
+        clock[0] = x[0]
+        if SILENT_AT <= x[0] and x[1].startswith("vehicle_2/") and next_tick <= release:
+            held.append(x)
+            continue
+        out += asm.feed([x])
+    out += asm.feed(held)
+    whole = PassAssembler(4, 20.0, 30.0, timeout=1.0).feed(stream)
+    assert any(2 in {i for i, _ in silent} for silent in seen)  # reported while its samples were held
+    assert [o.ok for o in out] == [True] == [o.ok for o in whole], [o.reason for o in out]
+    for a, b in zip(out[0].pass_data.vehicles, whole[0].pass_data.vehicles, strict=True):
+        assert np.array_equal(a.stamps, b.stamps) and np.array_equal(a.specific_force, b.specific_force)
 
 
 def test_a_vehicle_that_sends_nothing_of_the_pass_is_missing_from_the_convoy():
-    """Silent from the start (no message of this pass): the node's clock names it missing, not silent."""
-    out, _ = _run(slow=1.5, silent_at=0)
+    """Silent from the start (no message of this pass): the node's clock names it missing, not silent (the
+    others' stamps at 1/4 of the clock, so that the clock's hold ends before the stamp rule)."""
+    out, _ = _run(slow=4.0, silent_at=0)
     dropped = [o for _, o in out if not o.ok]
     assert dropped and dropped[0].vehicle == 2, out
     assert dropped[0].reason.startswith("vehicle_2: missing from the convoy (no message since the pass began"), out

@@ -4,7 +4,15 @@ finds its fault with the counter and the reason the assembler reports, and nothi
 import dataclasses
 import math
 
-from bridge_monitor.sync.faults import Channel, PassFaults, VehicleStats, WallClock, bad_value, refused_text
+from bridge_monitor.sync.faults import (
+    DELIVERY_HOLD_NS,
+    Channel,
+    PassFaults,
+    VehicleStats,
+    WallClock,
+    bad_value,
+    refused_text,
+)
 
 MS = 1_000_000
 S = 1_000_000_000
@@ -120,7 +128,11 @@ def test_with_a_wall_clock_silence_needs_wall_time_too_and_stalls_do_not_count()
     for _ in range(4):
         clock.ns += 50 * MS
         wall.now()
-    assert pf.silence(ch, 5 * S, 0, 0) == ""
+    assert pf.silence(ch, 5 * S, 0, 0) is None  # 1.05 s of wall time: within the delivery hold
+    for _ in range(80):
+        clock.ns += 50 * MS
+        wall.now()
+    assert wall.now() > DELIVERY_HOLD_NS and pf.silence(ch, 5 * S, 0, 0) == ""
 
 
 def test_every_counter_says_what_it_counts():

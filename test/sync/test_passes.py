@@ -11,6 +11,7 @@ from bridge_monitor.errors import InputError
 from bridge_monitor.estimation import estimate
 from bridge_monitor.estimation.synchronisation import FIT_EXTENSION_S, fit_slice
 from bridge_monitor.msgs import sensors as m
+from bridge_monitor.sync.faults import DELIVERY_HOLD_NS
 from bridge_monitor.sync.passes import PassAssembler, crossing_bounds_ns, shift_stamps
 
 BS, BL, MARGIN = 20.0, 30.0, 1.1
@@ -205,8 +206,9 @@ def test_lagging_topic_in_a_fast_replay_is_not_silence():
 
 
 def test_silent_vehicle_is_found_in_wall_time_too():
-    """Vehicle 2 stops mid-pass while the others go on at real time: dropped once it has been silent for
-    ``timeout`` of stream and wall time alike, naming it."""
+    """Vehicle 2 stops mid-pass while the others go on at a third of real time: dropped once it has been silent
+    for ``timeout`` of stream time and for the delivery hold (5 s) of wall time, naming it: not at 1 s of stream
+    time (3 s of wall time), when its samples could still be on their way."""
     p1 = synthetic_pass(seed=8)
     stream = list(m.sensor_stream(p1))
     t_stop = stream[_in_window_index(stream, "vehicle_2/odom", 0.4)][0]
@@ -215,13 +217,38 @@ def test_silent_vehicle_is_found_in_wall_time_too():
     asm = PassAssembler(4, BS, BL, timeout=1.0, wall_clock=wall)
     out, dropped_at = [], None
     for item in stream:
-        wall.ns = item[0]  # real time
+        wall.ns = 3 * item[0]  # the stamps at a third of real time
         new = asm.feed([item])
         if new and dropped_at is None:
             dropped_at = item[0]
         out += new
     assert len(out) == 1 and out[0].reason.startswith("vehicle_2: fell silent"), out
-    assert 1.0e9 < dropped_at - t_stop < 1.05e9, (dropped_at, t_stop)
+    hold = DELIVERY_HOLD_NS / 3  # in stamps
+    assert hold < dropped_at - t_stop < hold + 0.05e9, (dropped_at, t_stop)
+
+
+def test_live_a_vehicle_back_only_in_the_next_crossing_ends_the_pass_naming_it():
+    """Live (a wall clock, at real time), vehicle 4 sends nothing of the first crossing and comes back in the
+    second: at its first sample the first pass is dropped naming it (its stamps begin over ``timeout`` after the
+    pass did, and its topics are each in order, so nothing older can still come from it), without waiting for the
+    delivery hold and without its rows of the second crossing joining the first; the second pass completes, as
+    offline."""
+    p1, p2, stream = _two_passes()
+    _, end1 = crossing_bounds_ns(p1)
+    stream = [x for x in stream if not (x[1].startswith("vehicle_4/") and x[0] <= end1)]
+    wall = _FakeWall()
+    asm = PassAssembler(4, BS, BL, margin=MARGIN, wall_clock=wall)
+    out = []
+    for item in stream:
+        wall.ns = item[0]
+        out += [(item[0], o) for o in asm.feed([item])]
+    assert [o.ok for _, o in out] == [False, True], [o.reason for _, o in out]
+    at, o = out[0]
+    assert o.vehicle == 4 and o.reason.startswith("vehicle_4: missing from the convoy") and "its first at" in o.reason
+    assert at == m.seconds_to_ns(p2.vehicles[3].stamps[0]), at  # at its first sample
+    alone = PassAssembler(4, BS, BL, margin=MARGIN).feed(list(m.sensor_stream(p2)))[0].pass_data
+    for got, want in zip(out[1][1].pass_data.vehicles, alone.vehicles, strict=True):
+        _assert_same(got, want)
 
 
 def test_timeout_changed_at_run_time_reaches_the_silence_rule():
