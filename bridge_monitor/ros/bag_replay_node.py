@@ -85,6 +85,16 @@ def _profile(q) -> QoSProfile:
     )
 
 
+def _replay_clock_qos() -> QoSProfile:
+    """``/clock`` as the replay publishes it: reliable with a sensor topic's deep history, not the graph's 10.
+
+    The writer counts a subscriber as matched before that reader has matched the writer (discovery runs both
+    ways); what it sends meanwhile the reader discards and repairs later from the writer's history. With 10
+    kept, a replay at 1 kHz lost a recorder's first 363 /clock messages in a loaded CI run (the sensor topics'
+    deep histories lost none)."""
+    return graph_qos.clock_qos(graph_qos.SENSOR_DEPTH)
+
+
 def output_topic(topic: str, prefix: str) -> str:
     """Recorded topic -> published name: /clock stays; others get ``prefix/`` in front."""
     if topic == messages.CLOCK_TOPIC or not prefix.strip("/"):
@@ -126,7 +136,7 @@ class BagReplay:
             if p["qos"] == "recorded" and bag.qos.get(topic):
                 profile = _profile(bag.qos[topic][0])
             elif topic == messages.CLOCK_TOPIC:
-                profile = graph_qos.clock_qos()
+                profile = _replay_clock_qos()
             else:
                 profile = graph_qos.sensor_qos("reliable" if p["qos"] != "sensor_data" else "sensor_data")
             self.pubs[topic] = node.create_publisher(cls, output_topic(topic, p["remap_prefix"]), profile)
@@ -137,7 +147,7 @@ class BagReplay:
         if p["clock"]:
             from rosgraph_msgs.msg import Clock
 
-            self.clock_pub = node.create_publisher(Clock, messages.CLOCK_TOPIC, graph_qos.clock_qos())
+            self.clock_pub = node.create_publisher(Clock, messages.CLOCK_TOPIC, _replay_clock_qos())
         self.paused = threading.Event()
         if p["start_paused"]:
             self.paused.set()

@@ -62,8 +62,11 @@ def result_qos(reader: bool = False) -> QoSProfile:
     return q
 
 
-def clock_qos() -> QoSProfile:
-    return _reliable(Q.CLOCK)
+def clock_qos(depth: int = Q.CLOCK.depth) -> QoSProfile:
+    """``depth``: the writer's history (a bag replay's ``/clock`` keeps ``SENSOR_DEPTH``, see bag_replay_node)."""
+    q = _reliable(Q.CLOCK)
+    q.depth = depth
+    return q
 
 
 def diagnostics_qos() -> QoSProfile:
