@@ -68,25 +68,26 @@ def _pace(probe, topic):
     and in bursts and catches up later, and a fit to them read 0.74 s/s at rate 1 in a CI run with three
     workers, where no paced replay can go faster than 1.0. The send times are the replay's own.
     """
-    # The send recorder spins in its own thread and may still be taking them; it may also have matched after the
-    # replay started (the replay waits for one subscriber, the probe's first), so its first messages may be
-    # missing: a slope needs the end, not every message.
+    # The send recorder spins in its own thread and may still be taking them. It must be ``topic``'s only reader in
+    # the probe: the replay waits for one subscriber per topic, and a second reader matched after the replay started
+    # lost the first 0.2-1.3 s (1796 and 723 of 2000 in two CI runs). As the only one it gets every message.
     end = time.monotonic() + 20.0
-    while (not (ns := probe.sends(topic)[0]) or ns[-1] < LAST_NS) and time.monotonic() < end:
+    while len(ns := probe.sends(topic)[0]) < N and time.monotonic() < end:
         time.sleep(0.1)
     ns, sent = probe.sends(topic)
-    assert len(ns) >= N // 2 and ns[-1] == LAST_NS, (len(ns), ns[-1:])
+    assert ns == list(range(FIRST_NS, LAST_NS + 1, 1_000_000)), (len(ns), ns[:1], ns[-1:])  # every one, in order
     return theilslopes(np.asarray(sent[::10]), np.asarray(ns[::10]) * 1e-9).slope
 
 
 def test_replay_everything_at_rate_and_rate_scales_wall_duration(small_bag):
     paces = {}
     for rate in (1.0, 2.0):
-        probe, proc = _replay(small_bag, rate=rate, sent={"/clock": TOPICS["/clock"]})
+        sensors = {t: typ for t, typ in TOPICS.items() if t != "/clock"}
+        probe, proc = _replay(small_bag, sensors, rate=rate, sent={"/clock": TOPICS["/clock"]})
         try:
             assert probe.wait(lambda p: p.count("vehicle_1/odom") == N, timeout=40)
-            paces[rate] = _pace(probe, "/clock")
-            for topic in TOPICS:
+            paces[rate] = _pace(probe, "/clock")  # every /clock message arrived
+            for topic in sensors:
                 assert probe.count(topic) == N  # nothing lost
             st = probe.status()["topics"]["vehicle_1/imu"]
             assert (st[1], st[2]) == (FIRST_NS, LAST_NS)
