@@ -22,6 +22,7 @@ CHANNELS = ("imu", "laser", "odom")
 _NAMES = {"imu": "specific_force", "laser": "laser range", "odom": "odometry"}
 _NS = 1_000_000_000
 _CONFIRM = 4  # consecutive samples beyond a stamp jump that make it a new stream time
+_RATE_SECONDS = 4  # seconds of stream time a channel's flood count keeps side by side (Channel.flooded)
 _STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, not silence
 #: Live, how long [ns] a vehicle or a channel must stay unheard before that alone drops a pass (the stamps' own
 #: evidence, a gap once its samples come, drops it at once). A reliable DDS link repairs a lost sample at the
@@ -84,7 +85,7 @@ class Found:
 class Channel:
     """One channel's stamp state: newest stamp, learnt period, recent gaps, samples held at a stamp jump."""
 
-    __slots__ = ("epoch", "gaps", "held", "last", "period", "rate_n", "rate_sec", "wall")
+    __slots__ = ("epoch", "gaps", "held", "last", "period", "rate_n", "rate_sec", "rates", "wall")
 
     def __init__(self) -> None:
         self.last: int | None = None  # newest accepted stamp [ns]
@@ -92,7 +93,8 @@ class Channel:
         self.period: int | None = None  # nominal period learnt from the stream [ns]
         self.gaps: list[tuple[int, int]] = []  # recent (lo, hi) gaps, exclusive
         self.held: list[tuple] = []  # samples beyond a stamp jump, held until confirmed or refused
-        self.rate_sec = -1  # the second of stream time (newest accepted stamp // 1 s) being counted
+        self.rates: dict[int, int] = {}  # second of stream time -> samples received in it (the newest _RATE_SECONDS)
+        self.rate_sec = -1  # the second counted last
         self.rate_n = 0  # samples received in it
         self.epoch = 0  # the stream restart it restarted into last (``channels.Channels.epoch``)
 
@@ -102,15 +104,28 @@ class Channel:
         self.gaps.clear()
 
     def flooded(self, t: int, jump_ns: int, max_rate: float) -> bool:
-        """Count ``t`` in its second of stream time (the second of the last stamp within ``jump_ns`` of the
-        stream, so a restart or a pause moves it; other stamps count to it): True beyond ``max_rate``."""
-        sec, last = t // _NS, self.last
-        if last is None or (sec != self.rate_sec and -jump_ns <= t - last <= jump_ns):
-            if self.rate_n > max_rate or (self.period is not None and self.period * self.rate_n < _NS // 2):
-                self.period = None  # learnt from a flood (shorter than the last second's rate): learnt again
-            self.rate_sec, self.rate_n = sec, 0
-        self.rate_n += 1
-        return self.rate_n > max_rate
+        """Count ``t`` in its second of stream time: True beyond ``max_rate`` in it.
+
+        A stamp's second is counted when it is counted already or the stamp is within ``jump_ns`` of the newest
+        (or the channel has none, as after a restart); any other stamp counts to the second counted last, so
+        stray stamps flood one second rather than none. The newest ``_RATE_SECONDS`` seconds are counted side
+        by side: two writers on one topic whose stamps lie seconds apart (a flood beside a stream that lags,
+        measured under load) make every switch a restart, and one count begun anew at each never saw the flood."""
+        sec, last, rates = t // _NS, self.last, self.rates
+        if sec not in rates:
+            if last is not None and not -jump_ns <= t - last <= jump_ns and self.rate_sec in rates:
+                sec = self.rate_sec
+            else:
+                n = rates.get(self.rate_sec, 0)
+                if n > max_rate or (self.period is not None and self.period * n < _NS // 2):
+                    self.period = None  # learnt from a flood (shorter than the last second's rate): learnt again
+                rates[sec] = 0
+                if len(rates) > _RATE_SECONDS:
+                    del rates[next(iter(rates))]  # the second begun first
+        n = rates[sec] + 1
+        rates[sec] = self.rate_n = n
+        self.rate_sec = sec
+        return n > max_rate
 
     def screen(self, t: int, sample: tuple, jump_ns: int) -> tuple[bool, list[tuple], list[tuple]]:
         """(take ``t`` now, samples refused, samples confirmed as a new stream time). A sample within

@@ -77,6 +77,23 @@ def test_the_rate_bound_counts_per_second_of_stream_time():
     assert flooded[:20] == [False] * 20 and flooded[20:25] == [True] * 5 and not any(flooded[25:])
 
 
+def test_a_flood_a_few_seconds_from_another_writers_stamps_is_counted():
+    """Two writers on one channel: a stream at 10 per second and a flood at 40 per second whose stamps lie 10 s
+    ahead (beyond the stamp jump; 1.1-1.5 s under load in CI). Every switch between them is a new stream time (a
+    restart backwards, a pause forwards: the channel forgets its newest stamp); the flood's second is still counted
+    apart from the other's and exceeds max_rate 20 (before, each switch began one count anew: never seen)."""
+    ch = Channel()
+    flooded: dict[bool, list[bool]] = {False: [], True: []}  # the flood's samples, the stream's
+    for k in range(30):
+        for flood, t in ((False, k * 100 * MS), *((True, 10 * S + k * 100 * MS + j * 25 * MS) for j in range(4))):
+            if ch.last is not None and abs(t - ch.last) > S:
+                ch.forget()
+            flooded[flood].append(ch.flooded(t, S, 20.0))
+            ch.last = t
+    assert any(flooded[True])  # the flood is seen
+    assert not any(flooded[False])  # the stream at 10 per second is not flooded
+
+
 def test_values():
     assert bad_value("imu", 0, math.nan, None).text == "NaN specific_force at t=0.000 s"
     assert bad_value("imu", 0, math.inf, None).text == "infinite specific_force at t=0.000 s"
