@@ -72,6 +72,8 @@ def _open_regular(path, what: str, max_bytes: int | None) -> tuple[int, int]:
         fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | getattr(os, "O_CLOEXEC", 0))
     except OSError as exc:
         raise _fail(what, path, _REASONS.get(exc.errno, "cannot open")) from None
+    except ValueError:  # a NUL in the name (a path from a message or a file, not a shell)
+        raise _fail(what, repr(os.fspath(path)), "a NUL byte in the name") from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from bridge_monitor.errors import MAX_MESSAGE
+from bridge_monitor.errors import MAX_MESSAGE, InputError
 from bridge_monitor.estimation.assessment import Assessment
 from bridge_monitor.msgs import record_message
+from bridge_monitor.safe_input import read_bytes
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
@@ -86,6 +87,16 @@ def test_a_record_with_absurd_positions_gives_dashboard_events_without_nan():
     # and json.dumps(allow_nan=False) in the WebSocket push raised ValueError: the record is drawn without shapes
     out = check("dashboard", (CORPUS / "dashboard" / "crash-non-finite-shapes").read_bytes())
     assert isinstance(out, int) and out > 0, out
+
+
+def test_a_record_naming_a_baseline_with_a_nul_byte_is_drawn_without_shapes():
+    # found by the dashboard's property test (make check): a record whose baseline is '\x00ine' made os.open raise
+    # ValueError (embedded null byte) out of the dashboard's baseline lookup; the name is now refused like any
+    # unreadable file, and the record is drawn without shapes
+    out = check("dashboard", (CORPUS / "dashboard" / "crash-nul-in-baseline-path").read_bytes())
+    assert isinstance(out, int) and out > 0, out
+    with pytest.raises(InputError, match=r"cannot read baseline '\\x00ine': a NUL byte in the name"):
+        read_bytes("\x00ine", "baseline")
 
 
 @pytest.mark.parametrize("path", sorted(FOUND_FILES))
