@@ -79,11 +79,11 @@ def test_the_rate_bound_counts_per_second_of_stream_time():
 
 def test_a_flood_a_few_seconds_from_another_writers_stamps_is_counted():
     """Two writers on one channel: a stream at 10 per second and a flood at 40 per second whose stamps lie 10 s
-    ahead (beyond the stamp jump; 1.1-1.5 s under load in CI). Every switch between them is a new stream time (a
+    ahead (beyond the stamp jump; about 1.1 s in a CI run). Every switch between them is a new stream time (a
     restart backwards, a pause forwards: the channel forgets its newest stamp); the flood's second is still counted
     apart from the other's and exceeds max_rate 20 (before, each switch began one count anew: never seen)."""
     ch = Channel()
-    flooded: dict[bool, list[bool]] = {False: [], True: []}  # the flood's samples, the stream's
+    flooded: dict[bool, list[bool]] = {False: [], True: []}  # per sample, keyed by: is it the flood's
     for k in range(30):
         for flood, t in ((False, k * 100 * MS), *((True, 10 * S + k * 100 * MS + j * 25 * MS) for j in range(4))):
             if ch.last is not None and abs(t - ch.last) > S:
