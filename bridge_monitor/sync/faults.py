@@ -32,6 +32,12 @@ _STALL_NS = 100_000_000  # nothing received for this long [wall ns]: a stall, no
 DELIVERY_HOLD_NS = 5_000_000_000
 _GAPS_KEPT = 16  # recent stamp gaps per channel, for telling late samples from backwards ones
 
+
+def delivery_hold_ns(timeout_ns: int) -> int:
+    """Live, the unheard time [ns] that alone drops a pass: ``timeout``, at least ``DELIVERY_HOLD_NS``."""
+    return max(timeout_ns, DELIVERY_HOLD_NS)
+
+
 def _counter(doc: str) -> Any:
     return field(default=0, metadata={"doc": doc})
 
@@ -370,7 +376,7 @@ class PassFaults:
         time too (max with ``timeout``): its samples may still be on their way."""
         silent = self.silent_channels(ch, now, open_ns, open_wall)
         if self.wall is not None:
-            hold = max(self.timeout_ns, DELIVERY_HOLD_NS)
+            hold = delivery_hold_ns(self.timeout_ns)
             silent = [x for x in silent if x[3] > hold]
         if not silent:
             return None

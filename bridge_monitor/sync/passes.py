@@ -76,7 +76,7 @@ from bridge_monitor.msgs import sensors as messages
 from bridge_monitor.pass_data import PassData, VehicleRecord, ns_to_seconds
 from bridge_monitor.sync.config import FRAMES, AssemblerConfig, ConfigCell
 from bridge_monitor.sync.crossing import Crossing, PassOutcome
-from bridge_monitor.sync.faults import DELIVERY_HOLD_NS, NodeSilence, PassFaults, VehicleStats, WallClock
+from bridge_monitor.sync.faults import NodeSilence, PassFaults, VehicleStats, WallClock, delivery_hold_ns
 from bridge_monitor.sync.vehicle import State, Vehicle
 
 __all__ = ["FRAMES", "AssemblerConfig", "PassAssembler", "PassOutcome", "State", "VehicleStats",
@@ -234,7 +234,7 @@ class PassAssembler:
         # Reported from ``timeout`` on; the pass is dropped on the clock alone only after the delivery hold, since
         # a vehicle's samples can be seconds late over a reliable link (faults.DELIVERY_HOLD_NS). Its samples
         # coming with a gap drop it at once, whole they let it complete.
-        hold = max(timeout, DELIVERY_HOLD_NS)
+        hold = delivery_hold_ns(timeout)
         due = [(i, q) for i, q in silent if q > hold + grace(i - 1)]
         if due:
             self.crossing.node_silent(due)
