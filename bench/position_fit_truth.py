@@ -1,0 +1,192 @@
+"""Bench: the set-membership position fit against the true positions, and two ways to make its optimum unique.
+
+For every vehicle whose counts ``position_method auto`` gives the set-membership fit (synchronisation.py), the
+position error against the truth (the simulation's position times the vehicle's wheel scale: what the counter
+counts before it floors) of:
+
+- ``lsq``: the least-squares spline (what ``auto`` would give otherwise);
+- ``full`` and ``warm``: the product's LP (least total |4th difference| of the coefficients inside every count
+  interval), solved by scipy's HiGHS over every interval or by the warm active set (highspy);
+- ``nearest``: a strictly convex replacement, the spline inside every interval nearest the least-squares fit
+  (a QP, HiGHS's QP solver, active set): unique, but another criterion;
+- ``tie``: the LP's optimum made unique by a second stage, the spline nearest the least-squares fit among those
+  within 1e-6 counts of the least total |4th difference| (a QP over the optimal face; first stage ``full`` or
+  ``warm``, in count units). ``tie`` falls back to the first stage's spline where HiGHS's QP fails (counted).
+
+Also printed: the LP's optimum J* in metres (scipy's objective) and in counts (the LP solved in units of q), and
+HiGHS's default tolerances (1e-7) for comparison.
+
+    .venv/bin/python bench/position_fit_truth.py
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import highspy
+from frequency_statistic import TARGET1
+from scipy import sparse
+
+from bridge_monitor.estimation import synchronisation as sync
+from bridge_monitor.simulation import simulate
+from bridge_monitor.simulation.scenario import load_scenario
+from bridge_monitor.simulation.sensors import SensorModel
+from bridge_monitor.studies.bound import lateral_overrides
+
+KNOTS = 0.1
+CASES = [("target 1, seed 1", "intact", lateral_overrides(0.02, TARGET1), 1),
+         ("target 1, seed 2", "intact", lateral_overrides(0.02, TARGET1), 2),
+         ("realistic", "realistic", [], None),
+         ("intact, +-2 % speed", "intact", ["convoy.speed_variation.amplitude=0.02"], None)]
+FIT_NAMES = ("lsq", "full", "warm", "nearest", "tie/full", "tie/warm")
+
+
+def _matrices(t):
+    j, w, n_coef = sync._uniform_cubic_basis(t, KNOTS)
+    n = len(t)
+    basis = sparse.csr_array((w.ravel(), (np.repeat(np.arange(n), 4), (j[:, None] + np.arange(4)).ravel())),
+                             shape=(n, n_coef))
+    stencil = [(-1.0) ** (4 - k) * math.comb(4, k) for k in range(5)]
+    return basis, sparse.diags_array(stencil, offsets=list(range(5)), shape=(n_coef - 4, n_coef))
+
+
+def _qp(n_free, n_zero, hessian, linear, rows, lo, hi, intervals, ilo, ihi, first, tol=1e-9, rounds=30):
+    """min 1/2 x'Hx + g'x over columns [n_free free, n_zero >= 0] with ``rows`` always and the ``intervals``
+    rows as an active set from ``first``: (x, rounds) or (None, HiGHS's status)."""
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    inf = highspy.kHighsInf
+    n_col = n_free + n_zero
+    h.addVars(n_col, np.r_[np.full(n_free, -inf), np.zeros(n_zero)], np.full(n_col, inf))
+    h.changeColsCost(n_col, np.arange(n_col, dtype=np.int32), linear)
+    tri = sparse.tril(sparse.csc_array(hessian), format="csc")
+    hess = highspy.HighsHessian()
+    hess.dim_, hess.format_ = n_col, highspy.HessianFormat.kTriangular
+    hess.start_, hess.index_, hess.value_ = tri.indptr.astype(np.int32), tri.indices.astype(np.int32), tri.data
+    h.passHessian(hess)
+
+    def add(a, rlo, rhi):
+        a = sparse.csr_array(a)
+        h.addRows(a.shape[0], np.where(np.isinf(rlo), -inf, rlo), rhi, a.nnz, a.indptr[:-1].astype(np.int32),
+                  a.indices.astype(np.int32), a.data)
+
+    if rows is not None:
+        add(rows, lo, hi)
+    act = first.copy()
+    new = np.flatnonzero(act)
+    for r in range(rounds):
+        if len(new):
+            add(intervals[new], ilo[new], ihi[new])
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return None, h.getModelStatus()
+        x = np.asarray(h.getSolution().col_value)
+        y = intervals @ x
+        new = np.flatnonzero(((y < ilo - tol) | (y > ihi + tol)) & ~act)
+        if not len(new):
+            return x, r + 1
+        act[new] = True
+    return x, rounds
+
+
+def _nearest(basis, lo, hi, target):
+    """The spline inside every interval nearest ``target`` (count units): coefficients or None."""
+    first = (target < lo - 1e-9) | (target > hi + 1e-9)
+    x, _ = _qp(basis.shape[1], 0, basis.T @ basis, -(basis.T @ target), None, None, None, basis, lo, hi, first)
+    return x
+
+
+def _tie(basis, diff, lo, hi, target, c1, slack=1e-6):
+    """Among the splines within ``slack`` of the LP optimum c1's total |4th difference|, the nearest ``target``."""
+    n_coef, rows = basis.shape[1], diff.shape[0]
+    j_star = float(np.abs(diff @ c1).sum())
+    eye = sparse.eye_array(rows)
+    smooth = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
+                            sparse.hstack([sparse.csr_array((1, n_coef)), sparse.csr_array(np.ones((1, rows)))])])
+    hessian = sparse.block_diag([basis.T @ basis, sparse.csc_array((rows, rows))])
+    linear = np.r_[-(basis.T @ target), np.zeros(rows)]
+    wide = sparse.hstack([basis, sparse.csr_array((basis.shape[0], rows))], format="csr")
+    y1 = basis @ c1
+    first = (y1 < lo + 1e-6) | (y1 > hi - 1e-6)
+    first[::sync.ACTIVE_SET_STRIDE] = True
+    x, status = _qp(n_coef, rows, hessian, linear, smooth, np.full(2 * rows + 1, -np.inf),
+                    np.r_[np.zeros(2 * rows), j_star + slack], wide, lo, hi, first)
+    return (None, status) if x is None else (x[:n_coef], j_star)
+
+
+def main() -> int:
+    for label, name, overrides, seed in CASES:
+        sc = load_scenario(name, overrides)
+        base = simulate(sc)
+        r = base if seed is None else base.result_for_seed(seed)
+        noise_seed = r.scenario["sensors.noise_seed"]
+        sensors = SensorModel.from_scenario(sc)
+        errors: dict = {k: [] for k in FIT_NAMES}
+        fails = {"nearest": 0, "tie": 0}
+        solves = 0
+        cpu = dict.fromkeys(FIT_NAMES, 0.0)
+        j_m, j_counts, spread = [], [], {"full - warm": 0.0, "tie/full - tie/warm": 0.0}
+        for i, v in enumerate(r.pass_data.vehicles):
+            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
+            how, q, _, lsq = sync._decide(t, d, KNOTS, "auto")
+            if how != "feasible":
+                continue
+            scale = sensors.wheel_scale(noise_seed, i) if sensors.wheel_circumference_error else 1.0
+            truth = np.asarray(r.truth.position[i]) * scale
+            fits = {"lsq": lsq}
+            for solver in ("full", "warm"):
+                t0 = time.process_time()
+                fits[solver], _ = sync.fit_positions(t, d, KNOTS, "feasible", solver)
+                cpu[solver] += time.process_time() - t0
+            basis, diff = _matrices(t)
+            lo = (d - d[0]) / q
+            target = (lsq - d[0]) / q
+            j_m.append(float(np.abs(diff @ sync._interval_lp(diff, basis, d - d[0], d - d[0] + q)).sum()))
+            t0 = time.process_time()
+            c = _nearest(basis, lo, lo + 1.0, target)
+            cpu["nearest"] += time.process_time() - t0
+            fits["nearest"] = lsq if c is None else basis @ c * q + d[0]
+            fails["nearest"] += c is None
+            for first in ("full", "warm"):
+                t0 = time.process_time()
+                c1 = (sync._interval_lp(diff, basis, lo, lo + 1.0) if first == "full"
+                      else sync._warm_active_set_lp(diff, basis, lo, lo + 1.0, target, 1.0))
+                c2, info = _tie(basis, diff, lo, lo + 1.0, target, c1)
+                cpu[f"tie/{first}"] += time.process_time() - t0
+                solves += 1
+                if c2 is None:
+                    fails["tie"] += 1
+                    c2 = c1
+                else:
+                    j_counts.append(info)
+                fits[f"tie/{first}"] = basis @ c2 * q + d[0]
+            for k, x in fits.items():
+                errors[k].append(x - truth)
+            spread["full - warm"] = max(spread["full - warm"], float(np.abs(fits["full"] - fits["warm"]).max()))
+            spread["tie/full - tie/warm"] = max(spread["tie/full - tie/warm"],
+                                                float(np.abs(fits["tie/full"] - fits["tie/warm"]).max()))
+        q = sync.lattice_step(np.asarray(r.pass_data.vehicles[0].distance))
+        print(f"{label}: {len(errors['lsq'])} set-membership records, counts {q * 1e3:g} mm; LP optimum "
+              f"{min(j_m):.1e}-{max(j_m):.1e} m (HiGHS tolerances 1e-7), in counts "
+              f"{min(j_counts, default=math.nan):.1e}-{max(j_counts, default=math.nan):.1e}; "
+              f"HiGHS QP failures: nearest {fails['nearest']} of "
+              f"{len(errors['lsq'])}, tie {fails['tie']} of {solves}")
+        for k in FIT_NAMES:
+            e = np.concatenate(errors[k])
+            print(f"  {k:9s} error rms {np.sqrt(np.mean(e ** 2)) * 1e6:7.1f} um, max {np.abs(e).max() * 1e6:7.1f} um"
+                  + (f", CPU {cpu[k] * 1e3:6.1f} ms" if k != "lsq" else ""))
+        print("  largest position difference: " + ", ".join(f"{k} {v:.1e} m" for k, v in spread.items()),
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
