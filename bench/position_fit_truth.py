@@ -16,11 +16,17 @@ counts before it floors) of:
 Also printed: the LP's optimum J* in metres (scipy's objective) and in counts (the LP solved in units of q), and
 HiGHS's default tolerances (1e-7) for comparison.
 
-    .venv/bin/python bench/position_fit_truth.py
+With ``--cubic``, instead: for every set-membership record of target-1 passes (seeds 1-3) and of
+``bench/position_fit_options.py``'s varying-speed cases, whether one cubic polynomial in time lies inside every
+count interval (an LP in its four coefficients: then the least |4th difference| is zero and its optimum a
+whole set of splines) and the largest position difference between ``full`` and ``warm``.
+
+    .venv/bin/python bench/position_fit_truth.py [--cubic]
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -122,7 +128,48 @@ def _tie(basis, diff, lo, hi, target, c1, slack=1e-6):
     return (None, status) if x is None else (x[:n_coef], j_star)
 
 
+def _cubic_fits(t, d, q) -> bool:
+    """Whether a cubic polynomial in time lies inside every count interval [d, d + q] (to HiGHS's tolerance)."""
+    from scipy.optimize import linprog
+
+    v = np.vander((t - t[0]) / (t[-1] - t[0]), 4, increasing=True)
+    lo = (d - d[0]) / q
+    res = linprog(np.zeros(4), A_ub=np.vstack([v, -v]), b_ub=np.r_[lo + 1.0, -lo], bounds=[(None, None)] * 4,
+                  method="highs")
+    return res.status == 0
+
+
+def cubic_table() -> None:
+    from position_fit_options import CASES as VARYING
+
+    cases = [(f"target 1, seed {s}", "intact", lateral_overrides(0.02, TARGET1), s) for s in (1, 2, 3)]
+    cases += [(" ".join([name, *over]), name, over, None) for name, over in VARYING]
+    for label, name, overrides, seed in cases:
+        base = simulate(load_scenario(name, overrides))
+        r = base if seed is None else base.result_for_seed(seed)
+        cells = []
+        for v in r.pass_data.vehicles:
+            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
+            how, q, _, _ = sync._decide(t, d, KNOTS, "auto")
+            if how != "feasible":
+                cells.append("least squares")
+                continue
+            full, _ = sync.fit_positions(t, d, KNOTS, "feasible", "full")
+            warm, _ = sync.fit_positions(t, d, KNOTS, "feasible", "warm")
+            t0 = time.process_time()
+            fits = _cubic_fits(t, d, q)
+            cpu = time.process_time() - t0
+            cells.append(f"cubic fits {'yes' if fits else 'no'} ({cpu * 1e3:.0f} ms), full - warm "
+                         f"{np.abs(full - warm).max():.1e} m")
+        print(f"{label}: " + "; ".join(cells), flush=True)
+
+
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cubic", action="store_true", help="which records a cubic fits, and full - warm")
+    if ap.parse_args().cubic:
+        cubic_table()
+        return 0
     for label, name, overrides, seed in CASES:
         sc = load_scenario(name, overrides)
         base = simulate(sc)

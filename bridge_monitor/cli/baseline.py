@@ -31,6 +31,10 @@ if TYPE_CHECKING:
 #: A progress bar is drawn (on a terminal) from this many passes on.
 PROGRESS_FROM = 20
 
+#: estimate_all starts worker processes only when a pass (the second) takes at least this much CPU [s]
+#: (constant-speed paper passes take ~10 ms, and two workers made a 200-pass build slower: docs/measured_figures.md).
+POOL_FROM_S = 0.05
+
 
 def register(sub) -> None:
     p = sub.add_parser("baseline", help="learn a baseline (mode shapes, MAC threshold) from healthy passes")
@@ -56,8 +60,9 @@ def register(sub) -> None:
     add_estimation_arguments(b)
     route_bags.add_arguments(b, "route file: learn from every crossing of its bridge(s) in BAGs recorded by any "
                                 "rosbag2 writer (no metadata needed; see --topic-map, --frame)")
-    b.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="estimate the passes in N worker processes (default 1; the baseline is the same)")
+    b.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="estimate the passes in N worker processes (default: all cores; passes of under "
+                        f"{POOL_FROM_S * 1e3:.0f} ms CPU stay in this process; the baseline is the same)")
     b.add_argument("--json", action="store_true", help="print what was stored as JSON")
     b.set_defaults(func=run)
 
@@ -183,21 +188,31 @@ def estimate_all(estimator, passes, total: int, desc: str = "estimating", jobs: 
     """Assessments of every pass, in order (the noise-independent work is shared by passes with equal stamps).
 
     ``jobs`` > 1 estimates them in that many worker processes, each with its own copy of ``estimator`` (its
-    state is only that shared work, so the results are the same as in one process). The passes are produced
-    here, at most 2 x jobs ahead of the results."""
-    if jobs <= 1 or total < 2:
-        return [estimator.run(p) for p in progress(passes, total, desc)]
+    state is only that shared work, so the results are the same as in one process), unless the second pass took
+    less than POOL_FROM_S of CPU: then the start-up of the workers and the passes' transfer to them cost more
+    than they save. The first two passes are estimated here (the first does the shared work, which forked workers
+    inherit). The passes are produced here, at most 2 x jobs ahead of the results."""
+    stream = iter(progress(passes, total, desc))
+    results = []
+    for p in stream:
+        t = time.process_time()
+        results.append(estimator.run(p))
+        if len(results) == 2:
+            break
+    else:
+        return results  # at most two passes
+    if jobs <= 1 or time.process_time() - t < POOL_FROM_S:
+        return results + [estimator.run(p) for p in stream]
     import multiprocessing
     from collections import deque
     from concurrent.futures import ProcessPoolExecutor
 
     # fork: a worker starts in milliseconds with the estimator (and the imported methods) already in place
     ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx, initializer=_set_worker_estimator,
+    with ProcessPoolExecutor(max_workers=min(jobs, total - 2), mp_context=ctx, initializer=_set_worker_estimator,
                              initargs=(estimator,)) as pool:
         pending: deque = deque()
-        results = []
-        for p in progress(passes, total, desc):
+        for p in stream:
             pending.append(pool.submit(_worker_run, p))
             if len(pending) >= 2 * jobs:
                 results.append(pending.popleft().result())
@@ -422,6 +437,10 @@ def run(args) -> int:
 
     if not 0.0 < args.false_alarm < 1.0:
         raise BridgeMonitorError(f"--false-alarm must lie in (0, 1), got {args.false_alarm}")
+    if args.jobs is None:
+        from bridge_monitor.workers import default_jobs
+
+        args.jobs = default_jobs()
     if args.jobs < 1:
         raise BridgeMonitorError(f"--jobs must be a positive integer, got {args.jobs}")
     _check_outputs(args)

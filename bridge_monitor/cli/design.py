@@ -38,8 +38,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from bridge_monitor.studies import default_jobs
     from bridge_monitor.studies.design import FALSE_ALARM, design
+    from bridge_monitor.workers import default_jobs
 
     bounds = {}
     for key, opt, integer in (("vehicles", "vehicles", True), ("spacing", "spacings", False),

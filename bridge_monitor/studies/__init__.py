@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -11,6 +10,7 @@ from bridge_monitor.studies import detection, field, mass, noise, roughness, spe
 from bridge_monitor.studies.base import Study
 from bridge_monitor.studies.output import write_csv
 from bridge_monitor.studies.runner import RunStats, StudyError, atomic_write_text, code_tag, run_cases
+from bridge_monitor.workers import default_jobs
 
 #: The paper's Sec. 3.2 studies in report order; ``all`` runs every one of them.
 PAPER_STUDIES: dict[str, Study] = {
@@ -21,14 +21,6 @@ STUDIES: dict[str, Study] = {**PAPER_STUDIES, detection.STUDY.name: detection.ST
 STUDY_NAMES = (*STUDIES, "all")
 
 __all__ = ["STUDIES", "STUDY_NAMES", "StudyError", "default_jobs", "run_study"]
-
-
-def default_jobs() -> int:
-    """All cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
 
 
 def _check_out(out: Path) -> None:
