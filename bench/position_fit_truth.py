@@ -1,8 +1,8 @@
 """Bench: the set-membership position fit against the true positions, and two ways to make its optimum unique.
 
 For every vehicle whose counts ``position_method auto`` gives the set-membership fit (synchronisation.py), the
-position error against the truth (the simulation's position times the vehicle's wheel scale: what the counter
-counts before it floors) of:
+position error against the truth (what the counter counts before it floors: the simulation's position times
+the vehicle's wheel scale, with scale drift and slip where the scenario has them) of:
 
 - ``lsq``: the least-squares spline (what ``auto`` would give otherwise);
 - ``full`` and ``warm``: the product's LP (least total |4th difference| of the coefficients inside every count
@@ -21,7 +21,12 @@ With ``--cubic``, instead: for every set-membership record of target-1 passes (s
 count interval (an LP in its four coefficients: then the least |4th difference| is zero and its optimum a
 whole set of splines) and the largest position difference between ``full`` and ``warm``.
 
-    .venv/bin/python bench/position_fit_truth.py [--cubic]
+With ``--clarabel``, instead: the second stage (``tie``) solved by Clarabel, an interior-point solver (not a
+dependency: ``pip install clarabel``), over every interval or over an active set, with its default tolerances
+or with 1e-12 ones, after ``full`` and after ``warm``: the largest position difference between the two, the
+error against the truth and the CPU of both stages.
+
+    .venv/bin/python bench/position_fit_truth.py [--cubic | --clarabel]
 """
 
 from __future__ import annotations
@@ -53,6 +58,18 @@ CASES = [("target 1, seed 1", "intact", lateral_overrides(0.02, TARGET1), 1),
          ("realistic", "realistic", [], None),
          ("intact, +-2 % speed", "intact", ["convoy.speed_variation.amplitude=0.02"], None)]
 FIT_NAMES = ("lsq", "full", "warm", "nearest", "tie/full", "tie/warm")
+
+
+def _counted(result, sensors, seed: int, vehicle: int) -> np.ndarray:
+    """What vehicle ``vehicle``'s counter counts before it floors (as ``SensorModel.apply``): the true distance
+    times its wheel scale, or with scale drift or slip ``counted_distance``."""
+    position = np.asarray(result.truth.position[vehicle], dtype=float)
+    if sensors.wheel_circumference_error and not (sensors.scale_drift or sensors.slip):
+        return position * sensors.wheel_scale(seed, vehicle)
+    if sensors.odometry_active:
+        clean = result.clean_pass_data.vehicles[vehicle]
+        return sensors.counted_distance(clean.stamps, position, clean.speed, seed, vehicle)[0]
+    return position
 
 
 def _matrices(t):
@@ -164,11 +181,99 @@ def cubic_table() -> None:
         print(f"{label}: " + "; ".join(cells), flush=True)
 
 
+def _tie_ipm(basis, diff, lo, hi, target, c1, tight: bool, active: bool, slack=1e-6, tol=1e-9):
+    """The second stage by Clarabel after the first stage's c1: over every interval, or over the intervals c1
+    nearly binds (and every ACTIVE_SET_STRIDE-th) with the violated ones added until none is."""
+    import clarabel
+
+    n_coef, rows = basis.shape[1], diff.shape[0]
+    j_star = float(np.abs(diff @ c1).sum())
+    hess = sparse.csc_matrix(sparse.triu(sparse.block_diag([basis.T @ basis, sparse.csc_array((rows, rows))]),
+                                         format="csc"))
+    linear = np.r_[-(basis.T @ target), np.zeros(rows)]
+    eye = sparse.eye_array(rows)
+    smooth = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
+                            sparse.hstack([sparse.csr_array((1, n_coef)), sparse.csr_array(np.ones((1, rows)))])])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    if tight:
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
+        settings.tol_ktratio, settings.max_iter = 1e-10, 400
+    y1 = basis @ c1
+    act = np.ones(len(lo), dtype=bool) if not active else (y1 < lo + 1e-3) | (y1 > hi - 1e-3)
+    act[::sync.ACTIVE_SET_STRIDE] = True
+    for _ in range(20):
+        idx = np.flatnonzero(act)
+        zero = sparse.csr_array((len(idx), rows))
+        a = sparse.csc_matrix(sparse.vstack([smooth, sparse.hstack([basis[idx], zero]),
+                                             sparse.hstack([-basis[idx], zero])]))
+        b = np.r_[np.zeros(2 * rows), j_star + slack, hi[idx], -lo[idx]]
+        sol = clarabel.DefaultSolver(hess, linear, a, b, [clarabel.NonnegativeConeT(a.shape[0])], settings).solve()
+        c = np.asarray(sol.x[:n_coef])
+        y = basis @ c
+        new = ((y < lo - tol) | (y > hi + tol)) & ~act
+        if not new.any():
+            return c, str(sol.status)
+        act |= new
+    return c, "rounds"
+
+
+def clarabel_table() -> None:
+    try:
+        import clarabel  # noqa: F401
+    except ImportError:
+        sys.exit("--clarabel needs the clarabel package (pip install clarabel)")
+    cases = CASES + [("field", "field", [], None),
+                     ("intact 13 m/s +-2 %", "intact", ["convoy.speed_variation.amplitude=0.02", "convoy.speed=13"],
+                      None)]
+    variants = [(rows, tight) for rows in ("every interval", "active set") for tight in (False, True)]
+    for label, name, overrides, seed in cases:
+        sc = load_scenario(name, overrides)
+        base = simulate(sc)
+        r = base if seed is None else base.result_for_seed(seed)
+        noise_seed = r.scenario["sensors.noise_seed"]
+        sensors = SensorModel.from_scenario(sc)
+        print(f"{label}:", flush=True)
+        out: dict = {v: {"err": [], "cpu": 0.0, "spread": 0.0, "status": set()} for v in variants}
+        for i, v in enumerate(r.pass_data.vehicles):
+            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
+            how, q, _, lsq = sync._decide(t, d, KNOTS, "auto")
+            if how != "feasible":
+                continue
+            truth = _counted(r, sensors, noise_seed, i)
+            basis, diff = _matrices(t)
+            lo, target = (d - d[0]) / q, (lsq - d[0]) / q
+            for rows, tight in variants:
+                got = {}
+                for first in ("full", "warm"):
+                    t0 = time.process_time()
+                    c1 = (sync._interval_lp(diff, basis, lo, lo + 1.0) if first == "full"
+                          else sync._warm_active_set_lp(diff, basis, lo, lo + 1.0, target, 1.0))
+                    c2, status = _tie_ipm(basis, diff, lo, lo + 1.0, target, c1, tight, rows == "active set")
+                    o = out[rows, tight]
+                    o["cpu"] += time.process_time() - t0
+                    o["status"].add(status)
+                    got[first] = basis @ c2 * q + d[0]
+                    o["err"].append(got[first] - truth)
+                o["spread"] = max(o["spread"], float(np.abs(got["full"] - got["warm"]).max()))
+        for (rows, tight), o in out.items():
+            e = np.concatenate(o["err"])
+            print(f"  {rows:14s} {'1e-12' if tight else 'default'} tolerances: after full / after warm differ by "
+                  f"{o['spread']:.1e} m; error rms {np.sqrt(np.mean(e ** 2)) * 1e6:6.1f} um; CPU of both stages, "
+                  f"both firsts {o['cpu'] * 1e3:6.0f} ms; Clarabel {sorted(o['status'])}", flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cubic", action="store_true", help="which records a cubic fits, and full - warm")
-    if ap.parse_args().cubic:
+    how = ap.add_mutually_exclusive_group()
+    how.add_argument("--cubic", action="store_true", help="which records a cubic fits, and full - warm")
+    how.add_argument("--clarabel", action="store_true", help="the second stage by an interior-point solver")
+    args = ap.parse_args()
+    if args.cubic:
         cubic_table()
+        return 0
+    if args.clarabel:
+        clarabel_table()
         return 0
     for label, name, overrides, seed in CASES:
         sc = load_scenario(name, overrides)
@@ -186,8 +291,7 @@ def main() -> int:
             how, q, _, lsq = sync._decide(t, d, KNOTS, "auto")
             if how != "feasible":
                 continue
-            scale = sensors.wheel_scale(noise_seed, i) if sensors.wheel_circumference_error else 1.0
-            truth = np.asarray(r.truth.position[i]) * scale
+            truth = _counted(r, sensors, noise_seed, i)
             fits = {"lsq": lsq}
             for solver in ("full", "warm"):
                 t0 = time.process_time()
