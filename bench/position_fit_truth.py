@@ -26,7 +26,14 @@ dependency: ``pip install clarabel``), over every interval or over an active set
 or with 1e-12 ones, after ``full`` and after ``warm``: the largest position difference between the two, the
 error against the truth and the CPU of both stages.
 
-    .venv/bin/python bench/position_fit_truth.py [--cubic | --clarabel]
+With ``--cubic-rule``, instead: a tie-break for the case where a cubic fits. Then the LP's optimal face is
+exactly the set of cubics inside every interval, and the rule takes the one nearest the interval midpoints (a QP
+in the cubic's four coefficients, HiGHS), which is unique whatever solved the LP. On target-1 passes (seeds 1-5)
+it prints the pass MACs of robust, field and frequency (field stages) with ``full`` and ``warm``, without and
+with the rule (the rule patched into the fit here, not in the product), the rule's position error against the
+truth, and its CPU per record.
+
+    .venv/bin/python bench/position_fit_truth.py [--cubic | --clarabel | --cubic-rule]
 """
 
 from __future__ import annotations
@@ -263,12 +270,103 @@ def clarabel_table() -> None:
                   f"both firsts {o['cpu'] * 1e3:6.0f} ms; Clarabel {sorted(o['status'])}", flush=True)
 
 
+def _nearest_cubic(basis, lo, hi):
+    """Coefficients of the cubic nearest the interval midpoints among the cubics inside every interval
+    [lo, hi] (metres), or None if no cubic fits: a QP in the cubic's four coefficients (HiGHS), in counts."""
+    q = float(np.median(hi - lo))
+    n_coef = basis.shape[1]
+    # a cubic's B-spline coefficients on uniform knots are a cubic in the coefficient index
+    poly = np.vander(np.arange(n_coef) / (n_coef - 1), 4, increasing=True)
+    design = np.asarray(basis @ poly)
+    lo_c, hi_c = lo / q, hi / q
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    inf = highspy.kHighsInf
+    h.addVars(4, np.full(4, -inf), np.full(4, inf))
+    h.changeColsCost(4, np.arange(4, dtype=np.int32), -(design.T @ (0.5 * (lo_c + hi_c))))
+    tri = sparse.csc_array(np.tril(design.T @ design))
+    hess = highspy.HighsHessian()
+    hess.dim_, hess.format_ = 4, highspy.HessianFormat.kTriangular
+    hess.start_, hess.index_, hess.value_ = tri.indptr.astype(np.int32), tri.indices.astype(np.int32), tri.data
+    h.passHessian(hess)
+    rows = sparse.csr_array(design)
+    h.addRows(rows.shape[0], lo_c, hi_c, rows.nnz, rows.indptr[:-1].astype(np.int32), rows.indices.astype(np.int32),
+              rows.data)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return poly @ np.asarray(h.getSolution().col_value) * q
+
+
+def cubic_rule_table() -> None:
+    import dataclasses
+
+    from bridge_monitor.estimation import methods
+
+    stats = {"cubic": 0, "lp": 0, "cpu": 0.0}
+    plain = (sync._interval_lp, sync._warm_active_set_lp)
+
+    def with_rule(solve):
+        def solve_or_cubic(diff, basis, lo, hi, *rest):
+            t0 = time.process_time()
+            coef = _nearest_cubic(basis, lo, hi)
+            stats["cpu"] += time.process_time() - t0
+            stats["cubic" if coef is not None else "lp"] += 1
+            return coef if coef is not None else solve(diff, basis, lo, hi, *rest)
+        return solve_or_cubic
+
+    def rule(on: bool) -> None:
+        sync._interval_lp, sync._warm_active_set_lp = (with_rule(plain[0]), with_rule(plain[1])) if on else plain
+
+    sc = load_scenario("intact", lateral_overrides(0.02, TARGET1))
+    base = simulate(sc.with_overrides({"sensors.noise_seed": 1}))
+    results = [base.result_for_seed(s) for s in range(1, 6)]
+    config = sc.estimator_config()
+    sensors = SensorModel.from_scenario(sc)
+    errors: dict = {"full": [], "warm": [], "rule": []}
+    for r in results:
+        noise_seed = r.scenario["sensors.noise_seed"]
+        for i, v in enumerate(r.pass_data.vehicles):
+            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
+            if sync._decide(t, d, KNOTS, "auto")[0] != "feasible":
+                continue
+            truth = _counted(r, sensors, noise_seed, i)
+            for name, solver, on in (("full", "full", False), ("warm", "warm", False), ("rule", "full", True)):
+                rule(on)
+                errors[name].append(sync.fit_positions(t, d, KNOTS, "feasible", solver)[0] - truth)
+            rule(False)
+    print("position error against the truth, target-1 passes 1-5: " + ", ".join(
+        f"{k} {np.sqrt(np.mean(np.concatenate(e) ** 2)) * 1e6:.1f} um rms" for k, e in errors.items()))
+    stats.update(cubic=0, lp=0, cpu=0.0)
+    for method in ("robust", "field", "frequency"):
+        macs = {}
+        for on in (False, True):
+            rule(on)
+            for solver in ("full", "warm"):
+                c = dataclasses.replace(config, method=method, position_solver=solver)
+                c = c.with_settings({"frequency.stages": "field"}) if method == "frequency" else c
+                runs = [methods.create(c).run(r.pass_data) for r in results]
+                macs[on, solver] = np.array([a.mac_mean if a.valid else np.nan for a in runs])
+        rule(False)
+        without = np.nanmax(np.abs(macs[False, "full"] - macs[False, "warm"]))
+        with_it = np.nanmax(np.abs(macs[True, "full"] - macs[True, "warm"]))
+        moved = np.nanmax(np.abs(macs[True, "full"] - macs[False, "full"]))
+        print(f"{method}: largest |MAC(full) - MAC(warm)| {without:.1e} without the rule, {with_it:.1e} with it; "
+              f"the rule moves full's MACs by up to {moved:.1e}")
+    print(f"the rule's QP: a cubic fitted {stats['cubic']} of {stats['cubic'] + stats['lp']} LPs' intervals; "
+          f"CPU {stats['cpu'] / max(stats['cubic'] + stats['lp'], 1) * 1e3:.1f} ms per LP")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     how = ap.add_mutually_exclusive_group()
     how.add_argument("--cubic", action="store_true", help="which records a cubic fits, and full - warm")
     how.add_argument("--clarabel", action="store_true", help="the second stage by an interior-point solver")
+    how.add_argument("--cubic-rule", action="store_true", help="the nearest cubic where a cubic fits")
     args = ap.parse_args()
+    if args.cubic_rule:
+        cubic_rule_table()
+        return 0
     if args.cubic:
         cubic_table()
         return 0
