@@ -31,7 +31,8 @@ exactly the set of cubics inside every interval, and the rule takes the one near
 in the cubic's four coefficients, HiGHS), which is unique whatever solved the LP. On target-1 passes (seeds 1-5)
 it prints the pass MACs of robust, field and frequency (field stages) with ``full`` and ``warm``, without and
 with the rule (the rule patched into the fit here, not in the product), the rule's position error against the
-truth, and its CPU per record.
+truth, its CPU per record, and the AUC of the pass MAC (robust, frequency) over 30 intact and 30 seized
+passes without and with it.
 
     .venv/bin/python bench/position_fit_truth.py [--cubic | --clarabel | --cubic-rule]
 """
@@ -355,6 +356,24 @@ def cubic_rule_table() -> None:
               f"the rule moves full's MACs by up to {moved:.1e}")
     print(f"the rule's QP: a cubic fitted {stats['cubic']} of {stats['cubic'] + stats['lp']} LPs' intervals; "
           f"CPU {stats['cpu'] / max(stats['cubic'] + stats['lp'], 1) * 1e3:.1f} ms per LP")
+    # does the rule change detection? AUC of the pass MAC, 30 intact against 30 seized target-1 passes
+    drawn = {}
+    for state in ("intact", "support_fixed"):
+        s_sc = load_scenario(state, lateral_overrides(0.02, TARGET1))
+        s_base = simulate(s_sc.with_overrides({"sensors.noise_seed": 100}))
+        drawn[state] = [s_base.result_for_seed(k).pass_data for k in range(101, 131)]
+    for method in ("robust", "frequency"):
+        for on in (False, True):
+            rule(on)
+            c = dataclasses.replace(config, method=method)
+            c = c.with_settings({"frequency.stages": "field"}) if method == "frequency" else c
+            got = {st: np.array([a.mac_mean for a in (methods.create(c).run(p) for p in ps) if a.valid])
+                   for st, ps in drawn.items()}
+            rule(False)
+            seized, intact = got["support_fixed"][:, None], got["intact"][None, :]
+            auc = float(np.mean((seized < intact) + 0.5 * (seized == intact)))
+            print(f"{method} {'with' if on else 'without'} the rule: AUC of the pass MAC, {intact.size} intact "
+                  f"against {seized.size} seized passes (seeds 101-130): {auc:.3f}")
 
 
 def main() -> int:
