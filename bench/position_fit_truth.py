@@ -80,6 +80,23 @@ def _counted(result, sensors, seed: int, vehicle: int) -> np.ndarray:
     return position
 
 
+def _case(name: str, overrides, seed):
+    """(the simulation of a case's pass, or of pass ``seed`` of it; its SensorModel; its noise seed)."""
+    sc = load_scenario(name, overrides)
+    base = simulate(sc)
+    r = base if seed is None else base.result_for_seed(seed)
+    return r, SensorModel.from_scenario(sc), r.scenario["sensors.noise_seed"]
+
+
+def _feasible_records(r, sensors, noise_seed):
+    """(vehicle, stamps, counts, q, least-squares positions, truth) of each record ``auto`` fits by set membership."""
+    for i, v in enumerate(r.pass_data.vehicles):
+        t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
+        how, q, _, lsq = sync._decide(t, d, KNOTS, "auto")
+        if how == "feasible":
+            yield i, t, d, q, lsq, _counted(r, sensors, noise_seed, i)
+
+
 def _matrices(t):
     j, w, n_coef = sync._uniform_cubic_basis(t, KNOTS)
     n = len(t)
@@ -236,19 +253,9 @@ def clarabel_table() -> None:
                       None)]
     variants = [(rows, tight) for rows in ("every interval", "active set") for tight in (False, True)]
     for label, name, overrides, seed in cases:
-        sc = load_scenario(name, overrides)
-        base = simulate(sc)
-        r = base if seed is None else base.result_for_seed(seed)
-        noise_seed = r.scenario["sensors.noise_seed"]
-        sensors = SensorModel.from_scenario(sc)
         print(f"{label}:", flush=True)
         out: dict = {v: {"err": [], "cpu": 0.0, "spread": 0.0, "status": set()} for v in variants}
-        for i, v in enumerate(r.pass_data.vehicles):
-            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
-            how, q, _, lsq = sync._decide(t, d, KNOTS, "auto")
-            if how != "feasible":
-                continue
-            truth = _counted(r, sensors, noise_seed, i)
+        for _, t, d, q, lsq, truth in _feasible_records(*_case(name, overrides, seed)):
             basis, diff = _matrices(t)
             lo, target = (d - d[0]) / q, (lsq - d[0]) / q
             for rows, tight in variants:
@@ -327,11 +334,7 @@ def cubic_rule_table() -> None:
     errors: dict = {"full": [], "warm": [], "rule": []}
     for r in results:
         noise_seed = r.scenario["sensors.noise_seed"]
-        for i, v in enumerate(r.pass_data.vehicles):
-            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
-            if sync._decide(t, d, KNOTS, "auto")[0] != "feasible":
-                continue
-            truth = _counted(r, sensors, noise_seed, i)
+        for _, t, d, _, _, truth in _feasible_records(r, sensors, noise_seed):
             for name, solver, on in (("full", "full", False), ("warm", "warm", False), ("rule", "full", True)):
                 rule(on)
                 errors[name].append(sync.fit_positions(t, d, KNOTS, "feasible", solver)[0] - truth)
@@ -393,22 +396,13 @@ def main() -> int:
         clarabel_table()
         return 0
     for label, name, overrides, seed in CASES:
-        sc = load_scenario(name, overrides)
-        base = simulate(sc)
-        r = base if seed is None else base.result_for_seed(seed)
-        noise_seed = r.scenario["sensors.noise_seed"]
-        sensors = SensorModel.from_scenario(sc)
+        r, sensors, noise_seed = _case(name, overrides, seed)
         errors: dict = {k: [] for k in FIT_NAMES}
         fails = {"nearest": 0, "tie": 0}
         solves = 0
         cpu = dict.fromkeys(FIT_NAMES, 0.0)
         j_m, j_counts, spread = [], [], {"full - warm": 0.0, "tie/full - tie/warm": 0.0}
-        for i, v in enumerate(r.pass_data.vehicles):
-            t, d = np.asarray(v.stamps, dtype=float), np.asarray(v.distance, dtype=float)
-            how, q, _, lsq = sync._decide(t, d, KNOTS, "auto")
-            if how != "feasible":
-                continue
-            truth = _counted(r, sensors, noise_seed, i)
+        for _, t, d, q, lsq, truth in _feasible_records(r, sensors, noise_seed):
             fits = {"lsq": lsq}
             for solver in ("full", "warm"):
                 t0 = time.process_time()

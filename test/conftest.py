@@ -33,7 +33,8 @@ def _claim_domain_id() -> int | None:
     preset = os.environ.get("ROS_DOMAIN_ID", "").strip()
     if preset and WORKER is None:
         return int(preset) if preset.isdigit() and int(preset) <= 232 else None
-    domain = demo.claim_free_domain()
+    # a worker never takes the ID it inherited: the controller (or the user's graph) holds it without a lock
+    domain = demo.claim_free_domain(exclude={int(preset)} if preset.isdigit() else set())
     if domain is None:
         raise pytest.UsageError(f"all ROS domain IDs {demo.DOMAINS.start}..{demo.DOMAINS.stop - 1} are in use")
     return domain

@@ -30,3 +30,20 @@ def test_xdist_workers_claim_distinct_domains(tmp_path):
     domains = {int(v[0]) for v in seen.values()}
     assert len(domains) == 2 and 7 not in domains, seen
     assert all(v[0] == v[1] and v[2] == "LOCALHOST" for v in seen.values()), seen
+
+
+def test_a_claim_skips_the_excluded_id_where_its_search_starts(tmp_path, monkeypatch):
+    """The search starts at a pid-derived ID; one the caller inherited (its parent's, unlocked) is never taken."""
+    from bridge_monitor.ros import demo
+
+    monkeypatch.setattr(demo, "_LOCK_DIR", tmp_path)
+    monkeypatch.setattr(demo, "_locks", [])
+    start = demo.DOMAINS.index(7)
+    monkeypatch.setattr(demo.os, "getpid", lambda: start)  # the search starts at ID 7
+    try:
+        assert demo.claim_free_domain(exclude={7}) == 8
+        assert demo.claim_free_domain() == 7  # unexcluded, the start itself (free in this lock directory)
+        assert demo.claim_free_domain(exclude={7}) == 9  # 8 is held now
+    finally:
+        for handle in demo._locks:
+            handle.close()

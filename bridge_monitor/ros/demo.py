@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Collection
 from pathlib import Path
 from typing import IO
 
@@ -43,16 +44,19 @@ _LOCK_DIR = Path(tempfile.gettempdir()) / f"bridge_monitor_ros_domains-{os.getui
 _locks: list[IO[str]] = []  # the claimed domains' lock files, held open for the process's life
 
 
-def claim_free_domain() -> int | None:
+def claim_free_domain(exclude: Collection[int] = ()) -> int | None:
     """A domain ID in :data:`DOMAINS` that no other process on this machine holds, locked for this process's life.
 
     The search starts at a pid-derived ID; the lock is a ``flock`` on ``<tmp>/bridge_monitor_ros_domains-<uid>/
     <id>.lock``, shared by the demo, the benchmarks and every test session (and each of its xdist workers).
-    Returns None when every ID is taken. Sets no environment variable.
+    IDs in ``exclude`` are never taken (e.g. a ROS_DOMAIN_ID the caller inherited, which its parent uses without
+    a lock). Returns None when every ID is taken. Sets no environment variable.
     """
     _LOCK_DIR.mkdir(exist_ok=True)
     for k in range(len(DOMAINS)):
         domain = DOMAINS[(os.getpid() + k) % len(DOMAINS)]
+        if domain in exclude:
+            continue
         handle = open(_LOCK_DIR / f"{domain}.lock", "w")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
