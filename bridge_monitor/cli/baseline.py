@@ -192,16 +192,13 @@ def estimate_all(estimator, passes, total: int, desc: str = "estimating", jobs: 
     less than POOL_FROM_S of CPU: then the start-up of the workers and the passes' transfer to them cost more
     than they save. The first two passes are estimated here (the first does the shared work, which forked workers
     inherit). The passes are produced here, at most 2 x jobs ahead of the results."""
+    from itertools import islice
+
     stream = iter(progress(passes, total, desc))
-    results = []
-    for p in stream:
-        t = time.process_time()
-        results.append(estimator.run(p))
-        if len(results) == 2:
-            break
-    else:
-        return results  # at most two passes
-    if jobs <= 1 or time.process_time() - t < POOL_FROM_S:
+    results = [estimator.run(p) for p in islice(stream, 1)]  # the shared work
+    t = time.process_time()
+    results += [estimator.run(p) for p in islice(stream, 1)]
+    if jobs <= 1 or total <= len(results) or time.process_time() - t < POOL_FROM_S:
         return results + [estimator.run(p) for p in stream]
     import multiprocessing
     from collections import deque
@@ -209,8 +206,8 @@ def estimate_all(estimator, passes, total: int, desc: str = "estimating", jobs: 
 
     # fork: a worker starts in milliseconds with the estimator (and the imported methods) already in place
     ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, total - 2), mp_context=ctx, initializer=_set_worker_estimator,
-                             initargs=(estimator,)) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, total - len(results)), mp_context=ctx,
+                             initializer=_set_worker_estimator, initargs=(estimator,)) as pool:
         pending: deque = deque()
         for p in stream:
             pending.append(pool.submit(_worker_run, p))

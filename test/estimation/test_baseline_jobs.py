@@ -64,6 +64,22 @@ def test_cheap_passes_stay_in_this_process_and_dear_ones_go_to_workers(tmp_path,
         main([*args, "--jobs", "2", "--out", str(tmp_path / "b.json")])
 
 
+class _Twice:
+    """A stand-in estimator: what estimate_all hands out and collects, without a pass to estimate."""
+
+    def run(self, p):
+        return 2 * p
+
+
+@pytest.mark.parametrize("count", [0, 1, 2, 3, 7])
+def test_estimate_all_keeps_the_order_for_any_count_in_or_out_of_workers(monkeypatch, count):
+    from bridge_monitor.cli import baseline as cli_baseline
+
+    for cost in (0.0, 1e9):  # every pass to workers, none
+        monkeypatch.setattr(cli_baseline, "POOL_FROM_S", cost)
+        assert cli_baseline.estimate_all(_Twice(), iter(range(count)), count, jobs=2) == [2 * k for k in range(count)]
+
+
 def _strip(text: str) -> str:
     """The baseline file without its creation time (the one field that differs between two builds)."""
     return re.sub(r'"created_utc": "[^"]*"', "", text)
