@@ -152,15 +152,22 @@ def _nearest(basis, lo, hi, target):
     return x
 
 
+def _face(basis, diff, target, c1):
+    """The second stage's parts over columns [c, s]: the LP optimum c1's total |4th difference| J*, the rows
+    |diff c| <= s (``synchronisation.ranged_lp``'s first rows) and sum s (bounded by J* + slack by the caller),
+    and the objective 1/2 |B c - target|^2 as (Hessian, linear term)."""
+    n_coef, rows = basis.shape[1], diff.shape[0]
+    none = np.zeros(0)
+    smooth = sparse.vstack([sync.ranged_lp(diff, basis[:0], none, none)[0],
+                            sparse.hstack([sparse.csr_array((1, n_coef)), sparse.csr_array(np.ones((1, rows)))])])
+    hessian = sparse.block_diag([basis.T @ basis, sparse.csc_array((rows, rows))], format="csc")
+    return float(np.abs(diff @ c1).sum()), smooth, hessian, np.r_[-(basis.T @ target), np.zeros(rows)]
+
+
 def _tie(basis, diff, lo, hi, target, c1, slack=1e-6):
     """Among the splines within ``slack`` of the LP optimum c1's total |4th difference|, the nearest ``target``."""
     n_coef, rows = basis.shape[1], diff.shape[0]
-    j_star = float(np.abs(diff @ c1).sum())
-    eye = sparse.eye_array(rows)
-    smooth = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
-                            sparse.hstack([sparse.csr_array((1, n_coef)), sparse.csr_array(np.ones((1, rows)))])])
-    hessian = sparse.block_diag([basis.T @ basis, sparse.csc_array((rows, rows))])
-    linear = np.r_[-(basis.T @ target), np.zeros(rows)]
+    j_star, smooth, hessian, linear = _face(basis, diff, target, c1)
     wide = sparse.hstack([basis, sparse.csr_array((basis.shape[0], rows))], format="csr")
     y1 = basis @ c1
     first = (y1 < lo + 1e-6) | (y1 > hi - 1e-6)
@@ -212,13 +219,8 @@ def _tie_ipm(basis, diff, lo, hi, target, c1, tight: bool, active: bool, slack=1
     import clarabel
 
     n_coef, rows = basis.shape[1], diff.shape[0]
-    j_star = float(np.abs(diff @ c1).sum())
-    hess = sparse.csc_matrix(sparse.triu(sparse.block_diag([basis.T @ basis, sparse.csc_array((rows, rows))]),
-                                         format="csc"))
-    linear = np.r_[-(basis.T @ target), np.zeros(rows)]
-    eye = sparse.eye_array(rows)
-    smooth = sparse.vstack([sparse.hstack([diff, -eye]), sparse.hstack([-diff, -eye]),
-                            sparse.hstack([sparse.csr_array((1, n_coef)), sparse.csr_array(np.ones((1, rows)))])])
+    j_star, smooth, hessian, linear = _face(basis, diff, target, c1)
+    hess = sparse.csc_matrix(sparse.triu(hessian, format="csc"))  # Clarabel takes the upper triangle
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     if tight:
